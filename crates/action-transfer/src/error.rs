@@ -1,0 +1,61 @@
+//! Typed errors of the library. The CLI adds file context with `anyhow`.
+
+use thiserror::Error;
+
+/// An MDP, domain or task that cannot be built.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum MdpError {
+    /// The discount factor is outside `[0, 1)`.
+    #[error("gamma must be in [0, 1), found {0}")]
+    Gamma(f64),
+    /// Array sizes or indices do not fit together.
+    #[error("{0}")]
+    Shape(String),
+    /// A probability row is negative, not finite, or does not sum to 1.
+    #[error("{0}")]
+    Probability(String),
+    /// A reward is not finite.
+    #[error("reward is not finite: {0}")]
+    Reward(String),
+}
+
+/// Invalid parameters of a solver, learner or transfer method.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("invalid parameter `{name}`: {message}")]
+pub struct ParamError {
+    /// The parameter's name as the user spells it.
+    pub name: &'static str,
+    /// What is wrong with it.
+    pub message: String,
+}
+
+impl ParamError {
+    pub(crate) fn new(name: &'static str, message: impl Into<String>) -> Self {
+        Self {
+            name,
+            message: message.into(),
+        }
+    }
+}
+
+/// Checks `lo <= x <= hi` (and that `x` is a number).
+pub(crate) fn check_range(name: &'static str, x: f64, lo: f64, hi: f64) -> Result<(), ParamError> {
+    if x.is_nan() || x < lo || x > hi {
+        return Err(ParamError::new(
+            name,
+            format!("must be in [{lo}, {hi}], found {x}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks `x > 0` (and finite).
+pub(crate) fn check_positive(name: &'static str, x: f64) -> Result<(), ParamError> {
+    if !(x.is_finite() && x > 0.0) {
+        return Err(ParamError::new(
+            name,
+            format!("must be a positive number, found {x}"),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,8 @@
+//! Action transfer: action sets, relevance, the Theorem 1 bound, and
+//! randomized task perturbation (RTP).
+
+mod action_set;
+pub mod theorem1;
+
+pub use action_set::{ActionSet, ActionSetError};
+pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

@@ -1,0 +1,62 @@
+//! `atx bound PRIMARY AUX`: both sides of Theorem 1.
+
+use std::path::PathBuf;
+
+use action_transfer::solve::SolveOptions;
+use action_transfer::transfer::transfer_loss;
+use anyhow::{Result, anyhow};
+
+use crate::io::{TaskOptions, json_text, load_problem};
+
+/// `atx bound PRIMARY AUX`
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The primary task (map or JSON MDP).
+    pub primary: PathBuf,
+    /// The auxiliary task whose optimal action set is transferred.
+    pub aux: PathBuf,
+    #[command(flatten)]
+    pub task: TaskOptions,
+    /// Value-iteration tolerance.
+    #[arg(long, default_value_t = 1e-10)]
+    pub tolerance: f64,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let options = SolveOptions::with_tolerance(args.tolerance);
+    options.check()?;
+    let primary = load_problem(&args.primary, &args.task)?;
+    let aux = load_problem(&args.aux, &args.task)?;
+    if primary.mdp.actions() != aux.mdp.actions() {
+        return Err(anyhow!(
+            "{} and {} do not share an action set",
+            args.primary.display(),
+            args.aux.display()
+        ));
+    }
+    let loss = transfer_loss(&primary.mdp, &aux.mdp, options).map_err(|e| anyhow!("{e}"))?;
+    if args.json {
+        print!("{}", json_text(&loss)?);
+    } else {
+        println!(
+            "primary {}, auxiliary {}",
+            args.primary.display(),
+            args.aux.display()
+        );
+        println!(
+            "transferred actions (auxiliary optimal set): {}",
+            loss.transferred_actions
+        );
+        println!("dissimilarity:     {:.6}", loss.dissimilarity);
+        println!(
+            "Theorem 1 bound:   {:.6}  (dissimilarity * 2 gamma / (1 - gamma))",
+            loss.bound
+        );
+        println!("true loss, mean:   {:.6}  (over all states)", loss.mean_loss);
+        println!("true loss, max:    {:.6}", loss.max_loss);
+    }
+    Ok(())
+}

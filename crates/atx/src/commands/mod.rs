@@ -1,0 +1,5 @@
+//! One module per `atx` subcommand.
+
+pub mod bound;
+pub mod export;
+pub mod solve;

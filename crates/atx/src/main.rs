@@ -1,0 +1,46 @@
+//! `atx`: the command-line face of the `action-transfer` library.
+
+mod commands;
+mod io;
+mod plot;
+mod render;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Action transfer with randomized task perturbation (Sherstov & Stone,
+/// AAAI-05): solve tasks, bound and measure transfer, learn, and reproduce
+/// the paper's Figure 8.
+#[derive(Debug, Parser)]
+#[command(name = "atx", version, about, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Solve a task exactly: average optimal value, optimal action set, policy.
+    Solve(commands::solve::Args),
+    /// Theorem 1: dissimilarity, the bound, and the true loss of transfer.
+    Bound(commands::bound::Args),
+    /// Write a task as a JSON MDP (the format every command also reads).
+    Export(commands::export::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Solve(args) => commands::solve::run(args),
+        Command::Bound(args) => commands::bound::run(args),
+        Command::Export(args) => commands::export::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {}", io::one_line(&err));
+            ExitCode::FAILURE
+        }
+    }
+}
