@@ -1,1 +1,41 @@
-fn main() {}
+//! Value iteration to residual 1e-6 on a 100x100 open map (10,000 states,
+//! 164 actions): the core issue's performance target is 0.3 s on one core.
+
+use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::solve::{Restriction, SolveOptions, value_iteration};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn open_map(size: usize) -> String {
+    let mut text = String::new();
+    for row in 0..size {
+        for col in 0..size {
+            text.push(if (row, col) == (size / 3, size / 3) {
+                'G'
+            } else {
+                '.'
+            });
+        }
+        text.push('\n');
+    }
+    text
+}
+
+fn bench(c: &mut Criterion) {
+    let map = Map::parse(&open_map(100), false).expect("a valid map");
+    let (mdp, _) = GridWorld::default().compile(&map).expect("a valid task");
+    let options = SolveOptions::with_tolerance(1e-6);
+    let solution = value_iteration(&mdp, Restriction::default(), options);
+    eprintln!(
+        "100x100 open map: {} sweeps to residual {:.1e}",
+        solution.sweeps, solution.residual
+    );
+    let mut group = c.benchmark_group("value_iteration");
+    group.sample_size(10);
+    group.bench_function("open_100x100_tol1e-6", |b| {
+        b.iter(|| value_iteration(&mdp, Restriction::default(), options))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -193,6 +193,52 @@ impl FactoredDynamics {
         );
     }
 
+    /// Bit `o` is set when outcome `o` leaves `s` where it is.
+    pub fn self_outcomes(&self, s: usize) -> u32 {
+        self.successors(s)
+            .enumerate()
+            .filter(|&(_, next)| next == s)
+            .fold(0, |mask, (o, _)| mask | 1 << o)
+    }
+
+    /// `max_a scale[a] * (r(c, a) + gamma * sum_{o not in self} t(c, a, o) v(eta(s, o)))`:
+    /// the Bellman backup with the self-loop solved exactly when `scale[a]`
+    /// is `1 / (1 - gamma * t_self(a))` (see `solve`). One fused pass.
+    pub(crate) fn max_backup(&self, s: usize, v: &[f64], gamma: f64, scale: &[f64]) -> f64 {
+        let c = self.class_of(s);
+        let n_o = self.n_outcomes;
+        let mut ovv = [0.0f64; 16];
+        if n_o > ovv.len() {
+            let mut row = vec![0.0; self.n_actions];
+            self.backup_row(s, v, gamma, scale, &mut row);
+            return row.into_iter().fold(f64::NEG_INFINITY, f64::max);
+        }
+        for (slot, next) in ovv.iter_mut().zip(self.successors(s)) {
+            *slot = if next == s { 0.0 } else { gamma * v[next] };
+        }
+        max_q_kernel(
+            self.class_rewards(c),
+            &self.t_by_outcome[c * n_o * self.n_actions..(c + 1) * n_o * self.n_actions],
+            &ovv[..n_o],
+            scale,
+        )
+    }
+
+    /// The row of [`max_backup`](Self::max_backup) before the max.
+    pub(crate) fn backup_row(&self, s: usize, v: &[f64], gamma: f64, scale: &[f64], out: &mut [f64]) {
+        let c = self.class_of(s);
+        for (a, q) in out.iter_mut().enumerate() {
+            let expected: f64 = self
+                .outcome_probabilities(c, a)
+                .iter()
+                .zip(self.successors(s))
+                .filter(|&(_, next)| next != s)
+                .map(|(p, next)| p * v[next])
+                .sum();
+            *q = scale[a] * (self.reward(c, a) + gamma * expected);
+        }
+    }
+
     fn q_row_slow(&self, s: usize, v: &[f64], gamma: f64, out: &mut [f64]) {
         for (a, q) in out.iter_mut().enumerate() {
             *q = self.q_value(s, a, v, gamma);
@@ -257,6 +303,63 @@ fn q_row_kernel(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], out: &mut [f64]) {
             *q += scaled * p;
         }
     }
+}
+
+/// `max_a (r[a] + sum_o ovv[o] * t[o][a])` without materialising the row.
+fn max_q_kernel(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], scale: &[f64]) -> f64 {
+    match ovv.len() {
+        // The grid world's five outcomes get a fully unrolled kernel.
+        5 => max_q_fixed::<5>(r, t_by_outcome, ovv.try_into().expect("five outcomes"), scale),
+        _ => max_q_any(r, t_by_outcome, ovv, scale),
+    }
+}
+
+const LANES: usize = 8;
+
+/// Eight lanes of running maxima over `N` outcome columns, so the loop
+/// vectorises; compiled for AVX-512 and AVX2 when the CPU has them.
+#[multiversion(targets("x86_64+avx512f+avx512vl+fma", "x86_64+avx2+fma", "x86_64+avx"))]
+fn max_q_fixed<const N: usize>(r: &[f64], t_by_outcome: &[f64], ovv: &[f64; N], scale: &[f64]) -> f64 {
+    let n = r.len();
+    let scale = &scale[..n];
+    let columns: [&[f64]; N] = std::array::from_fn(|o| &t_by_outcome[o * n..(o + 1) * n]);
+    let mut best = [f64::NEG_INFINITY; LANES];
+    let full = n - n % LANES;
+    for start in (0..full).step_by(LANES) {
+        let mut q: [f64; LANES] = r[start..start + LANES].try_into().expect("a full chunk");
+        for o in 0..N {
+            let column: &[f64; LANES] = columns[o][start..start + LANES].try_into().expect("a full chunk");
+            for j in 0..LANES {
+                q[j] += ovv[o] * column[j];
+            }
+        }
+        let factor: &[f64; LANES] = scale[start..start + LANES].try_into().expect("a full chunk");
+        for j in 0..LANES {
+            let x = q[j] * factor[j];
+            best[j] = if x > best[j] { x } else { best[j] };
+        }
+    }
+    let mut result = best.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    for a in full..n {
+        let q = r[a] + (0..N).map(|o| ovv[o] * columns[o][a]).sum::<f64>();
+        result = result.max(q * scale[a]);
+    }
+    result
+}
+
+fn max_q_any(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], scale: &[f64]) -> f64 {
+    let n = r.len();
+    (0..n)
+        .map(|a| {
+            scale[a]
+                * (r[a]
+                    + ovv
+                        .iter()
+                        .enumerate()
+                        .map(|(o, &x)| x * t_by_outcome[o * n + a])
+                        .sum::<f64>())
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Explicit `P(s'|s,a)` rows in CSR layout, indexed by `s * |A| + a`.
@@ -359,6 +462,24 @@ impl SparseDynamics {
         for (a, q) in out.iter_mut().enumerate() {
             *q = self.q_value(s, a, v, gamma);
         }
+    }
+
+    /// `P(s|s, a)`.
+    pub fn self_probability(&self, s: usize, a: usize) -> f64 {
+        self.transition_row(s, a)
+            .filter(|&(x, _)| x == s)
+            .map(|(_, p)| p)
+            .sum()
+    }
+
+    /// `scale * (R(s, a) + gamma * sum_{s' != s} P(s'|s, a) v(s'))`.
+    pub(crate) fn backup(&self, s: usize, a: usize, v: &[f64], gamma: f64, scale: f64) -> f64 {
+        let expected: f64 = self
+            .transition_row(s, a)
+            .filter(|&(x, _)| x != s)
+            .map(|(x, p)| p * v[x])
+            .sum();
+        scale * (self.reward(s, a) + gamma * expected)
     }
 
     pub(crate) fn decision_states(&self) -> Vec<bool> {

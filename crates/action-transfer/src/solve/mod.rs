@@ -1,11 +1,16 @@
 //! Exact solution of finite MDPs: value iteration, policy evaluation and
 //! greedy policies with a deterministic tie rule.
 //!
-//! Value iteration is Gauss-Seidel (values updated in place during a sweep),
-//! which converges in fewer sweeps than the synchronous form and has the
-//! same fixed point. It stops when the largest change in a sweep (the
+//! Value iteration is Gauss-Seidel (values updated in place during a sweep)
+//! with each state's self-loop solved exactly (see `backup`); both converge
+//! in far fewer sweeps than the textbook synchronous form and have the same
+//! fixed point and the same optimal actions. It stops when the largest change in a sweep (the
 //! residual) drops below the tolerance; the values are then within
 //! `tolerance * gamma / (1 - gamma)` of `V*`.
+
+mod backup;
+
+use backup::Backup;
 
 use crate::error::{ParamError, check_positive};
 use crate::mdp::FiniteMdp;
@@ -107,7 +112,8 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
             }
         }
     }
-    let mut q = vec![0.0; mdp.n_actions()];
+    let backup = Backup::new(mdp);
+    let mut scratch = vec![0.0; mdp.n_actions()];
     let mut sweeps = 0;
     let mut residual = f64::INFINITY;
     while sweeps < options.max_sweeps && residual >= options.tolerance {
@@ -116,11 +122,7 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
             if restriction.fixed.is_some_and(|f| f[s].is_some()) {
                 continue;
             }
-            mdp.q_row(s, &values, &mut q);
-            let best = match restriction.actions {
-                None => max(&q),
-                Some(allowed) => allowed.iter().map(|&a| q[a]).fold(f64::NEG_INFINITY, f64::max),
-            };
+            let best = backup.max(s, &values, restriction.actions, &mut scratch);
             residual = residual.max((best - values[s]).abs());
             values[s] = best;
         }
@@ -134,10 +136,6 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
     }
 }
 
-fn max(xs: &[f64]) -> f64 {
-    xs.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-}
-
 /// Exact value `V^pi` of a deterministic policy (iterative, in place,
 /// starting from `initial` if given — a warm start from a similar policy
 /// saves sweeps).
@@ -149,12 +147,13 @@ pub fn evaluate_policy(
 ) -> Solution {
     let n = mdp.n_states();
     let mut values = initial.map_or_else(|| vec![0.0; n], <[f64]>::to_vec);
+    let backup = Backup::new(mdp);
     let mut sweeps = 0;
     let mut residual = f64::INFINITY;
     while sweeps < options.max_sweeps && residual >= options.tolerance {
         residual = 0.0;
         for s in 0..n {
-            let v = mdp.q_value(s, policy[s], &values);
+            let v = backup.action(s, policy[s], &values);
             residual = residual.max((v - values[s]).abs());
             values[s] = v;
         }
