@@ -30,6 +30,7 @@
 pub mod domain;
 pub mod error;
 pub mod gridworld;
+pub mod learn;
 pub mod mdp;
 pub mod problem;
 pub mod solve;

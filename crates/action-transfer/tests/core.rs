@@ -10,9 +10,10 @@ use action_transfer::gridworld::{CellKind, GridLayout, GridWorld, Map, MapError,
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::problem::{Problem, ProblemError};
 use action_transfer::solve::{
-    OptimalSolution, Restriction, SolveOptions, TIE_TOLERANCE, greedy_policy, value_iteration,
+    OptimalSolution, Restriction, SolveOptions, TIE_TOLERANCE, evaluate_policy, greedy_policy,
+    value_iteration,
 };
-use action_transfer::transfer::{ActionSet, ActionSetError, theorem1_bound, transfer_loss};
+use action_transfer::transfer::{ActionSet, ActionSetError, dissimilarity, theorem1_bound, transfer_loss};
 use proptest::prelude::*;
 
 const GAMMA: f64 = 0.95;
@@ -303,6 +304,72 @@ fn walled_in_cell_by_hand() {
     );
 }
 
+#[test]
+fn policy_evaluation_by_hand() {
+    // `.G` under (EAST, p) for every p: V(p) of `next_to_goal`. Under
+    // (WEST, 0.5) the cell never moves: -0.25 / 0.05 = -5.
+    let (mdp, layout) = compile(".G", false);
+    let (cell, goal) = (layout.state_at(0, 0).unwrap(), layout.state_at(0, 1).unwrap());
+    for p in p_values() {
+        let east = mdp.actions().find(&format!("E{p:.2}")).unwrap();
+        let mut policy = vec![0; mdp.n_states()];
+        policy[cell] = east;
+        let sol = evaluate_policy(&mdp, &policy, None, SolveOptions::default());
+        assert!(sol.converged);
+        assert!(
+            (sol.values[cell] - next_to_goal(p)).abs() < 1e-8,
+            "p = {p}: {:?}",
+            sol.values
+        );
+        assert!((sol.values[goal] - 10.0).abs() < 1e-8);
+    }
+    let mut policy = vec![0; mdp.n_states()];
+    policy[cell] = mdp.actions().find("W0.50").unwrap();
+    let sol = evaluate_policy(&mdp, &policy, Some(&[3.0, 3.0]), SolveOptions::default());
+    assert!((sol.values[cell] + 5.0).abs() < 1e-8, "{:?}", sol.values);
+}
+
+#[test]
+fn evaluating_the_optimal_policy_gives_v_star() {
+    let (mdp, _, optimal) = primary();
+    let sol = evaluate_policy(mdp, &optimal.policy, None, SolveOptions::default());
+    assert!(sol.converged);
+    for (s, (v, w)) in optimal.values().iter().zip(&sol.values).enumerate() {
+        assert!((v - w).abs() < 1e-8, "state {s}: {v} vs {w}");
+    }
+    // Warm-started from V*, it stays there.
+    let warm = evaluate_policy(
+        mdp,
+        &optimal.policy,
+        Some(optimal.values()),
+        SolveOptions::default(),
+    );
+    assert!(warm.sweeps <= sol.sweeps);
+    for (v, w) in optimal.values().iter().zip(&warm.values) {
+        assert!((v - w).abs() < 1e-8);
+    }
+}
+
+#[test]
+fn fixed_values_are_held_by_hand() {
+    // `.G` with the goal held at 0: moving costs -p^2 and reaching the goal
+    // is worth nothing, so V = max_p -p^2 / (1 - 0.95 (1 - p)) is at p = 0.5:
+    // -0.25 / 0.525 = -10/21.
+    let (mdp, layout) = compile(".G", false);
+    let (cell, goal) = (layout.state_at(0, 0).unwrap(), layout.state_at(0, 1).unwrap());
+    let mut fixed = vec![None; mdp.n_states()];
+    fixed[goal] = Some(0.0);
+    let restriction = Restriction {
+        actions: None,
+        fixed: Some(&fixed),
+    };
+    let sol = value_iteration(&mdp, restriction, SolveOptions::default());
+    assert_eq!(sol.values[goal], 0.0);
+    assert!((sol.values[cell] + 10.0 / 21.0).abs() < 1e-8, "{:?}", sol.values);
+    let (_, best) = best_p(|p| -p * p / (1.0 - GAMMA * (1.0 - p)));
+    assert!((best + 10.0 / 21.0).abs() < 1e-12);
+}
+
 // ------------------------------------------ 3. restriction to the full set
 
 #[test]
@@ -365,7 +432,7 @@ proptest! {
     })]
 
     #[test]
-    fn theorem1_bound_holds_on_random_pairs(primary in random_map(5), aux in random_map(5)) {
+    fn theorem1_bound_holds_on_random_pairs(primary in random_map(6), aux in random_map(6)) {
         let (p, a) = (Map::parse(&primary, true), Map::parse(&aux, true));
         prop_assume!(p.is_ok() && a.is_ok());
         let (p, a) = (p.unwrap(), a.unwrap());
@@ -416,6 +483,43 @@ fn transfer_from_the_task_itself_loses_nothing() {
     assert!(loss.mean_loss.abs() <= 1e-8, "{loss:?}");
     let own = ActionSet::of_policy(&mdp, &solve(&mdp).policy);
     assert_eq!(loss.transferred_actions, own.len());
+}
+
+#[test]
+fn mirrored_corridor_transfer_by_hand() {
+    // Primary `.G`, auxiliary `G.`. Each has one empty cell with V* = v (the
+    // `.G` case). OVVs over [NORTH, SOUTH, EAST, WEST, STAY]: primary
+    // [v, v, 10, v, v], auxiliary [v, v, v, 10, v], so the dissimilarity is
+    // sqrt(2) (10 - v). The transferred set is {W p*}; in the primary it
+    // never moves the agent, so the restricted value is -p*^2 / 0.05 and the
+    // loss there is v + p*^2 / 0.05 (0 at the goal; the mean is half that).
+    let (p_star, v) = best_p(next_to_goal);
+    let (primary, _) = compile(".G", false);
+    let (aux, _) = compile("G.", false);
+    let loss = transfer_loss(&primary, &aux, SolveOptions::default()).unwrap();
+    let d = 2f64.sqrt() * (10.0 - v);
+    assert!((loss.dissimilarity - d).abs() < 1e-8, "{loss:?} vs {d}");
+    assert!((loss.bound - d * 2.0 * 0.95 / 0.05).abs() < 1e-6, "{loss:?}");
+    let max = v + p_star * p_star / 0.05;
+    assert!((loss.max_loss - max).abs() < 1e-8, "{loss:?} vs {max}");
+    assert!((loss.mean_loss - max / 2.0).abs() < 1e-8, "{loss:?}");
+    assert_eq!(loss.transferred_actions, 1);
+    assert!(loss.max_loss <= loss.bound);
+    // The same by the parts.
+    let (a, b) = (solve(&primary), solve(&aux));
+    let direct = dissimilarity(&primary, a.values(), &aux, b.values()).unwrap();
+    assert!((direct - d).abs() < 1e-8);
+    // Dissimilarity is not symmetric in general, but here it is.
+    let back = dissimilarity(&aux, b.values(), &primary, a.values()).unwrap();
+    assert!((back - d).abs() < 1e-8);
+}
+
+#[test]
+fn dissimilarity_needs_structure() {
+    let problem = Problem::from_json(&two_state_json("[[1, 0.5], [0, 0.5]]")).unwrap();
+    let optimal = solve(&problem.mdp);
+    assert!(dissimilarity(&problem.mdp, optimal.values(), &problem.mdp, optimal.values()).is_err());
+    assert!(transfer_loss(&problem.mdp, &problem.mdp, SolveOptions::default()).is_err());
 }
 
 // ------------------------------------------------------- 5. map errors
@@ -559,8 +663,17 @@ fn json_round_trip_preserves_the_solution() {
     assert_eq!(loaded.layout, original.layout);
     for s in 0..original.mdp.n_states() {
         for a in (0..original.mdp.n_actions()).step_by(7) {
-            assert_eq!(loaded.mdp.transition_row(s, a), original.mdp.transition_row(s, a));
-            assert_eq!(loaded.mdp.reward(s, a), original.mdp.reward(s, a));
+            // serde_json's default float parser may be off by one ulp, so the
+            // round trip is exact only to rounding.
+            let (x, y) = (loaded.mdp.transition_row(s, a), original.mdp.transition_row(s, a));
+            assert_eq!(x.len(), y.len(), "state {s} action {a}: {x:?} vs {y:?}");
+            for (&(i, p), &(j, q)) in x.iter().zip(&y) {
+                assert!(
+                    i == j && (p - q).abs() <= 1e-15,
+                    "state {s} action {a}: {x:?} vs {y:?}"
+                );
+            }
+            assert!((loaded.mdp.reward(s, a) - original.mdp.reward(s, a)).abs() <= 1e-15);
         }
     }
     let (a, b) = (&primary().2, solve(&loaded.mdp));
@@ -593,7 +706,7 @@ fn json_without_structure_solves_like_the_map() {
 /// Two states, actions `stay` and `go`. In state 0, `stay` earns 0 and stays;
 /// `go` costs 1 and reaches state 1 with probability 0.5 (the row lists the
 /// move as two halves, which must be merged). State 1 is absorbing with
-/// reward 1 whatever the action. `bad_row` replaces P(.|0, go).
+/// reward 1 whatever the action. `go_row` is P(.|0, go).
 fn two_state_json(go_row: &str) -> String {
     format!(
         r#"{{
@@ -681,6 +794,11 @@ fn action_set_of_policy_leaves_out_indifferent_states() {
     let set = ActionSet::of_policy(&mdp, &optimal.policy);
     assert_eq!(set.actions(), &[mdp.actions().find("E0.66").unwrap()]);
     assert_eq!(set.relevance(), &[1.0]);
+    // With no decision state at all, every state counts.
+    let (mdp, _) = compile("G", false);
+    assert!(mdp.decision_states().is_empty());
+    let set = ActionSet::of_policy(&mdp, &solve(&mdp).policy);
+    assert_eq!(set.actions(), &[mdp.actions().find("N0.50").unwrap()]);
 }
 
 #[test]

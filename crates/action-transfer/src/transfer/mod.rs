@@ -2,7 +2,9 @@
 //! randomized task perturbation (RTP).
 
 mod action_set;
+pub mod rtp;
 pub mod theorem1;
 
 pub use action_set::{ActionSet, ActionSetError};
+pub use rtp::{AuxiliaryResult, Rtp, ValueRange, learn_auxiliary, rtp_exact};
 pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

@@ -1,0 +1,57 @@
+//! Q-learning step rate on the shipped primary map (tile-coded over p, full
+//! 164-action set), and the auxiliary run with k = 10 RTP tables. Criterion
+//! reports time per 10-episode batch (1,000 steps): steps/s = 1000 / time.
+
+use std::hint::black_box;
+
+use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::learn::model::Sampler;
+use action_transfer::learn::{QLearner, QLearning};
+use action_transfer::transfer::{ActionSet, Rtp, learn_auxiliary};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+const PRIMARY: &str = include_str!("../../../maps/primary.txt");
+
+fn bench(c: &mut Criterion) {
+    let map = Map::parse(PRIMARY, false).expect("the shipped map");
+    let (mdp, _) = GridWorld::default().compile(&map).expect("a valid task");
+    let full = ActionSet::full(mdp.n_actions());
+    let params = QLearning::paper(usize::MAX);
+    let Sampler::Factored(model) = Sampler::new(&mdp) else {
+        unreachable!("grid worlds are factored")
+    };
+
+    let mut group = c.benchmark_group("q_learning");
+    group.throughput(Throughput::Elements(1000));
+    let mut learner = QLearner::new(&mdp, &full, &params).expect("valid parameters");
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    // Warm up past the optimistic start so the bench measures steady state.
+    for _ in 0..2000 {
+        learner.run_episode(&model, &mut (), &mut rng);
+    }
+    group.bench_function("primary_full_tile_coded_1000_steps", |b| {
+        b.iter(|| {
+            for _ in 0..10 {
+                learner.run_episode(&model, &mut (), &mut rng);
+            }
+            black_box(learner.table.best(0))
+        })
+    });
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(100 * 1000));
+    group.bench_function("auxiliary_rtp_k10_100000_steps", |b| {
+        b.iter(|| {
+            let params = QLearning::annealed(1000);
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+            black_box(
+                learn_auxiliary(&mdp, &params, Some(&Rtp::paper()), &mut rng, &mut |_| {}).expect("valid"),
+            )
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
