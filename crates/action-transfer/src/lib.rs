@@ -29,9 +29,12 @@
 
 pub mod domain;
 pub mod error;
+pub mod experiment;
 pub mod gridworld;
 pub mod learn;
 pub mod mdp;
 pub mod problem;
+pub mod rng;
 pub mod solve;
+pub mod stats;
 pub mod transfer;

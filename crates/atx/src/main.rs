@@ -3,6 +3,7 @@
 mod commands;
 mod io;
 mod plot;
+mod progress;
 mod render;
 
 use std::process::ExitCode;
@@ -27,6 +28,10 @@ enum Command {
     Bound(commands::bound::Args),
     /// Write a task as a JSON MDP (the format every command also reads).
     Export(commands::export::Args),
+    /// Transfer an action set from auxiliary tasks (regular or RTP).
+    Transfer(commands::transfer::Args),
+    /// Learn a task with an action set; write the mean learning curve.
+    Learn(commands::learn::Args),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +40,8 @@ fn main() -> ExitCode {
         Command::Solve(args) => commands::solve::run(args),
         Command::Bound(args) => commands::bound::run(args),
         Command::Export(args) => commands::export::run(args),
+        Command::Transfer(args) => commands::transfer::run(args),
+        Command::Learn(args) => commands::learn::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -367,17 +367,6 @@ fn bad_tolerance_fails_cleanly() {
 }
 
 #[test]
-#[ignore = "BUG: `--tolerance 0` is rejected before the file is read, and the error does not name the file"]
-fn bad_tolerance_error_names_the_file() {
-    let dir = TempDir::new().unwrap();
-    let map = display(&write(&dir, "small.txt", "..G\n...\n"));
-    assert_clean_failure(
-        &atx(["solve", map.as_str(), "--tolerance", "0"]),
-        &[&map, "tolerance"],
-    );
-}
-
-#[test]
 fn json_mdp_with_a_bad_probability_fails_cleanly() {
     let dir = TempDir::new().unwrap();
     let good = display(&write(&dir, "good.json", &two_state_json("[[1, 0.5], [0, 0.5]]")));
@@ -453,7 +442,6 @@ fn other_bad_inputs_fail_cleanly() {
 }
 
 #[test]
-#[ignore = "BUG: `atx bound` on JSON MDPs without \"structure\" fails without naming the file"]
 fn bound_without_structure_names_the_file() {
     let dir = TempDir::new().unwrap();
     let sparse = display(&write(

@@ -51,8 +51,13 @@ impl QLearning {
         }
     }
 
-    /// The auxiliary-task solver: the same learner with annealed step size
-    /// and exploration (alpha 0.5 -> 0.005, epsilon 0.5 -> 0.05).
+    /// The auxiliary-task solver: tabular, with annealed step size and
+    /// exploration (alpha 0.5 -> 0.005, epsilon 0.5 -> 0.05).
+    ///
+    /// Tabular because RTP's perturbed tables learn off-policy (the agent
+    /// acts on the unperturbed `Q`), and off-policy Q-learning with tile
+    /// coding over `p` diverged here: on `aux_a`, after 100,000 episodes the
+    /// perturbed `Q+` reached 74 where no value can exceed `v_max = 10`.
     pub fn annealed(episodes: usize) -> Self {
         Self {
             alpha: Schedule::Annealed {
@@ -63,6 +68,7 @@ impl QLearning {
                 start: 0.5,
                 end: 0.05,
             },
+            coding: ActionCoding::Tabular,
             ..Self::paper(episodes)
         }
     }
@@ -175,14 +181,28 @@ impl QTable {
     }
 
     /// The same update refreshing only the cached max (for tables that are
-    /// never acted on, like RTP's perturbed ones).
+    /// never acted on, like RTP's perturbed ones). The row is rescanned only
+    /// when an entry that held the max decreased and nothing overtook it.
     #[inline]
     pub fn update_value(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
         let k = self.actions.len();
         let row = &mut self.q[s * k..(s + 1) * k];
         let step = alpha * (target - row[local]);
-        self.kernel.apply(row, local, step);
-        self.best[s] = max_f32(row);
+        let old_best = self.best[s];
+        let (neighbours, weights) = self.kernel.row(local);
+        let mut held_best = false;
+        let mut new_max = f32::NEG_INFINITY;
+        for (&b, &w) in neighbours.iter().zip(weights) {
+            let x = &mut row[b as usize];
+            held_best |= *x == old_best;
+            *x += step * w;
+            new_max = new_max.max(*x);
+        }
+        if new_max >= old_best {
+            self.best[s] = new_max;
+        } else if held_best {
+            self.best[s] = max_f32(row);
+        }
     }
 
     /// Sets the cached max of `s` (for states whose row is not learned, like

@@ -47,7 +47,7 @@ pub struct MdpDocument {
     pub grid: Option<GridDoc>,
     /// `transitions[s][a]` = list of `[next, probability]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub transitions: Option<Vec<Vec<Vec<(usize, f64)>>>>,
+    pub transitions: Option<Vec<Vec<SuccessorList>>>,
     /// `rewards[s][a]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rewards: Option<Vec<Vec<f64>>>,
@@ -55,6 +55,9 @@ pub struct MdpDocument {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub structure: Option<StructureDoc>,
 }
+
+/// `[[next, probability], ...]` for one `(s, a)`.
+pub type SuccessorList = Vec<(usize, f64)>;
 
 /// One action.
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -37,7 +37,16 @@ pub fn run(args: Args) -> Result<()> {
             args.aux.display()
         ));
     }
-    let loss = transfer_loss(&primary.mdp, &aux.mdp, options).map_err(|e| anyhow!("{e}"))?;
+    for (path, problem) in [(&args.primary, &primary), (&args.aux, &aux)] {
+        if problem.mdp.factored().is_none() {
+            return Err(anyhow!(
+                "{}: the bound needs outcome value vectors, so the MDP needs classes and outcomes (a \"structure\" section)",
+                path.display()
+            ));
+        }
+    }
+    let loss = transfer_loss(&primary.mdp, &aux.mdp, options)
+        .map_err(|e| anyhow!("{} and {}: {e}", args.primary.display(), args.aux.display()))?;
     if args.json {
         print!("{}", json_text(&loss)?);
     } else {

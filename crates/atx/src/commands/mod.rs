@@ -2,4 +2,6 @@
 
 pub mod bound;
 pub mod export;
+pub mod learn;
 pub mod solve;
+pub mod transfer;

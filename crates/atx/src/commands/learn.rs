@@ -1,0 +1,164 @@
+//! `atx learn PRIMARY`: learning curves of one action set, many runs.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use action_transfer::experiment::{MeanCurve, Runs};
+use action_transfer::learn::{ActionCoding, QLearning};
+use action_transfer::problem::Problem;
+use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer::transfer::ActionSet;
+use anyhow::{Context, Result, anyhow};
+
+use crate::io::{TaskOptions, load_problem, write_atomic};
+use crate::progress::Progress;
+
+/// `atx learn PRIMARY --actions ... -o CURVE.csv`
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The task to learn (map or JSON MDP).
+    pub primary: PathBuf,
+    /// `full`, `optimal` (the task's own optimal set: an oracle), or an
+    /// action-set file from `atx transfer`.
+    #[arg(long, default_value = "full")]
+    pub actions: String,
+    /// Episodes per run.
+    #[arg(long, default_value_t = 30_000)]
+    pub episodes: usize,
+    /// Independent runs (averaged point-wise).
+    #[arg(long, default_value_t = 100)]
+    pub runs: usize,
+    /// Master seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Episodes between exact evaluations of the greedy policy.
+    #[arg(long, default_value_t = 100)]
+    pub checkpoint_every: usize,
+    #[command(flatten)]
+    pub learner: LearnerOptions,
+    #[command(flatten)]
+    pub task: TaskOptions,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Where to write the mean curve (CSV).
+    #[arg(short, long, value_name = "CURVE.csv")]
+    pub output: PathBuf,
+}
+
+/// Learner options shared by `learn` and `figure8`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LearnerOptions {
+    /// Exploration rate.
+    #[arg(long, default_value_t = 0.1)]
+    pub epsilon: f64,
+    /// Step size.
+    #[arg(long, default_value_t = 0.1)]
+    pub alpha: f64,
+    /// Tilings over p (1 with --tile-width 0 means tabular).
+    #[arg(long, default_value_t = 8)]
+    pub tilings: usize,
+    /// Tile width in units of p (0 = tabular).
+    #[arg(long, default_value_t = 0.08)]
+    pub tile_width: f64,
+}
+
+impl LearnerOptions {
+    /// The learner these options describe.
+    pub fn learner(&self, episodes: usize) -> QLearning {
+        use action_transfer::learn::Schedule::Constant;
+        QLearning {
+            alpha: Constant(self.alpha),
+            epsilon: Constant(self.epsilon),
+            coding: if self.tile_width == 0.0 {
+                ActionCoding::Tabular
+            } else {
+                ActionCoding::TileCoded {
+                    tilings: self.tilings,
+                    tile_width: self.tile_width,
+                }
+            },
+            ..QLearning::paper(episodes)
+        }
+    }
+}
+
+/// Resolves `full`, `optimal` or a set file against a task.
+pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
+    let mdp = &problem.mdp;
+    match spec {
+        "full" => Ok(ActionSet::full(mdp.n_actions())),
+        "optimal" => {
+            let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
+            Ok(ActionSet::of_policy(mdp, &optimal.policy).with_method("optimal"))
+        }
+        path => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
+            let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| anyhow!("{path}: {e}"))?;
+            ActionSet::from_json(&doc, mdp.actions()).map_err(|e| anyhow!("{path}: {e}"))
+        }
+    }
+}
+
+/// Runs `f` on a pool of `threads` workers (all cores if `None`).
+pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+    match threads {
+        None => Ok(f()),
+        Some(0) => Err(anyhow!("--threads must be at least 1")),
+        Some(n) => Ok(rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(f)),
+    }
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if args.runs == 0 {
+        return Err(anyhow!("--runs must be at least 1"));
+    }
+    let problem = load_problem(&args.primary, &args.task)?;
+    let set = resolve_actions(&args.actions, &problem)?;
+    let params = args.learner.learner(args.episodes);
+    params.check()?;
+    let mdp = &problem.mdp;
+    let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
+        .solution
+        .average_value();
+    let label = format!("learn/{}", args.actions);
+    let runs = Runs {
+        mdp,
+        set: &set,
+        params: &params,
+        checkpoint_every: args.checkpoint_every,
+        seed: args.seed,
+        label: &label,
+    };
+    let progress = Progress::new(args.runs as u64, "learning runs");
+    let curves = with_threads(args.threads, || runs.run(0..args.runs, &|_, _| progress.inc()))??;
+    progress.finish();
+    let mean = MeanCurve::of(&curves);
+    write_atomic(&args.output, curve_csv(&mean)?.as_bytes())?;
+    let last = mean.best.last().expect("a checkpoint");
+    println!(
+        "{} runs of {} episodes with {} actions ({}): final best average value {:.4} +- {:.4} (s.e.); optimum {:.4}",
+        args.runs,
+        args.episodes,
+        set.len(),
+        args.actions,
+        last.mean,
+        last.std_error,
+        optimum
+    );
+    println!("wrote {}", args.output.display());
+    Ok(())
+}
+
+/// `episode,mean,std_error,ci95_lower,ci95_upper,raw_mean`.
+pub fn curve_csv(mean: &MeanCurve) -> Result<String> {
+    let mut out = String::from("episode,mean,std_error,ci95_lower,ci95_upper,raw_mean\n");
+    for ((e, s), raw) in mean.episodes.iter().zip(&mean.best).zip(&mean.raw_mean) {
+        writeln!(
+            out,
+            "{e},{},{},{},{},{raw}",
+            s.mean, s.std_error, s.lower, s.upper
+        )?;
+    }
+    Ok(out)
+}

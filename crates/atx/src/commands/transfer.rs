@@ -1,0 +1,191 @@
+//! `atx transfer AUX...`: the action set transferred from auxiliary tasks.
+
+use std::path::{Path, PathBuf};
+
+use action_transfer::learn::QLearning;
+use action_transfer::mdp::FiniteMdp;
+use action_transfer::rng::stream;
+use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer::transfer::{ActionSet, Rtp, ValueRange, learn_auxiliary, rtp_exact};
+use anyhow::{Context, Result, bail};
+use clap::ValueEnum;
+
+use crate::commands::solve::action_set_text;
+use crate::io::{TaskOptions, json_text, load_problem, write_atomic};
+use crate::progress::Progress;
+
+/// Transfer method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// The auxiliary task's optimal action set.
+    Regular,
+    /// Randomized task perturbation.
+    Rtp,
+}
+
+/// How the auxiliary task is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Solver {
+    /// Value iteration on the model (RTP: perturbed tasks solved exactly).
+    Exact,
+    /// Q-learning with annealing (RTP: perturbed tables learned in the same run).
+    QLearning,
+}
+
+/// `atx transfer AUX... -o SET.json`
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Auxiliary tasks (maps or JSON MDPs); several give the union of their
+    /// sets with relevances averaged.
+    #[arg(required = true)]
+    pub aux: Vec<PathBuf>,
+    /// Regular transfer or RTP.
+    #[arg(long, value_enum, default_value_t = Method::Rtp)]
+    pub method: Method,
+    /// Solve the auxiliary tasks exactly or by Q-learning.
+    #[arg(long, value_enum, default_value_t = Solver::QLearning)]
+    pub solver: Solver,
+    /// RTP: probability that a state's value is held fixed.
+    #[arg(long, default_value_t = 0.1)]
+    pub phi: f64,
+    /// RTP: number of perturbed tasks.
+    #[arg(long, default_value_t = 10)]
+    pub trials: usize,
+    /// RTP: take [v_min, v_max] from the model's rewards or from observed rewards.
+    #[arg(long, value_enum, default_value_t = RangeArg::Model)]
+    pub value_range: RangeArg,
+    /// Q-learning episodes per auxiliary task (annealed alpha 0.5->0.005, epsilon 0.5->0.05).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub episodes: usize,
+    /// Master seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub task: TaskOptions,
+    /// Where to write the action set (JSON).
+    #[arg(short, long, value_name = "SET.json")]
+    pub output: PathBuf,
+}
+
+/// `--value-range` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RangeArg {
+    /// From the model's reward table.
+    Model,
+    /// From the rewards observed while learning (q-learning only).
+    Observed,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let rtp = Rtp {
+        phi: args.phi,
+        trials: args.trials,
+        value_range: match args.value_range {
+            RangeArg::Model => ValueRange::Model,
+            RangeArg::Observed => ValueRange::Observed,
+        },
+    };
+    rtp.check()?;
+    let learner = QLearning::annealed(args.episodes);
+    learner.check()?;
+    let mut sets = Vec::new();
+    let mut reference: Option<FiniteMdp> = None;
+    for path in &args.aux {
+        let problem = load_problem(path, &args.task)?;
+        if let Some(first) = &reference
+            && first.actions() != problem.mdp.actions()
+        {
+            bail!("{} does not share the first task's action set", path.display());
+        }
+        let set = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
+        reference.get_or_insert(problem.mdp);
+        sets.push(set);
+    }
+    let mdp = reference.expect("at least one auxiliary task");
+    let mut set = if sets.len() == 1 {
+        sets.pop().expect("one set")
+    } else {
+        let mut union = ActionSet::average(&sets, mdp.n_actions());
+        union.provenance = sets[0].provenance.clone();
+        union
+    };
+    let sources: Vec<String> = args.aux.iter().map(|p| p.display().to_string()).collect();
+    set.provenance.insert("sources".into(), sources.into());
+    set.provenance
+        .insert("solver".into(), serde_json::to_value(args.solver)?);
+    if args.solver == Solver::QLearning {
+        set.provenance.insert("episodes".into(), args.episodes.into());
+        set.provenance.insert("seed".into(), args.seed.into());
+    }
+    write_atomic(&args.output, json_text(&set.to_json(mdp.actions()))?.as_bytes())?;
+    print!("{}", summary(&mdp, &set));
+    println!("wrote {}", args.output.display());
+    Ok(())
+}
+
+/// The stream label of an auxiliary task: its file stem, so that results do
+/// not depend on how the path is spelled.
+pub fn task_label(path: &Path) -> String {
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
+}
+
+fn transfer_one(
+    mdp: &FiniteMdp,
+    path: &Path,
+    args: &Args,
+    rtp: &Rtp,
+    learner: &QLearning,
+) -> Result<ActionSet> {
+    let label = task_label(path);
+    let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
+    let options = SolveOptions::default();
+    let context = || format!("{}", path.display());
+    Ok(match (args.solver, args.method) {
+        (Solver::Exact, Method::Regular) => {
+            let optimal = OptimalSolution::solve(mdp, Restriction::default(), options);
+            ActionSet::of_policy(mdp, &optimal.policy).with_method("regular")
+        }
+        (Solver::Exact, Method::Rtp) => rtp_exact(mdp, rtp, options, &mut rng).with_context(context)?,
+        (Solver::QLearning, method) => {
+            let progress = Progress::new(learner.episodes as u64, &format!("learning {label}"));
+            let result = learn_auxiliary(
+                mdp,
+                learner,
+                (method == Method::Rtp).then_some(rtp),
+                &mut rng,
+                &mut |e| progress.set(e as u64),
+            )
+            .with_context(context)?;
+            progress.finish();
+            match method {
+                Method::Regular => result.regular,
+                Method::Rtp => result.rtp.expect("RTP ran"),
+            }
+        }
+    })
+}
+
+/// Size, directions and p range of a set, then the set by direction.
+pub fn summary(mdp: &FiniteMdp, set: &ActionSet) -> String {
+    let space = mdp.actions();
+    let params: Vec<f64> = set.actions().iter().filter_map(|&a| space.get(a).param).collect();
+    let mut groups: Vec<&str> = set.actions().iter().map(|&a| space.group_name(a)).collect();
+    groups.dedup();
+    let range = match (
+        params.iter().copied().reduce(f64::min),
+        params.iter().copied().reduce(f64::max),
+    ) {
+        (Some(lo), Some(hi)) => format!(", p from {lo:.2} to {hi:.2}"),
+        _ => String::new(),
+    };
+    format!(
+        "{} actions, directions {}{range}\n{}",
+        set.len(),
+        groups.join(" "),
+        action_set_text(mdp, set, "action set")
+    )
+}

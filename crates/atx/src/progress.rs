@@ -1,0 +1,37 @@
+//! Progress bars on stderr, hidden when stderr is not a terminal.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// A progress bar for one phase of work.
+pub struct Progress {
+    bar: ProgressBar,
+}
+
+impl Progress {
+    /// A bar of `total` steps labelled `message`.
+    pub fn new(total: u64, message: &str) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
+                .expect("a valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(message.to_string());
+        Self { bar }
+    }
+
+    /// Sets the position.
+    pub fn set(&self, position: u64) {
+        self.bar.set_position(position);
+    }
+
+    /// Advances by one.
+    pub fn inc(&self) {
+        self.bar.inc(1);
+    }
+
+    /// Completes the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
