@@ -221,6 +221,19 @@ pub struct AuxiliaryResult {
     pub rtp: Option<ActionSet>,
     /// The learned greedy policy.
     pub policy: Vec<usize>,
+    /// RTP's perturbed tasks as learned: one per trial.
+    pub perturbed: Vec<PerturbedTask>,
+}
+
+/// One of RTP's perturbed tasks after learning.
+#[derive(Debug, Clone)]
+pub struct PerturbedTask {
+    /// Per state, the fixed value if the state is in `F` (with
+    /// [`ValueRange::Observed`], as of the end of the run).
+    pub fixed: Vec<Option<f64>>,
+    /// The learned `Q+` (rows of states in `F` are never updated; their
+    /// cached max holds the fixed value).
+    pub table: QTable,
 }
 
 /// Solves an auxiliary task by Q-learning over the full action set (the
@@ -277,10 +290,21 @@ pub fn learn_auxiliary(
             .collect();
         combine(mdp, &regular, trials, r, "q-learning")
     });
+    let (lo, hi) = hook.value_range;
+    let perturbed = hook
+        .tables
+        .into_iter()
+        .zip(hook.perturbations)
+        .map(|(table, p)| PerturbedTask {
+            fixed: p.fixed_u.iter().map(|u| u.map(|u| lo + u * (hi - lo))).collect(),
+            table,
+        })
+        .collect();
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
         policy,
+        perturbed,
     })
 }
 
