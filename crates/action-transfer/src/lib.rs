@@ -27,6 +27,7 @@
 //! A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via
 //! Knowledge Transfer", Proc. AAAI-05.
 
+pub mod continuous;
 pub mod domain;
 pub mod error;
 pub mod experiment;
