@@ -1,6 +1,7 @@
 //! `atx`: the command-line face of the `action-transfer` library.
 
 mod commands;
+mod figure8;
 mod io;
 mod plot;
 mod progress;
@@ -32,6 +33,10 @@ enum Command {
     Transfer(commands::transfer::Args),
     /// Learn a task with an action set; write the mean learning curve.
     Learn(commands::learn::Args),
+    /// Reproduce the paper's Figure 8 (the main job).
+    Figure8(figure8::Args),
+    /// Combine the shards of a Figure 8 experiment.
+    Merge(commands::merge::Args),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +47,8 @@ fn main() -> ExitCode {
         Command::Export(args) => commands::export::run(args),
         Command::Transfer(args) => commands::transfer::run(args),
         Command::Learn(args) => commands::learn::run(args),
+        Command::Figure8(args) => figure8::run(args),
+        Command::Merge(args) => commands::merge::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -41,7 +41,6 @@ pub struct PolicyMap<'a> {
 }
 
 /// One learning curve: mean with a 95% band.
-#[allow(dead_code, reason = "used by `atx figure8`, which is wired up separately")]
 pub struct Curve {
     /// Legend name; its first letter (or the word "random") picks the colour.
     pub name: String,
@@ -56,7 +55,6 @@ pub struct Curve {
 }
 
 /// One panel: a title, the optimal average value (drawn as a horizontal line), curves.
-#[allow(dead_code, reason = "used by `atx figure8`, which is wired up separately")]
 pub struct Panel {
     /// Caption above the panel.
     pub title: String,
@@ -832,7 +830,6 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
 }
 
 /// Draws the panels in a grid of two columns (four panels -> 2 x 2).
-#[allow(dead_code, reason = "used by `atx figure8`, which is wired up separately")]
 pub fn write_panels(panels: &[Panel], path: &Path, format: ImageFormat) -> Result<()> {
     let draw = || -> Result<()> {
         register_fonts()?;

@@ -1,6 +1,6 @@
 //! Progress bars on stderr, hidden when stderr is not a terminal.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// A progress bar for one phase of work.
 pub struct Progress {
@@ -18,6 +18,19 @@ impl Progress {
         );
         bar.set_message(message.to_string());
         Self { bar }
+    }
+
+    /// A bar shown with others in `group`.
+    pub fn in_group(group: &MultiProgress, total: u64, message: &str) -> Self {
+        let progress = Self::new(total, message);
+        Self {
+            bar: group.add(progress.bar),
+        }
+    }
+
+    /// Advances by `n`.
+    pub fn add(&self, n: u64) {
+        self.bar.inc(n);
     }
 
     /// Sets the position.

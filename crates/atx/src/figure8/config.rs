@@ -1,0 +1,257 @@
+//! The Figure 8 experiment's configuration: a TOML file whose every key can
+//! be overridden from the command line.
+
+use std::path::{Path, PathBuf};
+
+use action_transfer::learn::{ActionCoding, QLearning, Schedule};
+use action_transfer::transfer::{Rtp, ValueRange};
+use anyhow::{Context, Result, anyhow, bail};
+use serde::{Deserialize, Serialize};
+
+use crate::commands::transfer::Solver;
+
+/// Everything that determines the experiment's results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Master seed: every run's random stream derives from it.
+    pub seed: u64,
+    /// Runs per curve.
+    pub runs: usize,
+    /// Episodes per primary run.
+    pub episodes: usize,
+    /// Episodes between exact evaluations of the greedy policy.
+    pub checkpoint_every: usize,
+    /// Significance level of the pairwise Welch tests.
+    pub significance: f64,
+    /// Also learn with random subsets of the RTP set's size.
+    pub random_subset: bool,
+    /// The primary map (relative to the config file).
+    pub primary: String,
+    /// The auxiliary maps (relative to the config file).
+    pub auxiliary: Vec<String>,
+    /// The primary-task learner.
+    pub learner: LearnerConfig,
+    /// How the auxiliary tasks are solved.
+    pub auxiliary_solver: AuxiliaryConfig,
+    /// RTP's parameters.
+    pub rtp: RtpConfig,
+}
+
+/// Primary-task Q-learning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerConfig {
+    /// Exploration rate.
+    pub epsilon: f64,
+    /// Step size.
+    pub alpha: f64,
+    /// Optimistic initial Q.
+    pub initial_q: f64,
+    /// Steps per episode.
+    pub steps_per_episode: usize,
+    /// Tilings over p (with `tile_width = 0`: tabular).
+    pub tilings: usize,
+    /// Tile width in units of p.
+    pub tile_width: f64,
+}
+
+/// Auxiliary-task solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AuxiliaryConfig {
+    /// `q-learning` (the paper's) or `exact`.
+    pub solver: Solver,
+    /// Q-learning episodes.
+    pub episodes: usize,
+    /// Step size at the first and last episode (geometric in between).
+    pub alpha: [f64; 2],
+    /// Exploration rate at the first and last episode.
+    pub epsilon: [f64; 2],
+}
+
+/// RTP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RtpConfig {
+    /// Probability that a state is held at a random value.
+    pub phi: f64,
+    /// Perturbed tasks.
+    pub trials: usize,
+    /// `model` or `observed`.
+    pub value_range: ValueRange,
+}
+
+/// The default configuration, shipped as `experiments/figure8.toml`.
+pub const DEFAULT_CONFIG: &str = include_str!("../../../../experiments/figure8.toml");
+
+/// `--quick`: a first look in seconds.
+pub const QUICK: &[(&str, &str)] = &[
+    ("runs", "10"),
+    ("episodes", "5000"),
+    ("auxiliary_solver.episodes", "50000"),
+];
+
+impl Config {
+    /// Parses TOML, applies `key=value` overrides (dotted keys, TOML
+    /// values), and validates. Unknown keys are errors.
+    pub fn parse(text: &str, overrides: &[(String, String)], source: &str) -> Result<Self> {
+        let mut table: toml::Table = text.parse().map_err(|e| anyhow!("{source}: {e}"))?;
+        for (key, value) in overrides {
+            set_key(&mut table, key, value).with_context(|| format!("override {key}={value}"))?;
+        }
+        let config: Config = table
+            .try_into()
+            .map_err(|e: toml::de::Error| anyhow!("{source}: {}", e.message()))?;
+        config.check().map_err(|e| anyhow!("{source}: {e}"))?;
+        Ok(config)
+    }
+
+    /// The config as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config serialises")
+    }
+
+    fn check(&self) -> Result<()> {
+        if self.runs == 0 {
+            bail!("runs must be at least 1");
+        }
+        if self.episodes == 0 || self.checkpoint_every == 0 {
+            bail!("episodes and checkpoint_every must be at least 1");
+        }
+        if !(self.significance > 0.0 && self.significance < 1.0) {
+            bail!("significance must be in (0, 1), found {}", self.significance);
+        }
+        if self.auxiliary.is_empty() {
+            bail!("auxiliary must list at least one map");
+        }
+        let mut stems: Vec<String> = self.auxiliary.iter().map(|p| stem(p)).collect();
+        stems.sort();
+        if stems.windows(2).any(|w| w[0] == w[1]) {
+            bail!("auxiliary maps must have distinct file names");
+        }
+        self.primary_learner().check()?;
+        self.auxiliary_learner().check()?;
+        self.rtp().check()?;
+        if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
+            bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
+        }
+        Ok(())
+    }
+
+    /// The primary learner.
+    pub fn primary_learner(&self) -> QLearning {
+        let l = &self.learner;
+        QLearning {
+            episodes: self.episodes,
+            steps_per_episode: l.steps_per_episode,
+            alpha: Schedule::Constant(l.alpha),
+            epsilon: Schedule::Constant(l.epsilon),
+            initial_q: l.initial_q,
+            coding: if l.tile_width == 0.0 {
+                ActionCoding::Tabular
+            } else {
+                ActionCoding::TileCoded {
+                    tilings: l.tilings,
+                    tile_width: l.tile_width,
+                }
+            },
+        }
+    }
+
+    /// The auxiliary learner (tabular; see `QLearning::annealed`).
+    pub fn auxiliary_learner(&self) -> QLearning {
+        let a = &self.auxiliary_solver;
+        QLearning {
+            alpha: Schedule::Annealed {
+                start: a.alpha[0],
+                end: a.alpha[1],
+            },
+            epsilon: Schedule::Annealed {
+                start: a.epsilon[0],
+                end: a.epsilon[1],
+            },
+            steps_per_episode: self.learner.steps_per_episode,
+            initial_q: self.learner.initial_q,
+            ..QLearning::annealed(a.episodes)
+        }
+    }
+
+    /// RTP's parameters.
+    pub fn rtp(&self) -> Rtp {
+        Rtp {
+            phi: self.rtp.phi,
+            trials: self.rtp.trials,
+            value_range: self.rtp.value_range,
+        }
+    }
+
+    /// Map paths resolved against `base` (the config file's folder).
+    pub fn map_paths(&self, base: &Path) -> (PathBuf, Vec<PathBuf>) {
+        (
+            base.join(&self.primary),
+            self.auxiliary.iter().map(|p| base.join(p)).collect(),
+        )
+    }
+}
+
+/// A map's name in results: its file stem (`aux_a`).
+pub fn stem(path: &str) -> String {
+    Path::new(path)
+        .file_stem()
+        .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// Sets `a.b.c = value` in a TOML table; the key must already exist (so a
+/// typo is an error, not a silently ignored setting).
+fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
+    let parsed: toml::Value = match format!("x = {value}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("x").expect("the key just parsed"),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let mut parts = key.split('.').peekable();
+    let mut current = table;
+    while let Some(part) = parts.next() {
+        if parts.peek().is_none() {
+            if !current.contains_key(part) {
+                bail!("unknown key {key:?}");
+            }
+            current.insert(part.to_string(), parsed);
+            return Ok(());
+        }
+        current = current
+            .get_mut(part)
+            .and_then(toml::Value::as_table_mut)
+            .ok_or_else(|| anyhow!("unknown key {key:?}"))?;
+    }
+    bail!("empty key")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_config_is_the_papers() {
+        let c = Config::parse(DEFAULT_CONFIG, &[], "default").unwrap();
+        assert_eq!((c.runs, c.rtp.phi, c.rtp.trials), (100, 0.1, 10));
+        assert_eq!(
+            (c.learner.epsilon, c.learner.alpha, c.learner.initial_q),
+            (0.1, 0.1, 10.0)
+        );
+        assert_eq!(c.auxiliary_solver.episodes, 1_000_000);
+        assert_eq!(c.auxiliary.len(), 4);
+    }
+
+    #[test]
+    fn overrides_apply_and_unknown_keys_fail() {
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        let c = Config::parse(DEFAULT_CONFIG, &o("rtp.phi", "0.3"), "default").unwrap();
+        assert_eq!(c.rtp.phi, 0.3);
+        assert!(Config::parse(DEFAULT_CONFIG, &o("rtp.psi", "0.3"), "default").is_err());
+        assert!(Config::parse(DEFAULT_CONFIG, &o("rtp.phi", "1.5"), "default").is_err());
+        assert!(Config::parse(DEFAULT_CONFIG, &o("runs", "0"), "default").is_err());
+        let extra = format!("{DEFAULT_CONFIG}\nbogus = 1\n");
+        assert!(Config::parse(&extra, &[], "default").is_err());
+    }
+}

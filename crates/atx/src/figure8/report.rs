@@ -1,0 +1,402 @@
+//! Aggregation of a complete experiment: mean curves, the plot, REPORT.md.
+//! Everything here is a function of the files in the results directory, so
+//! a merged set of shards reports exactly what one machine would.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use action_transfer::experiment::MeanCurve;
+use action_transfer::experiment::compare::{Relation, holds_from, relation};
+use action_transfer::mdp::FiniteMdp;
+use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer::stats::Summary;
+use anyhow::{Result, anyhow};
+use serde_json::json;
+
+use super::Experiment;
+use crate::commands::learn::curve_csv;
+use crate::io::{json_text, write_atomic};
+use crate::plot::{Curve, ImageFormat, Panel, write_panels};
+
+/// One of the paper's stated orderings: `a rel b` from episode `from`.
+struct Claim {
+    a: &'static str,
+    b: &'static str,
+    from: usize,
+}
+
+/// The paper's Figure 8 caption, by auxiliary map (all at level 0.01):
+/// map a: T < F < {R, O} from 5000; map b: F < T < {R, O} from 17000;
+/// maps c, d: F < {T, R, O} from 100.
+fn paper_claims(map: &str) -> Option<(&'static str, Vec<Claim>)> {
+    let c = |a, b, from| Claim { a, b, from };
+    Some(match map {
+        "aux_a" => (
+            "T < F < {R, O} from 5,000",
+            vec![c("T", "F", 5000), c("F", "R", 5000), c("F", "O", 5000)],
+        ),
+        "aux_b" => (
+            "F < T < {R, O} from 17,000",
+            vec![c("F", "T", 17000), c("T", "R", 17000), c("T", "O", 17000)],
+        ),
+        "aux_c" | "aux_d" => (
+            "F < {T, R, O} from 100",
+            vec![c("F", "T", 100), c("F", "R", 100), c("F", "O", 100)],
+        ),
+        _ => return None,
+    })
+}
+
+fn legend(kind: &str) -> &'static str {
+    match kind {
+        "F" => "F (full)",
+        "O" => "O (optimal)",
+        "T" => "T (regular transfer)",
+        "R" => "R (RTP)",
+        _ => "random subset",
+    }
+}
+
+/// The curves of one panel: `(kind, id)` pairs.
+fn panel_curves(exp: &Experiment, aux: &str) -> Vec<(&'static str, String)> {
+    let mut curves = vec![("F", "F".to_string()), ("O", "O".to_string())];
+    curves.push(("T", format!("T-{aux}")));
+    curves.push(("R", format!("R-{aux}")));
+    if exp.config.random_subset {
+        curves.push(("X", format!("X-{aux}")));
+    }
+    curves
+}
+
+struct Loaded {
+    means: BTreeMap<String, MeanCurve>,
+    sizes: BTreeMap<String, usize>,
+}
+
+fn load(exp: &Experiment) -> Result<Loaded> {
+    let checkpoints = exp.checkpoints();
+    let space = exp.primary.actions();
+    let mut means = BTreeMap::new();
+    let mut sizes = BTreeMap::new();
+    for id in exp.curve_ids() {
+        let runs = (0..exp.config.runs)
+            .map(|r| {
+                exp.store
+                    .load_run(&id, r, checkpoints)?
+                    .ok_or_else(|| anyhow!("run {r} of curve {id} is missing"))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        means.insert(id.clone(), MeanCurve::of(&runs));
+        let set = exp
+            .store
+            .load_set(&id, space)?
+            .ok_or_else(|| anyhow!("set {id} is missing"))?;
+        sizes.insert(id, set.len());
+    }
+    Ok(Loaded { means, sizes })
+}
+
+/// Writes curves/*.csv, figure8.png/.svg, REPORT.md and summary.json.
+pub fn aggregate(exp: &Experiment) -> Result<()> {
+    let loaded = load(exp)?;
+    for (id, mean) in &loaded.means {
+        write_atomic(
+            &exp.store.path(&format!("curves/{id}.csv")),
+            curve_csv(mean)?.as_bytes(),
+        )?;
+    }
+    let panels: Vec<Panel> = exp
+        .auxiliary
+        .iter()
+        .map(|(aux, _)| Panel {
+            title: format!("auxiliary map {}", aux.strip_prefix("aux_").unwrap_or(aux)),
+            optimum: exp.optimum,
+            curves: panel_curves(exp, aux)
+                .into_iter()
+                .map(|(kind, id)| {
+                    let m = &loaded.means[&id];
+                    Curve {
+                        name: legend(kind).to_string(),
+                        episodes: m.episodes.iter().map(|&e| e as f64).collect(),
+                        mean: m.best.iter().map(|s| s.mean).collect(),
+                        lower: m.best.iter().map(|s| s.lower).collect(),
+                        upper: m.best.iter().map(|s| s.upper).collect(),
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    write_panels(&panels, &exp.store.path("figure8.png"), ImageFormat::Png)?;
+    write_panels(&panels, &exp.store.path("figure8.svg"), ImageFormat::Svg)?;
+    let (report, summary) = report(exp, &loaded);
+    write_atomic(&exp.store.path("REPORT.md"), report.as_bytes())?;
+    write_atomic(&exp.store.path("summary.json"), json_text(&summary)?.as_bytes())?;
+    Ok(())
+}
+
+/// One line for the terminal: the claims' verdicts.
+pub fn summary_line(exp: &Experiment) -> Result<String> {
+    let text = std::fs::read_to_string(exp.store.path("summary.json"))?;
+    let doc: serde_json::Value = serde_json::from_str(&text)?;
+    let mut parts = Vec::new();
+    for panel in doc["panels"].as_array().into_iter().flatten() {
+        let verdicts: Vec<&str> = panel["claims"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|c| c["verdict"].as_str())
+            .collect();
+        let held = verdicts.iter().filter(|v| **v == "reproduced").count();
+        parts.push(format!(
+            "{}: {held}/{} claims reproduced",
+            panel["map"].as_str().unwrap_or("?"),
+            verdicts.len()
+        ));
+    }
+    Ok(parts.join("; "))
+}
+
+fn fmt_summary(s: &Summary) -> String {
+    format!("{:.4} ± {:.4}", s.mean, s.std_error)
+}
+
+fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
+    let c = &exp.config;
+    let episodes = &loaded.means["F"].episodes;
+    let last = episodes.len() - 1;
+    let mut out = String::new();
+    let _ = writeln!(out, "# Figure 8 reproduction\n");
+    let _ = writeln!(
+        out,
+        "Computed by `atx figure8` from the runs in this directory. Primary map `{}`; {} runs per curve; \
+         {} episodes of {} steps; greedy policy evaluated exactly every {} episodes; seed {}.",
+        exp.primary_name, c.runs, c.episodes, c.learner.steps_per_episode, c.checkpoint_every, c.seed
+    );
+    let _ = writeln!(
+        out,
+        "Learner: epsilon {}, alpha {}, Q initialised to {}, {}. Auxiliary tasks solved by {}{}; \
+         RTP with phi = {}, {} trials, value range from the {}.\n",
+        c.learner.epsilon,
+        c.learner.alpha,
+        c.learner.initial_q,
+        if c.learner.tile_width == 0.0 {
+            "tabular".to_string()
+        } else {
+            format!(
+                "{} tilings of width {} over p",
+                c.learner.tilings, c.learner.tile_width
+            )
+        },
+        match c.auxiliary_solver.solver {
+            crate::commands::transfer::Solver::Exact => "value iteration".to_string(),
+            crate::commands::transfer::Solver::QLearning => "tabular Q-learning".to_string(),
+        },
+        match c.auxiliary_solver.solver {
+            crate::commands::transfer::Solver::Exact => String::new(),
+            crate::commands::transfer::Solver::QLearning => format!(
+                " ({} episodes, alpha {} -> {}, epsilon {} -> {})",
+                c.auxiliary_solver.episodes,
+                c.auxiliary_solver.alpha[0],
+                c.auxiliary_solver.alpha[1],
+                c.auxiliary_solver.epsilon[0],
+                c.auxiliary_solver.epsilon[1]
+            ),
+        },
+        c.rtp.phi,
+        c.rtp.trials,
+        match c.rtp.value_range {
+            action_transfer::transfer::ValueRange::Model => "model",
+            action_transfer::transfer::ValueRange::Observed => "observed rewards",
+        }
+    );
+    let _ = writeln!(
+        out,
+        "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the best \
+         average state value of any greedy policy seen so far, mean ± standard error over runs. Orderings use \
+         Welch's two-sided t-test at level {} at every checkpoint.\n",
+        exp.optimum, c.significance
+    );
+    out.push_str("![Figure 8](figure8.png)\n\n");
+
+    // Action-set sizes.
+    out.push_str("## Action-set sizes\n\n| auxiliary map | F | O | T (regular) | R (RTP) |");
+    if c.random_subset {
+        out.push_str(" random subset |");
+    }
+    out.push('\n');
+    out.push_str(if c.random_subset {
+        "|---|---|---|---|---|---|\n"
+    } else {
+        "|---|---|---|---|---|\n"
+    });
+    for (aux, _) in &exp.auxiliary {
+        let size = |id: String| loaded.sizes.get(&id).copied().unwrap_or(0);
+        let _ = write!(
+            out,
+            "| {aux} | {} | {} | {} | {} |",
+            size("F".into()),
+            size("O".into()),
+            size(format!("T-{aux}")),
+            size(format!("R-{aux}"))
+        );
+        if c.random_subset {
+            let _ = write!(out, " {} |", size(format!("X-{aux}")));
+        }
+        out.push('\n');
+    }
+
+    // Final values.
+    let _ = writeln!(out, "\n## Values at episode {}\n", episodes[last]);
+    out.push_str("| auxiliary map | F | O | T | R |");
+    if c.random_subset {
+        out.push_str(" random |");
+    }
+    out.push('\n');
+    out.push_str(if c.random_subset {
+        "|---|---|---|---|---|---|\n"
+    } else {
+        "|---|---|---|---|---|\n"
+    });
+    for (aux, _) in &exp.auxiliary {
+        let _ = write!(out, "| {aux} |");
+        for (_, id) in panel_curves(exp, aux) {
+            let _ = write!(out, " {} |", fmt_summary(&loaded.means[&id].best[last]));
+        }
+        out.push('\n');
+    }
+
+    // Claims.
+    let mut panels_json = Vec::new();
+    out.push_str("\n## The paper's claims\n\n");
+    out.push_str(
+        "A claim `A < B from E` is reproduced when A is significantly below B at every checkpoint from episode E \
+         to the end of the run. \"Holds from\" is the earliest checkpoint from which it holds to the end here.\n\n",
+    );
+    out.push_str("| map | paper | relation | holds from (here) | at the paper's episode | verdict |\n");
+    out.push_str("|---|---|---|---|---|---|\n");
+    for (aux, _) in &exp.auxiliary {
+        let mut claims_json = Vec::new();
+        if let Some((caption, claims)) = paper_claims(aux) {
+            for claim in claims {
+                let id = |kind: &str| {
+                    if kind == "F" || kind == "O" {
+                        kind.to_string()
+                    } else {
+                        format!("{kind}-{aux}")
+                    }
+                };
+                let (a, b) = (&loaded.means[&id(claim.a)], &loaded.means[&id(claim.b)]);
+                let relations: Vec<Relation> = (0..episodes.len())
+                    .map(|i| relation(&a.best[i], &b.best[i], c.significance).0)
+                    .collect();
+                let from_here = holds_from(&relations, Relation::Below).map(|i| episodes[i]);
+                let at = episodes.iter().position(|&e| e >= claim.from);
+                let verdict = match (at, from_here) {
+                    (None, _) => "not testable (the run is shorter)",
+                    (Some(_), Some(e)) if e <= claim.from => "reproduced",
+                    _ => "not reproduced",
+                };
+                let at_text = at.map_or("—".to_string(), |i| {
+                    let (rel, test) = relation(&a.best[i], &b.best[i], c.significance);
+                    format!(
+                        "{} {} {} ({} vs {}, p = {:.2e})",
+                        claim.a,
+                        rel.symbol(),
+                        claim.b,
+                        fmt_summary(&a.best[i]),
+                        fmt_summary(&b.best[i]),
+                        test.p_value
+                    )
+                });
+                let _ = writeln!(
+                    out,
+                    "| {aux} | {caption} | {} < {} | {} | {at_text} | {verdict} |",
+                    claim.a,
+                    claim.b,
+                    from_here.map_or("never".to_string(), |e| e.to_string()),
+                );
+                claims_json.push(json!({
+                    "relation": format!("{} < {}", claim.a, claim.b),
+                    "paper_from": claim.from,
+                    "holds_from": from_here,
+                    "verdict": verdict,
+                }));
+            }
+        }
+        panels_json.push(json!({"map": aux, "claims": claims_json}));
+    }
+
+    // Pairwise orderings.
+    out.push_str("\n## All pairwise orderings\n\n");
+    out.push_str(
+        "For each pair, the relation at the last checkpoint (`<`, `>`, or `~` for not significant), its p-value, \
+         and the earliest checkpoint from which that relation holds to the end.\n",
+    );
+    for (p, (aux, _)) in exp.auxiliary.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "\n### {aux}\n\n| pair | at the end | p | holds from |\n|---|---|---|---|"
+        );
+        let curves = panel_curves(exp, aux);
+        let mut pairs_json = Vec::new();
+        for i in 0..curves.len() {
+            for j in i + 1..curves.len() {
+                let (ka, kb) = (curves[i].0, curves[j].0);
+                let (a, b) = (&loaded.means[&curves[i].1], &loaded.means[&curves[j].1]);
+                let relations: Vec<Relation> = (0..episodes.len())
+                    .map(|k| relation(&a.best[k], &b.best[k], c.significance).0)
+                    .collect();
+                let (end, test) = relation(&a.best[last], &b.best[last], c.significance);
+                let from = holds_from(&relations, end).map(|k| episodes[k]);
+                let name = |k: &str| if k == "X" { "random" } else { k }.to_string();
+                let _ = writeln!(
+                    out,
+                    "| {} {} {} | {} vs {} | {:.2e} | {} |",
+                    name(ka),
+                    end.symbol(),
+                    name(kb),
+                    fmt_summary(&a.best[last]),
+                    fmt_summary(&b.best[last]),
+                    test.p_value,
+                    from.map_or("—".into(), |e| e.to_string())
+                );
+                pairs_json
+                    .push(json!({"a": name(ka), "b": name(kb), "end": end, "p": test.p_value, "from": from}));
+            }
+        }
+        panels_json[p]["pairs"] = pairs_json.into();
+    }
+
+    out.push_str(&fast_action_check(exp));
+    let summary = json!({
+        "optimum": exp.optimum,
+        "episodes": episodes[last],
+        "runs": c.runs,
+        "panels": panels_json,
+    });
+    (out, summary)
+}
+
+/// The paper's claim that the fastest 62% of actions (p > 0.65) are never
+/// optimal, checked on every map of the experiment.
+fn fast_action_check(exp: &Experiment) -> String {
+    let mut out = String::from(
+        "\n## The paper's claim about fast actions\n\nThe paper says optimal policies use only p <= 0.65. \
+         Exact solutions of this experiment's maps:\n\n| map | largest optimal p | decision states using p > 0.65 |\n|---|---|---|\n",
+    );
+    let maps: Vec<(&str, &FiniteMdp)> = std::iter::once((exp.primary_name.as_str(), &exp.primary))
+        .chain(exp.auxiliary.iter().map(|(n, m)| (n.as_str(), m)))
+        .collect();
+    for (name, mdp) in maps {
+        let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
+        let ps: Vec<f64> = mdp
+            .decision_states()
+            .into_iter()
+            .filter_map(|s| mdp.actions().get(optimal.policy[s]).param)
+            .collect();
+        let largest = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let fast = ps.iter().filter(|&&p| p > 0.65 + 1e-9).count();
+        let _ = writeln!(out, "| {name} | {largest:.2} | {fast} of {} |", ps.len());
+    }
+    out
+}
