@@ -15,7 +15,7 @@ pub struct TaskOptions {
     #[arg(long)]
     pub allow_unreachable: bool,
     /// Discount factor for map files (JSON MDPs carry their own).
-    #[arg(long, default_value_t = 0.95)]
+    #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
     pub gamma: f64,
 }
 

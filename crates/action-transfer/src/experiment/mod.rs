@@ -1,5 +1,7 @@
 //! Running many independent learning runs, reproducibly and in parallel.
 
+pub mod compare;
+
 use rayon::prelude::*;
 
 use crate::error::ParamError;

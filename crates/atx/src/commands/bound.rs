@@ -18,7 +18,7 @@ pub struct Args {
     #[command(flatten)]
     pub task: TaskOptions,
     /// Value-iteration tolerance.
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
     pub tolerance: f64,
     /// Print JSON instead of text.
     #[arg(long)]

@@ -50,16 +50,16 @@ pub struct Args {
 #[derive(Debug, Clone, clap::Args)]
 pub struct LearnerOptions {
     /// Exploration rate.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub epsilon: f64,
     /// Step size.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub alpha: f64,
     /// Tilings over p (1 with --tile-width 0 means tabular).
     #[arg(long, default_value_t = 8)]
     pub tilings: usize,
     /// Tile width in units of p (0 = tabular).
-    #[arg(long, default_value_t = 0.08)]
+    #[arg(long, default_value_t = 0.08, allow_negative_numbers = true)]
     pub tile_width: f64,
 }
 
@@ -121,7 +121,12 @@ pub fn run(args: Args) -> Result<()> {
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution
         .average_value();
-    let label = format!("learn/{}", args.actions);
+    // A set file's stream is named by its stem, so the same set read from
+    // another path gives the same curves.
+    let label = format!(
+        "learn/{}",
+        crate::commands::transfer::task_label(std::path::Path::new(&args.actions))
+    );
     let runs = Runs {
         mdp,
         set: &set,

@@ -23,7 +23,7 @@ pub struct Args {
     #[command(flatten)]
     pub task: TaskOptions,
     /// Stop value iteration when the largest change in a sweep is below this.
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
     pub tolerance: f64,
     /// Print JSON instead of text.
     #[arg(long)]

@@ -47,7 +47,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Solver::QLearning)]
     pub solver: Solver,
     /// RTP: probability that a state's value is held fixed.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub phi: f64,
     /// RTP: number of perturbed tasks.
     #[arg(long, default_value_t = 10)]

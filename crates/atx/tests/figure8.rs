@@ -1,0 +1,225 @@
+//! End-to-end tests of `atx figure8` and `atx merge` on a tiny configuration.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use tempfile::TempDir;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A configuration small enough for a debug build: 3 runs of 300 episodes,
+/// auxiliary tasks solved exactly, so the whole experiment takes a second.
+const TINY: &[&str] = &[
+    "--set",
+    "runs=3",
+    "--set",
+    "episodes=300",
+    "--set",
+    "checkpoint_every=100",
+    "--set",
+    "auxiliary_solver.solver=\"exact\"",
+];
+
+fn atx(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_atx"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("atx runs")
+}
+
+fn figure8(dir: &Path, extra: &[&str]) -> Output {
+    let out = dir.display().to_string();
+    let mut args = vec!["figure8", "-o", out.as_str()];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(extra);
+    atx(&args)
+}
+
+fn ok(output: &Output) {
+    assert!(
+        output.status.success(),
+        "atx failed: {}\n{}",
+        String::from_utf8_lossy(&output.stderr),
+        String::from_utf8_lossy(&output.stdout)
+    );
+}
+
+fn fails_cleanly(output: &Output, mentions: &str) {
+    assert!(!output.status.success(), "expected failure");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one error line expected, got {stderr:?}");
+    assert!(lines[0].starts_with("error:"), "{stderr}");
+    assert!(
+        lines[0].contains(mentions),
+        "{:?} does not mention {mentions:?}",
+        lines[0]
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// Every file below `dir` (relative path -> bytes).
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for entry in fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                let rel = path.strip_prefix(root).unwrap().display().to_string();
+                out.insert(rel, fs::read(&path).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// The results that must agree between ways of computing them (the
+/// pictures embed nothing run-specific either, but PNG bytes are compared
+/// too: they are a function of the curves).
+fn results(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    tree(dir)
+}
+
+#[test]
+fn a_tiny_experiment_writes_every_output() {
+    let tmp = TempDir::new().unwrap();
+    let dir = tmp.path().join("f8");
+    ok(&figure8(&dir, &[]));
+    for file in [
+        "config.toml",
+        "REPORT.md",
+        "summary.json",
+        "figure8.png",
+        "figure8.svg",
+        "curves/F.csv",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let ids = [
+        "F", "O", "T-aux_a", "R-aux_a", "X-aux_a", "T-aux_d", "R-aux_d", "X-aux_d",
+    ];
+    for id in ids {
+        assert!(dir.join(format!("sets/{id}.json")).is_file(), "set {id} missing");
+        for run in 0..3 {
+            assert!(
+                dir.join(format!("runs/{id}/{run:04}.csv")).is_file(),
+                "run {run} of {id} missing"
+            );
+        }
+    }
+    let curve = fs::read_to_string(dir.join("curves/O.csv")).unwrap();
+    let episodes: Vec<&str> = curve
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(episodes, ["0", "100", "200", "300"]);
+    let report = fs::read_to_string(dir.join("REPORT.md")).unwrap();
+    for needle in [
+        "T < F < {R, O} from 5,000",
+        "F < T < {R, O} from 17,000",
+        "| aux_c |",
+        "0.8089",
+    ] {
+        assert!(report.contains(needle), "REPORT.md lacks {needle:?}");
+    }
+    // The random subset has the RTP set's size.
+    let size = |id: &str| -> u64 {
+        let doc: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(dir.join(format!("sets/{id}.json"))).unwrap()).unwrap();
+        doc["size"].as_u64().unwrap()
+    };
+    assert_eq!(size("X-aux_b"), size("R-aux_b"));
+    assert_eq!(size("F"), 164);
+}
+
+#[test]
+fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
+    let tmp = TempDir::new().unwrap();
+    let whole = tmp.path().join("whole");
+    ok(&figure8(&whole, &["--threads", "2"]));
+    let (s0, s1) = (tmp.path().join("s0"), tmp.path().join("s1"));
+    ok(&figure8(&s0, &["--shard", "0/2", "--threads", "1"]));
+    ok(&figure8(&s1, &["--shard", "1/2", "--threads", "1"]));
+    // A shard holds only its own runs and no aggregate.
+    assert!(!s0.join("REPORT.md").exists());
+    let runs = |d: &Path| tree(d).keys().filter(|k| k.starts_with("runs/")).count();
+    assert_eq!(runs(&s0) + runs(&s1), runs(&whole));
+    assert!(runs(&s0) > 0 && runs(&s1) > 0);
+    let merged = tmp.path().join("merged");
+    let (a, b, m) = (
+        s0.display().to_string(),
+        s1.display().to_string(),
+        merged.display().to_string(),
+    );
+    ok(&atx(&["merge", a.as_str(), b.as_str(), "-o", m.as_str()]));
+    assert_eq!(results(&merged), results(&whole));
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_identical_results() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &[]));
+    // Simulate an interruption: some runs, a set and every aggregate gone.
+    let dir = tmp.path().join("resumed");
+    ok(&figure8(&dir, &[]));
+    for gone in [
+        "runs/F/0001.csv",
+        "runs/R-aux_b/0002.csv",
+        "sets/T-aux_c.json",
+        "REPORT.md",
+        "curves/F.csv",
+    ] {
+        fs::remove_file(dir.join(gone)).unwrap();
+    }
+    let d = dir.display().to_string();
+    ok(&atx(&["figure8", "--resume", d.as_str()]));
+    assert_eq!(results(&dir), results(&reference));
+}
+
+#[test]
+fn bad_input_fails_with_one_clear_error_and_overwrites_nothing() {
+    let tmp = TempDir::new().unwrap();
+    let dir = tmp.path().join("f8");
+    fails_cleanly(&figure8(&dir, &["--set", "bogus=1"]), "bogus");
+    fails_cleanly(&figure8(&dir, &["--set", "rtp.phi=1.5"]), "phi");
+    fails_cleanly(&figure8(&dir, &["--set", "runs=0"]), "runs");
+    fails_cleanly(&figure8(&dir, &["--shard", "3/2"]), "3/2");
+    assert!(!dir.exists(), "nothing is written for bad input");
+
+    let config = tmp.path().join("missing-map.toml");
+    let maps = format!("{}/maps/", repo().display());
+    let shipped = fs::read_to_string(repo().join("experiments/figure8.toml"))
+        .unwrap()
+        .replace("../maps/", &maps);
+    fs::write(
+        &config,
+        shipped.replace(&format!("{maps}aux_b.txt"), "nowhere/aux_b.txt"),
+    )
+    .unwrap();
+    let c = config.display().to_string();
+    fails_cleanly(&figure8(&dir, &["--config", c.as_str()]), "aux_b.txt");
+    let unknown = tmp.path().join("unknown.toml");
+    fs::write(&unknown, format!("{shipped}\ncolour = \"red\"\n")).unwrap();
+    let u = unknown.display().to_string();
+    fails_cleanly(&figure8(&dir, &["--config", u.as_str()]), "colour");
+    assert!(!dir.exists());
+
+    ok(&figure8(&dir, &[]));
+    let before = tree(&dir);
+    fails_cleanly(&figure8(&dir, &["--set", "seed=2"]), "another configuration");
+    assert_eq!(
+        tree(&dir),
+        before,
+        "a directory holding another config is left untouched"
+    );
+}

@@ -1,0 +1,443 @@
+//! End-to-end tests of `atx transfer` and `atx learn`: the sets they write,
+//! unions over several auxiliary tasks, reproducible curves whatever the
+//! thread count, and clean failures on bad input.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+use tempfile::TempDir;
+
+const ATX: &str = env!("CARGO_BIN_EXE_atx");
+
+fn map_path(name: &str) -> String {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn atx<I, S>(args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    Command::new(ATX)
+        .args(args)
+        .output()
+        .expect("the atx binary runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8(bytes.to_vec()).expect("UTF-8 output")
+}
+
+/// Runs a command that must succeed and returns its standard output.
+fn run_ok(args: &[&str]) -> String {
+    let out = atx(args);
+    assert!(
+        out.status.success(),
+        "atx {args:?} failed ({:?}):\n{}",
+        out.status,
+        text(&out.stderr)
+    );
+    text(&out.stdout)
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn read_json(path: &Path) -> Value {
+    let body =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&body).unwrap_or_else(|e| panic!("{} is not JSON ({e})", path.display()))
+}
+
+/// One entry of an action-set document.
+#[derive(Debug, Clone)]
+struct Entry {
+    direction: String,
+    relevance: f64,
+}
+
+/// The document's actions by label, after checking the document's shape.
+fn entries(doc: &Value) -> BTreeMap<String, Entry> {
+    let actions = doc["actions"].as_array().expect("an \"actions\" array");
+    assert_eq!(
+        doc["size"].as_u64(),
+        Some(actions.len() as u64),
+        "size disagrees with the list"
+    );
+    let mut out = BTreeMap::new();
+    for a in actions {
+        let label = a["label"].as_str().expect("a label").to_string();
+        let entry = Entry {
+            direction: a["direction"].as_str().expect("a direction").to_string(),
+            relevance: a["relevance"].as_f64().expect("a relevance"),
+        };
+        assert!(entry.relevance > 0.0, "{label} has relevance {}", entry.relevance);
+        assert!(out.insert(label.clone(), entry).is_none(), "{label} twice");
+    }
+    let total: f64 = out.values().map(|e| e.relevance).sum();
+    assert!((total - 1.0).abs() < 1e-9, "relevances sum to {total}");
+    out
+}
+
+fn directions(set: &BTreeMap<String, Entry>) -> Vec<String> {
+    let mut d: Vec<String> = set.values().map(|e| e.direction.clone()).collect();
+    d.sort();
+    d.dedup();
+    d
+}
+
+/// `atx transfer` with the exact solver; returns the set and stdout.
+fn transfer_exact(
+    dir: &TempDir,
+    name: &str,
+    aux: &[&str],
+    method: &str,
+) -> (BTreeMap<String, Entry>, String) {
+    let out = dir.path().join(name);
+    let target = display(&out);
+    let mut args = vec!["transfer"];
+    args.extend(aux);
+    args.extend(["--method", method, "--solver", "exact", "-o", &target]);
+    let stdout = run_ok(&args);
+    (entries(&read_json(&out)), stdout)
+}
+
+/// A command that must fail cleanly: a non-zero exit that is not a panic,
+/// nothing on stdout, exactly one stderr line, starting with `error: ` and
+/// mentioning every string in `mentions`.
+fn assert_clean_failure(out: &Output, mentions: &[&str]) -> String {
+    let (so, se) = (text(&out.stdout), text(&out.stderr));
+    assert!(!se.contains("panicked"), "panic:\n{se}");
+    let code = out.status.code().expect("exited, not killed by a signal");
+    assert_ne!(code, 0, "expected failure; stdout:\n{so}");
+    assert_ne!(code, 101, "exit code 101 is a panic:\n{se}");
+    assert!(so.is_empty(), "stdout must be empty on failure, found:\n{so}");
+    let lines: Vec<&str> = se.lines().collect();
+    assert_eq!(lines.len(), 1, "expected one stderr line, found:\n{se}");
+    assert!(lines[0].starts_with("error: "), "{}", lines[0]);
+    for m in mentions {
+        assert!(
+            lines[0].contains(m),
+            "error line does not mention {m:?}: {}",
+            lines[0]
+        );
+    }
+    lines[0].to_string()
+}
+
+// ------------------------------------------------------------ transfer
+
+#[test]
+fn transfer_from_the_corner_map() {
+    let dir = TempDir::new().unwrap();
+    let aux_a = map_path("aux_a.txt");
+    let (regular, stdout) = transfer_exact(&dir, "regular.json", &[&aux_a], "regular");
+    assert_eq!(directions(&regular), vec!["E", "S"], "{regular:?}");
+    assert!(
+        stdout.contains(&format!("{} actions", regular.len())),
+        "stdout does not name the size {}:\n{stdout}",
+        regular.len()
+    );
+    assert!(stdout.contains("regular.json"), "{stdout}");
+
+    let (rtp, stdout) = transfer_exact(&dir, "rtp.json", &[&aux_a], "rtp");
+    assert_eq!(directions(&rtp), vec!["E", "N", "S", "W"], "{rtp:?}");
+    assert!(stdout.contains(&format!("{} actions", rtp.len())), "{stdout}");
+    // RTP adds to the regular set; it never drops an action.
+    for label in regular.keys() {
+        assert!(rtp.contains_key(label), "RTP dropped {label}");
+    }
+}
+
+#[test]
+fn transfer_from_two_maps_averages_their_sets() {
+    let dir = TempDir::new().unwrap();
+    let (aux_a, aux_b) = (map_path("aux_a.txt"), map_path("aux_b.txt"));
+    for method in ["regular", "rtp"] {
+        let (a, _) = transfer_exact(&dir, &format!("{method}_a.json"), &[&aux_a], method);
+        let (b, _) = transfer_exact(&dir, &format!("{method}_b.json"), &[&aux_b], method);
+        let (union, _) = transfer_exact(&dir, &format!("{method}_ab.json"), &[&aux_a, &aux_b], method);
+        let mut expected: BTreeMap<&str, f64> = BTreeMap::new();
+        for set in [&a, &b] {
+            for (label, e) in set {
+                *expected.entry(label).or_insert(0.0) += e.relevance / 2.0;
+            }
+        }
+        assert_eq!(
+            union.keys().map(String::as_str).collect::<Vec<_>>(),
+            expected.keys().copied().collect::<Vec<_>>(),
+            "{method}: the union's actions"
+        );
+        for (label, e) in &union {
+            let want = expected[label.as_str()];
+            assert!(
+                (e.relevance - want).abs() < 1e-12,
+                "{method}: {label} has relevance {}, expected the mean {want}",
+                e.relevance
+            );
+        }
+        // The two maps' sets differ, so the union is a real union.
+        assert!(
+            union.len() > a.len().max(b.len()),
+            "{method}: {} {} {}",
+            a.len(),
+            b.len(),
+            union.len()
+        );
+    }
+}
+
+// --------------------------------------------------------------- learn
+
+const HEADER: &str = "episode,mean,std_error,ci95_lower,ci95_upper,raw_mean";
+
+/// Parses a curve CSV, checking its header; rows of six numbers.
+fn curve_rows(body: &str) -> Vec<[f64; 6]> {
+    let mut reader = csv::Reader::from_reader(body.as_bytes());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
+    assert_eq!(header.join(","), HEADER);
+    reader
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            assert_eq!(r.len(), 6, "{r:?}");
+            std::array::from_fn(|i| r[i].parse::<f64>().unwrap_or_else(|e| panic!("{r:?}: {e}")))
+        })
+        .collect()
+}
+
+fn learn(primary: &str, actions: &str, episodes: &str, runs: &str, threads: &str, out: &Path) -> String {
+    run_ok(&[
+        "learn",
+        primary,
+        "--actions",
+        actions,
+        "--episodes",
+        episodes,
+        "--runs",
+        runs,
+        "--checkpoint-every",
+        "50",
+        "--threads",
+        threads,
+        "-o",
+        &display(out),
+    ])
+}
+
+#[test]
+fn learn_writes_the_same_curve_with_any_thread_count() {
+    let dir = TempDir::new().unwrap();
+    let primary = map_path("primary.txt");
+    let (one, two) = (dir.path().join("one.csv"), dir.path().join("two.csv"));
+    let stdout = learn(&primary, "full", "200", "3", "1", &one);
+    learn(&primary, "full", "200", "3", "2", &two);
+    let body = std::fs::read_to_string(&one).unwrap();
+    assert_eq!(
+        body.as_bytes(),
+        std::fs::read(&two).unwrap().as_slice(),
+        "1 and 2 threads differ"
+    );
+    assert!(
+        stdout.contains("3 runs of 200 episodes with 164 actions"),
+        "{stdout}"
+    );
+
+    let rows = curve_rows(&body);
+    let episodes: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    assert_eq!(episodes, vec![0.0, 50.0, 100.0, 150.0, 200.0]);
+    // Primary map values lie in [-0.81, 0.5] / (1 - 0.95).
+    for (i, r) in rows.iter().enumerate() {
+        let [_, mean, se, lower, upper, raw] = *r;
+        assert!((-16.2..=10.0).contains(&mean), "row {i}: {r:?}");
+        assert!(se >= 0.0 && lower <= mean && mean <= upper, "row {i}: {r:?}");
+        assert!(
+            raw <= mean + 1e-12,
+            "row {i}: raw mean above the best-so-far mean: {r:?}"
+        );
+        if i > 0 {
+            assert!(mean >= rows[i - 1][1], "row {i}: the best-so-far mean decreased");
+        }
+    }
+    // Another seed gives another curve.
+    let other = dir.path().join("other.csv");
+    run_ok(&[
+        "learn",
+        &primary,
+        "--episodes",
+        "200",
+        "--runs",
+        "3",
+        "--checkpoint-every",
+        "50",
+        "--seed",
+        "2",
+        "-o",
+        &display(&other),
+    ]);
+    assert_ne!(body, std::fs::read_to_string(&other).unwrap());
+}
+
+#[test]
+fn learn_accepts_optimal_and_transferred_sets() {
+    let dir = TempDir::new().unwrap();
+    let primary = map_path("primary.txt");
+    let set_path = dir.path().join("set.json");
+    let (set, _) = transfer_exact(&dir, "set.json", &[&map_path("aux_c.txt")], "regular");
+    for (actions, size) in [(display(&set_path), set.len()), ("optimal".to_string(), 0)] {
+        let out = dir.path().join("curve.csv");
+        let stdout = learn(&primary, &actions, "100", "2", "2", &out);
+        let rows = curve_rows(&std::fs::read_to_string(&out).unwrap());
+        assert_eq!(
+            rows.iter().map(|r| r[0]).collect::<Vec<_>>(),
+            vec![0.0, 50.0, 100.0]
+        );
+        if size > 0 {
+            assert!(stdout.contains(&format!("with {size} actions")), "{stdout}");
+        }
+        assert!(stdout.contains("optimum"), "{stdout}");
+    }
+}
+
+// ----------------------------------------------------------- bad input
+
+/// A two-state JSON MDP whose actions are `stay` and `go`.
+const OTHER_TASK: &str = r#"{
+  "gamma": 0.9,
+  "actions": [{"label": "stay"}, {"label": "go"}],
+  "transitions": [[[[0, 1.0]], [[1, 1.0]]], [[[1, 1.0]], [[1, 1.0]]]],
+  "rewards": [[0.0, -1.0], [1.0, 1.0]]
+}"#;
+
+#[test]
+fn bad_input_fails_cleanly_and_writes_nothing() {
+    let dir = TempDir::new().unwrap();
+    let (aux_a, primary) = (map_path("aux_a.txt"), map_path("primary.txt"));
+    let target = dir.path().join("out.file");
+    let out = display(&target);
+    let missing = display(&dir.path().join("missing.json"));
+
+    // A set learned on another task names actions the primary lacks.
+    let other = dir.path().join("other.json");
+    std::fs::write(&other, OTHER_TASK).unwrap();
+    let foreign = dir.path().join("foreign.json");
+    run_ok(&[
+        "transfer",
+        &display(&other),
+        "--method",
+        "regular",
+        "--solver",
+        "exact",
+        "-o",
+        &display(&foreign),
+    ]);
+    let foreign = display(&foreign);
+    let made_up = dir.path().join("made_up.json");
+    std::fs::write(&made_up, r#"{"actions": [{"label": "X0.50", "relevance": 1.0}]}"#).unwrap();
+    let made_up = display(&made_up);
+
+    let transfer = |extra: &[&str]| {
+        let mut args = vec!["transfer", aux_a.as_str(), "-o", out.as_str()];
+        args.extend(extra);
+        atx(args)
+    };
+    // Small runs, so that a command that wrongly succeeds still ends soon.
+    let learn = |extra: &[&str]| {
+        let mut args = vec!["learn", primary.as_str(), "-o", out.as_str()];
+        for (flag, small) in [("--episodes", "10"), ("--runs", "1")] {
+            if !extra.contains(&flag) {
+                args.extend([flag, small]);
+            }
+        }
+        args.extend(extra);
+        atx(args)
+    };
+    let cases: Vec<(&str, Output, Vec<&str>)> = vec![
+        ("--phi 1.5", transfer(&["--phi", "1.5"]), vec!["phi", "1.5"]),
+        ("--phi=-0.1", transfer(&["--phi=-0.1"]), vec!["phi", "-0.1"]),
+        ("--trials 0", transfer(&["--trials", "0"]), vec!["trials"]),
+        (
+            "transfer --episodes 0",
+            transfer(&["--episodes", "0"]),
+            vec!["episodes"],
+        ),
+        ("--runs 0", learn(&["--runs", "0"]), vec!["runs"]),
+        (
+            "learn --episodes 0",
+            learn(&["--episodes", "0"]),
+            vec!["episodes"],
+        ),
+        (
+            "--actions missing.json",
+            learn(&["--actions", &missing]),
+            vec![&missing],
+        ),
+        (
+            "--actions foreign.json",
+            learn(&["--actions", &foreign]),
+            vec![&foreign, "\"go\""],
+        ),
+        (
+            "--actions made_up.json",
+            learn(&["--actions", &made_up]),
+            vec![&made_up, "X0.50"],
+        ),
+    ];
+    for (what, output, mentions) in &cases {
+        let line = assert_clean_failure(output, mentions);
+        assert!(!target.exists(), "{what} created {out} ({line})");
+    }
+    // Nothing else was left behind either (no temporary files).
+    let mut left: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    left.sort();
+    assert_eq!(left, vec!["foreign.json", "made_up.json", "other.json"]);
+}
+
+#[test]
+fn a_negative_phi_after_a_space_fails_without_output() {
+    // `--phi -0.1` is rejected by the argument parser rather than by the
+    // range check; it must still fail cleanly and write nothing.
+    let dir = TempDir::new().unwrap();
+    let target = dir.path().join("out.json");
+    let output = atx([
+        "transfer",
+        &map_path("aux_a.txt"),
+        "--phi",
+        "-0.1",
+        "-o",
+        &display(&target),
+    ]);
+    let (so, se) = (text(&output.stdout), text(&output.stderr));
+    let code = output.status.code().expect("exited, not killed by a signal");
+    assert!(
+        code != 0 && code != 101 && !se.contains("panicked"),
+        "{code}: {se}"
+    );
+    assert!(so.is_empty(), "{so}");
+    assert_eq!(se.lines().filter(|l| l.starts_with("error:")).count(), 1, "{se}");
+    assert!(!target.exists());
+}
+
+#[test]
+fn a_negative_phi_after_a_space_names_phi() {
+    let dir = TempDir::new().unwrap();
+    let target = dir.path().join("out.json");
+    let output = atx([
+        "transfer",
+        &map_path("aux_a.txt"),
+        "--phi",
+        "-0.1",
+        "-o",
+        &display(&target),
+    ]);
+    assert_clean_failure(&output, &["phi", "-0.1"]);
+}
