@@ -204,3 +204,18 @@ pub fn rewrite_paths(config: &Config) -> Config {
         .collect();
     stored
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::figure8::config::DEFAULT_CONFIG;
+
+    /// docs/figure8 holds a run of the shipped configuration: if the
+    /// configuration changes, the committed results must be made again.
+    #[test]
+    fn the_committed_results_come_from_the_shipped_config() {
+        let shipped = rewrite_paths(&Config::parse(DEFAULT_CONFIG, &[], "shipped").unwrap());
+        let committed = include_str!("../../../../docs/figure8/config.toml");
+        assert_eq!(committed, shipped.to_toml(), "re-run `atx figure8` and copy results/figure8 to docs/figure8");
+    }
+}
