@@ -47,6 +47,16 @@ impl Default for ActionCoding {
 }
 
 impl ActionCoding {
+    /// `tilings` tilings of width `tile_width`, or tabular when the width
+    /// is 0 (how the CLI and configs spell it).
+    pub fn from_tiles(tilings: usize, tile_width: f64) -> Self {
+        if tile_width == 0.0 {
+            ActionCoding::Tabular
+        } else {
+            ActionCoding::TileCoded { tilings, tile_width }
+        }
+    }
+
     /// Validates the parameters.
     pub fn check(&self) -> Result<(), ParamError> {
         if let ActionCoding::TileCoded { tilings, tile_width } = *self {

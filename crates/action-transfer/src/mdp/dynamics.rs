@@ -226,17 +226,22 @@ impl FactoredDynamics {
 
     /// The row of [`max_backup`](Self::max_backup) before the max.
     pub(crate) fn backup_row(&self, s: usize, v: &[f64], gamma: f64, scale: &[f64], out: &mut [f64]) {
-        let c = self.class_of(s);
         for (a, q) in out.iter_mut().enumerate() {
-            let expected: f64 = self
-                .outcome_probabilities(c, a)
-                .iter()
-                .zip(self.successors(s))
-                .filter(|&(_, next)| next != s)
-                .map(|(p, next)| p * v[next])
-                .sum();
-            *q = scale[a] * (self.reward(c, a) + gamma * expected);
+            *q = self.backup(s, a, v, gamma, scale[a]);
         }
+    }
+
+    /// `scale * (r(c, a) + gamma * sum_{o: eta(s, o) != s} t(c, a, o) v(eta(s, o)))`.
+    pub(crate) fn backup(&self, s: usize, a: usize, v: &[f64], gamma: f64, scale: f64) -> f64 {
+        let c = self.class_of(s);
+        let expected: f64 = self
+            .outcome_probabilities(c, a)
+            .iter()
+            .zip(self.successors(s))
+            .filter(|&(_, next)| next != s)
+            .map(|(p, next)| p * v[next])
+            .sum();
+        scale * (self.reward(c, a) + gamma * expected)
     }
 
     fn q_row_slow(&self, s: usize, v: &[f64], gamma: f64, out: &mut [f64]) {

@@ -95,17 +95,7 @@ impl<'a> Backup<'a> {
     pub(crate) fn action(&self, s: usize, a: usize, v: &[f64]) -> f64 {
         let gamma = self.mdp.gamma();
         match self.mdp.dynamics() {
-            Dynamics::Factored(f) => {
-                let c = f.class_of(s);
-                let expected: f64 = f
-                    .outcome_probabilities(c, a)
-                    .iter()
-                    .zip(f.successors(s))
-                    .filter(|&(_, next)| next != s)
-                    .map(|(p, next)| p * v[next])
-                    .sum();
-                self.factored_scales(s)[a] * (f.reward(c, a) + gamma * expected)
-            }
+            Dynamics::Factored(f) => f.backup(s, a, v, gamma, self.factored_scales(s)[a]),
             Dynamics::Sparse(sp) => sp.backup(s, a, v, gamma, self.scales[s * self.mdp.n_actions() + a]),
         }
     }

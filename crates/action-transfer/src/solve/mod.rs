@@ -114,17 +114,29 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
     }
     let backup = Backup::new(mdp);
     let mut scratch = vec![0.0; mdp.n_actions()];
+    sweep(values, options, |s, values| {
+        let held = restriction.fixed.is_some_and(|f| f[s].is_some());
+        (!held).then(|| backup.max(s, values, restriction.actions, &mut scratch))
+    })
+}
+
+/// Gauss-Seidel sweeps: `update(s, values)` gives the new value of `s` (or
+/// `None` to leave it), until the largest change in a sweep is below the
+/// tolerance.
+fn sweep(
+    mut values: Vec<f64>,
+    options: SolveOptions,
+    mut update: impl FnMut(usize, &[f64]) -> Option<f64>,
+) -> Solution {
     let mut sweeps = 0;
     let mut residual = f64::INFINITY;
     while sweeps < options.max_sweeps && residual >= options.tolerance {
         residual = 0.0;
-        for s in 0..n {
-            if restriction.fixed.is_some_and(|f| f[s].is_some()) {
-                continue;
+        for s in 0..values.len() {
+            if let Some(v) = update(s, &values) {
+                residual = residual.max((v - values[s]).abs());
+                values[s] = v;
             }
-            let best = backup.max(s, &values, restriction.actions, &mut scratch);
-            residual = residual.max((best - values[s]).abs());
-            values[s] = best;
         }
         sweeps += 1;
     }
@@ -145,26 +157,11 @@ pub fn evaluate_policy(
     initial: Option<&[f64]>,
     options: SolveOptions,
 ) -> Solution {
-    let n = mdp.n_states();
-    let mut values = initial.map_or_else(|| vec![0.0; n], <[f64]>::to_vec);
+    let values = initial.map_or_else(|| vec![0.0; mdp.n_states()], <[f64]>::to_vec);
     let backup = Backup::new(mdp);
-    let mut sweeps = 0;
-    let mut residual = f64::INFINITY;
-    while sweeps < options.max_sweeps && residual >= options.tolerance {
-        residual = 0.0;
-        for s in 0..n {
-            let v = backup.action(s, policy[s], &values);
-            residual = residual.max((v - values[s]).abs());
-            values[s] = v;
-        }
-        sweeps += 1;
-    }
-    Solution {
-        values,
-        sweeps,
-        converged: residual < options.tolerance,
-        residual,
-    }
+    sweep(values, options, |s, values| {
+        Some(backup.action(s, policy[s], values))
+    })
 }
 
 /// Default tolerance of the tie rule: actions whose `Q` is within this of

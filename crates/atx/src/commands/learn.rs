@@ -70,14 +70,7 @@ impl LearnerOptions {
         QLearning {
             alpha: Constant(self.alpha),
             epsilon: Constant(self.epsilon),
-            coding: if self.tile_width == 0.0 {
-                ActionCoding::Tabular
-            } else {
-                ActionCoding::TileCoded {
-                    tilings: self.tilings,
-                    tile_width: self.tile_width,
-                }
-            },
+            coding: ActionCoding::from_tiles(self.tilings, self.tile_width),
             ..QLearning::paper(episodes)
         }
     }

@@ -148,14 +148,7 @@ impl Config {
             alpha: Schedule::Constant(l.alpha),
             epsilon: Schedule::Constant(l.epsilon),
             initial_q: l.initial_q,
-            coding: if l.tile_width == 0.0 {
-                ActionCoding::Tabular
-            } else {
-                ActionCoding::TileCoded {
-                    tilings: l.tilings,
-                    tile_width: l.tile_width,
-                }
-            },
+            coding: ActionCoding::from_tiles(l.tilings, l.tile_width),
         }
     }
 

@@ -216,6 +216,10 @@ mod tests {
     fn the_committed_results_come_from_the_shipped_config() {
         let shipped = rewrite_paths(&Config::parse(DEFAULT_CONFIG, &[], "shipped").unwrap());
         let committed = include_str!("../../../../docs/figure8/config.toml");
-        assert_eq!(committed, shipped.to_toml(), "re-run `atx figure8` and copy results/figure8 to docs/figure8");
+        assert_eq!(
+            committed,
+            shipped.to_toml(),
+            "re-run `atx figure8` and copy results/figure8 to docs/figure8"
+        );
     }
 }

@@ -1,0 +1,204 @@
+//! Evaluation without a model: Monte Carlo rollouts of a policy from a fixed
+//! lattice of start points, and the lattice itself (the discretization over
+//! which relevance is computed).
+//!
+//! **Estimator.** From each start point `x_i` (`N` of them), `R` rollouts of
+//! the policy, each cut at `horizon` steps, give discounted returns `G_ij`.
+//! The estimate of the average value is `mean_i mean_j G_ij`; its standard
+//! error, with the lattice fixed, is `sqrt(sum_i s_i^2 / R) / N` (`s_i^2` the
+//! sample variance of start `i`'s returns), so only the rollouts' noise
+//! counts, not the spread of values over the lattice.
+//!
+//! **Truncation bias.** Cutting a return after `H` steps changes it by at
+//! most `gamma^H max |V|`: for `H = 200`, `0.95^200 * 16.2 = 5.7e-4`.
+//!
+//! **Common random numbers.** Rollout `j` from start `i` draws from
+//! `stream(seed, "continuous/monte-carlo", i R + j)`, which depends on
+//! neither the policy nor anything else, and the environments here draw a
+//! fixed number of values per step; so at every step of every rollout two
+//! compared policies face the same randomness, and the difference of their
+//! estimates is far less noisy than either.
+//!
+//! # References
+//! A. A. Sherstov and P. Stone, AAAI-05: relevance "over a suitable
+//! discretization of the state space" and the performance measure (the
+//! average state value of the learner's greedy policy, computed externally).
+
+use serde::{Deserialize, Serialize};
+
+use super::env::Environment;
+use super::world::ContinuousGridWorld;
+use crate::error::ParamError;
+use crate::rng::stream;
+
+/// A lattice of points in every empty cell: `per_cell x per_cell` points at
+/// the centres of the cell's sub-squares. `per_cell = 1` (the default) gives
+/// the cell centres, which makes relevance and average values directly
+/// comparable with the discrete task's (one point per state).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Discretization {
+    /// Points per cell side (at least 1).
+    pub per_cell: usize,
+}
+
+impl Default for Discretization {
+    fn default() -> Self {
+        Self { per_cell: 1 }
+    }
+}
+
+impl Discretization {
+    /// Validates `per_cell >= 1`.
+    pub fn check(&self) -> Result<(), ParamError> {
+        if self.per_cell == 0 {
+            return Err(ParamError::new("per_cell", "must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// The points, cell by cell in reading order, row-major within a cell.
+    ///
+    /// ```
+    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions, Discretization};
+    /// use action_transfer::gridworld::Map;
+    /// let world = ContinuousGridWorld::new(&Map::parse(".#\n.G\n", false).unwrap(),
+    ///     ContinuousOptions::default()).unwrap();
+    /// assert_eq!(Discretization::default().points(&world), vec![[0.5, 0.5], [0.5, 1.5]]);
+    /// assert_eq!(Discretization { per_cell: 2 }.points(&world).len(), 8);
+    /// ```
+    pub fn points(&self, world: &ContinuousGridWorld) -> Vec<[f64; 2]> {
+        let m = self.per_cell.max(1);
+        let mut points = Vec::with_capacity(world.empty_cells().len() * m * m);
+        for &(row, col) in world.empty_cells() {
+            for i in 0..m {
+                for j in 0..m {
+                    let offset = |k: usize| (k as f64 + 0.5) / m as f64;
+                    points.push([col as f64 + offset(j), row as f64 + offset(i)]);
+                }
+            }
+        }
+        points
+    }
+}
+
+/// Options of the Monte Carlo evaluator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonteCarlo {
+    /// Rollouts per start point (at least 2, for the standard error). 8 by
+    /// default.
+    pub rollouts: usize,
+    /// Steps per rollout before the return is cut. 200 by default (bias
+    /// below 1e-3, see the module docs).
+    pub horizon: usize,
+    /// Seed of the evaluator's streams (independent of any learner's).
+    pub seed: u64,
+}
+
+impl Default for MonteCarlo {
+    fn default() -> Self {
+        Self {
+            rollouts: 8,
+            horizon: 200,
+            seed: 0x5eed_e7a1,
+        }
+    }
+}
+
+impl MonteCarlo {
+    /// Validates `rollouts >= 2` and `horizon >= 1`.
+    pub fn check(&self) -> Result<(), ParamError> {
+        if self.rollouts < 2 {
+            return Err(ParamError::new("rollouts", "must be at least 2"));
+        }
+        if self.horizon == 0 {
+            return Err(ParamError::new("horizon", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// A Monte Carlo estimate of a policy's average value over the start points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ValueEstimate {
+    /// `mean_i mean_j G_ij`.
+    pub mean: f64,
+    /// `sqrt(sum_i s_i^2 / R) / N`.
+    pub std_error: f64,
+    /// `N`.
+    pub starts: usize,
+    /// `R`.
+    pub rollouts: usize,
+}
+
+/// Estimates the average value of `policy` (observation -> global action)
+/// over `starts` by rollouts on `env` (see the module docs). Panics if
+/// `starts` is empty or `options` are invalid (check them first).
+pub fn monte_carlo_value<E: Environment>(
+    env: &mut E,
+    starts: &[E::Observation],
+    mut policy: impl FnMut(&E::Observation) -> usize,
+    options: &MonteCarlo,
+) -> ValueEstimate {
+    options.check().expect("valid Monte Carlo options");
+    assert!(!starts.is_empty(), "Monte Carlo needs start points");
+    let gamma = env.discount();
+    let r = options.rollouts;
+    let (mut total, mut variance) = (0.0, 0.0);
+    for (i, &start) in starts.iter().enumerate() {
+        let (mut sum, mut sum_sq) = (0.0, 0.0);
+        for j in 0..r {
+            let mut rng = stream(options.seed, "continuous/monte-carlo", (i * r + j) as u64);
+            let mut observation = env.reset_to(start);
+            let (mut ret, mut discount) = (0.0, 1.0);
+            for _ in 0..options.horizon {
+                let step = env.step(policy(&observation), &mut rng);
+                ret += discount * step.reward;
+                discount *= gamma;
+                if step.terminated || step.truncated {
+                    break;
+                }
+                observation = step.observation;
+            }
+            sum += ret;
+            sum_sq += ret * ret;
+        }
+        let mean = sum / r as f64;
+        total += mean;
+        variance += ((sum_sq - r as f64 * mean * mean) / (r - 1) as f64).max(0.0);
+    }
+    let n = starts.len() as f64;
+    ValueEstimate {
+        mean: total / n,
+        std_error: (variance / r as f64).sqrt() / n,
+        starts: starts.len(),
+        rollouts: r,
+    }
+}
+
+/// What a learning curve is evaluated with: the start lattice and the
+/// Monte Carlo options.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// Start points of the rollouts.
+    pub starts: Vec<[f64; 2]>,
+    /// Rollouts, horizon and seed.
+    pub monte_carlo: MonteCarlo,
+}
+
+impl Evaluation {
+    /// Rollouts from the points of `discretization` in `world`.
+    pub fn lattice(
+        world: &ContinuousGridWorld,
+        discretization: &Discretization,
+        monte_carlo: MonteCarlo,
+    ) -> Result<Self, ParamError> {
+        discretization.check()?;
+        monte_carlo.check()?;
+        Ok(Self {
+            starts: discretization.points(world),
+            monte_carlo,
+        })
+    }
+}
