@@ -36,7 +36,10 @@ pub fn load_problem(path: &Path, options: &TaskOptions) -> Result<Problem> {
 }
 
 /// Writes `contents` to `path` atomically: a temporary file in the same
-/// folder, then a rename, so a reader never sees a half-written file.
+/// folder, then a rename, so neither a reader nor an interrupted or killed
+/// process ever leaves a half-written file at `path`. (No fsync: results are
+/// safe against interruption, not power loss; a run file damaged by one is
+/// recomputed on resume.)
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -46,7 +49,6 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let mut tmp =
         tempfile::NamedTempFile::new_in(dir).with_context(|| format!("cannot write in {}", dir.display()))?;
     tmp.write_all(contents)
-        .and_then(|_| tmp.as_file().sync_all())
         .with_context(|| format!("cannot write {}", path.display()))?;
     tmp.persist(path)
         .with_context(|| format!("cannot write {}", path.display()))?;

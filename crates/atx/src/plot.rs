@@ -60,6 +60,8 @@ pub struct Panel {
     pub title: String,
     /// The optimal average state value, drawn as a dashed line.
     pub optimum: f64,
+    /// The dashed line's legend entry (e.g. "optimal").
+    pub optimum_label: String,
     /// The learning curves.
     pub curves: Vec<Curve>,
 }
@@ -786,7 +788,7 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
             dashed,
         ))
         .map_err(de)?
-        .label("optimal")
+        .label(panel.optimum_label.as_str())
         .legend(move |(x, y)| {
             EmptyElement::at((x, y))
                 + PathElement::new(vec![(0, 0), (8, 0)], dashed)
@@ -803,7 +805,7 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
     }
 
     // Where the legend hides least.
-    let mut text_w = text_size("optimal", LEGEND_FONT)?.0;
+    let mut text_w = text_size(&panel.optimum_label, LEGEND_FONT)?.0;
     for c in &panel.curves {
         text_w = text_w.max(text_size(&c.name, LEGEND_FONT)?.0);
     }
@@ -891,6 +893,7 @@ mod tests {
             .map(|i| Panel {
                 title: format!("Panel {i}"),
                 optimum: 1.2,
+                optimum_label: "optimal".into(),
                 curves: vec![
                     curve("F (full)", 200, 1.5),
                     curve("O (optimal)", 200, 2.1),
@@ -1051,6 +1054,7 @@ mod tests {
         let empty = Panel {
             title: "empty".into(),
             optimum: 1.0,
+            optimum_label: "optimal".into(),
             curves: vec![],
         };
         assert!(write_panels(&[empty], &path, ImageFormat::Svg).is_err());
@@ -1059,6 +1063,7 @@ mod tests {
         let ragged = Panel {
             title: "ragged".into(),
             optimum: 1.0,
+            optimum_label: "optimal".into(),
             curves: vec![ragged],
         };
         let err = write_panels(&[ragged], &path, ImageFormat::Png).unwrap_err();
@@ -1219,6 +1224,7 @@ mod tests {
             four.push(Panel {
                 title: title.to_string(),
                 optimum: 1.4,
+                optimum_label: "optimal".into(),
                 curves: vec![
                     mk("F (full)", 0.0006, 1.9, 0.08),
                     mk("O (optimal)", 0.004, 2.0, 0.05),

@@ -223,3 +223,62 @@ fn bad_input_fails_with_one_clear_error_and_overwrites_nothing() {
         "a directory holding another config is left untouched"
     );
 }
+
+#[test]
+fn the_continuous_experiment_writes_the_same_outputs() {
+    let tmp = TempDir::new().unwrap();
+    let dir = tmp.path().join("cont");
+    let d = dir.display().to_string();
+    let tiny = [
+        "figure8",
+        "--continuous",
+        "-o",
+        d.as_str(),
+        "--set",
+        "runs=2",
+        "--set",
+        "episodes=200",
+        "--set",
+        "checkpoint_every=100",
+        "--set",
+        "auxiliary_solver.episodes=300",
+        "--set",
+        "continuous.own_episodes=300",
+        "--set",
+        "continuous.rollouts=2",
+        "--set",
+        "continuous.horizon=60",
+    ];
+    ok(&atx(&tiny));
+    for file in [
+        "REPORT.md",
+        "figure8.png",
+        "curves/R-aux_a.csv",
+        "sets/O.json",
+        "runs/X-aux_d/0001.csv",
+    ] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let report = fs::read_to_string(dir.join("REPORT.md")).unwrap();
+    assert!(report.contains("Continuous states"), "{report}");
+    assert!(report.contains("T < F < {R, O} from 5,000"));
+    // Same seed, same results: a second run into a fresh directory agrees.
+    let again = tmp.path().join("again");
+    let a = again.display().to_string();
+    let mut second = tiny;
+    second[3] = a.as_str();
+    ok(&atx(&second));
+    assert_eq!(tree(&again), tree(&dir));
+    // A model-based auxiliary solver is refused: there is no model.
+    let bad = tmp.path().join("bad");
+    let b = bad.display().to_string();
+    let out = atx(&[
+        "figure8",
+        "--continuous",
+        "-o",
+        b.as_str(),
+        "--set",
+        "auxiliary_solver.solver=\"exact\"",
+    ]);
+    fails_cleanly(&out, "no model");
+}

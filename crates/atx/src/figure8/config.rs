@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use action_transfer::continuous::{ContinuousLearning, ContinuousOptions, StateTiling};
 use action_transfer::learn::{ActionCoding, QLearning, Schedule};
 use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Context, Result, anyhow, bail};
@@ -36,8 +37,32 @@ pub struct Config {
     pub auxiliary_solver: AuxiliaryConfig,
     /// RTP's parameters.
     pub rtp: RtpConfig,
+    /// Present for the continuous-state version of the experiment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continuous: Option<ContinuousConfig>,
 }
 
+/// The continuous-state grid world and its learners (SPEC section 7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContinuousConfig {
+    /// Half-width of the uniform noise on a move's length, in cells.
+    pub noise: f64,
+    /// Tilings over (x, y) of the primary learner.
+    pub state_tilings: usize,
+    /// Their tile width, in cells.
+    pub state_tile_width: f64,
+    /// Episodes of the long run on the primary that estimates O.
+    pub own_episodes: usize,
+    /// Points per cell side of the lattice for relevance and evaluation.
+    pub points_per_cell: usize,
+    /// Monte Carlo rollouts per start point.
+    pub rollouts: usize,
+    /// Rollout horizon.
+    pub horizon: usize,
+    /// RTP regions per cell side (1 = whole cells).
+    pub regions_per_cell: usize,
+}
 /// Primary-task Q-learning.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -85,12 +110,19 @@ pub struct RtpConfig {
 /// The default configuration, shipped as `experiments/figure8.toml`.
 pub const DEFAULT_CONFIG: &str = include_str!("../../../../experiments/figure8.toml");
 
+/// The continuous-state configuration, shipped as
+/// `experiments/figure8-continuous.toml`.
+pub const CONTINUOUS_CONFIG: &str = include_str!("../../../../experiments/figure8-continuous.toml");
+
 /// `--quick`: a first look in seconds.
 pub const QUICK: &[(&str, &str)] = &[
     ("runs", "10"),
     ("episodes", "5000"),
     ("auxiliary_solver.episodes", "50000"),
 ];
+
+/// `--quick --continuous` adds this.
+pub const QUICK_CONTINUOUS: &[(&str, &str)] = &[("continuous.own_episodes", "50000"), ("runs", "5")];
 
 impl Config {
     /// Parses TOML, applies `key=value` overrides (dotted keys, TOML
@@ -133,6 +165,21 @@ impl Config {
         self.primary_learner().check()?;
         self.auxiliary_learner().check()?;
         self.rtp().check()?;
+        if self.continuous.is_some() && self.auxiliary_solver.solver == Solver::Exact {
+            bail!("the continuous experiment has no model: auxiliary_solver.solver must be \"q-learning\"");
+        }
+        if let Some(c) = &self.continuous {
+            self.continuous_world(c)
+                .check()
+                .map_err(|e| anyhow!("continuous: {e}"))?;
+            if c.own_episodes == 0 || c.points_per_cell == 0 || c.rollouts == 0 || c.horizon == 0 {
+                bail!("continuous: own_episodes, points_per_cell, rollouts and horizon must be at least 1");
+            }
+            if c.regions_per_cell == 0 {
+                bail!("continuous: regions_per_cell must be at least 1");
+            }
+            self.continuous_primary_learner(c).check()?;
+        }
         if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
             bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
         }
@@ -167,6 +214,38 @@ impl Config {
             steps_per_episode: self.learner.steps_per_episode,
             initial_q: self.learner.initial_q,
             ..QLearning::annealed(a.episodes)
+        }
+    }
+
+    /// The continuous world's options.
+    pub fn continuous_world(&self, c: &ContinuousConfig) -> ContinuousOptions {
+        ContinuousOptions {
+            noise: c.noise,
+            ..ContinuousOptions::default()
+        }
+    }
+
+    /// The continuous primary learner: the discrete learner crossed with
+    /// tile coding over (x, y).
+    pub fn continuous_primary_learner(&self, c: &ContinuousConfig) -> ContinuousLearning {
+        ContinuousLearning {
+            q: self.primary_learner(),
+            tiling: StateTiling {
+                tilings: c.state_tilings,
+                tile_width: c.state_tile_width,
+            },
+        }
+    }
+
+    /// The continuous auxiliary learner: one tiling of whole cells, tabular
+    /// over p (see `ContinuousLearning::annealed`), annealed as configured.
+    pub fn continuous_auxiliary_learner(&self, episodes: usize) -> ContinuousLearning {
+        ContinuousLearning {
+            q: QLearning {
+                episodes,
+                ..self.auxiliary_learner()
+            },
+            ..ContinuousLearning::annealed(episodes)
         }
     }
 

@@ -8,10 +8,13 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use action_transfer::continuous::{
+    self, ContinuousGridWorld, Discretization, Evaluation, MonteCarlo, RegionRtp,
+};
 use action_transfer::experiment::Runs;
-use action_transfer::learn::QLearning;
-use action_transfer::mdp::FiniteMdp;
-use action_transfer::problem::Problem;
+use action_transfer::gridworld::Map;
+use action_transfer::learn::LearningCurve;
+use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::rng::stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::{ActionSet, learn_auxiliary, rtp_exact};
@@ -23,7 +26,7 @@ use crate::commands::learn::with_threads;
 use crate::commands::transfer::Solver;
 use crate::io::{TaskOptions, load_problem};
 use crate::progress::Progress;
-use config::{Config, DEFAULT_CONFIG, QUICK, stem};
+use config::{CONTINUOUS_CONFIG, Config, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
 use store::{Store, rewrite_paths};
 
 /// `atx figure8`
@@ -32,9 +35,12 @@ pub struct Args {
     /// The experiment's configuration (default: experiments/figure8.toml as shipped).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Results directory.
-    #[arg(short, long, value_name = "DIR", default_value = "results/figure8")]
-    pub output: PathBuf,
+    /// Results directory (default results/figure8, or results/figure8-continuous).
+    #[arg(short, long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// The continuous-state version (default config experiments/figure8-continuous.toml).
+    #[arg(long, conflicts_with = "resume")]
+    pub continuous: bool,
     /// Continue the experiment in DIR with the configuration stored there.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set"])]
     pub resume: Option<PathBuf>,
@@ -95,21 +101,46 @@ pub struct Experiment {
     pub config: Config,
     /// The results directory.
     pub store: Store,
-    /// The primary task.
-    pub primary: FiniteMdp,
     /// The primary map's name.
     pub primary_name: String,
-    /// The auxiliary tasks with their names.
-    pub auxiliary: Vec<(String, FiniteMdp)>,
-    /// The primary's exact optimal average value.
+    /// The auxiliary maps' names.
+    pub aux_names: Vec<String>,
+    /// The tasks.
+    pub tasks: Tasks,
+    /// The shared action space.
+    pub space: ActionSpace,
+    /// The line at the top of the plot: the primary's exact optimal average
+    /// value (continuous: the discrete task's, over the empty cells).
     pub optimum: f64,
+}
+
+/// The tasks of a discrete or a continuous experiment.
+pub enum Tasks {
+    /// Grid-world MDPs.
+    Discrete {
+        /// The primary task.
+        primary: FiniteMdp,
+        /// The auxiliary tasks, in `aux_names` order.
+        auxiliary: Vec<FiniteMdp>,
+    },
+    /// Continuous-state grid worlds.
+    Continuous {
+        /// The primary task.
+        primary: ContinuousGridWorld,
+        /// The auxiliary tasks, in `aux_names` order.
+        auxiliary: Vec<ContinuousGridWorld>,
+        /// Points for relevance.
+        discretization: Discretization,
+        /// Monte Carlo evaluation of greedy policies.
+        evaluation: Evaluation,
+    },
 }
 
 impl Experiment {
     /// Ids of every curve, in job order.
     pub fn curve_ids(&self) -> Vec<String> {
         let mut ids = vec!["F".to_string(), "O".to_string()];
-        for (name, _) in &self.auxiliary {
+        for name in &self.aux_names {
             ids.push(format!("T-{name}"));
             ids.push(format!("R-{name}"));
             if self.config.random_subset {
@@ -117,6 +148,14 @@ impl Experiment {
             }
         }
         ids
+    }
+
+    /// Start points of the continuous evaluation (0 for discrete).
+    pub fn evaluation_points(&self) -> usize {
+        match &self.tasks {
+            Tasks::Discrete { .. } => 0,
+            Tasks::Continuous { evaluation, .. } => evaluation.starts.len(),
+        }
     }
 
     /// Number of checkpoints in a run.
@@ -160,20 +199,27 @@ fn start(args: &Args) -> Result<Experiment> {
                 .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
         ),
         None => {
-            let shipped = Path::new("experiments/figure8.toml");
-            if !shipped.exists() {
-                bail!("no experiments/figure8.toml here: run from the repository root or pass --config FILE");
+            let (name, text) = if args.continuous {
+                ("experiments/figure8-continuous.toml", CONTINUOUS_CONFIG)
+            } else {
+                ("experiments/figure8.toml", DEFAULT_CONFIG)
+            };
+            if !Path::new(name).exists() {
+                bail!("no {name} here: run from the repository root or pass --config FILE");
             }
-            (
-                DEFAULT_CONFIG.to_string(),
-                shipped.display().to_string(),
-                PathBuf::from("experiments"),
-            )
+            (text.to_string(), name.to_string(), PathBuf::from("experiments"))
         }
     };
     let mut overrides: Vec<(String, String)> = Vec::new();
     if args.quick {
         overrides.extend(QUICK.iter().map(|&(k, v)| (k.to_string(), v.to_string())));
+        if args.continuous {
+            overrides.extend(
+                QUICK_CONTINUOUS
+                    .iter()
+                    .map(|&(k, v)| (k.to_string(), v.to_string())),
+            );
+        }
     }
     for item in &args.set {
         let (k, v) = item
@@ -182,6 +228,9 @@ fn start(args: &Args) -> Result<Experiment> {
         overrides.push((k.trim().to_string(), v.trim().to_string()));
     }
     let config = Config::parse(&text, &overrides, &source)?;
+    if args.continuous && config.continuous.is_none() {
+        bail!("{source}: --continuous needs a [continuous] section");
+    }
     let (primary_path, aux_paths) = config.map_paths(&base);
     let mut maps = Vec::new();
     for path in std::iter::once(&primary_path).chain(&aux_paths) {
@@ -190,10 +239,17 @@ fn start(args: &Args) -> Result<Experiment> {
         maps.push((format!("{}.txt", stem(&path.display().to_string())), contents));
     }
     // Load (and so validate) every map before anything is written.
-    let tasks = load_tasks(&primary_path, &aux_paths)?;
     let stored = rewrite_paths(&config);
-    let store = Store::open(&args.output, &stored, &maps)?;
-    Ok(assemble(stored, store, tasks))
+    let loaded = load(&config, &primary_path, &aux_paths)?;
+    let output = args.output.clone().unwrap_or_else(|| {
+        PathBuf::from(if config.continuous.is_some() {
+            "results/figure8-continuous"
+        } else {
+            "results/figure8"
+        })
+    });
+    let store = Store::open(&output, &stored, &maps)?;
+    Ok(Experiment::new(stored, store, loaded))
 }
 
 /// The experiment stored in `dir`.
@@ -204,53 +260,121 @@ pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
 fn resume(dir: &Path) -> Result<Experiment> {
     let (store, config) = Store::existing(dir)?;
     let (primary_path, aux_paths) = config.map_paths(dir);
-    let tasks = load_tasks(&primary_path, &aux_paths)?;
-    Ok(assemble(config, store, tasks))
+    let loaded = load(&config, &primary_path, &aux_paths)?;
+    Ok(Experiment::new(config, store, loaded))
 }
 
-type Tasks = (FiniteMdp, Vec<(String, FiniteMdp)>);
+/// What [`load`] reads from the maps.
+struct Loaded {
+    tasks: Tasks,
+    space: ActionSpace,
+    aux_names: Vec<String>,
+    optimum: f64,
+}
 
-fn load_tasks(primary: &Path, auxiliary: &[PathBuf]) -> Result<Tasks> {
+impl Experiment {
+    fn new(config: Config, store: Store, loaded: Loaded) -> Self {
+        Self {
+            primary_name: stem(&config.primary),
+            config,
+            store,
+            aux_names: loaded.aux_names,
+            tasks: loaded.tasks,
+            space: loaded.space,
+            optimum: loaded.optimum,
+        }
+    }
+}
+
+/// Loads and checks the maps.
+fn load(config: &Config, primary: &Path, auxiliary: &[PathBuf]) -> Result<Loaded> {
     let options = TaskOptions {
         allow_unreachable: false,
         gamma: 0.95,
     };
-    let load = |p: &Path| -> Result<Problem> { load_problem(p, &options) };
-    let primary_task = load(primary)?.mdp;
-    let mut aux = Vec::new();
+    let primary_mdp = load_problem(primary, &options)?.mdp;
+    let mut aux_mdps = Vec::new();
     for path in auxiliary {
-        let mdp = load(path)?.mdp;
-        if mdp.actions() != primary_task.actions() {
+        let mdp = load_problem(path, &options)?.mdp;
+        if mdp.actions() != primary_mdp.actions() {
             bail!("{} does not share the primary task's action set", path.display());
         }
-        aux.push((stem(&path.display().to_string()), mdp));
+        aux_mdps.push(mdp);
     }
-    Ok((primary_task, aux))
-}
-
-fn assemble(config: Config, store: Store, (primary, auxiliary): Tasks) -> Experiment {
-    let optimum = OptimalSolution::solve(&primary, Restriction::default(), SolveOptions::default())
-        .solution
-        .average_value();
-    Experiment {
-        primary_name: stem(&config.primary),
-        config,
-        store,
-        primary,
-        auxiliary,
+    let optimal = OptimalSolution::solve(&primary_mdp, Restriction::default(), SolveOptions::default());
+    let space = primary_mdp.actions().clone();
+    let aux_names = auxiliary.iter().map(|p| stem(&p.display().to_string())).collect();
+    let (tasks, optimum) = match &config.continuous {
+        None => {
+            let optimum = optimal.solution.average_value();
+            (
+                Tasks::Discrete {
+                    primary: primary_mdp,
+                    auxiliary: aux_mdps,
+                },
+                optimum,
+            )
+        }
+        Some(c) => {
+            let world = |path: &Path| -> Result<ContinuousGridWorld> {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?;
+                let map = Map::parse(&text, false).map_err(|e| anyhow!("{}:{e}", path.display()))?;
+                ContinuousGridWorld::new(&map, config.continuous_world(c))
+                    .map_err(|e| anyhow!("{}: {e}", path.display()))
+            };
+            let primary_world = world(primary)?;
+            let auxiliary = auxiliary.iter().map(|p| world(p)).collect::<Result<Vec<_>>>()?;
+            let discretization = Discretization {
+                per_cell: c.points_per_cell,
+            };
+            let evaluation = Evaluation::lattice(
+                &primary_world,
+                &discretization,
+                MonteCarlo {
+                    rollouts: c.rollouts,
+                    horizon: c.horizon,
+                    seed: config.seed,
+                },
+            )?;
+            // The continuous task's episodes end on capture, so its values
+            // are over the empty cells: compare with the discrete optimum
+            // over the same cells.
+            let empty = primary_mdp.decision_states();
+            let optimum = empty.iter().map(|&s| optimal.values()[s]).sum::<f64>() / empty.len() as f64;
+            (
+                Tasks::Continuous {
+                    primary: primary_world,
+                    auxiliary,
+                    discretization,
+                    evaluation,
+                },
+                optimum,
+            )
+        }
+    };
+    Ok(Loaded {
+        tasks,
+        space,
+        aux_names,
         optimum,
-    }
+    })
 }
 
 /// Runs everything this process owns that is not on disk yet. Returns
 /// whether every run of every curve is now on disk.
 fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
-    let space = exp.primary.actions();
-    let full = ActionSet::full(exp.primary.n_actions());
-    let optimal = OptimalSolution::solve(&exp.primary, Restriction::default(), SolveOptions::default());
-    let own = ActionSet::of_policy(&exp.primary, &optimal.policy).with_method("optimal");
+    let space = &exp.space;
+    let full = ActionSet::full(space.len());
     exp.store.save_set("F", &full, space)?;
-    exp.store.save_set("O", &own, space)?;
+    let own = match exp.store.load_set("O", space)? {
+        Some(set) => set,
+        None => {
+            let set = own_set(exp)?;
+            exp.store.save_set("O", &set, space)?;
+            set
+        }
+    };
     let base = vec![
         CurveSpec {
             id: "F".into(),
@@ -274,31 +398,44 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
     Ok(base_done? && rest_done)
 }
 
+/// O: the primary's own optimal set (continuous: learned in a long run).
+fn own_set(exp: &Experiment) -> Result<ActionSet> {
+    Ok(match &exp.tasks {
+        Tasks::Discrete { primary, .. } => {
+            let optimal = OptimalSolution::solve(primary, Restriction::default(), SolveOptions::default());
+            ActionSet::of_policy(primary, &optimal.policy).with_method("optimal")
+        }
+        Tasks::Continuous {
+            primary,
+            discretization,
+            ..
+        } => {
+            let c = exp.config.continuous.as_ref().expect("a continuous config");
+            let params = exp.config.continuous_auxiliary_learner(c.own_episodes);
+            let mut rng = stream(exp.config.seed, &format!("own/{}", exp.primary_name), 0);
+            continuous::own_action_set(primary, &params, discretization, &mut rng)?
+        }
+    })
+}
+
 /// The transferred sets of every auxiliary task, from disk when present.
 fn auxiliary_sets(exp: &Experiment, bars: &MultiProgress) -> Result<Vec<CurveSpec>> {
-    let space = exp.primary.actions();
-    let pending: Vec<&(String, FiniteMdp)> = exp
-        .auxiliary
-        .iter()
-        .filter(|(name, _)| {
+    let space = &exp.space;
+    let pending: Vec<usize> = (0..exp.aux_names.len())
+        .filter(|&i| {
+            let name = &exp.aux_names[i];
             let ids = [format!("T-{name}"), format!("R-{name}")];
             !ids.iter()
                 .all(|id| exp.store.path(&format!("sets/{id}.json")).exists())
         })
         .collect();
-    let aux_params = exp.config.auxiliary_learner();
+    let episodes = exp.config.auxiliary_solver.episodes;
     let learning = exp.config.auxiliary_solver.solver == Solver::QLearning;
-    let bar = (learning && !pending.is_empty()).then(|| {
-        Progress::in_group(
-            bars,
-            (pending.len() * aux_params.episodes) as u64,
-            "auxiliary tasks",
-        )
-    });
+    let bar = (learning && !pending.is_empty())
+        .then(|| Progress::in_group(bars, (pending.len() * episodes) as u64, "auxiliary tasks"));
     let errors = Mutex::new(Vec::new());
-    pending.par_iter().for_each(|(name, mdp)| {
-        let result = solve_auxiliary(exp, name, mdp, &aux_params, bar.as_ref());
-        if let Err(e) = result {
+    pending.par_iter().for_each(|&i| {
+        if let Err(e) = solve_auxiliary(exp, i, bar.as_ref()) {
             errors.lock().expect("no poisoning").push(e);
         }
     });
@@ -309,7 +446,7 @@ fn auxiliary_sets(exp: &Experiment, bars: &MultiProgress) -> Result<Vec<CurveSpe
         return Err(e);
     }
     let mut specs = Vec::new();
-    for (name, _) in &exp.auxiliary {
+    for name in &exp.aux_names {
         for kind in ["T", "R"] {
             let id = format!("{kind}-{name}");
             let set = exp
@@ -322,7 +459,7 @@ fn auxiliary_sets(exp: &Experiment, bars: &MultiProgress) -> Result<Vec<CurveSpe
             let id = format!("X-{name}");
             let size = specs.last().expect("the RTP set").set.len();
             let mut rng = stream(exp.config.seed, &format!("random-subset/{name}"), 0);
-            let set = ActionSet::random_subset(exp.primary.n_actions(), size, &mut rng)?;
+            let set = ActionSet::random_subset(space.len(), size, &mut rng)?;
             exp.store.save_set(&id, &set, space)?;
             specs.push(CurveSpec { id, set });
         }
@@ -330,40 +467,88 @@ fn auxiliary_sets(exp: &Experiment, bars: &MultiProgress) -> Result<Vec<CurveSpe
     Ok(specs)
 }
 
-fn solve_auxiliary(
-    exp: &Experiment,
-    name: &str,
-    mdp: &FiniteMdp,
-    params: &QLearning,
-    bar: Option<&Progress>,
-) -> Result<()> {
-    let space = exp.primary.actions();
+/// Regular and RTP transfer from auxiliary task `i`, written to the store.
+fn solve_auxiliary(exp: &Experiment, i: usize, bar: Option<&Progress>) -> Result<()> {
+    let name = &exp.aux_names[i];
     let rtp = exp.config.rtp();
     let mut rng = stream(exp.config.seed, &format!("aux/{name}"), 0);
-    let (regular, rtp_set) = match exp.config.auxiliary_solver.solver {
-        Solver::Exact => {
-            let options = SolveOptions::default();
-            let optimal = OptimalSolution::solve(mdp, Restriction::default(), options);
-            let regular = ActionSet::of_policy(mdp, &optimal.policy).with_method("regular");
-            (regular, rtp_exact(mdp, &rtp, options, &mut rng)?)
+    let mut last = 0;
+    let mut progress = |e: usize| {
+        if let Some(bar) = bar {
+            bar.add((e - last) as u64);
         }
-        Solver::QLearning => {
-            let mut last = 0;
-            let result = learn_auxiliary(mdp, params, Some(&rtp), &mut rng, &mut |e| {
-                if let Some(bar) = bar {
-                    bar.add((e - last) as u64);
-                }
-                last = e;
-            })?;
+        last = e;
+    };
+    let (regular, rtp_set) = match (&exp.tasks, exp.config.auxiliary_solver.solver) {
+        (Tasks::Discrete { auxiliary, .. }, Solver::Exact) => {
+            let options = SolveOptions::default();
+            let optimal = OptimalSolution::solve(&auxiliary[i], Restriction::default(), options);
+            let regular = ActionSet::of_policy(&auxiliary[i], &optimal.policy).with_method("regular");
+            (regular, rtp_exact(&auxiliary[i], &rtp, options, &mut rng)?)
+        }
+        (Tasks::Discrete { auxiliary, .. }, Solver::QLearning) => {
+            let params = exp.config.auxiliary_learner();
+            let result = learn_auxiliary(&auxiliary[i], &params, Some(&rtp), &mut rng, &mut progress)?;
+            (result.regular, result.rtp.expect("RTP ran"))
+        }
+        (
+            Tasks::Continuous {
+                auxiliary,
+                discretization,
+                ..
+            },
+            _,
+        ) => {
+            let c = exp.config.continuous.as_ref().expect("a continuous config");
+            let params = exp
+                .config
+                .continuous_auxiliary_learner(exp.config.auxiliary_solver.episodes);
+            let regions = RegionRtp {
+                rtp,
+                regions_per_cell: c.regions_per_cell,
+                ..RegionRtp::paper()
+            };
+            let result = continuous::learn_auxiliary(
+                &auxiliary[i],
+                &params,
+                Some(&regions),
+                discretization,
+                &mut rng,
+                &mut progress,
+            )?;
             (result.regular, result.rtp.expect("RTP ran"))
         }
     };
     let source = serde_json::Value::from(format!("{name}.txt"));
     for (kind, mut set) in [("T", regular), ("R", rtp_set)] {
         set.provenance.insert("source".into(), source.clone());
-        exp.store.save_set(&format!("{kind}-{name}"), &set, space)?;
+        exp.store.save_set(&format!("{kind}-{name}"), &set, &exp.space)?;
     }
     Ok(())
+}
+
+/// One primary run of `set`, from the stream `(seed, label, run)`.
+fn primary_run(exp: &Experiment, set: &ActionSet, label: &str, run: usize) -> Result<LearningCurve> {
+    let every = exp.config.checkpoint_every;
+    Ok(match &exp.tasks {
+        Tasks::Discrete { primary, .. } => Runs {
+            mdp: primary,
+            set,
+            params: &exp.config.primary_learner(),
+            checkpoint_every: every,
+            seed: exp.config.seed,
+            label,
+        }
+        .one(run)?,
+        Tasks::Continuous {
+            primary, evaluation, ..
+        } => {
+            let c = exp.config.continuous.as_ref().expect("a continuous config");
+            let params = exp.config.continuous_primary_learner(c);
+            let mut rng = stream(exp.config.seed, label, run as u64);
+            continuous::learning_curve(primary, set, &params, every, evaluation, &mut rng)?
+        }
+    })
 }
 
 /// Runs the pending runs of `curves` owned by `shard`; job numbers start at
@@ -379,7 +564,6 @@ fn run_curves(
 ) -> Result<bool> {
     let runs = exp.config.runs;
     let checkpoints = exp.checkpoints();
-    let params = exp.config.primary_learner();
     let mut pending = Vec::new();
     let mut missing_elsewhere = false;
     for (c, curve) in curves.iter().enumerate() {
@@ -398,16 +582,7 @@ fn run_curves(
     let bar = Progress::in_group(bars, pending.len() as u64, title);
     let result: Result<()> = pending.par_iter().try_for_each(|&(c, run)| {
         let curve = &curves[c];
-        let label = format!("primary/{}", curve.id);
-        let runner = Runs {
-            mdp: &exp.primary,
-            set: &curve.set,
-            params: &params,
-            checkpoint_every: exp.config.checkpoint_every,
-            seed: exp.config.seed,
-            label: &label,
-        };
-        let learned = runner.one(run)?;
+        let learned = primary_run(exp, &curve.set, &format!("primary/{}", curve.id), run)?;
         exp.store.save_run(&curve.id, run, &learned)?;
         bar.inc();
         Ok(())

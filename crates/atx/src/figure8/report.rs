@@ -13,7 +13,7 @@ use action_transfer::stats::Summary;
 use anyhow::{Result, anyhow};
 use serde_json::json;
 
-use super::Experiment;
+use super::{Experiment, Tasks};
 use crate::commands::learn::curve_csv;
 use crate::io::{json_text, write_atomic};
 use crate::plot::{Curve, ImageFormat, Panel, write_panels};
@@ -75,7 +75,7 @@ struct Loaded {
 
 fn load(exp: &Experiment) -> Result<Loaded> {
     let checkpoints = exp.checkpoints();
-    let space = exp.primary.actions();
+    let space = &exp.space;
     let mut means = BTreeMap::new();
     let mut sizes = BTreeMap::new();
     for id in exp.curve_ids() {
@@ -105,12 +105,14 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
             curve_csv(mean)?.as_bytes(),
         )?;
     }
+    let continuous = exp.config.continuous.is_some();
     let panels: Vec<Panel> = exp
-        .auxiliary
+        .aux_names
         .iter()
-        .map(|(aux, _)| Panel {
+        .map(|aux| Panel {
             title: format!("auxiliary map {}", aux.strip_prefix("aux_").unwrap_or(aux)),
             optimum: exp.optimum,
+            optimum_label: if continuous { "discrete optimum" } else { "optimal" }.into(),
             curves: panel_curves(exp, aux)
                 .into_iter()
                 .map(|(kind, id)| {
@@ -165,7 +167,12 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     let episodes = &loaded.means["F"].episodes;
     let last = episodes.len() - 1;
     let mut out = String::new();
-    let _ = writeln!(out, "# Figure 8 reproduction\n");
+    let title = if c.continuous.is_some() {
+        "# Figure 8 on continuous states\n"
+    } else {
+        "# Figure 8 reproduction\n"
+    };
+    let _ = writeln!(out, "{title}");
     let _ = writeln!(
         out,
         "Computed by `atx figure8` from the runs in this directory. Primary map `{}`; {} runs per curve; \
@@ -209,13 +216,43 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
             action_transfer::transfer::ValueRange::Observed => "observed rewards",
         }
     );
-    let _ = writeln!(
-        out,
-        "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the best \
-         average state value of any greedy policy seen so far, mean ± standard error over runs. Orderings use \
-         Welch's two-sided t-test at level {} at every checkpoint.\n",
-        exp.optimum, c.significance
-    );
+    match &c.continuous {
+        None => {
+            let _ = writeln!(
+                out,
+                "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the \
+                 best average state value of any greedy policy seen so far, mean ± standard error over runs. \
+                 Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
+                exp.optimum, c.significance
+            );
+        }
+        Some(k) => {
+            let _ = writeln!(
+                out,
+                "**Continuous states.** The agent is a point (x, y); a move is one cell length with uniform noise \
+                 ±{} cells; the primary learner tile-codes (x, y) with {} tilings of width {} cells, crossed with \
+                 the tile coding over p; the auxiliary solver and the long run that estimates O ({} episodes) use \
+                 one tiling of whole cells, tabular over p. RTP's F is a set of fixed-value regions ({} per cell \
+                 side) covering a fraction phi of the free area. Greedy policies are evaluated by Monte Carlo: {} \
+                 rollouts of {} steps from each of the {} lattice points ({} per cell side), with common random \
+                 numbers across action sets. The dashed line is the discrete task's optimal average value over \
+                 the empty cells, **{:.4}** (a reference: with noise the continuous optimum differs). Curve values \
+                 are the best Monte Carlo estimate of any greedy policy seen so far, mean ± standard error over \
+                 runs. Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
+                k.noise,
+                k.state_tilings,
+                k.state_tile_width,
+                k.own_episodes,
+                k.regions_per_cell,
+                k.rollouts,
+                k.horizon,
+                exp.evaluation_points(),
+                k.points_per_cell,
+                exp.optimum,
+                c.significance
+            );
+        }
+    }
     out.push_str("![Figure 8](figure8.png)\n\n");
 
     // Action-set sizes.
@@ -229,7 +266,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     } else {
         "|---|---|---|---|---|\n"
     });
-    for (aux, _) in &exp.auxiliary {
+    for aux in &exp.aux_names {
         let size = |id: String| loaded.sizes.get(&id).copied().unwrap_or(0);
         let _ = write!(
             out,
@@ -257,7 +294,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     } else {
         "|---|---|---|---|---|\n"
     });
-    for (aux, _) in &exp.auxiliary {
+    for aux in &exp.aux_names {
         let _ = write!(out, "| {aux} |");
         for (_, id) in panel_curves(exp, aux) {
             let _ = write!(out, " {} |", fmt_summary(&loaded.means[&id].best[last]));
@@ -274,7 +311,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     );
     out.push_str("| map | paper | relation | holds from (here) | at the paper's episode | verdict |\n");
     out.push_str("|---|---|---|---|---|---|\n");
-    for (aux, _) in &exp.auxiliary {
+    for aux in &exp.aux_names {
         let mut claims_json = Vec::new();
         if let Some((caption, claims)) = paper_claims(aux) {
             for claim in claims {
@@ -332,7 +369,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
         "For each pair, the relation at the last checkpoint (`<`, `>`, or `~` for not significant), its p-value, \
          and the earliest checkpoint from which that relation holds to the end.\n",
     );
-    for (p, (aux, _)) in exp.auxiliary.iter().enumerate() {
+    for (p, aux) in exp.aux_names.iter().enumerate() {
         let _ = writeln!(
             out,
             "\n### {aux}\n\n| pair | at the end | p | holds from |\n|---|---|---|---|"
@@ -384,8 +421,11 @@ fn fast_action_check(exp: &Experiment) -> String {
         "\n## The paper's claim about fast actions\n\nThe paper says optimal policies use only p <= 0.65. \
          Exact solutions of this experiment's maps:\n\n| map | largest optimal p | decision states using p > 0.65 |\n|---|---|---|\n",
     );
-    let maps: Vec<(&str, &FiniteMdp)> = std::iter::once((exp.primary_name.as_str(), &exp.primary))
-        .chain(exp.auxiliary.iter().map(|(n, m)| (n.as_str(), m)))
+    let Tasks::Discrete { primary, auxiliary } = &exp.tasks else {
+        return String::new();
+    };
+    let maps: Vec<(&str, &FiniteMdp)> = std::iter::once((exp.primary_name.as_str(), primary))
+        .chain(exp.aux_names.iter().map(String::as_str).zip(auxiliary))
         .collect();
     for (name, mdp) in maps {
         let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
