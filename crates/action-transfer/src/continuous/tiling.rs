@@ -26,7 +26,7 @@ use multiversion::multiversion;
 
 use super::env::BoxSpace;
 use crate::error::{ParamError, check_positive};
-use crate::learn::{ActionCoding, Kernel, argmax};
+use crate::learn::{ActionCoding, Kernel, argmax, max_f32};
 use crate::mdp::ActionSpace;
 
 /// Largest number of state tilings (indices are kept in fixed arrays).
@@ -212,10 +212,10 @@ impl TiledQ {
     pub fn max_value(&self, tiles: &[u32], scratch: &mut [f32]) -> f32 {
         let k = self.actions.len();
         if let [t] = tiles {
-            max_of(&self.weights[*t as usize * k..(*t as usize + 1) * k])
+            max_f32(&self.weights[*t as usize * k..(*t as usize + 1) * k])
         } else {
             self.row_into(tiles, scratch);
-            max_of(scratch)
+            max_f32(scratch)
         }
     }
 
@@ -293,20 +293,3 @@ fn sum_rows(weights: &[f32], k: usize, tiles: &[u32], out: &mut [f32]) {
     }
 }
 
-/// The largest entry (`-inf` for none), with sixteen running maxima.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
-fn max_of(row: &[f32]) -> f32 {
-    const LANES: usize = 16;
-    let mut best = [f32::NEG_INFINITY; LANES];
-    let mut chunks = row.chunks_exact(LANES);
-    for chunk in &mut chunks {
-        for j in 0..LANES {
-            best[j] = if chunk[j] > best[j] { chunk[j] } else { best[j] };
-        }
-    }
-    let mut m = f32::NEG_INFINITY;
-    for &x in best.iter().chain(chunks.remainder()) {
-        m = if x > m { x } else { m };
-    }
-    m
-}

@@ -9,5 +9,5 @@ mod schedule;
 
 pub use coding::{ActionCoding, Kernel};
 pub use curve::{LearningCurve, PolicyEvaluator, learning_curve};
-pub use qlearning::{QLearner, QLearning, QTable, StepHook, argmax};
+pub use qlearning::{QLearner, QLearning, QTable, StepHook, argmax, max_f32};
 pub use schedule::Schedule;

@@ -244,8 +244,10 @@ fn first_equal(row: &[f32], x: f32) -> usize {
         .map_or(0, |i| base + i)
 }
 
+/// The largest entry (`-inf` for none), with sixteen running maxima so the
+/// loop vectorises.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
-fn max_f32(row: &[f32]) -> f32 {
+pub fn max_f32(row: &[f32]) -> f32 {
     const LANES: usize = 16;
     let mut best = [f32::NEG_INFINITY; LANES];
     let mut chunks = row.chunks_exact(LANES);
