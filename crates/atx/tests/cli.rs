@@ -451,3 +451,41 @@ fn bound_without_structure_names_the_file() {
     ));
     assert_clean_failure(&atx(["bound", sparse.as_str(), sparse.as_str()]), &[&sparse]);
 }
+
+#[test]
+fn solve_draws_the_policy_as_png_and_svg() {
+    let dir = TempDir::new().unwrap();
+    let (png, svg) = (dir.path().join("policy.png"), dir.path().join("policy.svg"));
+    let map = display(&primary());
+    run_ok([
+        "solve",
+        map.as_str(),
+        "--png",
+        &display(&png),
+        "--svg",
+        &display(&svg),
+    ]);
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    let (width, height) = (
+        u32::from_be_bytes(bytes[16..20].try_into().unwrap()),
+        u32::from_be_bytes(bytes[20..24].try_into().unwrap()),
+    );
+    assert!(
+        width > 13 * 20 && height > 13 * 20,
+        "{width}x{height} is too small for a 13x13 map"
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("<svg") && text.contains("optimal values and policy"));
+    // A JSON MDP without a grid cannot be drawn: one clear error, no file.
+    let sparse = write(&dir, "sparse.json", &two_state_json("[[1, 0.5], [0, 0.5]]"));
+    let out_png = dir.path().join("none.png");
+    let out = atx([
+        "solve",
+        display(&sparse).as_str(),
+        "--png",
+        display(&out_png).as_str(),
+    ]);
+    assert_clean_failure(&out, &["grid"]);
+    assert!(!out_png.exists());
+}

@@ -292,4 +292,3 @@ fn sum_rows(weights: &[f32], k: usize, tiles: &[u32], out: &mut [f32]) {
         }
     }
 }
-
