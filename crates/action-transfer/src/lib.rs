@@ -27,6 +27,8 @@
 //! A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via
 //! Knowledge Transfer", Proc. AAAI-05.
 
+#![warn(missing_docs)]
+
 pub mod continuous;
 pub mod domain;
 pub mod error;

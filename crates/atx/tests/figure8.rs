@@ -12,8 +12,11 @@ fn repo() -> PathBuf {
 }
 
 /// A configuration small enough for a debug build: 3 runs of 300 episodes,
-/// auxiliary tasks solved exactly, so the whole experiment takes a second.
+/// auxiliary tasks solved exactly, so the whole experiment takes a second;
+/// with the random-subset curves.
 const TINY: &[&str] = &[
+    "--set",
+    "random_subset=true",
     "--set",
     "runs=3",
     "--set",
