@@ -10,7 +10,11 @@ pub struct Progress {
 impl Progress {
     /// A bar of `total` steps labelled `message`.
     pub fn new(total: u64, message: &str) -> Self {
-        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        Self::drawn_to(total, message, ProgressDrawTarget::stderr())
+    }
+
+    fn drawn_to(total: u64, message: &str, target: ProgressDrawTarget) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total), target);
         bar.set_style(
             ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
                 .expect("a valid template")
@@ -22,7 +26,8 @@ impl Progress {
 
     /// A bar shown with others in `group`.
     pub fn in_group(group: &MultiProgress, total: u64, message: &str) -> Self {
-        let progress = Self::new(total, message);
+        // Hidden until the group draws it, so no stray first frame.
+        let progress = Self::drawn_to(total, message, ProgressDrawTarget::hidden());
         Self {
             bar: group.add(progress.bar),
         }
@@ -43,8 +48,8 @@ impl Progress {
         self.bar.inc(1);
     }
 
-    /// Completes the bar.
+    /// Completes the bar (it stays on screen, full).
     pub fn finish(&self) {
-        self.bar.finish_and_clear();
+        self.bar.finish();
     }
 }
