@@ -158,6 +158,26 @@ pub fn summary_line(exp: &Experiment) -> Result<String> {
     Ok(parts.join("; "))
 }
 
+/// A markdown table with a row per auxiliary map and a column per curve of
+/// its panel.
+fn table<'a>(
+    out: &mut String,
+    exp: &Experiment,
+    columns: impl Iterator<Item = &'a str>,
+    cell: impl Fn(&str) -> String,
+) {
+    let columns: Vec<&str> = columns.collect();
+    let _ = writeln!(out, "| {} |", columns.join(" | "));
+    let _ = writeln!(out, "|{}", "---|".repeat(columns.len()));
+    for aux in &exp.aux_names {
+        let _ = write!(out, "| {aux} |");
+        for (_, id) in panel_curves(exp, aux) {
+            let _ = write!(out, " {} |", cell(&id));
+        }
+        out.push('\n');
+    }
+}
+
 fn fmt_summary(s: &Summary) -> String {
     format!("{:.4} ± {:.4}", s.mean, s.std_error)
 }
@@ -255,52 +275,21 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     }
     out.push_str("![Figure 8](figure8.png)\n\n");
 
-    // Action-set sizes.
-    out.push_str("## Action-set sizes\n\n| auxiliary map | F | O | T (regular) | R (RTP) |");
-    if c.random_subset {
-        out.push_str(" random subset |");
-    }
-    out.push('\n');
-    out.push_str(if c.random_subset {
-        "|---|---|---|---|---|---|\n"
-    } else {
-        "|---|---|---|---|---|\n"
-    });
-    for aux in &exp.aux_names {
-        let size = |id: String| loaded.sizes.get(&id).copied().unwrap_or(0);
-        let _ = write!(
-            out,
-            "| {aux} | {} | {} | {} | {} |",
-            size("F".into()),
-            size("O".into()),
-            size(format!("T-{aux}")),
-            size(format!("R-{aux}"))
-        );
-        if c.random_subset {
-            let _ = write!(out, " {} |", size(format!("X-{aux}")));
-        }
-        out.push('\n');
-    }
-
-    // Final values.
+    // Action-set sizes and final values, one row per panel.
+    let random = |name: &'static str| c.random_subset.then_some(name);
+    out.push_str("## Action-set sizes\n\n");
+    let columns = ["auxiliary map", "F", "O", "T (regular)", "R (RTP)"];
+    table(
+        &mut out,
+        exp,
+        columns.into_iter().chain(random("random subset")),
+        |id| loaded.sizes.get(id).copied().unwrap_or(0).to_string(),
+    );
     let _ = writeln!(out, "\n## Values at episode {}\n", episodes[last]);
-    out.push_str("| auxiliary map | F | O | T | R |");
-    if c.random_subset {
-        out.push_str(" random |");
-    }
-    out.push('\n');
-    out.push_str(if c.random_subset {
-        "|---|---|---|---|---|---|\n"
-    } else {
-        "|---|---|---|---|---|\n"
+    let columns = ["auxiliary map", "F", "O", "T", "R"];
+    table(&mut out, exp, columns.into_iter().chain(random("random")), |id| {
+        fmt_summary(&loaded.means[id].best[last])
     });
-    for aux in &exp.aux_names {
-        let _ = write!(out, "| {aux} |");
-        for (_, id) in panel_curves(exp, aux) {
-            let _ = write!(out, " {} |", fmt_summary(&loaded.means[&id].best[last]));
-        }
-        out.push('\n');
-    }
 
     // Claims.
     let mut panels_json = Vec::new();
