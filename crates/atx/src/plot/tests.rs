@@ -1,0 +1,439 @@
+//! Tests of the pictures: real files, their sizes and contents.
+
+use super::panels::{curve_colour, interpolate, legend_position, panel_ranges};
+use super::policy_map::PolicyFigure;
+use super::*;
+use action_transfer::gridworld::Map;
+use action_transfer::gridworld::{CellKind, GridLayout};
+
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+
+/// Width and height from a PNG's IHDR chunk.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert!(bytes.len() > 24, "PNG too short");
+    assert_eq!(bytes[..8], PNG_SIGNATURE, "not a PNG");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |r: std::ops::Range<usize>| u32::from_be_bytes(bytes[r].try_into().unwrap());
+    (be(16..20), be(20..24))
+}
+
+fn layout(text: &str) -> GridLayout {
+    GridLayout::new(&Map::parse(text, false).unwrap())
+}
+
+/// Values rising towards the goal; arrows cycling through all directions.
+fn policy(layout: &GridLayout) -> (Vec<f64>, Vec<Option<(usize, f64)>>) {
+    let n = layout.n_states();
+    let values = (0..n).map(|s| s as f64 * 0.3 - 1.0).collect();
+    let actions = (0..n)
+        .map(|s| match layout.kind_of(s) {
+            CellKind::Empty => Some((s % 4, 0.55 + 0.1 * (s % 3) as f64)),
+            _ => None,
+        })
+        .collect();
+    (values, actions)
+}
+
+fn curve(name: &str, n: usize, scale: f64) -> Curve {
+    let episodes: Vec<f64> = (0..n).map(|i| i as f64 * 10.0).collect();
+    let mean: Vec<f64> = episodes
+        .iter()
+        .map(|e| scale * (1.0 - (-e / 300.0).exp()) - 1.0)
+        .collect();
+    Curve {
+        name: name.to_string(),
+        lower: mean.iter().map(|m| m - 0.1).collect(),
+        upper: mean.iter().map(|m| m + 0.1).collect(),
+        episodes,
+        mean,
+    }
+}
+
+fn panels(k: usize) -> Vec<Panel> {
+    (0..k)
+        .map(|i| Panel {
+            title: format!("Panel {i}"),
+            optimum: 1.2,
+            optimum_label: "optimal".into(),
+            curves: vec![
+                curve("F (full)", 200, 1.5),
+                curve("O (optimal)", 200, 2.1),
+                curve("T (regular transfer)", 200, 1.8),
+                curve("R (RTP)", 200, 2.0),
+                curve("random subset", 200, 1.2),
+            ],
+        })
+        .collect()
+}
+
+/// Files in `dir` (to spot leftover temporary files).
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn policy_map_png_and_svg() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = layout("..G\n.#~\n...\n");
+    let (values, actions) = policy(&grid);
+    let map = PolicyMap {
+        layout: &grid,
+        values: &values,
+        actions: &actions,
+        title: "tiny map: optimal values and policy",
+    };
+    let expected = PolicyFigure::plan(&map).unwrap().size();
+    // 60 px cells, so at least 3 x 60 wide and tall.
+    assert!(expected.0 >= 180 && expected.1 >= 180, "{expected:?}");
+
+    let png = dir.path().join("map.png");
+    write_policy_map(&map, &png, ImageFormat::Png).unwrap();
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), expected);
+
+    let svg = dir.path().join("map.svg");
+    write_policy_map(&map, &svg, ImageFormat::Svg).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg"), "{}", &text[..40.min(text.len())]);
+    assert!(text.contains("tiny map: optimal values and policy"));
+    assert!(
+        text.contains(">\nG\n<") || text.contains(">G<"),
+        "goal label missing"
+    );
+    assert!(text.contains('~'), "quicksand label missing");
+    assert!(text.contains(".55"), "p label missing");
+    assert!(text.contains(&format!("width=\"{}\"", expected.0)));
+    assert_eq!(
+        entries(dir.path()),
+        ["map.png", "map.svg"],
+        "leftover temporary files"
+    );
+
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&png).unwrap().permissions().mode();
+        assert_ne!(mode & 0o600, 0, "owner must be able to read the picture");
+    }
+}
+
+#[test]
+fn policy_map_sizes_from_tiny_to_huge() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut big = String::new();
+    for r in 0..100 {
+        let row: String = (0..100)
+            .map(|c| if (r, c) == (0, 99) { 'G' } else { '.' })
+            .collect();
+        big.push_str(&row);
+        big.push('\n');
+    }
+    for (name, text) in [("tiny", ".G\n"), ("big", big.as_str())] {
+        let grid = layout(text);
+        let (values, actions) = policy(&grid);
+        let map = PolicyMap {
+            layout: &grid,
+            values: &values,
+            actions: &actions,
+            title: name,
+        };
+        let figure = PolicyFigure::plan(&map).unwrap();
+        assert!(
+            figure.width <= 1400 && figure.height <= 1100,
+            "{name}: {:?}",
+            figure.size()
+        );
+        let png = dir.path().join(format!("{name}.png"));
+        write_policy_map(&map, &png, ImageFormat::Png).unwrap();
+        assert_eq!(png_size(&std::fs::read(&png).unwrap()), figure.size(), "{name}");
+    }
+}
+
+#[test]
+fn policy_map_rejects_bad_input_without_leaving_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = layout("..G\n.#~\n...\n");
+    let (values, actions) = policy(&grid);
+    let path = dir.path().join("bad.png");
+    let map = PolicyMap {
+        layout: &grid,
+        values: &values[1..],
+        actions: &actions,
+        title: "t",
+    };
+    let err = write_policy_map(&map, &path, ImageFormat::Png).unwrap_err();
+    assert!(format!("{err:#}").contains("bad.png"), "{err:#}");
+    assert!(!path.exists());
+    assert!(entries(dir.path()).is_empty());
+}
+
+#[test]
+fn panels_png_and_svg() {
+    let dir = tempfile::tempdir().unwrap();
+    let four = panels(4);
+    let png = dir.path().join("fig8.png");
+    write_panels(&four, &png, ImageFormat::Png).unwrap();
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (1400, 1000));
+
+    let svg = dir.path().join("fig8.svg");
+    write_panels(&four, &svg, ImageFormat::Svg).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for needle in [
+        "Panel 0",
+        "Panel 3",
+        "F (full)",
+        "O (optimal)",
+        "T (regular transfer)",
+        "R (RTP)",
+        "random subset",
+        "optimal",
+        "episodes",
+        "average state value",
+    ] {
+        assert!(text.contains(needle), "{needle} missing from the SVG");
+    }
+    assert_eq!(entries(dir.path()), ["fig8.png", "fig8.svg"]);
+
+    // Odd counts: one panel is one column, three panels fill 2 x 2.
+    let one = dir.path().join("one.png");
+    write_panels(&panels(1), &one, ImageFormat::Png).unwrap();
+    assert_eq!(png_size(&std::fs::read(&one).unwrap()), (700, 500));
+    let three = dir.path().join("three.png");
+    write_panels(&panels(3), &three, ImageFormat::Png).unwrap();
+    assert_eq!(png_size(&std::fs::read(&three).unwrap()), (1400, 1000));
+}
+
+#[test]
+fn panels_reject_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("x.svg");
+    assert!(write_panels(&[], &path, ImageFormat::Svg).is_err());
+    let empty = Panel {
+        title: "empty".into(),
+        optimum: 1.0,
+        optimum_label: "optimal".into(),
+        curves: vec![],
+    };
+    assert!(write_panels(&[empty], &path, ImageFormat::Svg).is_err());
+    let mut ragged = curve("F (full)", 10, 1.0);
+    ragged.upper.pop();
+    let ragged = Panel {
+        title: "ragged".into(),
+        optimum: 1.0,
+        optimum_label: "optimal".into(),
+        curves: vec![ragged],
+    };
+    let err = write_panels(&[ragged], &path, ImageFormat::Png).unwrap_err();
+    assert!(format!("{err:#}").contains("x.svg"), "{err:#}");
+    assert!(entries(dir.path()).is_empty());
+}
+
+#[test]
+fn unwritable_paths_give_errors_and_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("plain-file");
+    std::fs::write(&file, b"x").unwrap();
+    let grid = layout("..G\n.#~\n...\n");
+    let (values, actions) = policy(&grid);
+    let map = PolicyMap {
+        layout: &grid,
+        values: &values,
+        actions: &actions,
+        title: "t",
+    };
+    for format in [ImageFormat::Png, ImageFormat::Svg] {
+        let path = file.join("missing").join("out.png");
+        let err = write_policy_map(&map, &path, format).unwrap_err();
+        assert!(format!("{err:#}").contains("cannot draw"), "{err:#}");
+        assert!(format!("{err:#}").contains("out.png"), "{err:#}");
+        assert!(!path.exists());
+        let err = write_panels(&panels(2), &path, format).unwrap_err();
+        assert!(format!("{err:#}").contains("out.png"), "{err:#}");
+        assert!(!path.exists());
+    }
+    assert_eq!(entries(dir.path()), ["plain-file"]);
+    assert_eq!(std::fs::read(&file).unwrap(), b"x");
+}
+
+#[test]
+fn existing_pictures_are_replaced_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fig.png");
+    std::fs::write(&path, b"old").unwrap();
+    write_panels(&panels(2), &path, ImageFormat::Png).unwrap();
+    assert_eq!(png_size(&std::fs::read(&path).unwrap()), (1400, 500));
+    // A failed draw keeps the previous picture.
+    assert!(write_panels(&[], &path, ImageFormat::Png).is_err());
+    assert_eq!(png_size(&std::fs::read(&path).unwrap()), (1400, 500));
+    assert_eq!(entries(dir.path()), ["fig.png"]);
+}
+
+#[test]
+fn curve_colours_follow_the_name() {
+    let names = [
+        "F (full)",
+        "O (optimal)",
+        "T (regular transfer)",
+        "R (RTP)",
+        "random subset",
+    ];
+    let colours: Vec<RGBColor> = names.iter().map(|n| curve_colour(n)).collect();
+    for i in 0..colours.len() {
+        for j in i + 1..colours.len() {
+            assert_ne!(colours[i], colours[j], "{} and {}", names[i], names[j]);
+        }
+    }
+    assert_eq!(curve_colour("F"), curve_colour("F (full action set)"));
+    assert_eq!(curve_colour("random"), curve_colour("Random subset (k=20)"));
+    assert_eq!(curve_colour("R (RTP)"), curve_colour("RTP"));
+}
+
+/// Renders sample pictures into `$ATX_PLOT_SAMPLES` for eyeballing:
+/// `ATX_PLOT_SAMPLES=/tmp/plot-samples cargo test -p atx render_samples -- --ignored`.
+#[test]
+#[ignore = "writes sample pictures for a human to look at"]
+fn render_samples() {
+    let Some(dir) = std::env::var_os("ATX_PLOT_SAMPLES") else {
+        return;
+    };
+    let dir = Path::new(&dir);
+    std::fs::create_dir_all(dir).unwrap();
+    let text = "....#.....\n.##.#.~~..\n.#.....~..\n.#.###....\n......#.G.\n~~..#.#...\n....#...#.\n";
+    let mut big = String::new();
+    for r in 0..100 {
+        let row: String = (0..100)
+            .map(|c| match (r, c) {
+                (50, 50) => 'G',
+                (r, c) if (r * 7 + c * 3) % 23 == 0 => '#',
+                (r, c) if (r * 5 + c * 11) % 31 == 0 => '~',
+                _ => '.',
+            })
+            .collect();
+        big.push_str(&row);
+        big.push('\n');
+    }
+    for (name, text) in [("map", text), ("tiny", ".G\n"), ("big", big.as_str())] {
+        let grid = layout(text);
+        let goal = (0..grid.n_states())
+            .find(|&s| grid.kind_of(s) == CellKind::Goal)
+            .unwrap();
+        let (gr, gc) = grid.cell_of(goal);
+        let values: Vec<f64> = (0..grid.n_states())
+            .map(|s| {
+                let (r, c) = grid.cell_of(s);
+                match grid.kind_of(s) {
+                    CellKind::Goal => 10.0,
+                    CellKind::Quicksand => -10.0,
+                    _ => 9.0 * 0.9f64.powi((r.abs_diff(gr) + c.abs_diff(gc)) as i32) - 1.0,
+                }
+            })
+            .collect();
+        // Point towards the goal: rows first (N/S), then columns (E/W).
+        let actions: Vec<Option<(usize, f64)>> = (0..grid.n_states())
+            .map(|s| {
+                let (r, c) = grid.cell_of(s);
+                (grid.kind_of(s) == CellKind::Empty).then(|| {
+                    let d = if r > gr {
+                        0
+                    } else if r < gr {
+                        1
+                    } else if c < gc {
+                        2
+                    } else {
+                        3
+                    };
+                    (d, [0.55, 0.7, 0.85, 1.0][(r + c) % 4])
+                })
+            })
+            .collect();
+        let map = PolicyMap {
+            layout: &grid,
+            values: &values,
+            actions: &actions,
+            title: &format!("maps/{name}.txt: optimal values and policy"),
+        };
+        for (ext, format) in [("png", ImageFormat::Png), ("svg", ImageFormat::Svg)] {
+            write_policy_map(&map, &dir.join(format!("{name}.{ext}")), format).unwrap();
+        }
+    }
+    let mut four = Vec::new();
+    for (i, title) in ["Task 1", "Task 2", "Task 3", "Task 4"].into_iter().enumerate() {
+        let n = 300;
+        let mk = |name: &str, rate: f64, top: f64, width: f64| {
+            let episodes: Vec<f64> = (0..n).map(|k| k as f64 * 10.0).collect();
+            let mean: Vec<f64> = episodes
+                .iter()
+                .enumerate()
+                .map(|(k, e)| top * (1.0 - (-e * rate).exp()) - 0.6 + 0.02 * ((k * 7 + i) as f64).sin())
+                .collect();
+            let band: Vec<f64> = episodes
+                .iter()
+                .map(|e| width * (0.3 + (-e * rate).exp()))
+                .collect();
+            Curve {
+                name: name.to_string(),
+                lower: mean.iter().zip(&band).map(|(m, b)| m - b).collect(),
+                upper: mean.iter().zip(&band).map(|(m, b)| m + b).collect(),
+                episodes,
+                mean,
+            }
+        };
+        four.push(Panel {
+            title: title.to_string(),
+            optimum: 1.4,
+            optimum_label: "optimal".into(),
+            curves: vec![
+                mk("F (full)", 0.0006, 1.9, 0.08),
+                mk("O (optimal)", 0.004, 2.0, 0.05),
+                mk("T (regular transfer)", 0.002, 1.6, 0.07),
+                mk("R (RTP)", 0.0025, 1.95, 0.06),
+                mk("random subset", 0.002, 1.2, 0.1),
+            ],
+        });
+    }
+    for (ext, format) in [("png", ImageFormat::Png), ("svg", ImageFormat::Svg)] {
+        write_panels(&four, &dir.join(format!("figure8.{ext}")), format).unwrap();
+    }
+}
+
+#[test]
+fn helpers() {
+    assert_eq!(format_p(0.55), ".55");
+    assert_eq!(format_p(1.0), "1");
+    assert_eq!(format_p(0.0), "0");
+    let ticks = nice_ticks(-1.3, 2.7);
+    assert!(ticks.len() >= 3 && ticks.len() <= 10, "{ticks:?}");
+    assert!(ticks.iter().all(|(v, _)| (-1.3..=2.7).contains(v)));
+    assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+    assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+    assert_eq!(interpolate(&[0.0, 10.0], &[1.0, 3.0], 5.0), Some(2.0));
+    assert_eq!(interpolate(&[0.0, 10.0], &[1.0, 3.0], 11.0), None);
+    // Rising curves leave the lower right corner free.
+    let p = &panels(1)[0];
+    let ranges = panel_ranges(p);
+    assert!(ranges.1.0 < -1.0 && ranges.1.1 > 1.1);
+    let pos = legend_position(p, ranges, (200.0, 130.0), (600.0, 400.0));
+    assert!(
+        matches!(pos, SeriesLabelPosition::LowerRight),
+        "legend goes elsewhere"
+    );
+    // Falling curves end in the lower right, so the legend moves away.
+    let mut falling = panels(1).remove(0);
+    falling.optimum = -falling.optimum;
+    for c in &mut falling.curves {
+        for v in c.mean.iter_mut().chain(&mut c.lower).chain(&mut c.upper) {
+            *v = -*v;
+        }
+        std::mem::swap(&mut c.lower, &mut c.upper);
+    }
+    let ranges = panel_ranges(&falling);
+    let pos = legend_position(&falling, ranges, (200.0, 130.0), (600.0, 400.0));
+    assert!(
+        !matches!(pos, SeriesLabelPosition::LowerRight),
+        "legend hides falling curves"
+    );
+}
