@@ -1,0 +1,56 @@
+//! Regular transfer and RTP from the misleading corner map (the README's
+//! library example): `cargo run --release --example corner_map`.
+
+use std::error::Error;
+
+use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::learn::{QLearning, learning_curve};
+use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer::transfer::{ActionSet, Rtp, rtp_exact};
+use rand::SeedableRng;
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/");
+    let world = GridWorld::default();
+    let (aux, _) = world.compile(&Map::parse(
+        &std::fs::read_to_string(format!("{root}aux_a.txt"))?,
+        false,
+    )?)?;
+    let (primary, _) = world.compile(&Map::parse(
+        &std::fs::read_to_string(format!("{root}primary.txt"))?,
+        false,
+    )?)?;
+
+    let optimal = OptimalSolution::solve(&aux, Restriction::default(), SolveOptions::default());
+    let regular = ActionSet::of_policy(&aux, &optimal.policy); // only S and E
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    let rtp = rtp_exact(&aux, &Rtp::paper(), SolveOptions::default(), &mut rng)?; // all four directions
+    let directions = |set: &ActionSet| {
+        let mut d: Vec<&str> = set
+            .actions()
+            .iter()
+            .map(|&a| aux.actions().group_name(a))
+            .collect();
+        d.dedup();
+        d.join(" ")
+    };
+    println!(
+        "regular transfer: {} actions, directions {}",
+        regular.len(),
+        directions(&regular)
+    );
+    println!(
+        "RTP:              {} actions, directions {}",
+        rtp.len(),
+        directions(&rtp)
+    );
+
+    for (name, set) in [("regular", &regular), ("RTP", &rtp)] {
+        let curve = learning_curve(&primary, set, &QLearning::paper(5000), 1000, &mut rng)?;
+        println!(
+            "primary with {name:<7}: best average value {:.3} after 5,000 episodes",
+            curve.best.last().unwrap()
+        );
+    }
+    Ok(())
+}
