@@ -47,9 +47,10 @@ fn paper_claims(map: &str) -> Option<(&'static str, Vec<Claim>)> {
     })
 }
 
-fn legend(kind: &str) -> &'static str {
+fn legend(kind: &str, continuous: bool) -> &'static str {
     match kind {
         "F" => "F (full)",
+        "O" if continuous => "O (own set, learned)",
         "O" => "O (optimal)",
         "T" => "T (regular transfer)",
         "R" => "R (RTP)",
@@ -118,7 +119,7 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
                 .map(|(kind, id)| {
                     let m = &loaded.means[&id];
                     Curve {
-                        name: legend(kind).to_string(),
+                        name: legend(kind, continuous).to_string(),
                         episodes: m.episodes.iter().map(|&e| e as f64).collect(),
                         mean: m.best.iter().map(|s| s.mean).collect(),
                         lower: m.best.iter().map(|s| s.lower).collect(),
