@@ -1,55 +1,17 @@
 //! End-to-end tests of the `atx` binary: JSON and text output of `solve`,
 //! `bound` and `export`, and clean failures on bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::PathBuf;
 
 use serde_json::Value;
 use tempfile::TempDir;
 
-const ATX: &str = env!("CARGO_BIN_EXE_atx");
+mod common;
 
-fn map_path(name: &str) -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/")).join(name)
-}
+use common::{assert_clean_failure, atx, display, map_path, run_ok};
 
 fn primary() -> PathBuf {
     map_path("primary.txt")
-}
-
-fn atx<I, S>(args: I) -> Output
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<std::ffi::OsStr>,
-{
-    Command::new(ATX)
-        .args(args)
-        .output()
-        .expect("the atx binary runs")
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8(out.stdout.clone()).expect("UTF-8 stdout")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8(out.stderr.clone()).expect("UTF-8 stderr")
-}
-
-/// Runs a command that must succeed and returns its standard output.
-fn run_ok<I, S>(args: I) -> String
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<std::ffi::OsStr>,
-{
-    let out = atx(args);
-    assert!(
-        out.status.success(),
-        "atx failed ({:?}):\n{}",
-        out.status,
-        stderr(&out)
-    );
-    stdout(&out)
 }
 
 fn run_json<I, S>(args: I) -> Value
@@ -67,34 +29,10 @@ fn num(v: &Value, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
 }
 
-/// A command that must fail cleanly: a non-zero exit (not a panic's 101),
-/// nothing on stdout, and exactly one `error:` line on stderr that contains
-/// every string in `mentions`. Returns the error line.
-fn assert_clean_failure(out: &Output, mentions: &[&str]) -> String {
-    let (so, se) = (stdout(out), stderr(out));
-    assert!(!se.contains("panicked"), "panic:\n{se}");
-    let code = out.status.code().expect("exited, not killed by a signal");
-    assert_ne!(code, 0, "expected failure; stdout:\n{so}");
-    assert_ne!(code, 101, "exit code 101 is a panic:\n{se}");
-    assert!(so.is_empty(), "stdout must be empty on failure, found:\n{so}");
-    let lines: Vec<&str> = se.lines().collect();
-    assert_eq!(lines.len(), 1, "expected one stderr line, found:\n{se}");
-    let line = lines[0];
-    assert!(line.starts_with("error: "), "{line}");
-    for m in mentions {
-        assert!(line.contains(m), "error line does not mention {m:?}: {line}");
-    }
-    line.to_string()
-}
-
 fn write(dir: &TempDir, name: &str, contents: &str) -> PathBuf {
     let path = dir.path().join(name);
     std::fs::write(&path, contents).unwrap();
     path
-}
-
-fn display(p: &Path) -> String {
-    p.display().to_string()
 }
 
 /// A two-state sparse JSON MDP whose row P(.|state 0, action 1) is `go_row`.

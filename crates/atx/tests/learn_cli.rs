@@ -3,50 +3,18 @@
 //! thread count, and clean failures on bad input.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 use serde_json::Value;
 use tempfile::TempDir;
 
-const ATX: &str = env!("CARGO_BIN_EXE_atx");
+mod common;
+
+use common::{assert_clean_failure, atx, display, run_ok, text};
 
 fn map_path(name: &str) -> String {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
-        .join(name)
-        .display()
-        .to_string()
-}
-
-fn atx<I, S>(args: I) -> Output
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<std::ffi::OsStr>,
-{
-    Command::new(ATX)
-        .args(args)
-        .output()
-        .expect("the atx binary runs")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8(bytes.to_vec()).expect("UTF-8 output")
-}
-
-/// Runs a command that must succeed and returns its standard output.
-fn run_ok(args: &[&str]) -> String {
-    let out = atx(args);
-    assert!(
-        out.status.success(),
-        "atx {args:?} failed ({:?}):\n{}",
-        out.status,
-        text(&out.stderr)
-    );
-    text(&out.stdout)
-}
-
-fn display(p: &Path) -> String {
-    p.display().to_string()
+    display(&common::map_path(name))
 }
 
 fn read_json(path: &Path) -> Value {
@@ -106,29 +74,6 @@ fn transfer_exact(
     args.extend(["--method", method, "--solver", "exact", "-o", &target]);
     let stdout = run_ok(&args);
     (entries(&read_json(&out)), stdout)
-}
-
-/// A command that must fail cleanly: a non-zero exit that is not a panic,
-/// nothing on stdout, exactly one stderr line, starting with `error: ` and
-/// mentioning every string in `mentions`.
-fn assert_clean_failure(out: &Output, mentions: &[&str]) -> String {
-    let (so, se) = (text(&out.stdout), text(&out.stderr));
-    assert!(!se.contains("panicked"), "panic:\n{se}");
-    let code = out.status.code().expect("exited, not killed by a signal");
-    assert_ne!(code, 0, "expected failure; stdout:\n{so}");
-    assert_ne!(code, 101, "exit code 101 is a panic:\n{se}");
-    assert!(so.is_empty(), "stdout must be empty on failure, found:\n{so}");
-    let lines: Vec<&str> = se.lines().collect();
-    assert_eq!(lines.len(), 1, "expected one stderr line, found:\n{se}");
-    assert!(lines[0].starts_with("error: "), "{}", lines[0]);
-    for m in mentions {
-        assert!(
-            lines[0].contains(m),
-            "error line does not mention {m:?}: {}",
-            lines[0]
-        );
-    }
-    lines[0].to_string()
 }
 
 // ------------------------------------------------------------ transfer
@@ -213,7 +158,7 @@ fn curve_rows(body: &str) -> Vec<[f64; 6]> {
 }
 
 fn learn(primary: &str, actions: &str, episodes: &str, runs: &str, threads: &str, out: &Path) -> String {
-    run_ok(&[
+    run_ok([
         "learn",
         primary,
         "--actions",
@@ -267,7 +212,7 @@ fn learn_writes_the_same_curve_with_any_thread_count() {
     }
     // Another seed gives another curve.
     let other = dir.path().join("other.csv");
-    run_ok(&[
+    run_ok([
         "learn",
         &primary,
         "--episodes",
@@ -327,7 +272,7 @@ fn bad_input_fails_cleanly_and_writes_nothing() {
     let other = dir.path().join("other.json");
     std::fs::write(&other, OTHER_TASK).unwrap();
     let foreign = dir.path().join("foreign.json");
-    run_ok(&[
+    run_ok([
         "transfer",
         &display(&other),
         "--method",
