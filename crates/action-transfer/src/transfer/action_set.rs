@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::mdp::{ActionSpace, FiniteMdp};
+use crate::solve::{OptimalSolution, Restriction, SolveOptions};
 
 /// A subset of a domain's actions, each with a relevance weight; weights sum
 /// to one. Learners explore in proportion to relevance and act greedily
@@ -86,6 +87,13 @@ impl ActionSet {
             counted = (0..mdp.n_states()).collect();
         }
         Self::from_counts(counted.iter().map(|&s| policy[s]), mdp.n_actions())
+    }
+
+    /// **O**: a task's optimal action set, `pi*` by value iteration with
+    /// its tie rule, relevance from [`of_policy`](Self::of_policy).
+    pub fn optimal(mdp: &FiniteMdp, options: SolveOptions) -> Self {
+        let optimal = OptimalSolution::solve(mdp, Restriction::default(), options);
+        Self::of_policy(mdp, &optimal.policy).with_method("optimal")
     }
 
     /// The set of the actions chosen, weighted by how often each is chosen.

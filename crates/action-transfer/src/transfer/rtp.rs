@@ -142,8 +142,7 @@ pub fn rtp_exact(
             "observed reward ranges need the model-free form; the exact form uses the model's",
         ));
     }
-    let optimal = OptimalSolution::solve(mdp, Restriction::default(), options);
-    let regular = ActionSet::of_policy(mdp, &optimal.policy);
+    let regular = ActionSet::optimal(mdp, options);
     let (v_min, v_max) = mdp.value_range();
     let mut trials = Vec::with_capacity(rtp.trials);
     for _ in 0..rtp.trials {

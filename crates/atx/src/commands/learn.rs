@@ -81,10 +81,7 @@ pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
     let mdp = &problem.mdp;
     match spec {
         "full" => Ok(ActionSet::full(mdp.n_actions())),
-        "optimal" => {
-            let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
-            Ok(ActionSet::of_policy(mdp, &optimal.policy).with_method("optimal"))
-        }
+        "optimal" => Ok(ActionSet::optimal(mdp, SolveOptions::default())),
         path => {
             let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
             let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| anyhow!("{path}: {e}"))?;

@@ -2,10 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
+use action_transfer::error::ParamError;
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
-use action_transfer::rng::stream;
-use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer::rng::{Stream, stream};
+use action_transfer::solve::SolveOptions;
 use action_transfer::transfer::{ActionSet, Rtp, ValueRange, learn_auxiliary, rtp_exact};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
@@ -142,31 +143,44 @@ fn transfer_one(
 ) -> Result<ActionSet> {
     let label = task_label(path);
     let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
-    let options = SolveOptions::default();
-    let context = || format!("{}", path.display());
-    Ok(match (args.solver, args.method) {
-        (Solver::Exact, Method::Regular) => {
-            let optimal = OptimalSolution::solve(mdp, Restriction::default(), options);
-            ActionSet::of_policy(mdp, &optimal.policy).with_method("regular")
-        }
-        (Solver::Exact, Method::Rtp) => rtp_exact(mdp, rtp, options, &mut rng).with_context(context)?,
-        (Solver::QLearning, method) => {
-            let progress = Progress::new(learner.episodes as u64, &format!("learning {label}"));
-            let result = learn_auxiliary(
-                mdp,
-                learner,
-                (method == Method::Rtp).then_some(rtp),
-                &mut rng,
-                &mut |e| progress.set(e as u64),
-            )
-            .with_context(context)?;
-            progress.finish();
-            match method {
-                Method::Regular => result.regular,
-                Method::Rtp => result.rtp.expect("RTP ran"),
-            }
+    let progress = (args.solver == Solver::QLearning)
+        .then(|| Progress::new(learner.episodes as u64, &format!("learning {label}")));
+    let wanted = (args.method == Method::Rtp).then_some(rtp);
+    let (regular, rtp_set) = transferred_sets(mdp, args.solver, learner, wanted, &mut rng, &mut |e| {
+        if let Some(p) = &progress {
+            p.set(e as u64);
         }
     })
+    .with_context(|| format!("{}", path.display()))?;
+    if let Some(p) = &progress {
+        p.finish();
+    }
+    Ok(rtp_set.unwrap_or(regular))
+}
+
+/// Regular transfer from `mdp` and, if `rtp` is given, RTP: by value
+/// iteration, or by Q-learning with RTP's tables inside the same run.
+/// `progress` gets the episodes done (Q-learning only).
+pub fn transferred_sets(
+    mdp: &FiniteMdp,
+    solver: Solver,
+    learner: &QLearning,
+    rtp: Option<&Rtp>,
+    rng: &mut Stream,
+    progress: &mut dyn FnMut(usize),
+) -> Result<(ActionSet, Option<ActionSet>), ParamError> {
+    match solver {
+        Solver::Exact => {
+            let options = SolveOptions::default();
+            let regular = ActionSet::optimal(mdp, options).with_method("regular");
+            let rtp_set = rtp.map(|r| rtp_exact(mdp, r, options, rng)).transpose()?;
+            Ok((regular, rtp_set))
+        }
+        Solver::QLearning => {
+            let result = learn_auxiliary(mdp, learner, rtp, rng, progress)?;
+            Ok((result.regular, result.rtp))
+        }
+    }
 }
 
 /// Size, directions and p range of a set, then the set by direction.

@@ -17,13 +17,13 @@ use action_transfer::learn::LearningCurve;
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::rng::stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::{ActionSet, learn_auxiliary, rtp_exact};
+use action_transfer::transfer::ActionSet;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
 use rayon::prelude::*;
 
 use crate::commands::learn::with_threads;
-use crate::commands::transfer::Solver;
+use crate::commands::transfer::{Solver, transferred_sets};
 use crate::io::{TaskOptions, load_problem};
 use crate::progress::Progress;
 use config::{CONTINUOUS_CONFIG, Config, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
@@ -172,8 +172,10 @@ pub fn run(args: Args) -> Result<()> {
         Some(dir) => resume(dir)?,
         None => start(&args)?,
     };
-    let threads = with_threads(args.threads, rayon::current_num_threads)?;
-    let complete = with_threads(args.threads, || execute(&experiment, shard))??;
+    let (threads, complete) = with_threads(args.threads, || {
+        (rayon::current_num_threads(), execute(&experiment, shard))
+    })?;
+    let complete = complete?;
     let elapsed = started.elapsed().as_secs_f64();
     let dir = experiment.store.dir().display();
     if complete {
@@ -401,10 +403,7 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
 /// O: the primary's own optimal set (continuous: learned in a long run).
 fn own_set(exp: &Experiment) -> Result<ActionSet> {
     Ok(match &exp.tasks {
-        Tasks::Discrete { primary, .. } => {
-            let optimal = OptimalSolution::solve(primary, Restriction::default(), SolveOptions::default());
-            ActionSet::of_policy(primary, &optimal.policy).with_method("optimal")
-        }
+        Tasks::Discrete { primary, .. } => ActionSet::optimal(primary, SolveOptions::default()),
         Tasks::Continuous {
             primary,
             discretization,
@@ -480,16 +479,17 @@ fn solve_auxiliary(exp: &Experiment, i: usize, bar: Option<&Progress>) -> Result
         last = e;
     };
     let (regular, rtp_set) = match (&exp.tasks, exp.config.auxiliary_solver.solver) {
-        (Tasks::Discrete { auxiliary, .. }, Solver::Exact) => {
-            let options = SolveOptions::default();
-            let optimal = OptimalSolution::solve(&auxiliary[i], Restriction::default(), options);
-            let regular = ActionSet::of_policy(&auxiliary[i], &optimal.policy).with_method("regular");
-            (regular, rtp_exact(&auxiliary[i], &rtp, options, &mut rng)?)
-        }
-        (Tasks::Discrete { auxiliary, .. }, Solver::QLearning) => {
+        (Tasks::Discrete { auxiliary, .. }, solver) => {
             let params = exp.config.auxiliary_learner();
-            let result = learn_auxiliary(&auxiliary[i], &params, Some(&rtp), &mut rng, &mut progress)?;
-            (result.regular, result.rtp.expect("RTP ran"))
+            let (regular, rtp_set) = transferred_sets(
+                &auxiliary[i],
+                solver,
+                &params,
+                Some(&rtp),
+                &mut rng,
+                &mut progress,
+            )?;
+            (regular, rtp_set.expect("RTP ran"))
         }
         (
             Tasks::Continuous {
