@@ -59,3 +59,35 @@ pub(crate) fn check_positive(name: &'static str, x: f64) -> Result<(), ParamErro
     }
     Ok(())
 }
+
+/// Parameters that passed their `check()`: an algorithm that takes
+/// `&Valid<P>` never sees invalid ones (linfa's `ParamGuard`). Configs
+/// deserialise into the plain parameter struct and are checked once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Valid<P>(pub(crate) P);
+
+impl<P> std::ops::Deref for Valid<P> {
+    type Target = P;
+
+    fn deref(&self) -> &P {
+        &self.0
+    }
+}
+
+impl<P> Valid<P> {
+    /// The checked parameters.
+    pub fn into_inner(self) -> P {
+        self.0
+    }
+}
+
+/// Why a learning run could not be carried out.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RunError {
+    /// Invalid parameters.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] crate::env::EnvError),
+}

@@ -13,7 +13,7 @@
 //! ```
 //! use action_transfer::gridworld::{GridWorld, Map};
 //! use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-//! use action_transfer::transfer::ActionSet;
+//! use action_transfer::action_set::ActionSet;
 //!
 //! let map = Map::parse("....\n.#.G\n....\n", false).unwrap();
 //! let (mdp, _layout) = GridWorld::default().compile(&map).unwrap();
@@ -29,8 +29,10 @@
 
 #![warn(missing_docs)]
 
+pub mod action_set;
 pub mod continuous;
 pub mod domain;
+pub mod env;
 pub mod error;
 pub mod experiment;
 pub mod gridworld;

@@ -11,17 +11,21 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 
 use action_transfer::domain::{Domain, Task};
+use action_transfer::env::FiniteEnv;
 use action_transfer::experiment::Runs;
 use action_transfer::gridworld::{GridWorld, Map};
-use action_transfer::learn::model::Sampler;
 use action_transfer::learn::{
-    ActionCoding, Kernel, LearningCurve, QLearner, QLearning, QTable, Schedule, StepHook, learning_curve,
+    ActionCoding, Experience, Kernel, LearningCurve, Observer, QLearner, QLearning, QTable, Schedule, Task,
+    learning_curve,
 };
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::problem::Problem;
 use action_transfer::rng::{Stream, stream};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::{ActionSet, AuxiliaryResult, Rtp, ValueRange, learn_auxiliary, rtp_exact};
+use action_transfer::transfer::{
+    ActionSet, AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Rtp, ValueRange, learn_auxiliary,
+    rtp_exact,
+};
 use rand::{RngExt, SeedableRng};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
@@ -60,17 +64,30 @@ fn rng(seed: u64) -> Stream {
 }
 
 /// Runs `episodes` episodes of `learner` on `mdp`, every step seen by `hook`.
-fn run_episodes<H: StepHook>(
-    learner: &mut QLearner,
+fn run_episodes<H: Observer<QTable>>(
+    learner: &mut QLearner<QTable>,
     mdp: &FiniteMdp,
     hook: &mut H,
     episodes: usize,
     rng: &mut Stream,
 ) {
-    match Sampler::new(mdp) {
-        Sampler::Factored(model) => (0..episodes).for_each(|_| learner.run_episode(&model, hook, rng)),
-        Sampler::Sparse(model) => (0..episodes).for_each(|_| learner.run_episode(&model, hook, rng)),
+    let mut env = FiniteEnv::new(mdp);
+    for _ in 0..episodes {
+        learner.run_episode(&mut env, hook, rng);
     }
+}
+
+/// A learner of `mdp` over `set`.
+fn learner(mdp: &FiniteMdp, set: &ActionSet, params: &QLearning) -> QLearner<QTable> {
+    mdp.learner(set, &params.clone().check().unwrap()).unwrap()
+}
+
+/// RTP inside the auxiliary run, as the paper runs it (no clipping).
+fn inside(rtp: Option<&Rtp>) -> Option<AuxiliaryRtp> {
+    rtp.map(|&rtp| AuxiliaryRtp {
+        rtp,
+        clip_targets: false,
+    })
 }
 
 fn no_progress() -> impl FnMut(usize) {
@@ -161,7 +178,7 @@ fn tabular_q_learning_finds_the_value_iteration_policy() {
         coding: ActionCoding::Tabular,
     };
     let full = ActionSet::full(mdp.n_actions());
-    let mut learner = QLearner::new(&mdp, &full, &params).unwrap();
+    let mut learner = learner(&mdp, &full, &params);
     run_episodes(&mut learner, &mdp, &mut (), params.episodes, &mut rng(11));
     let learned = learner.table.greedy_policy();
     for s in mdp.decision_states() {
@@ -297,7 +314,7 @@ fn tile_kernel_matches_an_explicit_tile_coder() {
                 }
 
                 // The same 500 updates through the table and the explicit coder.
-                let mut table = QTable::new(&mdp, actions, &coding, q0);
+                let mut table = QTable::new(mdp.actions(), mdp.n_states(), actions, &coding, q0);
                 let mut updates = rng(7 + tilings as u64 * 100 + width_hundredths as u64);
                 for _ in 0..500 {
                     let local = updates.random_range(0..actions.len());
@@ -334,12 +351,16 @@ fn tile_kernel_matches_an_explicit_tile_coder() {
 
 // ------------------------------------- 3. phi = 0 gives the regular set
 
-fn learn_small(rtp: Option<&Rtp>, episodes: usize, seed: u64) -> (FiniteMdp, AuxiliaryResult) {
+fn learn_small(
+    rtp: Option<&Rtp>,
+    episodes: usize,
+    seed: u64,
+) -> (FiniteMdp, AuxiliaryResult<QTable, FixedStates>) {
     let mdp = grid(SMALL_MAP);
     let result = learn_auxiliary(
         &mdp,
         &QLearning::annealed(episodes),
-        rtp,
+        inside(rtp).as_ref(),
         &mut rng(seed),
         &mut no_progress(),
     )
@@ -359,9 +380,12 @@ fn rtp_with_phi_zero_is_the_regular_set() {
     assert_same_set(set, &result.regular, 1e-12, "model-free RTP with phi = 0");
     assert_eq!(result.perturbed.len(), 3);
     for task in &result.perturbed {
-        assert!(task.fixed.iter().all(Option::is_none), "phi = 0 fixed a state");
+        assert!(
+            task.fixed.fixed_values().iter().all(Option::is_none),
+            "phi = 0 fixed a state"
+        );
         // With F empty every Q+ sees exactly Q's updates.
-        assert_eq!(task.table.greedy_policy(), result.policy);
+        assert_eq!(task.table.greedy_policy(), result.table.greedy_policy());
     }
 
     let optimal = solve(&mdp);
@@ -383,12 +407,12 @@ fn regular_transfer_does_not_depend_on_running_rtp() {
     };
     let (_, with) = learn_small(Some(&rtp), 300, 9);
     let (_, without) = learn_small(None, 300, 9);
-    assert_eq!(with.policy, without.policy);
+    assert_eq!(with.table.greedy_policy(), without.table.greedy_policy());
     assert_same_set(&with.regular, &without.regular, 0.0, "regular transfer");
     assert!(without.rtp.is_none() && without.perturbed.is_empty());
     // The seed matters, so the equality above is not vacuous.
     let (_, other) = learn_small(None, 300, 10);
-    assert_ne!(other.policy, without.policy);
+    assert_ne!(other.table.greedy_policy(), without.table.greedy_policy());
 }
 
 // --------------------------------------- 4. states in F keep their values
@@ -409,8 +433,8 @@ fn fixed_states_keep_their_values() {
         let mut n_fixed = 0;
         let mut values = Vec::new();
         for (k, task) in result.perturbed.iter().enumerate() {
-            assert_eq!(task.fixed.len(), mdp.n_states());
-            for (s, fixed) in task.fixed.iter().enumerate() {
+            assert_eq!(task.fixed.fixed_values().len(), mdp.n_states());
+            for (s, fixed) in task.fixed.fixed_values().iter().enumerate() {
                 let row = task.table.row(s);
                 match *fixed {
                     Some(v) => {
@@ -420,8 +444,9 @@ fn fixed_states_keep_their_values() {
                             row.iter().all(|&q| q == initial),
                             "{value_range:?}, trial {k}: fixed state {s} was updated: {row:?}"
                         );
+                        // What every backup reads at a state in F.
                         assert_eq!(
-                            task.table.best(s),
+                            task.fixed.value(&s),
                             v as f32,
                             "{value_range:?}, trial {k}, state {s}"
                         );
@@ -446,7 +471,13 @@ fn fixed_states_keep_their_values() {
         let spread = values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
             - values.iter().copied().fold(f64::INFINITY, f64::min);
         assert!(spread > 1.0, "{value_range:?}: fixed values {values:?}");
-        fixed_by_range.push(result.perturbed.into_iter().map(|t| t.fixed).collect::<Vec<_>>());
+        fixed_by_range.push(
+            result
+                .perturbed
+                .into_iter()
+                .map(|t| t.fixed.fixed_values())
+                .collect::<Vec<_>>(),
+        );
     }
     // Both runs draw the same F and the same u per state. This run takes a
     // p = 0.9 step (r = -0.81, the smallest reward) and reaches the goal
@@ -502,7 +533,7 @@ fn learned_rtp_on_the_corner_map_covers_every_direction() {
     let result = learn_auxiliary(
         &mdp,
         &QLearning::annealed(AUX_A_EPISODES),
-        Some(&Rtp::paper()),
+        inside(Some(&Rtp::paper())).as_ref(),
         &mut stream(1, "aux/aux_a", 0),
         &mut no_progress(),
     )
@@ -525,8 +556,9 @@ struct Recorder {
     steps: Vec<(usize, usize, f32, usize, f32)>,
 }
 
-impl StepHook for Recorder {
-    fn observe(&mut self, s: usize, local: usize, r: f32, next: usize, alpha: f32) {
+impl Observer<QTable> for Recorder {
+    fn transition(&mut self, e: &Experience<'_, QTable>) {
+        let (s, local, r, next, alpha) = (*e.from, e.local, e.reward, *e.next, e.alpha);
         if self.counts.len() <= local {
             self.counts.resize(local + 1, 0);
         }
@@ -564,7 +596,7 @@ fn exploration_frequencies_follow_relevance() {
         epsilon: Schedule::Constant(1.0),
         ..QLearning::paper(200)
     };
-    let mut learner = QLearner::new(&mdp, &set, &params).unwrap();
+    let mut learner = learner(&mdp, &set, &params);
     let mut recorder = Recorder::default();
     run_episodes(&mut learner, &mdp, &mut recorder, params.episodes, &mut rng(3));
     let counts = &recorder.counts;
@@ -594,7 +626,7 @@ fn greedy_steps_take_the_greedy_action() {
         epsilon: Schedule::Constant(0.0),
         ..QLearning::paper(20)
     };
-    let mut learner = QLearner::new(&mdp, &set, &params).unwrap();
+    let mut learner = learner(&mdp, &set, &params);
     let mut replay = learner.table.clone();
     let mut recorder = Recorder::default();
     run_episodes(&mut learner, &mdp, &mut recorder, params.episodes, &mut rng(4));
@@ -779,13 +811,13 @@ fn generic_mdps_learn_and_transfer() {
     let result = learn_auxiliary(
         &mdp,
         &QLearning::annealed(500),
-        Some(&Rtp::paper()),
+        inside(Some(&Rtp::paper())).as_ref(),
         &mut rng(6),
         &mut no_progress(),
     )
     .unwrap();
     for s in mdp.decision_states() {
-        assert_eq!(result.policy[s], optimal.policy[s], "state {s}");
+        assert_eq!(result.table.greedy_policy()[s], optimal.policy[s], "state {s}");
     }
     assert_same_set(&result.regular, &regular, 1e-12, "learned regular transfer");
     let learned_rtp = result.rtp.unwrap();

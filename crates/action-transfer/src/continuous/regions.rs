@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use super::world::ContinuousGridWorld;
 use crate::error::{ParamError, check_range};
+use crate::transfer::FixedSet;
 
 /// How the regions of `F` are chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -56,6 +57,9 @@ pub struct FixedRegions {
     height: usize,
     /// Per square of the region grid (row-major), its value, NaN if not in F.
     values: Vec<f32>,
+    /// Per square, the `u` its value was drawn with (`v_min + u (v_max -
+    /// v_min)`), for re-scaling; `None` for explicit values.
+    u: Vec<Option<f64>>,
     count: usize,
 }
 
@@ -69,6 +73,7 @@ impl FixedRegions {
             width,
             height,
             values: vec![f32::NAN; width * height],
+            u: vec![None; width * height],
             count: 0,
         }
     }
@@ -112,8 +117,10 @@ impl FixedRegions {
         };
         chosen.sort_unstable();
         for i in chosen {
-            let value = v_min + rng.random::<f64>() * (v_max - v_min);
+            let u = rng.random::<f64>();
+            let value = v_min + u * (v_max - v_min);
             f.values[candidates[i]] = value as f32;
+            f.u[candidates[i]] = Some(u);
             f.count += 1;
         }
         Ok(f)
@@ -219,6 +226,28 @@ impl FixedRegions {
                     value: f64::from(v),
                 }
             })
+            .collect()
+    }
+}
+
+impl FixedSet<[f64; 2]> for FixedRegions {
+    #[inline]
+    fn value(&self, point: &[f64; 2]) -> f32 {
+        self.raw_value(*point)
+    }
+
+    fn rescale(&mut self, (lo, hi): (f64, f64)) {
+        for (v, u) in self.values.iter_mut().zip(&self.u) {
+            if let Some(u) = u {
+                *v = (lo + u * (hi - lo)) as f32;
+            }
+        }
+    }
+
+    fn fixed_values(&self) -> Vec<Option<f64>> {
+        self.values
+            .iter()
+            .map(|v| (!v.is_nan()).then_some(f64::from(*v)))
             .collect()
     }
 }

@@ -41,12 +41,13 @@
 //! Knowledge Transfer", AAAI-05: Figure 2 (the domain) and "Extensions to
 //! Continuous Domains".
 
-use rand::{Rng, RngExt};
+use rand::RngExt;
 
-use super::env::{BoxSpace, Environment, Step};
+use crate::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
 use crate::error::{MdpError, ParamError, check_range};
 use crate::gridworld::{CellKind, GridWorld, Map};
 use crate::mdp::ActionSpace;
+use crate::rng::Stream;
 
 const STAY: usize = 4;
 /// `(dx, dy)` of outcomes N, S, E, W (y grows southwards, like rows).
@@ -127,7 +128,7 @@ pub struct ContinuousGridWorld {
     goal_value: f64,
     quicksand_value: f64,
     value_range: (f64, f64),
-    space: BoxSpace,
+    space: ObservationSpace,
     position: [f64; 2],
 }
 
@@ -194,10 +195,10 @@ impl ContinuousGridWorld {
             goal_value: domain.reward[n_a] * scale,
             quicksand_value: domain.reward[2 * n_a] * scale,
             value_range: (lowest * scale, highest * scale),
-            space: BoxSpace {
+            space: ObservationSpace::Box(BoxSpace {
                 low: vec![0.0, 0.0],
                 high: vec![cols as f64, rows as f64],
-            },
+            }),
             position: [start.1 as f64 + 0.5, start.0 as f64 + 0.5],
         })
     }
@@ -317,23 +318,21 @@ impl ContinuousGridWorld {
         }
     }
 
-    fn check_start(&self, point: [f64; 2]) {
-        assert_eq!(
-            self.kind_at(point),
-            Some(CellKind::Empty),
-            "a start point must lie in an empty cell: {point:?}"
-        );
+    /// The observation box `[0, cols) x [0, rows)`.
+    pub fn bounds(&self) -> &BoxSpace {
+        self.space.as_box().expect("a box")
     }
 }
 
 impl Environment for ContinuousGridWorld {
     type Observation = [f64; 2];
+    type Info = ();
 
-    fn observation_space(&self) -> &BoxSpace {
+    fn observation_space(&self) -> &ObservationSpace {
         &self.space
     }
 
-    fn actions(&self) -> &ActionSpace {
+    fn action_space(&self) -> &ActionSpace {
         &self.actions
     }
 
@@ -343,22 +342,25 @@ impl Environment for ContinuousGridWorld {
 
     /// A start point uniform over empty space: a uniform empty cell, then a
     /// uniform point in it.
-    fn reset(&mut self, rng: &mut impl Rng) -> [f64; 2] {
+    fn reset(&mut self, rng: &mut Stream) -> ([f64; 2], ()) {
         let (row, col) = self.empty_cells[rng.random_range(0..self.empty_cells.len())];
         let (u, v) = (rng.random::<f64>(), rng.random::<f64>());
         self.position = [col as f64 + u, row as f64 + v];
-        self.position
+        (self.position, ())
     }
 
-    fn reset_to(&mut self, start: [f64; 2]) -> [f64; 2] {
-        self.check_start(start);
-        self.position = start;
-        start
+    /// Any point of an empty cell.
+    fn reset_to(&mut self, start: &[f64; 2]) -> Result<[f64; 2], EnvError> {
+        if self.kind_at(*start) != Some(CellKind::Empty) {
+            return Err(EnvError::BadStart(format!("{start:?} is not in an empty cell")));
+        }
+        self.position = *start;
+        Ok(*start)
     }
 
     /// Calling `step` after `terminated` without a reset is a logic error.
     #[inline]
-    fn step(&mut self, action: usize, rng: &mut impl Rng) -> Step<[f64; 2]> {
+    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<[f64; 2]> {
         debug_assert_eq!(
             self.kind_at(self.position),
             Some(CellKind::Empty),
@@ -377,6 +379,7 @@ impl Environment for ContinuousGridWorld {
             reward: t.reward,
             terminated: t.terminated,
             truncated: false,
+            info: (),
         }
     }
 }

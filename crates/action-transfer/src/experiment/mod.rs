@@ -4,18 +4,17 @@ pub mod compare;
 
 use rayon::prelude::*;
 
-use crate::error::ParamError;
-use crate::learn::{LearningCurve, QLearning, learning_curve};
-use crate::mdp::FiniteMdp;
+use crate::action_set::ActionSet;
+use crate::error::RunError;
+use crate::learn::{LearningCurve, QLearning, Task, learning_curve};
 use crate::rng::stream;
 use crate::stats::Summary;
-use crate::transfer::ActionSet;
 
 /// A batch of independent learning runs of one action set on one task.
-#[derive(Debug, Clone, Copy)]
-pub struct Runs<'a> {
+#[derive(Debug)]
+pub struct Runs<'a, T: ?Sized> {
     /// The task.
-    pub mdp: &'a FiniteMdp,
+    pub task: &'a T,
     /// The action set in use.
     pub set: &'a ActionSet,
     /// The learner.
@@ -28,7 +27,7 @@ pub struct Runs<'a> {
     pub label: &'a str,
 }
 
-impl Runs<'_> {
+impl<T: Task + ?Sized> Runs<'_, T> {
     /// Runs `indices` in parallel; run `i` draws from
     /// `stream(seed, label, i)`, so the result does not depend on the thread
     /// count. `done` is called as each run finishes (in any order). Curves
@@ -37,8 +36,8 @@ impl Runs<'_> {
         &self,
         indices: std::ops::Range<usize>,
         done: &(dyn Fn(usize, &LearningCurve) + Sync),
-    ) -> Result<Vec<LearningCurve>, ParamError> {
-        self.params.check()?;
+    ) -> Result<Vec<LearningCurve>, RunError> {
+        self.params.check_ref()?;
         indices
             .into_par_iter()
             .map(|i| {
@@ -50,9 +49,9 @@ impl Runs<'_> {
     }
 
     /// Run `i` alone.
-    pub fn one(&self, i: usize) -> Result<LearningCurve, ParamError> {
+    pub fn one(&self, i: usize) -> Result<LearningCurve, RunError> {
         let mut rng = stream(self.seed, self.label, i as u64);
-        learning_curve(self.mdp, self.set, self.params, self.checkpoint_every, &mut rng)
+        learning_curve(self.task, self.set, self.params, self.checkpoint_every, &mut rng)
     }
 }
 

@@ -1,19 +1,25 @@
-//! Learning curves: the greedy policy evaluated exactly at checkpoints.
+//! Learning curves: the greedy policy scored at checkpoints.
 //!
-//! SPEC section 4: a curve point at episode `n` is the highest average state
-//! value of any greedy policy discovered up to `n`, each policy evaluated on
-//! the true model (not the learner's own estimates). Policies are observed
-//! at checkpoints, so "discovered" means "greedy at a checkpoint".
+//! docs/method.md, "Performance measure": a curve point at episode `n` is
+//! the highest average state value of any greedy policy discovered up to
+//! `n`, each policy evaluated externally (on the true model where there is
+//! one, [`PolicyEvaluator`]; by Monte Carlo rollouts otherwise,
+//! [`MonteCarloEvaluator`](super::MonteCarloEvaluator)), never by the
+//! learner's own estimates. Policies are observed at checkpoints, so
+//! "discovered" means "greedy at a checkpoint".
 
-use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::model::{Sampler, StepModel};
-use super::qlearning::{QLearner, QLearning};
-use crate::error::ParamError;
+use super::evaluate::Evaluator;
+use super::qlearning::{Observer, QLearner, QLearning};
+use super::task::Task;
+use super::values::{ActionValues, QTable};
+use crate::action_set::ActionSet;
+use crate::env::{EnvError, Environment};
+use crate::error::{ParamError, RunError};
 use crate::mdp::FiniteMdp;
+use crate::rng::Stream;
 use crate::solve::{SolveOptions, evaluate_policy, mean};
-use crate::transfer::ActionSet;
 
 /// Values recorded at each checkpoint of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,67 +68,91 @@ impl<'a> PolicyEvaluator<'a> {
     }
 }
 
-/// Learns `mdp` with `set` for `params.episodes` episodes, evaluating the
-/// greedy policy before learning and every `checkpoint_every` episodes (and
-/// after the last episode).
-///
-/// ```
-/// use action_transfer::gridworld::{GridWorld, Map};
-/// use action_transfer::learn::{QLearning, learning_curve};
-/// use action_transfer::transfer::ActionSet;
-/// use rand::SeedableRng;
-///
-/// let map = Map::parse("...\n..G\n", false).unwrap();
-/// let (mdp, _) = GridWorld::default().compile(&map).unwrap();
-/// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
-/// let curve = learning_curve(&mdp, &ActionSet::full(164), &QLearning::paper(200), 50, &mut rng).unwrap();
-/// assert_eq!(curve.episodes, vec![0, 50, 100, 150, 200]);
-/// assert!(curve.best.windows(2).all(|w| w[1] >= w[0]));
-/// ```
-pub fn learning_curve(
-    mdp: &FiniteMdp,
-    set: &ActionSet,
-    params: &QLearning,
-    checkpoint_every: usize,
-    rng: &mut impl Rng,
-) -> Result<LearningCurve, ParamError> {
-    if checkpoint_every == 0 {
-        return Err(ParamError::new("checkpoint_every", "must be at least 1"));
+impl Evaluator<QTable> for PolicyEvaluator<'_> {
+    fn evaluate(&mut self, table: &QTable) -> Result<f64, EnvError> {
+        Ok(self.average_value(&table.greedy_policy()))
     }
-    let learner = QLearner::new(mdp, set, params)?;
-    Ok(match Sampler::new(mdp) {
-        Sampler::Factored(model) => run(mdp, learner, &model, checkpoint_every, rng),
-        Sampler::Sparse(model) => run(mdp, learner, &model, checkpoint_every, rng),
-    })
 }
 
-fn run<M: StepModel>(
-    mdp: &FiniteMdp,
-    mut learner: QLearner,
-    model: &M,
+/// Runs `learner` on `env` to its last episode, scoring the greedy policy
+/// with `evaluator` before learning, every `checkpoint_every` episodes and
+/// after the last episode; `observer` watches every step.
+pub fn record_curve<E, Q, V, O>(
+    env: &mut E,
+    learner: &mut QLearner<Q>,
     checkpoint_every: usize,
-    rng: &mut impl Rng,
-) -> LearningCurve {
+    evaluator: &mut V,
+    observer: &mut O,
+    rng: &mut Stream,
+) -> Result<LearningCurve, RunError>
+where
+    E: Environment<Observation = Q::Observation> + ?Sized,
+    Q: ActionValues,
+    Q::Cursor: Clone,
+    V: Evaluator<Q>,
+    O: Observer<Q>,
+{
+    if checkpoint_every == 0 {
+        return Err(ParamError::new("checkpoint_every", "must be at least 1").into());
+    }
     let episodes = learner.params().episodes;
-    let mut evaluator = PolicyEvaluator::new(mdp);
     let mut curve = LearningCurve {
         episodes: Vec::new(),
         values: Vec::new(),
         best: Vec::new(),
     };
-    let mut record = |learner: &QLearner, curve: &mut LearningCurve| {
-        let value = evaluator.average_value(&learner.table.greedy_policy());
+    let mut record = |learner: &QLearner<Q>, curve: &mut LearningCurve| -> Result<(), EnvError> {
+        let value = evaluator.evaluate(&learner.table)?;
         let best = curve.best.last().map_or(value, |&b: &f64| b.max(value));
         curve.episodes.push(learner.episodes_done());
         curve.values.push(value);
         curve.best.push(best);
+        Ok(())
     };
-    record(&learner, &mut curve);
-    for e in 1..=episodes {
-        learner.run_episode(model, &mut (), rng);
+    record(learner, &mut curve)?;
+    while learner.episodes_done() < episodes {
+        learner.run_episode(env, observer, rng);
+        let e = learner.episodes_done();
         if e % checkpoint_every == 0 || e == episodes {
-            record(&learner, &mut curve);
+            record(learner, &mut curve)?;
         }
     }
-    curve
+    Ok(curve)
+}
+
+/// Learns `task` with `set` for `params.episodes` episodes, evaluating the
+/// greedy policy before learning and every `checkpoint_every` episodes (and
+/// after the last episode).
+///
+/// ```
+/// use action_transfer::action_set::ActionSet;
+/// use action_transfer::gridworld::{GridWorld, Map};
+/// use action_transfer::learn::{QLearning, learning_curve};
+///
+/// let map = Map::parse("...\n..G\n", false).unwrap();
+/// let (mdp, _) = GridWorld::default().compile(&map).unwrap();
+/// let mut rng = action_transfer::rng::stream(7, "doc", 0);
+/// let curve = learning_curve(&mdp, &ActionSet::full(164), &QLearning::paper(200), 50, &mut rng).unwrap();
+/// assert_eq!(curve.episodes, vec![0, 50, 100, 150, 200]);
+/// assert!(curve.best.windows(2).all(|w| w[1] >= w[0]));
+/// ```
+pub fn learning_curve<T: Task + ?Sized>(
+    task: &T,
+    set: &ActionSet,
+    params: &QLearning,
+    checkpoint_every: usize,
+    rng: &mut Stream,
+) -> Result<LearningCurve, RunError> {
+    let params = params.clone().check()?;
+    let mut learner = task.learner(set, &params)?;
+    let mut env = task.env();
+    let mut evaluator = task.evaluator()?;
+    record_curve(
+        &mut env,
+        &mut learner,
+        checkpoint_every,
+        &mut evaluator,
+        &mut (),
+        rng,
+    )
 }

@@ -1,13 +1,24 @@
-//! Learning: tile-coded Q-learning with relevance-weighted epsilon-greedy
-//! exploration, and learning curves evaluated on the true model.
+//! Learning: Q-learning with relevance-weighted epsilon-greedy exploration,
+//! generic over the environment ([`Task`]) and the value representation
+//! ([`ActionValues`]), and learning curves scored externally (exactly on a
+//! model, or by Monte Carlo).
 
 mod coding;
 mod curve;
-pub mod model;
+mod evaluate;
 mod qlearning;
 mod schedule;
+mod task;
+mod values;
 
 pub use coding::{ActionCoding, Kernel};
-pub use curve::{LearningCurve, PolicyEvaluator, learning_curve};
-pub use qlearning::{QLearner, QLearning, QTable, StepHook, argmax, max_f32};
+pub use curve::{LearningCurve, PolicyEvaluator, learning_curve, record_curve};
+pub use evaluate::{
+    Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
+};
+pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning};
 pub use schedule::Schedule;
+pub use task::Task;
+pub use values::{
+    ActionValues, Greedy, MAX_TILINGS, QTable, StateTiles, StateTiling, TileCursor, TiledQ, argmax, max_f32,
+};

@@ -1,22 +1,24 @@
 //! Q-learning with relevance-weighted epsilon-greedy exploration over an
-//! action set (SPEC section 4).
+//! action set (docs/method.md, "Learning"), generic over the environment and
+//! the value representation.
 //!
-//! The hot loop keeps `Q(s, ·)` over the set in use as one contiguous `f32`
-//! row per state, plus each state's cached maximum and greedy action; an
-//! update touches only the actions that share a tile with the one taken and
-//! rescans one row. Nothing is allocated or dispatched dynamically in a step.
+//! One loop ([`QLearner::run_episode`]) serves every environment and every
+//! [`ActionValues`]; everything that watches it — learning curves, progress,
+//! RTP's perturbed tables — is an [`Observer`], not a second loop (argmin's
+//! executor and observers). Monomorphised over a Rust environment and
+//! representation, nothing is allocated or dispatched dynamically in a step.
 
-use multiversion::multiversion;
-use rand::{Rng, RngExt};
+use rand::RngExt;
 use rand_distr::{Distribution, weighted::WeightedAliasIndex};
 use serde::{Deserialize, Serialize};
 
-use super::coding::{ActionCoding, Kernel};
-use super::model::StepModel;
+use super::coding::ActionCoding;
 use super::schedule::Schedule;
-use crate::error::{ParamError, check_range};
-use crate::mdp::FiniteMdp;
-use crate::transfer::ActionSet;
+use super::values::{ActionValues, StateTiling};
+use crate::action_set::ActionSet;
+use crate::env::Environment;
+use crate::error::{ParamError, Valid, check_range};
+use crate::rng::Stream;
 
 /// Hyper-parameters of Q-learning. [`QLearning::paper`] gives the paper's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,6 +37,10 @@ pub struct QLearning {
     pub initial_q: f64,
     /// Generalisation over the action parameter.
     pub coding: ActionCoding,
+    /// Tile coding over the state, for `Box` observations (unused for
+    /// `Discrete` ones).
+    #[serde(default)]
+    pub state_tiling: StateTiling,
 }
 
 impl QLearning {
@@ -48,16 +54,30 @@ impl QLearning {
             epsilon: Schedule::Constant(0.1),
             initial_q: 10.0,
             coding: ActionCoding::default(),
+            state_tiling: StateTiling::default(),
         }
     }
 
-    /// The auxiliary-task solver: tabular, with annealed step size and
-    /// exploration (alpha 0.5 -> 0.005, epsilon 0.5 -> 0.05).
+    /// The auxiliary-task solver: tabular over the action parameter, one
+    /// tiling of width 1 over a `Box` state (state aggregation: one cell of
+    /// the grid worlds), with annealed step size and exploration (alpha
+    /// 0.5 -> 0.005, epsilon 0.5 -> 0.05).
     ///
     /// Tabular because RTP's perturbed tables learn off-policy (the agent
     /// acts on the unperturbed `Q`), and off-policy Q-learning with tile
     /// coding over `p` diverged here: on `aux_a`, after 100,000 episodes the
     /// perturbed `Q+` reached 74 where no value can exceed `v_max = 10`.
+    ///
+    /// One state tiling for the same reason: in the continuous grid world,
+    /// 8 tilings over the state with tile coding over `p` took `Q+` to 779
+    /// after 50,000 episodes on `aux_a`; 8 tilings with tabular `p` to
+    /// `[-19.1, 17.9]` after 20,000; clipping the targets to `[v_min,
+    /// v_max]` still left `[-20.1, 14.6]`, all outside `[v_min, v_max] =
+    /// [-16.2, 10]`. A single tiling with tabular `p` is an *averager*
+    /// (every weight is a convex combination of targets), so Q-learning with
+    /// it is stable (Gordon 1995) and, since every target lies in `[v_min,
+    /// v_max]` when the weights do, `Q` and `Q+` provably stay in that range
+    /// (observed: `[-16.0, 8.6]`).
     pub fn annealed(episodes: usize) -> Self {
         Self {
             alpha: Schedule::Annealed {
@@ -69,12 +89,22 @@ impl QLearning {
                 end: 0.05,
             },
             coding: ActionCoding::Tabular,
+            state_tiling: StateTiling {
+                tilings: 1,
+                tile_width: 1.0,
+            },
             ..Self::paper(episodes)
         }
     }
 
     /// Validates every parameter.
-    pub fn check(&self) -> Result<(), ParamError> {
+    pub fn check(self) -> Result<Valid<Self>, ParamError> {
+        self.check_ref()?;
+        Ok(Valid(self))
+    }
+
+    /// Validates every parameter, by reference.
+    pub fn check_ref(&self) -> Result<(), ParamError> {
         if self.episodes == 0 {
             return Err(ParamError::new("episodes", "must be at least 1"));
         }
@@ -87,205 +117,147 @@ impl QLearning {
             return Err(ParamError::new("initial_q", "must be a finite number"));
         }
         check_range("initial_q", self.initial_q, -1e6, 1e6)?;
-        self.coding.check()
+        self.coding.check()?;
+        self.state_tiling.check()
     }
 }
 
-/// Something that sees every transition the learner makes, e.g. RTP's
-/// perturbed tables learning from the same experience.
-pub trait StepHook {
-    /// Called after `Q` is updated for `(s, a, r, s')`; `a` is the global
-    /// action index, `local` its index in the set in use.
-    fn observe(&mut self, s: usize, local: usize, r: f32, next: usize, alpha: f32);
+/// One learning transition, as an [`Observer`] sees it.
+#[derive(Debug)]
+pub struct Experience<'a, Q: ActionValues> {
+    /// The observation the action was taken in.
+    pub from: &'a Q::Observation,
+    /// Where it sits in the learner's representation.
+    pub from_at: &'a Q::Cursor,
+    /// The action, as an index into the set in use.
+    pub local: usize,
+    /// The reward.
+    pub reward: f32,
+    /// The next observation.
+    pub next: &'a Q::Observation,
+    /// Where it sits (unspecified when `terminated`).
+    pub next_at: &'a Q::Cursor,
+    /// Whether the episode terminated (no bootstrap from `next`).
+    pub terminated: bool,
+    /// The step size of this episode.
+    pub alpha: f32,
 }
 
-/// The no-op hook.
-impl StepHook for () {
+/// Something that watches a learner: every transition (after `Q` is
+/// updated), and every finished episode.
+pub trait Observer<Q: ActionValues> {
+    /// After the update of each transition.
     #[inline]
-    fn observe(&mut self, _: usize, _: usize, _: f32, _: usize, _: f32) {}
+    fn transition(&mut self, experience: &Experience<'_, Q>) {
+        let _ = experience;
+    }
+
+    /// After each episode; `episodes` is the number completed.
+    #[inline]
+    fn episode_done(&mut self, episodes: usize, table: &Q) {
+        let _ = (episodes, table);
+    }
 }
 
-/// A Q-learner's state: tile-coded `Q` over an action set.
+/// The no-op observer.
+impl<Q: ActionValues> Observer<Q> for () {}
+
+/// Both observers, in order.
+impl<Q: ActionValues, A: Observer<Q>, B: Observer<Q>> Observer<Q> for (A, B) {
+    #[inline]
+    fn transition(&mut self, experience: &Experience<'_, Q>) {
+        self.0.transition(experience);
+        self.1.transition(experience);
+    }
+
+    #[inline]
+    fn episode_done(&mut self, episodes: usize, table: &Q) {
+        self.0.episode_done(episodes, table);
+        self.1.episode_done(episodes, table);
+    }
+}
+
+/// An observer borrowed.
+impl<Q: ActionValues, O: Observer<Q> + ?Sized> Observer<Q> for &mut O {
+    #[inline]
+    fn transition(&mut self, experience: &Experience<'_, Q>) {
+        (**self).transition(experience);
+    }
+
+    #[inline]
+    fn episode_done(&mut self, episodes: usize, table: &Q) {
+        (**self).episode_done(episodes, table);
+    }
+}
+
+/// Calls a function with the episodes done every `every` episodes (progress).
+#[derive(Debug)]
+pub struct EveryEpisodes<F> {
+    /// Episodes between calls.
+    pub every: usize,
+    /// Called with the number of episodes done.
+    pub call: F,
+}
+
+impl<Q: ActionValues, F: FnMut(usize)> Observer<Q> for EveryEpisodes<F> {
+    fn episode_done(&mut self, episodes: usize, _: &Q) {
+        if episodes % self.every == 0 {
+            (self.call)(episodes);
+        }
+    }
+}
+
+/// Q-learning on one task with one action set and representation `Q`.
+///
+/// ```
+/// use action_transfer::action_set::ActionSet;
+/// use action_transfer::env::{Environment, FiniteEnv};
+/// use action_transfer::gridworld::{GridWorld, Map};
+/// use action_transfer::learn::{QLearner, QLearning, QTable};
+///
+/// let (mdp, _) = GridWorld::default().compile(&Map::parse("...\n..G\n", false).unwrap()).unwrap();
+/// let mut env = FiniteEnv::new(&mdp);
+/// let params = QLearning::paper(50).check().unwrap();
+/// let set = ActionSet::full(164);
+/// let table = QTable::new(env.action_space(), 6, set.actions(), &params.coding, params.initial_q);
+/// let mut learner = QLearner::new(table, &set, env.discount(), &params).unwrap();
+/// let mut rng = action_transfer::rng::stream(1, "doc", 0);
+/// learner.train(&mut env, &mut (), &mut rng);
+/// assert_eq!((learner.episodes_done(), learner.steps_done()), (50, 5000));
+/// ```
 #[derive(Debug, Clone)]
-pub struct QTable {
-    actions: Vec<u32>,
-    kernel: Kernel,
-    n_states: usize,
-    q: Vec<f32>,
-    best: Vec<f32>,
-    greedy: Vec<u32>,
-}
-
-impl QTable {
-    /// `Q = initial_q` everywhere over `actions` (global indices).
-    pub fn new(mdp: &FiniteMdp, actions: &[usize], coding: &ActionCoding, initial_q: f64) -> Self {
-        let (n, k) = (mdp.n_states(), actions.len());
-        Self {
-            actions: actions.iter().map(|&a| a as u32).collect(),
-            kernel: Kernel::new(coding, mdp.actions(), actions),
-            n_states: n,
-            q: vec![initial_q as f32; n * k],
-            best: vec![initial_q as f32; n],
-            greedy: vec![0; n],
-        }
-    }
-
-    /// Number of actions in use.
-    pub fn n_actions(&self) -> usize {
-        self.actions.len()
-    }
-
-    /// `Q(s, ·)` over the set in use.
-    pub fn row(&self, s: usize) -> &[f32] {
-        let k = self.actions.len();
-        &self.q[s * k..(s + 1) * k]
-    }
-
-    /// `max_a Q(s, a)`.
-    #[inline]
-    pub fn best(&self, s: usize) -> f32 {
-        self.best[s]
-    }
-
-    /// The greedy local action at `s` (the first maximiser).
-    #[inline]
-    pub fn greedy_local(&self, s: usize) -> usize {
-        self.greedy[s] as usize
-    }
-
-    /// The global index of local action `local`.
-    #[inline]
-    pub fn global(&self, local: usize) -> usize {
-        self.actions[local] as usize
-    }
-
-    /// Greedy policy in global action indices, from the rows themselves;
-    /// ties go to the lowest action index.
-    pub fn greedy_policy(&self) -> Vec<usize> {
-        (0..self.n_states)
-            .map(|s| self.global(argmax(self.row(s)).1))
-            .collect()
-    }
-
-    /// `Q(s, a) <- Q(s, a) + alpha (target - Q(s, a))` through the tile
-    /// kernel, then refresh the cached max and greedy action of `s`.
-    #[inline]
-    pub fn update(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
-        let k = self.actions.len();
-        let row = &mut self.q[s * k..(s + 1) * k];
-        let step = alpha * (target - row[local]);
-        self.kernel.apply(row, local, step);
-        let (m, i) = argmax(row);
-        self.best[s] = m;
-        self.greedy[s] = i as u32;
-    }
-
-    /// The same update refreshing only the cached max (for tables that are
-    /// never acted on, like RTP's perturbed ones). The row is rescanned only
-    /// when an entry that held the max decreased and nothing overtook it.
-    #[inline]
-    pub fn update_value(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
-        let k = self.actions.len();
-        let row = &mut self.q[s * k..(s + 1) * k];
-        let step = alpha * (target - row[local]);
-        let old_best = self.best[s];
-        let (neighbours, weights) = self.kernel.row(local);
-        let mut held_best = false;
-        let mut new_max = f32::NEG_INFINITY;
-        for (&b, &w) in neighbours.iter().zip(weights) {
-            let x = &mut row[b as usize];
-            held_best |= *x == old_best;
-            *x += step * w;
-            new_max = new_max.max(*x);
-        }
-        if new_max >= old_best {
-            self.best[s] = new_max;
-        } else if held_best {
-            self.best[s] = max_f32(row);
-        }
-    }
-
-    /// Sets the cached max of `s` (for states whose row is not learned, like
-    /// RTP's fixed-value states).
-    pub(crate) fn set_best(&mut self, s: usize, value: f32) {
-        self.best[s] = value;
-    }
-}
-
-/// The first index of the maximum and the maximum. Vectorised with eight
-/// running maxima; max is exact, so every target computes the same result.
-#[inline]
-pub fn argmax(row: &[f32]) -> (f32, usize) {
-    let m = max_f32(row);
-    (m, first_equal(row, m))
-}
-
-/// Index of the first entry equal to `x` (0 if none): sixteen compares at a
-/// time folded into a bit mask.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx512bw", "x86_64+avx2", "x86_64+avx"))]
-fn first_equal(row: &[f32], x: f32) -> usize {
-    const LANES: usize = 16;
-    let mut chunks = row.chunks_exact(LANES);
-    let mut base = 0;
-    for chunk in &mut chunks {
-        let mut mask = 0u32;
-        for (j, &y) in chunk.iter().enumerate() {
-            mask |= u32::from(y == x) << j;
-        }
-        if mask != 0 {
-            return base + mask.trailing_zeros() as usize;
-        }
-        base += LANES;
-    }
-    chunks
-        .remainder()
-        .iter()
-        .position(|&y| y == x)
-        .map_or(0, |i| base + i)
-}
-
-/// The largest entry (`-inf` for none), with sixteen running maxima so the
-/// loop vectorises.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
-pub fn max_f32(row: &[f32]) -> f32 {
-    const LANES: usize = 16;
-    let mut best = [f32::NEG_INFINITY; LANES];
-    let mut chunks = row.chunks_exact(LANES);
-    for chunk in &mut chunks {
-        for j in 0..LANES {
-            best[j] = if chunk[j] > best[j] { chunk[j] } else { best[j] };
-        }
-    }
-    let mut m = f32::NEG_INFINITY;
-    for &x in best.iter().chain(chunks.remainder()) {
-        m = if x > m { x } else { m };
-    }
-    m
-}
-
-/// Q-learning on one task with one action set.
-#[derive(Debug, Clone)]
-pub struct QLearner {
+pub struct QLearner<Q: ActionValues> {
     /// The table being learned.
-    pub table: QTable,
+    pub table: Q,
     explore: WeightedAliasIndex<f64>,
     gamma: f32,
     params: QLearning,
     episode: usize,
+    steps: u64,
+    cursors: [Q::Cursor; 2],
 }
 
-impl QLearner {
-    /// A learner over `set` with validated `params`.
-    pub fn new(mdp: &FiniteMdp, set: &ActionSet, params: &QLearning) -> Result<Self, ParamError> {
-        params.check()?;
+impl<Q: ActionValues> QLearner<Q>
+where
+    Q::Cursor: Clone,
+{
+    /// A learner of `table` (over `set`'s actions, in order) with discount
+    /// `gamma` and validated `params`.
+    pub fn new(table: Q, set: &ActionSet, gamma: f64, params: &Valid<QLearning>) -> Result<Self, ParamError> {
+        if table.n_actions() != set.len() || (0..set.len()).any(|i| table.global(i) != set.actions()[i]) {
+            return Err(ParamError::new("set", "the table is not over the action set"));
+        }
         let explore = WeightedAliasIndex::new(set.relevance().to_vec())
             .map_err(|e| ParamError::new("relevance", e.to_string()))?;
+        let cursors = [table.cursor(), table.cursor()];
         Ok(Self {
-            table: QTable::new(mdp, set.actions(), &params.coding, params.initial_q),
+            table,
             explore,
-            gamma: mdp.gamma() as f32,
-            params: params.clone(),
+            gamma: gamma as f32,
+            params: (**params).clone(),
             episode: 0,
+            steps: 0,
+            cursors,
         })
     }
 
@@ -294,51 +266,96 @@ impl QLearner {
         self.episode
     }
 
+    /// Environment steps taken.
+    pub fn steps_done(&self) -> u64 {
+        self.steps
+    }
+
     /// The parameters.
     pub fn params(&self) -> &QLearning {
         &self.params
     }
 
+    /// The discount factor in use.
+    pub fn gamma(&self) -> f32 {
+        self.gamma
+    }
+
     /// Draws an exploratory local action in proportion to relevance.
     #[inline]
-    pub fn explore(&self, rng: &mut impl Rng) -> usize {
+    pub fn explore(&self, rng: &mut Stream) -> usize {
         self.explore.sample(rng)
     }
 
-    /// Runs one episode from a uniformly random state.
-    pub fn run_episode<M: StepModel, H: StepHook>(&mut self, model: &M, hook: &mut H, rng: &mut impl Rng) {
-        let (episodes, e) = (self.params.episodes, self.episode);
-        let alpha = self.params.alpha.at(e, episodes) as f32;
-        let epsilon = self.params.epsilon.at(e, episodes) as f32;
-        let mut s = rng.random_range(0..model.n_states());
-        for _ in 0..self.params.steps_per_episode {
-            let local = if rng.random::<f32>() < epsilon {
-                self.explore(rng)
-            } else {
-                self.table.greedy_local(s)
-            };
-            let (next, r) = model.step(s, self.table.global(local), rng.random::<f32>());
-            let target = r + self.gamma * self.table.best(next);
-            self.table.update(s, local, target, alpha);
-            hook.observe(s, local, r, next, alpha);
-            s = next;
+    /// Runs the remaining episodes of `params.episodes`.
+    pub fn train<E, O>(&mut self, env: &mut E, observer: &mut O, rng: &mut Stream)
+    where
+        E: Environment<Observation = Q::Observation> + ?Sized,
+        O: Observer<Q>,
+    {
+        while self.episode < self.params.episodes {
+            self.run_episode(env, observer, rng);
         }
-        self.episode += 1;
     }
-}
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn argmax_takes_the_first_maximum() {
-        let mut row = vec![0.0f32; 37];
-        row[5] = 2.0;
-        row[30] = 2.0;
-        assert_eq!(argmax(&row), (2.0, 5));
-        row[36] = 3.0;
-        assert_eq!(argmax(&row), (3.0, 36));
-        assert_eq!(argmax(&[1.0, 1.0]), (1.0, 0));
+    /// Runs one episode from the environment's reset: until it terminates,
+    /// truncates, or `steps_per_episode` steps have passed (the last update
+    /// still bootstraps). Returns the number of steps taken.
+    pub fn run_episode<E, O>(&mut self, env: &mut E, observer: &mut O, rng: &mut Stream) -> usize
+    where
+        E: Environment<Observation = Q::Observation> + ?Sized,
+        O: Observer<Q>,
+    {
+        let p = &self.params;
+        let alpha = p.alpha.at(self.episode, p.episodes) as f32;
+        let epsilon = p.epsilon.at(self.episode, p.episodes) as f32;
+        let table = &mut self.table;
+        let [cur, next] = &mut self.cursors;
+        let (mut cur, mut next) = (cur, next);
+        let (mut observation, _) = env.reset(rng);
+        table.locate(&observation, cur);
+        let mut taken = 0;
+        while taken < p.steps_per_episode {
+            let local = if rng.random::<f32>() < epsilon {
+                self.explore.sample(rng)
+            } else {
+                table.greedy(cur)
+            };
+            let step = env.step(table.global(local), rng);
+            taken += 1;
+            let reward = step.reward as f32;
+            let target = if step.terminated {
+                reward
+            } else {
+                table.locate(&step.observation, next);
+                reward + self.gamma * table.best(next)
+            };
+            table.learn(
+                cur,
+                local,
+                target,
+                alpha,
+                (!step.terminated).then_some(&mut *next),
+            );
+            observer.transition(&Experience {
+                from: &observation,
+                from_at: cur,
+                local,
+                reward,
+                next: &step.observation,
+                next_at: next,
+                terminated: step.terminated,
+                alpha,
+            });
+            if step.terminated || step.truncated {
+                break;
+            }
+            std::mem::swap(&mut cur, &mut next);
+            observation = step.observation;
+        }
+        self.steps += taken as u64;
+        self.episode += 1;
+        observer.episode_done(self.episode, &self.table);
+        taken
     }
 }

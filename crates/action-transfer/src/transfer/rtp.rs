@@ -12,17 +12,24 @@
 //! * [`learn_auxiliary`] with an [`Rtp`]: the paper's data-economical form,
 //!   the `k` perturbed tables `Q+_k` learned inside the auxiliary Q-learning
 //!   run from the same `(s, a, r, s')` quadruples, with no extra
-//!   environment steps.
+//!   environment steps. It is written once over [`Task`]: `F` is a
+//!   [`FixedSet`] of the task's observations — fixed-valued states for
+//!   `Discrete` observations ([`FixedStates`]), fixed-valued regions for
+//!   `Box` ones (e.g. [`FixedRegions`](crate::continuous::FixedRegions)).
+//!
+//! # References
+//! A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via
+//! Knowledge Transfer", AAAI-05, Figure 6 and "Extensions to Continuous
+//! Domains".
 
 use rand::{Rng, RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use super::ActionSet;
-use crate::error::{ParamError, check_range};
-use crate::learn::model::{Sampler, StepModel};
-use crate::learn::{QLearner, QLearning, QTable, StepHook};
+use crate::action_set::ActionSet;
+use crate::error::{ParamError, RunError, check_range};
+use crate::learn::{ActionValues, EveryEpisodes, Experience, Observer, QLearning, Task};
 use crate::mdp::FiniteMdp;
+use crate::rng::Stream;
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
 
 /// Where `v_min` and `v_max` come from.
@@ -62,6 +69,11 @@ impl Rtp {
 
     /// Validates phi in `[0, 1]` and `k >= 1`.
     pub fn check(&self) -> Result<(), ParamError> {
+        self.check_ref()
+    }
+
+    /// Validates phi in `[0, 1]` and `k >= 1`.
+    fn check_ref(&self) -> Result<(), ParamError> {
         check_range("phi", self.phi, 0.0, 1.0)?;
         if self.trials == 0 {
             return Err(ParamError::new("trials", "must be at least 1"));
@@ -70,44 +82,105 @@ impl Rtp {
     }
 }
 
-/// One perturbation: which states are in `F`, and each one's `u` in `[0, 1)`.
-struct Perturbation {
-    fixed_u: Vec<Option<f64>>,
+/// RTP's set `F` over a task's observations: the value each fixed
+/// observation holds (NaN outside `F`), drawn as `v_min + u (v_max - v_min)`
+/// with `u ~ U[0, 1)` so the range can be re-estimated.
+pub trait FixedSet<O> {
+    /// The value held at `observation`, NaN if it is not in `F`.
+    fn value(&self, observation: &O) -> f32;
+
+    /// Whether `observation` is in `F`.
+    #[inline]
+    fn contains(&self, observation: &O) -> bool {
+        !self.value(observation).is_nan()
+    }
+
+    /// Re-maps every fixed value to the range `(v_min, v_max)`.
+    fn rescale(&mut self, range: (f64, f64));
+
+    /// The fixed values, for reporting (state or region order).
+    fn fixed_values(&self) -> Vec<Option<f64>>;
 }
 
-impl Perturbation {
-    fn draw(n: usize, phi: f64, rng: &mut impl Rng) -> Self {
-        let fixed_u = (0..n)
+/// `F` over the states of a `Discrete` observation space: each state in `F`
+/// with probability `phi`, independently.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FixedStates {
+    u: Vec<Option<f64>>,
+    values: Vec<f32>,
+    range: (f64, f64),
+}
+
+impl FixedStates {
+    /// Draws `F` over `n` states: per state, membership (`U[0,1) < phi`) and
+    /// then `u`, two draws each.
+    pub fn draw(n: usize, phi: f64, range: (f64, f64), rng: &mut impl Rng) -> Self {
+        let u = (0..n)
             .map(|_| {
                 let in_f = rng.random::<f64>() < phi;
                 let u = rng.random::<f64>();
                 in_f.then_some(u)
             })
             .collect();
-        Self { fixed_u }
+        let mut fixed = Self {
+            u,
+            values: Vec::new(),
+            range,
+        };
+        fixed.rescale(range);
+        fixed
     }
 
-    fn in_f(&self, s: usize) -> bool {
-        self.fixed_u[s].is_some()
+    /// Per state, the value held if it is in `F`.
+    pub fn values_f64(&self, (lo, hi): (f64, f64)) -> Vec<Option<f64>> {
+        self.u.iter().map(|u| u.map(|u| lo + u * (hi - lo))).collect()
     }
 }
 
-/// The action set of a perturbed task's policy over the decision states
-/// outside `F`, or `None` if every decision state is in `F`.
-fn trial_set(mdp: &FiniteMdp, policy: &[usize], perturbation: &Perturbation) -> Option<ActionSet> {
-    let counted: Vec<usize> = mdp
-        .decision_states()
-        .into_iter()
-        .filter(|&s| !perturbation.in_f(s))
+impl FixedSet<usize> for FixedStates {
+    #[inline]
+    fn value(&self, s: &usize) -> f32 {
+        self.values[*s]
+    }
+
+    fn rescale(&mut self, (lo, hi): (f64, f64)) {
+        self.range = (lo, hi);
+        self.values = self
+            .u
+            .iter()
+            .map(|u| u.map_or(f32::NAN, |u| (lo + u * (hi - lo)) as f32))
+            .collect();
+    }
+
+    /// Exactly `v_min + u (v_max - v_min)` in `f64`.
+    fn fixed_values(&self) -> Vec<Option<f64>> {
+        self.values_f64(self.range)
+    }
+}
+
+/// The action set of a perturbed task's greedy policy over the `points`
+/// outside `F`, or `None` if every point is in `F`.
+fn trial_set<Q: ActionValues, F: FixedSet<Q::Observation>>(
+    table: &Q,
+    fixed: &F,
+    points: &[Q::Observation],
+    n_actions: usize,
+) -> Option<ActionSet> {
+    let mut at = table.cursor();
+    let choices: Vec<usize> = points
+        .iter()
+        .filter(|p| !fixed.contains(p))
+        .map(|p| table.greedy_action(p, &mut at))
         .collect();
-    (!counted.is_empty()).then(|| ActionSet::from_counts(counted.iter().map(|&s| policy[s]), mdp.n_actions()))
+    (!choices.is_empty()).then(|| ActionSet::from_counts(choices, n_actions))
 }
 
-fn combine(mdp: &FiniteMdp, regular: &ActionSet, trials: Vec<ActionSet>, rtp: &Rtp, form: &str) -> ActionSet {
+/// RTP's set: the regular set and the trials' sets, relevances averaged
+/// over the `k + 1` trials (the unperturbed one first).
+fn combine(regular: &ActionSet, trials: Vec<ActionSet>, rtp: &Rtp, n_actions: usize) -> ActionSet {
     let mut all = vec![regular.clone()];
     all.extend(trials);
-    let mut set = ActionSet::average(&all, mdp.n_actions()).with_method("rtp");
-    set.provenance.insert("form".into(), form.into());
+    let mut set = ActionSet::average(&all, n_actions).with_method("rtp");
     set.provenance.insert("phi".into(), rtp.phi.into());
     set.provenance.insert("trials".into(), rtp.trials.into());
     set
@@ -143,181 +216,273 @@ pub fn rtp_exact(
         ));
     }
     let regular = ActionSet::optimal(mdp, options);
-    let (v_min, v_max) = mdp.value_range();
+    let range = mdp.value_range();
+    let points = mdp.relevance_points();
     let mut trials = Vec::with_capacity(rtp.trials);
     for _ in 0..rtp.trials {
-        let perturbation = Perturbation::draw(mdp.n_states(), rtp.phi, rng);
-        let fixed: Vec<Option<f64>> = perturbation
-            .fixed_u
-            .iter()
-            .map(|u| u.map(|u| v_min + u * (v_max - v_min)))
-            .collect();
+        let fixed = FixedStates::draw(mdp.n_states(), rtp.phi, range, rng);
         let perturbed = OptimalSolution::solve(
             mdp,
             Restriction {
                 actions: None,
-                fixed: Some(&fixed),
+                fixed: Some(&fixed.values_f64(range)),
             },
             options,
         );
-        trials.extend(trial_set(mdp, &perturbed.policy, &perturbation));
+        let counted = points.iter().filter(|s| !fixed.contains(s));
+        let choices: Vec<usize> = counted.map(|&s| perturbed.policy[s]).collect();
+        if !choices.is_empty() {
+            trials.push(ActionSet::from_counts(choices, mdp.n_actions()));
+        }
     }
-    Ok(combine(mdp, &regular, trials, rtp, "exact"))
+    let mut set = combine(&regular, trials, rtp, mdp.n_actions());
+    set.provenance.insert("form".into(), "exact".into());
+    Ok(set)
 }
 
-/// The `k` perturbed tables learning from the auxiliary run's transitions.
-struct PerturbedTables {
-    tables: Vec<QTable>,
-    perturbations: Vec<Perturbation>,
+/// The `k` perturbed tables `Q+_k` learning from a learner's transitions
+/// (an [`Observer`]; Figure 6, line 8). The tables must have the learner's
+/// shape (action set, codings), so they read the learner's cursors. Per
+/// transition `(x, a, r, x')` and trial `k`:
+/// * if `x` is in `F_k`, `Q+_k` is not updated;
+/// * otherwise the target is `r` if the episode terminated, else
+///   `r + gamma v` with `v` the held value if `x'` is in `F_k`, else
+///   `max_a' Q+_k(x', a')`; optionally clipped to `[v_min, v_max]`.
+#[derive(Debug, Clone)]
+pub struct PerturbedTables<Q, F> {
+    tables: Vec<Q>,
+    fixed: Vec<F>,
     gamma: f32,
-    observed: Option<(f32, f32)>,
-    track_rewards: bool,
-    value_range: (f64, f64),
+    clip: Option<(f32, f32)>,
+    scratch: Vec<f32>,
+    /// With [`ValueRange::Observed`]: the smallest and largest reward so far.
+    observed: Option<Option<(f32, f32)>>,
 }
 
-impl PerturbedTables {
-    /// Writes each fixed state's value as its table's cached max: that is
-    /// all a backup ever reads of a state in `F`.
-    fn refresh_fixed(&mut self) {
-        let (lo, hi) = self.value_range;
-        for (table, perturbation) in self.tables.iter_mut().zip(&self.perturbations) {
-            for (s, u) in perturbation.fixed_u.iter().enumerate() {
-                if let Some(u) = u {
-                    table.set_best(s, (lo + u * (hi - lo)) as f32);
+impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
+    /// One copy of `table` per entry of `fixed`. With `observe_rewards`,
+    /// the fixed values follow `[r_min, r_max] / (1 - gamma)` of the
+    /// rewards observed so far.
+    pub fn new(
+        table: &Q,
+        fixed: Vec<F>,
+        gamma: f64,
+        clip: Option<(f64, f64)>,
+        observe_rewards: bool,
+    ) -> Self {
+        Self {
+            tables: vec![table.clone(); fixed.len()],
+            scratch: vec![0.0; table.n_actions()],
+            fixed,
+            gamma: gamma as f32,
+            clip: clip.map(|(lo, hi)| (lo as f32, hi as f32)),
+            observed: observe_rewards.then_some(None),
+        }
+    }
+
+    /// The learned perturbed tasks.
+    pub fn into_perturbed(self) -> Vec<Perturbed<Q, F>> {
+        self.tables
+            .into_iter()
+            .zip(self.fixed)
+            .map(|(table, fixed)| Perturbed { fixed, table })
+            .collect()
+    }
+
+    fn track(&mut self, r: f32) {
+        if let Some(observed) = &mut self.observed {
+            let (lo, hi) = observed.map_or((r, r), |(lo, hi)| (lo.min(r), hi.max(r)));
+            if *observed != Some((lo, hi)) {
+                *observed = Some((lo, hi));
+                let scale = 1.0 / (1.0 - f64::from(self.gamma));
+                for f in &mut self.fixed {
+                    f.rescale((f64::from(lo) * scale, f64::from(hi) * scale));
                 }
             }
         }
     }
 }
 
-impl StepHook for PerturbedTables {
+impl<Q: ActionValues, F: FixedSet<Q::Observation>> Observer<Q> for PerturbedTables<Q, F> {
     #[inline]
-    fn observe(&mut self, s: usize, local: usize, r: f32, next: usize, alpha: f32) {
-        if self.track_rewards {
-            let (lo, hi) = self.observed.map_or((r, r), |(lo, hi)| (lo.min(r), hi.max(r)));
-            if self.observed != Some((lo, hi)) {
-                self.observed = Some((lo, hi));
-                let scale = 1.0 / (1.0 - self.gamma as f64);
-                self.value_range = (lo as f64 * scale, hi as f64 * scale);
-                self.refresh_fixed();
+    fn transition(&mut self, e: &Experience<'_, Q>) {
+        self.track(e.reward);
+        for (table, fixed) in self.tables.iter_mut().zip(&self.fixed) {
+            if fixed.contains(e.from) {
+                continue;
             }
-        }
-        for (table, perturbation) in self.tables.iter_mut().zip(&self.perturbations) {
-            if !perturbation.in_f(s) {
-                let target = r + self.gamma * table.best(next);
-                table.update_value(s, local, target, alpha);
+            let mut target = if e.terminated {
+                e.reward
+            } else {
+                let held = fixed.value(e.next);
+                let next_value = if held.is_nan() {
+                    table.max_value(e.next_at, &mut self.scratch)
+                } else {
+                    held
+                };
+                e.reward + self.gamma * next_value
+            };
+            if let Some((lo, hi)) = self.clip {
+                target = target.clamp(lo, hi);
             }
+            table.learn_value(e.from_at, e.local, target, e.alpha);
         }
     }
 }
 
+/// One of RTP's perturbed tasks after learning: `F` and the learned `Q+`
+/// (entries at observations in `F` are never updated).
+#[derive(Debug, Clone)]
+pub struct Perturbed<Q, F> {
+    /// The fixed set.
+    pub fixed: F,
+    /// The learned `Q+`.
+    pub table: Q,
+}
+
+/// RTP inside an auxiliary run: its parameters and how targets are kept in
+/// range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AuxiliaryRtp {
+    /// phi, k and where `[v_min, v_max]` comes from.
+    pub rtp: Rtp,
+    /// Clip the perturbed tables' targets to `[v_min, v_max]`.
+    pub clip_targets: bool,
+}
+
 /// What solving an auxiliary task by Q-learning yields.
 #[derive(Debug, Clone)]
-pub struct AuxiliaryResult {
-    /// Regular transfer: the learned greedy policy's action set.
+pub struct AuxiliaryResult<Q, F> {
+    /// Regular transfer: the learned greedy policy's action set over the
+    /// task's relevance points.
     pub regular: ActionSet,
     /// RTP's set, when RTP ran inside the same run.
     pub rtp: Option<ActionSet>,
-    /// The learned greedy policy.
-    pub policy: Vec<usize>,
+    /// The learned `Q` (full action set).
+    pub table: Q,
     /// RTP's perturbed tasks as learned: one per trial.
-    pub perturbed: Vec<PerturbedTask>,
+    pub perturbed: Vec<Perturbed<Q, F>>,
+    /// Environment steps taken.
+    pub steps: u64,
 }
 
-/// One of RTP's perturbed tasks after learning.
-#[derive(Debug, Clone)]
-pub struct PerturbedTask {
-    /// Per state, the fixed value if the state is in `F` (with
-    /// [`ValueRange::Observed`], as of the end of the run).
-    pub fixed: Vec<Option<f64>>,
-    /// The learned `Q+` (rows of states in `F` are never updated; their
-    /// cached max holds the fixed value).
-    pub table: QTable,
+/// A task whose auxiliary solution can carry RTP: it says how `F` is drawn
+/// over its observations.
+pub trait Perturbable: Task {
+    /// `F` over this task's observations.
+    type Fixed: FixedSet<Self::Observation> + Clone;
+
+    /// Draws one `F` with fraction `phi` and values in `range`.
+    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<Self::Fixed, ParamError>;
+
+    /// `[v_min, v_max]` from the task's reward model, if it has one.
+    fn value_range(&self) -> Option<(f64, f64)>;
+
+    /// Notes how RTP ran in `set`'s provenance.
+    fn describe_rtp(&self, set: &mut ActionSet) {
+        set.provenance.insert("form".into(), "q-learning".into());
+    }
+}
+
+impl Perturbable for FiniteMdp {
+    type Fixed = FixedStates;
+
+    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<FixedStates, ParamError> {
+        Ok(FixedStates::draw(self.n_states(), phi, range, rng))
+    }
+
+    fn value_range(&self) -> Option<(f64, f64)> {
+        Some(FiniteMdp::value_range(self))
+    }
 }
 
 /// Solves an auxiliary task by Q-learning over the full action set (the
 /// paper: 1 million episodes with annealing), optionally with RTP's `k`
 /// perturbed tables learned from the same transitions. `progress` is called
 /// with the number of episodes done, every 1,000 episodes.
-pub fn learn_auxiliary(
-    mdp: &FiniteMdp,
+///
+/// The perturbations come from their own stream (seeded by one draw of
+/// `rng`), so the learner sees the same experience with or without RTP:
+/// regular transfer from an RTP run equals regular transfer from a plain
+/// run with the same seed.
+pub fn learn_auxiliary<T: Perturbable>(
+    task: &T,
     params: &QLearning,
-    rtp: Option<&Rtp>,
-    rng: &mut impl Rng,
+    rtp: Option<&AuxiliaryRtp>,
+    rng: &mut Stream,
     progress: &mut dyn FnMut(usize),
-) -> Result<AuxiliaryResult, ParamError> {
+) -> Result<AuxiliaryResult<T::Q, T::Fixed>, RunError> {
     if let Some(r) = rtp {
-        r.check()?;
+        r.rtp.check()?;
     }
-    let full = ActionSet::full(mdp.n_actions());
-    let mut learner = QLearner::new(mdp, &full, params)?;
-    // The perturbations come from their own stream, so the learner sees the
-    // same experience with or without RTP: regular transfer from an RTP run
-    // equals regular transfer from a plain run with the same seed.
-    let mut perturbation_rng = Xoshiro256PlusPlus::seed_from_u64(rng.random());
-    let perturbations: Vec<Perturbation> = rtp.map_or_else(Vec::new, |r| {
-        (0..r.trials)
-            .map(|_| Perturbation::draw(mdp.n_states(), r.phi, &mut perturbation_rng))
-            .collect()
-    });
-    let mut hook = PerturbedTables {
-        tables: perturbations
-            .iter()
-            .map(|_| QTable::new(mdp, full.actions(), &params.coding, params.initial_q))
-            .collect(),
-        perturbations,
-        gamma: mdp.gamma() as f32,
-        observed: None,
-        track_rewards: rtp.is_some_and(|r| r.value_range == ValueRange::Observed),
-        value_range: mdp.value_range(),
+    let params = params.clone().check()?;
+    let n_actions = task.action_space().len();
+    let full = ActionSet::full(n_actions);
+    let mut learner = task.learner(&full, &params)?;
+    let mut perturbation_rng = Stream::seed_from_u64(rng.random());
+    let observe_rewards = rtp.is_some_and(|r| r.rtp.value_range == ValueRange::Observed);
+    let range = match task.value_range() {
+        Some(range) => range,
+        None if observe_rewards || rtp.is_none() => (0.0, 0.0),
+        None => {
+            return Err(ParamError::new(
+                "value_range",
+                "this task has no reward model: use the observed range (value_range = \"observed\")",
+            )
+            .into());
+        }
     };
-    if !hook.track_rewards {
-        hook.refresh_fixed();
-    }
-    match Sampler::new(mdp) {
-        Sampler::Factored(model) => run_auxiliary(&mut learner, &model, &mut hook, rng, progress),
-        Sampler::Sparse(model) => run_auxiliary(&mut learner, &model, &mut hook, rng, progress),
-    }
-    let policy = learner.table.greedy_policy();
-    let regular = ActionSet::of_policy(mdp, &policy).with_method("regular");
+    let fixed = match rtp {
+        Some(r) => (0..r.rtp.trials)
+            .map(|_| task.draw_fixed(r.rtp.phi, range, &mut perturbation_rng))
+            .collect::<Result<Vec<_>, _>>()?,
+        None => Vec::new(),
+    };
+    let clip = rtp.is_some_and(|r| r.clip_targets).then_some(range);
+    let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
+    let mut env = task.env();
+    let mut observer = (
+        &mut tables,
+        EveryEpisodes {
+            every: 1000,
+            call: progress,
+        },
+    );
+    learner.train(&mut env, &mut observer, rng);
+    let points = task.relevance_points();
+    let regular = trial_set(&learner.table, &NoneFixed, &points, n_actions)
+        .unwrap_or_else(|| ActionSet::full(n_actions))
+        .with_method("regular");
+    let perturbed = tables.into_perturbed();
     let rtp_set = rtp.map(|r| {
-        let trials = hook
-            .tables
+        let trials = perturbed
             .iter()
-            .zip(&hook.perturbations)
-            .filter_map(|(table, perturbation)| trial_set(mdp, &table.greedy_policy(), perturbation))
+            .filter_map(|p| trial_set(&p.table, &p.fixed, &points, n_actions))
             .collect();
-        combine(mdp, &regular, trials, r, "q-learning")
+        let mut set = combine(&regular, trials, &r.rtp, n_actions);
+        task.describe_rtp(&mut set);
+        set
     });
-    let (lo, hi) = hook.value_range;
-    let perturbed = hook
-        .tables
-        .into_iter()
-        .zip(hook.perturbations)
-        .map(|(table, p)| PerturbedTask {
-            fixed: p.fixed_u.iter().map(|u| u.map(|u| lo + u * (hi - lo))).collect(),
-            table,
-        })
-        .collect();
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
-        policy,
+        steps: learner.steps_done(),
+        table: learner.table,
         perturbed,
     })
 }
 
-fn run_auxiliary<M: StepModel, H: StepHook>(
-    learner: &mut QLearner,
-    model: &M,
-    hook: &mut H,
-    rng: &mut impl Rng,
-    progress: &mut dyn FnMut(usize),
-) {
-    for e in 1..=learner.params().episodes {
-        learner.run_episode(model, hook, rng);
-        if e % 1000 == 0 {
-            progress(e);
-        }
+/// The empty `F`.
+struct NoneFixed;
+
+impl<O> FixedSet<O> for NoneFixed {
+    fn value(&self, _: &O) -> f32 {
+        f32::NAN
+    }
+
+    fn rescale(&mut self, _: (f64, f64)) {}
+
+    fn fixed_values(&self) -> Vec<Option<f64>> {
+        Vec::new()
     }
 }

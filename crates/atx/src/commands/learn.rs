@@ -106,7 +106,7 @@ pub fn run(args: Args) -> Result<()> {
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
     let params = args.learner.learner(args.episodes);
-    params.check()?;
+    params.check_ref()?;
     let mdp = &problem.mdp;
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution
@@ -118,7 +118,7 @@ pub fn run(args: Args) -> Result<()> {
         crate::commands::transfer::task_label(std::path::Path::new(&args.actions))
     );
     let runs = Runs {
-        mdp,
+        task: mdp,
         set: &set,
         params: &params,
         checkpoint_every: args.checkpoint_every,

@@ -2,12 +2,12 @@
 
 use std::path::{Path, PathBuf};
 
-use action_transfer::error::ParamError;
+use action_transfer::error::RunError;
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::{Stream, stream};
 use action_transfer::solve::SolveOptions;
-use action_transfer::transfer::{ActionSet, Rtp, ValueRange, learn_auxiliary, rtp_exact};
+use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, ValueRange, learn_auxiliary, rtp_exact};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 
@@ -89,7 +89,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     rtp.check()?;
     let learner = QLearning::annealed(args.episodes);
-    learner.check()?;
+    learner.check_ref()?;
     let mut sets = Vec::new();
     let mut reference: Option<FiniteMdp> = None;
     for path in &args.aux {
@@ -168,7 +168,7 @@ pub fn transferred_sets(
     rtp: Option<&Rtp>,
     rng: &mut Stream,
     progress: &mut dyn FnMut(usize),
-) -> Result<(ActionSet, Option<ActionSet>), ParamError> {
+) -> Result<(ActionSet, Option<ActionSet>), RunError> {
     match solver {
         Solver::Exact => {
             let options = SolveOptions::default();
@@ -177,7 +177,11 @@ pub fn transferred_sets(
             Ok((regular, rtp_set))
         }
         Solver::QLearning => {
-            let result = learn_auxiliary(mdp, learner, rtp, rng, progress)?;
+            let rtp = rtp.map(|&rtp| AuxiliaryRtp {
+                rtp,
+                clip_targets: false,
+            });
+            let result = learn_auxiliary(mdp, learner, rtp.as_ref(), rng, progress)?;
             Ok((result.regular, result.rtp))
         }
     }

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use action_transfer::continuous::{ContinuousLearning, ContinuousOptions, StateTiling};
-use action_transfer::learn::{ActionCoding, QLearning, Schedule};
+use action_transfer::continuous::ContinuousOptions;
+use action_transfer::learn::{ActionCoding, QLearning, Schedule, StateTiling};
 use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
@@ -162,8 +162,8 @@ impl Config {
         if stems.windows(2).any(|w| w[0] == w[1]) {
             bail!("auxiliary maps must have distinct file names");
         }
-        self.primary_learner().check()?;
-        self.auxiliary_learner().check()?;
+        self.primary_learner().check_ref()?;
+        self.auxiliary_learner().check_ref()?;
         self.rtp().check()?;
         if self.continuous.is_some() && self.auxiliary_solver.solver == Solver::Exact {
             bail!("the continuous experiment has no model: auxiliary_solver.solver must be \"q-learning\"");
@@ -178,7 +178,7 @@ impl Config {
             if c.regions_per_cell == 0 {
                 bail!("continuous: regions_per_cell must be at least 1");
             }
-            self.continuous_primary_learner(c).check()?;
+            self.continuous_primary_learner(c).check_ref()?;
         }
         if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
             bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
@@ -196,6 +196,7 @@ impl Config {
             epsilon: Schedule::Constant(l.epsilon),
             initial_q: l.initial_q,
             coding: ActionCoding::from_tiles(l.tilings, l.tile_width),
+            state_tiling: StateTiling::default(),
         }
     }
 
@@ -227,25 +228,22 @@ impl Config {
 
     /// The continuous primary learner: the discrete learner crossed with
     /// tile coding over (x, y).
-    pub fn continuous_primary_learner(&self, c: &ContinuousConfig) -> ContinuousLearning {
-        ContinuousLearning {
-            q: self.primary_learner(),
-            tiling: StateTiling {
+    pub fn continuous_primary_learner(&self, c: &ContinuousConfig) -> QLearning {
+        QLearning {
+            state_tiling: StateTiling {
                 tilings: c.state_tilings,
                 tile_width: c.state_tile_width,
             },
+            ..self.primary_learner()
         }
     }
 
     /// The continuous auxiliary learner: one tiling of whole cells, tabular
-    /// over p (see `ContinuousLearning::annealed`), annealed as configured.
-    pub fn continuous_auxiliary_learner(&self, episodes: usize) -> ContinuousLearning {
-        ContinuousLearning {
-            q: QLearning {
-                episodes,
-                ..self.auxiliary_learner()
-            },
-            ..ContinuousLearning::annealed(episodes)
+    /// over p (see `QLearning::annealed`), annealed as configured.
+    pub fn continuous_auxiliary_learner(&self, episodes: usize) -> QLearning {
+        QLearning {
+            episodes,
+            ..self.auxiliary_learner()
         }
     }
 

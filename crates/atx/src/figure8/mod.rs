@@ -8,16 +8,15 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use action_transfer::continuous::{
-    self, ContinuousGridWorld, Discretization, Evaluation, MonteCarlo, RegionRtp,
-};
+use action_transfer::continuous::{self, ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
 use action_transfer::experiment::Runs;
 use action_transfer::gridworld::Map;
-use action_transfer::learn::LearningCurve;
+use action_transfer::learn::{Evaluation, LearningCurve, MonteCarlo, learning_curve};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::rng::stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
+use action_transfer::transfer::learn_auxiliary;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
 use rayon::prelude::*;
@@ -126,13 +125,9 @@ pub enum Tasks {
     /// Continuous-state grid worlds.
     Continuous {
         /// The primary task.
-        primary: ContinuousGridWorld,
+        primary: ContinuousTask,
         /// The auxiliary tasks, in `aux_names` order.
-        auxiliary: Vec<ContinuousGridWorld>,
-        /// Points for relevance.
-        discretization: Discretization,
-        /// Monte Carlo evaluation of greedy policies.
-        evaluation: Evaluation,
+        auxiliary: Vec<ContinuousTask>,
     },
 }
 
@@ -154,7 +149,7 @@ impl Experiment {
     pub fn evaluation_points(&self) -> usize {
         match &self.tasks {
             Tasks::Discrete { .. } => 0,
-            Tasks::Continuous { evaluation, .. } => evaluation.starts.len(),
+            Tasks::Continuous { primary, .. } => primary.evaluation.starts.len(),
         }
     }
 
@@ -326,10 +321,29 @@ fn load(config: &Config, primary: &Path, auxiliary: &[PathBuf]) -> Result<Loaded
                     .map_err(|e| anyhow!("{}: {e}", path.display()))
             };
             let primary_world = world(primary)?;
-            let auxiliary = auxiliary.iter().map(|p| world(p)).collect::<Result<Vec<_>>>()?;
             let discretization = Discretization {
                 per_cell: c.points_per_cell,
             };
+            let regions = RegionRtp {
+                rtp: config.rtp(),
+                regions_per_cell: c.regions_per_cell,
+                ..RegionRtp::paper()
+            };
+            regions.check()?;
+            let auxiliary = auxiliary
+                .iter()
+                .map(|p| {
+                    Ok(ContinuousTask {
+                        world: world(p)?,
+                        discretization,
+                        evaluation: Evaluation {
+                            starts: Vec::new(),
+                            monte_carlo: MonteCarlo::default(),
+                        },
+                        regions,
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
             let evaluation = Evaluation::lattice(
                 &primary_world,
                 &discretization,
@@ -346,10 +360,13 @@ fn load(config: &Config, primary: &Path, auxiliary: &[PathBuf]) -> Result<Loaded
             let optimum = empty.iter().map(|&s| optimal.values()[s]).sum::<f64>() / empty.len() as f64;
             (
                 Tasks::Continuous {
-                    primary: primary_world,
+                    primary: ContinuousTask {
+                        world: primary_world,
+                        discretization,
+                        evaluation,
+                        regions,
+                    },
                     auxiliary,
-                    discretization,
-                    evaluation,
                 },
                 optimum,
             )
@@ -404,15 +421,11 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
 fn own_set(exp: &Experiment) -> Result<ActionSet> {
     Ok(match &exp.tasks {
         Tasks::Discrete { primary, .. } => ActionSet::optimal(primary, SolveOptions::default()),
-        Tasks::Continuous {
-            primary,
-            discretization,
-            ..
-        } => {
+        Tasks::Continuous { primary, .. } => {
             let c = exp.config.continuous.as_ref().expect("a continuous config");
             let params = exp.config.continuous_auxiliary_learner(c.own_episodes);
             let mut rng = stream(exp.config.seed, &format!("own/{}", exp.primary_name), 0);
-            continuous::own_action_set(primary, &params, discretization, &mut rng)?
+            continuous::own_action_set(primary, &params, &mut rng)?
         }
     })
 }
@@ -491,28 +504,15 @@ fn solve_auxiliary(exp: &Experiment, i: usize, bar: Option<&Progress>) -> Result
             )?;
             (regular, rtp_set.expect("RTP ran"))
         }
-        (
-            Tasks::Continuous {
-                auxiliary,
-                discretization,
-                ..
-            },
-            _,
-        ) => {
-            let c = exp.config.continuous.as_ref().expect("a continuous config");
+        (Tasks::Continuous { auxiliary, .. }, _) => {
             let params = exp
                 .config
                 .continuous_auxiliary_learner(exp.config.auxiliary_solver.episodes);
-            let regions = RegionRtp {
-                rtp,
-                regions_per_cell: c.regions_per_cell,
-                ..RegionRtp::paper()
-            };
-            let result = continuous::learn_auxiliary(
-                &auxiliary[i],
+            let task = &auxiliary[i];
+            let result = learn_auxiliary(
+                task,
                 &params,
-                Some(&regions),
-                discretization,
+                Some(&task.regions.auxiliary()),
                 &mut rng,
                 &mut progress,
             )?;
@@ -532,7 +532,7 @@ fn primary_run(exp: &Experiment, set: &ActionSet, label: &str, run: usize) -> Re
     let every = exp.config.checkpoint_every;
     Ok(match &exp.tasks {
         Tasks::Discrete { primary, .. } => Runs {
-            mdp: primary,
+            task: primary,
             set,
             params: &exp.config.primary_learner(),
             checkpoint_every: every,
@@ -540,13 +540,11 @@ fn primary_run(exp: &Experiment, set: &ActionSet, label: &str, run: usize) -> Re
             label,
         }
         .one(run)?,
-        Tasks::Continuous {
-            primary, evaluation, ..
-        } => {
+        Tasks::Continuous { primary, .. } => {
             let c = exp.config.continuous.as_ref().expect("a continuous config");
             let params = exp.config.continuous_primary_learner(c);
             let mut rng = stream(exp.config.seed, label, run as u64);
-            continuous::learning_curve(primary, set, &params, every, evaluation, &mut rng)?
+            learning_curve(primary, set, &params, every, &mut rng)?
         }
     })
 }

@@ -1,6 +1,5 @@
-//! Evaluation without a model: Monte Carlo rollouts of a policy from a fixed
-//! lattice of start points, and the lattice itself (the discretization over
-//! which relevance is computed).
+//! Evaluation without a model: Monte Carlo rollouts of a policy from fixed
+//! start points, on any environment that can start from a given state.
 //!
 //! **Estimator.** From each start point `x_i` (`N` of them), `R` rollouts of
 //! the policy, each cut at `horizon` steps, give discounted returns `G_ij`.
@@ -26,61 +25,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::env::Environment;
-use super::world::ContinuousGridWorld;
+use super::values::ActionValues;
+use crate::env::{EnvError, Environment};
 use crate::error::ParamError;
 use crate::rng::stream;
-
-/// A lattice of points in every empty cell: `per_cell x per_cell` points at
-/// the centres of the cell's sub-squares. `per_cell = 1` (the default) gives
-/// the cell centres, which makes relevance and average values directly
-/// comparable with the discrete task's (one point per state).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Discretization {
-    /// Points per cell side (at least 1).
-    pub per_cell: usize,
-}
-
-impl Default for Discretization {
-    fn default() -> Self {
-        Self { per_cell: 1 }
-    }
-}
-
-impl Discretization {
-    /// Validates `per_cell >= 1`.
-    pub fn check(&self) -> Result<(), ParamError> {
-        if self.per_cell == 0 {
-            return Err(ParamError::new("per_cell", "must be at least 1"));
-        }
-        Ok(())
-    }
-
-    /// The points, cell by cell in reading order, row-major within a cell.
-    ///
-    /// ```
-    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions, Discretization};
-    /// use action_transfer::gridworld::Map;
-    /// let world = ContinuousGridWorld::new(&Map::parse(".#\n.G\n", false).unwrap(),
-    ///     ContinuousOptions::default()).unwrap();
-    /// assert_eq!(Discretization::default().points(&world), vec![[0.5, 0.5], [0.5, 1.5]]);
-    /// assert_eq!(Discretization { per_cell: 2 }.points(&world).len(), 8);
-    /// ```
-    pub fn points(&self, world: &ContinuousGridWorld) -> Vec<[f64; 2]> {
-        let m = self.per_cell.max(1);
-        let mut points = Vec::with_capacity(world.empty_cells().len() * m * m);
-        for &(row, col) in world.empty_cells() {
-            for i in 0..m {
-                for j in 0..m {
-                    let offset = |k: usize| (k as f64 + 0.5) / m as f64;
-                    points.push([col as f64 + offset(j), row as f64 + offset(i)]);
-                }
-            }
-        }
-        points
-    }
-}
 
 /// Options of the Monte Carlo evaluator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -134,23 +82,24 @@ pub struct ValueEstimate {
 
 /// Estimates the average value of `policy` (observation -> global action)
 /// over `starts` by rollouts on `env` (see the module docs). Panics if
-/// `starts` is empty or `options` are invalid (check them first).
-pub fn monte_carlo_value<E: Environment>(
+/// `starts` is empty or `options` are invalid (check them first); fails if
+/// `env` cannot start from a start point.
+pub fn monte_carlo_value<E: Environment + ?Sized>(
     env: &mut E,
     starts: &[E::Observation],
     mut policy: impl FnMut(&E::Observation) -> usize,
     options: &MonteCarlo,
-) -> ValueEstimate {
+) -> Result<ValueEstimate, EnvError> {
     options.check().expect("valid Monte Carlo options");
     assert!(!starts.is_empty(), "Monte Carlo needs start points");
     let gamma = env.discount();
     let r = options.rollouts;
     let (mut total, mut variance) = (0.0, 0.0);
-    for (i, &start) in starts.iter().enumerate() {
+    for (i, start) in starts.iter().enumerate() {
         let (mut sum, mut sum_sq) = (0.0, 0.0);
         for j in 0..r {
             let mut rng = stream(options.seed, "continuous/monte-carlo", (i * r + j) as u64);
-            let mut observation = env.reset_to(start);
+            let mut observation = env.reset_to(start)?;
             let (mut ret, mut discount) = (0.0, 1.0);
             for _ in 0..options.horizon {
                 let step = env.step(policy(&observation), &mut rng);
@@ -169,36 +118,63 @@ pub fn monte_carlo_value<E: Environment>(
         variance += ((sum_sq - r as f64 * mean * mean) / (r - 1) as f64).max(0.0);
     }
     let n = starts.len() as f64;
-    ValueEstimate {
+    Ok(ValueEstimate {
         mean: total / n,
         std_error: (variance / r as f64).sqrt() / n,
         starts: starts.len(),
         rollouts: r,
-    }
+    })
 }
 
-/// What a learning curve is evaluated with: the start lattice and the
-/// Monte Carlo options.
+/// What a learning curve is evaluated with, without a model: start points
+/// and the Monte Carlo options.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Evaluation {
+pub struct Evaluation<O = [f64; 2]> {
     /// Start points of the rollouts.
-    pub starts: Vec<[f64; 2]>,
+    pub starts: Vec<O>,
     /// Rollouts, horizon and seed.
     pub monte_carlo: MonteCarlo,
 }
 
-impl Evaluation {
-    /// Rollouts from the points of `discretization` in `world`.
-    pub fn lattice(
-        world: &ContinuousGridWorld,
-        discretization: &Discretization,
-        monte_carlo: MonteCarlo,
-    ) -> Result<Self, ParamError> {
-        discretization.check()?;
-        monte_carlo.check()?;
-        Ok(Self {
-            starts: discretization.points(world),
-            monte_carlo,
-        })
+impl<O> Evaluation<O> {
+    /// Validates the options and that there are start points.
+    pub fn check(&self) -> Result<(), ParamError> {
+        self.monte_carlo.check()?;
+        if self.starts.is_empty() {
+            return Err(ParamError::new("starts", "the evaluation needs start points"));
+        }
+        Ok(())
+    }
+}
+
+/// How a learning curve scores the learner's greedy policy.
+pub trait Evaluator<Q> {
+    /// The score of `table`'s greedy policy (an average state value).
+    fn evaluate(&mut self, table: &Q) -> Result<f64, EnvError>;
+}
+
+/// Monte Carlo evaluation of a table's greedy policy on a copy of `env`.
+#[derive(Debug, Clone)]
+pub struct MonteCarloEvaluator<E: Environment> {
+    /// The environment rolled out (a copy of the learner's).
+    pub env: E,
+    /// Start points and options.
+    pub evaluation: Evaluation<E::Observation>,
+}
+
+impl<E, Q> Evaluator<Q> for MonteCarloEvaluator<E>
+where
+    E: Environment,
+    Q: ActionValues<Observation = E::Observation>,
+{
+    fn evaluate(&mut self, table: &Q) -> Result<f64, EnvError> {
+        let mut at = table.cursor();
+        Ok(monte_carlo_value(
+            &mut self.env,
+            &self.evaluation.starts,
+            |x| table.greedy_action(x, &mut at),
+            &self.evaluation.monte_carlo,
+        )?
+        .mean)
     }
 }

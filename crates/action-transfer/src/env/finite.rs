@@ -1,6 +1,13 @@
-//! Compact single-precision samplers of an MDP's dynamics for learners.
+//! A finite MDP as an environment, and the compact single-precision
+//! samplers of its dynamics that the environment steps with.
 
-use crate::mdp::{Dynamics, FiniteMdp};
+use std::sync::Arc;
+
+use rand::RngExt;
+
+use super::{EnvError, Environment, ObservationSpace, Step};
+use crate::mdp::{ActionSpace, Dynamics, FiniteMdp};
+use crate::rng::Stream;
 
 /// One environment step: the next state for a uniform draw `u` in `[0, 1)`,
 /// and the reward.
@@ -34,7 +41,7 @@ pub struct SparseSampler {
     reward: Vec<f32>,
 }
 
-/// Either sampler; learners dispatch once per run, not per step.
+/// Either sampler.
 #[derive(Debug, Clone)]
 pub enum Sampler {
     /// For MDPs compiled from a domain and task.
@@ -112,6 +119,23 @@ impl Sampler {
     }
 }
 
+impl StepModel for Sampler {
+    fn n_states(&self) -> usize {
+        match self {
+            Sampler::Factored(m) => m.n_states(),
+            Sampler::Sparse(m) => m.n_states(),
+        }
+    }
+
+    #[inline]
+    fn step(&self, s: usize, a: usize, u: f32) -> (usize, f32) {
+        match self {
+            Sampler::Factored(m) => m.step(s, a, u),
+            Sampler::Sparse(m) => m.step(s, a, u),
+        }
+    }
+}
+
 impl StepModel for FactoredSampler {
     fn n_states(&self) -> usize {
         self.class_of.len()
@@ -138,5 +162,98 @@ impl StepModel for SparseSampler {
         let cum = &self.cumulative[range.clone()];
         let k = cum.iter().position(|&c| u < c).unwrap_or(cum.len() - 1);
         (self.next[range.start + k] as usize, self.reward[i])
+    }
+}
+
+/// A finite MDP as an environment: the observation is the state index
+/// (`Discrete(|S|)`), and the MDP is the environment's model
+/// ([`mdp`](Self::mdp)), for exact solvers, exact evaluation and model-based
+/// RTP.
+///
+/// A finite MDP has no terminal states, so `terminated` is never set: the
+/// grid world's absorbing goal and quicksand cells keep stepping with reward
+/// `+-0.5`, as in the paper's experiments; episodes end by the learner's
+/// step budget or a [`TimeLimit`](super::TimeLimit). A step draws one `f32`
+/// from the stream; a reset draws a uniformly random state.
+#[derive(Debug, Clone)]
+pub struct FiniteEnv {
+    mdp: Arc<FiniteMdp>,
+    sampler: Arc<Sampler>,
+    space: ObservationSpace,
+    state: usize,
+}
+
+impl FiniteEnv {
+    /// The environment of `mdp`, starting in state 0.
+    pub fn new(mdp: &FiniteMdp) -> Self {
+        Self::shared(Arc::new(mdp.clone()))
+    }
+
+    /// The environment of a shared `mdp`.
+    pub fn shared(mdp: Arc<FiniteMdp>) -> Self {
+        Self {
+            sampler: Arc::new(Sampler::new(&mdp)),
+            space: ObservationSpace::Discrete(mdp.n_states()),
+            mdp,
+            state: 0,
+        }
+    }
+
+    /// The environment's model: its transition table.
+    pub fn mdp(&self) -> &FiniteMdp {
+        &self.mdp
+    }
+
+    /// The current state.
+    pub fn state(&self) -> usize {
+        self.state
+    }
+}
+
+impl Environment for FiniteEnv {
+    type Observation = usize;
+    type Info = ();
+
+    fn observation_space(&self) -> &ObservationSpace {
+        &self.space
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.mdp.actions()
+    }
+
+    fn discount(&self) -> f64 {
+        self.mdp.gamma()
+    }
+
+    /// A uniformly random state.
+    fn reset(&mut self, rng: &mut Stream) -> (usize, ()) {
+        self.state = rng.random_range(0..self.mdp.n_states());
+        (self.state, ())
+    }
+
+    fn reset_to(&mut self, start: &usize) -> Result<usize, EnvError> {
+        if *start >= self.mdp.n_states() {
+            return Err(EnvError::BadStart(format!(
+                "state {start} of {}",
+                self.mdp.n_states()
+            )));
+        }
+        self.state = *start;
+        Ok(*start)
+    }
+
+    #[inline]
+    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<usize> {
+        let u = rng.random::<f32>();
+        let (next, reward) = self.sampler.step(self.state, action, u);
+        self.state = next;
+        Step {
+            observation: next,
+            reward: f64::from(reward),
+            terminated: false,
+            truncated: false,
+            info: (),
+        }
     }
 }

@@ -1,0 +1,267 @@
+//! Environments, in Gymnasium's vocabulary.
+//!
+//! An [`Environment`] is a sequential decision task as an agent sees it:
+//! [`reset`](Environment::reset) returns the first observation and an info
+//! value, [`step`](Environment::step) returns the next observation, the
+//! reward, `terminated` (the MDP ended: no bootstrap from the observation)
+//! and `truncated` (a time limit cut the episode off: bootstrap as usual),
+//! and info. The action space is `Discrete(n)` — an [`ActionSpace`], which
+//! may declare structure for generalisation (a group and a real parameter
+//! per action, as the grid world's `(d, p)`); the observation space is
+//! `Discrete(n)` or a `Box` ([`ObservationSpace`]).
+//!
+//! Learners are generic over the environment, so a Rust environment is
+//! monomorphised into the learner's loop; the trait is also dyn-compatible,
+//! so a foreign environment (a Python one, say) can be plugged in as
+//! `Box<dyn Environment<Observation = O, Info = I>>`.
+//!
+//! **Seeding.** Every stochastic method takes the run's random [`Stream`]:
+//! one stream, derived from (master seed, run label, run index), drives the
+//! agent and the environment, so a run is reproducible from its seed alone
+//! and an evaluator can hand each rollout a stream of its own (common random
+//! numbers). An environment with a generator of its own (Gymnasium's
+//! `np_random`) seeds it from the stream at its first reset, which is
+//! Gymnasium's `reset(seed=...)`.
+//!
+//! A transition table is an optional extra: environments that have one
+//! ([`FiniteEnv`]) expose it through [`FiniteEnv::mdp`] to exact solvers,
+//! exact evaluation and model-based RTP.
+
+mod finite;
+
+pub use finite::{FactoredSampler, FiniteEnv, Sampler, SparseSampler, StepModel};
+
+use crate::mdp::ActionSpace;
+use crate::rng::Stream;
+
+/// A box of reals `[low_0, high_0) x [low_1, high_1) x ...` (Gymnasium's
+/// `Box`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxSpace {
+    /// Lower corner (inclusive).
+    pub low: Vec<f64>,
+    /// Upper corner (exclusive).
+    pub high: Vec<f64>,
+}
+
+impl BoxSpace {
+    /// Number of dimensions.
+    pub fn dim(&self) -> usize {
+        self.low.len()
+    }
+
+    /// Whether `x` lies in the box (`low <= x < high` in every dimension).
+    pub fn contains(&self, x: &[f64]) -> bool {
+        x.len() == self.dim()
+            && x.iter()
+                .zip(self.low.iter().zip(&self.high))
+                .all(|(&v, (&lo, &hi))| lo <= v && v < hi)
+    }
+
+    /// The box's volume (area in two dimensions).
+    pub fn volume(&self) -> f64 {
+        self.low.iter().zip(&self.high).map(|(lo, hi)| hi - lo).product()
+    }
+}
+
+/// Where observations live.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObservationSpace {
+    /// `Discrete(n)`: the observation is an index in `0..n` (a state).
+    Discrete(usize),
+    /// `Box`: the observation is a point of the box.
+    Box(BoxSpace),
+}
+
+impl ObservationSpace {
+    /// The box, for `Box` spaces.
+    pub fn as_box(&self) -> Option<&BoxSpace> {
+        match self {
+            ObservationSpace::Box(b) => Some(b),
+            ObservationSpace::Discrete(_) => None,
+        }
+    }
+
+    /// The number of observations, for `Discrete` spaces.
+    pub fn n(&self) -> Option<usize> {
+        match self {
+            ObservationSpace::Discrete(n) => Some(*n),
+            ObservationSpace::Box(_) => None,
+        }
+    }
+}
+
+/// What one call of [`Environment::step`] returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step<O, I = ()> {
+    /// The next observation.
+    pub observation: O,
+    /// The reward of the transition.
+    pub reward: f64,
+    /// The MDP reached a terminal state: nothing follows, so a learner must
+    /// not bootstrap from `observation`.
+    pub terminated: bool,
+    /// A time limit ended the episode: `observation` is an ordinary state, so
+    /// a learner still bootstraps from it.
+    pub truncated: bool,
+    /// Anything else the environment reports (Gymnasium's `info`).
+    pub info: I,
+}
+
+/// Why an environment could not do what was asked.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EnvError {
+    /// The environment cannot start from a given observation.
+    #[error("this environment cannot start an episode from a given state")]
+    NoResetTo,
+    /// The given start is not a possible start state.
+    #[error("not a possible start state: {0}")]
+    BadStart(String),
+    /// The environment itself failed (a foreign environment raised).
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// A sequential decision task as an agent sees it (Gymnasium's `Env`).
+///
+/// Actions are indices into [`action_space`](Self::action_space), the
+/// domain's shared action set `A`, so action sets and relevance carry over
+/// between tasks unchanged (Sherstov & Stone, "Action transfer").
+///
+/// ```
+/// use action_transfer::env::{Environment, FiniteEnv};
+/// use action_transfer::gridworld::{GridWorld, Map};
+/// use rand::SeedableRng;
+///
+/// let (mdp, _) = GridWorld::default().compile(&Map::parse(".G\n", false).unwrap()).unwrap();
+/// let mut env = FiniteEnv::new(&mdp);
+/// let mut rng = action_transfer::rng::stream(1, "doc", 0);
+/// let (state, ()) = env.reset(&mut rng);
+/// let east = env.action_space().find("E0.90").unwrap();
+/// let step = env.step(east, &mut rng);
+/// assert!(state < 2 && step.observation < 2 && !step.terminated);
+/// ```
+///
+/// # References
+/// A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via
+/// Knowledge Transfer", AAAI-05; the vocabulary follows Gymnasium.
+pub trait Environment {
+    /// What the agent observes (the tasks here are fully observed).
+    type Observation: Clone;
+    /// What `reset` and `step` report besides (Gymnasium's `info`).
+    type Info;
+
+    /// Where observations live.
+    fn observation_space(&self) -> &ObservationSpace;
+
+    /// The action set `A`: `Discrete(n)`, with each action's group and
+    /// parameter when the domain declares them.
+    fn action_space(&self) -> &ActionSpace;
+
+    /// The discount factor of the task.
+    fn discount(&self) -> f64;
+
+    /// Starts an episode from a random start state.
+    fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info);
+
+    /// Starts an episode from `start` (evaluation from fixed start points),
+    /// if the environment can.
+    fn reset_to(&mut self, start: &Self::Observation) -> Result<Self::Observation, EnvError> {
+        let _ = start;
+        Err(EnvError::NoResetTo)
+    }
+
+    /// Takes action `action` (an index into the action space).
+    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info>;
+}
+
+impl<E: Environment + ?Sized> Environment for Box<E> {
+    type Observation = E::Observation;
+    type Info = E::Info;
+
+    fn observation_space(&self) -> &ObservationSpace {
+        (**self).observation_space()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        (**self).action_space()
+    }
+
+    fn discount(&self) -> f64 {
+        (**self).discount()
+    }
+
+    fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info) {
+        (**self).reset(rng)
+    }
+
+    fn reset_to(&mut self, start: &Self::Observation) -> Result<Self::Observation, EnvError> {
+        (**self).reset_to(start)
+    }
+
+    #[inline]
+    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
+        (**self).step(action, rng)
+    }
+}
+
+/// Ends every episode after `max_steps` steps with `truncated = true`
+/// (Gymnasium's `TimeLimit`).
+#[derive(Debug, Clone)]
+pub struct TimeLimit<E> {
+    /// The wrapped environment.
+    pub env: E,
+    max_steps: usize,
+    elapsed: usize,
+}
+
+impl<E> TimeLimit<E> {
+    /// Wraps `env` with a limit of `max_steps` steps per episode.
+    pub fn new(env: E, max_steps: usize) -> Self {
+        Self {
+            env,
+            max_steps,
+            elapsed: 0,
+        }
+    }
+
+    /// Steps taken in the current episode.
+    pub fn elapsed(&self) -> usize {
+        self.elapsed
+    }
+}
+
+impl<E: Environment> Environment for TimeLimit<E> {
+    type Observation = E::Observation;
+    type Info = E::Info;
+
+    fn observation_space(&self) -> &ObservationSpace {
+        self.env.observation_space()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.env.action_space()
+    }
+
+    fn discount(&self) -> f64 {
+        self.env.discount()
+    }
+
+    fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info) {
+        self.elapsed = 0;
+        self.env.reset(rng)
+    }
+
+    fn reset_to(&mut self, start: &Self::Observation) -> Result<Self::Observation, EnvError> {
+        self.elapsed = 0;
+        self.env.reset_to(start)
+    }
+
+    #[inline]
+    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
+        let mut step = self.env.step(action, rng);
+        self.elapsed += 1;
+        step.truncated |= self.elapsed >= self.max_steps && !step.terminated;
+        step
+    }
+}

@@ -1,0 +1,153 @@
+//! Value representations: how a learner stores `Q(s, ·)` over the action
+//! set in use.
+//!
+//! * [`QTable`]: one row per state of a `Discrete` observation space, the
+//!   row tabular or tile-coded over the action parameter ([`ActionCoding`]);
+//! * [`TiledQ`]: tile coding over a `Box` observation (Sutton's `tiles3`),
+//!   crossed with the same coding over the action parameter.
+//!
+//! Both implement [`ActionValues`], the one interface the generic
+//! [`QLearner`](super::QLearner) and RTP's perturbed tables use. A
+//! [`ActionValues::Cursor`] is where an observation sits in the
+//! representation (a state index; the active tiles and their summed row),
+//! computed once per step and shared by every table of the same shape, so
+//! the `k` perturbed tables of RTP never recompute the tiles.
+//!
+//! [`ActionCoding`]: super::ActionCoding
+
+mod table;
+mod tiled;
+
+use multiversion::multiversion;
+
+pub use table::QTable;
+pub use tiled::{Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ};
+
+/// `Q(s, ·)` over an action set, as the learner and RTP's perturbed tables
+/// read and update it.
+pub trait ActionValues: Clone {
+    /// The observations the representation reads.
+    type Observation;
+    /// Where an observation sits in the representation, with whatever the
+    /// learner caches there (e.g. the summed row of a tile-coded table).
+    type Cursor;
+
+    /// A cursor (scratch space) for this table.
+    fn cursor(&self) -> Self::Cursor;
+
+    /// Number of actions in use.
+    fn n_actions(&self) -> usize;
+
+    /// The global action index of local action `local`.
+    fn global(&self, local: usize) -> usize;
+
+    /// Places `at` on `observation` and caches its row's maximum and greedy
+    /// action.
+    fn locate(&self, observation: &Self::Observation, at: &mut Self::Cursor);
+
+    /// `max_a Q(at, a)` as cached by [`locate`](Self::locate) or the last
+    /// [`learn`](Self::learn).
+    fn best(&self, at: &Self::Cursor) -> f32;
+
+    /// The greedy local action at `at` (the first maximiser), as cached.
+    fn greedy(&self, at: &Self::Cursor) -> usize;
+
+    /// `Q(from, local) <- Q(from, local) + alpha (target - Q(from, local))`
+    /// (through the representation's generalisation), refreshing the cache of
+    /// `next` (the cursor the learner acts from next) if the update moved it.
+    fn learn(
+        &mut self,
+        from: &Self::Cursor,
+        local: usize,
+        target: f32,
+        alpha: f32,
+        next: Option<&mut Self::Cursor>,
+    );
+
+    /// `max_a Q(at, a)` from the table itself, reading only where `at` sits
+    /// (not its cache): for a table that learns from another's cursors, as
+    /// RTP's perturbed tables do. `scratch` holds one row.
+    fn max_value(&self, at: &Self::Cursor, scratch: &mut [f32]) -> f32;
+
+    /// The same update as [`learn`](Self::learn) for a table that is never
+    /// acted on (no greedy action kept), from where `from` sits.
+    fn learn_value(&mut self, from: &Self::Cursor, local: usize, target: f32, alpha: f32);
+
+    /// `Q(observation, ·)` over the set in use (for inspection and greedy
+    /// policies; `at` is scratch).
+    fn q_values(&self, observation: &Self::Observation, at: &mut Self::Cursor) -> Vec<f32>;
+
+    /// The greedy global action at `observation`, from the table itself;
+    /// ties go to the lowest action index.
+    fn greedy_action(&self, observation: &Self::Observation, at: &mut Self::Cursor) -> usize {
+        let row = self.q_values(observation, at);
+        self.global(argmax(&row).1)
+    }
+}
+
+/// The first index of the maximum and the maximum. Vectorised with sixteen
+/// running maxima; max is exact, so every target computes the same result.
+#[inline]
+pub fn argmax(row: &[f32]) -> (f32, usize) {
+    let m = max_f32(row);
+    (m, first_equal(row, m))
+}
+
+/// Index of the first entry equal to `x` (0 if none): sixteen compares at a
+/// time folded into a bit mask.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512bw", "x86_64+avx2", "x86_64+avx"))]
+fn first_equal(row: &[f32], x: f32) -> usize {
+    const LANES: usize = 16;
+    let mut chunks = row.chunks_exact(LANES);
+    let mut base = 0;
+    for chunk in &mut chunks {
+        let mut mask = 0u32;
+        for (j, &y) in chunk.iter().enumerate() {
+            mask |= u32::from(y == x) << j;
+        }
+        if mask != 0 {
+            return base + mask.trailing_zeros() as usize;
+        }
+        base += LANES;
+    }
+    chunks
+        .remainder()
+        .iter()
+        .position(|&y| y == x)
+        .map_or(0, |i| base + i)
+}
+
+/// The largest entry (`-inf` for none), with sixteen running maxima so the
+/// loop vectorises.
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
+pub fn max_f32(row: &[f32]) -> f32 {
+    const LANES: usize = 16;
+    let mut best = [f32::NEG_INFINITY; LANES];
+    let mut chunks = row.chunks_exact(LANES);
+    for chunk in &mut chunks {
+        for j in 0..LANES {
+            best[j] = if chunk[j] > best[j] { chunk[j] } else { best[j] };
+        }
+    }
+    let mut m = f32::NEG_INFINITY;
+    for &x in best.iter().chain(chunks.remainder()) {
+        m = if x > m { x } else { m };
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn argmax_takes_the_first_maximum() {
+        let mut row = vec![0.0f32; 37];
+        row[5] = 2.0;
+        row[30] = 2.0;
+        assert_eq!(argmax(&row), (2.0, 5));
+        row[36] = 3.0;
+        assert_eq!(argmax(&row), (3.0, 36));
+        assert_eq!(argmax(&[1.0, 1.0]), (1.0, 0));
+    }
+}

@@ -1,0 +1,169 @@
+//! `Q(s, ·)` for a `Discrete` observation space: one contiguous `f32` row
+//! per state over the set in use, tile-coded over the action parameter by a
+//! [`Kernel`], with each state's maximum and greedy action cached.
+
+use super::{ActionValues, argmax, max_f32};
+use crate::learn::coding::{ActionCoding, Kernel};
+use crate::mdp::ActionSpace;
+
+/// A table of `Q(s, a)` over `n` states and an action set.
+///
+/// An update touches only the actions that share a tile with the one taken
+/// and rescans one row; nothing is allocated in a step.
+#[derive(Debug, Clone)]
+pub struct QTable {
+    actions: Vec<u32>,
+    kernel: Kernel,
+    n_states: usize,
+    q: Vec<f32>,
+    best: Vec<f32>,
+    greedy: Vec<u32>,
+}
+
+impl QTable {
+    /// `Q = initial_q` everywhere over `n_states` states and `actions`
+    /// (global indices into `space`).
+    pub fn new(
+        space: &ActionSpace,
+        n_states: usize,
+        actions: &[usize],
+        coding: &ActionCoding,
+        initial_q: f64,
+    ) -> Self {
+        let k = actions.len();
+        Self {
+            actions: actions.iter().map(|&a| a as u32).collect(),
+            kernel: Kernel::new(coding, space, actions),
+            n_states,
+            q: vec![initial_q as f32; n_states * k],
+            best: vec![initial_q as f32; n_states],
+            greedy: vec![0; n_states],
+        }
+    }
+
+    /// Number of states.
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+
+    /// `Q(s, ·)` over the set in use.
+    pub fn row(&self, s: usize) -> &[f32] {
+        let k = self.actions.len();
+        &self.q[s * k..(s + 1) * k]
+    }
+
+    /// `max_a Q(s, a)` (cached).
+    #[inline]
+    pub fn best(&self, s: usize) -> f32 {
+        self.best[s]
+    }
+
+    /// The greedy local action at `s` (the first maximiser, cached).
+    #[inline]
+    pub fn greedy_local(&self, s: usize) -> usize {
+        self.greedy[s] as usize
+    }
+
+    /// Greedy policy in global action indices, from the rows themselves;
+    /// ties go to the lowest action index.
+    pub fn greedy_policy(&self) -> Vec<usize> {
+        (0..self.n_states)
+            .map(|s| self.global(argmax(self.row(s)).1))
+            .collect()
+    }
+
+    /// `Q(s, a) <- Q(s, a) + alpha (target - Q(s, a))` through the tile
+    /// kernel, then refresh the cached max and greedy action of `s`.
+    #[inline]
+    pub fn update(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
+        let k = self.actions.len();
+        let row = &mut self.q[s * k..(s + 1) * k];
+        let step = alpha * (target - row[local]);
+        self.kernel.apply(row, local, step);
+        let (m, i) = argmax(row);
+        self.best[s] = m;
+        self.greedy[s] = i as u32;
+    }
+
+    /// The same update refreshing only the cached max (for tables that are
+    /// never acted on, like RTP's perturbed ones). The row is rescanned only
+    /// when an entry that held the max decreased and nothing overtook it.
+    #[inline]
+    pub fn update_value(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
+        let k = self.actions.len();
+        let row = &mut self.q[s * k..(s + 1) * k];
+        let step = alpha * (target - row[local]);
+        let old_best = self.best[s];
+        let (neighbours, weights) = self.kernel.row(local);
+        let mut held_best = false;
+        let mut new_max = f32::NEG_INFINITY;
+        for (&b, &w) in neighbours.iter().zip(weights) {
+            let x = &mut row[b as usize];
+            held_best |= *x == old_best;
+            *x += step * w;
+            new_max = new_max.max(*x);
+        }
+        if new_max >= old_best {
+            self.best[s] = new_max;
+        } else if held_best {
+            self.best[s] = max_f32(row);
+        }
+    }
+}
+
+impl ActionValues for QTable {
+    type Observation = usize;
+    type Cursor = usize;
+
+    fn cursor(&self) -> usize {
+        0
+    }
+
+    fn n_actions(&self) -> usize {
+        self.actions.len()
+    }
+
+    #[inline]
+    fn global(&self, local: usize) -> usize {
+        self.actions[local] as usize
+    }
+
+    #[inline]
+    fn locate(&self, observation: &usize, at: &mut usize) {
+        *at = *observation;
+    }
+
+    #[inline]
+    fn best(&self, at: &usize) -> f32 {
+        self.best[*at]
+    }
+
+    #[inline]
+    fn greedy(&self, at: &usize) -> usize {
+        self.greedy[*at] as usize
+    }
+
+    /// Every state's cache lives in the table, so `next` needs no refresh.
+    #[inline]
+    fn learn(&mut self, from: &usize, local: usize, target: f32, alpha: f32, _next: Option<&mut usize>) {
+        self.update(*from, local, target, alpha);
+    }
+
+    #[inline]
+    fn max_value(&self, at: &usize, _scratch: &mut [f32]) -> f32 {
+        self.best[*at]
+    }
+
+    #[inline]
+    fn learn_value(&mut self, from: &usize, local: usize, target: f32, alpha: f32) {
+        self.update_value(*from, local, target, alpha);
+    }
+
+    fn q_values(&self, observation: &usize, _at: &mut usize) -> Vec<f32> {
+        self.row(*observation).to_vec()
+    }
+
+    fn greedy_action(&self, observation: &usize, _at: &mut usize) -> usize {
+        self.global(argmax(self.row(*observation)).1)
+    }
+}

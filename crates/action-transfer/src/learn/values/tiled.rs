@@ -1,0 +1,411 @@
+//! Tile coding over a `Box` observation crossed with tile coding over the
+//! action parameter.
+//!
+//! **State tilings** follow Sutton's `tiles3`: with `n` tilings of width
+//! `w`, a coordinate `x_i` is quantised to `q = floor((x_i - low_i) n / w)`
+//! and tiling `t` puts it in tile `(q + t (2i + 1)) div n` along dimension
+//! `i`: the asymmetric displacements 1, 3, 5, ... Tile indices are dense
+//! integers (tiling-major, then the last dimension down to the first);
+//! nothing is hashed.
+//!
+//! **Features** are the cross product of the state tiles with the action
+//! coding's tiles over `p` (per group). Every state tile holds one row over
+//! the action set in use, and that row is itself tile-coded over `p` exactly
+//! as [`Kernel`] describes. So `Q(x, a) = sum_t W[tile_t(x)][a]`, and an
+//! update of step `alpha` at `(x, a)` adds `alpha * delta * shared(a, b) / m
+//! / n` to `W[tile_t(x)][b]` for every tiling `t` (`m` = tilings over `p`):
+//! each of the `n * m` active weights moves by `alpha * delta / (n m)`, the
+//! step size divided by the number of tilings, and `Q(x, a)` itself moves by
+//! `alpha * delta`.
+//!
+//! # References
+//! R. S. Sutton and A. G. Barto, *Reinforcement Learning: An Introduction*,
+//! 1998 (tile coding); Sutton's `tiles3`. A. A. Sherstov and P. Stone,
+//! AAAI-05, "Extensions to Continuous Domains".
+
+use std::marker::PhantomData;
+
+use multiversion::multiversion;
+
+use super::{ActionValues, argmax, max_f32};
+use crate::env::BoxSpace;
+use crate::error::{ParamError, check_positive};
+use crate::learn::coding::{ActionCoding, Kernel};
+use crate::mdp::ActionSpace;
+
+/// Largest number of state tilings (indices are kept in fixed arrays).
+pub const MAX_TILINGS: usize = 64;
+
+/// Tile coding over a `Box` state. The default, 8 tilings of width 1 (one
+/// cell of the grid worlds), resolves the value function to an eighth of a
+/// tile while generalising over the neighbouring tile.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateTiling {
+    /// Number of offset tilings (1 to [`MAX_TILINGS`]; a power of two is usual).
+    pub tilings: usize,
+    /// Tile side, in units of the observation (cell lengths in the grid
+    /// worlds), or per dimension in [`widths`](Self::widths) units.
+    pub tile_width: f64,
+}
+
+impl Default for StateTiling {
+    fn default() -> Self {
+        Self {
+            tilings: 8,
+            tile_width: 1.0,
+        }
+    }
+}
+
+impl StateTiling {
+    /// Validates the parameters.
+    pub fn check(&self) -> Result<(), ParamError> {
+        if self.tilings == 0 || self.tilings > MAX_TILINGS {
+            return Err(ParamError::new(
+                "tilings",
+                format!("must be 1 to {MAX_TILINGS}, found {}", self.tilings),
+            ));
+        }
+        check_positive("tile_width", self.tile_width)
+    }
+}
+
+/// The compiled state tilings of a box.
+#[derive(Debug, Clone)]
+pub struct StateTiles {
+    tilings: usize,
+    /// Per dimension: `n / w`, the lower corner, the largest quantum, the
+    /// stride of a tile index, and `(r + t d) div n` for residue `r` laid out
+    /// `[t][r]` with displacement `d = 2i + 1`.
+    dims: Vec<Dimension>,
+    per_tiling: u32,
+}
+
+#[derive(Debug, Clone)]
+struct Dimension {
+    scale: f64,
+    low: f64,
+    q_max: u32,
+    stride: u32,
+    carry: Vec<u32>,
+}
+
+impl StateTiles {
+    /// The tilings of `tiling` over `space`, with the same tile width in
+    /// every dimension (rescale observations for other widths).
+    pub fn new(tiling: &StateTiling, space: &BoxSpace) -> Self {
+        let n = tiling.tilings;
+        let scale = n as f64 / tiling.tile_width;
+        let mut stride = 1u32;
+        let dims = (0..space.dim())
+            .map(|i| {
+                let d = 2 * i + 1;
+                let q_max = ((space.high[i] - space.low[i]) * scale).ceil() as u32;
+                let carry = (0..n)
+                    .flat_map(|t| (0..n).map(move |r| ((r + t * d) / n) as u32))
+                    .collect();
+                let count = (q_max + d as u32 * (n as u32 - 1)) / n as u32 + 1;
+                let dim = Dimension {
+                    scale,
+                    low: space.low[i],
+                    q_max,
+                    stride,
+                    carry,
+                };
+                stride *= count;
+                dim
+            })
+            .collect();
+        Self {
+            tilings: n,
+            dims,
+            per_tiling: stride,
+        }
+    }
+
+    /// Number of tilings.
+    pub fn tilings(&self) -> usize {
+        self.tilings
+    }
+
+    /// Number of tiles over all tilings.
+    pub fn n_tiles(&self) -> usize {
+        (self.per_tiling as usize) * self.tilings
+    }
+
+    /// The tile of `point` in every tiling, written into `out[..tilings]`.
+    #[inline]
+    pub fn indices(&self, point: &[f64], out: &mut [u32]) {
+        let n = self.tilings;
+        for (t, slot) in out[..n].iter_mut().enumerate() {
+            *slot = t as u32 * self.per_tiling;
+        }
+        for (dim, &x) in self.dims.iter().zip(point) {
+            let q = (((x - dim.low) * dim.scale).floor().max(0.0) as u32).min(dim.q_max);
+            let (quotient, r) = (q / n as u32, (q % n as u32) as usize);
+            for (t, slot) in out[..n].iter_mut().enumerate() {
+                *slot += (quotient + dim.carry[t * n + r]) * dim.stride;
+            }
+        }
+    }
+}
+
+/// A tile-coded `Q(x, a)` over a `Box` observation `O` (anything that
+/// reads as `&[f64]`, e.g. `[f64; 2]`) and an action set.
+#[derive(Debug)]
+pub struct TiledQ<O = [f64; 2]> {
+    actions: Vec<u32>,
+    kernel: Kernel,
+    tiles: StateTiles,
+    /// `W[tile][local action]`.
+    weights: Vec<f32>,
+    observation: PhantomData<fn(&O)>,
+}
+
+impl<O> Clone for TiledQ<O> {
+    fn clone(&self) -> Self {
+        Self {
+            actions: self.actions.clone(),
+            kernel: self.kernel.clone(),
+            tiles: self.tiles.clone(),
+            weights: self.weights.clone(),
+            observation: PhantomData,
+        }
+    }
+}
+
+/// Where an observation sits in a [`TiledQ`]: its tiles, and the row
+/// `Q(x, ·)` with its maximum and greedy action.
+#[derive(Debug, Clone)]
+pub struct TileCursor {
+    tiles: [u32; MAX_TILINGS],
+    n: usize,
+    row: Vec<f32>,
+    best: f32,
+    greedy: usize,
+}
+
+impl TileCursor {
+    /// The active tile of each tiling.
+    pub fn tiles(&self) -> &[u32] {
+        &self.tiles[..self.n]
+    }
+}
+
+impl<O: AsRef<[f64]>> TiledQ<O> {
+    /// `Q = initial_q` everywhere, over `actions` (global indices, sorted).
+    pub fn new(
+        space: &ActionSpace,
+        actions: &[usize],
+        coding: &ActionCoding,
+        tiling: &StateTiling,
+        states: &BoxSpace,
+        initial_q: f64,
+    ) -> Self {
+        let tiles = StateTiles::new(tiling, states);
+        let k = actions.len();
+        Self {
+            actions: actions.iter().map(|&a| a as u32).collect(),
+            kernel: Kernel::new(coding, space, actions),
+            weights: vec![(initial_q / tiling.tilings as f64) as f32; tiles.n_tiles() * k],
+            tiles,
+            observation: PhantomData,
+        }
+    }
+
+    /// The actions in use (global indices).
+    pub fn actions(&self) -> &[u32] {
+        &self.actions
+    }
+
+    /// The state tilings.
+    pub fn tiles(&self) -> &StateTiles {
+        &self.tiles
+    }
+
+    /// `Q(x, ·)` over the set in use for `x` with tile indices `tiles`.
+    #[inline]
+    pub fn row_into(&self, tiles: &[u32], out: &mut [f32]) {
+        sum_rows(&self.weights, self.actions.len(), tiles, out);
+    }
+
+    /// `Q(x, local)` alone (summed in the same order as [`row_into`](Self::row_into)).
+    #[inline]
+    pub fn value(&self, tiles: &[u32], local: usize) -> f32 {
+        let k = self.actions.len();
+        let mut q = self.weights[tiles[0] as usize * k + local];
+        for &t in &tiles[1..] {
+            q += self.weights[t as usize * k + local];
+        }
+        q
+    }
+
+    /// Adds `step * shared(local, b) / m` to `W[t][b]` for each tile `t` of
+    /// `tiles`: the update of `Q(x, local)` by `n * step` (pass
+    /// `alpha * delta / n`).
+    #[inline]
+    pub fn update(&mut self, tiles: &[u32], local: usize, step: f32) {
+        let k = self.actions.len();
+        for &t in tiles {
+            let row = &mut self.weights[t as usize * k..(t as usize + 1) * k];
+            self.kernel.apply(row, local, step);
+        }
+    }
+
+    /// `Q(point, ·)` (allocates; for inspection and tests).
+    pub fn q_row(&self, point: &O) -> Vec<f32> {
+        self.q_values(point, &mut self.cursor())
+    }
+
+    /// A greedy-policy evaluator with its own scratch space.
+    pub fn greedy(&self) -> Greedy<'_, O> {
+        Greedy {
+            table: self,
+            at: self.cursor(),
+        }
+    }
+
+    /// `delta = alpha / n * (target - Q(from, local))`, applied; returns it.
+    #[inline]
+    fn step_towards(&mut self, from: &TileCursor, local: usize, target: f32, alpha: f32) -> f32 {
+        let step_size = alpha / from.n as f32;
+        let delta = step_size * (target - self.value(from.tiles(), local));
+        self.update(from.tiles(), local, delta);
+        delta
+    }
+}
+
+impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
+    type Observation = O;
+    type Cursor = TileCursor;
+
+    fn cursor(&self) -> TileCursor {
+        TileCursor {
+            tiles: [0; MAX_TILINGS],
+            n: self.tiles.tilings(),
+            row: vec![0.0; self.actions.len()],
+            best: f32::NEG_INFINITY,
+            greedy: 0,
+        }
+    }
+
+    fn n_actions(&self) -> usize {
+        self.actions.len()
+    }
+
+    #[inline]
+    fn global(&self, local: usize) -> usize {
+        self.actions[local] as usize
+    }
+
+    #[inline]
+    fn locate(&self, observation: &O, at: &mut TileCursor) {
+        self.tiles.indices(observation.as_ref(), &mut at.tiles);
+        sum_rows(&self.weights, self.actions.len(), &at.tiles[..at.n], &mut at.row);
+        (at.best, at.greedy) = argmax(&at.row);
+    }
+
+    #[inline]
+    fn best(&self, at: &TileCursor) -> f32 {
+        at.best
+    }
+
+    #[inline]
+    fn greedy(&self, at: &TileCursor) -> usize {
+        at.greedy
+    }
+
+    /// `Q(from, local)` is summed afresh (not read from a cached row) so that
+    /// a perturbed table fed the same experience computes the bit-identical
+    /// update. The cached row of `next` is corrected for the tiles it shares
+    /// with `from` instead of being summed again.
+    #[inline]
+    fn learn(
+        &mut self,
+        from: &TileCursor,
+        local: usize,
+        target: f32,
+        alpha: f32,
+        next: Option<&mut TileCursor>,
+    ) {
+        let delta = self.step_towards(from, local, target, alpha);
+        if let Some(next) = next {
+            let shared = from
+                .tiles()
+                .iter()
+                .zip(next.tiles())
+                .filter(|(a, b)| a == b)
+                .count();
+            if shared > 0 {
+                self.kernel.apply(&mut next.row, local, delta * shared as f32);
+                (next.best, next.greedy) = argmax(&next.row);
+            }
+        }
+    }
+
+    /// With one tiling the row is read in place.
+    #[inline]
+    fn max_value(&self, at: &TileCursor, scratch: &mut [f32]) -> f32 {
+        let k = self.actions.len();
+        if let [t] = at.tiles() {
+            max_f32(&self.weights[*t as usize * k..(*t as usize + 1) * k])
+        } else {
+            self.row_into(at.tiles(), scratch);
+            max_f32(scratch)
+        }
+    }
+
+    #[inline]
+    fn learn_value(&mut self, from: &TileCursor, local: usize, target: f32, alpha: f32) {
+        self.step_towards(from, local, target, alpha);
+    }
+
+    fn q_values(&self, observation: &O, at: &mut TileCursor) -> Vec<f32> {
+        self.locate(observation, at);
+        at.row.clone()
+    }
+
+    fn greedy_action(&self, observation: &O, at: &mut TileCursor) -> usize {
+        self.locate(observation, at);
+        self.global(at.greedy)
+    }
+}
+
+/// The greedy policy of a [`TiledQ`]: `argmax_a Q(x, a)` over the set in
+/// use, ties to the lowest action index. Reuses its scratch, so calls do not
+/// allocate.
+#[derive(Debug, Clone)]
+pub struct Greedy<'a, O> {
+    table: &'a TiledQ<O>,
+    at: TileCursor,
+}
+
+impl<O: AsRef<[f64]>> Greedy<'_, O> {
+    /// `(global action, max_a Q(x, a))` at `point`.
+    #[inline]
+    pub fn action_value(&mut self, point: &O) -> (usize, f32) {
+        self.table.locate(point, &mut self.at);
+        (self.table.global(self.at.greedy), self.at.best)
+    }
+
+    /// The greedy global action at `point`.
+    #[inline]
+    pub fn action(&mut self, point: &O) -> usize {
+        self.action_value(point).0
+    }
+}
+
+/// `out = sum_t W[tiles[t]]`, accumulated tiling by tiling (the same order
+/// on every target, so results do not depend on the CPU).
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
+fn sum_rows(weights: &[f32], k: usize, tiles: &[u32], out: &mut [f32]) {
+    let first = tiles[0] as usize * k;
+    out.copy_from_slice(&weights[first..first + k]);
+    for &t in &tiles[1..] {
+        let row = &weights[t as usize * k..t as usize * k + k];
+        for (o, w) in out.iter_mut().zip(row) {
+            *o += *w;
+        }
+    }
+}
