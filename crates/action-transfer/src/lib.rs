@@ -38,6 +38,7 @@ pub mod experiment;
 pub mod gridworld;
 pub mod learn;
 pub mod mdp;
+pub mod mountain_car;
 pub mod problem;
 pub mod rng;
 pub mod solve;

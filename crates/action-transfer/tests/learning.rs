@@ -15,8 +15,8 @@ use action_transfer::env::FiniteEnv;
 use action_transfer::experiment::Runs;
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::learn::{
-    ActionCoding, Experience, Kernel, LearningCurve, Observer, QLearner, QLearning, QTable, Schedule, Task,
-    learning_curve,
+    ActionCoding, Experience, Kernel, LearningCurve, Observer, QLearner, QLearning, QTable, Schedule,
+    Task as _, learning_curve,
 };
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::problem::Problem;
@@ -176,6 +176,7 @@ fn tabular_q_learning_finds_the_value_iteration_policy() {
         epsilon: Schedule::Constant(0.3),
         initial_q: 0.0,
         coding: ActionCoding::Tabular,
+        ..QLearning::paper(0)
     };
     let full = ActionSet::full(mdp.n_actions());
     let mut learner = learner(&mdp, &full, &params);
@@ -656,7 +657,7 @@ fn runs_do_not_depend_on_the_thread_count() {
     let set = ActionSet::full(mdp.n_actions());
     let params = QLearning::paper(100);
     let runs = |seed: u64| Runs {
-        mdp: &mdp,
+        task: &mdp,
         set: &set,
         params: &params,
         checkpoint_every: 25,
@@ -731,7 +732,7 @@ fn learning_with_the_optimal_set_approaches_the_optimum() {
     let set = ActionSet::of_policy(&mdp, &optimal.policy);
     let params = QLearning::paper(PRIMARY_EPISODES);
     let runs = Runs {
-        mdp: &mdp,
+        task: &mdp,
         set: &set,
         params: &params,
         checkpoint_every: 500,

@@ -2,10 +2,12 @@
 //! (RTP) — model-based, and learned inside the auxiliary run over any
 //! [`Task`](crate::learn::Task).
 
+mod box_regions;
 pub mod rtp;
 pub mod theorem1;
 
 pub use crate::action_set::{ActionSet, ActionSetError};
+pub use box_regions::BoxRegions;
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,
     ValueRange, learn_auxiliary, rtp_exact,

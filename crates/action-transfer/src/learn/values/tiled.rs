@@ -92,14 +92,21 @@ struct Dimension {
 }
 
 impl StateTiles {
-    /// The tilings of `tiling` over `space`, with the same tile width in
-    /// every dimension (rescale observations for other widths).
+    /// The tilings of `tiling` over `space`, tiles `tile_width` wide in
+    /// every dimension.
     pub fn new(tiling: &StateTiling, space: &BoxSpace) -> Self {
+        Self::with_units(tiling, space, &vec![1.0; space.dim()])
+    }
+
+    /// The same with tiles `tile_width * units[i]` wide along dimension `i`
+    /// (for observations whose dimensions have different scales).
+    pub fn with_units(tiling: &StateTiling, space: &BoxSpace, units: &[f64]) -> Self {
+        assert_eq!(units.len(), space.dim(), "one unit per dimension");
         let n = tiling.tilings;
-        let scale = n as f64 / tiling.tile_width;
         let mut stride = 1u32;
         let dims = (0..space.dim())
             .map(|i| {
+                let scale = n as f64 / (tiling.tile_width * units[i]);
                 let d = 2 * i + 1;
                 let q_max = ((space.high[i] - space.low[i]) * scale).ceil() as u32;
                 let carry = (0..n)
@@ -203,12 +210,22 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
         states: &BoxSpace,
         initial_q: f64,
     ) -> Self {
-        let tiles = StateTiles::new(tiling, states);
+        Self::with_tiles(space, actions, coding, StateTiles::new(tiling, states), initial_q)
+    }
+
+    /// The same over explicit state tiles (e.g. [`StateTiles::with_units`]).
+    pub fn with_tiles(
+        space: &ActionSpace,
+        actions: &[usize],
+        coding: &ActionCoding,
+        tiles: StateTiles,
+        initial_q: f64,
+    ) -> Self {
         let k = actions.len();
         Self {
             actions: actions.iter().map(|&a| a as u32).collect(),
             kernel: Kernel::new(coding, space, actions),
-            weights: vec![(initial_q / tiling.tilings as f64) as f32; tiles.n_tiles() * k],
+            weights: vec![(initial_q / tiles.tilings() as f64) as f32; tiles.n_tiles() * k],
             tiles,
             observation: PhantomData,
         }
