@@ -9,15 +9,16 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use action_transfer::continuous::{
-    ContinuousGridWorld, ContinuousLearner, ContinuousLearning, ContinuousOptions, Discretization,
-    Evaluation, MonteCarlo, PerturbedTables, RegionRtp, evaluate_greedy,
+    ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
+    RegionRtp,
 };
-use action_transfer::continuous::{FixedRegions, RegionDraw};
+use action_transfer::env::Environment;
 use action_transfer::gridworld::Map;
-use action_transfer::transfer::ActionSet;
+use action_transfer::learn::{Evaluator, QLearner, QLearning, Task, TiledQ};
+use action_transfer::rng::Stream;
+use action_transfer::transfer::{ActionSet, PerturbedTables};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 const PRIMARY: &str = include_str!("../../../maps/primary.txt");
 
@@ -28,9 +29,9 @@ fn world() -> ContinuousGridWorld {
 
 /// Steps in `batch` episodes from the learner's current state (measured once
 /// so the throughput is in steps, not episodes).
-fn steps_per_batch(learner: &ContinuousLearner, env: &mut ContinuousGridWorld, batch: usize) -> u64 {
+fn steps_per_batch(learner: &QLearner<TiledQ>, env: &mut ContinuousGridWorld, batch: usize) -> u64 {
     let mut probe = learner.clone();
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(99);
+    let mut rng = Stream::seed_from_u64(99);
     let before = probe.steps_done();
     for _ in 0..batch {
         probe.run_episode(env, &mut (), &mut rng);
@@ -39,12 +40,13 @@ fn steps_per_batch(learner: &ContinuousLearner, env: &mut ContinuousGridWorld, b
 }
 
 fn bench(c: &mut Criterion) {
-    let world = world();
+    let task = ContinuousTask::new(world(), Discretization::default()).expect("a valid task");
+    let world = task.world.clone();
     let full = ActionSet::full(164);
-    let params = ContinuousLearning::paper(usize::MAX);
-    let mut env = world.clone();
-    let mut learner = ContinuousLearner::new(&world, &full, &params).expect("valid parameters");
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let params = QLearning::paper(usize::MAX).check().expect("valid parameters");
+    let mut env = task.env();
+    let mut learner = task.learner(&full, &params).expect("valid parameters");
+    let mut rng = Stream::seed_from_u64(1);
     // Warm up past the optimistic start so the bench measures steady state.
     let start = Instant::now();
     for _ in 0..3000 {
@@ -70,9 +72,9 @@ fn bench(c: &mut Criterion) {
     });
 
     // The auxiliary solver's step: tabular over p, plus k = 10 perturbed tables.
-    let aux_params = ContinuousLearning::annealed(usize::MAX);
+    let aux_params = QLearning::annealed(usize::MAX).check().expect("valid parameters");
     let rtp = RegionRtp::paper();
-    let mut region_rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let mut region_rng = Stream::seed_from_u64(3);
     let regions = (0..rtp.rtp.trials)
         .map(|_| {
             FixedRegions::draw(
@@ -86,8 +88,8 @@ fn bench(c: &mut Criterion) {
             .expect("valid")
         })
         .collect();
-    let mut hook = PerturbedTables::new(&world, &full, &aux_params, regions, None);
-    let mut aux = ContinuousLearner::new(&world, &full, &aux_params).expect("valid parameters");
+    let mut aux = task.learner(&full, &aux_params).expect("valid parameters");
+    let mut hook = PerturbedTables::new(&aux.table, regions, world.discount(), None, false);
     for _ in 0..300 {
         aux.run_episode(&mut env, &mut hook, &mut rng);
     }
@@ -108,11 +110,12 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    let evaluation = Evaluation::lattice(&world, &Discretization::default(), MonteCarlo::default())
-        .expect("valid options");
+    // Rollouts from the cell centres with the default options (8 per start,
+    // horizon 200).
+    let mut evaluator = task.evaluator().expect("valid options");
     group.throughput(Throughput::Elements(1));
     group.bench_function("monte_carlo_evaluation", |b| {
-        b.iter(|| black_box(evaluate_greedy(&world, &learner.table, &evaluation)))
+        b.iter(|| black_box(evaluator.evaluate(&learner.table).expect("starts in empty cells")))
     });
     group.finish();
 }

@@ -4,13 +4,13 @@
 
 use std::hint::black_box;
 
+use action_transfer::env::FiniteEnv;
 use action_transfer::gridworld::{GridWorld, Map};
-use action_transfer::learn::model::Sampler;
-use action_transfer::learn::{QLearner, QLearning};
-use action_transfer::transfer::{ActionSet, Rtp, learn_auxiliary};
+use action_transfer::learn::{QLearning, Task};
+use action_transfer::rng::Stream;
+use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, learn_auxiliary};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 const PRIMARY: &str = include_str!("../../../maps/primary.txt");
 
@@ -18,23 +18,21 @@ fn bench(c: &mut Criterion) {
     let map = Map::parse(PRIMARY, false).expect("the shipped map");
     let (mdp, _) = GridWorld::default().compile(&map).expect("a valid task");
     let full = ActionSet::full(mdp.n_actions());
-    let params = QLearning::paper(usize::MAX);
-    let Sampler::Factored(model) = Sampler::new(&mdp) else {
-        unreachable!("grid worlds are factored")
-    };
+    let params = QLearning::paper(usize::MAX).check().expect("valid parameters");
+    let mut env = FiniteEnv::new(&mdp);
 
     let mut group = c.benchmark_group("q_learning");
     group.throughput(Throughput::Elements(1000));
-    let mut learner = QLearner::new(&mdp, &full, &params).expect("valid parameters");
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut learner = mdp.learner(&full, &params).expect("valid parameters");
+    let mut rng = Stream::seed_from_u64(1);
     // Warm up past the optimistic start so the bench measures steady state.
     for _ in 0..2000 {
-        learner.run_episode(&model, &mut (), &mut rng);
+        learner.run_episode(&mut env, &mut (), &mut rng);
     }
     group.bench_function("primary_full_tile_coded_1000_steps", |b| {
         b.iter(|| {
             for _ in 0..10 {
-                learner.run_episode(&model, &mut (), &mut rng);
+                learner.run_episode(&mut env, &mut (), &mut rng);
             }
             black_box(learner.table.best(0))
         })
@@ -44,10 +42,12 @@ fn bench(c: &mut Criterion) {
     group.bench_function("auxiliary_rtp_k10_100000_steps", |b| {
         b.iter(|| {
             let params = QLearning::annealed(1000);
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
-            black_box(
-                learn_auxiliary(&mdp, &params, Some(&Rtp::paper()), &mut rng, &mut |_| {}).expect("valid"),
-            )
+            let rtp = AuxiliaryRtp {
+                rtp: Rtp::paper(),
+                clip_targets: false,
+            };
+            let mut rng = Stream::seed_from_u64(2);
+            black_box(learn_auxiliary(&mdp, &params, Some(&rtp), &mut rng, &mut |_| {}).expect("valid"))
         })
     });
     group.finish();

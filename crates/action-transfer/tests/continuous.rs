@@ -3,17 +3,22 @@
 //! evaluation against the exact solver, and the experiment building blocks.
 
 use action_transfer::continuous::{
-    BoxSpace, ContinuousGridWorld, ContinuousLearner, ContinuousLearning, ContinuousOptions, Discretization,
-    Environment, Evaluation, FiniteEnv, FixedRegions, MonteCarlo, PerturbedTables, RegionDraw, RegionRtp,
-    StateTiles, StateTiling, TiledQ, TimeLimit, learn_auxiliary, learning_curve, monte_carlo_value,
-    own_action_set,
+    ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
+    RegionRtp, own_action_set,
 };
+use action_transfer::env::{BoxSpace, Environment, FiniteEnv, ObservationSpace, TimeLimit};
+use action_transfer::error::RunError;
 use action_transfer::gridworld::{CellKind, GridWorld, Map};
-use action_transfer::learn::{ActionCoding, QLearning};
+use action_transfer::learn::{
+    ActionCoding, Evaluation, MonteCarlo, QLearning, StateTiles, StateTiling, Task, TiledQ, learning_curve,
+    monte_carlo_value,
+};
+use action_transfer::rng::Stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions, evaluate_policy};
-use action_transfer::transfer::{ActionSet, Rtp, ValueRange};
+use action_transfer::transfer::{
+    ActionSet, AuxiliaryResult, FixedSet, Perturbed, PerturbedTables, Rtp, ValueRange, learn_auxiliary,
+};
 use rand::{RngExt, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 const GAMMA: f64 = 0.95;
@@ -41,13 +46,13 @@ fn world(text: &str) -> ContinuousGridWorld {
     world_with_noise(text, ContinuousOptions::default().noise)
 }
 
-fn rng(seed: u64) -> Xoshiro256PlusPlus {
-    Xoshiro256PlusPlus::seed_from_u64(seed)
+fn rng(seed: u64) -> Stream {
+    Stream::seed_from_u64(seed)
 }
 
 /// Index of action `(direction, p)`, found by label (independent of layout).
 fn action(world: &ContinuousGridWorld, direction: &str, p: f64) -> usize {
-    world.actions().find(&format!("{direction}{p:.2}")).unwrap()
+    world.action_space().find(&format!("{direction}{p:.2}")).unwrap()
 }
 
 /// The outcome distribution [N, S, E, W, STAY] of `(d, p)` in an empty cell,
@@ -64,16 +69,14 @@ fn expected_outcomes(direction: usize, p: f64) -> [f64; 5] {
 }
 
 /// A small auxiliary-style learner for tests: annealed, few episodes.
-fn quick_params(episodes: usize, tilings: usize, coding: ActionCoding) -> ContinuousLearning {
-    ContinuousLearning {
-        q: QLearning {
-            coding,
-            ..QLearning::annealed(episodes)
-        },
-        tiling: StateTiling {
+fn quick_params(episodes: usize, tilings: usize, coding: ActionCoding) -> QLearning {
+    QLearning {
+        coding,
+        state_tiling: StateTiling {
             tilings,
             tile_width: 1.0,
         },
+        ..QLearning::annealed(episodes)
     }
 }
 
@@ -86,6 +89,79 @@ fn rtp(phi: f64, trials: usize) -> RegionRtp {
         },
         ..RegionRtp::paper()
     }
+}
+
+/// The task of `world` with relevance counted (and policies evaluated) on
+/// the lattice of `discretization`, and RTP's regions drawn as `regions`
+/// says.
+fn task(world: &ContinuousGridWorld, discretization: Discretization, regions: RegionRtp) -> ContinuousTask {
+    ContinuousTask {
+        regions,
+        ..ContinuousTask::new(world.clone(), discretization).unwrap()
+    }
+}
+
+/// The task of `world` scored by Monte Carlo from `evaluation`'s starts.
+fn evaluated_task(world: &ContinuousGridWorld, evaluation: Evaluation) -> ContinuousTask {
+    ContinuousTask {
+        world: world.clone(),
+        discretization: Discretization::default(),
+        evaluation,
+        regions: RegionRtp::paper(),
+    }
+}
+
+/// Solves `world` by Q-learning over the full set, with RTP's perturbed
+/// tables when `rtp` is given and relevance counted over `discretization`
+/// (the generic auxiliary run on the continuous task).
+fn learn_aux(
+    world: &ContinuousGridWorld,
+    params: &QLearning,
+    rtp: Option<&RegionRtp>,
+    discretization: Discretization,
+    seed: u64,
+) -> Result<AuxiliaryResult<TiledQ, FixedRegions>, RunError> {
+    let task = task(
+        world,
+        discretization,
+        rtp.copied().unwrap_or_else(RegionRtp::paper),
+    );
+    learn_auxiliary(
+        &task,
+        params,
+        rtp.map(RegionRtp::auxiliary).as_ref(),
+        &mut rng(seed),
+        &mut |_| {},
+    )
+}
+
+/// `Q+(x, ·)` as RTP's backups read it: the region's held value inside `F`
+/// (for every action), the learned table elsewhere. The perturbed tables
+/// never override their own output inside `F`; `PerturbedTables` reads
+/// `FixedSet::value` instead of the table wherever the next point is in `F`.
+fn q_plus(p: &Perturbed<TiledQ, FixedRegions>, x: [f64; 2]) -> Vec<f64> {
+    let held = p.fixed.value(&x);
+    if held.is_nan() {
+        p.table.q_row(&x).into_iter().map(f64::from).collect()
+    } else {
+        vec![f64::from(held); p.table.q_row(&x).len()]
+    }
+}
+
+/// Smallest and largest `Q+_k(x, a)` over the `points` outside `F_k`, all
+/// actions and trials (`None` without RTP): the divergence check, since
+/// every true value lies in `[v_min, v_max]`.
+fn perturbed_range(perturbed: &[Perturbed<TiledQ, FixedRegions>], points: &[[f64; 2]]) -> Option<(f64, f64)> {
+    let mut range: Option<(f64, f64)> = None;
+    for p in perturbed {
+        for x in points.iter().filter(|x| !FixedSet::contains(&p.fixed, x)) {
+            for q in p.table.q_row(x) {
+                let q = f64::from(q);
+                range = Some(range.map_or((q, q), |(lo, hi)| (lo.min(q), hi.max(q))));
+            }
+        }
+    }
+    range
 }
 
 // ---------------------------------------------------------------- dynamics
@@ -236,7 +312,7 @@ fn starts_are_uniform_over_empty_space_and_time_limits_truncate() {
     let mut rng = rng(4);
     let mut per_cell = std::collections::HashMap::new();
     for _ in 0..6000 {
-        let x = world.reset(&mut rng);
+        let (x, ()) = world.reset(&mut rng);
         assert_eq!(world.kind_at(x), Some(CellKind::Empty), "{x:?}");
         *per_cell.entry(world.cell_at(x).unwrap()).or_insert(0usize) += 1;
     }
@@ -247,10 +323,10 @@ fn starts_are_uniform_over_empty_space_and_time_limits_truncate() {
     );
     assert_eq!(
         world.observation_space(),
-        &BoxSpace {
+        &ObservationSpace::Box(BoxSpace {
             low: vec![0.0, 0.0],
             high: vec![3.0, 3.0]
-        }
+        })
     );
 
     // A finite MDP never terminates; the wrapper truncates at the limit.
@@ -258,7 +334,7 @@ fn starts_are_uniform_over_empty_space_and_time_limits_truncate() {
         .compile(&Map::parse(".G\n", false).unwrap())
         .unwrap();
     let mut env = TimeLimit::new(FiniteEnv::new(&mdp), 3);
-    env.reset_to(1);
+    assert_eq!(env.reset_to(&1), Ok(1));
     let steps: Vec<_> = (0..3).map(|_| env.step(0, &mut rng)).collect();
     assert!(
         steps
@@ -290,7 +366,7 @@ fn monte_carlo_matches_the_discrete_solver_without_noise() {
             let exact = evaluate_policy(&mdp, &vec![a; mdp.n_states()], None, SolveOptions::default());
             let s = layout.state_at(start_cell.0, start_cell.1).unwrap();
             let start = ContinuousGridWorld::centre(start_cell.0, start_cell.1);
-            let estimate = monte_carlo_value(&mut world, &[start], |_| a, &mc);
+            let estimate = monte_carlo_value(&mut world, &[start], |_| a, &mc).unwrap();
             let diff = (estimate.mean - exact.values[s]).abs();
             assert!(
                 diff <= 3.0 * estimate.std_error + 1e-3,
@@ -301,7 +377,7 @@ fn monte_carlo_matches_the_discrete_solver_without_noise() {
             );
             // The finite MDP as an environment gives the same value.
             let mut finite = FiniteEnv::new(&mdp);
-            let finite_estimate = monte_carlo_value(&mut finite, &[s], |_| a, &mc);
+            let finite_estimate = monte_carlo_value(&mut finite, &[s], |_| a, &mc).unwrap();
             let diff = (finite_estimate.mean - exact.values[s]).abs();
             assert!(
                 diff <= 3.0 * finite_estimate.std_error + 1e-3,
@@ -321,19 +397,19 @@ fn monte_carlo_uses_common_random_numbers() {
     let (e5, e6) = (action(&world, "E", 0.5), action(&world, "E", 0.6));
     let s5 = action(&world, "S", 0.5);
     let policy = |x: &[f64; 2]| if x[0] < 3.0 { e5 } else { s5 };
-    let a = monte_carlo_value(&mut world, &starts, policy, &mc);
-    let b = monte_carlo_value(&mut world, &starts, policy, &mc);
+    let a = monte_carlo_value(&mut world, &starts, policy, &mc).unwrap();
+    let b = monte_carlo_value(&mut world, &starts, policy, &mc).unwrap();
     assert_eq!(a, b);
     // E0.5 and S0.5 never move west or north, so no rollout from another
     // start enters cell (0, 0): changing the policy there leaves their
     // returns bit-identical, and changes the returns from (0, 0) itself.
     let other = |x: &[f64; 2]| if x[0] < 1.0 && x[1] < 1.0 { e6 } else { policy(x) };
     assert_eq!(starts[0], [0.5, 0.5]);
-    let c = monte_carlo_value(&mut world, &starts[1..], policy, &mc);
-    let d = monte_carlo_value(&mut world, &starts[1..], other, &mc);
+    let c = monte_carlo_value(&mut world, &starts[1..], policy, &mc).unwrap();
+    let d = monte_carlo_value(&mut world, &starts[1..], other, &mc).unwrap();
     assert_eq!(c, d);
-    let first = monte_carlo_value(&mut world, &starts[..1], policy, &mc);
-    let changed = monte_carlo_value(&mut world, &starts[..1], other, &mc);
+    let first = monte_carlo_value(&mut world, &starts[..1], policy, &mc).unwrap();
+    let changed = monte_carlo_value(&mut world, &starts[..1], other, &mc).unwrap();
     assert_ne!(first.mean, changed.mean);
     assert!(a.std_error > 0.0 && a.std_error < 0.2, "{a:?}");
 }
@@ -351,12 +427,12 @@ fn state_tiles_follow_tiles3_and_updates_generalise_by_shared_tiles() {
     let n = tiling.tilings;
     let (mut a, mut b) = ([0u32; 8], [0u32; 8]);
     let x = [3.0 + 1.0 / 16.0, 5.0 + 3.0 / 16.0];
-    tiles.indices(x, &mut a);
+    tiles.indices(&x, &mut a);
     for k in 0..=n {
         for axis in 0..2 {
             let mut y = x;
             y[axis] += k as f64 / n as f64;
-            tiles.indices(y, &mut b);
+            tiles.indices(&y, &mut b);
             let shared = a.iter().zip(&b).filter(|(p, q)| p == q).count();
             assert_eq!(shared, n - k, "axis {axis}, shift {k}/{n}");
         }
@@ -365,25 +441,25 @@ fn state_tiles_follow_tiles3_and_updates_generalise_by_shared_tiles() {
 
     let world = world("....\n...G\n");
     let set = ActionSet::full(164);
-    let mut q = TiledQ::new(
-        world.actions(),
+    let mut q: TiledQ = TiledQ::new(
+        world.action_space(),
         set.actions(),
         &ActionCoding::Tabular,
         &tiling,
-        world.observation_space(),
+        world.bounds(),
         10.0,
     );
     let x = [1.3, 0.4];
     let y = [1.3 + 3.0 / 8.0, 0.4];
-    tiles.indices(x, &mut a);
-    let tiles_world = StateTiles::new(&tiling, world.observation_space());
-    tiles_world.indices(x, &mut a);
-    tiles_world.indices(y, &mut b);
+    tiles.indices(&x, &mut a);
+    let tiles_world = StateTiles::new(&tiling, world.bounds());
+    tiles_world.indices(&x, &mut a);
+    tiles_world.indices(&y, &mut b);
     let shared = a.iter().zip(&b).filter(|(p, q)| p == q).count();
     let (alpha, target) = (0.1f32, 2.0f32);
     let delta = alpha / n as f32 * (target - q.value(&a, 7));
     q.update(&a, 7, delta);
-    let (qx, qy) = (q.q_row(x), q.q_row(y));
+    let (qx, qy) = (q.q_row(&x), q.q_row(&y));
     assert!((qx[7] - (10.0 + alpha * (target - 10.0))).abs() < 1e-5);
     let expected_y = 10.0 + alpha * (target - 10.0) * shared as f32 / n as f32;
     assert!((qy[7] - expected_y).abs() < 1e-5, "{} vs {expected_y}", qy[7]);
@@ -439,29 +515,28 @@ fn fixed_regions_cover_a_fraction_phi_of_empty_space() {
 fn fixed_regions_keep_their_values_after_learning() {
     let world = world("....\n.#..\n...G\n");
     let params = quick_params(400, 8, ActionCoding::default());
-    let result = learn_auxiliary(
+    let result = learn_aux(
         &world,
         &params,
         Some(&RegionRtp {
             regions_per_cell: 2,
             ..rtp(0.3, 3)
         }),
-        &Discretization::default(),
-        &mut rng(1),
-        &mut |_| {},
+        Discretization::default(),
+        1,
     )
     .unwrap();
     let mut rng = rng(2);
     let mut checked = 0;
     for p in &result.perturbed {
-        assert!(!p.regions.is_empty());
-        for region in p.regions.regions() {
+        assert!(!p.fixed.is_empty());
+        for region in p.fixed.regions() {
             for _ in 0..20 {
                 let x = [
                     region.low[0] + rng.random::<f64>() * (region.high[0] - region.low[0]),
                     region.low[1] + rng.random::<f64>() * (region.high[1] - region.low[1]),
                 ];
-                assert!(p.q_row(x).iter().all(|&q| q == region.value), "{x:?}");
+                assert!(q_plus(p, x).iter().all(|&q| q == region.value), "{x:?}");
                 checked += 1;
             }
         }
@@ -469,9 +544,9 @@ fn fixed_regions_keep_their_values_after_learning() {
         let outside = Discretization { per_cell: 2 }
             .points(&world)
             .into_iter()
-            .find(|&x| !p.regions.contains(x))
+            .find(|x| !FixedSet::contains(&p.fixed, x))
             .unwrap();
-        assert!(p.q_row(outside).iter().any(|&q| q != 10.0));
+        assert!(q_plus(p, outside).iter().any(|&q| q != 10.0));
     }
     assert!(checked > 0);
 }
@@ -486,21 +561,22 @@ fn perturbed_targets_bootstrap_from_fixed_values() {
     let full = ActionSet::full(164);
     let (v_min, _) = world.value_range();
     let f = FixedRegions::from_squares(&world, 1, &[(0, 3, v_min)]).unwrap();
-    let mut hook = PerturbedTables::new(&world, &full, &params, vec![f], None);
-    let mut learner = ContinuousLearner::new(&world, &full, &params).unwrap();
+    let task = task(&world, Discretization::default(), RegionRtp::paper());
+    let mut learner = task.learner(&full, &params.clone().check().unwrap()).unwrap();
+    let mut hook = PerturbedTables::new(&learner.table, vec![f], world.discount(), None, false);
     let mut rng = rng(3);
-    for _ in 0..params.q.episodes {
+    for _ in 0..params.episodes {
         learner.run_episode(&mut world, &mut hook, &mut rng);
     }
     let perturbed = hook.into_perturbed().pop().unwrap();
     let in_f = [3.5, 0.5];
-    assert!(perturbed.q_row(in_f).iter().all(|&q| q == v_min as f32 as f64));
+    assert!(q_plus(&perturbed, in_f).iter().all(|&q| q == v_min as f32 as f64));
     // The raw table inside F still holds its initial weights: never updated.
-    assert!(perturbed.table.q_row(in_f).iter().all(|&q| q == 10.0));
+    assert!(perturbed.table.q_row(&in_f).iter().all(|&q| q == 10.0));
     // Behind the region, Q+ is far below Q (which heads for the goal).
     let behind = [2.5, 0.5];
-    let q_best = learner.table.q_row(behind).into_iter().fold(f32::MIN, f32::max);
-    let q_plus_east = perturbed.q_row(behind)[action(&world, "E", 0.5)];
+    let q_best = learner.table.q_row(&behind).into_iter().fold(f32::MIN, f32::max);
+    let q_plus_east = q_plus(&perturbed, behind)[action(&world, "E", 0.5)];
     assert!(q_best > 5.0, "Q at the cell behind: {q_best}");
     assert!(
         q_plus_east < 0.0,
@@ -515,13 +591,12 @@ fn rtp_with_phi_zero_equals_regular_transfer() {
     let world = world("....\n.~..\n...G\n");
     for (tilings, coding) in [(1, ActionCoding::Tabular), (8, ActionCoding::default())] {
         let params = quick_params(300, tilings, coding);
-        let result = learn_auxiliary(
+        let result = learn_aux(
             &world,
             &params,
             Some(&rtp(0.0, 3)),
-            &Discretization { per_cell: 2 },
-            &mut rng(5),
-            &mut |_| {},
+            Discretization { per_cell: 2 },
+            5,
         )
         .unwrap();
         let set = result.rtp.unwrap();
@@ -530,15 +605,7 @@ fn rtp_with_phi_zero_equals_regular_transfer() {
             assert!((a - b).abs() < 1e-12);
         }
         // The learner's experience does not depend on RTP.
-        let plain = learn_auxiliary(
-            &world,
-            &params,
-            None,
-            &Discretization { per_cell: 2 },
-            &mut rng(5),
-            &mut |_| {},
-        )
-        .unwrap();
+        let plain = learn_aux(&world, &params, None, Discretization { per_cell: 2 }, 5).unwrap();
         assert_eq!(plain.regular, result.regular);
     }
 }
@@ -549,22 +616,28 @@ fn invalid_parameters_are_rejected() {
     let disc = Discretization::default();
     let bad_phi = rtp(1.5, 3);
     assert!(
-        learn_auxiliary(
+        learn_aux(
             &world,
             &quick_params(10, 1, ActionCoding::Tabular),
             Some(&bad_phi),
-            &disc,
-            &mut rng(0),
-            &mut |_| {}
+            disc,
+            0
         )
         .is_err()
     );
     let mut observed = rtp(0.1, 3);
     observed.rtp.value_range = ValueRange::Observed;
     assert!(observed.check().is_err());
-    let mut params = ContinuousLearning::paper(10);
-    params.tiling.tilings = 0;
-    assert!(ContinuousLearner::new(&world, &ActionSet::full(164), &params).is_err());
+    // No learner can be built with zero state tilings: a `QLearner` takes
+    // only checked parameters (`Valid<QLearning>`), the check rejects them,
+    // and so does every entry point that takes unchecked ones.
+    let mut params = QLearning::paper(10);
+    params.state_tiling.tilings = 0;
+    assert!(params.check_ref().is_err());
+    let full = ActionSet::full(164);
+    let zero_tilings = task(&world, disc, RegionRtp::paper());
+    assert!(learning_curve(&zero_tilings, &full, &params, 5, &mut rng(0)).is_err());
+    assert!(learn_auxiliary(&zero_tilings, &params, None, &mut rng(0), &mut |_| {}).is_err());
     assert!(
         MonteCarlo {
             rollouts: 1,
@@ -591,14 +664,15 @@ fn invalid_parameters_are_rejected() {
 fn learning_curves_are_reproducible_and_monotone() {
     let world = world("....\n....\n...G\n");
     let eval = Evaluation::lattice(&world, &Discretization::default(), MonteCarlo::default()).unwrap();
-    let params = ContinuousLearning::paper(60);
+    let task = evaluated_task(&world, eval);
+    let params = QLearning::paper(60);
     let set = ActionSet::full(164);
-    let a = learning_curve(&world, &set, &params, 20, &eval, &mut rng(9)).unwrap();
-    let b = learning_curve(&world, &set, &params, 20, &eval, &mut rng(9)).unwrap();
+    let a = learning_curve(&task, &set, &params, 20, &mut rng(9)).unwrap();
+    let b = learning_curve(&task, &set, &params, 20, &mut rng(9)).unwrap();
     assert_eq!(a, b);
     assert_eq!(a.episodes, vec![0, 20, 40, 60]);
     assert!(a.best.windows(2).all(|w| w[1] >= w[0]));
-    assert!(learning_curve(&world, &set, &params, 0, &eval, &mut rng(9)).is_err());
+    assert!(learning_curve(&task, &set, &params, 0, &mut rng(9)).is_err());
 }
 
 /// Learning with the full set approaches the discrete optimum on a small
@@ -616,11 +690,10 @@ fn learning_approaches_the_discrete_optimum() {
     let optimum = decision.iter().map(|&s| optimal.values()[s]).sum::<f64>() / decision.len() as f64;
     let eval = Evaluation::lattice(&world, &Discretization::default(), MonteCarlo::default()).unwrap();
     let curve = learning_curve(
-        &world,
+        &evaluated_task(&world, eval),
         &ActionSet::full(164),
-        &ContinuousLearning::paper(5000),
+        &QLearning::paper(5000),
         1000,
-        &eval,
         &mut rng(10),
     )
     .unwrap();
@@ -641,17 +714,16 @@ fn learning_approaches_the_discrete_optimum() {
 fn perturbed_values_stay_bounded_on_a_shipped_map() {
     let world = world(&read_map("aux_a.txt"));
     let disc = Discretization { per_cell: 2 };
-    let result = learn_auxiliary(
+    let result = learn_aux(
         &world,
-        &ContinuousLearning::annealed(20_000),
+        &QLearning::annealed(20_000),
         Some(&RegionRtp::paper()),
-        &disc,
-        &mut rng(11),
-        &mut |_| {},
+        disc,
+        11,
     )
     .unwrap();
     let (v_min, v_max) = world.value_range();
-    let (lo, hi) = result.perturbed_range(&disc.points(&world)).unwrap();
+    let (lo, hi) = perturbed_range(&result.perturbed, &disc.points(&world)).unwrap();
     assert!(lo >= v_min - 1e-3 && hi <= v_max + 1e-3, "Q+ in [{lo}, {hi}]");
     let rtp = result.rtp.unwrap();
     assert!(rtp.len() >= result.regular.len());
@@ -669,23 +741,15 @@ fn building_blocks_reproduce_the_misleading_auxiliary_ordering() {
     let aux = world("......\n......\n......\n......\n......\n.....G\n");
     let primary = world("G.....\n......\n..#...\n......\n......\n......\n");
     let disc = Discretization::default();
-    let solver = ContinuousLearning::annealed(50_000);
-    let result = learn_auxiliary(
-        &aux,
-        &solver,
-        Some(&RegionRtp::paper()),
-        &disc,
-        &mut rng(12),
-        &mut |_| {},
-    )
-    .unwrap();
-    let own = own_action_set(&primary, &solver, &disc, &mut rng(13)).unwrap();
+    let solver = QLearning::annealed(50_000);
+    let result = learn_aux(&aux, &solver, Some(&RegionRtp::paper()), disc, 12).unwrap();
+    let own = own_action_set(&task(&primary, disc, RegionRtp::paper()), &solver, &mut rng(13)).unwrap();
     assert_eq!(own.provenance["method"], "own");
     let mass = |set: &ActionSet, groups: [usize; 2]| -> f64 {
         set.actions()
             .iter()
             .zip(set.relevance())
-            .filter(|&(&a, _)| groups.contains(&primary.actions().get(a).group))
+            .filter(|&(&a, _)| groups.contains(&primary.action_space().get(a).group))
             .map(|(_, r)| r)
             .sum()
     };
@@ -696,9 +760,13 @@ fn building_blocks_reproduce_the_misleading_auxiliary_ordering() {
     assert!(mass(&own, north_west) > 0.9, "O: {own:?}");
 
     let eval = Evaluation::lattice(&primary, &disc, MonteCarlo::default()).unwrap();
-    let params = ContinuousLearning::paper(3000);
+    let primary_task = ContinuousTask {
+        discretization: disc,
+        ..evaluated_task(&primary, eval)
+    };
+    let params = QLearning::paper(3000);
     let best = |set: &ActionSet| {
-        let curve = learning_curve(&primary, set, &params, 500, &eval, &mut rng(14)).unwrap();
+        let curve = learning_curve(&primary_task, set, &params, 500, &mut rng(14)).unwrap();
         *curve.best.last().unwrap()
     };
     let (f, o, t, r) = (best(&ActionSet::full(164)), best(&own), best(t_set), best(r_set));

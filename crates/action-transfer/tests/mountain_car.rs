@@ -26,7 +26,10 @@ fn one_step_follows_the_book() {
     let ([x, v], _) = car.transition([-1.19, -0.05], coast);
     assert_eq!((x, v), (-1.2, 0.0));
     // Velocity is bounded.
-    let (_, v) = (car.transition([0.0, 0.07], full).0[0], car.transition([0.0, 0.07], full).0[1]);
+    let (_, v) = (
+        car.transition([0.0, 0.07], full).0[0],
+        car.transition([0.0, 0.07], full).0[1],
+    );
     assert!(v <= 0.07);
     // Crossing the goal terminates.
     assert!(car.transition([0.49, 0.05], full).1);
@@ -37,10 +40,22 @@ fn one_step_follows_the_book() {
 #[test]
 fn bad_options_are_refused() {
     for options in [
-        MountainCarOptions { power: 0.0, ..Default::default() },
-        MountainCarOptions { levels: 1, ..Default::default() },
-        MountainCarOptions { gamma: 1.0, ..Default::default() },
-        MountainCarOptions { goal: 2.0, ..Default::default() },
+        MountainCarOptions {
+            power: 0.0,
+            ..Default::default()
+        },
+        MountainCarOptions {
+            levels: 1,
+            ..Default::default()
+        },
+        MountainCarOptions {
+            gamma: 1.0,
+            ..Default::default()
+        },
+        MountainCarOptions {
+            goal: 2.0,
+            ..Default::default()
+        },
     ] {
         assert!(MountainCar::new(options).is_err(), "{options:?}");
     }
@@ -139,7 +154,13 @@ fn rtp_runs_without_a_model_and_keeps_the_regular_set() {
         let held = p.fixed.fixed_values().iter().filter(|v| v.is_some()).count();
         assert_eq!(held, 10);
         let (lo, hi) = (-100.0, 0.0);
-        assert!(p.fixed.fixed_values().iter().flatten().all(|v| (lo..=hi).contains(v)));
+        assert!(
+            p.fixed
+                .fixed_values()
+                .iter()
+                .flatten()
+                .all(|v| (lo..=hi).contains(v))
+        );
         assert!(task.relevance_points().iter().any(|x| p.fixed.contains(x)));
     }
 }

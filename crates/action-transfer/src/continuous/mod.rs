@@ -202,6 +202,24 @@ impl Perturbable for ContinuousTask {
         Some(self.world.value_range())
     }
 
+    /// [`RegionRtp::check`]: the domain's value range, at least one region
+    /// per cell; and the run's RTP must be the task's.
+    fn check_rtp(&self, rtp: &AuxiliaryRtp) -> Result<(), ParamError> {
+        let run = RegionRtp {
+            rtp: rtp.rtp,
+            clip_targets: rtp.clip_targets,
+            ..self.regions
+        };
+        run.check()?;
+        if run != self.regions {
+            return Err(ParamError::new(
+                "rtp",
+                "differs from the task's regions.rtp: build the run's RTP with task.regions.auxiliary()",
+            ));
+        }
+        Ok(())
+    }
+
     fn describe_rtp(&self, set: &mut ActionSet) {
         set.provenance
             .insert("form".into(), "continuous q-learning".into());

@@ -136,11 +136,12 @@ impl ContinuousGridWorld {
     /// The continuous world of `map` under `options`.
     ///
     /// ```
-    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions, Environment};
+    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions};
+    /// use action_transfer::env::Environment;
     /// use action_transfer::gridworld::Map;
     /// let map = Map::parse("..G\n", false).unwrap();
     /// let world = ContinuousGridWorld::new(&map, ContinuousOptions::default()).unwrap();
-    /// assert_eq!(world.actions().len(), 164);
+    /// assert_eq!(world.action_space().len(), 164);
     /// let (v_min, v_max) = world.value_range();
     /// assert!((v_min + 16.2).abs() < 1e-9 && (v_max - 10.0).abs() < 1e-9);
     /// ```

@@ -101,13 +101,13 @@ impl BoxRegions {
     fn cell(&self, x: &[f64]) -> Option<usize> {
         let mut index = 0;
         let mut stride = 1;
-        for i in 0..self.cells.len() {
-            let c = ((x[i] - self.low[i]) * self.scale[i]).floor();
-            if !(c >= 0.0 && c < self.cells[i] as f64) {
+        for (((&x, &low), &scale), &cells) in x.iter().zip(&self.low).zip(&self.scale).zip(&self.cells) {
+            let c = ((x - low) * scale).floor();
+            if !(c >= 0.0 && c < cells as f64) {
                 return None;
             }
             index += c as usize * stride;
-            stride *= self.cells[i];
+            stride *= cells;
         }
         Some(index)
     }

@@ -378,6 +378,11 @@ pub trait Perturbable: Task {
     /// `[v_min, v_max]` from the task's reward model, if it has one.
     fn value_range(&self) -> Option<(f64, f64)>;
 
+    /// Refuses RTP settings this task cannot run.
+    fn check_rtp(&self, rtp: &AuxiliaryRtp) -> Result<(), ParamError> {
+        rtp.rtp.check()
+    }
+
     /// Notes how RTP ran in `set`'s provenance.
     fn describe_rtp(&self, set: &mut ActionSet) {
         set.provenance.insert("form".into(), "q-learning".into());
@@ -413,7 +418,7 @@ pub fn learn_auxiliary<T: Perturbable>(
     progress: &mut dyn FnMut(usize),
 ) -> Result<AuxiliaryResult<T::Q, T::Fixed>, RunError> {
     if let Some(r) = rtp {
-        r.rtp.check()?;
+        task.check_rtp(r)?;
     }
     let params = params.clone().check()?;
     let n_actions = task.action_space().len();

@@ -117,10 +117,62 @@ fn first_equal(row: &[f32], x: f32) -> usize {
         .map_or(0, |i| base + i)
 }
 
-/// The largest entry (`-inf` for none), with sixteen running maxima so the
-/// loop vectorises.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
+/// The largest entry (`-inf` for none).
+///
+/// With AVX-512: four independent 16-lane maxima (so the loop is not one
+/// long dependency chain), a masked load for the tail and a tree reduction.
+/// Elsewhere: sixteen running maxima that the compiler vectorises. Max is
+/// exact, so every path gives the same value (up to the sign of a zero,
+/// which no comparison or sum here can see).
+#[inline]
 pub fn max_f32(row: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports AVX-512F (checked just above).
+        return unsafe { max_f32_avx512(row) };
+    }
+    max_f32_portable(row)
+}
+
+/// [`max_f32`] with AVX-512F.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn max_f32_avx512(row: &[f32]) -> f32 {
+    use std::arch::x86_64::{
+        __m512, _mm512_loadu_ps, _mm512_mask_loadu_ps, _mm512_max_ps, _mm512_reduce_max_ps, _mm512_set1_ps,
+    };
+    let neg: __m512 = _mm512_set1_ps(f32::NEG_INFINITY);
+    let (mut m0, mut m1, mut m2, mut m3) = (neg, neg, neg, neg);
+    let (blocks, rest) = row.as_chunks::<64>();
+    for block in blocks {
+        let p = block.as_ptr();
+        // SAFETY: each load reads 16 floats inside the 64 of `block`.
+        unsafe {
+            m0 = _mm512_max_ps(m0, _mm512_loadu_ps(p));
+            m1 = _mm512_max_ps(m1, _mm512_loadu_ps(p.add(16)));
+            m2 = _mm512_max_ps(m2, _mm512_loadu_ps(p.add(32)));
+            m3 = _mm512_max_ps(m3, _mm512_loadu_ps(p.add(48)));
+        }
+    }
+    let (chunks, tail) = rest.as_chunks::<16>();
+    for chunk in chunks {
+        // SAFETY: reads the 16 floats of `chunk`.
+        m0 = _mm512_max_ps(m0, unsafe { _mm512_loadu_ps(chunk.as_ptr()) });
+    }
+    if !tail.is_empty() {
+        let mask = (1u16 << tail.len()) - 1;
+        // SAFETY: the mask reads only the `tail.len() < 16` floats of `tail`.
+        m1 = _mm512_max_ps(m1, unsafe { _mm512_mask_loadu_ps(neg, mask, tail.as_ptr()) });
+    }
+    _mm512_reduce_max_ps(_mm512_max_ps(_mm512_max_ps(m0, m1), _mm512_max_ps(m2, m3)))
+}
+
+/// [`max_f32`] without intrinsics: sixteen running maxima.
+#[multiversion(targets("x86_64+avx2", "x86_64+avx"))]
+fn max_f32_portable(row: &[f32]) -> f32 {
     const LANES: usize = 16;
     let mut best = [f32::NEG_INFINITY; LANES];
     let mut chunks = row.chunks_exact(LANES);
@@ -149,5 +201,23 @@ mod tests {
         row[36] = 3.0;
         assert_eq!(argmax(&row), (3.0, 36));
         assert_eq!(argmax(&[1.0, 1.0]), (1.0, 0));
+    }
+
+    #[test]
+    fn max_matches_a_plain_fold_at_every_length() {
+        let mut x = 0x2545_f491_u32;
+        for n in 0..300 {
+            let row: Vec<f32> = (0..n)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 17;
+                    x ^= x << 5;
+                    (x % 2001) as f32 - 1000.0
+                })
+                .collect();
+            let plain = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            assert_eq!(max_f32(&row), plain, "length {n}");
+            assert_eq!(max_f32_portable(&row), plain, "length {n}");
+        }
     }
 }

@@ -74,15 +74,49 @@ impl QTable {
 
     /// `Q(s, a) <- Q(s, a) + alpha (target - Q(s, a))` through the tile
     /// kernel, then refresh the cached max and greedy action of `s`.
+    ///
+    /// The row is rescanned only when the greedy action itself decreased;
+    /// otherwise the new max and first maximiser follow from the touched
+    /// entries alone (they all moved the same way, and the kernel lists them
+    /// in ascending order), which gives exactly what a rescan would.
     #[inline]
     pub fn update(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
         let k = self.actions.len();
         let row = &mut self.q[s * k..(s + 1) * k];
         let step = alpha * (target - row[local]);
-        self.kernel.apply(row, local, step);
-        let (m, i) = argmax(row);
-        self.best[s] = m;
-        self.greedy[s] = i as u32;
+        let (best, greedy) = (self.best[s], self.greedy[s] as usize);
+        let (neighbours, weights) = self.kernel.row(local);
+        if step >= 0.0 {
+            // Every touched entry rose (or stayed): the max is the old one or
+            // a touched entry, and the first maximiser the earlier of the two.
+            let (mut top, mut first) = (f32::NEG_INFINITY, usize::MAX);
+            for (&b, &w) in neighbours.iter().zip(weights) {
+                let x = &mut row[b as usize];
+                *x += step * w;
+                if *x > top {
+                    (top, first) = (*x, b as usize);
+                }
+            }
+            if top > best {
+                self.best[s] = top;
+                self.greedy[s] = first as u32;
+            } else if top == best && first < greedy {
+                self.greedy[s] = first as u32;
+            }
+        } else {
+            // Every touched entry fell: only if the greedy one was among them
+            // can the max or the first maximiser change.
+            let mut hit = false;
+            for (&b, &w) in neighbours.iter().zip(weights) {
+                row[b as usize] += step * w;
+                hit |= b as usize == greedy;
+            }
+            if hit {
+                let (m, i) = argmax(row);
+                self.best[s] = m;
+                self.greedy[s] = i as u32;
+            }
+        }
     }
 
     /// The same update refreshing only the cached max (for tables that are
