@@ -113,7 +113,7 @@ where
     while learner.episodes_done() < episodes {
         learner.run_episode(env, observer, rng);
         let e = learner.episodes_done();
-        if e % checkpoint_every == 0 || e == episodes {
+        if e.is_multiple_of(checkpoint_every) || e == episodes {
             record(learner, &mut curve)?;
         }
     }

@@ -201,7 +201,7 @@ pub struct EveryEpisodes<F> {
 
 impl<Q: ActionValues, F: FnMut(usize)> Observer<Q> for EveryEpisodes<F> {
     fn episode_done(&mut self, episodes: usize, _: &Q) {
-        if episodes % self.every == 0 {
+        if episodes.is_multiple_of(self.every) {
             (self.call)(episodes);
         }
     }
