@@ -6,7 +6,7 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum MdpError {
     /// The discount factor is outside `[0, 1)`.
-    #[error("gamma must be in [0, 1), found {0}")]
+    #[error("gamma must be in [0, 1), found {}", number(*.0))]
     Gamma(f64),
     /// Array sizes or indices do not fit together.
     #[error("{0}")]
@@ -14,9 +14,22 @@ pub enum MdpError {
     /// A probability row is negative, not finite, or does not sum to 1.
     #[error("{0}")]
     Probability(String),
-    /// A reward is not finite.
+    /// A reward is not finite, or makes the values unbounded.
     #[error("reward is not finite: {0}")]
     Reward(String),
+    /// A size beyond one of the limits (see [`crate::mdp::MAX_STATE_ACTIONS`]
+    /// and [`crate::gridworld::MAX_CELLS`]).
+    #[error("{0}")]
+    Limit(String),
+}
+
+/// A number for an error message: `1e308` rather than 309 digits.
+pub(crate) fn number(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-5..1e15).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
+    }
 }
 
 /// Invalid parameters of a solver, learner or transfer method.
@@ -43,7 +56,7 @@ pub(crate) fn check_range(name: &'static str, x: f64, lo: f64, hi: f64) -> Resul
     if x.is_nan() || x < lo || x > hi {
         return Err(ParamError::new(
             name,
-            format!("must be in [{lo}, {hi}], found {x}"),
+            format!("must be in [{}, {}], found {}", number(lo), number(hi), number(x)),
         ));
     }
     Ok(())
@@ -54,7 +67,7 @@ pub(crate) fn check_positive(name: &'static str, x: f64) -> Result<(), ParamErro
     if !(x.is_finite() && x > 0.0) {
         return Err(ParamError::new(
             name,
-            format!("must be a positive number, found {x}"),
+            format!("must be a positive number, found {}", number(x)),
         ));
     }
     Ok(())

@@ -75,9 +75,11 @@ impl Problem {
         Ok(Self { mdp, layout })
     }
 
-    /// Reads either format: JSON if the text starts with `{`, a map otherwise.
+    /// Reads either format: JSON if the text starts with `{` or `[` (after
+    /// white space and an optional UTF-8 byte-order mark), a map otherwise.
     pub fn parse(text: &str, allow_unreachable: bool, world: &GridWorld) -> Result<Self, ProblemError> {
-        if text.trim_start().starts_with('{') {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        if text.trim_start().starts_with(['{', '[']) {
             Self::from_json(text)
         } else {
             Self::from_map(text, allow_unreachable, world)

@@ -1,13 +1,17 @@
 //! Map files: one character per cell, row 0 is north.
 //!
 //! `.` empty, `#` wall, `~` quicksand, `G` goal. Exactly one goal. Trailing
-//! blank lines and `\r` line endings are accepted.
+//! blank lines, `\r` line endings and a leading UTF-8 byte-order mark are
+//! accepted. At most [`MAX_CELLS`] cells.
 
 use std::collections::VecDeque;
 use std::fmt;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+/// Most cells of a map or grid (rows x columns).
+pub const MAX_CELLS: usize = 1_000_000;
 
 /// What a map cell holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -96,6 +100,12 @@ pub enum MapError {
         /// The next one.
         second: Position,
     },
+    /// More than [`MAX_CELLS`] cells.
+    #[error("{at}: the map has more than {MAX_CELLS} cells (the limit)")]
+    TooLarge {
+        /// Where the limit was passed.
+        at: Position,
+    },
     /// Empty cells from which the goal cannot be reached.
     #[error(
         "{}: {} empty cell(s) cannot reach the goal: {} (use --allow-unreachable to accept)",
@@ -141,6 +151,7 @@ impl Map {
     /// assert!(Map::parse("..G\n.#\n", false).is_err());
     /// ```
     pub fn parse(text: &str, allow_unreachable: bool) -> Result<Self, MapError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines: Vec<&str> = text
             .split('\n')
             .map(|l| l.strip_suffix('\r').unwrap_or(l))
@@ -152,9 +163,17 @@ impl Map {
             return Err(MapError::Empty);
         }
         let cols = lines[0].chars().count();
-        let mut cells = Vec::with_capacity(lines.len() * cols);
+        let mut cells = Vec::with_capacity(lines.len().saturating_mul(cols).min(MAX_CELLS));
         let mut goal: Option<Position> = None;
         for (row, line) in lines.iter().enumerate() {
+            if cells.len() > MAX_CELLS {
+                return Err(MapError::TooLarge {
+                    at: Position {
+                        line: row + 1,
+                        column: 1,
+                    },
+                });
+            }
             let mut count = 0;
             for (col, ch) in line.chars().enumerate() {
                 let at = Position {

@@ -1,4 +1,4 @@
-//! The paper's grid-world testbed (SPEC section 2).
+//! The paper's grid-world testbed (docs/method.md, section "The grid world").
 //!
 //! Actions `(d, p)`: a direction `d` in N, S, E, W and a parameter `p` in
 //! `[0.5, 0.9]` at steps of 0.01, 164 actions in all. In an empty cell the
@@ -13,7 +13,7 @@
 
 mod map;
 
-pub use map::{CellKind, Map, MapError, Position};
+pub use map::{CellKind, MAX_CELLS, Map, MapError, Position};
 
 use crate::domain::{Domain, Task};
 use crate::error::{MdpError, check_range};
@@ -209,7 +209,13 @@ impl GridLayout {
 
     /// Builds a layout from per-state cells (JSON import). Cells not listed
     /// are walls; `kinds` gives each listed cell's kind.
+    /// At most [`MAX_CELLS`] cells.
     pub fn from_cells(rows: usize, cols: usize, states: &[(usize, usize, CellKind)]) -> Result<Self, String> {
+        if rows.checked_mul(cols).is_none_or(|n| n > MAX_CELLS) {
+            return Err(format!(
+                "a {rows} x {cols} grid is too large: the limit is {MAX_CELLS} cells"
+            ));
+        }
         let mut kinds = vec![CellKind::Wall; rows * cols];
         let mut state_of_cell = vec![None; rows * cols];
         let mut cells = Vec::with_capacity(states.len());

@@ -5,6 +5,9 @@ use multiversion::multiversion;
 use super::PROBABILITY_TOLERANCE;
 use crate::error::MdpError;
 
+/// Most outcomes of a domain (an outcome set is a bit mask of 32 bits).
+pub const MAX_OUTCOMES: usize = 32;
+
 /// Transition and reward functions of a task in a domain (Definitions 1-2):
 /// `P(s'|s,a) = sum_o t(kappa(s), a, o) [eta(s, o) = s']`,
 /// `R(s, a) = r(kappa(s), a)`.
@@ -44,20 +47,39 @@ impl FactoredDynamics {
         if n_c == 0 || n_o == 0 {
             return Err(MdpError::Shape("a domain needs classes and outcomes".into()));
         }
-        if t.len() != n_c * n_actions * n_o || r.len() != n_c * n_actions {
+        if n_o > MAX_OUTCOMES {
+            return Err(MdpError::Limit(format!(
+                "{n_o} outcomes; the limit is {MAX_OUTCOMES}"
+            )));
+        }
+        let too_big = || {
+            MdpError::Limit(format!(
+                "{n_c} classes x {n_actions} actions x {n_o} outcomes is too large"
+            ))
+        };
+        let n_t = n_c
+            .checked_mul(n_actions)
+            .and_then(|x| x.checked_mul(n_o))
+            .ok_or_else(too_big)?;
+        let n_r = n_c * n_actions;
+        if t.len() != n_t || r.len() != n_r {
             return Err(MdpError::Shape(format!(
-                "t must have {} entries and r {}, found {} and {}",
-                n_c * n_actions * n_o,
-                n_c * n_actions,
+                "t must have {n_t} entries and r {n_r}, found {} and {}",
                 t.len(),
                 r.len()
             )));
         }
-        if eta.len() != n_s * n_o {
+        let n_eta = n_s.checked_mul(n_o).ok_or_else(too_big)?;
+        if eta.len() != n_eta {
             return Err(MdpError::Shape(format!(
-                "eta must have {} entries (states x outcomes), found {}",
-                n_s * n_o,
+                "eta must have {n_eta} entries (states x outcomes), found {}",
                 eta.len()
+            )));
+        }
+        if n_s > u32::MAX as usize {
+            return Err(MdpError::Limit(format!(
+                "{n_s} states; the limit is {}",
+                u32::MAX
             )));
         }
         if let Some((s, &c)) = kappa.iter().enumerate().find(|&(_, &c)| c >= n_c) {
@@ -386,12 +408,20 @@ impl SparseDynamics {
         rows: &[Vec<(usize, f64)>],
         rewards: Vec<f64>,
     ) -> Result<Self, MdpError> {
-        if rows.len() != n_states * n_actions || rewards.len() != n_states * n_actions {
+        let n_rows = n_states.checked_mul(n_actions).ok_or_else(|| {
+            MdpError::Limit(format!("{n_states} states x {n_actions} actions is too large"))
+        })?;
+        if rows.len() != n_rows || rewards.len() != n_rows {
             return Err(MdpError::Shape(format!(
-                "expected {} transition rows and rewards (states x actions), found {} and {}",
-                n_states * n_actions,
+                "expected {n_rows} transition rows and rewards (states x actions), found {} and {}",
                 rows.len(),
                 rewards.len()
+            )));
+        }
+        if n_states > u32::MAX as usize {
+            return Err(MdpError::Limit(format!(
+                "{n_states} states; the limit is {}",
+                u32::MAX
             )));
         }
         let mut row_start = Vec::with_capacity(rows.len() + 1);
@@ -503,6 +533,12 @@ impl SparseDynamics {
 }
 
 fn check_distribution(row: &[f64], what: impl Fn() -> String) -> Result<(), MdpError> {
+    if row.is_empty() {
+        return Err(MdpError::Probability(format!(
+            "{} lists no successors (it needs at least one [next, probability] pair)",
+            what()
+        )));
+    }
     if let Some(&p) = row.iter().find(|p| !p.is_finite() || **p < 0.0) {
         return Err(MdpError::Probability(format!("{} has the entry {p}", what())));
     }

@@ -16,12 +16,20 @@ mod dynamics;
 pub mod json;
 
 pub use actions::{Action, ActionSpace};
-pub use dynamics::{FactoredDynamics, SparseDynamics};
+pub use dynamics::{FactoredDynamics, MAX_OUTCOMES, SparseDynamics};
 
 use crate::error::MdpError;
 
 /// Probability rows must sum to one within this tolerance.
 pub const PROBABILITY_TOLERANCE: f64 = 1e-9;
+
+/// Most state-action pairs of an MDP (`|S| x |A|`): a learner's Q table
+/// over all of them stays below half a gigabyte.
+pub const MAX_STATE_ACTIONS: usize = 100_000_000;
+
+/// Largest allowed value bound `max |R| / (1 - gamma)`: values, returns and
+/// their sums stay finite in `f64`, and in the learners' `f32` tables.
+pub const MAX_VALUE_BOUND: f64 = 1e30;
 
 /// A finite MDP `<S, A, P, R, gamma>` with a shared, possibly parameterised,
 /// action set.
@@ -68,6 +76,28 @@ impl FiniteMdp {
         };
         if decision.is_empty() {
             return Err(MdpError::Shape("the MDP has no states".into()));
+        }
+        let pairs = decision.len().checked_mul(actions.len());
+        if pairs.is_none_or(|p| p > MAX_STATE_ACTIONS) {
+            return Err(MdpError::Limit(format!(
+                "the MDP has {} states x {} actions; the limit is {MAX_STATE_ACTIONS} state-action pairs",
+                decision.len(),
+                actions.len()
+            )));
+        }
+        let (lo, hi) = match &dynamics {
+            Dynamics::Factored(f) => f.reward_range(),
+            Dynamics::Sparse(s) => s.reward_range(),
+        };
+        let bound = lo.abs().max(hi.abs()) / (1.0 - gamma);
+        if bound.is_nan() || bound > MAX_VALUE_BOUND {
+            return Err(MdpError::Reward(format!(
+                "rewards up to {} in magnitude with gamma {gamma} bound the values by max|R| / (1 - gamma) = {}; \
+                 the limit is {}",
+                crate::error::number(lo.abs().max(hi.abs())),
+                crate::error::number(bound),
+                crate::error::number(MAX_VALUE_BOUND)
+            )));
         }
         Ok(Self {
             actions,

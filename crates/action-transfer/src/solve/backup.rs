@@ -26,12 +26,16 @@ impl<'a> Backup<'a> {
         let (n, m, gamma) = (mdp.n_states(), mdp.n_actions(), mdp.gamma());
         match mdp.dynamics() {
             Dynamics::Factored(f) => {
-                let mut keys: Vec<(usize, u32)> = Vec::new();
+                // Distinct (class, self-outcome mask) pairs, found by a map so
+                // that setup stays linear in the states.
+                let mut keys: std::collections::HashMap<(usize, u32), usize> =
+                    std::collections::HashMap::new();
                 let mut scales = Vec::new();
                 let row_of_state = (0..n)
                     .map(|s| {
                         let key = (f.class_of(s), f.self_outcomes(s));
-                        keys.iter().position(|&k| k == key).unwrap_or_else(|| {
+                        let next = keys.len();
+                        *keys.entry(key).or_insert_with(|| {
                             let (c, mask) = key;
                             scales.extend((0..m).map(|a| {
                                 let stay: f64 = f
@@ -43,8 +47,7 @@ impl<'a> Backup<'a> {
                                     .sum();
                                 1.0 / (1.0 - gamma * stay)
                             }));
-                            keys.push(key);
-                            keys.len() - 1
+                            next
                         })
                     })
                     .collect();

@@ -195,10 +195,13 @@ pub fn greedy_policy(
         .map(|s| {
             mdp.q_row(s, values, &mut q);
             let best = allowed.iter().map(|&a| q[a]).fold(f64::NEG_INFINITY, f64::max);
+            // (Without a number among the Q values, the first in tie order.)
+            let first = || allowed.iter().min_by_key(|&&a| actions.tie_rank(a));
             *allowed
                 .iter()
                 .filter(|&&a| q[a] >= best - tie_tolerance)
                 .min_by_key(|&&a| actions.tie_rank(a))
+                .or_else(first)
                 .expect("a non-empty action set")
         })
         .collect()
