@@ -1,12 +1,27 @@
-//! Reading problems, writing results atomically, and error text.
+//! Reading problems, writing results, standard output, and error text.
+//!
+//! Every file `atx` writes goes through [`write_atomic`] (or [`write_output`]
+//! for a `-o` that may be `-`), so every command treats an output path the
+//! same way:
+//!
+//! * `-` means standard output;
+//! * a path that exists and is not a regular file (a device, a FIFO, a
+//!   directory, a socket) is refused, never replaced;
+//! * a symbolic link is followed: the file it points to is replaced, the link
+//!   stays;
+//! * the new file appears atomically (a temporary file beside the target,
+//!   then a rename), with the mode of the file it replaces, or `0666` less
+//!   the umask (`0644` under the usual `022`) for a new one.
 
+use std::fmt;
 use std::fs;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use action_transfer::gridworld::GridWorld;
 use action_transfer::problem::Problem;
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 
 /// Options shared by every command that reads a task.
 #[derive(Debug, Clone, clap::Args)]
@@ -21,9 +36,21 @@ pub struct TaskOptions {
 
 /// Reads a map file or a JSON MDP file; errors name the file.
 pub fn load_problem(path: &Path, options: &TaskOptions) -> Result<Problem> {
-    let text = fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let name = path.display().to_string();
+    match String::from_utf8(bytes) {
+        Ok(text) => parse_problem(&name, &text, options),
+        Err(e) => bail!(
+            "{name}:{}: the file is not UTF-8 text",
+            utf8_position(e.as_bytes(), e.utf8_error())
+        ),
+    }
+}
+
+/// Parses map or JSON MDP text; errors begin with `name`.
+pub fn parse_problem(name: &str, text: &str, options: &TaskOptions) -> Result<Problem> {
     let world = GridWorld::with_gamma(options.gamma);
-    Problem::parse(&text, options.allow_unreachable, &world).map_err(|e| {
+    Problem::parse(text, options.allow_unreachable, &world).map_err(|e| {
         // Map errors begin with "LINE:COL:", which reads as "FILE:LINE:COL:".
         let text = e.to_string();
         let sep = if text.starts_with(|c: char| c.is_ascii_digit()) {
@@ -31,28 +58,240 @@ pub fn load_problem(path: &Path, options: &TaskOptions) -> Result<Problem> {
         } else {
             ": "
         };
-        anyhow!("{}{sep}{text}", path.display())
+        anyhow!("{name}{sep}{text}")
     })
 }
 
-/// Writes `contents` to `path` atomically: a temporary file in the same
-/// folder, then a rename, so neither a reader nor an interrupted or killed
-/// process ever leaves a half-written file at `path`. (No fsync: results are
-/// safe against interruption, not power loss; a run file damaged by one is
+/// `LINE:COL` (1-based, columns in characters) of the first invalid UTF-8 byte.
+fn utf8_position(bytes: &[u8], error: std::str::Utf8Error) -> String {
+    let valid = std::str::from_utf8(&bytes[..error.valid_up_to()]).unwrap_or_default();
+    let line = valid.matches('\n').count() + 1;
+    let column = valid.rsplit('\n').next().unwrap_or("").chars().count() + 1;
+    format!("{line}:{column}")
+}
+
+// ------------------------------------------------------------ output paths
+
+/// Whether `path` names standard output (`-o -`).
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// The file that writing to `path` replaces: `path` itself, or the end of
+/// its chain of symbolic links (which need not exist yet).
+pub fn resolve_target(path: &Path) -> Result<PathBuf> {
+    let mut current = path.to_path_buf();
+    for _ in 0..40 {
+        match fs::symlink_metadata(&current) {
+            Ok(meta) if meta.file_type().is_symlink() => {
+                let link =
+                    fs::read_link(&current).with_context(|| format!("cannot read {}", current.display()))?;
+                current = match current.parent() {
+                    Some(dir) if link.is_relative() => dir.join(link),
+                    _ => link,
+                };
+            }
+            _ => return Ok(current),
+        }
+    }
+    bail!("{}: too many levels of symbolic links", path.display())
+}
+
+/// Checks, before any work, that `path` can take an output: it is absent or
+/// a regular file (after following links). `-` always can.
+pub fn check_output(path: &Path) -> Result<()> {
+    if is_stdout(path) {
+        return Ok(());
+    }
+    let target = resolve_target(path)?;
+    match fs::metadata(&target) {
+        Ok(meta) if !meta.is_file() => bail!(
+            "{} exists and is not a regular file ({}); refusing to replace it",
+            path.display(),
+            kind_of(&meta)
+        ),
+        _ => Ok(()),
+    }
+}
+
+fn kind_of(meta: &fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if meta.is_dir() {
+        "a directory"
+    } else {
+        "not a file"
+    }
+}
+
+/// Writes `contents` to `path`, or to standard output for `-`.
+pub fn write_output(path: &Path, contents: &[u8]) -> Result<()> {
+    if is_stdout(path) {
+        write_stdout(contents)
+    } else {
+        write_atomic(path, contents)
+    }
+}
+
+/// Writes `contents` to `path` atomically: a temporary file beside the
+/// target, then a rename, so neither a reader nor an interrupted or killed
+/// process ever sees a half-written file. A symbolic link is followed (its
+/// target is replaced); anything that exists and is not a regular file is
+/// refused. The file gets the replaced file's mode, or `0666` less the
+/// umask. (No fsync: results are safe against interruption, not power loss;
+/// a figure8 run file damaged by one fails its manifest check and is
 /// recomputed on resume.)
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
+    check_output(path)?;
+    let target = resolve_target(path)?;
+    let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut tmp =
-        tempfile::NamedTempFile::new_in(dir).with_context(|| format!("cannot write in {}", dir.display()))?;
+    let existing = fs::metadata(&target).ok().map(|m| m.permissions());
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".atx-tmp-");
+    #[cfg(unix)]
+    {
+        // Temporary files are private by default; the result should get the
+        // usual permissions (0666 less the umask, applied by the system).
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder
+        .tempfile_in(dir)
+        .with_context(|| format!("cannot write in {}", dir.display()))?;
     tmp.write_all(contents)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
+    if let Some(permissions) = existing {
+        fs::set_permissions(tmp.path(), permissions)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    tmp.persist(&target)
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// Files and folders a command created, removed again unless the command
+/// succeeds ([`Created::keep`]): a failed command leaves nothing behind.
+#[derive(Debug, Default)]
+pub struct Created {
+    paths: Vec<PathBuf>,
+    kept: bool,
+}
+
+impl Created {
+    /// Nothing yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Notes `path` if it does not exist yet (call before creating it).
+    pub fn note_if_new(&mut self, path: &Path) {
+        if fs::symlink_metadata(path).is_err() {
+            self.paths.push(path.to_path_buf());
+        }
+    }
+
+    /// The command succeeded: keep everything.
+    pub fn keep(mut self) {
+        self.kept = true;
+    }
+}
+
+impl Drop for Created {
+    fn drop(&mut self) {
+        if self.kept {
+            return;
+        }
+        for path in self.paths.iter().rev() {
+            let _ = if path.is_dir() {
+                fs::remove_dir_all(path)
+            } else {
+                fs::remove_file(path)
+            };
+        }
+    }
+}
+
+// ---------------------------------------------------------- standard output
+
+/// The error of a write to a closed pipe: the reader has gone, so the
+/// command ends quietly with exit status 0 (as `yes | head` does).
+#[derive(Debug)]
+pub struct ClosedPipe;
+
+impl fmt::Display for ClosedPipe {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("standard output was closed")
+    }
+}
+
+impl std::error::Error for ClosedPipe {}
+
+/// Writes to standard output, returning errors instead of panicking like
+/// `print!`: a closed pipe is [`ClosedPipe`], anything else (a full disk) a
+/// one-line error.
+pub fn write_stdout(bytes: &[u8]) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(bytes).and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(ClosedPipe.into()),
+        Err(e) => Err(anyhow!("cannot write to standard output: {e}")),
+    }
+}
+
+/// `print!` that returns an error instead of panicking.
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::io::write_stdout(format!($($arg)*).as_bytes())
+    };
+}
+
+/// `println!` that returns an error instead of panicking.
+#[macro_export]
+macro_rules! outln {
+    () => {
+        $crate::io::write_stdout(b"\n")
+    };
+    ($($arg:tt)*) => {
+        $crate::io::write_stdout((format!($($arg)*) + "\n").as_bytes())
+    };
+}
+
+static QUIET: AtomicBool = AtomicBool::new(false);
+
+/// `-q`: no progress, and no status lines (`wrote ...`) on standard output.
+pub fn set_quiet(quiet: bool) {
+    QUIET.store(quiet, Ordering::Relaxed);
+}
+
+/// Whether `-q` was given.
+pub fn quiet() -> bool {
+    QUIET.load(Ordering::Relaxed)
+}
+
+/// A status line on standard output, unless `-q`.
+pub fn status(line: &str) -> Result<()> {
+    if quiet() {
+        Ok(())
+    } else {
+        write_stdout(format!("{line}\n").as_bytes())
+    }
 }
 
 /// Pretty JSON with a trailing newline.
@@ -70,4 +309,35 @@ pub fn one_line(err: &anyhow::Error) -> String {
         }
     }
     parts.join(": ").replace('\n', " ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_position_of_bad_utf8_is_line_and_column() {
+        let bytes: Vec<u8> = b"..G\n.\xffx\n".to_vec();
+        let bytes = bytes.as_slice();
+        let e = std::str::from_utf8(bytes).unwrap_err();
+        assert_eq!(utf8_position(bytes, e), "2:2");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn atomic_writes_keep_modes_and_follow_links() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("a.txt");
+        fs::write(&file, "old").unwrap();
+        fs::set_permissions(&file, fs::Permissions::from_mode(0o640)).unwrap();
+        write_atomic(&file, b"new").unwrap();
+        assert_eq!(fs::metadata(&file).unwrap().permissions().mode() & 0o777, 0o640);
+        let link = dir.path().join("link.txt");
+        std::os::unix::fs::symlink("a.txt", &link).unwrap();
+        write_atomic(&link, b"through").unwrap();
+        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(fs::read_to_string(&file).unwrap(), "through");
+        assert!(write_atomic(dir.path(), b"x").is_err());
+    }
 }

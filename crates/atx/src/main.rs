@@ -3,13 +3,14 @@
 mod commands;
 mod figure8;
 mod io;
+mod limits;
 mod plot;
 mod progress;
 mod render;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// Action transfer with randomized task perturbation (Sherstov & Stone,
 /// AAAI-05): solve tasks, bound and measure transfer, learn, and reproduce
@@ -17,6 +18,10 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "atx", version, about, max_term_width = 100)]
 struct Cli {
+    /// No progress on stderr and no status lines (`wrote ...`) on stdout;
+    /// results and errors are still printed.
+    #[arg(short, long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -40,7 +45,18 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // NO_COLOR (https://no-color.org): no colour in help and errors either.
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    let command = Cli::command().color(if no_color {
+        clap::ColorChoice::Never
+    } else {
+        clap::ColorChoice::Auto
+    });
+    let cli = match Cli::from_arg_matches(&command.get_matches()) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    io::set_quiet(cli.quiet);
     let result = match cli.command {
         Command::Solve(args) => commands::solve::run(args),
         Command::Bound(args) => commands::bound::run(args),
@@ -52,6 +68,8 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of our output has gone: nothing more to say.
+        Err(err) if err.downcast_ref::<io::ClosedPipe>().is_some() => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", io::one_line(&err));
             ExitCode::FAILURE

@@ -1,19 +1,134 @@
-//! Progress bars on stderr, hidden when stderr is not a terminal.
+//! Progress on stderr: bars on a terminal; when stderr is not a terminal (a
+//! log file, a batch job) a plain line every few seconds; nothing with `-q`.
+//!
+//! The plain lines come every `ATX_PROGRESS_INTERVAL` seconds (default 5),
+//! and a closing line when a phase that printed any ends.
+
+use std::io::IsTerminal;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-/// A progress bar for one phase of work.
+/// Seconds between plain progress lines.
+const DEFAULT_INTERVAL: f64 = 5.0;
+
+/// A progress report for one phase of work.
 pub struct Progress {
-    bar: ProgressBar,
+    inner: Inner,
+}
+
+enum Inner {
+    Bar(ProgressBar),
+    Plain(Plain),
+    Hidden,
+}
+
+/// Plain lines for logs.
+struct Plain {
+    message: String,
+    total: u64,
+    position: AtomicU64,
+    started: Instant,
+    interval: Duration,
+    /// When the last line was printed, and whether any was.
+    last: Mutex<(Instant, bool)>,
+}
+
+impl Plain {
+    fn new(total: u64, message: &str) -> Self {
+        let seconds = std::env::var("ATX_PROGRESS_INTERVAL")
+            .ok()
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .unwrap_or(DEFAULT_INTERVAL);
+        let now = Instant::now();
+        Self {
+            message: message.to_string(),
+            total,
+            position: AtomicU64::new(0),
+            started: now,
+            interval: Duration::from_secs_f64(seconds.min(1e6)),
+            last: Mutex::new((now, false)),
+        }
+    }
+
+    fn update(&self, position: u64) {
+        self.position.store(position, Ordering::Relaxed);
+        let Ok(mut last) = self.last.try_lock() else {
+            return; // another thread is printing
+        };
+        if last.0.elapsed() >= self.interval {
+            *last = (Instant::now(), true);
+            eprintln!("{}", self.line(position, false));
+        }
+    }
+
+    fn line(&self, position: u64, done: bool) -> String {
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let percent = if self.total == 0 {
+            100.0
+        } else {
+            100.0 * position as f64 / self.total as f64
+        };
+        let eta = if done || position == 0 {
+            String::new()
+        } else {
+            let rest = elapsed * (self.total.saturating_sub(position)) as f64 / position as f64;
+            format!(", eta {}", duration(rest))
+        };
+        let state = if done { " done" } else { "" };
+        format!(
+            "atx: {}: {position}/{} ({percent:.0}%){state}, {} elapsed{eta}",
+            self.message,
+            self.total,
+            duration(elapsed)
+        )
+    }
+
+    fn finish(&self) {
+        let printed = self.last.lock().map(|l| l.1).unwrap_or(false);
+        if printed {
+            eprintln!("{}", self.line(self.position.load(Ordering::Relaxed), true));
+        }
+    }
+}
+
+/// `42 s`, `3 min 05 s`, `1 h 02 min`.
+fn duration(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} min {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} min", s / 3600, (s % 3600) / 60),
+    }
+}
+
+/// Which kind of report this process gives.
+fn plain_or_bar() -> Option<bool> {
+    if crate::io::quiet() {
+        None
+    } else {
+        Some(std::io::stderr().is_terminal())
+    }
 }
 
 impl Progress {
-    /// A bar of `total` steps labelled `message`.
+    /// A report of `total` steps labelled `message`.
     pub fn new(total: u64, message: &str) -> Self {
-        Self::drawn_to(total, message, ProgressDrawTarget::stderr())
+        match plain_or_bar() {
+            None => Self { inner: Inner::Hidden },
+            Some(false) => Self {
+                inner: Inner::Plain(Plain::new(total, message)),
+            },
+            Some(true) => Self {
+                inner: Inner::Bar(Self::bar(total, message, ProgressDrawTarget::stderr())),
+            },
+        }
     }
 
-    fn drawn_to(total: u64, message: &str, target: ProgressDrawTarget) -> Self {
+    fn bar(total: u64, message: &str, target: ProgressDrawTarget) -> ProgressBar {
         let bar = ProgressBar::with_draw_target(Some(total), target);
         bar.set_style(
             ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
@@ -21,35 +136,67 @@ impl Progress {
                 .progress_chars("=> "),
         );
         bar.set_message(message.to_string());
-        Self { bar }
+        bar
     }
 
-    /// A bar shown with others in `group`.
+    /// A report shown with others in `group` (a bar on a terminal).
     pub fn in_group(group: &MultiProgress, total: u64, message: &str) -> Self {
-        // Hidden until the group draws it, so no stray first frame.
-        let progress = Self::drawn_to(total, message, ProgressDrawTarget::hidden());
-        Self {
-            bar: group.add(progress.bar),
+        match plain_or_bar() {
+            Some(true) => {
+                // Hidden until the group draws it, so no stray first frame.
+                let bar = Self::bar(total, message, ProgressDrawTarget::hidden());
+                Self {
+                    inner: Inner::Bar(group.add(bar)),
+                }
+            }
+            _ => Self::new(total, message),
         }
     }
 
     /// Advances by `n`.
     pub fn add(&self, n: u64) {
-        self.bar.inc(n);
+        match &self.inner {
+            Inner::Bar(bar) => bar.inc(n),
+            Inner::Plain(plain) => {
+                let position = plain.position.fetch_add(n, Ordering::Relaxed) + n;
+                plain.update(position);
+            }
+            Inner::Hidden => {}
+        }
     }
 
     /// Sets the position.
     pub fn set(&self, position: u64) {
-        self.bar.set_position(position);
+        match &self.inner {
+            Inner::Bar(bar) => bar.set_position(position),
+            Inner::Plain(plain) => plain.update(position),
+            Inner::Hidden => {}
+        }
     }
 
     /// Advances by one.
     pub fn inc(&self) {
-        self.bar.inc(1);
+        self.add(1);
     }
 
-    /// Completes the bar (it stays on screen, full).
+    /// Completes the report (a bar stays on screen, full).
     pub fn finish(&self) {
-        self.bar.finish();
+        match &self.inner {
+            Inner::Bar(bar) => bar.finish(),
+            Inner::Plain(plain) => plain.finish(),
+            Inner::Hidden => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_naturally() {
+        assert_eq!(duration(42.4), "42 s");
+        assert_eq!(duration(185.0), "3 min 05 s");
+        assert_eq!(duration(3720.0), "1 h 02 min");
     }
 }

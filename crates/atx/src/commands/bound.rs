@@ -48,24 +48,24 @@ pub fn run(args: Args) -> Result<()> {
     let loss = transfer_loss(&primary.mdp, &aux.mdp, options)
         .map_err(|e| anyhow!("{} and {}: {e}", args.primary.display(), args.aux.display()))?;
     if args.json {
-        print!("{}", json_text(&loss)?);
+        crate::out!("{}", json_text(&loss)?)?;
     } else {
-        println!(
+        crate::outln!(
             "primary {}, auxiliary {}",
             args.primary.display(),
             args.aux.display()
-        );
-        println!(
+        )?;
+        crate::outln!(
             "transferred actions (auxiliary optimal set): {}",
             loss.transferred_actions
-        );
-        println!("dissimilarity:     {:.6}", loss.dissimilarity);
-        println!(
+        )?;
+        crate::outln!("dissimilarity:     {:.6}", loss.dissimilarity)?;
+        crate::outln!(
             "Theorem 1 bound:   {:.6}  (dissimilarity * 2 gamma / (1 - gamma))",
             loss.bound
-        );
-        println!("true loss, mean:   {:.6}  (over all states)", loss.mean_loss);
-        println!("true loss, max:    {:.6}", loss.max_loss);
+        )?;
+        crate::outln!("true loss, mean:   {:.6}  (over all states)", loss.mean_loss)?;
+        crate::outln!("true loss, max:    {:.6}", loss.max_loss)?;
     }
     Ok(())
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use crate::io::{TaskOptions, load_problem, write_atomic};
+use crate::io::{TaskOptions, check_output, load_problem, write_output, write_stdout};
 
 /// `atx export FILE`
 #[derive(Debug, clap::Args)]
@@ -13,19 +13,19 @@ pub struct Args {
     pub file: PathBuf,
     #[command(flatten)]
     pub task: TaskOptions,
-    /// Write to this file instead of standard output.
+    /// Write to this file instead of standard output (`-`: standard output).
     #[arg(short, long, value_name = "PATH")]
     pub output: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<()> {
+    if let Some(path) = &args.output {
+        check_output(path)?;
+    }
     let problem = load_problem(&args.file, &args.task)?;
     let text = serde_json::to_string(&problem.to_document())? + "\n";
     match &args.output {
-        Some(path) => write_atomic(path, text.as_bytes()),
-        None => {
-            print!("{text}");
-            Ok(())
-        }
+        Some(path) => write_output(path, text.as_bytes()),
+        None => write_stdout(text.as_bytes()),
     }
 }

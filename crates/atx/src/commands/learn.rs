@@ -1,6 +1,5 @@
 //! `atx learn PRIMARY`: learning curves of one action set, many runs.
 
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use action_transfer::experiment::{MeanCurve, Runs};
@@ -10,7 +9,7 @@ use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
 use anyhow::{Context, Result, anyhow};
 
-use crate::io::{TaskOptions, load_problem, write_atomic};
+use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
 use crate::progress::Progress;
 
 /// `atx learn PRIMARY --actions ... -o CURVE.csv`
@@ -41,9 +40,12 @@ pub struct Args {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Where to write the mean curve (CSV).
+    /// Where to write the mean curve (CSV; `-`: standard output).
     #[arg(short, long, value_name = "CURVE.csv")]
     pub output: PathBuf,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Learner options shared by `learn` and `figure8`.
@@ -90,11 +92,20 @@ pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
     }
 }
 
+/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](crate::limits::MAX_THREADS)).
+pub fn check_threads(threads: Option<usize>) -> Result<()> {
+    match threads {
+        Some(0) => Err(anyhow!("--threads must be at least 1")),
+        Some(n) => crate::limits::check_count("--threads", n, crate::limits::MAX_THREADS),
+        None => Ok(()),
+    }
+}
+
 /// Runs `f` on a pool of `threads` workers (all cores if `None`).
 pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+    check_threads(threads)?;
     match threads {
         None => Ok(f()),
-        Some(0) => Err(anyhow!("--threads must be at least 1")),
         Some(n) => Ok(rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(f)),
     }
 }
@@ -102,6 +113,18 @@ pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Sen
 pub fn run(args: Args) -> Result<()> {
     if args.runs == 0 {
         return Err(anyhow!("--runs must be at least 1"));
+    }
+    crate::limits::check_count("--runs", args.runs, crate::limits::MAX_RUNS)?;
+    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    if args.checkpoint_every > 0 {
+        crate::limits::check_curve_size(args.runs, args.episodes, args.checkpoint_every)?;
+    }
+    check_threads(args.threads)?;
+    check_output(&args.output)?;
+    if args.json && is_stdout(&args.output) {
+        return Err(anyhow!(
+            "--json and -o - would both write to standard output; give -o a file"
+        ));
     }
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
@@ -129,31 +152,57 @@ pub fn run(args: Args) -> Result<()> {
     let curves = with_threads(args.threads, || runs.run(0..args.runs, &|_, _| progress.inc()))??;
     progress.finish();
     let mean = MeanCurve::of(&curves);
-    write_atomic(&args.output, curve_csv(&mean)?.as_bytes())?;
+    write_output(&args.output, curve_csv(&mean)?.as_bytes())?;
     let last = mean.best.last().expect("a checkpoint");
-    println!(
-        "{} runs of {} episodes with {} actions ({}): final best average value {:.4} +- {:.4} (s.e.); optimum {:.4}",
-        args.runs,
-        args.episodes,
-        set.len(),
-        args.actions,
-        last.mean,
-        last.std_error,
-        optimum
-    );
-    println!("wrote {}", args.output.display());
+    if args.json {
+        let summary = serde_json::json!({
+            "runs": args.runs,
+            "episodes": args.episodes,
+            "actions": args.actions,
+            "set_size": set.len(),
+            "final_mean": last.mean,
+            "final_std_error": last.std_error,
+            "optimum": optimum,
+            "output": args.output.display().to_string(),
+        });
+        crate::out!("{}", json_text(&summary)?)?;
+    } else if !is_stdout(&args.output) && !crate::io::quiet() {
+        crate::outln!(
+            "{} runs of {} episodes with {} actions ({}): final best average value {:.4} +- {:.4} (s.e.); optimum {:.4}",
+            args.runs,
+            args.episodes,
+            set.len(),
+            args.actions,
+            last.mean,
+            last.std_error,
+            optimum
+        )?;
+        status(&format!("wrote {}", args.output.display()))?;
+    }
     Ok(())
 }
 
-/// `episode,mean,std_error,ci95_lower,ci95_upper,raw_mean`.
+/// `episode,mean,std_error,ci95_lower,ci95_upper,raw_mean`. Numbers are
+/// written with Rust's shortest round-trip formatting (`Display`).
 pub fn curve_csv(mean: &MeanCurve) -> Result<String> {
-    let mut out = String::from("episode,mean,std_error,ci95_lower,ci95_upper,raw_mean\n");
+    let mut out = csv::Writer::from_writer(Vec::new());
+    out.write_record([
+        "episode",
+        "mean",
+        "std_error",
+        "ci95_lower",
+        "ci95_upper",
+        "raw_mean",
+    ])?;
     for ((e, s), raw) in mean.episodes.iter().zip(&mean.best).zip(&mean.raw_mean) {
-        writeln!(
-            out,
-            "{e},{},{},{},{},{raw}",
-            s.mean, s.std_error, s.lower, s.upper
-        )?;
+        out.write_record([
+            e.to_string(),
+            s.mean.to_string(),
+            s.std_error.to_string(),
+            s.lower.to_string(),
+            s.upper.to_string(),
+            raw.to_string(),
+        ])?;
     }
-    Ok(out)
+    Ok(String::from_utf8(out.into_inner()?)?)
 }

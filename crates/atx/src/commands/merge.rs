@@ -1,4 +1,10 @@
 //! `atx merge DIR... -o OUT`: combine the shards of one experiment.
+//!
+//! Everything is checked before anything is written: the shards ran the
+//! same configuration, they are distinct shards of one `--shard I/N` split
+//! with none missing, their inputs, sets and runs match their manifests,
+//! they agree on every action set, and together they hold every run. If
+//! writing `OUT` then fails, what this command created is removed.
 
 use std::fs;
 use std::path::PathBuf;
@@ -6,8 +12,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 
 use crate::figure8::store::Store;
-use crate::figure8::{Experiment, report};
-use crate::io::write_atomic;
+use crate::figure8::{Experiment, report, resume_experiment};
+use crate::io::{Created, status};
 
 /// `atx merge DIR... -o OUT`
 #[derive(Debug, clap::Args)]
@@ -18,87 +24,191 @@ pub struct Args {
     /// The combined results directory.
     #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let (first, config) = Store::existing(&args.shards[0])?;
-    let config_text = fs::read_to_string(first.path("config.toml"))?;
-    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
-    for dir in &args.shards {
-        let (shard, _) = Store::existing(dir)?;
-        if fs::read_to_string(shard.path("config.toml"))? != config_text {
+    let shards: Vec<Experiment> = args
+        .shards
+        .iter()
+        .map(|dir| resume_experiment(dir))
+        .collect::<Result<_>>()?;
+    check_shards(&args, &shards)?;
+    let files = collect(&args, &shards)?;
+    let first = &shards[0];
+    let config = &first.config;
+    let mut maps = Vec::new();
+    for relative in std::iter::once(&config.primary).chain(&config.auxiliary) {
+        let path = first.store.path(relative);
+        let text = fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let name = relative.strip_prefix("maps/").unwrap_or(relative).to_string();
+        maps.push((name, text));
+    }
+    if args.output.exists() && !args.output.is_dir() {
+        bail!("{} exists and is not a directory", args.output.display());
+    }
+
+    let mut created = Created::new();
+    created.note_if_new(&args.output);
+    let store = Store::open(&args.output, config, &maps, None)?;
+    for (relative, bytes) in &files {
+        store.save_copy(relative, bytes)?;
+    }
+    let experiment = resume_experiment(&args.output)?;
+    report::aggregate(&experiment)?;
+    experiment.store.compact_manifest()?;
+    created.keep();
+    if args.json {
+        let text = fs::read_to_string(experiment.store.path("summary.json"))?;
+        let doc = serde_json::json!({
+            "dir": args.output.display().to_string(),
+            "shards": args.shards.len(),
+            "summary": serde_json::from_str::<serde_json::Value>(&text)?,
+        });
+        return crate::out!("{}", crate::io::json_text(&doc)?);
+    }
+    crate::outln!("{}", report::summary_line(&experiment)?)?;
+    status(&format!(
+        "merged {} shards into {}",
+        args.shards.len(),
+        args.output.display()
+    ))
+}
+
+/// Same configuration, no directory twice, and a complete, consistent
+/// `I/N` split when the shards record theirs.
+fn check_shards(args: &Args, shards: &[Experiment]) -> Result<()> {
+    let config = shards[0].config.to_toml();
+    let mut seen: Vec<PathBuf> = Vec::new();
+    for (dir, shard) in args.shards.iter().zip(shards) {
+        if shard.config.to_toml() != config {
             bail!(
                 "{} ran another configuration than {}",
                 dir.display(),
                 args.shards[0].display()
             );
         }
-        for sub in ["maps", "sets", "runs"] {
-            collect(&shard.path(sub), sub, &mut files)?;
+        let canonical = fs::canonicalize(dir).unwrap_or_else(|_| dir.clone());
+        if seen.contains(&canonical) {
+            bail!("{} is given twice", dir.display());
         }
+        seen.push(canonical);
     }
-    // Sets and maps are written by every shard and must agree; runs are
-    // written by one shard each.
-    files.sort_by(|a, b| a.0.cmp(&b.0));
-    for pair in files.windows(2) {
-        if pair[0].0 == pair[1].0 && pair[0].1 != pair[1].1 {
-            bail!("the shards disagree about {}", pair[0].0);
-        }
-    }
-    files.dedup_by(|a, b| a.0 == b.0);
-    let maps: Vec<(String, String)> = files
+    let specs = shards
         .iter()
-        .filter_map(|(name, bytes)| {
-            name.strip_prefix("maps/")
-                .map(|n| (n.to_string(), String::from_utf8_lossy(bytes).into_owned()))
-        })
-        .collect();
-    let store = Store::open(&args.output, &config, &maps)?;
-    for (name, bytes) in &files {
-        write_atomic(&store.path(name), bytes)?;
-    }
-    let experiment = crate::figure8::resume_experiment(&args.output)?;
-    check_complete(&experiment)?;
-    report::aggregate(&experiment)?;
-    println!("{}", report::summary_line(&experiment)?);
-    println!(
-        "merged {} shards into {}",
-        args.shards.len(),
-        args.output.display()
-    );
-    Ok(())
-}
-
-fn collect(dir: &std::path::Path, prefix: &str, files: &mut Vec<(String, Vec<u8>)>) -> Result<()> {
-    if !dir.exists() {
+        .map(|s| s.store.shard())
+        .collect::<Result<Vec<_>>>()?;
+    if specs.iter().all(Option::is_none) {
+        // Shards from before shard.json: the run check below still applies.
         return Ok(());
     }
-    for entry in fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
-        let entry = entry?;
-        let name = format!("{prefix}/{}", entry.file_name().to_string_lossy());
-        if name.contains(".atx-tmp") || entry.file_name().to_string_lossy().starts_with(".tmp") {
-            continue;
+    let mut count = None;
+    let mut indices = Vec::new();
+    for (dir, spec) in args.shards.iter().zip(&specs) {
+        let Some(spec) = spec else {
+            bail!("{} is not a shard (it has no shard.json)", dir.display());
+        };
+        match count {
+            None => count = Some(spec.count),
+            Some(n) if n != spec.count => bail!(
+                "{} is shard {}/{}, but {} is one of {n} shards",
+                dir.display(),
+                spec.index,
+                spec.count,
+                args.shards[0].display()
+            ),
+            Some(_) => {}
         }
-        if entry.file_type()?.is_dir() {
-            collect(&entry.path(), &name, files)?;
-        } else {
-            files.push((name, fs::read(entry.path())?));
+        if indices.contains(&spec.index) {
+            bail!(
+                "two directories hold shard {}/{} ({} is one)",
+                spec.index,
+                spec.count,
+                dir.display()
+            );
         }
+        indices.push(spec.index);
+    }
+    let count = count.expect("at least one shard");
+    let missing: Vec<String> = (0..count)
+        .filter(|i| !indices.contains(i))
+        .map(|i| format!("{i}/{count}"))
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "shard {} is missing: give every shard of the experiment",
+            missing.join(", ")
+        );
     }
     Ok(())
 }
 
-fn check_complete(exp: &Experiment) -> Result<()> {
+/// Every set and run file to write, checked: sets present, intact and the
+/// same in every shard; every run present and intact in some shard.
+fn collect(args: &Args, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8>)>> {
+    let first = &shards[0];
+    let mut files = Vec::new();
+    for id in first.curve_ids() {
+        let relative = format!("sets/{id}.json");
+        let mut agreed: Option<Vec<u8>> = None;
+        for (dir, shard) in args.shards.iter().zip(shards) {
+            let set = shard.store.load_set(&id, &shard.space)?;
+            damaged(dir, shard)?;
+            if set.is_none() {
+                bail!(
+                    "{} lacks {relative}: complete that shard with --resume",
+                    dir.display()
+                );
+            }
+            let bytes = fs::read(shard.store.path(&relative))?;
+            match &agreed {
+                Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
+                _ => agreed = Some(bytes),
+            }
+        }
+        files.push((relative, agreed.expect("one shard at least")));
+    }
+    let checkpoints = first.checkpoints();
     let mut missing = 0;
-    for id in exp.curve_ids() {
-        for run in 0..exp.config.runs {
-            if exp.store.load_run(&id, run, exp.checkpoints())?.is_none() {
-                missing += 1;
+    for id in first.curve_ids() {
+        for run in 0..first.config.runs {
+            let relative = Store::run_file(&id, run);
+            let mut found: Option<Vec<u8>> = None;
+            for (dir, shard) in args.shards.iter().zip(shards) {
+                if let Some((_, bytes)) = shard.store.check_run(&relative, checkpoints)? {
+                    match &found {
+                        Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
+                        _ => found = Some(bytes),
+                    }
+                }
+                damaged(dir, shard)?;
+            }
+            match found {
+                Some(bytes) => files.push((relative, bytes)),
+                None => missing += 1,
             }
         }
     }
     if missing > 0 {
-        bail!("{missing} runs are missing: are all shards there?");
+        bail!("{missing} runs are missing: are all shards there and complete?");
+    }
+    Ok(files)
+}
+
+/// A damaged file in a shard is an error here: merge does not compute.
+fn damaged(dir: &std::path::Path, shard: &Experiment) -> Result<()> {
+    if let Some((file, why)) = shard.store.take_damaged().into_iter().next() {
+        bail!(
+            "{}/{file} is damaged ({why}): recompute it with `atx figure8 --resume {}`{}",
+            dir.display(),
+            dir.display(),
+            match shard.store.shard()? {
+                Some(s) => format!(" --shard {}/{}", s.index, s.count),
+                None => String::new(),
+            }
+        );
     }
     Ok(())
 }

@@ -11,7 +11,7 @@ use action_transfer::transfer::ActionSet;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use crate::io::{TaskOptions, json_text, load_problem};
+use crate::io::{Created, TaskOptions, check_output, json_text, load_problem, resolve_target, write_stdout};
 use crate::plot::{ImageFormat, PolicyMap, write_policy_map};
 use crate::render::policy_text;
 
@@ -59,7 +59,16 @@ pub fn run(args: Args) -> Result<()> {
     }
     let set = ActionSet::of_policy(&problem.mdp, &optimal.policy);
     let shown = shown_actions(&problem, &optimal.policy);
-    for (path, format) in [(&args.svg, ImageFormat::Svg), (&args.png, ImageFormat::Png)] {
+    // Pictures: both paths checked before either is drawn, and the first
+    // removed again if the second fails.
+    let pictures = [(&args.svg, ImageFormat::Svg), (&args.png, ImageFormat::Png)];
+    for (path, _) in pictures {
+        if let Some(path) = path {
+            check_output(path)?;
+        }
+    }
+    let mut created = Created::new();
+    for (path, format) in pictures {
         if let Some(path) = path {
             let name = args.file.display().to_string();
             let title = format!("{name}: optimal values and policy");
@@ -69,24 +78,30 @@ pub fn run(args: Args) -> Result<()> {
                 actions: &shown,
                 title: &title,
             };
+            created.note_if_new(&resolve_target(path)?);
             write_policy_map(&map, path, format)?;
         }
     }
+    created.keep();
+    let mut text = String::new();
     if args.json {
-        print!("{}", json_text(&solution_json(&problem, &optimal, &set, &shown))?);
+        text = json_text(&solution_json(&problem, &optimal, &set, &shown))?;
     } else {
-        print!(
-            "{}",
-            solution_text(&args.file.display().to_string(), &problem, &optimal, &set)
-        );
+        text.push_str(&solution_text(
+            &args.file.display().to_string(),
+            &problem,
+            &optimal,
+            &set,
+        ));
         if args.render {
-            println!();
-            print!(
-                "{}",
-                policy_text(problem.layout.as_ref().expect("checked above"), &shown)
-            );
+            text.push('\n');
+            text.push_str(&policy_text(
+                problem.layout.as_ref().expect("checked above"),
+                &shown,
+            ));
         }
     }
+    write_stdout(text.as_bytes())?;
     Ok(())
 }
 

@@ -12,7 +12,7 @@ use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 
 use crate::commands::solve::action_set_text;
-use crate::io::{TaskOptions, json_text, load_problem, write_atomic};
+use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
 use crate::progress::Progress;
 
 /// Transfer method.
@@ -64,9 +64,12 @@ pub struct Args {
     pub seed: u64,
     #[command(flatten)]
     pub task: TaskOptions,
-    /// Where to write the action set (JSON).
+    /// Where to write the action set (JSON; `-`: standard output).
     #[arg(short, long, value_name = "SET.json")]
     pub output: PathBuf,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `--value-range` values.
@@ -88,8 +91,16 @@ pub fn run(args: Args) -> Result<()> {
         },
     };
     rtp.check()?;
+    if args.value_range == RangeArg::Observed && args.solver == Solver::Exact {
+        bail!("--value-range observed needs --solver q-learning (the exact solver observes no rewards)");
+    }
     let learner = QLearning::annealed(args.episodes);
     learner.check()?;
+    check_output(&args.output)?;
+    if args.json && is_stdout(&args.output) {
+        bail!("--json and -o - would both write to standard output; give -o a file");
+    }
+    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
     let mut sets = Vec::new();
     let mut reference: Option<FiniteMdp> = None;
     for path in &args.aux {
@@ -119,9 +130,13 @@ pub fn run(args: Args) -> Result<()> {
         set.provenance.insert("episodes".into(), args.episodes.into());
         set.provenance.insert("seed".into(), args.seed.into());
     }
-    write_atomic(&args.output, json_text(&set.to_json(mdp.actions()))?.as_bytes())?;
-    print!("{}", summary(&mdp, &set));
-    println!("wrote {}", args.output.display());
+    write_output(&args.output, json_text(&set.to_json(mdp.actions()))?.as_bytes())?;
+    if args.json {
+        crate::out!("{}", json_text(&summary_json(&mdp, &set, &args.output))?)?;
+    } else if !is_stdout(&args.output) {
+        crate::out!("{}", summary(&mdp, &set))?;
+        status(&format!("wrote {}", args.output.display()))?;
+    }
     Ok(())
 }
 
@@ -181,6 +196,23 @@ pub fn transferred_sets(
             Ok((result.regular, result.rtp))
         }
     }
+}
+
+/// `--json`: size, directions, p range and the actions of a set.
+fn summary_json(mdp: &FiniteMdp, set: &ActionSet, output: &Path) -> serde_json::Value {
+    let space = mdp.actions();
+    let params: Vec<f64> = set.actions().iter().filter_map(|&a| space.get(a).param).collect();
+    let mut groups: Vec<&str> = set.actions().iter().map(|&a| space.group_name(a)).collect();
+    groups.dedup();
+    serde_json::json!({
+        "size": set.len(),
+        "of": mdp.n_actions(),
+        "directions": groups,
+        "p_min": params.iter().copied().reduce(f64::min),
+        "p_max": params.iter().copied().reduce(f64::max),
+        "method": set.provenance.get("method"),
+        "output": output.display().to_string(),
+    })
 }
 
 /// Size, directions and p range of a set, then the set by direction.

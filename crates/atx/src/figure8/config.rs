@@ -40,9 +40,13 @@ pub struct Config {
     /// Present for the continuous-state version of the experiment.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous: Option<ContinuousConfig>,
+    /// Set by `--quick`: the report says that the run is a smoke test of the
+    /// pipeline, not a reproduction.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub quick: bool,
 }
 
-/// The continuous-state grid world and its learners (SPEC section 7).
+/// The continuous-state grid world and its learners (docs/method.md, section "Continuous states").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContinuousConfig {
@@ -107,12 +111,62 @@ pub struct RtpConfig {
     pub value_range: ValueRange,
 }
 
-/// The default configuration, shipped as `experiments/figure8.toml`.
+/// The default configuration, shipped as `experiments/figure8.toml` (this
+/// copy is used when that file cannot be found).
 pub const DEFAULT_CONFIG: &str = include_str!("../../../../experiments/figure8.toml");
 
 /// The continuous-state configuration, shipped as
 /// `experiments/figure8-continuous.toml`.
 pub const CONTINUOUS_CONFIG: &str = include_str!("../../../../experiments/figure8-continuous.toml");
+
+/// The shipped maps, for the built-in configurations: `(file name, text)`.
+pub const BUILTIN_MAPS: &[(&str, &str)] = &[
+    ("primary.txt", include_str!("../../../../maps/primary.txt")),
+    ("aux_a.txt", include_str!("../../../../maps/aux_a.txt")),
+    ("aux_b.txt", include_str!("../../../../maps/aux_b.txt")),
+    ("aux_c.txt", include_str!("../../../../maps/aux_c.txt")),
+    ("aux_d.txt", include_str!("../../../../maps/aux_d.txt")),
+];
+
+/// Where the configuration came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ConfigSource {
+    /// A file: `--config FILE`, or the shipped file found in the repository.
+    File(PathBuf),
+    /// The copy compiled into the binary (named as the shipped file), with
+    /// the shipped maps also compiled in.
+    Builtin(&'static str),
+}
+
+impl ConfigSource {
+    /// How the run describes it.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::File(path) => format!("config {}", path.display()),
+            Self::Builtin(name) => format!(
+                "the built-in copy of {name} (no {name} found above the current directory or the atx binary)"
+            ),
+        }
+    }
+}
+
+/// The shipped `relative` file (e.g. `experiments/figure8.toml`) of the
+/// repository that holds the current directory, or else the one that holds
+/// the `atx` binary (`target/release/atx`), if any.
+pub fn find_shipped(relative: &str) -> Option<PathBuf> {
+    let starts = [
+        std::env::current_dir().ok(),
+        std::env::current_exe()
+            .ok()
+            .and_then(|p| p.parent().map(Path::to_path_buf)),
+    ];
+    starts.into_iter().flatten().find_map(|start| {
+        start
+            .ancestors()
+            .map(|dir| dir.join(relative))
+            .find(|candidate| candidate.is_file())
+    })
+}
 
 /// `--quick`: a first look in seconds.
 pub const QUICK: &[(&str, &str)] = &[
@@ -145,12 +199,36 @@ impl Config {
     }
 
     fn check(&self) -> Result<()> {
+        use crate::limits::{MAX_EPISODES, MAX_RUNS, MAX_STEPS, check_count, check_curve_size};
         if self.runs == 0 {
             bail!("runs must be at least 1");
         }
         if self.episodes == 0 || self.checkpoint_every == 0 {
             bail!("episodes and checkpoint_every must be at least 1");
         }
+        check_count("runs", self.runs, MAX_RUNS)?;
+        check_count("episodes", self.episodes, MAX_EPISODES)?;
+        check_count(
+            "auxiliary_solver.episodes",
+            self.auxiliary_solver.episodes,
+            MAX_EPISODES,
+        )?;
+        check_count(
+            "learner.steps_per_episode",
+            self.learner.steps_per_episode,
+            MAX_STEPS,
+        )?;
+        check_curve_size(self.runs, self.episodes, self.checkpoint_every)?;
+        if let Some(c) = &self.continuous {
+            check_count("continuous.own_episodes", c.own_episodes, MAX_EPISODES)?;
+            check_count("continuous.horizon", c.horizon, MAX_STEPS)?;
+            check_count("continuous.rollouts", c.rollouts, 10_000)?;
+            check_count("continuous.points_per_cell", c.points_per_cell, 100)?;
+            check_count("continuous.regions_per_cell", c.regions_per_cell, 100)?;
+            check_count("continuous.state_tilings", c.state_tilings, 1_000)?;
+        }
+        check_count("rtp.trials", self.rtp.trials, 1_000)?;
+        check_count("learner.tilings", self.learner.tilings, 1_000)?;
         if !(self.significance > 0.0 && self.significance < 1.0) {
             bail!("significance must be in (0, 1), found {}", self.significance);
         }
@@ -258,6 +336,21 @@ impl Config {
         }
     }
 
+    /// Ids of every curve, in job order: `F`, `O`, then `T-<aux>`, `R-<aux>`
+    /// (and `X-<aux>` with random subsets) per auxiliary map.
+    pub fn curve_ids(&self) -> Vec<String> {
+        let mut ids = vec!["F".to_string(), "O".to_string()];
+        for path in &self.auxiliary {
+            let name = stem(path);
+            ids.push(format!("T-{name}"));
+            ids.push(format!("R-{name}"));
+            if self.random_subset {
+                ids.push(format!("X-{name}"));
+            }
+        }
+        ids
+    }
+
     /// Map paths resolved against `base` (the config file's folder).
     pub fn map_paths(&self, base: &Path) -> (PathBuf, Vec<PathBuf>) {
         (
@@ -313,6 +406,26 @@ mod tests {
         );
         assert_eq!(c.auxiliary_solver.episodes, 1_000_000);
         assert_eq!(c.auxiliary.len(), 4);
+        assert!(!c.quick);
+        assert_eq!(c.curve_ids().len(), 10);
+    }
+
+    #[test]
+    fn sizes_beyond_the_limits_are_refused_and_named() {
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        for (key, value) in [
+            ("runs", "1000000000000"),
+            ("episodes", "100000000000"),
+            ("auxiliary_solver.episodes", "100000000000"),
+        ] {
+            let err = Config::parse(DEFAULT_CONFIG, &o(key, value), "default").unwrap_err();
+            assert!(format!("{err:#}").contains("limit"), "{err:#}");
+            assert!(format!("{err:#}").contains(key), "{err:#}");
+        }
+        let many =
+            [("episodes", "1000000"), ("checkpoint_every", "1")].map(|(k, v)| (k.to_string(), v.to_string()));
+        let err = Config::parse(DEFAULT_CONFIG, &many, "default").unwrap_err();
+        assert!(format!("{err:#}").contains("checkpoint"), "{err:#}");
     }
 
     #[test]

@@ -24,15 +24,17 @@ use rayon::prelude::*;
 
 use crate::commands::learn::with_threads;
 use crate::commands::transfer::{Solver, transferred_sets};
-use crate::io::{TaskOptions, load_problem};
+use crate::io::{Created, TaskOptions, parse_problem, status};
 use crate::progress::Progress;
-use config::{CONTINUOUS_CONFIG, Config, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
+use config::{CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
 use store::{Store, rewrite_paths};
 
 /// `atx figure8`
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The experiment's configuration (default: experiments/figure8.toml as shipped).
+    /// The experiment's configuration (default: the repository's
+    /// experiments/figure8.toml, found above the current directory or the
+    /// binary; else a built-in copy of it).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Results directory (default results/figure8, or results/figure8-continuous).
@@ -42,9 +44,10 @@ pub struct Args {
     #[arg(long, conflicts_with = "resume")]
     pub continuous: bool,
     /// Continue the experiment in DIR with the configuration stored there.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set", "output"])]
     pub resume: Option<PathBuf>,
-    /// A first look: 10 runs, 5,000 episodes, 50,000 auxiliary episodes.
+    /// A smoke test of the pipeline (10 runs, 5,000 episodes, 50,000
+    /// auxiliary episodes), not a reproduction.
     #[arg(long)]
     pub quick: bool,
     /// Override any config key, e.g. --set rtp.phi=0.2 (repeatable).
@@ -53,10 +56,21 @@ pub struct Args {
     /// Run only shard I of N (I from 0): a deterministic slice of the runs.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
-    /// Worker threads (default: all cores). Results do not depend on it.
+    /// Worker threads (default: all cores; at most 256). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
+
+/// What `--quick` prints and REPORT.md says.
+pub const QUICK_NOTE: &str = "--quick is a smoke test of the pipeline, not a reproduction: its sets and curves are far from converged and its verdicts say nothing about the paper; run `atx figure8` without --quick for the experiment";
+
+/// The same, at the top of a `--quick` run's REPORT.md.
+pub const QUICK_REPORT_NOTE: &str = "This is a `--quick` run: a smoke test of the pipeline, not a reproduction. \
+     With so few runs and episodes the sets and curves are far from converged, and the verdicts below say \
+     nothing about the paper; `atx figure8` without --quick runs the experiment";
 
 /// A shard `I/N`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,15 +153,7 @@ pub enum Tasks {
 impl Experiment {
     /// Ids of every curve, in job order.
     pub fn curve_ids(&self) -> Vec<String> {
-        let mut ids = vec!["F".to_string(), "O".to_string()];
-        for name in &self.aux_names {
-            ids.push(format!("T-{name}"));
-            ids.push(format!("R-{name}"));
-            if self.config.random_subset {
-                ids.push(format!("X-{name}"));
-            }
-        }
-        ids
+        self.config.curve_ids()
     }
 
     /// Start points of the continuous evaluation (0 for discrete).
@@ -167,50 +173,101 @@ impl Experiment {
 
 pub fn run(args: Args) -> Result<()> {
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    crate::commands::learn::check_threads(args.threads)?;
     let started = Instant::now();
-    let experiment = match &args.resume {
-        Some(dir) => resume(dir)?,
-        None => start(&args)?,
+    let (experiment, source) = match &args.resume {
+        Some(dir) => (resume(dir, shard)?, None),
+        None => {
+            let (experiment, source) = start(&args, shard)?;
+            (experiment, Some(source))
+        }
     };
+    if let Some(source) = &source
+        && !crate::io::quiet()
+    {
+        eprintln!("atx: using {}", source.describe());
+    }
     let (threads, complete) = with_threads(args.threads, || {
         (rayon::current_num_threads(), execute(&experiment, shard))
     })?;
     let complete = complete?;
     let elapsed = started.elapsed().as_secs_f64();
-    let dir = experiment.store.dir().display();
     if complete {
         report::aggregate(&experiment)?;
-        println!("{}", report::summary_line(&experiment)?);
-        println!("wrote {dir}/REPORT.md, {dir}/figure8.png, {dir}/figure8.svg, {dir}/curves/");
+    }
+    experiment.store.compact_manifest()?;
+    let dir = experiment.store.dir().display();
+    if args.json {
+        let summary = if complete {
+            let text = std::fs::read_to_string(experiment.store.path("summary.json"))?;
+            serde_json::from_str(&text)?
+        } else {
+            serde_json::Value::Null
+        };
+        let doc = serde_json::json!({
+            "dir": dir.to_string(),
+            "complete": complete,
+            "quick": experiment.config.quick,
+            "shard": shard.map(|s| format!("{}/{}", s.index, s.count)),
+            "config": source.map(|s| s.describe()),
+            "threads": threads,
+            "wall_seconds": elapsed,
+            "summary": summary,
+        });
+        return crate::out!("{}", crate::io::json_text(&doc)?);
+    }
+    if complete {
+        crate::outln!("{}", report::summary_line(&experiment)?)?;
+        if experiment.config.quick {
+            crate::outln!("note: {QUICK_NOTE}")?;
+        }
+        status(&format!(
+            "wrote {dir}/REPORT.md, {dir}/figure8.png, {dir}/figure8.svg, {dir}/curves/"
+        ))?;
     } else if let Some(s) = shard {
-        println!(
+        status(&format!(
             "shard {}/{} complete in {dir}; combine all shards with `atx merge DIR... -o OUT`",
             s.index, s.count
-        );
+        ))?;
     }
-    println!("wall time {elapsed:.1} s on {threads} threads");
-    Ok(())
+    let plural = if threads == 1 { "thread" } else { "threads" };
+    status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
 }
 
-fn start(args: &Args) -> Result<Experiment> {
-    let (text, source, base) = match &args.config {
+/// Reads the configuration (`--config`, else the shipped file, else the
+/// built-in copy) and the maps, checks everything, then opens the results
+/// directory; if this created the directory and a later step fails, it is
+/// removed again.
+fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
+    let name = if args.continuous {
+        "experiments/figure8-continuous.toml"
+    } else {
+        "experiments/figure8.toml"
+    };
+    let (text, source) = match &args.config {
         Some(path) => (
             std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?,
-            path.display().to_string(),
-            path.parent()
-                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            ConfigSource::File(path.clone()),
         ),
-        None => {
-            let (name, text) = if args.continuous {
-                ("experiments/figure8-continuous.toml", CONTINUOUS_CONFIG)
-            } else {
-                ("experiments/figure8.toml", DEFAULT_CONFIG)
-            };
-            if !Path::new(name).exists() {
-                bail!("no {name} here: run from the repository root or pass --config FILE");
-            }
-            (text.to_string(), name.to_string(), PathBuf::from("experiments"))
-        }
+        None => match config::find_shipped(name) {
+            Some(path) => (
+                std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?,
+                ConfigSource::File(path),
+            ),
+            None => (
+                if args.continuous {
+                    CONTINUOUS_CONFIG
+                } else {
+                    DEFAULT_CONFIG
+                }
+                .to_string(),
+                ConfigSource::Builtin(name),
+            ),
+        },
+    };
+    let source_name = match &source {
+        ConfigSource::File(path) => path.display().to_string(),
+        ConfigSource::Builtin(name) => format!("{name} (built in)"),
     };
     let mut overrides: Vec<(String, String)> = Vec::new();
     if args.quick {
@@ -229,20 +286,38 @@ fn start(args: &Args) -> Result<Experiment> {
             .ok_or_else(|| anyhow!("--set takes KEY=VALUE, found {item:?}"))?;
         overrides.push((k.trim().to_string(), v.trim().to_string()));
     }
-    let config = Config::parse(&text, &overrides, &source)?;
+    let mut config = Config::parse(&text, &overrides, &source_name)?;
+    config.quick = args.quick;
     if args.continuous && config.continuous.is_none() {
-        bail!("{source}: --continuous needs a [continuous] section");
+        bail!("{source_name}: --continuous needs a [continuous] section");
     }
+    let base = match &source {
+        ConfigSource::File(path) => path
+            .parent()
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+        ConfigSource::Builtin(_) => PathBuf::from("experiments"),
+    };
     let (primary_path, aux_paths) = config.map_paths(&base);
-    let mut maps = Vec::new();
-    for path in std::iter::once(&primary_path).chain(&aux_paths) {
-        let contents =
-            std::fs::read_to_string(path).with_context(|| format!("cannot read map {}", path.display()))?;
-        maps.push((format!("{}.txt", stem(&path.display().to_string())), contents));
+    let mut texts = Vec::new();
+    for (path, relative) in std::iter::once(&primary_path)
+        .zip(std::iter::once(&config.primary))
+        .chain(aux_paths.iter().zip(&config.auxiliary))
+    {
+        texts.push(read_map(path, relative, &source)?);
     }
     // Load (and so validate) every map before anything is written.
-    let stored = rewrite_paths(&config);
-    let loaded = load(&config, &primary_path, &aux_paths)?;
+    let names = store::stored_names(&config, &texts);
+    let stored = rewrite_paths(&config, &names);
+    let labels: Vec<String> = std::iter::once(&primary_path)
+        .chain(&aux_paths)
+        .map(|p| p.display().to_string())
+        .collect();
+    let loaded = load(&config, &labels, &texts, &aux_stems(&stored))?;
+    let maps: Vec<(String, String)> = std::iter::once(&names.0)
+        .chain(&names.1)
+        .map(|n| format!("{n}.txt"))
+        .zip(texts)
+        .collect();
     let output = args.output.clone().unwrap_or_else(|| {
         PathBuf::from(if config.continuous.is_some() {
             "results/figure8-continuous"
@@ -250,20 +325,81 @@ fn start(args: &Args) -> Result<Experiment> {
             "results/figure8"
         })
     });
-    let store = Store::open(&output, &stored, &maps)?;
-    Ok(Experiment::new(stored, store, loaded))
+    let mut created = Created::new();
+    created.note_if_new(&output);
+    let store = Store::open(&output, &stored, &maps, shard)?;
+    created.keep();
+    Ok((Experiment::new(stored, store, loaded), source))
+}
+
+/// A map's text: from its file, or for the built-in configuration a
+/// shipped map compiled into the binary when the file is not there.
+fn read_map(path: &Path, relative: &str, source: &ConfigSource) -> Result<String> {
+    match std::fs::read(path) {
+        Ok(bytes) => {
+            String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))
+        }
+        Err(e) => {
+            if matches!(source, ConfigSource::Builtin(_))
+                && let Some(&(_, text)) = config::BUILTIN_MAPS
+                    .iter()
+                    .find(|(name, _)| relative == format!("../maps/{name}"))
+            {
+                return Ok(text.to_string());
+            }
+            Err(anyhow!("cannot read map {}: {e}", path.display()))
+        }
+    }
+}
+
+/// The auxiliary maps' names (curve ids use them).
+fn aux_stems(config: &Config) -> Vec<String> {
+    config.auxiliary.iter().map(|p| stem(p)).collect()
 }
 
 /// The experiment stored in `dir`.
 pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
-    resume(dir)
-}
-
-fn resume(dir: &Path) -> Result<Experiment> {
     let (store, config) = Store::existing(dir)?;
     let (primary_path, aux_paths) = config.map_paths(dir);
-    let loaded = load(&config, &primary_path, &aux_paths)?;
+    let mut texts = Vec::new();
+    let mut labels = Vec::new();
+    for path in std::iter::once(&primary_path).chain(&aux_paths) {
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read map {}", path.display()))?;
+        texts
+            .push(String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))?);
+        labels.push(path.display().to_string());
+    }
+    let loaded = load(&config, &labels, &texts, &aux_stems(&config))?;
     Ok(Experiment::new(config, store, loaded))
+}
+
+fn resume(dir: &Path, shard: Option<Shard>) -> Result<Experiment> {
+    let experiment = resume_experiment(dir)?;
+    let stored = experiment.store.shard()?;
+    if let Some(s) = stored
+        && stored != shard
+    {
+        bail!(
+            "{} holds shard {}/{}: continue it with --resume {} --shard {}/{}",
+            dir.display(),
+            s.index,
+            s.count,
+            dir.display(),
+            s.index,
+            s.count
+        );
+    }
+    if stored.is_none()
+        && let Some(s) = shard
+    {
+        bail!(
+            "{} holds the whole experiment, not shard {}/{}: continue it without --shard",
+            dir.display(),
+            s.index,
+            s.count
+        );
+    }
+    Ok(experiment)
 }
 
 /// What [`load`] reads from the maps.
@@ -288,24 +424,25 @@ impl Experiment {
     }
 }
 
-/// Loads and checks the maps.
-fn load(config: &Config, primary: &Path, auxiliary: &[PathBuf]) -> Result<Loaded> {
+/// Loads and checks the maps: `labels` name them in errors (primary
+/// first), `texts` are their contents, `aux_names` the auxiliary maps' names.
+fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[String]) -> Result<Loaded> {
     let options = TaskOptions {
         allow_unreachable: false,
         gamma: 0.95,
     };
-    let primary_mdp = load_problem(primary, &options)?.mdp;
+    let primary_mdp = parse_problem(&labels[0], &texts[0], &options)?.mdp;
     let mut aux_mdps = Vec::new();
-    for path in auxiliary {
-        let mdp = load_problem(path, &options)?.mdp;
+    for (label, text) in labels[1..].iter().zip(&texts[1..]) {
+        let mdp = parse_problem(label, text, &options)?.mdp;
         if mdp.actions() != primary_mdp.actions() {
-            bail!("{} does not share the primary task's action set", path.display());
+            bail!("{label} does not share the primary task's action set");
         }
         aux_mdps.push(mdp);
     }
     let optimal = OptimalSolution::solve(&primary_mdp, Restriction::default(), SolveOptions::default());
     let space = primary_mdp.actions().clone();
-    let aux_names = auxiliary.iter().map(|p| stem(&p.display().to_string())).collect();
+    let aux_names = aux_names.to_vec();
     let (tasks, optimum) = match &config.continuous {
         None => {
             let optimum = optimal.solution.average_value();
@@ -318,15 +455,17 @@ fn load(config: &Config, primary: &Path, auxiliary: &[PathBuf]) -> Result<Loaded
             )
         }
         Some(c) => {
-            let world = |path: &Path| -> Result<ContinuousGridWorld> {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read {}", path.display()))?;
-                let map = Map::parse(&text, false).map_err(|e| anyhow!("{}:{e}", path.display()))?;
+            let world = |label: &String, text: &String| -> Result<ContinuousGridWorld> {
+                let map = Map::parse(text, false).map_err(|e| anyhow!("{label}:{e}"))?;
                 ContinuousGridWorld::new(&map, config.continuous_world(c))
-                    .map_err(|e| anyhow!("{}: {e}", path.display()))
+                    .map_err(|e| anyhow!("{label}: {e}"))
             };
-            let primary_world = world(primary)?;
-            let auxiliary = auxiliary.iter().map(|p| world(p)).collect::<Result<Vec<_>>>()?;
+            let primary_world = world(&labels[0], &texts[0])?;
+            let auxiliary = labels[1..]
+                .iter()
+                .zip(&texts[1..])
+                .map(|(l, t)| world(l, t))
+                .collect::<Result<Vec<_>>>()?;
             let discretization = Discretization {
                 per_cell: c.points_per_cell,
             };
@@ -367,9 +506,17 @@ fn load(config: &Config, primary: &Path, auxiliary: &[PathBuf]) -> Result<Loaded
 /// whether every run of every curve is now on disk.
 fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
     let space = &exp.space;
+    // Find every damaged run file first, so that one line names them all.
+    for id in exp.curve_ids() {
+        for run in 0..exp.config.runs {
+            exp.store.load_run(&id, run, exp.checkpoints())?;
+        }
+    }
     let full = ActionSet::full(space.len());
     exp.store.save_set("F", &full, space)?;
-    let own = match exp.store.load_set("O", space)? {
+    let stored_own = exp.store.load_set("O", space)?;
+    report_damaged(exp);
+    let own = match stored_own {
         Some(set) => set,
         None => {
             let set = own_set(exp)?;
@@ -400,6 +547,21 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
     Ok(base_done? && rest_done)
 }
 
+/// Says which damaged files are recomputed (one line on stderr).
+fn report_damaged(exp: &Experiment) {
+    let damaged = exp.store.take_damaged();
+    if !damaged.is_empty() {
+        let list: Vec<String> = damaged.iter().map(|(f, why)| format!("{f} ({why})")).collect();
+        eprintln!(
+            "atx: recomputing {} damaged file{} in {}: {}",
+            damaged.len(),
+            if damaged.len() == 1 { "" } else { "s" },
+            exp.store.dir().display(),
+            list.join(", ")
+        );
+    }
+}
+
 /// O: the primary's own optimal set (continuous: learned in a long run).
 fn own_set(exp: &Experiment) -> Result<ActionSet> {
     Ok(match &exp.tasks {
@@ -420,14 +582,16 @@ fn own_set(exp: &Experiment) -> Result<ActionSet> {
 /// The transferred sets of every auxiliary task, from disk when present.
 fn auxiliary_sets(exp: &Experiment, bars: &MultiProgress) -> Result<Vec<CurveSpec>> {
     let space = &exp.space;
-    let pending: Vec<usize> = (0..exp.aux_names.len())
-        .filter(|&i| {
-            let name = &exp.aux_names[i];
-            let ids = [format!("T-{name}"), format!("R-{name}")];
-            !ids.iter()
-                .all(|id| exp.store.path(&format!("sets/{id}.json")).exists())
-        })
-        .collect();
+    let mut pending = Vec::new();
+    for (i, name) in exp.aux_names.iter().enumerate() {
+        for id in [format!("T-{name}"), format!("R-{name}")] {
+            if exp.store.load_set(&id, space)?.is_none() {
+                pending.push(i);
+                break;
+            }
+        }
+    }
+    report_damaged(exp);
     let episodes = exp.config.auxiliary_solver.episodes;
     let learning = exp.config.auxiliary_solver.solver == Solver::QLearning;
     let bar = (learning && !pending.is_empty())
@@ -579,6 +743,7 @@ fn run_curves(
             }
         }
     }
+    report_damaged(exp);
     let bar = Progress::in_group(bars, pending.len() as u64, title);
     let result: Result<()> = pending.par_iter().try_for_each(|&(c, run)| {
         let curve = &curves[c];

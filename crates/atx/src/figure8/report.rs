@@ -194,10 +194,18 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
         "# Figure 8 reproduction\n"
     };
     let _ = writeln!(out, "{title}");
+    if c.quick {
+        let _ = writeln!(out, "**{}.**\n", super::QUICK_REPORT_NOTE);
+    }
+    let evaluated = if c.continuous.is_some() {
+        "by Monte Carlo"
+    } else {
+        "exactly"
+    };
     let _ = writeln!(
         out,
         "Computed by `atx figure8` from the runs in this directory. Primary map `{}`; {} runs per curve; \
-         {} episodes of {} steps; greedy policy evaluated exactly every {} episodes; seed {}.",
+         {} episodes of {} steps; greedy policy evaluated {evaluated} every {} episodes; seed {}.",
         exp.primary_name, c.runs, c.episodes, c.learner.steps_per_episode, c.checkpoint_every, c.seed
     );
     let _ = writeln!(

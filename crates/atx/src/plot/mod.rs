@@ -3,11 +3,10 @@
 //! text needs no system font libraries.
 //!
 //! Every picture is drawn completely before anything appears at the
-//! destination: SVG is rendered into memory, PNG into a temporary file next
-//! to the destination, and the finished file is renamed into place. A failed
-//! draw leaves the destination as it was.
+//! destination: SVG is rendered into memory, PNG into a private temporary
+//! file, and the finished bytes are written atomically like every other
+//! output (`crate::io`). A failed draw leaves the destination as it was.
 
-use std::io::Write;
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -73,23 +72,13 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
 }
 
-/// Draws `figure` and moves the finished file to `path`.
+/// Draws `figure` completely, then writes it to `path` through
+/// [`crate::io::write_output`] (so `-` is standard output, and links, modes
+/// and non-regular files are treated as for every other output).
 fn save<F: Figure>(figure: &F, path: &Path, format: ImageFormat) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
+    crate::io::check_output(path)?;
     let size = figure.size();
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".atx-plot-");
-    // Temporary files are private by default; the picture should get the
-    // usual permissions (subject to the umask).
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    match format {
+    let bytes = match format {
         ImageFormat::Svg => {
             let mut svg = String::new();
             {
@@ -97,23 +86,25 @@ fn save<F: Figure>(figure: &F, path: &Path, format: ImageFormat) -> Result<()> {
                 figure.draw(&root)?;
                 root.present().map_err(de)?;
             }
-            let mut tmp = builder.suffix(".svg").tempfile_in(dir)?;
-            tmp.write_all(svg.as_bytes())?;
-            tmp.flush()?;
-            tmp.persist(path)?;
+            svg.into_bytes()
         }
         ImageFormat::Png => {
-            // The encoder picks the format by extension, hence the suffix.
-            let tmp = builder.suffix(".png").tempfile_in(dir)?;
+            // The encoder writes a file and picks the format by extension:
+            // draw into a private temporary file, then read it back.
+            let tmp = tempfile::Builder::new()
+                .prefix(".atx-plot-")
+                .suffix(".png")
+                .tempfile()
+                .context("cannot create a temporary file")?;
             {
                 let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
                 figure.draw(&root)?;
                 root.present().map_err(de)?;
             }
-            tmp.persist(path)?;
+            std::fs::read(tmp.path()).context("cannot read the drawn picture back")?
         }
-    }
-    Ok(())
+    };
+    crate::io::write_output(path, &bytes)
 }
 
 /// Perceptually uniform sequential colour map (matplotlib's viridis), `t` in `[0, 1]`.

@@ -1,0 +1,44 @@
+//! Upper limits on sizes the user chooses, so that a typo (`runs =
+//! 1000000000000`) is a clear error instead of hours of allocation.
+
+use anyhow::{Result, bail};
+
+/// Most worker threads (`--threads`); more gives no speed on any machine
+/// this runs on and takes long to start.
+pub const MAX_THREADS: usize = 256;
+/// Most runs per curve (`--runs`, `runs`).
+pub const MAX_RUNS: usize = 100_000;
+/// Most episodes of one learning run (`--episodes`, `episodes`,
+/// `auxiliary_solver.episodes`).
+pub const MAX_EPISODES: usize = 1_000_000_000;
+/// Most checkpoints of one run (`episodes / checkpoint_every`).
+pub const MAX_CHECKPOINTS: usize = 100_000;
+/// Most stored curve points of a curve (runs x checkpoints), so that every
+/// run of a curve fits in memory when the curves are averaged.
+pub const MAX_POINTS: usize = 50_000_000;
+/// Most steps of one episode (`steps_per_episode`, `horizon`).
+pub const MAX_STEPS: usize = 1_000_000;
+
+/// `value <= limit`, or an error naming the setting and the limit.
+pub fn check_count(name: &str, value: usize, limit: usize) -> Result<()> {
+    if value > limit {
+        bail!("{name} is {value}; the limit is {limit}");
+    }
+    Ok(())
+}
+
+/// The checkpoints of a run and their product with the runs, both limited.
+pub fn check_curve_size(runs: usize, episodes: usize, checkpoint_every: usize) -> Result<()> {
+    let checkpoints = episodes / checkpoint_every.max(1);
+    if checkpoints > MAX_CHECKPOINTS {
+        bail!(
+            "episodes / checkpoint_every is {checkpoints} checkpoints per run; the limit is {MAX_CHECKPOINTS} \
+             (raise checkpoint_every)"
+        );
+    }
+    let points = runs.saturating_mul(checkpoints + 1);
+    if points > MAX_POINTS {
+        bail!("runs x checkpoints is {points} curve points; the limit is {MAX_POINTS}");
+    }
+    Ok(())
+}
