@@ -10,21 +10,24 @@ use action_transfer::transfer::{ActionSet, Rtp, rtp_exact};
 use rand::SeedableRng;
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/");
+    // Paths as from the repository root, wherever this runs.
+    std::env::set_current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))?;
+    // README.md's library example, line for line (a test checks it):
     let world = GridWorld::default();
-    let (aux, _) = world.compile(&Map::parse(
-        &std::fs::read_to_string(format!("{root}aux_a.txt"))?,
-        false,
-    )?)?;
-    let (primary, _) = world.compile(&Map::parse(
-        &std::fs::read_to_string(format!("{root}primary.txt"))?,
-        false,
-    )?)?;
-
+    let read = |name: &str| std::fs::read_to_string(format!("maps/{name}.txt"));
+    let (aux, _) = world.compile(&Map::parse(&read("aux_a")?, false)?)?;
+    let (primary, _) = world.compile(&Map::parse(&read("primary")?, false)?)?;
     let optimal = OptimalSolution::solve(&aux, Restriction::default(), SolveOptions::default());
     let regular = ActionSet::of_policy(&aux, &optimal.policy); // only S and E
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
     let rtp = rtp_exact(&aux, &Rtp::paper(), SolveOptions::default(), &mut rng)?; // all four directions
+    let curve = learning_curve(&primary, &rtp, &QLearning::paper(5000), 1000, &mut rng)?;
+    println!(
+        "RTP set, one run: best average value {:.3}",
+        curve.best.last().unwrap()
+    );
+    // (end of the README's example)
+
     let directions = |set: &ActionSet| {
         let mut d: Vec<&str> = set
             .actions()

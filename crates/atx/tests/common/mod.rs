@@ -9,6 +9,12 @@ use std::process::{Command, Output};
 /// The binary under test.
 pub const ATX: &str = env!("CARGO_BIN_EXE_atx");
 
+/// The binary the tests run: [`ATX`], or `ATX_TEST_BINARY` if set (to show
+/// that a test fails on an older build).
+pub fn binary() -> String {
+    std::env::var("ATX_TEST_BINARY").unwrap_or_else(|_| ATX.to_string())
+}
+
 /// A shipped map.
 pub fn map_path(name: &str) -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/")).join(name)
@@ -20,7 +26,7 @@ where
     I: IntoIterator<Item = S>,
     S: AsRef<std::ffi::OsStr>,
 {
-    Command::new(ATX)
+    Command::new(binary())
         .args(args)
         .output()
         .expect("the atx binary runs")

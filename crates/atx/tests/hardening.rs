@@ -1,0 +1,850 @@
+//! End-to-end tests of hardening: outputs never damage what is not ours,
+//! bad input never panics, failures leave nothing behind, results
+//! directories detect damage and edits, and first-use output says what a
+//! run shows. `ATX_TEST_BINARY=/path/to/old/atx` runs them on another build.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use serde_json::Value;
+use tempfile::TempDir;
+
+mod common;
+
+use common::{assert_clean_failure, atx, binary, display, map_path, run_ok, text};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// 3 runs of 300 episodes, auxiliary tasks solved exactly: about a second.
+const TINY: &[&str] = &[
+    "--set",
+    "runs=3",
+    "--set",
+    "episodes=300",
+    "--set",
+    "checkpoint_every=100",
+    "--set",
+    "auxiliary_solver.solver=\"exact\"",
+];
+
+/// `atx` run in `dir` with extra environment.
+fn atx_in(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut command = Command::new(binary());
+    command.args(args).current_dir(dir);
+    for (k, v) in env {
+        command.env(k, v);
+    }
+    command.output().expect("atx runs")
+}
+
+fn figure8(out: &Path, extra: &[&str]) -> Output {
+    let o = display(out);
+    let mut args = vec!["figure8", "-o", o.as_str()];
+    args.extend_from_slice(TINY);
+    args.extend_from_slice(extra);
+    atx_in(&repo(), &args, &[])
+}
+
+fn ok(output: &Output) -> String {
+    assert!(
+        output.status.success(),
+        "atx failed ({:?}): {}\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr),
+        String::from_utf8_lossy(&output.stdout)
+    );
+    text(&output.stdout)
+}
+
+/// Every file below `dir` (relative path -> bytes).
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for entry in fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                let rel = path.strip_prefix(root).unwrap().display().to_string();
+                out.insert(rel, fs::read(&path).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+#[cfg(unix)]
+fn mode(path: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    fs::metadata(path).unwrap().permissions().mode() & 0o777
+}
+
+fn mkfifo(path: &Path) -> bool {
+    Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// A character device like /dev/null, where we may make one (root).
+fn mknod_null(path: &Path) -> bool {
+    Command::new("mknod")
+        .arg(path)
+        .args(["c", "1", "3"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+// ------------------------------------------------------------- 1. -o
+
+#[cfg(unix)]
+#[test]
+fn outputs_refuse_devices_fifos_and_directories() {
+    let tmp = TempDir::new().unwrap();
+    let fifo = tmp.path().join("fifo");
+    assert!(mkfifo(&fifo), "mkfifo works here");
+    let dev = tmp.path().join("mynull");
+    let have_dev = mknod_null(&dev);
+    let dir = tmp.path().join("adir");
+    fs::create_dir(&dir).unwrap();
+    let aux = display(&map_path("aux_a.txt"));
+    let primary = display(&map_path("primary.txt"));
+    let mut targets = vec![fifo.clone(), dir.clone()];
+    if have_dev {
+        targets.push(dev.clone());
+    }
+    for target in &targets {
+        let t = display(target);
+        let commands: Vec<Vec<&str>> = vec![
+            vec!["export", &aux, "-o", &t],
+            vec![
+                "transfer", &aux, "--method", "regular", "--solver", "exact", "-o", &t,
+            ],
+            vec!["learn", &primary, "--episodes", "100", "--runs", "1", "-o", &t],
+            vec!["solve", &aux, "--svg", &t],
+            vec!["solve", &aux, "--png", &t],
+        ];
+        for args in commands {
+            let out = atx(&args);
+            assert_clean_failure(&out, &["not a regular file"]);
+        }
+    }
+    use std::os::unix::fs::FileTypeExt;
+    assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+    if have_dev {
+        assert!(fs::symlink_metadata(&dev).unwrap().file_type().is_char_device());
+    }
+    assert!(dir.is_dir() && fs::read_dir(&dir).unwrap().next().is_none());
+}
+
+#[cfg(unix)]
+#[test]
+fn outputs_follow_symlinks_honour_the_umask_and_keep_modes() {
+    let tmp = TempDir::new().unwrap();
+    let aux = display(&map_path("aux_a.txt"));
+    // Through a link: the target is replaced, the link stays.
+    let target = tmp.path().join("real.json");
+    fs::write(&target, "old").unwrap();
+    let link = tmp.path().join("link.json");
+    std::os::unix::fs::symlink("real.json", &link).unwrap();
+    run_ok(["export", aux.as_str(), "-o", display(&link).as_str()]);
+    assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert!(fs::read_to_string(&target).unwrap().starts_with('{'));
+    // New files get 0666 less the umask.
+    let fresh = tmp.path().join("fresh.json");
+    let script = format!(
+        "umask 022; exec '{}' export '{aux}' -o '{}'",
+        binary(),
+        display(&fresh)
+    );
+    assert!(
+        Command::new("sh")
+            .args(["-c", &script])
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_eq!(mode(&fresh), 0o644);
+    let script = format!(
+        "umask 022; exec '{}' transfer '{aux}' --method regular --solver exact -o '{}'",
+        binary(),
+        display(&tmp.path().join("set.json"))
+    );
+    assert!(
+        Command::new("sh")
+            .args(["-c", &script])
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
+    assert_eq!(mode(&tmp.path().join("set.json")), 0o644);
+    // An existing file keeps its mode.
+    use std::os::unix::fs::PermissionsExt;
+    fs::set_permissions(&fresh, fs::Permissions::from_mode(0o640)).unwrap();
+    run_ok(["export", aux.as_str(), "-o", display(&fresh).as_str()]);
+    assert_eq!(mode(&fresh), 0o640);
+    // A figure8 results directory is readable by others under umask 022.
+    let results = tmp.path().join("f8");
+    let mut args = vec!["figure8".to_string(), "-o".to_string(), display(&results)];
+    args.extend(TINY.iter().map(|s| s.to_string()));
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    let script = format!("umask 022; exec '{}' {}", binary(), quoted.join(" "));
+    let out = Command::new("sh")
+        .args(["-c", &script])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    ok(&out);
+    for file in [
+        "REPORT.md",
+        "curves/F.csv",
+        "runs/F/0000.csv",
+        "sets/O.json",
+        "summary.json",
+    ] {
+        assert_eq!(mode(&results.join(file)), 0o644, "{file}");
+    }
+}
+
+#[test]
+fn dash_means_standard_output() {
+    let tmp = TempDir::new().unwrap();
+    let aux = display(&map_path("aux_a.txt"));
+    let out = atx_in(tmp.path(), &["export", &aux, "-o", "-"], &[]);
+    let doc: Value = serde_json::from_str(&ok(&out)).unwrap();
+    assert_eq!(doc["format"], "action-transfer-mdp/1");
+    let out = atx_in(
+        tmp.path(),
+        &[
+            "transfer", &aux, "--method", "regular", "--solver", "exact", "-o", "-",
+        ],
+        &[],
+    );
+    let doc: Value = serde_json::from_str(&ok(&out)).unwrap();
+    assert!(doc["size"].as_u64().unwrap() > 0);
+    assert!(!tmp.path().join("-").exists(), "no file named -");
+}
+
+// ------------------------------------------------- 2. JSON MDP sizes
+
+fn grid_doc(rows: &str, cols: &str) -> String {
+    format!(
+        r#"{{"gamma": 0.9, "actions": [{{"label": "a"}}],
+  "transitions": [[[[0, 1.0]]]], "rewards": [[0.0]],
+  "states": [{{"row": 0, "col": 0, "kind": "empty"}}],
+  "grid": {{"rows": {rows}, "cols": {cols}}}}}"#
+    )
+}
+
+#[test]
+fn huge_grids_and_rewards_fail_cleanly() {
+    let tmp = TempDir::new().unwrap();
+    for (i, (rows, cols)) in [
+        ("4294967296", "4294967296"),
+        ("4294967297", "4294967295"),
+        ("100000", "100000"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let path = tmp.path().join(format!("grid{i}.json"));
+        fs::write(&path, grid_doc(rows, cols)).unwrap();
+        let p = display(&path);
+        assert_clean_failure(&atx(["solve", p.as_str()]), &[&p, "limit"]);
+    }
+    // A reward of 1e308 makes the values infinite: refused up front.
+    let exported = run_ok(["export", display(&map_path("aux_a.txt")).as_str()]);
+    let mut doc: Value = serde_json::from_str(&exported).unwrap();
+    doc["structure"]["r"][0][0] = 1e308.into();
+    doc.as_object_mut().unwrap().remove("transitions");
+    doc.as_object_mut().unwrap().remove("rewards");
+    let big = tmp.path().join("big.json");
+    fs::write(&big, doc.to_string()).unwrap();
+    let b = display(&big);
+    let primary = display(&map_path("primary.txt"));
+    assert_clean_failure(&atx(["solve", b.as_str()]), &[&b, "1 - gamma"]);
+    assert_clean_failure(&atx(["bound", primary.as_str(), b.as_str()]), &[&b, "limit"]);
+    let out = tmp.path().join("c.csv");
+    let o = display(&out);
+    assert_clean_failure(
+        &atx([
+            "learn",
+            b.as_str(),
+            "--episodes",
+            "10",
+            "--runs",
+            "1",
+            "-o",
+            o.as_str(),
+        ]),
+        &[&b],
+    );
+    assert!(!out.exists());
+    // The sparse form too.
+    let sparse = tmp.path().join("sparse.json");
+    fs::write(
+        &sparse,
+        r#"{"gamma": 0.95, "actions": [{"label": "a"}], "transitions": [[[[0, 1.0]]]], "rewards": [[1e308]]}"#,
+    )
+    .unwrap();
+    let s = display(&sparse);
+    assert_clean_failure(&atx(["solve", s.as_str()]), &[&s, "limit"]);
+}
+
+// ------------------------------------- 3, 5, 9. results directories
+
+/// The shipped config with absolute map paths, written to `dir`, with
+/// `primary` as the primary map.
+fn config_with_primary(dir: &Path, primary: &Path) -> PathBuf {
+    let maps = format!("{}/maps/", repo().display());
+    let shipped = fs::read_to_string(repo().join("experiments/figure8.toml"))
+        .unwrap()
+        .replace("../maps/", &maps)
+        .replace(&format!("{maps}primary.txt"), &display(primary));
+    let path = dir.join("config.toml");
+    fs::write(&path, shipped).unwrap();
+    path
+}
+
+#[test]
+fn a_primary_named_like_an_auxiliary_map_is_stored_apart() {
+    let tmp = TempDir::new().unwrap();
+    let alt = tmp.path().join("alt");
+    fs::create_dir(&alt).unwrap();
+    let primary = alt.join("aux_a.txt");
+    fs::copy(map_path("primary.txt"), &primary).unwrap();
+    let config = config_with_primary(tmp.path(), &primary);
+    let c = display(&config);
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["--config", &c]));
+    let stored = fs::read_to_string(reference.join("config.toml")).unwrap();
+    let stored: toml::Table = stored.parse().unwrap();
+    let stored_primary = stored["primary"].as_str().unwrap().to_string();
+    let stored_aux: Vec<&str> = stored["auxiliary"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert!(!stored_aux.contains(&stored_primary.as_str()), "{stored_primary}");
+    assert_eq!(
+        fs::read(reference.join(&stored_primary)).unwrap(),
+        fs::read(map_path("primary.txt")).unwrap()
+    );
+    assert_eq!(
+        fs::read(reference.join("maps/aux_a.txt")).unwrap(),
+        fs::read(map_path("aux_a.txt")).unwrap()
+    );
+    let report = fs::read_to_string(reference.join("REPORT.md")).unwrap();
+    assert!(report.contains("**0.8089**"), "the primary's optimum");
+    // Resuming after a lost run gives the same results.
+    let resumed = tmp.path().join("resumed");
+    ok(&figure8(&resumed, &["--config", &c]));
+    fs::remove_file(resumed.join("runs/T-aux_a/0001.csv")).unwrap();
+    ok(&atx_in(
+        &repo(),
+        &["figure8", "--resume", &display(&resumed)],
+        &[],
+    ));
+    assert_eq!(tree(&resumed), tree(&reference));
+}
+
+#[test]
+fn damaged_run_files_are_recomputed_and_edited_inputs_refused() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &[]));
+    assert!(reference.join("manifest.sha256").is_file());
+    let dir = tmp.path().join("damaged");
+    ok(&figure8(&dir, &[]));
+    let run = |name: &str| dir.join("runs").join(name);
+    let full = fs::read_to_string(run("F/0000.csv")).unwrap();
+    fs::write(run("F/0000.csv"), &full[..full.len() / 2]).unwrap();
+    fs::write(run("O/0001.csv"), "").unwrap();
+    fs::write(run("T-aux_a/0002.csv"), b"episode,value,best\n0,\xff\xfe,1\n").unwrap();
+    let edited = fs::read_to_string(run("R-aux_b/0000.csv")).unwrap();
+    let last = edited.lines().last().unwrap().to_string();
+    let changed = last.replacen(',', ",9", 1);
+    fs::write(run("R-aux_b/0000.csv"), edited.replace(&last, &changed)).unwrap();
+    let d = display(&dir);
+    let out = atx_in(&repo(), &["figure8", "--resume", &d], &[]);
+    ok(&out);
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("recomputing 4 damaged files"), "{stderr}");
+    for name in ["F/0000.csv", "O/0001.csv", "T-aux_a/0002.csv", "R-aux_b/0000.csv"] {
+        assert!(stderr.contains(name), "{name} not named: {stderr}");
+    }
+    assert_eq!(tree(&dir), tree(&reference));
+
+    // Edited inputs and sets are errors naming the file.
+    let map = dir.join("maps/aux_b.txt");
+    let original = fs::read_to_string(&map).unwrap();
+    fs::write(&map, original.replacen('.', "#", 1)).unwrap();
+    let out = atx_in(&repo(), &["figure8", "--resume", &d], &[]);
+    assert_clean_failure(&out, &["maps/aux_b.txt", "changed"]);
+    fs::write(&map, &original).unwrap();
+    let set = dir.join("sets/O.json");
+    let original = fs::read_to_string(&set).unwrap();
+    let mut doc: Value = serde_json::from_str(&original).unwrap();
+    doc["actions"][0]["relevance"] = 0.5.into();
+    fs::write(&set, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+    let out = atx_in(&repo(), &["figure8", "--resume", &d], &[]);
+    assert_clean_failure(&out, &["sets/O.json", "changed"]);
+    fs::write(&set, &original).unwrap();
+    ok(&atx_in(&repo(), &["figure8", "--resume", &d], &[]));
+    assert_eq!(tree(&dir), tree(&reference));
+}
+
+#[test]
+fn the_shipped_config_file_is_the_config_and_the_builtin_copy_a_fallback() {
+    let tmp = TempDir::new().unwrap();
+    // A copy of the repository's experiments/ and maps/ with phi = 5.
+    let copy = tmp.path().join("copy");
+    fs::create_dir_all(copy.join("experiments")).unwrap();
+    fs::create_dir_all(copy.join("maps")).unwrap();
+    for name in ["primary", "aux_a", "aux_b", "aux_c", "aux_d"] {
+        fs::copy(
+            map_path(&format!("{name}.txt")),
+            copy.join(format!("maps/{name}.txt")),
+        )
+        .unwrap();
+    }
+    let shipped = fs::read_to_string(repo().join("experiments/figure8.toml")).unwrap();
+    let edited = shipped.replace("phi = 0.1", "phi = 5.0");
+    assert_ne!(edited, shipped);
+    fs::write(copy.join("experiments/figure8.toml"), &edited).unwrap();
+    let sub = copy.join("maps");
+    let out = atx_in(&sub, &["figure8", "--quick", "-o", "q"], &[]);
+    assert_clean_failure(&out, &["experiments/figure8.toml", "phi"]);
+    assert!(!sub.join("q").exists());
+    // With the file fixed, it runs from a subdirectory and says which config it used.
+    fs::write(copy.join("experiments/figure8.toml"), &shipped).unwrap();
+    let mut args = vec!["figure8", "-o", "r"];
+    args.extend_from_slice(TINY);
+    let out = atx_in(&sub, &args, &[]);
+    ok(&out);
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("copy/experiments/figure8.toml"), "{stderr}");
+    // A binary outside any repository, run outside one, uses its built-in copy.
+    let bin = tmp.path().join("bin");
+    fs::create_dir(&bin).unwrap();
+    fs::copy(binary(), bin.join("atx")).unwrap();
+    let empty = tmp.path().join("empty");
+    fs::create_dir(&empty).unwrap();
+    let out = Command::new(bin.join("atx"))
+        .args(&args)
+        .current_dir(&empty)
+        .output()
+        .unwrap();
+    ok(&out);
+    assert!(
+        text(&out.stderr).contains("built-in copy"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert_eq!(
+        fs::read(empty.join("r/REPORT.md")).unwrap(),
+        fs::read(sub.join("r/REPORT.md")).unwrap()
+    );
+}
+
+// ---------------------------------------------------- 4. stdout
+
+#[test]
+fn a_closed_pipe_ends_quietly_and_a_full_device_is_one_error() {
+    let primary = display(&map_path("primary.txt"));
+    for args in [
+        vec!["export", primary.as_str()],
+        vec!["solve", primary.as_str(), "--render"],
+    ] {
+        let mut child = Command::new(binary())
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut head = [0u8; 10];
+        child.stdout.take().unwrap().read_exact(&mut head).unwrap();
+        // The reader is gone now.
+        let out = child.wait_with_output().unwrap();
+        let stderr = text(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(out.status.success(), "{:?}: {stderr}", out.status);
+        assert!(stderr.is_empty(), "{stderr}");
+    }
+    if Path::new("/dev/full").exists() {
+        let full = fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let out = Command::new(binary())
+            .args(["solve", primary.as_str()])
+            .stdout(full)
+            .output()
+            .unwrap();
+        let stderr = text(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(!out.status.success());
+        assert_ne!(out.status.code(), Some(101));
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(
+            stderr.starts_with("error: ") && stderr.contains("standard output"),
+            "{stderr}"
+        );
+    }
+}
+
+// ---------------------------------------- 6. failures leave nothing
+
+#[test]
+fn failed_merges_and_runs_leave_nothing_behind() {
+    let tmp = TempDir::new().unwrap();
+    let shard = |i: usize, n: usize| {
+        let dir = tmp.path().join(format!("s{i}of{n}"));
+        ok(&figure8(&dir, &["--shard", &format!("{i}/{n}")]));
+        display(&dir)
+    };
+    let (a, b, c) = (shard(0, 3), shard(1, 3), shard(2, 3));
+    let other = shard(1, 2);
+    let m = display(&tmp.path().join("m"));
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec![a.as_str(), b.as_str()], "2/3"),
+        (vec![a.as_str(), b.as_str(), b.as_str(), c.as_str()], "twice"),
+        (vec![a.as_str(), other.as_str(), c.as_str()], "1/2"),
+    ];
+    for (shards, mention) in cases {
+        let mut args = vec!["merge"];
+        args.extend(shards);
+        args.extend(["-o", m.as_str()]);
+        assert_clean_failure(&atx(&args), &[mention]);
+        assert!(!Path::new(&m).exists(), "merge left {m} behind");
+    }
+    let mut args = vec!["merge", a.as_str(), b.as_str(), c.as_str(), "-o", m.as_str()];
+    ok(&atx(&args));
+    let whole = tmp.path().join("whole");
+    ok(&figure8(&whole, &[]));
+    assert_eq!(tree(Path::new(&m)), tree(&whole));
+    // A damaged shard is refused, naming the file.
+    fs::write(Path::new(&b).join("runs/F/0001.csv"), "").unwrap();
+    let m2 = display(&tmp.path().join("m2"));
+    args[5] = m2.as_str();
+    assert_clean_failure(&atx(&args), &["runs/F/0001.csv", "damaged"]);
+    assert!(!Path::new(&m2).exists());
+
+    let d = tmp.path().join("D");
+    let out = atx_in(
+        &repo(),
+        &["figure8", "--quick", "--threads", "0", "-o", &display(&d)],
+        &[],
+    );
+    assert_clean_failure(&out, &["--threads"]);
+    assert!(!d.exists());
+
+    let svg = tmp.path().join("a.svg");
+    let blocked = tmp.path().join("plain");
+    fs::write(&blocked, "x").unwrap();
+    let aux = display(&map_path("aux_a.txt"));
+    for png in [blocked.join("x.png"), PathBuf::from("/proc/x.png")] {
+        let out = atx([
+            "solve",
+            aux.as_str(),
+            "--svg",
+            &display(&svg),
+            "--png",
+            &display(&png),
+        ]);
+        assert_clean_failure(&out, &["x.png"]);
+        assert!(!svg.exists(), "the SVG of a failed solve is left");
+    }
+}
+
+// ---------------------------------------------------- 8. limits
+
+#[test]
+fn sizes_beyond_the_limits_are_refused_at_once() {
+    let tmp = TempDir::new().unwrap();
+    let d = tmp.path().join("f8");
+    let started = std::time::Instant::now();
+    let out = atx_in(
+        &repo(),
+        &["figure8", "-o", &display(&d), "--set", "runs=1000000000000"],
+        &[],
+    );
+    assert_clean_failure(&out, &["runs", "limit"]);
+    assert!(!d.exists());
+    let primary = display(&map_path("primary.txt"));
+    let o = display(&tmp.path().join("c.csv"));
+    for threads in ["10000", "257"] {
+        let out = atx(["learn", primary.as_str(), "--threads", threads, "-o", o.as_str()]);
+        assert_clean_failure(&out, &["--threads", "256"]);
+    }
+    let out = atx([
+        "learn",
+        primary.as_str(),
+        "--runs",
+        "1000000000",
+        "-o",
+        o.as_str(),
+    ]);
+    assert_clean_failure(&out, &["--runs", "limit"]);
+    assert!(started.elapsed().as_secs() < 20);
+}
+
+// ---------------------------------------------------- 10. smaller
+
+#[test]
+fn smaller_input_defects() {
+    let tmp = TempDir::new().unwrap();
+    let write = |name: &str, bytes: &[u8]| {
+        let path = tmp.path().join(name);
+        fs::write(&path, bytes).unwrap();
+        display(&path)
+    };
+    // Non-UTF-8 maps: line and column.
+    let bad = write("bad.txt", b"..G\n.\xff.\n");
+    assert_clean_failure(&atx(["solve", bad.as_str()]), &[&format!("{bad}:2:2:"), "UTF-8"]);
+    // A BOM is accepted, on maps and JSON.
+    let bom = write("bom.txt", "\u{feff}..G\n...\n".as_bytes());
+    run_ok(["solve", bom.as_str()]);
+    let exported = run_ok(["export", display(&map_path("aux_a.txt")).as_str()]);
+    let bom_json = write("bom.json", format!("\u{feff}{exported}").as_bytes());
+    run_ok(["solve", bom_json.as_str()]);
+    // A JSON array is JSON, not a map.
+    let array = write("array.json", b"[1, 2]");
+    let line = assert_clean_failure(&atx(["solve", array.as_str()]), &[&array]);
+    assert!(!line.contains("unknown character"), "{line}");
+    // An empty transition row says so.
+    let empty = write(
+        "empty.json",
+        br#"{"gamma": 0.9, "actions": [{"label": "a"}], "transitions": [[[]]], "rewards": [[0.0]]}"#,
+    );
+    let line = assert_clean_failure(&atx(["solve", empty.as_str()]), &["no successors"]);
+    assert!(!line.contains("-0"), "{line}");
+    // --resume with another -o; observed values with the exact solver.
+    let d = display(&tmp.path().join("d"));
+    let out = atx(["figure8", "--resume", d.as_str(), "-o", "/tmp/other"]);
+    assert!(!out.status.success());
+    assert!(text(&out.stderr).contains("--output") || text(&out.stderr).contains("-o"));
+    let aux = display(&map_path("aux_a.txt"));
+    let set = display(&tmp.path().join("set.json"));
+    let out = atx([
+        "transfer",
+        aux.as_str(),
+        "--solver",
+        "exact",
+        "--value-range",
+        "observed",
+        "-o",
+        set.as_str(),
+    ]);
+    assert_clean_failure(&out, &["observed", "q-learning"]);
+    // learn checks -o before computing.
+    let started = std::time::Instant::now();
+    let primary = display(&map_path("primary.txt"));
+    let out = atx([
+        "learn",
+        primary.as_str(),
+        "--episodes",
+        "1000000",
+        "--runs",
+        "8",
+        "-o",
+        display(tmp.path()).as_str(),
+    ]);
+    assert_clean_failure(&out, &["not a regular file"]);
+    assert!(started.elapsed().as_secs() < 10);
+    // Huge numbers in errors are short.
+    let f8 = display(&tmp.path().join("f8"));
+    let out = atx_in(
+        &repo(),
+        &["figure8", "-o", &f8, "--set", "learner.initial_q=1e308"],
+        &[],
+    );
+    let line = assert_clean_failure(&out, &["initial_q", "1e308"]);
+    assert!(line.len() < 200, "{line}");
+    // One thread, not "1 threads".
+    let out = figure8(&tmp.path().join("one"), &["--threads", "1"]);
+    let stdout = ok(&out);
+    assert!(stdout.contains("on 1 thread\n"), "{stdout}");
+}
+
+// ---------------------------------------------------- first use
+
+#[test]
+fn quick_says_it_is_a_smoke_test() {
+    let tmp = TempDir::new().unwrap();
+    let d = tmp.path().join("q");
+    let mut args = vec!["figure8", "--quick", "-o"];
+    let ds = display(&d);
+    args.push(&ds);
+    // Small enough to be quick in a test, still marked as --quick.
+    args.extend_from_slice(TINY);
+    let out = atx_in(&repo(), &args, &[]);
+    let stdout = ok(&out);
+    assert!(stdout.contains("smoke test"), "{stdout}");
+    let report = fs::read_to_string(d.join("REPORT.md")).unwrap();
+    assert!(report.lines().nth(2).unwrap().contains("smoke test"), "{report}");
+    // The continuous report describes its evaluation.
+    let committed = fs::read_to_string(repo().join("docs/figure8-continuous/REPORT.md")).unwrap();
+    let third = committed.lines().nth(2).unwrap();
+    assert!(
+        third.contains("evaluated by Monte Carlo") && !third.contains("exactly"),
+        "{third}"
+    );
+}
+
+#[test]
+fn progress_lines_quiet_mode_and_no_color() {
+    let tmp = TempDir::new().unwrap();
+    let primary = display(&map_path("primary.txt"));
+    let o = display(&tmp.path().join("c.csv"));
+    let args = [
+        "learn",
+        primary.as_str(),
+        "--episodes",
+        "300",
+        "--runs",
+        "3",
+        "--threads",
+        "1",
+        "-o",
+        o.as_str(),
+    ];
+    // Not a terminal: plain lines on stderr.
+    let out = atx_in(tmp.path(), &args, &[("ATX_PROGRESS_INTERVAL", "0")]);
+    ok(&out);
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("atx: learning runs: "), "{stderr}");
+    assert!(stderr.contains("3/3 (100%) done"), "{stderr}");
+    // -q: nothing but results and errors.
+    let mut quiet = args.to_vec();
+    quiet.push("-q");
+    let out = atx_in(tmp.path(), &quiet, &[("ATX_PROGRESS_INTERVAL", "0")]);
+    assert!(ok(&out).is_empty());
+    assert!(out.stderr.is_empty(), "{}", text(&out.stderr));
+    // NO_COLOR wins over forced colour.
+    let coloured = atx_in(tmp.path(), &["solve", "--bogus"], &[("CLICOLOR_FORCE", "1")]);
+    let plain = atx_in(
+        tmp.path(),
+        &["solve", "--bogus"],
+        &[("CLICOLOR_FORCE", "1"), ("NO_COLOR", "1")],
+    );
+    assert!(coloured.stderr.contains(&0x1b), "colour is forced");
+    assert!(!plain.stderr.contains(&0x1b), "{}", text(&plain.stderr));
+}
+
+#[test]
+fn json_summaries_on_transfer_learn_figure8_and_merge() {
+    let tmp = TempDir::new().unwrap();
+    let aux = display(&map_path("aux_a.txt"));
+    let set = display(&tmp.path().join("set.json"));
+    let doc: Value = serde_json::from_str(&run_ok([
+        "transfer",
+        aux.as_str(),
+        "--method",
+        "regular",
+        "--solver",
+        "exact",
+        "--json",
+        "-o",
+        set.as_str(),
+    ]))
+    .unwrap();
+    assert_eq!(doc["directions"], serde_json::json!(["S", "E"]));
+    let primary = display(&map_path("primary.txt"));
+    let curve = display(&tmp.path().join("c.csv"));
+    let doc: Value = serde_json::from_str(&run_ok([
+        "learn",
+        primary.as_str(),
+        "--actions",
+        set.as_str(),
+        "--episodes",
+        "200",
+        "--runs",
+        "2",
+        "--json",
+        "-o",
+        curve.as_str(),
+    ]))
+    .unwrap();
+    assert!(
+        doc["final_mean"].is_number() && doc["optimum"].is_number(),
+        "{doc}"
+    );
+    let whole = tmp.path().join("whole");
+    let doc: Value = serde_json::from_str(&ok(&figure8(&whole, &["--json"]))).unwrap();
+    assert_eq!(doc["complete"], true);
+    assert!(doc["summary"]["panels"].is_array(), "{doc}");
+    let s0 = tmp.path().join("s0");
+    let s1 = tmp.path().join("s1");
+    ok(&figure8(&s0, &["--shard", "0/2"]));
+    ok(&figure8(&s1, &["--shard", "1/2"]));
+    let m = tmp.path().join("m");
+    let doc: Value = serde_json::from_str(&run_ok([
+        "merge",
+        display(&s0).as_str(),
+        display(&s1).as_str(),
+        "-o",
+        display(&m).as_str(),
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(
+        doc["summary"],
+        serde_json::from_str::<Value>(&fs::read_to_string(whole.join("summary.json")).unwrap()).unwrap()
+    );
+}
+
+// ---------------------------------------------------- README
+
+/// The JSON MDP example of README.md works as printed.
+#[test]
+fn the_readme_json_mdp_example_solves() {
+    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
+    let section = readme
+        .split("## Your own MDPs")
+        .nth(1)
+        .expect("README.md has a section \"Your own MDPs\"");
+    let example = section
+        .split("```json\n")
+        .nth(1)
+        .and_then(|rest| rest.split("```").next())
+        .expect("a ```json block in it");
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("example.json");
+    fs::write(&path, example).unwrap();
+    let p = display(&path);
+    let stdout = run_ok(["solve", p.as_str()]);
+    assert!(stdout.contains("average optimal state value"), "{stdout}");
+    let doc: Value = serde_json::from_str(&run_ok(["solve", p.as_str(), "--json"])).unwrap();
+    assert!(doc["average_value"].as_f64().unwrap().is_finite());
+}
+
+/// The library example of README.md is, line for line, part of
+/// `examples/corner_map.rs`, which the build compiles (and CI runs clippy on).
+#[test]
+fn the_readme_library_example_is_the_compiled_example() {
+    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
+    let section = readme.split("## The library").nth(1).expect("a library section");
+    let snippet = section
+        .split("```rust\n")
+        .nth(1)
+        .and_then(|rest| rest.split("```").next())
+        .expect("a ```rust block in it");
+    let example = fs::read_to_string(repo().join("crates/action-transfer/examples/corner_map.rs")).unwrap();
+    let lines: Vec<&str> = example.lines().map(str::trim).collect();
+    let mut at = 0;
+    for line in snippet.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        let found = lines[at..].iter().position(|l| *l == line);
+        assert!(
+            found.is_some(),
+            "README line not in the example (in order): {line}"
+        );
+        at += found.unwrap() + 1;
+    }
+}
