@@ -1,4 +1,4 @@
-//! The continuous-state extension (SPEC section 7): dynamics against the
+//! The continuous-state extension (docs/method.md, section 7): dynamics against the
 //! discrete domain, tile coding, RTP's fixed-value regions, Monte Carlo
 //! evaluation against the exact solver, and the experiment building blocks.
 

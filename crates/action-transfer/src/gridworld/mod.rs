@@ -1,4 +1,4 @@
-//! The paper's grid-world testbed (docs/method.md, section "The grid world").
+//! The paper's grid-world testbed (docs/method.md, section 2).
 //!
 //! Actions `(d, p)`: a direction `d` in N, S, E, W and a parameter `p` in
 //! `[0.5, 0.9]` at steps of 0.01, 164 actions in all. In an empty cell the

@@ -46,7 +46,7 @@ pub struct Config {
     pub quick: bool,
 }
 
-/// The continuous-state grid world and its learners (docs/method.md, section "Continuous states").
+/// The continuous-state grid world and its learners (docs/method.md, section 7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContinuousConfig {
