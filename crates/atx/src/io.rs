@@ -311,6 +311,40 @@ pub fn one_line(err: &anyhow::Error) -> String {
     parts.join(": ").replace('\n', " ")
 }
 
+/// The stream label of an auxiliary task: its file stem, so that results do
+/// not depend on how the path is spelled.
+pub fn task_label(path: &Path) -> String {
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
+}
+
+/// `episode,mean,std_error,ci95_lower,ci95_upper,raw_mean`. Numbers are
+/// written with Rust's shortest round-trip formatting (`Display`).
+pub fn curve_csv(mean: &action_transfer::experiment::MeanCurve) -> Result<String> {
+    let mut out = csv::Writer::from_writer(Vec::new());
+    out.write_record([
+        "episode",
+        "mean",
+        "std_error",
+        "ci95_lower",
+        "ci95_upper",
+        "raw_mean",
+    ])?;
+    for ((e, s), raw) in mean.episodes.iter().zip(&mean.best).zip(&mean.raw_mean) {
+        out.write_record([
+            e.to_string(),
+            s.mean.to_string(),
+            s.std_error.to_string(),
+            s.lower.to_string(),
+            s.upper.to_string(),
+            raw.to_string(),
+        ])?;
+    }
+    Ok(String::from_utf8(out.into_inner()?)?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

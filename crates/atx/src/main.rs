@@ -7,6 +7,7 @@ mod limits;
 mod plot;
 mod progress;
 mod render;
+mod threads;
 
 use std::process::ExitCode;
 
@@ -41,7 +42,7 @@ enum Command {
     /// Reproduce the paper's Figure 8 (the main job).
     Figure8(figure8::Args),
     /// Combine the shards of a Figure 8 experiment.
-    Merge(commands::merge::Args),
+    Merge(figure8::merge::Args),
 }
 
 fn main() -> ExitCode {
@@ -64,7 +65,7 @@ fn main() -> ExitCode {
         Command::Transfer(args) => commands::transfer::run(args),
         Command::Learn(args) => commands::learn::run(args),
         Command::Figure8(args) => figure8::run(args),
-        Command::Merge(args) => commands::merge::run(args),
+        Command::Merge(args) => figure8::merge::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,11 @@
-//! The policy drawn in the terminal: an arrow and `p` per cell.
+//! Text for the terminal: the policy (an arrow and `p` per cell) and action
+//! sets by direction.
+
+use std::fmt::Write as _;
 
 use action_transfer::gridworld::{CellKind, GridLayout};
+use action_transfer::mdp::FiniteMdp;
+use action_transfer::transfer::ActionSet;
 
 /// One line per map row; each cell is five characters wide.
 pub fn policy_text(layout: &GridLayout, actions: &[Option<(usize, f64)>]) -> String {
@@ -25,4 +30,48 @@ pub fn policy_text(layout: &GridLayout, actions: &[Option<(usize, f64)>]) -> Str
         out.push('\n');
     }
     out
+}
+
+/// The set grouped by direction: `N  0.50 (12.1%)  0.55 (3.2%)`.
+pub fn action_set_text(mdp: &FiniteMdp, set: &ActionSet, title: &str) -> String {
+    let space = mdp.actions();
+    let mut out = String::new();
+    let _ = writeln!(out, "{title}: {} of {} actions", set.len(), mdp.n_actions());
+    for (g, group) in space.groups().iter().enumerate() {
+        let members: Vec<String> = set
+            .actions()
+            .iter()
+            .zip(set.relevance())
+            .filter(|&(&a, _)| space.get(a).group == g)
+            .map(|(&a, &r)| match space.get(a).param {
+                Some(p) => format!("{p:.2} ({:.1}%)", 100.0 * r),
+                None => format!("{} ({:.1}%)", space.get(a).label, 100.0 * r),
+            })
+            .collect();
+        if !members.is_empty() {
+            let _ = writeln!(out, "  {group:<3} {}", members.join("  "));
+        }
+    }
+    out
+}
+
+/// Size, directions and p range of a set, then the set by direction.
+pub fn summary(mdp: &FiniteMdp, set: &ActionSet) -> String {
+    let space = mdp.actions();
+    let params: Vec<f64> = set.actions().iter().filter_map(|&a| space.get(a).param).collect();
+    let mut groups: Vec<&str> = set.actions().iter().map(|&a| space.group_name(a)).collect();
+    groups.dedup();
+    let range = match (
+        params.iter().copied().reduce(f64::min),
+        params.iter().copied().reduce(f64::max),
+    ) {
+        (Some(lo), Some(hi)) => format!(", p from {lo:.2} to {hi:.2}"),
+        _ => String::new(),
+    };
+    format!(
+        "{} actions, directions {}{range}\n{}",
+        set.len(),
+        groups.join(" "),
+        action_set_text(mdp, set, "action set")
+    )
 }

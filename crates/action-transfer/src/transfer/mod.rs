@@ -4,6 +4,7 @@
 
 mod box_regions;
 pub mod rtp;
+mod solver;
 pub mod theorem1;
 
 pub use crate::action_set::{ActionSet, ActionSetError};
@@ -12,4 +13,5 @@ pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,
     ValueRange, learn_auxiliary, rtp_exact,
 };
+pub use solver::{Solver, transferred_sets};
 pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

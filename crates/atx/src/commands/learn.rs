@@ -92,24 +92,6 @@ pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
     }
 }
 
-/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](crate::limits::MAX_THREADS)).
-pub fn check_threads(threads: Option<usize>) -> Result<()> {
-    match threads {
-        Some(0) => Err(anyhow!("--threads must be at least 1")),
-        Some(n) => crate::limits::check_count("--threads", n, crate::limits::MAX_THREADS),
-        None => Ok(()),
-    }
-}
-
-/// Runs `f` on a pool of `threads` workers (all cores if `None`).
-pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
-    check_threads(threads)?;
-    match threads {
-        None => Ok(f()),
-        Some(n) => Ok(rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(f)),
-    }
-}
-
 pub fn run(args: Args) -> Result<()> {
     if args.runs == 0 {
         return Err(anyhow!("--runs must be at least 1"));
@@ -119,7 +101,7 @@ pub fn run(args: Args) -> Result<()> {
     if args.checkpoint_every > 0 {
         crate::limits::check_curve_size(args.runs, args.episodes, args.checkpoint_every)?;
     }
-    check_threads(args.threads)?;
+    crate::threads::check_threads(args.threads)?;
     check_output(&args.output)?;
     if args.json && is_stdout(&args.output) {
         return Err(anyhow!(
@@ -138,7 +120,7 @@ pub fn run(args: Args) -> Result<()> {
     // another path gives the same curves.
     let label = format!(
         "learn/{}",
-        crate::commands::transfer::task_label(std::path::Path::new(&args.actions))
+        crate::io::task_label(std::path::Path::new(&args.actions))
     );
     let runs = Runs {
         task: mdp,
@@ -149,10 +131,11 @@ pub fn run(args: Args) -> Result<()> {
         label: &label,
     };
     let progress = Progress::new(args.runs as u64, "learning runs");
-    let curves = with_threads(args.threads, || runs.run(0..args.runs, &|_, _| progress.inc()))??;
+    let curves =
+        crate::threads::with_threads(args.threads, || runs.run(0..args.runs, &|_, _| progress.inc()))??;
     progress.finish();
     let mean = MeanCurve::of(&curves);
-    write_output(&args.output, curve_csv(&mean)?.as_bytes())?;
+    write_output(&args.output, crate::io::curve_csv(&mean)?.as_bytes())?;
     let last = mean.best.last().expect("a checkpoint");
     if args.json {
         let summary = serde_json::json!({
@@ -180,29 +163,4 @@ pub fn run(args: Args) -> Result<()> {
         status(&format!("wrote {}", args.output.display()))?;
     }
     Ok(())
-}
-
-/// `episode,mean,std_error,ci95_lower,ci95_upper,raw_mean`. Numbers are
-/// written with Rust's shortest round-trip formatting (`Display`).
-pub fn curve_csv(mean: &MeanCurve) -> Result<String> {
-    let mut out = csv::Writer::from_writer(Vec::new());
-    out.write_record([
-        "episode",
-        "mean",
-        "std_error",
-        "ci95_lower",
-        "ci95_upper",
-        "raw_mean",
-    ])?;
-    for ((e, s), raw) in mean.episodes.iter().zip(&mean.best).zip(&mean.raw_mean) {
-        out.write_record([
-            e.to_string(),
-            s.mean.to_string(),
-            s.std_error.to_string(),
-            s.lower.to_string(),
-            s.upper.to_string(),
-            raw.to_string(),
-        ])?;
-    }
-    Ok(String::from_utf8(out.into_inner()?)?)
 }

@@ -3,6 +3,5 @@
 pub mod bound;
 pub mod export;
 pub mod learn;
-pub mod merge;
 pub mod solve;
 pub mod transfer;

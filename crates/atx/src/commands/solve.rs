@@ -198,29 +198,6 @@ fn solution_text(name: &str, problem: &Problem, optimal: &OptimalSolution, set: 
             count(CellKind::Quicksand)
         );
     }
-    out.push_str(&action_set_text(mdp, set, "optimal action set"));
-    out
-}
-
-/// The set grouped by direction: `N  0.50 (12.1%)  0.55 (3.2%)`.
-pub fn action_set_text(mdp: &FiniteMdp, set: &ActionSet, title: &str) -> String {
-    let space = mdp.actions();
-    let mut out = String::new();
-    let _ = writeln!(out, "{title}: {} of {} actions", set.len(), mdp.n_actions());
-    for (g, group) in space.groups().iter().enumerate() {
-        let members: Vec<String> = set
-            .actions()
-            .iter()
-            .zip(set.relevance())
-            .filter(|&(&a, _)| space.get(a).group == g)
-            .map(|(&a, &r)| match space.get(a).param {
-                Some(p) => format!("{p:.2} ({:.1}%)", 100.0 * r),
-                None => format!("{} ({:.1}%)", space.get(a).label, 100.0 * r),
-            })
-            .collect();
-        if !members.is_empty() {
-            let _ = writeln!(out, "  {group:<3} {}", members.join("  "));
-        }
-    }
+    out.push_str(&crate::render::action_set_text(mdp, set, "optimal action set"));
     out
 }

@@ -2,18 +2,17 @@
 
 use std::path::{Path, PathBuf};
 
-use action_transfer::error::RunError;
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
-use action_transfer::rng::{Stream, stream};
-use action_transfer::solve::SolveOptions;
-use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, ValueRange, learn_auxiliary, rtp_exact};
+use action_transfer::rng::stream;
+use action_transfer::transfer::{ActionSet, Rtp, Solver, ValueRange, transferred_sets};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
+use clap::builder::TypedValueParser as _;
 
-use crate::commands::solve::action_set_text;
 use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
 use crate::progress::Progress;
+use crate::render::summary;
 
 /// Transfer method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -22,16 +21,6 @@ pub enum Method {
     Regular,
     /// Randomized task perturbation.
     Rtp,
-}
-
-/// How the auxiliary task is solved.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Solver {
-    /// Value iteration on the model (RTP: perturbed tasks solved exactly).
-    Exact,
-    /// Q-learning with annealing (RTP: perturbed tables learned in the same run).
-    QLearning,
 }
 
 /// `atx transfer AUX... -o SET.json`
@@ -45,7 +34,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Method::Rtp)]
     pub method: Method,
     /// Solve the auxiliary tasks exactly or by Q-learning.
-    #[arg(long, value_enum, default_value_t = Solver::QLearning)]
+    #[arg(long, default_value = "q-learning", value_parser = clap::builder::PossibleValuesParser::new(Solver::NAMES).map(|s| s.parse::<Solver>().expect("a listed name")))]
     pub solver: Solver,
     /// RTP: probability that a state's value is held fixed.
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
@@ -140,15 +129,6 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The stream label of an auxiliary task: its file stem, so that results do
-/// not depend on how the path is spelled.
-pub fn task_label(path: &Path) -> String {
-    path.file_stem().map_or_else(
-        || path.display().to_string(),
-        |s| s.to_string_lossy().into_owned(),
-    )
-}
-
 fn transfer_one(
     mdp: &FiniteMdp,
     path: &Path,
@@ -156,7 +136,7 @@ fn transfer_one(
     rtp: &Rtp,
     learner: &QLearning,
 ) -> Result<ActionSet> {
-    let label = task_label(path);
+    let label = crate::io::task_label(path);
     let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
     let progress = (args.solver == Solver::QLearning)
         .then(|| Progress::new(learner.episodes as u64, &format!("learning {label}")));
@@ -171,35 +151,6 @@ fn transfer_one(
         p.finish();
     }
     Ok(rtp_set.unwrap_or(regular))
-}
-
-/// Regular transfer from `mdp` and, if `rtp` is given, RTP: by value
-/// iteration, or by Q-learning with RTP's tables inside the same run.
-/// `progress` gets the episodes done (Q-learning only).
-pub fn transferred_sets(
-    mdp: &FiniteMdp,
-    solver: Solver,
-    learner: &QLearning,
-    rtp: Option<&Rtp>,
-    rng: &mut Stream,
-    progress: &mut dyn FnMut(usize),
-) -> Result<(ActionSet, Option<ActionSet>), RunError> {
-    match solver {
-        Solver::Exact => {
-            let options = SolveOptions::default();
-            let regular = ActionSet::optimal(mdp, options).with_method("regular");
-            let rtp_set = rtp.map(|r| rtp_exact(mdp, r, options, rng)).transpose()?;
-            Ok((regular, rtp_set))
-        }
-        Solver::QLearning => {
-            let rtp = rtp.map(|&rtp| AuxiliaryRtp {
-                rtp,
-                clip_targets: false,
-            });
-            let result = learn_auxiliary(mdp, learner, rtp.as_ref(), rng, progress)?;
-            Ok((result.regular, result.rtp))
-        }
-    }
 }
 
 /// `--json`: size, directions, p range and the actions of a set.
@@ -217,25 +168,4 @@ fn summary_json(mdp: &FiniteMdp, set: &ActionSet, output: &Path) -> serde_json::
         "method": set.provenance.get("method"),
         "output": output.display().to_string(),
     })
-}
-
-/// Size, directions and p range of a set, then the set by direction.
-pub fn summary(mdp: &FiniteMdp, set: &ActionSet) -> String {
-    let space = mdp.actions();
-    let params: Vec<f64> = set.actions().iter().filter_map(|&a| space.get(a).param).collect();
-    let mut groups: Vec<&str> = set.actions().iter().map(|&a| space.group_name(a)).collect();
-    groups.dedup();
-    let range = match (
-        params.iter().copied().reduce(f64::min),
-        params.iter().copied().reduce(f64::max),
-    ) {
-        (Some(lo), Some(hi)) => format!(", p from {lo:.2} to {hi:.2}"),
-        _ => String::new(),
-    };
-    format!(
-        "{} actions, directions {}{range}\n{}",
-        set.len(),
-        groups.join(" "),
-        action_set_text(mdp, set, "action set")
-    )
 }

@@ -9,7 +9,7 @@ use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
-use crate::commands::transfer::Solver;
+use action_transfer::transfer::Solver;
 
 /// Everything that determines the experiment's results.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

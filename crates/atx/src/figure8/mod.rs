@@ -1,6 +1,7 @@
 //! `atx figure8`: the paper's Figure 8 experiment, resumable and shardable.
 
 pub mod config;
+pub mod merge;
 pub mod report;
 pub mod store;
 
@@ -21,10 +22,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
 use rayon::prelude::*;
 
-use crate::commands::learn::with_threads;
-use crate::commands::transfer::{Solver, transferred_sets};
 use crate::io::{Created, TaskOptions, parse_problem, status};
 use crate::progress::Progress;
+use crate::threads::with_threads;
+use action_transfer::transfer::{Solver, transferred_sets};
 use config::{CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
 use store::{Store, rewrite_paths};
 
@@ -168,7 +169,7 @@ impl Experiment {
 
 pub fn run(args: Args) -> Result<()> {
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
-    crate::commands::learn::check_threads(args.threads)?;
+    crate::threads::check_threads(args.threads)?;
     let started = Instant::now();
     let (experiment, source) = match &args.resume {
         Some(dir) => (resume(dir, shard)?, None),

@@ -10,11 +10,12 @@ use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::stats::Summary;
+use action_transfer::transfer::Solver;
 use anyhow::{Result, anyhow};
 use serde_json::json;
 
 use super::{Experiment, Tasks};
-use crate::commands::learn::curve_csv;
+use crate::io::curve_csv;
 use crate::io::{json_text, write_atomic};
 use crate::plot::{Curve, ImageFormat, Panel, write_panels};
 
@@ -224,12 +225,12 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
             )
         },
         match c.auxiliary_solver.solver {
-            crate::commands::transfer::Solver::Exact => "value iteration".to_string(),
-            crate::commands::transfer::Solver::QLearning => "tabular Q-learning".to_string(),
+            Solver::Exact => "value iteration".to_string(),
+            Solver::QLearning => "tabular Q-learning".to_string(),
         },
         match c.auxiliary_solver.solver {
-            crate::commands::transfer::Solver::Exact => String::new(),
-            crate::commands::transfer::Solver::QLearning => format!(
+            Solver::Exact => String::new(),
+            Solver::QLearning => format!(
                 " ({} episodes, alpha {} -> {}, epsilon {} -> {})",
                 c.auxiliary_solver.episodes,
                 c.auxiliary_solver.alpha[0],

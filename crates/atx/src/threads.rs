@@ -1,0 +1,21 @@
+//! The worker pool of a command (`--threads`).
+
+use anyhow::{Result, anyhow};
+
+/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](crate::limits::MAX_THREADS)).
+pub fn check_threads(threads: Option<usize>) -> Result<()> {
+    match threads {
+        Some(0) => Err(anyhow!("--threads must be at least 1")),
+        Some(n) => crate::limits::check_count("--threads", n, crate::limits::MAX_THREADS),
+        None => Ok(()),
+    }
+}
+
+/// Runs `f` on a pool of `threads` workers (all cores if `None`).
+pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+    check_threads(threads)?;
+    match threads {
+        None => Ok(f()),
+        Some(n) => Ok(rayon::ThreadPoolBuilder::new().num_threads(n).build()?.install(f)),
+    }
+}
