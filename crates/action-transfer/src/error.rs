@@ -43,7 +43,8 @@ pub struct ParamError {
 }
 
 impl ParamError {
-    pub(crate) fn new(name: &'static str, message: impl Into<String>) -> Self {
+    /// The error for parameter `name`.
+    pub fn new(name: &'static str, message: impl Into<String>) -> Self {
         Self {
             name,
             message: message.into(),
@@ -102,5 +103,19 @@ pub enum RunError {
     Param(#[from] ParamError),
     /// The environment failed.
     #[error(transparent)]
-    Env(#[from] crate::env::EnvError),
+    Env(#[from] EnvError),
+}
+
+/// Why an environment could not do what was asked.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum EnvError {
+    /// The environment cannot start from a given observation.
+    #[error("this environment cannot start an episode from a given state")]
+    NoResetTo,
+    /// The given start is not a possible start state.
+    #[error("not a possible start state: {0}")]
+    BadStart(String),
+    /// The environment itself failed (a foreign environment raised).
+    #[error("{0}")]
+    Failed(String),
 }

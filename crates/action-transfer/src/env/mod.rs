@@ -29,6 +29,7 @@
 
 mod finite;
 
+pub use crate::error::EnvError;
 pub use finite::{FactoredSampler, FiniteEnv, Sampler, SparseSampler, StepModel};
 
 use crate::mdp::ActionSpace;
@@ -106,20 +107,6 @@ pub struct Step<O, I = ()> {
     pub truncated: bool,
     /// Anything else the environment reports (Gymnasium's `info`).
     pub info: I,
-}
-
-/// Why an environment could not do what was asked.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum EnvError {
-    /// The environment cannot start from a given observation.
-    #[error("this environment cannot start an episode from a given state")]
-    NoResetTo,
-    /// The given start is not a possible start state.
-    #[error("not a possible start state: {0}")]
-    BadStart(String),
-    /// The environment itself failed (a foreign environment raised).
-    #[error("{0}")]
-    Failed(String),
 }
 
 /// A sequential decision task as an agent sees it (Gymnasium's `Env`).

@@ -1,6 +1,14 @@
-//! Running many independent learning runs, reproducibly and in parallel.
+//! The experiment: its plan (curves as [`CurveId`]s, runs as numbered jobs,
+//! [`Shard`]s), the runner that computes what a [`Store`] lacks with a
+//! [`Protocol`], many independent learning runs reproducibly and in
+//! parallel ([`Runs`]), and the comparisons ([`compare`]).
 
 pub mod compare;
+mod plan;
+mod runner;
+
+pub use plan::{CurveId, Plan, Shard};
+pub use runner::{Protocol, Store, Watch, execute};
 
 use rayon::prelude::*;
 

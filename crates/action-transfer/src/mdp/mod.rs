@@ -13,7 +13,6 @@
 
 mod actions;
 mod dynamics;
-pub mod json;
 
 pub use actions::{Action, ActionSpace};
 pub use dynamics::{FactoredDynamics, MAX_OUTCOMES, SparseDynamics};

@@ -36,7 +36,7 @@ pub struct Config {
     /// How the auxiliary tasks are solved.
     pub auxiliary_solver: AuxiliaryConfig,
     /// RTP's parameters.
-    pub rtp: RtpConfig,
+    pub rtp: Rtp,
     /// Present for the continuous-state version of the experiment.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous: Option<ContinuousConfig>,
@@ -97,18 +97,6 @@ pub struct AuxiliaryConfig {
     pub alpha: [f64; 2],
     /// Exploration rate at the first and last episode.
     pub epsilon: [f64; 2],
-}
-
-/// RTP.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RtpConfig {
-    /// Probability that a state is held at a random value.
-    pub phi: f64,
-    /// Perturbed tasks.
-    pub trials: usize,
-    /// `model` or `observed`.
-    pub value_range: ValueRange,
 }
 
 /// The default configuration, shipped as `experiments/figure8.toml` (this
@@ -327,26 +315,7 @@ impl Config {
 
     /// RTP's parameters.
     pub fn rtp(&self) -> Rtp {
-        Rtp {
-            phi: self.rtp.phi,
-            trials: self.rtp.trials,
-            value_range: self.rtp.value_range,
-        }
-    }
-
-    /// Ids of every curve, in job order: `F`, `O`, then `T-<aux>`, `R-<aux>`
-    /// (and `X-<aux>` with random subsets) per auxiliary map.
-    pub fn curve_ids(&self) -> Vec<String> {
-        let mut ids = vec!["F".to_string(), "O".to_string()];
-        for path in &self.auxiliary {
-            let name = stem(path);
-            ids.push(format!("T-{name}"));
-            ids.push(format!("R-{name}"));
-            if self.random_subset {
-                ids.push(format!("X-{name}"));
-            }
-        }
-        ids
+        self.rtp
     }
 
     /// Map paths resolved against `base` (the config file's folder).
@@ -405,7 +374,12 @@ mod tests {
         assert_eq!(c.auxiliary_solver.episodes, 1_000_000);
         assert_eq!(c.auxiliary.len(), 4);
         assert!(!c.quick);
-        assert_eq!(c.curve_ids().len(), 10);
+        let plan = action_transfer::experiment::Plan {
+            aux_names: c.auxiliary.iter().map(|p| stem(p)).collect(),
+            random_subset: c.random_subset,
+            runs: c.runs,
+        };
+        assert_eq!(plan.curves().len(), 10);
     }
 
     #[test]

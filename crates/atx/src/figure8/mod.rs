@@ -10,7 +10,8 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use action_transfer::continuous::{self, ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
-use action_transfer::experiment::Runs;
+use action_transfer::error::{ParamError, RunError};
+use action_transfer::experiment::{self, CurveId, Plan, Protocol, Runs, Shard, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::{Evaluation, LearningCurve, MonteCarlo, learning_curve};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
@@ -20,7 +21,6 @@ use action_transfer::transfer::ActionSet;
 use action_transfer::transfer::learn_auxiliary;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
-use rayon::prelude::*;
 
 use crate::io::{Created, TaskOptions, parse_problem, status};
 use crate::progress::Progress;
@@ -72,43 +72,6 @@ pub const QUICK_REPORT_NOTE: &str = "This is a `--quick` run: a smoke test of th
      With so few runs and episodes the sets and curves are far from converged, and the verdicts below say \
      nothing about the paper; `atx figure8` without --quick runs the experiment";
 
-/// A shard `I/N`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// This shard, from 0.
-    pub index: usize,
-    /// Number of shards.
-    pub count: usize,
-}
-
-impl Shard {
-    /// Parses `I/N` with `I < N`.
-    pub fn parse(text: &str) -> Result<Self> {
-        let bad = || anyhow!("--shard takes I/N with 0 <= I < N, found {text:?}");
-        let (i, n) = text.split_once('/').ok_or_else(bad)?;
-        let (index, count): (usize, usize) = (
-            i.trim().parse().map_err(|_| bad())?,
-            n.trim().parse().map_err(|_| bad())?,
-        );
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Self { index, count })
-    }
-
-    fn owns(&self, job: usize) -> bool {
-        job % self.count == self.index
-    }
-}
-
-/// One curve of the experiment: an action set learned `runs` times.
-pub struct CurveSpec {
-    /// File-name id: `F`, `O`, `T-aux_a`, `R-aux_a`, `X-aux_a`.
-    pub id: String,
-    /// The set.
-    pub set: ActionSet,
-}
-
 /// The loaded experiment: tasks, config, results directory.
 pub struct Experiment {
     /// The effective config (paths into the results directory).
@@ -147,9 +110,19 @@ pub enum Tasks {
 }
 
 impl Experiment {
-    /// Ids of every curve, in job order.
+    /// The plan: curves and runs.
+    pub fn plan(&self) -> Plan {
+        Plan {
+            aux_names: self.aux_names.clone(),
+            random_subset: self.config.random_subset,
+            runs: self.config.runs,
+        }
+    }
+
+    /// Names of every curve, in job order.
     pub fn curve_ids(&self) -> Vec<String> {
-        self.config.curve_ids()
+        let plan = self.plan();
+        plan.curves().iter().map(|c| c.name(&plan.aux_names)).collect()
     }
 
     /// Start points of the continuous evaluation (0 for discrete).
@@ -168,7 +141,11 @@ impl Experiment {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(|t| Shard::parse(t).map_err(|_| anyhow!("--shard takes I/N with 0 <= I < N, found {t:?}")))
+        .transpose()?;
     crate::threads::check_threads(args.threads)?;
     let started = Instant::now();
     let (experiment, source) = match &args.resume {
@@ -517,49 +494,115 @@ fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[Strin
     })
 }
 
-/// Runs everything this process owns that is not on disk yet. Returns
+/// Runs everything this process owns that is not on disk yet (the
+/// library's runner, with this results directory as its store). Returns
 /// whether every run of every curve is now on disk.
 fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
-    let space = &exp.space;
-    // Find every damaged run file first, so that one line names them all.
-    for id in exp.curve_ids() {
-        for run in 0..exp.config.runs {
-            exp.store.load_run(&id, run, exp.checkpoints())?;
+    let bars = Bars {
+        group: MultiProgress::new(),
+        auxiliary: Mutex::new(None),
+        runs: Mutex::new(None),
+        learned: exp.config.auxiliary_solver.solver == Solver::QLearning,
+        episodes: exp.config.auxiliary_solver.episodes as u64,
+    };
+    let store = Results { exp };
+    let complete = experiment::execute(&exp.plan(), exp, &store, shard, &bars);
+    bars.finish();
+    report_damaged(exp);
+    complete.map_err(|e| e.0)
+}
+
+/// Progress bars of the runner.
+struct Bars {
+    group: MultiProgress,
+    auxiliary: Mutex<Option<Progress>>,
+    runs: Mutex<Option<Progress>>,
+    learned: bool,
+    episodes: u64,
+}
+
+impl Bars {
+    fn finish(&self) {
+        for bar in [&self.auxiliary, &self.runs] {
+            if let Some(bar) = bar.lock().expect("no poisoning").as_ref() {
+                bar.finish();
+            }
         }
     }
-    let full = ActionSet::full(space.len());
-    exp.store.save_set("F", &full, space)?;
-    let stored_own = exp.store.load_set("O", space)?;
-    report_damaged(exp);
-    let own = match stored_own {
-        Some(set) => set,
-        None => {
-            let set = own_set(exp)?;
-            exp.store.save_set("O", &set, space)?;
-            set
+}
+
+impl Watch for Bars {
+    fn start(&self, auxiliary: usize, runs: usize) {
+        if self.learned && auxiliary > 0 {
+            let bar = Progress::in_group(&self.group, auxiliary as u64 * self.episodes, "auxiliary tasks");
+            *self.auxiliary.lock().expect("no poisoning") = Some(bar);
         }
-    };
-    let base = vec![
-        CurveSpec {
-            id: "F".into(),
-            set: full,
-        },
-        CurveSpec {
-            id: "O".into(),
-            set: own,
-        },
-    ];
-    let bars = MultiProgress::new();
-    // The auxiliary tasks and the F and O runs (which need no transfer) run
-    // together; the transferred sets' runs follow.
-    let (transferred, base_done) = rayon::join(
-        || auxiliary_sets(exp, &bars),
-        || run_curves(exp, &base, 0, shard, &bars, "primary runs: F, O"),
-    );
-    let transferred = transferred?;
-    let offset = base.len();
-    let rest_done = run_curves(exp, &transferred, offset, shard, &bars, "primary runs: transfer")?;
-    Ok(base_done? && rest_done)
+        let bar = Progress::in_group(&self.group, runs as u64, "primary runs");
+        *self.runs.lock().expect("no poisoning") = Some(bar);
+    }
+
+    fn auxiliary_episodes(&self, episodes: u64) {
+        if let Some(bar) = self.auxiliary.lock().expect("no poisoning").as_ref() {
+            bar.add(episodes);
+        }
+    }
+
+    fn run_done(&self) {
+        if let Some(bar) = self.runs.lock().expect("no poisoning").as_ref() {
+            bar.inc();
+        }
+    }
+}
+
+/// The results directory as the runner's store.
+struct Results<'a> {
+    exp: &'a Experiment,
+}
+
+/// An error of the store or the protocol, for the runner.
+struct Failure(anyhow::Error);
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        Failure(e.into())
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure(e)
+    }
+}
+
+impl Results<'_> {
+    fn name(&self, curve: CurveId) -> String {
+        curve.name(&self.exp.aux_names)
+    }
+}
+
+impl experiment::Store for Results<'_> {
+    type Error = Failure;
+
+    fn load_set(&self, curve: CurveId) -> Result<Option<ActionSet>, Failure> {
+        Ok(self.exp.store.load_set(&self.name(curve), &self.exp.space)?)
+    }
+
+    fn save_set(&self, curve: CurveId, set: &ActionSet) -> Result<(), Failure> {
+        Ok(self.exp.store.save_set(&self.name(curve), set, &self.exp.space)?)
+    }
+
+    fn has_run(&self, curve: CurveId, run: usize) -> Result<bool, Failure> {
+        let checkpoints = self.exp.checkpoints();
+        Ok(self
+            .exp
+            .store
+            .load_run(&self.name(curve), run, checkpoints)?
+            .is_some())
+    }
+
+    fn save_run(&self, curve: CurveId, run: usize, learned: &LearningCurve) -> Result<(), Failure> {
+        Ok(self.exp.store.save_run(&self.name(curve), run, learned)?)
+    }
 }
 
 /// Says which damaged files are recomputed (one line on stderr).
@@ -577,178 +620,89 @@ fn report_damaged(exp: &Experiment) {
     }
 }
 
-/// O: the primary's own optimal set (continuous: learned in a long run).
-fn own_set(exp: &Experiment) -> Result<ActionSet> {
-    Ok(match &exp.tasks {
-        Tasks::Discrete { primary, .. } => ActionSet::optimal(primary, SolveOptions::default()),
-        Tasks::Continuous { primary, .. } => {
-            let c = exp.config.continuous.as_ref().expect("a continuous config");
-            let params = exp.config.continuous_auxiliary_learner(c.own_episodes);
-            let mut rng = stream(exp.config.seed, &format!("own/{}", exp.primary_name), 0);
-            continuous::own_action_set(primary, &params, &mut rng)?
-        }
-    })
-}
+/// The experiment's science: the paper's protocol on the loaded tasks.
+impl Protocol for Experiment {
+    fn n_actions(&self) -> usize {
+        self.space.len()
+    }
 
-/// The transferred sets of every auxiliary task, from disk when present.
-fn auxiliary_sets(exp: &Experiment, bars: &MultiProgress) -> Result<Vec<CurveSpec>> {
-    let space = &exp.space;
-    let mut pending = Vec::new();
-    for (i, name) in exp.aux_names.iter().enumerate() {
-        for id in [format!("T-{name}"), format!("R-{name}")] {
-            if exp.store.load_set(&id, space)?.is_none() {
-                pending.push(i);
-                break;
+    /// O: the primary's own optimal set (continuous: learned in a long run).
+    fn own_set(&self) -> Result<ActionSet, RunError> {
+        Ok(match &self.tasks {
+            Tasks::Discrete { primary, .. } => ActionSet::optimal(primary, SolveOptions::default()),
+            Tasks::Continuous { primary, .. } => {
+                let c = self.config.continuous.as_ref().expect("a continuous config");
+                let params = self.config.continuous_auxiliary_learner(c.own_episodes);
+                let mut rng = stream(self.config.seed, &format!("own/{}", self.primary_name), 0);
+                continuous::own_action_set(primary, &params, &mut rng)?
+            }
+        })
+    }
+
+    /// Regular and RTP transfer from auxiliary task `i`.
+    fn transfer(
+        &self,
+        i: usize,
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<(ActionSet, ActionSet), RunError> {
+        let name = &self.aux_names[i];
+        let rtp = self.config.rtp();
+        let mut rng = stream(self.config.seed, &format!("aux/{name}"), 0);
+        let (regular, rtp_set) = match (&self.tasks, self.config.auxiliary_solver.solver) {
+            (Tasks::Discrete { auxiliary, .. }, solver) => {
+                let params = self.config.auxiliary_learner();
+                let (regular, rtp_set) =
+                    transferred_sets(&auxiliary[i], solver, &params, Some(&rtp), &mut rng, progress)?;
+                (regular, rtp_set.expect("RTP ran"))
+            }
+            (Tasks::Continuous { auxiliary, .. }, _) => {
+                let params = self
+                    .config
+                    .continuous_auxiliary_learner(self.config.auxiliary_solver.episodes);
+                let task = &auxiliary[i];
+                let result =
+                    learn_auxiliary(task, &params, Some(&task.regions.auxiliary()), &mut rng, progress)?;
+                (result.regular, result.rtp.expect("RTP ran"))
+            }
+        };
+        let source = serde_json::Value::from(format!("{name}.txt"));
+        let [regular, rtp_set] = [regular, rtp_set].map(|mut set| {
+            set.provenance.insert("source".into(), source.clone());
+            set
+        });
+        Ok((regular, rtp_set))
+    }
+
+    fn random_subset(&self, i: usize, size: usize) -> Result<ActionSet, RunError> {
+        let mut rng = stream(
+            self.config.seed,
+            &format!("random-subset/{}", self.aux_names[i]),
+            0,
+        );
+        Ok(ActionSet::random_subset(self.space.len(), size, &mut rng)
+            .map_err(|e| ParamError::new("random_subset", e.to_string()))?)
+    }
+
+    /// One primary run, from the stream `(seed, "primary/<curve>", run)`.
+    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError> {
+        let label = format!("primary/{}", curve.name(&self.aux_names));
+        let every = self.config.checkpoint_every;
+        match &self.tasks {
+            Tasks::Discrete { primary, .. } => Runs {
+                task: primary,
+                set,
+                params: &self.config.primary_learner(),
+                checkpoint_every: every,
+                seed: self.config.seed,
+                label: &label,
+            }
+            .one(run),
+            Tasks::Continuous { primary, .. } => {
+                let c = self.config.continuous.as_ref().expect("a continuous config");
+                let params = self.config.continuous_primary_learner(c);
+                let mut rng = stream(self.config.seed, &label, run as u64);
+                learning_curve(primary, set, &params, every, &mut rng)
             }
         }
     }
-    report_damaged(exp);
-    let episodes = exp.config.auxiliary_solver.episodes;
-    let learning = exp.config.auxiliary_solver.solver == Solver::QLearning;
-    let bar = (learning && !pending.is_empty())
-        .then(|| Progress::in_group(bars, (pending.len() * episodes) as u64, "auxiliary tasks"));
-    let errors = Mutex::new(Vec::new());
-    pending.par_iter().for_each(|&i| {
-        if let Err(e) = solve_auxiliary(exp, i, bar.as_ref()) {
-            errors.lock().expect("no poisoning").push(e);
-        }
-    });
-    if let Some(bar) = &bar {
-        bar.finish();
-    }
-    if let Some(e) = errors.into_inner().expect("no poisoning").into_iter().next() {
-        return Err(e);
-    }
-    let mut specs = Vec::new();
-    for name in &exp.aux_names {
-        for kind in ["T", "R"] {
-            let id = format!("{kind}-{name}");
-            let set = exp
-                .store
-                .load_set(&id, space)?
-                .ok_or_else(|| anyhow!("missing set {id}"))?;
-            specs.push(CurveSpec { id, set });
-        }
-        if exp.config.random_subset {
-            let id = format!("X-{name}");
-            let size = specs.last().expect("the RTP set").set.len();
-            let mut rng = stream(exp.config.seed, &format!("random-subset/{name}"), 0);
-            let set = ActionSet::random_subset(space.len(), size, &mut rng)?;
-            exp.store.save_set(&id, &set, space)?;
-            specs.push(CurveSpec { id, set });
-        }
-    }
-    Ok(specs)
-}
-
-/// Regular and RTP transfer from auxiliary task `i`, written to the store.
-fn solve_auxiliary(exp: &Experiment, i: usize, bar: Option<&Progress>) -> Result<()> {
-    let name = &exp.aux_names[i];
-    let rtp = exp.config.rtp();
-    let mut rng = stream(exp.config.seed, &format!("aux/{name}"), 0);
-    let mut last = 0;
-    let mut progress = |e: usize| {
-        if let Some(bar) = bar {
-            bar.add((e - last) as u64);
-        }
-        last = e;
-    };
-    let (regular, rtp_set) = match (&exp.tasks, exp.config.auxiliary_solver.solver) {
-        (Tasks::Discrete { auxiliary, .. }, solver) => {
-            let params = exp.config.auxiliary_learner();
-            let (regular, rtp_set) = transferred_sets(
-                &auxiliary[i],
-                solver,
-                &params,
-                Some(&rtp),
-                &mut rng,
-                &mut progress,
-            )?;
-            (regular, rtp_set.expect("RTP ran"))
-        }
-        (Tasks::Continuous { auxiliary, .. }, _) => {
-            let params = exp
-                .config
-                .continuous_auxiliary_learner(exp.config.auxiliary_solver.episodes);
-            let task = &auxiliary[i];
-            let result = learn_auxiliary(
-                task,
-                &params,
-                Some(&task.regions.auxiliary()),
-                &mut rng,
-                &mut progress,
-            )?;
-            (result.regular, result.rtp.expect("RTP ran"))
-        }
-    };
-    let source = serde_json::Value::from(format!("{name}.txt"));
-    for (kind, mut set) in [("T", regular), ("R", rtp_set)] {
-        set.provenance.insert("source".into(), source.clone());
-        exp.store.save_set(&format!("{kind}-{name}"), &set, &exp.space)?;
-    }
-    Ok(())
-}
-
-/// One primary run of `set`, from the stream `(seed, label, run)`.
-fn primary_run(exp: &Experiment, set: &ActionSet, label: &str, run: usize) -> Result<LearningCurve> {
-    let every = exp.config.checkpoint_every;
-    Ok(match &exp.tasks {
-        Tasks::Discrete { primary, .. } => Runs {
-            task: primary,
-            set,
-            params: &exp.config.primary_learner(),
-            checkpoint_every: every,
-            seed: exp.config.seed,
-            label,
-        }
-        .one(run)?,
-        Tasks::Continuous { primary, .. } => {
-            let c = exp.config.continuous.as_ref().expect("a continuous config");
-            let params = exp.config.continuous_primary_learner(c);
-            let mut rng = stream(exp.config.seed, label, run as u64);
-            learning_curve(primary, set, &params, every, &mut rng)?
-        }
-    })
-}
-
-/// Runs the pending runs of `curves` owned by `shard`; job numbers start at
-/// `offset * runs` so shards split every curve evenly. Returns whether all
-/// runs of these curves are on disk.
-fn run_curves(
-    exp: &Experiment,
-    curves: &[CurveSpec],
-    offset: usize,
-    shard: Option<Shard>,
-    bars: &MultiProgress,
-    title: &str,
-) -> Result<bool> {
-    let runs = exp.config.runs;
-    let checkpoints = exp.checkpoints();
-    let mut pending = Vec::new();
-    let mut missing_elsewhere = false;
-    for (c, curve) in curves.iter().enumerate() {
-        for run in 0..runs {
-            let job = (offset + c) * runs + run;
-            if exp.store.load_run(&curve.id, run, checkpoints)?.is_some() {
-                continue;
-            }
-            if shard.is_none_or(|s| s.owns(job)) {
-                pending.push((c, run));
-            } else {
-                missing_elsewhere = true;
-            }
-        }
-    }
-    report_damaged(exp);
-    let bar = Progress::in_group(bars, pending.len() as u64, title);
-    let result: Result<()> = pending.par_iter().try_for_each(|&(c, run)| {
-        let curve = &curves[c];
-        let learned = primary_run(exp, &curve.set, &format!("primary/{}", curve.id), run)?;
-        exp.store.save_run(&curve.id, run, &learned)?;
-        bar.inc();
-        Ok(())
-    });
-    bar.finish();
-    result?;
-    Ok(!missing_elsewhere)
 }

@@ -5,7 +5,9 @@ use thiserror::Error;
 use crate::error::MdpError;
 use crate::gridworld::{GridLayout, GridWorld, Map, MapError};
 use crate::mdp::FiniteMdp;
-use crate::mdp::json::{GridDoc, MdpDocument, StateDoc};
+pub mod json;
+
+use json::{GridDoc, MdpDocument, StateDoc};
 
 /// An MDP with an optional grid layout (for drawing and cell output).
 #[derive(Debug, Clone)]
@@ -44,7 +46,7 @@ impl Problem {
         })
     }
 
-    /// An MDP from the JSON format of [`crate::mdp::json`].
+    /// An MDP from the JSON format of [`json`].
     pub fn from_json(text: &str) -> Result<Self, ProblemError> {
         let doc: MdpDocument = serde_json::from_str(text)?;
         let mdp = doc.to_mdp()?;

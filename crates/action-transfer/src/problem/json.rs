@@ -22,8 +22,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Action, ActionSpace, Dynamics, FactoredDynamics, FiniteMdp, SparseDynamics};
 use crate::error::MdpError;
+use crate::mdp::{Action, ActionSpace, Dynamics, FactoredDynamics, FiniteMdp, SparseDynamics};
 
 /// The `format` tag written by [`MdpDocument::from_mdp`].
 pub const FORMAT: &str = "action-transfer-mdp/1";
@@ -306,7 +306,7 @@ fn check_agreement(mdp: &FiniteMdp, sparse: &SparseDynamics) -> Result<(), MdpEr
     }
     for s in 0..mdp.n_states() {
         for a in 0..mdp.n_actions() {
-            let given = super::merge_successors(sparse.transition_row(s, a).collect());
+            let given = crate::mdp::merge_successors(sparse.transition_row(s, a).collect());
             let compiled = mdp.transition_row(s, a);
             let same = given.len() == compiled.len()
                 && given

@@ -1,0 +1,252 @@
+//! The runner of a Figure 8 experiment: every set and every run this
+//! process owns that is not stored yet, scheduled so that no worker waits.
+//!
+//! The science is a [`Protocol`] (how O, the transferred sets and a primary
+//! run are computed); where results live is a [`Store`] (a results
+//! directory, in the CLI); what the runner reports as it goes is a
+//! [`Watch`]. Scheduling: the auxiliary tasks (the long jobs) are queued
+//! first, then the F and O runs, which need no transfer and so never wait
+//! for one; as each auxiliary task finishes, the runs of its curves join the
+//! queue. Every job draws from its own stream (the protocol's business), so
+//! results do not depend on the schedule or the thread count.
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::plan::{CurveId, Plan, Shard};
+use crate::action_set::ActionSet;
+use crate::error::RunError;
+use crate::learn::LearningCurve;
+
+/// How an experiment's sets and runs are computed.
+pub trait Protocol: Sync {
+    /// The size of the shared action set (F's size).
+    fn n_actions(&self) -> usize;
+
+    /// **O**: the primary task's own set.
+    fn own_set(&self) -> Result<ActionSet, RunError>;
+
+    /// Regular and RTP transfer from auxiliary task `aux`; `progress` gets
+    /// the episodes done so far (for learned solutions).
+    fn transfer(
+        &self,
+        aux: usize,
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<(ActionSet, ActionSet), RunError>;
+
+    /// A random subset of the full set with `size` actions, for auxiliary
+    /// task `aux`.
+    fn random_subset(&self, aux: usize, size: usize) -> Result<ActionSet, RunError>;
+
+    /// Run `run` of curve `curve`, learning the primary task with `set`.
+    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError>;
+}
+
+/// Where an experiment's results live: sets by curve, runs by curve and
+/// index. Reads return `None` for what is missing (or damaged, which the
+/// store may note and recompute).
+pub trait Store: Sync {
+    /// The store's error (it wraps the protocol's).
+    type Error: From<RunError> + Send;
+
+    /// The stored set of `curve`.
+    fn load_set(&self, curve: CurveId) -> Result<Option<ActionSet>, Self::Error>;
+
+    /// Stores the set of `curve`.
+    fn save_set(&self, curve: CurveId, set: &ActionSet) -> Result<(), Self::Error>;
+
+    /// Whether run `run` of `curve` is stored (and sound).
+    fn has_run(&self, curve: CurveId, run: usize) -> Result<bool, Self::Error>;
+
+    /// Stores run `run` of `curve`.
+    fn save_run(&self, curve: CurveId, run: usize, learned: &LearningCurve) -> Result<(), Self::Error>;
+}
+
+/// What the runner reports while it works (progress bars, log lines).
+pub trait Watch: Sync {
+    /// The work found pending: auxiliary tasks to solve and runs to learn.
+    fn start(&self, auxiliary: usize, runs: usize) {
+        let _ = (auxiliary, runs);
+    }
+    /// `episodes` more auxiliary episodes are done.
+    fn auxiliary_episodes(&self, episodes: u64) {
+        let _ = episodes;
+    }
+    /// One more primary run is stored.
+    fn run_done(&self) {}
+}
+
+/// The silent watch.
+impl Watch for () {}
+
+/// Computes and stores everything `shard` (all of it, if `None`) owns that
+/// `store` lacks: O, the transferred sets of every auxiliary task (every
+/// shard computes them, deterministically, so each can run its share of the
+/// transferred curves), and the pending runs. Returns whether every run of
+/// every curve is now stored.
+pub fn execute<P, S>(
+    plan: &Plan,
+    protocol: &P,
+    store: &S,
+    shard: Option<Shard>,
+    watch: &dyn Watch,
+) -> Result<bool, S::Error>
+where
+    P: Protocol,
+    S: Store,
+{
+    // Look at every run first, so that a store reports all damage at once.
+    let mut pending = Vec::new();
+    let mut missing_elsewhere = false;
+    for curve in plan.curves() {
+        for run in 0..plan.runs {
+            if store.has_run(curve, run)? {
+                continue;
+            }
+            if shard.is_none_or(|s| s.owns(plan.job(curve, run))) {
+                pending.push((curve, run));
+            } else {
+                missing_elsewhere = true;
+            }
+        }
+    }
+    let full = ActionSet::full(protocol.n_actions());
+    store.save_set(CurveId::Full, &full)?;
+    let own = match store.load_set(CurveId::Own)? {
+        Some(set) => set,
+        None => {
+            let set = protocol.own_set()?;
+            store.save_set(CurveId::Own, &set)?;
+            set
+        }
+    };
+    let mut unsolved = Vec::new();
+    for aux in 0..plan.aux_names.len() {
+        if store.load_set(CurveId::Regular(aux))?.is_none() || store.load_set(CurveId::Rtp(aux))?.is_none() {
+            unsolved.push(aux);
+        }
+    }
+    watch.start(unsolved.len(), pending.len());
+
+    let failed = AtomicBool::new(false);
+    let first_error: Mutex<Option<S::Error>> = Mutex::new(None);
+    let fail = |e: S::Error| {
+        failed.store(true, Ordering::Relaxed);
+        first_error.lock().expect("no poisoning").get_or_insert(e);
+    };
+    let learn = |curve: CurveId, set: &ActionSet, run: usize| {
+        if failed.load(Ordering::Relaxed) {
+            return;
+        }
+        let stored = protocol
+            .primary_run(curve, set, run)
+            .map_err(S::Error::from)
+            .and_then(|learned| store.save_run(curve, run, &learned));
+        match stored {
+            Ok(()) => watch.run_done(),
+            Err(e) => fail(e),
+        }
+    };
+    let runs_of = |curves: &[CurveId]| -> Vec<(CurveId, usize)> {
+        pending
+            .iter()
+            .copied()
+            .filter(|(c, _)| curves.contains(c))
+            .collect()
+    };
+    rayon::scope_fifo(|scope| {
+        for &aux in &unsolved {
+            let (learn, runs_of, fail, failed) = (&learn, &runs_of, &fail, &failed);
+            scope.spawn_fifo(move |scope| {
+                if failed.load(Ordering::Relaxed) {
+                    return;
+                }
+                match solve(plan, protocol, store, aux, watch) {
+                    Ok(sets) => {
+                        for (curve, run) in runs_of(&aux_curves(plan, aux)) {
+                            let set = sets.iter().find(|(c, _)| *c == curve).map(|(_, s)| s.clone());
+                            scope.spawn_fifo(move |_| learn(curve, &set.expect("a set per curve"), run));
+                        }
+                    }
+                    Err(e) => fail(e),
+                }
+            });
+        }
+        for (curve, run) in runs_of(&[CurveId::Full, CurveId::Own]) {
+            let set = if curve == CurveId::Full { &full } else { &own };
+            let learn = &learn;
+            scope.spawn_fifo(move |_| learn(curve, set, run));
+        }
+        for aux in (0..plan.aux_names.len()).filter(|a| !unsolved.contains(a)) {
+            let sets = match stored_sets(plan, protocol, store, aux) {
+                Ok(sets) => sets,
+                Err(e) => {
+                    fail(e);
+                    continue;
+                }
+            };
+            for (curve, run) in runs_of(&aux_curves(plan, aux)) {
+                let set = sets.iter().find(|(c, _)| *c == curve).map(|(_, s)| s.clone());
+                let learn = &learn;
+                scope.spawn_fifo(move |_| learn(curve, &set.expect("a set per curve"), run));
+            }
+        }
+    });
+    if let Some(e) = first_error.into_inner().expect("no poisoning") {
+        return Err(e);
+    }
+    Ok(!missing_elsewhere)
+}
+
+/// The curves whose sets come from auxiliary task `aux`.
+fn aux_curves(plan: &Plan, aux: usize) -> Vec<CurveId> {
+    plan.curves()
+        .into_iter()
+        .filter(|c| c.auxiliary() == Some(aux))
+        .collect()
+}
+
+/// Solves auxiliary task `aux` and stores its sets.
+fn solve<P: Protocol, S: Store>(
+    plan: &Plan,
+    protocol: &P,
+    store: &S,
+    aux: usize,
+    watch: &dyn Watch,
+) -> Result<Vec<(CurveId, ActionSet)>, S::Error> {
+    let mut last = 0;
+    let (regular, rtp) = protocol.transfer(aux, &mut |e| {
+        watch.auxiliary_episodes((e - last) as u64);
+        last = e;
+    })?;
+    store.save_set(CurveId::Regular(aux), &regular)?;
+    store.save_set(CurveId::Rtp(aux), &rtp)?;
+    stored_sets(plan, protocol, store, aux)
+}
+
+/// The sets of auxiliary task `aux`'s curves, from the store (the random
+/// subset drawn and stored if missing).
+fn stored_sets<P: Protocol, S: Store>(
+    plan: &Plan,
+    protocol: &P,
+    store: &S,
+    aux: usize,
+) -> Result<Vec<(CurveId, ActionSet)>, S::Error> {
+    let missing = |curve: CurveId| {
+        S::Error::from(RunError::Param(crate::error::ParamError::new(
+            "store",
+            format!("missing set {}", curve.name(&plan.aux_names)),
+        )))
+    };
+    let load = |curve: CurveId| store.load_set(curve)?.ok_or_else(|| missing(curve));
+    let (regular, rtp) = (load(CurveId::Regular(aux))?, load(CurveId::Rtp(aux))?);
+    let mut sets = Vec::new();
+    if plan.random_subset {
+        let subset = protocol.random_subset(aux, rtp.len())?;
+        store.save_set(CurveId::RandomSubset(aux), &subset)?;
+        sets.push((CurveId::RandomSubset(aux), subset));
+    }
+    sets.push((CurveId::Regular(aux), regular));
+    sets.push((CurveId::Rtp(aux), rtp));
+    Ok(sets)
+}
