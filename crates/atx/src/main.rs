@@ -1,14 +1,8 @@
 //! `atx`: the command-line face of the `action-transfer` library.
 
-mod commands;
-mod figure8;
-mod io;
-mod limits;
-mod plot;
-mod progress;
-mod render;
-
 use std::process::ExitCode;
+
+use atx::{commands, figure8, io};
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 

@@ -402,7 +402,8 @@ impl Store {
     }
 }
 
-fn parse_run(text: &str) -> Result<LearningCurve> {
+/// Parses a run file (`episode,value,best` rows).
+pub fn parse_run(text: &str) -> Result<LearningCurve> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .from_reader(text.as_bytes());
