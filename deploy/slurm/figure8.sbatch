@@ -15,6 +15,9 @@
 # depends on (seed, curve, run index) only, so the merged results are
 # identical to a single-machine run. Each shard also solves the auxiliary
 # tasks (about 30 s each, deterministic), so shards need no communication.
+# The logs get a plain progress line every 5 s (ATX_PROGRESS_INTERVAL sets
+# the interval); an array task run again continues its shard's directory
+# (each shard records shard.json, and merge checks that none is missing).
 #SBATCH --job-name=figure8
 #SBATCH --array=0-15
 #SBATCH --cpus-per-task=4

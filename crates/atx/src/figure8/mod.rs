@@ -332,24 +332,18 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
     Ok((Experiment::new(stored, store, loaded), source))
 }
 
-/// A map's text: from its file, or for the built-in configuration a
-/// shipped map compiled into the binary when the file is not there.
+/// A map's text: from its file; for the built-in configuration, the shipped
+/// maps it names (`../maps/NAME.txt`) are the copies compiled in.
 fn read_map(path: &Path, relative: &str, source: &ConfigSource) -> Result<String> {
-    match std::fs::read(path) {
-        Ok(bytes) => {
-            String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))
-        }
-        Err(e) => {
-            if matches!(source, ConfigSource::Builtin(_))
-                && let Some(&(_, text)) = config::BUILTIN_MAPS
-                    .iter()
-                    .find(|(name, _)| relative == format!("../maps/{name}"))
-            {
-                return Ok(text.to_string());
-            }
-            Err(anyhow!("cannot read map {}: {e}", path.display()))
-        }
+    if matches!(source, ConfigSource::Builtin(_))
+        && let Some(&(_, text)) = config::BUILTIN_MAPS
+            .iter()
+            .find(|(name, _)| relative == format!("../maps/{name}"))
+    {
+        return Ok(text.to_string());
     }
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read map {}", path.display()))?;
+    String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))
 }
 
 /// The auxiliary maps' names (curve ids use them).
