@@ -427,8 +427,14 @@ fn mutate(bytes: &mut Vec<u8>, rng: &mut Xoshiro256PlusPlus, all: &[Vec<u8>], ma
             bytes[i] ^= 1 << rng.random_range(0..8);
         }
         1 if len > 0 => {
+            // Half the time a byte the formats use, so that mutants still parse.
+            const ALPHABET: &[u8] = b".#~G\n0123456789-.e,:[]{}\" ";
             let i = rng.random_range(0..len);
-            bytes[i] = rng.random();
+            bytes[i] = if rng.random_bool(0.5) {
+                ALPHABET[rng.random_range(0..ALPHABET.len())]
+            } else {
+                rng.random()
+            };
         }
         2 => {
             let i = at(rng, len);
