@@ -3,7 +3,6 @@
 //! directories detect damage and edits, and first-use output says what a
 //! run shows. `ATX_TEST_BINARY=/path/to/old/atx` runs them on another build.
 
-use std::collections::BTreeMap;
 use std::fs;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -14,7 +13,7 @@ use tempfile::TempDir;
 
 mod common;
 
-use common::{assert_clean_failure, atx, binary, display, map_path, run_ok, text};
+use common::{assert_clean_failure, atx, binary, display, map_path, run_ok, text, tree};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -59,24 +58,6 @@ fn ok(output: &Output) -> String {
         String::from_utf8_lossy(&output.stdout)
     );
     text(&output.stdout)
-}
-
-/// Every file below `dir` (relative path -> bytes).
-fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        for entry in fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                walk(root, &path, out);
-            } else {
-                let rel = path.strip_prefix(root).unwrap().display().to_string();
-                out.insert(rel, fs::read(&path).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, dir, &mut out);
-    out
 }
 
 #[cfg(unix)]
