@@ -5,10 +5,16 @@
 //! later tasks with that reduced set — made robust to misleading first tasks
 //! by *randomized task perturbation* (RTP).
 //!
-//! The crate is pure computation: finite MDPs ([`mdp`]) and the related-task
-//! formalism ([`domain`]), the paper's grid world ([`gridworld`]), exact
-//! solvers ([`solve`]), action sets, the Theorem 1 bound and RTP
-//! ([`transfer`]).
+//! The crate is pure computation, one pipeline for any environment:
+//! environments in Gymnasium's vocabulary ([`env`]); finite MDPs ([`mdp`]),
+//! the related-task formalism ([`domain`]) and exact solvers ([`solve`]);
+//! action sets and relevance ([`action_set`]); tasks, value representations,
+//! the Q-learner with relevance-weighted exploration and learning curves
+//! ([`learn`]); the Theorem 1 bound and RTP, model-based and learned inside
+//! the auxiliary run ([`transfer`]); the Figure 8 experiment's plan, runner
+//! and comparisons ([`experiment`]). Three domains ship: the paper's grid
+//! world ([`gridworld`]), its continuous-state version ([`continuous`]) and
+//! mountain car ([`mountain_car`]), which has no model.
 //!
 //! ```
 //! use action_transfer::gridworld::{GridWorld, Map};

@@ -5,9 +5,11 @@
 
 pub mod compare;
 mod plan;
+mod protocol;
 mod runner;
 
 pub use plan::{CurveId, Plan, Shard};
+pub use protocol::{ExactSolutions, PaperProtocol};
 pub use runner::{Protocol, Store, Watch, execute};
 
 use rayon::prelude::*;

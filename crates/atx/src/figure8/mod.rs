@@ -9,23 +9,23 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use action_transfer::continuous::{self, ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
-use action_transfer::error::{ParamError, RunError};
-use action_transfer::experiment::{self, CurveId, Plan, Protocol, Runs, Shard, Watch};
+use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
+use action_transfer::error::RunError;
+use action_transfer::experiment::{self, CurveId, PaperProtocol, Plan, Protocol, Shard, Watch};
 use action_transfer::gridworld::Map;
-use action_transfer::learn::{Evaluation, LearningCurve, MonteCarlo, learning_curve};
+use action_transfer::learn::QLearning;
+use action_transfer::learn::{Evaluation, LearningCurve, MonteCarlo};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
-use action_transfer::rng::stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
-use action_transfer::transfer::learn_auxiliary;
+use action_transfer::transfer::AuxiliaryRtp;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
 
 use crate::io::{Created, TaskOptions, parse_problem, status};
 use crate::progress::Progress;
 use crate::threads::with_threads;
-use action_transfer::transfer::{Solver, transferred_sets};
+use action_transfer::transfer::Solver;
 use config::{CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
 use store::{Store, rewrite_paths};
 
@@ -91,20 +91,23 @@ pub struct Experiment {
     pub optimum: f64,
 }
 
-/// The tasks of a discrete or a continuous experiment.
+/// The tasks of a discrete or a continuous experiment, each with the
+/// paper's protocol (the library's [`PaperProtocol`]).
 pub enum Tasks {
     /// Grid-world MDPs.
+    Discrete(PaperProtocol<FiniteMdp>),
+    /// Continuous-state grid worlds.
+    Continuous(PaperProtocol<ContinuousTask>),
+}
+
+/// The tasks as loaded, before the protocol is set up.
+enum Raw {
     Discrete {
-        /// The primary task.
         primary: FiniteMdp,
-        /// The auxiliary tasks, in `aux_names` order.
         auxiliary: Vec<FiniteMdp>,
     },
-    /// Continuous-state grid worlds.
     Continuous {
-        /// The primary task.
         primary: ContinuousTask,
-        /// The auxiliary tasks, in `aux_names` order.
         auxiliary: Vec<ContinuousTask>,
     },
 }
@@ -129,7 +132,7 @@ impl Experiment {
     pub fn evaluation_points(&self) -> usize {
         match &self.tasks {
             Tasks::Discrete { .. } => 0,
-            Tasks::Continuous { primary, .. } => primary.evaluation.starts.len(),
+            Tasks::Continuous(p) => p.primary.evaluation.starts.len(),
         }
     }
 
@@ -371,7 +374,7 @@ fn resume(dir: &Path, shard: Option<Shard>) -> Result<Experiment> {
 
 /// What [`load`] reads from the maps.
 struct Loaded {
-    tasks: Tasks,
+    tasks: Raw,
     space: ActionSpace,
     aux_names: Vec<String>,
     optimum: f64,
@@ -379,15 +382,77 @@ struct Loaded {
 
 impl Experiment {
     fn new(config: Config, store: Store, loaded: Loaded) -> Self {
+        let aux_names = loaded.aux_names;
+        let tasks = match loaded.tasks {
+            Raw::Discrete { primary, auxiliary } => {
+                let rtp = AuxiliaryRtp {
+                    rtp: config.rtp(),
+                    clip_targets: false,
+                };
+                let learners = [
+                    config.primary_learner(),
+                    config.auxiliary_learner(),
+                    config.auxiliary_learner(),
+                ];
+                Tasks::Discrete(paper_protocol(
+                    &config,
+                    &aux_names,
+                    (primary, auxiliary),
+                    learners,
+                    rtp,
+                ))
+            }
+            Raw::Continuous { primary, auxiliary } => {
+                let c = config.continuous.as_ref().expect("a continuous config");
+                let learners = [
+                    config.continuous_primary_learner(c),
+                    config.continuous_auxiliary_learner(config.auxiliary_solver.episodes),
+                    config.continuous_auxiliary_learner(c.own_episodes),
+                ];
+                let rtp = primary.regions.auxiliary();
+                Tasks::Continuous(paper_protocol(
+                    &config,
+                    &aux_names,
+                    (primary, auxiliary),
+                    learners,
+                    rtp,
+                ))
+            }
+        };
         Self {
             primary_name: stem(&config.primary),
+            aux_names: aux_names.clone(),
             config,
             store,
-            aux_names: loaded.aux_names,
-            tasks: loaded.tasks,
+            tasks,
             space: loaded.space,
             optimum: loaded.optimum,
         }
+    }
+}
+
+/// The paper's protocol on `tasks` (primary, auxiliary) with `learners`
+/// (primary, auxiliary, for O) and `rtp`, named and seeded by `config`.
+fn paper_protocol<T>(
+    config: &Config,
+    aux_names: &[String],
+    (primary, auxiliary): (T, Vec<T>),
+    [learner, auxiliary_learner, own_learner]: [QLearning; 3],
+    rtp: AuxiliaryRtp,
+) -> PaperProtocol<T> {
+    PaperProtocol {
+        primary,
+        primary_name: stem(&config.primary),
+        auxiliary,
+        aux_names: aux_names.to_vec(),
+        sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
+        learner,
+        auxiliary_learner,
+        own_learner,
+        solver: config.auxiliary_solver.solver,
+        rtp,
+        seed: config.seed,
+        checkpoint_every: config.checkpoint_every,
     }
 }
 
@@ -414,7 +479,7 @@ fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[Strin
         None => {
             let optimum = optimal.solution.average_value();
             (
-                Tasks::Discrete {
+                Raw::Discrete {
                     primary: primary_mdp,
                     auxiliary: aux_mdps,
                 },
@@ -467,7 +532,7 @@ fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[Strin
             let empty = primary_mdp.decision_states();
             let optimum = empty.iter().map(|&s| optimal.values()[s]).sum::<f64>() / empty.len() as f64;
             (
-                Tasks::Continuous {
+                Raw::Continuous {
                     primary: ContinuousTask {
                         world: primary_world,
                         discretization,
@@ -614,89 +679,42 @@ fn report_damaged(exp: &Experiment) {
     }
 }
 
-/// The experiment's science: the paper's protocol on the loaded tasks.
+/// The experiment's science: the library's paper protocol on the loaded
+/// tasks.
 impl Protocol for Experiment {
     fn n_actions(&self) -> usize {
         self.space.len()
     }
 
-    /// O: the primary's own optimal set (continuous: learned in a long run).
     fn own_set(&self) -> Result<ActionSet, RunError> {
-        Ok(match &self.tasks {
-            Tasks::Discrete { primary, .. } => ActionSet::optimal(primary, SolveOptions::default()),
-            Tasks::Continuous { primary, .. } => {
-                let c = self.config.continuous.as_ref().expect("a continuous config");
-                let params = self.config.continuous_auxiliary_learner(c.own_episodes);
-                let mut rng = stream(self.config.seed, &format!("own/{}", self.primary_name), 0);
-                continuous::own_action_set(primary, &params, &mut rng)?
-            }
-        })
+        match &self.tasks {
+            Tasks::Discrete(p) => p.own_set(),
+            Tasks::Continuous(p) => p.own_set(),
+        }
     }
 
-    /// Regular and RTP transfer from auxiliary task `i`.
     fn transfer(
         &self,
-        i: usize,
+        aux: usize,
         progress: &mut dyn FnMut(usize),
     ) -> Result<(ActionSet, ActionSet), RunError> {
-        let name = &self.aux_names[i];
-        let rtp = self.config.rtp();
-        let mut rng = stream(self.config.seed, &format!("aux/{name}"), 0);
-        let (regular, rtp_set) = match (&self.tasks, self.config.auxiliary_solver.solver) {
-            (Tasks::Discrete { auxiliary, .. }, solver) => {
-                let params = self.config.auxiliary_learner();
-                let (regular, rtp_set) =
-                    transferred_sets(&auxiliary[i], solver, &params, Some(&rtp), &mut rng, progress)?;
-                (regular, rtp_set.expect("RTP ran"))
-            }
-            (Tasks::Continuous { auxiliary, .. }, _) => {
-                let params = self
-                    .config
-                    .continuous_auxiliary_learner(self.config.auxiliary_solver.episodes);
-                let task = &auxiliary[i];
-                let result =
-                    learn_auxiliary(task, &params, Some(&task.regions.auxiliary()), &mut rng, progress)?;
-                (result.regular, result.rtp.expect("RTP ran"))
-            }
-        };
-        let source = serde_json::Value::from(format!("{name}.txt"));
-        let [regular, rtp_set] = [regular, rtp_set].map(|mut set| {
-            set.provenance.insert("source".into(), source.clone());
-            set
-        });
-        Ok((regular, rtp_set))
-    }
-
-    fn random_subset(&self, i: usize, size: usize) -> Result<ActionSet, RunError> {
-        let mut rng = stream(
-            self.config.seed,
-            &format!("random-subset/{}", self.aux_names[i]),
-            0,
-        );
-        Ok(ActionSet::random_subset(self.space.len(), size, &mut rng)
-            .map_err(|e| ParamError::new("random_subset", e.to_string()))?)
-    }
-
-    /// One primary run, from the stream `(seed, "primary/<curve>", run)`.
-    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError> {
-        let label = format!("primary/{}", curve.name(&self.aux_names));
-        let every = self.config.checkpoint_every;
         match &self.tasks {
-            Tasks::Discrete { primary, .. } => Runs {
-                task: primary,
-                set,
-                params: &self.config.primary_learner(),
-                checkpoint_every: every,
-                seed: self.config.seed,
-                label: &label,
-            }
-            .one(run),
-            Tasks::Continuous { primary, .. } => {
-                let c = self.config.continuous.as_ref().expect("a continuous config");
-                let params = self.config.continuous_primary_learner(c);
-                let mut rng = stream(self.config.seed, &label, run as u64);
-                learning_curve(primary, set, &params, every, &mut rng)
-            }
+            Tasks::Discrete(p) => p.transfer(aux, progress),
+            Tasks::Continuous(p) => p.transfer(aux, progress),
+        }
+    }
+
+    fn random_subset(&self, aux: usize, size: usize) -> Result<ActionSet, RunError> {
+        match &self.tasks {
+            Tasks::Discrete(p) => p.random_subset(aux, size),
+            Tasks::Continuous(p) => p.random_subset(aux, size),
+        }
+    }
+
+    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError> {
+        match &self.tasks {
+            Tasks::Discrete(p) => p.primary_run(curve, set, run),
+            Tasks::Continuous(p) => p.primary_run(curve, set, run),
         }
     }
 }

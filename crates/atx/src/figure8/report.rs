@@ -18,6 +18,7 @@ use super::{Experiment, Tasks};
 use crate::io::curve_csv;
 use crate::io::{json_text, write_atomic};
 use crate::plot::{Curve, ImageFormat, Panel, write_panels};
+use action_transfer::experiment::PaperProtocol;
 
 /// One of the paper's stated orderings: `a rel b` from episode `from`.
 struct Claim {
@@ -420,7 +421,10 @@ fn fast_action_check(exp: &Experiment) -> String {
         "\n## The paper's claim about fast actions\n\nThe paper says optimal policies use only p <= 0.65. \
          Exact solutions of this experiment's maps:\n\n| map | largest optimal p | decision states using p > 0.65 |\n|---|---|---|\n",
     );
-    let Tasks::Discrete { primary, auxiliary } = &exp.tasks else {
+    let Tasks::Discrete(PaperProtocol {
+        primary, auxiliary, ..
+    }) = &exp.tasks
+    else {
         return String::new();
     };
     let maps: Vec<(&str, &FiniteMdp)> = std::iter::once((exp.primary_name.as_str(), primary))

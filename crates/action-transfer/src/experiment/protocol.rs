@@ -1,0 +1,146 @@
+//! The paper's protocol (Figure 8) over any task: O, the transferred sets of
+//! each auxiliary task and the primary runs, each from its own named stream.
+//!
+//! Streams, all derived from the master seed: O learned (tasks without a
+//! model) from `own/<primary>`; auxiliary task `a` solved from `aux/<a>`; its
+//! random subset from `random-subset/<a>`; run `i` of curve `c` from
+//! `(primary/<c>, i)`. So any run can be recomputed alone, on any machine.
+
+use super::plan::CurveId;
+use super::runner::Protocol;
+use crate::action_set::ActionSet;
+use crate::error::{ParamError, RunError};
+use crate::learn::{LearningCurve, QLearning, learning_curve};
+use crate::mdp::FiniteMdp;
+use crate::rng::{Stream, stream};
+use crate::solve::SolveOptions;
+use crate::transfer::{AuxiliaryRtp, Perturbable, Solver, learn_auxiliary, rtp_exact};
+
+/// What a task can solve exactly, when it has a model (a finite MDP).
+pub trait ExactSolutions: Perturbable {
+    /// The task's optimal action set by value iteration, if it has a model.
+    fn optimal_set(&self) -> Option<ActionSet> {
+        None
+    }
+
+    /// Regular transfer and RTP by value iteration, if it has a model.
+    fn exact_transfer(
+        &self,
+        rtp: &AuxiliaryRtp,
+        rng: &mut Stream,
+    ) -> Option<Result<(ActionSet, ActionSet), RunError>> {
+        let _ = (rtp, rng);
+        None
+    }
+}
+
+impl ExactSolutions for FiniteMdp {
+    fn optimal_set(&self) -> Option<ActionSet> {
+        Some(ActionSet::optimal(self, SolveOptions::default()))
+    }
+
+    fn exact_transfer(
+        &self,
+        rtp: &AuxiliaryRtp,
+        rng: &mut Stream,
+    ) -> Option<Result<(ActionSet, ActionSet), RunError>> {
+        let options = SolveOptions::default();
+        let regular = ActionSet::optimal(self, options).with_method("regular");
+        Some(
+            rtp_exact(self, &rtp.rtp, options, rng)
+                .map(|set| (regular, set))
+                .map_err(RunError::from),
+        )
+    }
+}
+
+impl ExactSolutions for crate::continuous::ContinuousTask {}
+
+impl ExactSolutions for crate::mountain_car::MountainCarTask {}
+
+/// The Figure 8 experiment's protocol on a primary task and its auxiliary
+/// tasks (all sharing one action set).
+#[derive(Debug, Clone)]
+pub struct PaperProtocol<T> {
+    /// The primary task.
+    pub primary: T,
+    /// Its name (for streams).
+    pub primary_name: String,
+    /// The auxiliary tasks.
+    pub auxiliary: Vec<T>,
+    /// Their names (for streams and curve names), in order.
+    pub aux_names: Vec<String>,
+    /// Written as each transferred set's `source` provenance (e.g. the
+    /// map's file name), in order.
+    pub sources: Vec<String>,
+    /// The primary-task learner (its `episodes` is each run's length).
+    pub learner: QLearning,
+    /// The auxiliary-task solver when learned (the paper: 1 million annealed
+    /// episodes).
+    pub auxiliary_learner: QLearning,
+    /// How O is learned for a task without a model (regular transfer from a
+    /// run of this solver on the primary itself).
+    pub own_learner: QLearning,
+    /// How the auxiliary tasks are solved (exactly needs a model).
+    pub solver: Solver,
+    /// RTP inside the auxiliary runs (and its phi and k for the exact form).
+    pub rtp: AuxiliaryRtp,
+    /// Master seed.
+    pub seed: u64,
+    /// Episodes between evaluations of a run's greedy policy.
+    pub checkpoint_every: usize,
+}
+
+impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
+    fn n_actions(&self) -> usize {
+        self.primary.action_space().len()
+    }
+
+    /// The primary's optimal set if it has a model, else regular transfer
+    /// from a long run on the primary itself.
+    fn own_set(&self) -> Result<ActionSet, RunError> {
+        if let Some(set) = self.primary.optimal_set() {
+            return Ok(set);
+        }
+        let mut rng = stream(self.seed, &format!("own/{}", self.primary_name), 0);
+        let solved = learn_auxiliary(&self.primary, &self.own_learner, None, &mut rng, &mut |_| {})?;
+        Ok(solved.regular.with_method("own"))
+    }
+
+    fn transfer(
+        &self,
+        aux: usize,
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<(ActionSet, ActionSet), RunError> {
+        let task = &self.auxiliary[aux];
+        let mut rng = stream(self.seed, &format!("aux/{}", self.aux_names[aux]), 0);
+        let (regular, rtp) = match self.solver {
+            Solver::Exact => task.exact_transfer(&self.rtp, &mut rng).unwrap_or_else(|| {
+                Err(ParamError::new("solver", "exact solutions need a task with a model").into())
+            })?,
+            Solver::QLearning => {
+                let solved =
+                    learn_auxiliary(task, &self.auxiliary_learner, Some(&self.rtp), &mut rng, progress)?;
+                (solved.regular, solved.rtp.expect("RTP ran"))
+            }
+        };
+        let source = serde_json::Value::from(self.sources[aux].clone());
+        let [regular, rtp] = [regular, rtp].map(|mut set| {
+            set.provenance.insert("source".into(), source.clone());
+            set
+        });
+        Ok((regular, rtp))
+    }
+
+    fn random_subset(&self, aux: usize, size: usize) -> Result<ActionSet, RunError> {
+        let mut rng = stream(self.seed, &format!("random-subset/{}", self.aux_names[aux]), 0);
+        ActionSet::random_subset(self.n_actions(), size, &mut rng)
+            .map_err(|e| ParamError::new("random_subset", e.to_string()).into())
+    }
+
+    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError> {
+        let label = format!("primary/{}", curve.name(&self.aux_names));
+        let mut rng = stream(self.seed, &label, run as u64);
+        learning_curve(&self.primary, set, &self.learner, self.checkpoint_every, &mut rng)
+    }
+}
