@@ -10,7 +10,7 @@ mod runner;
 
 pub use plan::{CurveId, Plan, Shard};
 pub use protocol::{ExactSolutions, PaperProtocol};
-pub use runner::{Protocol, Store, Watch, execute};
+pub use runner::{MemoryStore, Protocol, Store, Watch, execute};
 
 use rayon::prelude::*;
 

@@ -250,3 +250,61 @@ fn stored_sets<P: Protocol, S: Store>(
     sets.push((CurveId::Rtp(aux), rtp));
     Ok(sets)
 }
+
+/// A [`Store`] in memory: for running an experiment from the library alone
+/// (nothing survives the process; the CLI's results directory is the
+/// resumable one).
+#[derive(Debug, Default)]
+pub struct MemoryStore {
+    sets: Mutex<std::collections::BTreeMap<CurveId, ActionSet>>,
+    runs: Mutex<std::collections::BTreeMap<(CurveId, usize), LearningCurve>>,
+}
+
+impl MemoryStore {
+    /// An empty store.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The stored set of `curve`.
+    pub fn set(&self, curve: CurveId) -> Option<ActionSet> {
+        self.sets.lock().expect("no poisoning").get(&curve).cloned()
+    }
+
+    /// The stored runs of `curve`, in run order.
+    pub fn runs(&self, curve: CurveId) -> Vec<LearningCurve> {
+        let runs = self.runs.lock().expect("no poisoning");
+        runs.range((curve, 0)..=(curve, usize::MAX))
+            .map(|(_, c)| c.clone())
+            .collect()
+    }
+}
+
+impl Store for MemoryStore {
+    type Error = RunError;
+
+    fn load_set(&self, curve: CurveId) -> Result<Option<ActionSet>, RunError> {
+        Ok(self.set(curve))
+    }
+
+    fn save_set(&self, curve: CurveId, set: &ActionSet) -> Result<(), RunError> {
+        self.sets.lock().expect("no poisoning").insert(curve, set.clone());
+        Ok(())
+    }
+
+    fn has_run(&self, curve: CurveId, run: usize) -> Result<bool, RunError> {
+        Ok(self
+            .runs
+            .lock()
+            .expect("no poisoning")
+            .contains_key(&(curve, run)))
+    }
+
+    fn save_run(&self, curve: CurveId, run: usize, learned: &LearningCurve) -> Result<(), RunError> {
+        self.runs
+            .lock()
+            .expect("no poisoning")
+            .insert((curve, run), learned.clone());
+        Ok(())
+    }
+}
