@@ -2,17 +2,13 @@
 
 use std::collections::BTreeMap;
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use tempfile::TempDir;
 
 mod common;
-use common::tree;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::{repo, tree};
 
 /// A configuration small enough for a debug build: 3 runs of 300 episodes,
 /// auxiliary tasks solved exactly, so the whole experiment takes a second;

@@ -13,11 +13,7 @@ use tempfile::TempDir;
 
 mod common;
 
-use common::{assert_clean_failure, atx, binary, display, map_path, run_ok, text, tree};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::{assert_clean_failure, atx, binary, display, map_path, repo, run_ok, text, tree};
 
 /// 3 runs of 300 episodes, auxiliary tasks solved exactly: about a second.
 const TINY: &[&str] = &[
