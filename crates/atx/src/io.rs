@@ -19,6 +19,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use action_transfer::experiment::results;
 use action_transfer::gridworld::GridWorld;
 use action_transfer::problem::Problem;
 use anyhow::{Context, Result, anyhow, bail};
@@ -78,62 +79,24 @@ pub fn is_stdout(path: &Path) -> bool {
 }
 
 /// The file that writing to `path` replaces: `path` itself, or the end of
-/// its chain of symbolic links (which need not exist yet).
+/// its chain of symbolic links (the library's [`results::resolve_target`]).
 pub fn resolve_target(path: &Path) -> Result<PathBuf> {
-    let mut current = path.to_path_buf();
-    for _ in 0..40 {
-        match fs::symlink_metadata(&current) {
-            Ok(meta) if meta.file_type().is_symlink() => {
-                let link =
-                    fs::read_link(&current).with_context(|| format!("cannot read {}", current.display()))?;
-                current = match current.parent() {
-                    Some(dir) if link.is_relative() => dir.join(link),
-                    _ => link,
-                };
-            }
-            _ => return Ok(current),
-        }
-    }
-    bail!("{}: too many levels of symbolic links", path.display())
+    Ok(results::resolve_target(path)?)
 }
 
-/// Checks, before any work, that `path` can take an output: it is absent or
-/// a regular file (after following links). `-` always can.
+/// Checks, before any work, that `path` can take an output: `-`, or absent
+/// or a regular file after following links ([`results::check_output`]).
 pub fn check_output(path: &Path) -> Result<()> {
     if is_stdout(path) {
         return Ok(());
     }
-    let target = resolve_target(path)?;
-    match fs::metadata(&target) {
-        Ok(meta) if !meta.is_file() => bail!(
-            "{} exists and is not a regular file ({}); refusing to replace it",
-            path.display(),
-            kind_of(&meta)
-        ),
-        _ => Ok(()),
-    }
+    Ok(results::check_output(path)?)
 }
 
-fn kind_of(meta: &fs::Metadata) -> &'static str {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt;
-        let t = meta.file_type();
-        if t.is_char_device() || t.is_block_device() {
-            return "a device";
-        }
-        if t.is_fifo() {
-            return "a FIFO";
-        }
-        if t.is_socket() {
-            return "a socket";
-        }
-    }
-    if meta.is_dir() {
-        "a directory"
-    } else {
-        "not a file"
-    }
+/// Writes `contents` to `path` atomically, with the mode rules above
+/// ([`results::write_atomic`]).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    Ok(results::write_atomic(path, contents)?)
 }
 
 /// Writes `contents` to `path`, or to standard output for `-`.
@@ -143,46 +106,6 @@ pub fn write_output(path: &Path, contents: &[u8]) -> Result<()> {
     } else {
         write_atomic(path, contents)
     }
-}
-
-/// Writes `contents` to `path` atomically: a temporary file beside the
-/// target, then a rename, so neither a reader nor an interrupted or killed
-/// process ever sees a half-written file. A symbolic link is followed (its
-/// target is replaced); anything that exists and is not a regular file is
-/// refused. The file gets the replaced file's mode, or `0666` less the
-/// umask. (No fsync: results are safe against interruption, not power loss;
-/// a figure8 run file damaged by one fails its manifest check and is
-/// recomputed on resume.)
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    check_output(path)?;
-    let target = resolve_target(path)?;
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let existing = fs::metadata(&target).ok().map(|m| m.permissions());
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".atx-tmp-");
-    #[cfg(unix)]
-    {
-        // Temporary files are private by default; the result should get the
-        // usual permissions (0666 less the umask, applied by the system).
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(fs::Permissions::from_mode(0o666));
-    }
-    let mut tmp = builder
-        .tempfile_in(dir)
-        .with_context(|| format!("cannot write in {}", dir.display()))?;
-    tmp.write_all(contents)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    if let Some(permissions) = existing {
-        fs::set_permissions(tmp.path(), permissions)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    tmp.persist(&target)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
 }
 
 /// Files and folders a command created, removed again unless the command

@@ -6,10 +6,12 @@
 pub mod compare;
 mod plan;
 mod protocol;
+pub mod results;
 mod runner;
 
 pub use plan::{CurveId, Plan, Shard};
 pub use protocol::{ExactSolutions, PaperProtocol};
+pub use results::{DirStore, ResultsDir, StoreError};
 pub use runner::{MemoryStore, Protocol, Store, Watch, execute};
 
 use rayon::prelude::*;

@@ -52,7 +52,7 @@ pub fn run(args: Args) -> Result<()> {
 
     let mut created = Created::new();
     created.note_if_new(&args.output);
-    let store = Store::open(&args.output, config, &maps, None)?;
+    let store = crate::figure8::store::open(&args.output, config, &maps, None)?;
     for (relative, bytes) in &files {
         store.save_copy(relative, bytes)?;
     }
@@ -98,7 +98,7 @@ fn check_shards(args: &Args, shards: &[Experiment]) -> Result<()> {
     }
     let specs = shards
         .iter()
-        .map(|s| s.store.shard())
+        .map(|s| s.store.shard().map_err(anyhow::Error::from))
         .collect::<Result<Vec<_>>>()?;
     if specs.iter().all(Option::is_none) {
         // Shards from before shard.json: the run check below still applies.

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
 use action_transfer::error::RunError;
-use action_transfer::experiment::{self, CurveId, PaperProtocol, Plan, Protocol, Shard, Watch};
+use action_transfer::experiment::{self, CurveId, DirStore, PaperProtocol, Plan, Protocol, Shard, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::QLearning;
 use action_transfer::learn::{Evaluation, LearningCurve, MonteCarlo};
@@ -303,7 +303,7 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
     });
     let mut created = Created::new();
     created.note_if_new(&output);
-    let store = Store::open(&output, &stored, &maps, shard)?;
+    let store = store::open(&output, &stored, &maps, shard)?;
     created.keep();
     Ok((Experiment::new(stored, store, loaded), source))
 }
@@ -329,7 +329,7 @@ fn aux_stems(config: &Config) -> Vec<String> {
 
 /// The experiment stored in `dir`.
 pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
-    let (store, config) = Store::existing(dir)?;
+    let (store, config) = store::existing(dir)?;
     let (primary_path, aux_paths) = config.map_paths(dir);
     let mut texts = Vec::new();
     let mut labels = Vec::new();
@@ -564,11 +564,16 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
         learned: exp.config.auxiliary_solver.solver == Solver::QLearning,
         episodes: exp.config.auxiliary_solver.episodes as u64,
     };
-    let store = Results { exp };
+    let store = DirStore {
+        dir: &exp.store,
+        space: &exp.space,
+        aux_names: &exp.aux_names,
+        checkpoints: exp.checkpoints(),
+    };
     let complete = experiment::execute(&exp.plan(), exp, &store, shard, &bars);
     bars.finish();
     report_damaged(exp);
-    complete.map_err(|e| e.0)
+    Ok(complete?)
 }
 
 /// Progress bars of the runner.
@@ -610,57 +615,6 @@ impl Watch for Bars {
         if let Some(bar) = self.runs.lock().expect("no poisoning").as_ref() {
             bar.inc();
         }
-    }
-}
-
-/// The results directory as the runner's store.
-struct Results<'a> {
-    exp: &'a Experiment,
-}
-
-/// An error of the store or the protocol, for the runner.
-struct Failure(anyhow::Error);
-
-impl From<RunError> for Failure {
-    fn from(e: RunError) -> Self {
-        Failure(e.into())
-    }
-}
-
-impl From<anyhow::Error> for Failure {
-    fn from(e: anyhow::Error) -> Self {
-        Failure(e)
-    }
-}
-
-impl Results<'_> {
-    fn name(&self, curve: CurveId) -> String {
-        curve.name(&self.exp.aux_names)
-    }
-}
-
-impl experiment::Store for Results<'_> {
-    type Error = Failure;
-
-    fn load_set(&self, curve: CurveId) -> Result<Option<ActionSet>, Failure> {
-        Ok(self.exp.store.load_set(&self.name(curve), &self.exp.space)?)
-    }
-
-    fn save_set(&self, curve: CurveId, set: &ActionSet) -> Result<(), Failure> {
-        Ok(self.exp.store.save_set(&self.name(curve), set, &self.exp.space)?)
-    }
-
-    fn has_run(&self, curve: CurveId, run: usize) -> Result<bool, Failure> {
-        let checkpoints = self.exp.checkpoints();
-        Ok(self
-            .exp
-            .store
-            .load_run(&self.name(curve), run, checkpoints)?
-            .is_some())
-    }
-
-    fn save_run(&self, curve: CurveId, run: usize, learned: &LearningCurve) -> Result<(), Failure> {
-        Ok(self.exp.store.save_run(&self.name(curve), run, learned)?)
     }
 }
 
