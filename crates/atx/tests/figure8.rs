@@ -177,6 +177,12 @@ fn bad_input_fails_with_one_clear_error_and_overwrites_nothing() {
     fails_cleanly(&figure8(&dir, &["--set", "bogus=1"]), "bogus");
     fails_cleanly(&figure8(&dir, &["--set", "rtp.phi=1.5"]), "phi");
     fails_cleanly(&figure8(&dir, &["--set", "runs=0"]), "runs");
+    // A value of the wrong type names its key.
+    fails_cleanly(&figure8(&dir, &["--set", "rtp.phi=abc"]), "rtp.phi: invalid type");
+    fails_cleanly(
+        &figure8(&dir, &["--set", "learner.tilings=-3"]),
+        "learner.tilings",
+    );
     fails_cleanly(&figure8(&dir, &["--shard", "3/2"]), "3/2");
     assert!(!dir.exists(), "nothing is written for bad input");
 

@@ -174,9 +174,18 @@ impl Config {
         for (key, value) in overrides {
             set_key(&mut table, key, value).with_context(|| format!("override {key}={value}"))?;
         }
-        let config: Config = table
-            .try_into()
-            .map_err(|e: toml::de::Error| anyhow!("{source}: {}", e.message()))?;
+        // The path of the key that does not fit (`rtp.phi: invalid type ...`).
+        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(
+            |e: serde_path_to_error::Error<toml::de::Error>| {
+                let path = e.path().to_string();
+                let message = e.into_inner().message().to_string();
+                if path == "." || message.contains(&format!("`{path}`")) {
+                    anyhow!("{source}: {message}")
+                } else {
+                    anyhow!("{source}: {path}: {message}")
+                }
+            },
+        )?;
         config.check().map_err(|e| anyhow!("{source}: {e}"))?;
         Ok(config)
     }
