@@ -10,14 +10,12 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
-use action_transfer::error::RunError;
-use action_transfer::experiment::{self, CurveId, DirStore, PaperProtocol, Plan, Protocol, Shard, Watch};
+use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Shard, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::QLearning;
-use action_transfer::learn::{Evaluation, LearningCurve, MonteCarlo};
+use action_transfer::learn::{Evaluation, MonteCarlo};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::ActionSet;
 use action_transfer::transfer::AuxiliaryRtp;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
@@ -570,7 +568,11 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
         aux_names: &exp.aux_names,
         checkpoints: exp.checkpoints(),
     };
-    let complete = experiment::execute(&exp.plan(), exp, &store, shard, &bars);
+    let plan = exp.plan();
+    let complete = match &exp.tasks {
+        Tasks::Discrete(protocol) => experiment::execute(&plan, protocol, &store, shard, &bars),
+        Tasks::Continuous(protocol) => experiment::execute(&plan, protocol, &store, shard, &bars),
+    };
     bars.finish();
     report_damaged(exp);
     Ok(complete?)
@@ -630,45 +632,5 @@ fn report_damaged(exp: &Experiment) {
             exp.store.dir().display(),
             list.join(", ")
         );
-    }
-}
-
-/// The experiment's science: the library's paper protocol on the loaded
-/// tasks.
-impl Protocol for Experiment {
-    fn n_actions(&self) -> usize {
-        self.space.len()
-    }
-
-    fn own_set(&self) -> Result<ActionSet, RunError> {
-        match &self.tasks {
-            Tasks::Discrete(p) => p.own_set(),
-            Tasks::Continuous(p) => p.own_set(),
-        }
-    }
-
-    fn transfer(
-        &self,
-        aux: usize,
-        progress: &mut dyn FnMut(usize),
-    ) -> Result<(ActionSet, ActionSet), RunError> {
-        match &self.tasks {
-            Tasks::Discrete(p) => p.transfer(aux, progress),
-            Tasks::Continuous(p) => p.transfer(aux, progress),
-        }
-    }
-
-    fn random_subset(&self, aux: usize, size: usize) -> Result<ActionSet, RunError> {
-        match &self.tasks {
-            Tasks::Discrete(p) => p.random_subset(aux, size),
-            Tasks::Continuous(p) => p.random_subset(aux, size),
-        }
-    }
-
-    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError> {
-        match &self.tasks {
-            Tasks::Discrete(p) => p.primary_run(curve, set, run),
-            Tasks::Continuous(p) => p.primary_run(curve, set, run),
-        }
     }
 }
