@@ -38,7 +38,7 @@ use crate::error::{ParamError, RunError, check_range};
 use crate::learn::{Evaluation, MonteCarlo, MonteCarloEvaluator, QLearning, StateTiles, Task, TiledQ};
 use crate::mdp::{Action, ActionSpace};
 use crate::rng::Stream;
-use crate::transfer::{BoxRegions, Perturbable};
+use crate::transfer::{BoxRegions, ExactSolutions, Perturbable};
 
 const X_MIN: f64 = -1.2;
 const V_MAX: f64 = 0.07;
@@ -333,3 +333,6 @@ impl Perturbable for MountainCarTask {
         Some(((-1.0 - o.throttle_cost) / (1.0 - o.gamma), 0.0))
     }
 }
+
+/// No model: O is learned, auxiliary tasks are solved by Q-learning.
+impl ExactSolutions for MountainCarTask {}

@@ -54,7 +54,7 @@ use crate::error::{ParamError, RunError};
 use crate::learn::{Evaluation, MonteCarloEvaluator, QLearning, Task, TiledQ};
 use crate::mdp::ActionSpace;
 use crate::rng::Stream;
-use crate::transfer::{AuxiliaryRtp, Perturbable, Rtp, ValueRange, learn_auxiliary};
+use crate::transfer::{AuxiliaryRtp, ExactSolutions, Perturbable, Rtp, ValueRange, learned_own_set};
 
 /// RTP in a continuous state space: the discrete parameters (phi, k) and
 /// how the fixed regions are drawn. [`RegionRtp::paper`]: phi = 0.1,
@@ -237,6 +237,8 @@ pub fn own_action_set(
     rng: &mut Stream,
 ) -> Result<ActionSet, RunError> {
     task.discretization.check()?;
-    let solved = learn_auxiliary(task, params, None, rng, &mut |_| {})?;
-    Ok(solved.regular.with_method("own"))
+    learned_own_set(task, params, rng)
 }
+
+/// No model: O is learned, auxiliary tasks are solved by Q-learning.
+impl ExactSolutions for ContinuousTask {}

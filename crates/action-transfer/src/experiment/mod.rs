@@ -10,7 +10,7 @@ pub mod results;
 mod runner;
 
 pub use plan::{CurveId, Plan, Shard};
-pub use protocol::{ExactSolutions, PaperProtocol};
+pub use protocol::PaperProtocol;
 pub use results::{DirStore, ResultsDir, StoreError};
 pub use runner::{MemoryStore, Protocol, Store, Watch, execute};
 

@@ -11,52 +11,8 @@ use super::runner::Protocol;
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError};
 use crate::learn::{LearningCurve, QLearning, learning_curve};
-use crate::mdp::FiniteMdp;
-use crate::rng::{Stream, stream};
-use crate::solve::SolveOptions;
-use crate::transfer::{AuxiliaryRtp, Perturbable, Solver, learn_auxiliary, rtp_exact};
-
-/// What a task can solve exactly, when it has a model (a finite MDP).
-pub trait ExactSolutions: Perturbable {
-    /// The task's optimal action set by value iteration, if it has a model.
-    fn optimal_set(&self) -> Option<ActionSet> {
-        None
-    }
-
-    /// Regular transfer and RTP by value iteration, if it has a model.
-    fn exact_transfer(
-        &self,
-        rtp: &AuxiliaryRtp,
-        rng: &mut Stream,
-    ) -> Option<Result<(ActionSet, ActionSet), RunError>> {
-        let _ = (rtp, rng);
-        None
-    }
-}
-
-impl ExactSolutions for FiniteMdp {
-    fn optimal_set(&self) -> Option<ActionSet> {
-        Some(ActionSet::optimal(self, SolveOptions::default()))
-    }
-
-    fn exact_transfer(
-        &self,
-        rtp: &AuxiliaryRtp,
-        rng: &mut Stream,
-    ) -> Option<Result<(ActionSet, ActionSet), RunError>> {
-        let options = SolveOptions::default();
-        let regular = ActionSet::optimal(self, options).with_method("regular");
-        Some(
-            rtp_exact(self, &rtp.rtp, options, rng)
-                .map(|set| (regular, set))
-                .map_err(RunError::from),
-        )
-    }
-}
-
-impl ExactSolutions for crate::continuous::ContinuousTask {}
-
-impl ExactSolutions for crate::mountain_car::MountainCarTask {}
+use crate::rng::stream;
+use crate::transfer::{AuxiliaryRtp, ExactSolutions, Solver, learned_own_set, transferred_sets};
 
 /// The Figure 8 experiment's protocol on a primary task and its auxiliary
 /// tasks (all sharing one action set).
@@ -103,8 +59,7 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
             return Ok(set);
         }
         let mut rng = stream(self.seed, &format!("own/{}", self.primary_name), 0);
-        let solved = learn_auxiliary(&self.primary, &self.own_learner, None, &mut rng, &mut |_| {})?;
-        Ok(solved.regular.with_method("own"))
+        learned_own_set(&self.primary, &self.own_learner, &mut rng)
     }
 
     fn transfer(
@@ -114,16 +69,15 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
     ) -> Result<(ActionSet, ActionSet), RunError> {
         let task = &self.auxiliary[aux];
         let mut rng = stream(self.seed, &format!("aux/{}", self.aux_names[aux]), 0);
-        let (regular, rtp) = match self.solver {
-            Solver::Exact => task.exact_transfer(&self.rtp, &mut rng).unwrap_or_else(|| {
-                Err(ParamError::new("solver", "exact solutions need a task with a model").into())
-            })?,
-            Solver::QLearning => {
-                let solved =
-                    learn_auxiliary(task, &self.auxiliary_learner, Some(&self.rtp), &mut rng, progress)?;
-                (solved.regular, solved.rtp.expect("RTP ran"))
-            }
-        };
+        let (regular, rtp) = transferred_sets(
+            task,
+            self.solver,
+            &self.auxiliary_learner,
+            Some(&self.rtp),
+            &mut rng,
+            progress,
+        )?;
+        let rtp = rtp.expect("RTP ran");
         let source = serde_json::Value::from(self.sources[aux].clone());
         let [regular, rtp] = [regular, rtp].map(|mut set| {
             set.provenance.insert("source".into(), source.clone());

@@ -221,6 +221,8 @@ fn solve<P: Protocol, S: Store>(
     })?;
     store.save_set(CurveId::Regular(aux), &regular)?;
     store.save_set(CurveId::Rtp(aux), &rtp)?;
+    // Learn with the sets as stored, so that a fresh run and a resumed one
+    // use the very same sets (what the store keeps is what counts).
     stored_sets(plan, protocol, store, aux)
 }
 

@@ -11,7 +11,7 @@ pub use crate::action_set::{ActionSet, ActionSetError};
 pub use box_regions::BoxRegions;
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,
-    ValueRange, learn_auxiliary, rtp_exact,
+    ValueRange, learn_auxiliary, learned_own_set, rtp_exact,
 };
-pub use solver::{Solver, transferred_sets};
+pub use solver::{ExactSolutions, Solver, transferred_sets};
 pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

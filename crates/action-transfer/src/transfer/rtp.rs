@@ -477,6 +477,17 @@ pub fn learn_auxiliary<T: Perturbable>(
     })
 }
 
+/// **O** for a task without a model: its own action set, estimated by
+/// regular transfer from a long Q-learning run on the task itself.
+pub fn learned_own_set<T: Perturbable>(
+    task: &T,
+    params: &QLearning,
+    rng: &mut Stream,
+) -> Result<ActionSet, RunError> {
+    let solved = learn_auxiliary(task, params, None, rng, &mut |_| {})?;
+    Ok(solved.regular.with_method("own"))
+}
+
 /// The empty `F`.
 struct NoneFixed;
 

@@ -6,9 +6,9 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use super::rtp::{AuxiliaryRtp, Rtp, learn_auxiliary, rtp_exact};
+use super::rtp::{AuxiliaryRtp, Perturbable, Rtp, learn_auxiliary, rtp_exact};
 use crate::action_set::ActionSet;
-use crate::error::RunError;
+use crate::error::{ParamError, RunError};
 use crate::learn::QLearning;
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
@@ -51,30 +51,54 @@ impl fmt::Display for Solver {
     }
 }
 
-/// Regular transfer from `mdp` and, if `rtp` is given, RTP: by value
-/// iteration, or by Q-learning with RTP's tables inside the same run.
-/// `progress` gets the episodes done (Q-learning only).
-pub fn transferred_sets(
-    mdp: &FiniteMdp,
+/// What a task can solve exactly, when it has a model (a finite MDP); a
+/// task without one keeps the defaults (`None`).
+pub trait ExactSolutions: Perturbable {
+    /// The task's optimal action set by value iteration.
+    fn optimal_set(&self) -> Option<ActionSet> {
+        None
+    }
+
+    /// RTP by value iteration ([`rtp_exact`]).
+    fn exact_rtp(&self, rtp: &Rtp, rng: &mut Stream) -> Option<Result<ActionSet, ParamError>> {
+        let _ = (rtp, rng);
+        None
+    }
+}
+
+impl ExactSolutions for FiniteMdp {
+    fn optimal_set(&self) -> Option<ActionSet> {
+        Some(ActionSet::optimal(self, SolveOptions::default()))
+    }
+
+    fn exact_rtp(&self, rtp: &Rtp, rng: &mut Stream) -> Option<Result<ActionSet, ParamError>> {
+        Some(rtp_exact(self, rtp, SolveOptions::default(), rng))
+    }
+}
+
+/// Regular transfer from `task` and, if `rtp` is given, RTP: by value
+/// iteration (tasks with a model), or by Q-learning with RTP's tables inside
+/// the same run. `progress` gets the episodes done (Q-learning only).
+pub fn transferred_sets<T: ExactSolutions>(
+    task: &T,
     solver: Solver,
     learner: &QLearning,
-    rtp: Option<&Rtp>,
+    rtp: Option<&AuxiliaryRtp>,
     rng: &mut Stream,
     progress: &mut dyn FnMut(usize),
 ) -> Result<(ActionSet, Option<ActionSet>), RunError> {
+    let no_model = || ParamError::new("solver", "exact solutions need a task with a model");
     match solver {
         Solver::Exact => {
-            let options = SolveOptions::default();
-            let regular = ActionSet::optimal(mdp, options).with_method("regular");
-            let rtp_set = rtp.map(|r| rtp_exact(mdp, r, options, rng)).transpose()?;
+            let regular = task.optimal_set().ok_or_else(no_model)?.with_method("regular");
+            let rtp_set = match rtp {
+                Some(r) => Some(task.exact_rtp(&r.rtp, rng).ok_or_else(no_model)??),
+                None => None,
+            };
             Ok((regular, rtp_set))
         }
         Solver::QLearning => {
-            let rtp = rtp.map(|&rtp| AuxiliaryRtp {
-                rtp,
-                clip_targets: false,
-            });
-            let result = learn_auxiliary(mdp, learner, rtp.as_ref(), rng, progress)?;
+            let result = learn_auxiliary(task, learner, rtp, rng, progress)?;
             Ok((result.regular, result.rtp))
         }
     }

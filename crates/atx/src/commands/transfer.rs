@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
-use action_transfer::transfer::{ActionSet, Rtp, Solver, ValueRange, transferred_sets};
+use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, Solver, ValueRange, transferred_sets};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use clap::builder::TypedValueParser as _;
@@ -140,13 +140,17 @@ fn transfer_one(
     let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
     let progress = (args.solver == Solver::QLearning)
         .then(|| Progress::new(learner.episodes as u64, &format!("learning {label}")));
-    let wanted = (args.method == Method::Rtp).then_some(rtp);
-    let (regular, rtp_set) = transferred_sets(mdp, args.solver, learner, wanted, &mut rng, &mut |e| {
-        if let Some(p) = &progress {
-            p.set(e as u64);
-        }
-    })
-    .with_context(|| format!("{}", path.display()))?;
+    let wanted = (args.method == Method::Rtp).then_some(AuxiliaryRtp {
+        rtp: *rtp,
+        clip_targets: false,
+    });
+    let (regular, rtp_set) =
+        transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut |e| {
+            if let Some(p) = &progress {
+                p.set(e as u64);
+            }
+        })
+        .with_context(|| format!("{}", path.display()))?;
     if let Some(p) = &progress {
         p.finish();
     }
