@@ -37,6 +37,7 @@
 
 pub mod action_set;
 pub mod continuous;
+pub mod continuous_actions;
 pub mod domain;
 pub mod env;
 pub mod error;
