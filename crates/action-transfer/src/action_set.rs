@@ -205,6 +205,12 @@ impl ActionSet {
         let object = doc
             .as_object()
             .ok_or_else(|| ActionSetError::Format("expected a JSON object".into()))?;
+        if object.contains_key("intervals") && !object.contains_key("actions") {
+            return Err(ActionSetError::Format(
+                "this is a continuous action set (p-intervals per direction); this task's actions are discrete"
+                    .into(),
+            ));
+        }
         let entries = object
             .get("actions")
             .ok_or_else(|| ActionSetError::Format("no \"actions\" key".into()))?;

@@ -305,3 +305,274 @@ proptest! {
         prop_assert!(max_loss <= bound + 1e-6, "loss {max_loss} > bound {bound}\n{primary}\n{aux}");
     }
 }
+
+// ------------------------------------------------- learning and transfer
+
+use action_transfer::action_set::ActionSet;
+use action_transfer::continuous_actions::{
+    ContinuousActionLearning, ContinuousActionSet, Segment, optimal_set, regular_transfer,
+    restricted_optimum, rtp_exact, union,
+};
+use action_transfer::learn::{ActionCoding, QLearning, Task, learning_curve};
+use action_transfer::rng::stream;
+use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary};
+
+fn shipped(name: &str) -> ContinuousActionTask {
+    let (_, map) = shipped_maps().into_iter().find(|(n, _)| n == name).unwrap();
+    ContinuousActionWorld::default().compile(&map).unwrap()
+}
+
+#[test]
+fn the_learner_approaches_the_continuous_optimum_on_a_small_map() {
+    let task = task(ContinuousActionWorld::default(), "....\n.#.G\n....\n");
+    let optimum = ContinuousOptimum::solve(&task, None, tight())
+        .solution
+        .average_value();
+    let full = ContinuousActionSet::full(task.world());
+    let params = QLearning::paper(4000);
+    let learning = ContinuousActionLearning::new(&task, &full, &params.coding).unwrap();
+    assert_eq!(learning.action_set().len(), 160);
+    let mut rng = stream(1, "small", 0);
+    let curve = learning_curve(&learning, learning.action_set(), &params, 500, &mut rng).unwrap();
+    let last = *curve.best.last().unwrap();
+    assert!(last <= optimum + 1e-9, "{last} > optimum {optimum}");
+    assert!(
+        last >= optimum - 0.1,
+        "{last} far below {optimum}: {:?}",
+        curve.best
+    );
+    assert!(curve.best[0] < last - 0.1, "{:?}", curve.best);
+}
+
+#[test]
+fn a_narrow_set_learns_faster_than_the_full_one_and_is_reproducible() {
+    let task = shipped("primary.txt");
+    let params = QLearning::paper(3000);
+    let o = optimal_set(&task, 0.01, tight()).unwrap();
+    let f = ContinuousActionSet::full(task.world());
+    let run = |set: &ContinuousActionSet, r: u64| {
+        let learning = ContinuousActionLearning::new(&task, set, &params.coding).unwrap();
+        let mut rng = stream(7, "narrow", r);
+        *learning_curve(&learning, learning.action_set(), &params, 3000, &mut rng)
+            .unwrap()
+            .best
+            .last()
+            .unwrap()
+    };
+    let (o_value, f_value) = (run(&o, 0), run(&f, 0));
+    assert!(o_value > f_value + 1.0, "O {o_value} vs F {f_value}");
+    assert_eq!(run(&o, 0), o_value);
+}
+
+#[test]
+fn learner_codings_that_do_not_fit_the_pieces_are_refused() {
+    let task = task(ContinuousActionWorld::default(), "...\n..G\n");
+    let full = ContinuousActionSet::full(task.world());
+    let tabular = ContinuousActionLearning::new(&task, &full, &ActionCoding::Tabular).unwrap_err();
+    assert!(tabular.to_string().contains("tile coding"), "{tabular}");
+    let learning = ContinuousActionLearning::new(&task, &full, &ActionCoding::default()).unwrap();
+    let coarse = QLearning {
+        coding: ActionCoding::TileCoded {
+            tilings: 4,
+            tile_width: 0.08,
+        },
+        ..QLearning::paper(10)
+    };
+    let err = learning
+        .learner(learning.action_set(), &coarse.check().unwrap())
+        .unwrap_err();
+    assert!(err.to_string().contains("pieces' width"), "{err}");
+    // Tabular over the pieces fits (the auxiliary solver's coding).
+    let tab = QLearning::annealed(10).check().unwrap();
+    assert!(learning.learner(learning.action_set(), &tab).is_ok());
+}
+
+#[test]
+fn sets_of_policies_hold_their_actions_with_unit_mass() {
+    let task = shipped("primary.txt");
+    let optimum = ContinuousOptimum::solve(&task, None, tight());
+    for width in [0.0, 0.005, 0.02] {
+        let set = ContinuousActionSet::of_policy(&task, &optimum.policy, width).unwrap();
+        let total: f64 = set.segments().iter().map(|s| s.mass).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        for s in task.decision_states() {
+            assert!(set.contains(optimum.policy[s]), "width {width} state {s}");
+        }
+        let measure: f64 = set.measure().iter().sum();
+        assert!(measure <= 2.0 * width * task.decision_states().len() as f64 + 1e-12);
+        // Segments are disjoint, by direction then p.
+        for w in set.segments().windows(2) {
+            assert!(w[0].direction < w[1].direction || w[0].hi <= w[1].lo, "{w:?}");
+        }
+        // The set's best value on its own task is the optimum.
+        let best = restricted_optimum(&task, &set, tight());
+        for (a, b) in best.values().iter().zip(optimum.values()) {
+            assert!((a - b).abs() <= 1e-9);
+        }
+    }
+    // Width 0 keeps just the points: the finite set of Theorem 1.
+    let points = ContinuousActionSet::of_policy(&task, &optimum.policy, 0.0).unwrap();
+    assert!(points.segments().iter().all(|s| s.lo == s.hi));
+    assert_eq!(points.measure(), [0.0; 4]);
+}
+
+#[test]
+fn transfer_from_the_corner_map_misleads_and_rtp_repairs_it() {
+    let primary = shipped("primary.txt");
+    let aux = shipped("aux_a.txt");
+    let opt = ContinuousOptimum::solve(&primary, None, tight())
+        .solution
+        .average_value();
+    let t = regular_transfer(&aux, 0.01, tight()).unwrap();
+    // Only S and E actions: the corner map's goal is south-east.
+    assert_eq!((t.measure()[0], t.measure()[3]), (0.0, 0.0), "{:?}", t.measure());
+    let t_best = restricted_optimum(&primary, &t, tight()).solution.average_value();
+    assert!(t_best < opt - 1.0, "{t_best} vs {opt}");
+    let mut rng = stream(1, "rtp", 0);
+    let r = rtp_exact(&aux, &Rtp::paper(), 0.01, tight(), &mut rng).unwrap();
+    assert!(r.measure().iter().all(|&m| m > 0.0), "{:?}", r.measure());
+    for s in t.segments() {
+        assert!(r.contains(PAction {
+            direction: s.direction,
+            p: (s.lo + s.hi) / 2.0
+        }));
+    }
+    let r_best = restricted_optimum(&primary, &r, tight()).solution.average_value();
+    assert!(r_best > t_best + 1.0 && r_best <= opt + 1e-9, "{r_best}");
+    assert_eq!(r.provenance["method"], "rtp");
+    // The same stream gives the same set.
+    let again = rtp_exact(&aux, &Rtp::paper(), 0.01, tight(), &mut stream(1, "rtp", 0)).unwrap();
+    assert_eq!(again, r);
+    // The union over auxiliary tasks holds each of them.
+    let c = regular_transfer(&shipped("aux_c.txt"), 0.01, tight()).unwrap();
+    let u = union(&[t.clone(), c.clone()]).unwrap();
+    for s in t.segments().iter().chain(c.segments()) {
+        assert!(u.contains(PAction {
+            direction: s.direction,
+            p: s.lo
+        }));
+    }
+    let total: f64 = u.segments().iter().map(|s| s.mass).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn model_free_rtp_runs_inside_the_generic_auxiliary_learner() {
+    let aux = task(ContinuousActionWorld::default(), ".....\n..#..\n....G\n");
+    let full = ContinuousActionSet::full(aux.world());
+    let params = QLearning::annealed(3000);
+    let learning = ContinuousActionLearning::new(&aux, &full, &ActionCoding::default()).unwrap();
+    let rtp = AuxiliaryRtp {
+        rtp: Rtp::paper(),
+        clip_targets: false,
+    };
+    let mut rng = stream(2, "aux", 0);
+    let solved = learn_auxiliary(&learning, &params, Some(&rtp), &mut rng, &mut |_| {}).unwrap();
+    let regular = learning.continuous_set(&solved.regular, 0.01).unwrap();
+    let rtp_set = learning
+        .continuous_set(solved.rtp.as_ref().unwrap(), 0.01)
+        .unwrap();
+    assert_eq!(rtp_set.provenance["method"], "rtp");
+    for s in regular.segments() {
+        assert!(rtp_set.contains(PAction {
+            direction: s.direction,
+            p: (s.lo + s.hi) / 2.0
+        }));
+    }
+    // The learned regular set is near-optimal on its own task.
+    let opt = ContinuousOptimum::solve(&aux, None, tight())
+        .solution
+        .average_value();
+    let best = restricted_optimum(&aux, &regular, tight())
+        .solution
+        .average_value();
+    assert!(best >= opt - 0.05, "{best} vs {opt}");
+    // A set of pieces the task was not learned with is refused.
+    let stranger = ActionSet::new(vec![(3, 1.0)], 160).unwrap();
+    let narrow = ContinuousActionSet::new(
+        (0.5, 0.9),
+        vec![Segment {
+            direction: 0,
+            lo: 0.6,
+            hi: 0.605,
+            mass: 1.0,
+        }],
+    )
+    .unwrap();
+    let narrow = ContinuousActionLearning::new(&aux, &narrow, &ActionCoding::default()).unwrap();
+    assert!(narrow.continuous_set(&stranger, 0.01).is_err());
+}
+
+#[test]
+fn continuous_sets_round_trip_through_json() {
+    let task = shipped("aux_b.txt");
+    let mut rng = stream(3, "json", 0);
+    let set = rtp_exact(&task, &Rtp::paper(), 0.01, tight(), &mut rng).unwrap();
+    let doc = set.to_json();
+    assert_eq!(doc["kind"], "continuous");
+    let text = serde_json::to_string_pretty(&doc).unwrap();
+    let back = ContinuousActionSet::from_json(&serde_json::from_str(&text).unwrap(), task.world()).unwrap();
+    assert_eq!(back.segments().len(), set.segments().len());
+    for (a, b) in back.segments().iter().zip(set.segments()) {
+        assert_eq!((a.direction, a.lo, a.hi), (b.direction, b.lo, b.hi));
+        assert!((a.mass - b.mass).abs() < 1e-15);
+    }
+    assert_eq!(back.provenance, set.provenance);
+}
+
+#[test]
+fn bad_continuous_sets_are_rejected_with_one_clear_error() {
+    let world = ContinuousActionWorld::default();
+    let seg = |lo, hi| Segment {
+        direction: 1,
+        lo,
+        hi,
+        mass: 1.0,
+    };
+    let cases: Vec<(Vec<Segment>, &str)> = vec![
+        (vec![seg(0.7, 0.6)], "empty interval"),
+        (vec![seg(0.0, 0.6)], "outside (0, 1]"),
+        (vec![seg(0.6, 1.5)], "outside (0, 1]"),
+        (vec![seg(f64::NAN, 0.6)], "outside (0, 1]"),
+        (vec![seg(0.3, 0.6)], "leaves the world's range"),
+        (vec![], "no intervals"),
+        (
+            vec![Segment {
+                mass: -1.0,
+                ..seg(0.6, 0.7)
+            }],
+            "non-negative",
+        ),
+    ];
+    for (segments, expected) in cases {
+        let err = ContinuousActionSet::new((0.5, 0.9), segments.clone()).unwrap_err();
+        assert!(err.to_string().contains(expected), "{segments:?}: {err}");
+    }
+    let task = shipped("primary.txt");
+    let policy = ContinuousOptimum::solve(&task, None, tight()).policy;
+    for width in [-0.01, f64::NAN, f64::INFINITY] {
+        let err = ContinuousActionSet::of_policy(&task, &policy, width).unwrap_err();
+        assert!(matches!(err, ContinuousActionError::Width(_)), "{err}");
+        assert!(err.to_string().contains("width"), "{err}");
+    }
+    assert!(optimal_set(&task, -1.0, tight()).is_err());
+    // A continuous set read as a discrete one, and the reverse.
+    let continuous = ContinuousActionSet::full(&world).to_json();
+    let (mdp, _) = world
+        .discrete()
+        .compile(&Map::parse(".G\n", false).unwrap())
+        .unwrap();
+    let err = ActionSet::from_json(&continuous, mdp.actions()).unwrap_err();
+    assert!(err.to_string().contains("continuous action set"), "{err}");
+    let discrete = ActionSet::full(mdp.n_actions()).to_json(mdp.actions());
+    let err = ContinuousActionSet::from_json(&discrete, &world).unwrap_err();
+    assert!(
+        matches!(err, ContinuousActionError::Mismatch(_)) && err.to_string().contains("discrete"),
+        "{err}"
+    );
+    // A set over another range.
+    let mut doc = continuous.clone();
+    doc["p_range"] = serde_json::json!([0.5, 0.8]);
+    let err = ContinuousActionSet::from_json(&doc, &world).unwrap_err();
+    assert!(err.to_string().contains("range"), "{err}");
+}

@@ -8,19 +8,30 @@
 //!   ([`world`](self) reuses [`crate::gridworld`]'s layout and successors);
 //! * [`value_iteration`], [`greedy_policy`], [`evaluate_policy`],
 //!   [`ContinuousOptimum`]: exact solution with the backup maximised over
-//!   `p` in closed form.
+//!   `p` in closed form;
+//! * [`ContinuousActionSet`]: unions of `p`-intervals with a relevance
+//!   density, JSON like the discrete sets;
+//! * [`ContinuousActionLearning`]: the task as a [`crate::learn::Task`] for
+//!   the generic Q-learner, over the pieces of a tile coding of `p`.
 //!
 //! # References
 //! A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via
 //! Knowledge Transfer", AAAI-05 (its closing remark: "truly continuous
 //! action spaces").
 
+mod learn;
+mod set;
 mod solve;
+mod transfer;
 mod world;
+
+pub use learn::{ContinuousActionLearning, MAX_PIECES, PieceEnv, PieceEvaluator, PieceSet, Pieces};
+pub use set::{ContinuousActionSet, Segment};
 
 pub use solve::{
     Allowed, ContinuousOptimum, distance_to_grid, evaluate_policy, greedy_policy, value_iteration,
 };
+pub use transfer::{optimal_set, regular_transfer, restricted_optimum, rtp_exact, union, value_range};
 pub use world::{ContinuousActionTask, ContinuousActionWorld, PAction, outcome_probabilities};
 
 use thiserror::Error;
