@@ -532,7 +532,7 @@ impl ResultsDir {
             quick: false,
             set: vec![
                 set("runs=2"),
-                set("episodes=200"),
+                set("learner.episodes=200"),
                 set("checkpoint_every=100"),
                 set("auxiliary_solver.solver=\"exact\""),
                 set("random_subset=true"),

@@ -7,6 +7,7 @@ pub mod commands;
 pub mod figure8;
 pub mod io;
 pub mod limits;
+pub mod overrides;
 pub mod plot;
 pub mod progress;
 pub mod render;

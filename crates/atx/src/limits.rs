@@ -9,7 +9,7 @@ pub const MAX_THREADS: usize = 256;
 /// Most runs per curve (`--runs`, `runs`).
 pub const MAX_RUNS: usize = 100_000;
 /// Most episodes of one learning run (`--episodes`, `episodes`,
-/// `auxiliary_solver.episodes`).
+/// `auxiliary_solver.learner.episodes`).
 pub const MAX_EPISODES: usize = 1_000_000_000;
 /// Most checkpoints of one run (`episodes / checkpoint_every`).
 pub const MAX_CHECKPOINTS: usize = 100_000;

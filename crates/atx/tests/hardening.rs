@@ -20,7 +20,7 @@ const TINY: &[&str] = &[
     "--set",
     "runs=3",
     "--set",
-    "episodes=300",
+    "learner.episodes=300",
     "--set",
     "checkpoint_every=100",
     "--set",

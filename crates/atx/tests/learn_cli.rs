@@ -230,6 +230,40 @@ fn learn_writes_the_same_curve_with_any_thread_count() {
 }
 
 #[test]
+fn learner_keys_change_the_learner() {
+    let dir = TempDir::new().unwrap();
+    let primary = map_path("primary.txt");
+    let run = |extra: &[&str], name: &str| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "learn",
+            primary.as_str(),
+            "--episodes",
+            "200",
+            "--runs",
+            "2",
+            "--checkpoint-every",
+            "50",
+        ];
+        args.extend(extra);
+        let out_s = display(&out);
+        args.extend(["-o", out_s.as_str()]);
+        run_ok(args);
+        std::fs::read_to_string(&out).unwrap()
+    };
+    let default = run(&[], "default.csv");
+    // The paper's values spelt out are the default.
+    let spelt = run(
+        &["--set", "learner.alpha=0.1", "--set", "learner.tile_width=0.08"],
+        "spelt.csv",
+    );
+    assert_eq!(default, spelt);
+    // Tabular over p learns a different curve.
+    let tabular = run(&["--set", "learner.tile_width=0"], "tabular.csv");
+    assert_ne!(default, tabular);
+}
+
+#[test]
 fn learn_accepts_optimal_and_transferred_sets() {
     let dir = TempDir::new().unwrap();
     let primary = map_path("primary.txt");
@@ -332,6 +366,32 @@ fn bad_input_fails_cleanly_and_writes_nothing() {
             "--actions made_up.json",
             learn(&["--actions", &made_up]),
             vec![&made_up, "X0.50"],
+        ),
+        // Learner keys are the config's `[learner]` keys.
+        (
+            "--set learner.alpha=2",
+            learn(&["--set", "learner.alpha=2"]),
+            vec!["learner.alpha", "[0, 1]"],
+        ),
+        (
+            "--set learner.bogus=1",
+            learn(&["--set", "learner.bogus=1"]),
+            vec!["learner.bogus"],
+        ),
+        (
+            "--set learner.tile_width=wide",
+            learn(&["--set", "learner.tile_width=wide"]),
+            vec!["learner.tile_width"],
+        ),
+        (
+            "--set learner.episodes=5",
+            learn(&["--set", "learner.episodes=5"]),
+            vec!["--episodes"],
+        ),
+        (
+            "transfer --set learner.epsilon=[0.5,0]",
+            transfer(&["--set", "learner.epsilon=[0.5,0]"]),
+            vec!["learner.epsilon", "positive"],
         ),
     ];
     for (what, output, mentions) in &cases {

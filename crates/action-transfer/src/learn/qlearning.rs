@@ -21,8 +21,27 @@ use crate::error::{ParamError, Valid, check_range};
 use crate::rng::Stream;
 
 /// Hyper-parameters of Q-learning. [`QLearning::paper`] gives the paper's.
+///
+/// This is also the one way configs spell a learner (the `[learner]`
+/// section of `atx figure8`'s TOML, `atx learn --set learner.KEY=VALUE`):
+/// flat keys, a schedule as a number or `[start, end]`, the coding over the
+/// action parameter as `tilings` and `tile_width` (width 0: tabular), and
+/// the state tiling of `Box` observations as `state_tilings` and
+/// `state_tile_width` (optional; written only when they differ from the
+/// default).
+///
+/// ```
+/// use action_transfer::learn::{ActionCoding, QLearning};
+/// let learner: QLearning = toml::from_str(
+///     "episodes = 30000\nsteps_per_episode = 100\nalpha = 0.1\nepsilon = 0.1\n\
+///      initial_q = 10.0\ntilings = 8\ntile_width = 0.08\n",
+/// )
+/// .unwrap();
+/// assert_eq!(learner, QLearning::paper(30_000));
+/// assert_eq!(toml::to_string(&learner).unwrap().lines().count(), 7);
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "Keys", into = "Keys")]
 pub struct QLearning {
     /// Number of episodes.
     pub episodes: usize,
@@ -39,8 +58,83 @@ pub struct QLearning {
     pub coding: ActionCoding,
     /// Tile coding over the state, for `Box` observations (unused for
     /// `Discrete` ones).
-    #[serde(default)]
     pub state_tiling: StateTiling,
+}
+
+/// How configs spell a [`QLearning`] (see there).
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Keys {
+    episodes: usize,
+    steps_per_episode: usize,
+    alpha: Schedule,
+    epsilon: Schedule,
+    initial_q: f64,
+    tilings: usize,
+    tile_width: f64,
+    #[serde(
+        default = "default_state_tilings",
+        skip_serializing_if = "is_default_state_tilings"
+    )]
+    state_tilings: usize,
+    #[serde(
+        default = "default_state_tile_width",
+        skip_serializing_if = "is_default_state_tile_width"
+    )]
+    state_tile_width: f64,
+}
+
+fn default_state_tilings() -> usize {
+    StateTiling::default().tilings
+}
+
+fn default_state_tile_width() -> f64 {
+    StateTiling::default().tile_width
+}
+
+fn is_default_state_tilings(n: &usize) -> bool {
+    *n == default_state_tilings()
+}
+
+fn is_default_state_tile_width(w: &f64) -> bool {
+    *w == default_state_tile_width()
+}
+
+impl From<Keys> for QLearning {
+    fn from(k: Keys) -> Self {
+        Self {
+            episodes: k.episodes,
+            steps_per_episode: k.steps_per_episode,
+            alpha: k.alpha,
+            epsilon: k.epsilon,
+            initial_q: k.initial_q,
+            coding: ActionCoding::from_tiles(k.tilings, k.tile_width),
+            state_tiling: StateTiling {
+                tilings: k.state_tilings,
+                tile_width: k.state_tile_width,
+            },
+        }
+    }
+}
+
+impl From<QLearning> for Keys {
+    fn from(q: QLearning) -> Self {
+        let (tilings, tile_width) = match q.coding {
+            ActionCoding::Tabular => (1, 0.0),
+            ActionCoding::TileCoded { tilings, tile_width } => (tilings, tile_width),
+        };
+        Self {
+            episodes: q.episodes,
+            steps_per_episode: q.steps_per_episode,
+            alpha: q.alpha,
+            epsilon: q.epsilon,
+            initial_q: q.initial_q,
+            tilings,
+            tile_width,
+            state_tilings: q.state_tiling.tilings,
+            state_tile_width: q.state_tiling.tile_width,
+        }
+    }
 }
 
 impl QLearning {

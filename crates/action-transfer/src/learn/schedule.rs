@@ -5,8 +5,17 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ParamError, check_range};
 
 /// A value that may change from episode to episode.
+///
+/// Configs spell it as a number (constant) or `[start, end]` (annealed):
+///
+/// ```
+/// use action_transfer::learn::Schedule;
+/// let s: Schedule = serde_json::from_str("[0.5, 0.005]").unwrap();
+/// assert_eq!(s, Schedule::Annealed { start: 0.5, end: 0.005 });
+/// assert_eq!(serde_json::to_string(&Schedule::Constant(0.1)).unwrap(), "0.1");
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(from = "Spelling", into = "Spelling")]
 pub enum Schedule {
     /// The same value throughout.
     Constant(f64),
@@ -19,6 +28,32 @@ pub enum Schedule {
         /// Value in the last episode.
         end: f64,
     },
+}
+
+/// How configs spell a [`Schedule`].
+#[derive(Clone, Copy, Serialize, Deserialize)]
+#[serde(untagged, expecting = "a number or [start, end]")]
+enum Spelling {
+    Constant(f64),
+    Annealed([f64; 2]),
+}
+
+impl From<Spelling> for Schedule {
+    fn from(s: Spelling) -> Self {
+        match s {
+            Spelling::Constant(x) => Schedule::Constant(x),
+            Spelling::Annealed([start, end]) => Schedule::Annealed { start, end },
+        }
+    }
+}
+
+impl From<Schedule> for Spelling {
+    fn from(s: Schedule) -> Self {
+        match s {
+            Schedule::Constant(x) => Spelling::Constant(x),
+            Schedule::Annealed { start, end } => Spelling::Annealed([start, end]),
+        }
+    }
 }
 
 impl Schedule {

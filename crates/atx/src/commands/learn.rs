@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use action_transfer::experiment::{MeanCurve, Runs};
-use action_transfer::learn::{ActionCoding, QLearning};
+use action_transfer::learn::QLearning;
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
@@ -33,8 +33,13 @@ pub struct Args {
     /// Episodes between exact evaluations of the greedy policy.
     #[arg(long, default_value_t = 100)]
     pub checkpoint_every: usize,
-    #[command(flatten)]
-    pub learner: LearnerOptions,
+    /// Override a learner parameter, with the keys of `atx figure8`'s
+    /// `[learner]` section: `--set learner.alpha=0.2`, `--set
+    /// learner.tile_width=0` (tabular over p). Repeatable. Defaults: the
+    /// paper's learner (epsilon 0.1, alpha 0.1, Q0 10, 100-step episodes, 8
+    /// tilings of width 0.08 over p).
+    #[arg(long = "set", value_name = "learner.KEY=VALUE")]
+    pub set: Vec<String>,
     #[command(flatten)]
     pub task: TaskOptions,
     /// Worker threads (default: all cores). Results do not depend on it.
@@ -46,36 +51,6 @@ pub struct Args {
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Learner options shared by `learn` and `figure8`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct LearnerOptions {
-    /// Exploration rate.
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
-    pub epsilon: f64,
-    /// Step size.
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
-    pub alpha: f64,
-    /// Tilings over p (1 with --tile-width 0 means tabular).
-    #[arg(long, default_value_t = 8)]
-    pub tilings: usize,
-    /// Tile width in units of p (0 = tabular).
-    #[arg(long, default_value_t = 0.08, allow_negative_numbers = true)]
-    pub tile_width: f64,
-}
-
-impl LearnerOptions {
-    /// The learner these options describe.
-    pub fn learner(&self, episodes: usize) -> QLearning {
-        use action_transfer::learn::Schedule::Constant;
-        QLearning {
-            alpha: Constant(self.alpha),
-            epsilon: Constant(self.epsilon),
-            coding: ActionCoding::from_tiles(self.tilings, self.tile_width),
-            ..QLearning::paper(episodes)
-        }
-    }
 }
 
 /// Resolves `full`, `optimal` or a set file against a task.
@@ -110,8 +85,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
-    let params = args.learner.learner(args.episodes);
-    params.check_ref()?;
+    let params = crate::overrides::learner(&QLearning::paper(args.episodes), &args.set)?;
     let mdp = &problem.mdp;
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution

@@ -51,6 +51,11 @@ pub struct Args {
     /// Master seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Override a parameter of the auxiliary Q-learner, with the keys of
+    /// `atx figure8`'s `[auxiliary_solver.learner]` section, spelt
+    /// `learner.KEY=VALUE`: `--set learner.alpha=[0.5,0.01]`. Repeatable.
+    #[arg(long = "set", value_name = "learner.KEY=VALUE")]
+    pub set: Vec<String>,
     #[command(flatten)]
     pub task: TaskOptions,
     /// Where to write the action set (JSON; `-`: standard output).
@@ -83,8 +88,7 @@ pub fn run(args: Args) -> Result<()> {
     if args.value_range == RangeArg::Observed && args.solver == Solver::Exact {
         bail!("--value-range observed needs --solver q-learning (the exact solver observes no rewards)");
     }
-    let learner = QLearning::annealed(args.episodes);
-    learner.check_ref()?;
+    let learner = crate::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
     check_output(&args.output)?;
     if args.json && is_stdout(&args.output) {
         bail!("--json and -o - would both write to standard output; give -o a file");

@@ -4,9 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use action_transfer::continuous::ContinuousOptions;
-use action_transfer::learn::{ActionCoding, QLearning, Schedule, StateTiling};
+use action_transfer::learn::QLearning;
 use action_transfer::transfer::{Rtp, ValueRange};
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
+
+use crate::overrides;
 use serde::{Deserialize, Serialize};
 
 use action_transfer::transfer::Solver;
@@ -19,8 +21,6 @@ pub struct Config {
     pub seed: u64,
     /// Runs per curve.
     pub runs: usize,
-    /// Episodes per primary run.
-    pub episodes: usize,
     /// Episodes between exact evaluations of the greedy policy.
     pub checkpoint_every: usize,
     /// Significance level of the pairwise Welch tests.
@@ -31,10 +31,10 @@ pub struct Config {
     pub primary: String,
     /// The auxiliary maps (relative to the config file).
     pub auxiliary: Vec<String>,
-    /// The primary-task learner.
-    pub learner: LearnerConfig,
+    /// The primary-task learner (`learner.episodes` per run).
+    pub learner: QLearning,
     /// How the auxiliary tasks are solved.
-    pub auxiliary_solver: AuxiliaryConfig,
+    pub auxiliary_solver: AuxiliarySolver,
     /// RTP's parameters.
     pub rtp: Rtp,
     /// Present for the continuous-state version of the experiment.
@@ -46,17 +46,16 @@ pub struct Config {
     pub quick: bool,
 }
 
-/// The continuous-state grid world and its learners (docs/method.md, section 7).
+/// The continuous-state grid world, its evaluation and its RTP regions
+/// (docs/method.md, section 7); the learners' tilings over (x, y) are
+/// `learner.state_tilings` and `learner.state_tile_width`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContinuousConfig {
     /// Half-width of the uniform noise on a move's length, in cells.
     pub noise: f64,
-    /// Tilings over (x, y) of the primary learner.
-    pub state_tilings: usize,
-    /// Their tile width, in cells.
-    pub state_tile_width: f64,
-    /// Episodes of the long run on the primary that estimates O.
+    /// Episodes of the long run on the primary that estimates O (with the
+    /// auxiliary learner).
     pub own_episodes: usize,
     /// Points per cell side of the lattice for relevance and evaluation.
     pub points_per_cell: usize,
@@ -67,36 +66,16 @@ pub struct ContinuousConfig {
     /// RTP regions per cell side (1 = whole cells).
     pub regions_per_cell: usize,
 }
-/// Primary-task Q-learning.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LearnerConfig {
-    /// Exploration rate.
-    pub epsilon: f64,
-    /// Step size.
-    pub alpha: f64,
-    /// Optimistic initial Q.
-    pub initial_q: f64,
-    /// Steps per episode.
-    pub steps_per_episode: usize,
-    /// Tilings over p (with `tile_width = 0`: tabular).
-    pub tilings: usize,
-    /// Tile width in units of p.
-    pub tile_width: f64,
-}
 
-/// Auxiliary-task solver.
+/// How the auxiliary tasks are solved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct AuxiliaryConfig {
+pub struct AuxiliarySolver {
     /// `q-learning` (the paper's) or `exact`.
     pub solver: Solver,
-    /// Q-learning episodes.
-    pub episodes: usize,
-    /// Step size at the first and last episode (geometric in between).
-    pub alpha: [f64; 2],
-    /// Exploration rate at the first and last episode.
-    pub epsilon: [f64; 2],
+    /// The Q-learner (with RTP's perturbed tables beside it) for
+    /// `q-learning`.
+    pub learner: QLearning,
 }
 
 /// The default configuration, shipped as `experiments/figure8.toml` (this
@@ -159,8 +138,8 @@ pub fn find_shipped(relative: &str) -> Option<PathBuf> {
 /// `--quick`: a first look in seconds.
 pub const QUICK: &[(&str, &str)] = &[
     ("runs", "10"),
-    ("episodes", "5000"),
-    ("auxiliary_solver.episodes", "50000"),
+    ("learner.episodes", "5000"),
+    ("auxiliary_solver.learner.episodes", "50000"),
 ];
 
 /// `--quick --continuous` adds this.
@@ -171,21 +150,8 @@ impl Config {
     /// values), and validates. Unknown keys are errors.
     pub fn parse(text: &str, overrides: &[(String, String)], source: &str) -> Result<Self> {
         let mut table: toml::Table = text.parse().map_err(|e| anyhow!("{source}: {e}"))?;
-        for (key, value) in overrides {
-            set_key(&mut table, key, value).with_context(|| format!("override {key}={value}"))?;
-        }
-        // The path of the key that does not fit (`rtp.phi: invalid type ...`).
-        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(
-            |e: serde_path_to_error::Error<toml::de::Error>| {
-                let path = e.path().to_string();
-                let message = e.into_inner().message().to_string();
-                if path == "." || message.contains(&format!("`{path}`")) {
-                    anyhow!("{source}: {message}")
-                } else {
-                    anyhow!("{source}: {path}: {message}")
-                }
-            },
-        )?;
+        overrides::apply(&mut table, overrides)?;
+        let config: Config = overrides::deserialize(table, source)?;
         config.check().map_err(|e| anyhow!("{source}: {e}"))?;
         Ok(config)
     }
@@ -200,32 +166,25 @@ impl Config {
         if self.runs == 0 {
             bail!("runs must be at least 1");
         }
-        if self.episodes == 0 || self.checkpoint_every == 0 {
-            bail!("episodes and checkpoint_every must be at least 1");
+        if self.checkpoint_every == 0 {
+            bail!("checkpoint_every must be at least 1");
         }
         check_count("runs", self.runs, MAX_RUNS)?;
-        check_count("episodes", self.episodes, MAX_EPISODES)?;
-        check_count(
-            "auxiliary_solver.episodes",
-            self.auxiliary_solver.episodes,
-            MAX_EPISODES,
-        )?;
-        check_count(
-            "learner.steps_per_episode",
-            self.learner.steps_per_episode,
-            MAX_STEPS,
-        )?;
-        check_curve_size(self.runs, self.episodes, self.checkpoint_every)?;
+        for (section, learner) in [
+            ("learner", &self.learner),
+            ("auxiliary_solver.learner", &self.auxiliary_solver.learner),
+        ] {
+            overrides::check_learner(section, learner)?;
+        }
+        check_curve_size(self.runs, self.learner.episodes, self.checkpoint_every)?;
         if let Some(c) = &self.continuous {
             check_count("continuous.own_episodes", c.own_episodes, MAX_EPISODES)?;
             check_count("continuous.horizon", c.horizon, MAX_STEPS)?;
             check_count("continuous.rollouts", c.rollouts, 10_000)?;
             check_count("continuous.points_per_cell", c.points_per_cell, 100)?;
             check_count("continuous.regions_per_cell", c.regions_per_cell, 100)?;
-            check_count("continuous.state_tilings", c.state_tilings, 1_000)?;
         }
         check_count("rtp.trials", self.rtp.trials, 1_000)?;
-        check_count("learner.tilings", self.learner.tilings, 1_000)?;
         if !(self.significance > 0.0 && self.significance < 1.0) {
             bail!("significance must be in (0, 1), found {}", self.significance);
         }
@@ -237,9 +196,7 @@ impl Config {
         if stems.windows(2).any(|w| w[0] == w[1]) {
             bail!("auxiliary maps must have distinct file names");
         }
-        self.primary_learner().check_ref()?;
-        self.auxiliary_learner().check_ref()?;
-        self.rtp().check()?;
+        self.rtp().check().map_err(|e| overrides::in_section("rtp", e))?;
         if self.continuous.is_some() && self.auxiliary_solver.solver == Solver::Exact {
             bail!("the continuous experiment has no model: auxiliary_solver.solver must be \"q-learning\"");
         }
@@ -253,7 +210,6 @@ impl Config {
             if c.regions_per_cell == 0 {
                 bail!("continuous: regions_per_cell must be at least 1");
             }
-            self.continuous_primary_learner(c).check_ref()?;
         }
         if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
             bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
@@ -263,34 +219,12 @@ impl Config {
 
     /// The primary learner.
     pub fn primary_learner(&self) -> QLearning {
-        let l = &self.learner;
-        QLearning {
-            episodes: self.episodes,
-            steps_per_episode: l.steps_per_episode,
-            alpha: Schedule::Constant(l.alpha),
-            epsilon: Schedule::Constant(l.epsilon),
-            initial_q: l.initial_q,
-            coding: ActionCoding::from_tiles(l.tilings, l.tile_width),
-            state_tiling: StateTiling::default(),
-        }
+        self.learner.clone()
     }
 
-    /// The auxiliary learner (tabular; see `QLearning::annealed`).
+    /// The auxiliary learner.
     pub fn auxiliary_learner(&self) -> QLearning {
-        let a = &self.auxiliary_solver;
-        QLearning {
-            alpha: Schedule::Annealed {
-                start: a.alpha[0],
-                end: a.alpha[1],
-            },
-            epsilon: Schedule::Annealed {
-                start: a.epsilon[0],
-                end: a.epsilon[1],
-            },
-            steps_per_episode: self.learner.steps_per_episode,
-            initial_q: self.learner.initial_q,
-            ..QLearning::annealed(a.episodes)
-        }
+        self.auxiliary_solver.learner.clone()
     }
 
     /// The continuous world's options.
@@ -301,23 +235,11 @@ impl Config {
         }
     }
 
-    /// The continuous primary learner: the discrete learner crossed with
-    /// tile coding over (x, y).
-    pub fn continuous_primary_learner(&self, c: &ContinuousConfig) -> QLearning {
+    /// The learner of the long run on the continuous primary that estimates
+    /// O: the auxiliary learner for `continuous.own_episodes`.
+    pub fn continuous_own_learner(&self, c: &ContinuousConfig) -> QLearning {
         QLearning {
-            state_tiling: StateTiling {
-                tilings: c.state_tilings,
-                tile_width: c.state_tile_width,
-            },
-            ..self.primary_learner()
-        }
-    }
-
-    /// The continuous auxiliary learner: one tiling of whole cells, tabular
-    /// over p (see `QLearning::annealed`), annealed as configured.
-    pub fn continuous_auxiliary_learner(&self, episodes: usize) -> QLearning {
-        QLearning {
-            episodes,
+            episodes: c.own_episodes,
             ..self.auxiliary_learner()
         }
     }
@@ -343,31 +265,6 @@ pub fn stem(path: &str) -> String {
         .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned())
 }
 
-/// Sets `a.b.c = value` in a TOML table; the key must already exist (so a
-/// typo is an error, not a silently ignored setting).
-fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
-    let parsed: toml::Value = match format!("x = {value}").parse::<toml::Table>() {
-        Ok(mut t) => t.remove("x").expect("the key just parsed"),
-        Err(_) => toml::Value::String(value.to_string()),
-    };
-    let mut parts = key.split('.').peekable();
-    let mut current = table;
-    while let Some(part) = parts.next() {
-        if parts.peek().is_none() {
-            if !current.contains_key(part) {
-                bail!("unknown key {key:?}");
-            }
-            current.insert(part.to_string(), parsed);
-            return Ok(());
-        }
-        current = current
-            .get_mut(part)
-            .and_then(toml::Value::as_table_mut)
-            .ok_or_else(|| anyhow!("unknown key {key:?}"))?;
-    }
-    bail!("empty key")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -376,11 +273,16 @@ mod tests {
     fn the_shipped_config_is_the_papers() {
         let c = Config::parse(DEFAULT_CONFIG, &[], "default").unwrap();
         assert_eq!((c.runs, c.rtp.phi, c.rtp.trials), (100, 0.1, 10));
+        // The paper's learner, and its auxiliary solver as `atx transfer`
+        // runs it.
+        assert_eq!(c.learner, QLearning::paper(30_000));
         assert_eq!(
-            (c.learner.epsilon, c.learner.alpha, c.learner.initial_q),
-            (0.1, 0.1, 10.0)
+            c.auxiliary_solver.learner,
+            QLearning {
+                state_tiling: Default::default(),
+                ..QLearning::annealed(1_000_000)
+            }
         );
-        assert_eq!(c.auxiliary_solver.episodes, 1_000_000);
         assert_eq!(c.auxiliary.len(), 4);
         assert!(!c.quick);
         let plan = action_transfer::experiment::Plan {
@@ -392,19 +294,48 @@ mod tests {
     }
 
     #[test]
+    fn the_continuous_config_spells_the_librarys_learners() {
+        let c = Config::parse(CONTINUOUS_CONFIG, &[], "continuous").unwrap();
+        assert_eq!(c.learner, QLearning::paper(30_000));
+        assert_eq!(c.auxiliary_learner(), QLearning::annealed(200_000));
+        let k = c.continuous.as_ref().unwrap();
+        assert_eq!(c.continuous_own_learner(k), QLearning::annealed(200_000));
+        // The stored text reads back to the same config.
+        assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
+    }
+
+    #[test]
+    fn learner_errors_name_their_section() {
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        for (key, value, expected) in [
+            ("learner.alpha", "1.5", "learner.alpha"),
+            (
+                "auxiliary_solver.learner.epsilon",
+                "[0.5, 0]",
+                "auxiliary_solver.learner.epsilon",
+            ),
+            ("learner.alpha", "\"fast\"", "learner.alpha"),
+            ("learner.tile_width", "-1", "learner.tile_width"),
+        ] {
+            let err = Config::parse(DEFAULT_CONFIG, &o(key, value), "default").unwrap_err();
+            assert!(format!("{err:#}").contains(expected), "{key}={value}: {err:#}");
+        }
+    }
+
+    #[test]
     fn sizes_beyond_the_limits_are_refused_and_named() {
         let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
         for (key, value) in [
             ("runs", "1000000000000"),
-            ("episodes", "100000000000"),
-            ("auxiliary_solver.episodes", "100000000000"),
+            ("learner.episodes", "100000000000"),
+            ("auxiliary_solver.learner.episodes", "100000000000"),
         ] {
             let err = Config::parse(DEFAULT_CONFIG, &o(key, value), "default").unwrap_err();
             assert!(format!("{err:#}").contains("limit"), "{err:#}");
             assert!(format!("{err:#}").contains(key), "{err:#}");
         }
-        let many =
-            [("episodes", "1000000"), ("checkpoint_every", "1")].map(|(k, v)| (k.to_string(), v.to_string()));
+        let many = [("learner.episodes", "1000000"), ("checkpoint_every", "1")]
+            .map(|(k, v)| (k.to_string(), v.to_string()));
         let err = Config::parse(DEFAULT_CONFIG, &many, "default").unwrap_err();
         assert!(format!("{err:#}").contains("checkpoint"), "{err:#}");
     }

@@ -136,7 +136,7 @@ impl Experiment {
 
     /// Number of checkpoints in a run.
     pub fn checkpoints(&self) -> usize {
-        let (e, k) = (self.config.episodes, self.config.checkpoint_every);
+        let (e, k) = (self.config.learner.episodes, self.config.checkpoint_every);
         1 + e / k + usize::from(e % k != 0)
     }
 }
@@ -254,12 +254,7 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
             );
         }
     }
-    for item in &args.set {
-        let (k, v) = item
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--set takes KEY=VALUE, found {item:?}"))?;
-        overrides.push((k.trim().to_string(), v.trim().to_string()));
-    }
+    overrides.extend(crate::overrides::parse_sets(&args.set)?);
     let mut config = Config::parse(&text, &overrides, &source_name)?;
     config.quick = args.quick;
     if args.continuous && config.continuous.is_none() {
@@ -403,9 +398,9 @@ impl Experiment {
             Raw::Continuous { primary, auxiliary } => {
                 let c = config.continuous.as_ref().expect("a continuous config");
                 let learners = [
-                    config.continuous_primary_learner(c),
-                    config.continuous_auxiliary_learner(config.auxiliary_solver.episodes),
-                    config.continuous_auxiliary_learner(c.own_episodes),
+                    config.primary_learner(),
+                    config.auxiliary_learner(),
+                    config.continuous_own_learner(c),
                 ];
                 let rtp = primary.regions.auxiliary();
                 Tasks::Continuous(paper_protocol(
@@ -560,7 +555,7 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
         auxiliary: Mutex::new(None),
         runs: Mutex::new(None),
         learned: exp.config.auxiliary_solver.solver == Solver::QLearning,
-        episodes: exp.config.auxiliary_solver.episodes as u64,
+        episodes: exp.config.auxiliary_solver.learner.episodes as u64,
     };
     let store = DirStore {
         dir: &exp.store,

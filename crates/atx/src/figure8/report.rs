@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 
 use action_transfer::experiment::MeanCurve;
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
+use action_transfer::learn::{ActionCoding, Schedule};
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::stats::Summary;
@@ -208,37 +209,41 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
         out,
         "Computed by `atx figure8` from the runs in this directory. Primary map `{}`; {} runs per curve; \
          {} episodes of {} steps; greedy policy evaluated {evaluated} every {} episodes; seed {}.",
-        exp.primary_name, c.runs, c.episodes, c.learner.steps_per_episode, c.checkpoint_every, c.seed
+        exp.primary_name, c.runs, c.learner.episodes, c.learner.steps_per_episode, c.checkpoint_every, c.seed
     );
     let _ = writeln!(
         out,
         "Learner: epsilon {}, alpha {}, Q initialised to {}, {}. Auxiliary tasks solved by {}{}; \
          RTP with phi = {}, {} trials, value range from the {}.\n",
-        c.learner.epsilon,
-        c.learner.alpha,
+        schedule(&c.learner.epsilon),
+        schedule(&c.learner.alpha),
         c.learner.initial_q,
-        if c.learner.tile_width == 0.0 {
-            "tabular".to_string()
-        } else {
-            format!(
-                "{} tilings of width {} over p",
-                c.learner.tilings, c.learner.tile_width
-            )
+        match c.learner.coding {
+            ActionCoding::Tabular => "tabular".to_string(),
+            ActionCoding::TileCoded { tilings, tile_width } => {
+                format!("{tilings} tilings of width {tile_width} over p")
+            }
         },
         match c.auxiliary_solver.solver {
             Solver::Exact => "value iteration".to_string(),
-            Solver::QLearning => "tabular Q-learning".to_string(),
+            Solver::QLearning => match c.auxiliary_solver.learner.coding {
+                ActionCoding::Tabular => "tabular Q-learning".to_string(),
+                ActionCoding::TileCoded { tilings, tile_width } => {
+                    format!("Q-learning with {tilings} tilings of width {tile_width} over p")
+                }
+            },
         },
         match c.auxiliary_solver.solver {
             Solver::Exact => String::new(),
-            Solver::QLearning => format!(
-                " ({} episodes, alpha {} -> {}, epsilon {} -> {})",
-                c.auxiliary_solver.episodes,
-                c.auxiliary_solver.alpha[0],
-                c.auxiliary_solver.alpha[1],
-                c.auxiliary_solver.epsilon[0],
-                c.auxiliary_solver.epsilon[1]
-            ),
+            Solver::QLearning => {
+                let a = &c.auxiliary_solver.learner;
+                format!(
+                    " ({} episodes, alpha {}, epsilon {})",
+                    a.episodes,
+                    schedule(&a.alpha),
+                    schedule(&a.epsilon)
+                )
+            }
         },
         c.rtp.phi,
         c.rtp.trials,
@@ -263,7 +268,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
                 "**Continuous states.** The agent is a point (x, y); a move is one cell length with uniform noise \
                  ±{} cells; the primary learner tile-codes (x, y) with {} tilings of width {} cells, crossed with \
                  the tile coding over p; the auxiliary solver and the long run that estimates O ({} episodes) use \
-                 one tiling of whole cells, tabular over p. RTP's F is a set of fixed-value regions ({} per cell \
+                 {}. RTP's F is a set of fixed-value regions ({} per cell \
                  side) covering a fraction phi of the free area. Greedy policies are evaluated by Monte Carlo: {} \
                  rollouts of {} steps from each of the {} lattice points ({} per cell side), with common random \
                  numbers across action sets. The dashed line is the discrete task's optimal average value over \
@@ -271,9 +276,10 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
                  are the best Monte Carlo estimate of any greedy policy seen so far, mean ± standard error over \
                  runs. Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
                 k.noise,
-                k.state_tilings,
-                k.state_tile_width,
+                c.learner.state_tiling.tilings,
+                c.learner.state_tiling.tile_width,
                 k.own_episodes,
+                auxiliary_tiling(&c.auxiliary_solver.learner),
                 k.regions_per_cell,
                 k.rollouts,
                 k.horizon,
@@ -442,4 +448,27 @@ fn fast_action_check(exp: &Experiment) -> String {
         let _ = writeln!(out, "| {name} | {largest:.2} | {fast} of {} |", ps.len());
     }
     out
+}
+
+/// A schedule as the report writes it: `0.1`, or `0.5 -> 0.005`.
+fn schedule(s: &Schedule) -> String {
+    match *s {
+        Schedule::Constant(x) => x.to_string(),
+        Schedule::Annealed { start, end } => format!("{start} -> {end}"),
+    }
+}
+
+/// The continuous auxiliary learner's representation, in words.
+fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> String {
+    let state = match learner.state_tiling {
+        t if t.tilings == 1 && t.tile_width == 1.0 => "one tiling of whole cells".to_string(),
+        t => format!("{} tilings of width {} cells", t.tilings, t.tile_width),
+    };
+    let action = match learner.coding {
+        ActionCoding::Tabular => "tabular over p".to_string(),
+        ActionCoding::TileCoded { tilings, tile_width } => {
+            format!("{tilings} tilings of width {tile_width} over p")
+        }
+    };
+    format!("{state}, {action}")
 }

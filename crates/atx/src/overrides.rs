@@ -1,0 +1,122 @@
+//! Parameters spelt in TOML and overridden from the command line with
+//! `--set KEY=VALUE` (dotted keys, TOML values): `atx figure8`'s config,
+//! and the learner of `atx learn` and `atx transfer`, which use the same
+//! keys as the config's `[learner]` section (the library's
+//! [`QLearning`](action_transfer::learn::QLearning), spelt once).
+
+use action_transfer::error::ParamError;
+use action_transfer::learn::QLearning;
+use anyhow::{Context, Result, anyhow, bail};
+use serde::de::DeserializeOwned;
+
+/// Splits `--set` arguments into `(key, value)` pairs.
+pub fn parse_sets(items: &[String]) -> Result<Vec<(String, String)>> {
+    items
+        .iter()
+        .map(|item| {
+            let (k, v) = item
+                .split_once('=')
+                .ok_or_else(|| anyhow!("--set takes KEY=VALUE, found {item:?}"))?;
+            Ok((k.trim().to_string(), v.trim().to_string()))
+        })
+        .collect()
+}
+
+/// Applies `overrides` to `table` in order; every key must already exist.
+pub fn apply(table: &mut toml::Table, overrides: &[(String, String)]) -> Result<()> {
+    for (key, value) in overrides {
+        set_key(table, key, value).with_context(|| format!("override {key}={value}"))?;
+    }
+    Ok(())
+}
+
+/// Deserialises `table`, naming the key that does not fit
+/// (`rtp.phi: invalid type: string "abc", expected f64`); `source` names
+/// where the text came from.
+pub fn deserialize<T: DeserializeOwned>(table: toml::Table, source: &str) -> Result<T> {
+    serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(
+        |e: serde_path_to_error::Error<toml::de::Error>| {
+            let path = e.path().to_string();
+            let message = e.into_inner().message().to_string();
+            if path == "." || message.contains(&format!("`{path}`")) {
+                anyhow!("{source}: {message}")
+            } else {
+                anyhow!("{source}: {path}: {message}")
+            }
+        },
+    )
+}
+
+/// A parameter error with its key under `section` (`learner.alpha`).
+pub fn in_section(section: &str, e: ParamError) -> anyhow::Error {
+    anyhow!("invalid parameter `{section}.{}`: {}", e.name, e.message)
+}
+
+/// Checks a learner's parameters and sizes, naming keys under `section`.
+pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
+    use crate::limits::{MAX_EPISODES, MAX_STEPS, check_count};
+    use action_transfer::learn::ActionCoding;
+    check_count(&format!("{section}.episodes"), learner.episodes, MAX_EPISODES)?;
+    check_count(
+        &format!("{section}.steps_per_episode"),
+        learner.steps_per_episode,
+        MAX_STEPS,
+    )?;
+    if let ActionCoding::TileCoded { tilings, .. } = learner.coding {
+        check_count(&format!("{section}.tilings"), tilings, 1_000)?;
+    }
+    check_count(
+        &format!("{section}.state_tilings"),
+        learner.state_tiling.tilings,
+        1_000,
+    )?;
+    learner.check_ref().map_err(|e| in_section(section, e))
+}
+
+/// `default` with `--set learner.KEY=VALUE` overrides applied (the keys of
+/// `atx figure8`'s `[learner]` section), checked.
+pub fn learner(default: &QLearning, sets: &[String]) -> Result<QLearning> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Section {
+        learner: QLearning,
+    }
+    let sets = parse_sets(sets)?;
+    if sets.iter().any(|(k, _)| k == "learner.episodes") {
+        bail!("--set learner.episodes: give the number of episodes with --episodes");
+    }
+    let mut table = toml::Table::new();
+    table.insert(
+        "learner".into(),
+        toml::Value::try_from(default).expect("a learner serialises"),
+    );
+    apply(&mut table, &sets)?;
+    let learner = deserialize::<Section>(table, "--set")?.learner;
+    check_learner("learner", &learner)?;
+    Ok(learner)
+}
+
+/// Sets `a.b.c = value` in a TOML table; the key must already exist (so a
+/// typo is an error, not a silently ignored setting).
+fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
+    let parsed: toml::Value = match format!("x = {value}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("x").expect("the key just parsed"),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let mut parts = key.split('.').peekable();
+    let mut current = table;
+    while let Some(part) = parts.next() {
+        if parts.peek().is_none() {
+            if !current.contains_key(part) {
+                bail!("unknown key {key:?}");
+            }
+            current.insert(part.to_string(), parsed);
+            return Ok(());
+        }
+        current = current
+            .get_mut(part)
+            .and_then(toml::Value::as_table_mut)
+            .ok_or_else(|| anyhow!("unknown key {key:?}"))?;
+    }
+    bail!("empty key")
+}
