@@ -20,7 +20,8 @@
 #
 # Environment (defaults in brackets):
 #   ATX_SLURM_SHARDS   array size, at least 3 [3]
-#   ATX_SLURM_ARGS     options for `atx figure8` in both runs [--quick]
+#   ATX_SLURM_ARGS     options for `atx figure8` in both runs, split at
+#                      spaces [--quick]
 #   ATX_SLURM_TIMEOUT  seconds to wait for the jobs [900]
 #   ATX_SLURM_PORT     slurmctld's port; slurmd uses the next one [6817]
 #   ATX_SLURM_KEEP     1 keeps the scratch directory after a success [0]
@@ -31,7 +32,7 @@ shards=${ATX_SLURM_SHARDS:-3}
 read -r -a atx_args <<<"${ATX_SLURM_ARGS:---quick}"
 timeout=${ATX_SLURM_TIMEOUT:-900}
 port=${ATX_SLURM_PORT:-6817}
-node=atx-node
+node="atx-node"
 unset ATX_SHARDS # the jobs get it only where the script says so
 
 t0=$EPOCHREALTIME
@@ -102,6 +103,18 @@ cleanup() {
     local status=$?
     trap - EXIT
     local i
+    # Jobs still queued or running (after a failure or a timeout) are
+    # cancelled first: their processes are not the daemons' children and
+    # would outlive them. The cluster is this script's own, so all its jobs
+    # are.
+    if [[ -n ${SLURM_CONF:-} ]] && [[ -n $(squeue -h -o %i 2>/dev/null) ]]; then
+        scancel --partition=local 2>/dev/null || true
+        for _ in $(seq 30); do
+            [[ -z $(squeue -h -o %i 2>/dev/null) ]] && break
+            sleep 1
+        done
+        say "cancelled the jobs left in the queue"
+    fi
     for ((i = ${#pids[@]} - 1; i >= 0; i--)); do
         if kill -0 "${pids[i]}" 2>/dev/null; then
             kill "${pids[i]}" 2>/dev/null || true
@@ -251,11 +264,13 @@ job_states() {
 }
 # Waits until job $1 (all its tasks) has left the queue.
 wait_for() {
-    local waited=0
+    local deadline=$((SECONDS + timeout))
     while [[ -n $(squeue -h -j "$1" -o %i 2>/dev/null) ]]; do
-        ((waited < timeout)) || fail_with_logs "job $1 still queued after ${timeout} s: $(squeue -j "$1" 2>&1)"
+        if ((SECONDS >= deadline)); then
+            print_job_logs
+            fail_with_logs "job $1 still queued after ${timeout} s: $(printf '\n%s' "$(squeue -j "$1" 2>&1)")"
+        fi
         sleep 1
-        waited=$((waited + 1))
     done
 }
 print_job_logs() {
