@@ -528,6 +528,7 @@ impl ResultsDir {
             config: Some(config),
             output: Some(work.clone()),
             continuous: false,
+            continuous_actions: false,
             resume: None,
             quick: false,
             set: vec![

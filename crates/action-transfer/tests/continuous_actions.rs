@@ -576,3 +576,108 @@ fn bad_continuous_sets_are_rejected_with_one_clear_error() {
     let err = ContinuousActionSet::from_json(&doc, &world).unwrap_err();
     assert!(err.to_string().contains("range"), "{err}");
 }
+
+// ------------------------------------------------------- the experiment
+
+use action_transfer::continuous_actions::{CONTINUOUS_KEY, ContinuousActionProtocol};
+use action_transfer::experiment::{CurveId, MemoryStore, Plan, Protocol, Shard, execute};
+use action_transfer::transfer::Solver;
+
+fn experiment(solver: Solver) -> (ContinuousActionProtocol, Plan) {
+    let world = ContinuousActionWorld::default();
+    let aux_names: Vec<String> = vec!["corner".into(), "west".into()];
+    let protocol = ContinuousActionProtocol {
+        primary: task(world, "....\n.#..\n...G\n"),
+        auxiliary: vec![
+            task(world, "....\n....\n...G\n"),
+            task(world, "G...\n....\n....\n"),
+        ],
+        sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
+        aux_names: aux_names.clone(),
+        learner: QLearning::paper(60),
+        solver,
+        auxiliary_learner: QLearning::annealed(300),
+        rtp: AuxiliaryRtp {
+            rtp: Rtp::paper(),
+            clip_targets: false,
+        },
+        width: 0.01,
+        seed: 3,
+        checkpoint_every: 20,
+    };
+    let plan = Plan {
+        aux_names,
+        random_subset: true,
+        runs: 3,
+    };
+    (protocol, plan)
+}
+
+#[test]
+fn the_continuous_action_protocol_runs_through_the_experiment_runner() {
+    for solver in [Solver::Exact, Solver::QLearning] {
+        let (protocol, plan) = experiment(solver);
+        let store = MemoryStore::new();
+        assert!(execute(&plan, &protocol, &store, None, &()).unwrap());
+        for curve in plan.curves() {
+            assert_eq!(store.runs(curve).len(), 3, "{curve:?}");
+            let set = store.set(curve).unwrap();
+            // Every transferred set carries its continuous set, whose pieces
+            // are the stored ones.
+            if matches!(curve, CurveId::Own | CurveId::Regular(_) | CurveId::Rtp(_)) {
+                assert!(set.provenance.contains_key(CONTINUOUS_KEY), "{curve:?}");
+            }
+            let continuous = protocol.continuous_set(&set).unwrap();
+            assert_eq!(
+                protocol.piece_set(&continuous).unwrap().actions(),
+                set.actions(),
+                "{curve:?}"
+            );
+        }
+        // A run recomputed alone equals the stored one.
+        let set = store.set(CurveId::Rtp(0)).unwrap();
+        let again = protocol.primary_run(CurveId::Rtp(0), &set, 1).unwrap();
+        assert_eq!(again, store.runs(CurveId::Rtp(0))[1]);
+        // The corner map's regular set has no N or W pieces; RTP's has all four.
+        let corner = protocol
+            .continuous_set(&store.set(CurveId::Regular(0)).unwrap())
+            .unwrap();
+        let rtp = protocol.continuous_set(&set).unwrap();
+        if solver == Solver::Exact {
+            assert_eq!((corner.measure()[0], corner.measure()[3]), (0.0, 0.0));
+            assert!(rtp.measure().iter().all(|&m| m > 0.0), "{:?}", rtp.measure());
+        }
+        // Shards make the whole.
+        let sharded = MemoryStore::new();
+        assert!(
+            !execute(
+                &plan,
+                &protocol,
+                &sharded,
+                Some(Shard { index: 0, count: 2 }),
+                &()
+            )
+            .unwrap()
+        );
+        assert!(
+            execute(
+                &plan,
+                &protocol,
+                &sharded,
+                Some(Shard { index: 1, count: 2 }),
+                &()
+            )
+            .unwrap()
+        );
+        for curve in plan.curves() {
+            assert_eq!(sharded.runs(curve), store.runs(curve), "{curve:?}");
+        }
+    }
+    // A stored set whose pieces disagree with its continuous set is refused.
+    let (protocol, _) = experiment(Solver::Exact);
+    let mut set = protocol.own_set().unwrap();
+    let mut tampered = ActionSet::new(vec![(0, 1.0)], protocol.n_actions()).unwrap();
+    tampered.provenance = std::mem::take(&mut set.provenance);
+    let err = protocol.primary_run(CurveId::Own, &tampered, 0).unwrap_err();
+    assert!(err.to_string().contains("pieces"), "{err}");
+}

@@ -272,3 +272,77 @@ fn the_continuous_experiment_writes_the_same_outputs() {
     ]);
     fails_cleanly(&out, "no model");
 }
+
+#[test]
+fn the_continuous_action_experiment_resumes_shards_and_merges() {
+    let tmp = TempDir::new().unwrap();
+    let run = |dir: &Path, extra: &[&str]| {
+        let d = dir.display().to_string();
+        let mut args = vec![
+            "figure8",
+            "--continuous-actions",
+            "-o",
+            d.as_str(),
+            "--set",
+            "runs=3",
+            "--set",
+            "learner.episodes=300",
+            "--set",
+            "checkpoint_every=100",
+            "--set",
+            "random_subset=true",
+        ];
+        args.extend_from_slice(extra);
+        atx(&args)
+    };
+    let whole = tmp.path().join("whole");
+    ok(&run(&whole, &[]));
+    let report = fs::read_to_string(whole.join("REPORT.md")).unwrap();
+    assert!(
+        report.starts_with("# Figure 8 with continuous actions"),
+        "{report}"
+    );
+    assert!(report.contains("T < F < {R, O} from 5,000"), "{report}");
+    // Each transferred set keeps its p-intervals beside its pieces.
+    let set: serde_json::Value =
+        serde_json::from_slice(&fs::read(whole.join("sets/R-aux_a.json")).unwrap()).unwrap();
+    assert_eq!(set["continuous"]["kind"], "continuous");
+    assert!(set["continuous"]["intervals"].as_array().unwrap().len() > 4);
+    assert!(whole.join("runs/X-aux_d/0002.csv").is_file());
+    // Shards merge to the whole.
+    let (s0, s1) = (tmp.path().join("s0"), tmp.path().join("s1"));
+    ok(&run(&s0, &["--shard", "0/2", "--threads", "1"]));
+    ok(&run(&s1, &["--shard", "1/2", "--threads", "2"]));
+    let merged = tmp.path().join("merged");
+    let (a, b, m) = (
+        s0.display().to_string(),
+        s1.display().to_string(),
+        merged.display().to_string(),
+    );
+    ok(&atx(&["merge", a.as_str(), b.as_str(), "-o", m.as_str()]));
+    assert_eq!(results(&merged), results(&whole));
+    // An interrupted run resumes to the same results.
+    let resumed = tmp.path().join("resumed");
+    ok(&run(&resumed, &[]));
+    for gone in [
+        "runs/F/0001.csv",
+        "runs/R-aux_b/0002.csv",
+        "sets/T-aux_c.json",
+        "REPORT.md",
+    ] {
+        fs::remove_file(resumed.join(gone)).unwrap();
+    }
+    let r = resumed.display().to_string();
+    ok(&atx(&["figure8", "--resume", r.as_str()]));
+    assert_eq!(results(&resumed), results(&whole));
+    // Bad input: one clear error, nothing written.
+    let bad = tmp.path().join("bad");
+    fails_cleanly(
+        &run(&bad, &["--set", "continuous_actions.width=-0.5"]),
+        "continuous_actions.width",
+    );
+    fails_cleanly(&run(&bad, &["--set", "learner.tile_width=0"]), "tile coding");
+    assert!(!bad.exists());
+    let both = atx(&["figure8", "--continuous", "--continuous-actions"]);
+    assert!(!both.status.success());
+}

@@ -117,8 +117,10 @@ impl Pieces {
     /// Direction and interval `[lo, hi)` of piece `a` (global index).
     pub fn piece(&self, a: usize) -> (usize, f64, f64) {
         let (d, k) = (a / self.count, a % self.count);
-        let lo = self.p_min + k as f64 * self.width;
-        (d, lo, (lo + self.width).min(self.p_max))
+        // Both ends by the same formula, so neighbours share their boundary
+        // exactly.
+        let end = |k: usize| (self.p_min + k as f64 * self.width).min(self.p_max);
+        (d, end(k), end(k + 1))
     }
 
     /// The piece that holds `(d, p)`.
@@ -184,7 +186,9 @@ impl PieceSet {
             let (mut total, mut moment) = (0.0, 0.0);
             for g in set.segments().iter().filter(|g| g.direction == d) {
                 let (plo, phi, m) = g.mass_in(lo, hi, last);
-                if m > 0.0 {
+                // Slivers left by rounding at a piece boundary are not parts.
+                let sliver = phi > plo && phi - plo <= 1e-9 * pieces.width;
+                if m > 0.0 && !sliver {
                     parts.push((plo, phi));
                     total += m;
                     moment += m * (plo + phi) / 2.0;

@@ -19,12 +19,14 @@
 //! Knowledge Transfer", AAAI-05 (its closing remark: "truly continuous
 //! action spaces").
 
+mod experiment;
 mod learn;
 mod set;
 mod solve;
 mod transfer;
 mod world;
 
+pub use experiment::{CONTINUOUS_KEY, ContinuousActionProtocol};
 pub use learn::{ContinuousActionLearning, MAX_PIECES, PieceEnv, PieceEvaluator, PieceSet, Pieces};
 pub use set::{ContinuousActionSet, Segment};
 

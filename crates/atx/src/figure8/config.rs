@@ -40,6 +40,9 @@ pub struct Config {
     /// Present for the continuous-state version of the experiment.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous: Option<ContinuousConfig>,
+    /// Present for the continuous-action version of the experiment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continuous_actions: Option<ContinuousActionsConfig>,
     /// Set by `--quick`: the report says that the run is a smoke test of the
     /// pipeline, not a reproduction.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -67,6 +70,14 @@ pub struct ContinuousConfig {
     pub regions_per_cell: usize,
 }
 
+/// The continuous-action grid world's sets (docs/method.md, section 8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContinuousActionsConfig {
+    /// Each `p` a greedy policy uses is widened to `[p - width, p + width]`.
+    pub width: f64,
+}
+
 /// How the auxiliary tasks are solved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -85,6 +96,11 @@ pub const DEFAULT_CONFIG: &str = include_str!("../../../../experiments/figure8.t
 /// The continuous-state configuration, shipped as
 /// `experiments/figure8-continuous.toml`.
 pub const CONTINUOUS_CONFIG: &str = include_str!("../../../../experiments/figure8-continuous.toml");
+
+/// The continuous-action configuration, shipped as
+/// `experiments/figure8-continuous-actions.toml`.
+pub const CONTINUOUS_ACTIONS_CONFIG: &str =
+    include_str!("../../../../experiments/figure8-continuous-actions.toml");
 
 /// The shipped maps, for the built-in configurations: `(file name, text)`.
 pub const BUILTIN_MAPS: &[(&str, &str)] = &[
@@ -211,6 +227,23 @@ impl Config {
                 bail!("continuous: regions_per_cell must be at least 1");
             }
         }
+        if let Some(a) = &self.continuous_actions {
+            if self.continuous.is_some() {
+                bail!("a config has [continuous] (continuous states) or [continuous_actions], not both");
+            }
+            if !(a.width.is_finite() && a.width >= 0.0) {
+                bail!(
+                    "continuous_actions.width must be a non-negative number, found {}",
+                    a.width
+                );
+            }
+            if !matches!(
+                self.learner.coding,
+                action_transfer::learn::ActionCoding::TileCoded { .. }
+            ) {
+                bail!("continuous actions need tile coding over p: learner.tile_width must be positive");
+            }
+        }
         if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
             bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
         }
@@ -302,6 +335,28 @@ mod tests {
         assert_eq!(c.continuous_own_learner(k), QLearning::annealed(200_000));
         // The stored text reads back to the same config.
         assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
+    }
+
+    #[test]
+    fn the_continuous_actions_config_parses_and_checks_its_width() {
+        let c = Config::parse(CONTINUOUS_ACTIONS_CONFIG, &[], "continuous-actions").unwrap();
+        assert_eq!(c.learner, QLearning::paper(30_000));
+        assert_eq!(c.continuous_actions.as_ref().unwrap().width, 0.01);
+        assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        let err = Config::parse(
+            CONTINUOUS_ACTIONS_CONFIG,
+            &o("continuous_actions.width", "-0.1"),
+            "ca",
+        )
+        .unwrap_err();
+        assert!(format!("{err:#}").contains("continuous_actions.width"), "{err:#}");
+        let err = Config::parse(CONTINUOUS_ACTIONS_CONFIG, &o("learner.tile_width", "0"), "ca").unwrap_err();
+        assert!(format!("{err:#}").contains("tile coding"), "{err:#}");
+        let both = format!(
+            "{CONTINUOUS_ACTIONS_CONFIG}\n[continuous]\nnoise = 0.05\nown_episodes = 10\npoints_per_cell = 1\nrollouts = 2\nhorizon = 10\nregions_per_cell = 1\n"
+        );
+        assert!(Config::parse(&both, &[], "both").is_err());
     }
 
     #[test]

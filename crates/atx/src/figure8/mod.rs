@@ -10,6 +10,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
+use action_transfer::continuous_actions::{
+    ContinuousActionProtocol, ContinuousActionTask, ContinuousActionWorld, ContinuousOptimum, Pieces,
+};
 use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Shard, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::QLearning;
@@ -24,7 +27,10 @@ use crate::io::{Created, TaskOptions, parse_problem, status};
 use crate::progress::Progress;
 use crate::threads::with_threads;
 use action_transfer::transfer::Solver;
-use config::{CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK, QUICK_CONTINUOUS, stem};
+use config::{
+    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK,
+    QUICK_CONTINUOUS, stem,
+};
 use store::{Store, rewrite_paths};
 
 /// `atx figure8`
@@ -35,12 +41,17 @@ pub struct Args {
     /// binary; else a built-in copy of it).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Results directory (default results/figure8, or results/figure8-continuous).
+    /// Results directory (default results/figure8, results/figure8-continuous
+    /// or results/figure8-continuous-actions).
     #[arg(short, long, value_name = "DIR")]
     pub output: Option<PathBuf>,
     /// The continuous-state version (default config experiments/figure8-continuous.toml).
     #[arg(long, conflicts_with = "resume")]
     pub continuous: bool,
+    /// The continuous-action version: p any real in [0.5, 0.9] (default config
+    /// experiments/figure8-continuous-actions.toml).
+    #[arg(long, conflicts_with_all = ["resume", "continuous"])]
+    pub continuous_actions: bool,
     /// Continue the experiment in DIR with the configuration stored there.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set", "output"])]
     pub resume: Option<PathBuf>,
@@ -96,6 +107,8 @@ pub enum Tasks {
     Discrete(PaperProtocol<FiniteMdp>),
     /// Continuous-state grid worlds.
     Continuous(PaperProtocol<ContinuousTask>),
+    /// Continuous-action grid worlds.
+    ContinuousActions(Box<ContinuousActionProtocol>),
 }
 
 /// The tasks as loaded, before the protocol is set up.
@@ -107,6 +120,10 @@ enum Raw {
     Continuous {
         primary: ContinuousTask,
         auxiliary: Vec<ContinuousTask>,
+    },
+    ContinuousActions {
+        primary: ContinuousActionTask,
+        auxiliary: Vec<ContinuousActionTask>,
     },
 }
 
@@ -129,7 +146,7 @@ impl Experiment {
     /// Start points of the continuous evaluation (0 for discrete).
     pub fn evaluation_points(&self) -> usize {
         match &self.tasks {
-            Tasks::Discrete { .. } => 0,
+            Tasks::Discrete { .. } | Tasks::ContinuousActions(_) => 0,
             Tasks::Continuous(p) => p.primary.evaluation.starts.len(),
         }
     }
@@ -215,6 +232,8 @@ pub fn run(args: Args) -> Result<()> {
 fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
     let name = if args.continuous {
         "experiments/figure8-continuous.toml"
+    } else if args.continuous_actions {
+        "experiments/figure8-continuous-actions.toml"
     } else {
         "experiments/figure8.toml"
     };
@@ -231,6 +250,8 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
             None => (
                 if args.continuous {
                     CONTINUOUS_CONFIG
+                } else if args.continuous_actions {
+                    CONTINUOUS_ACTIONS_CONFIG
                 } else {
                     DEFAULT_CONFIG
                 }
@@ -259,6 +280,9 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
     config.quick = args.quick;
     if args.continuous && config.continuous.is_none() {
         bail!("{source_name}: --continuous needs a [continuous] section");
+    }
+    if args.continuous_actions && config.continuous_actions.is_none() {
+        bail!("{source_name}: --continuous-actions needs a [continuous_actions] section");
     }
     let base = match &source {
         ConfigSource::File(path) => path
@@ -290,6 +314,8 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
     let output = args.output.clone().unwrap_or_else(|| {
         PathBuf::from(if config.continuous.is_some() {
             "results/figure8-continuous"
+        } else if config.continuous_actions.is_some() {
+            "results/figure8-continuous-actions"
         } else {
             "results/figure8"
         })
@@ -411,6 +437,29 @@ impl Experiment {
                     rtp,
                 ))
             }
+            Raw::ContinuousActions { primary, auxiliary } => {
+                let width = config
+                    .continuous_actions
+                    .as_ref()
+                    .expect("a continuous-action config")
+                    .width;
+                Tasks::ContinuousActions(Box::new(ContinuousActionProtocol {
+                    primary,
+                    auxiliary,
+                    aux_names: aux_names.clone(),
+                    sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
+                    learner: config.primary_learner(),
+                    solver: config.auxiliary_solver.solver,
+                    auxiliary_learner: config.auxiliary_learner(),
+                    rtp: AuxiliaryRtp {
+                        rtp: config.rtp(),
+                        clip_targets: false,
+                    },
+                    width,
+                    seed: config.seed,
+                    checkpoint_every: config.checkpoint_every,
+                }))
+            }
         };
         Self {
             primary_name: stem(&config.primary),
@@ -466,8 +515,32 @@ fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[Strin
         aux_mdps.push(mdp);
     }
     let optimal = OptimalSolution::solve(&primary_mdp, Restriction::default(), SolveOptions::default());
-    let space = primary_mdp.actions().clone();
     let aux_names = aux_names.to_vec();
+    if config.continuous_actions.is_some() {
+        let world = ContinuousActionWorld::default();
+        let compile = |label: &String, text: &String| -> Result<ContinuousActionTask> {
+            let map = Map::parse(text, false).map_err(|e| anyhow!("{label}:{e}"))?;
+            world.compile(&map).map_err(|e| anyhow!("{label}: {e}"))
+        };
+        let primary = compile(&labels[0], &texts[0])?;
+        let auxiliary = labels[1..]
+            .iter()
+            .zip(&texts[1..])
+            .map(|(l, t)| compile(l, t))
+            .collect::<Result<Vec<_>>>()?;
+        let pieces = Pieces::new((world.p_min, world.p_max), &config.learner.coding)
+            .map_err(|e| anyhow!("learner: {e}"))?;
+        let optimum = ContinuousOptimum::solve(&primary, None, SolveOptions::default())
+            .solution
+            .average_value();
+        return Ok(Loaded {
+            tasks: Raw::ContinuousActions { primary, auxiliary },
+            space: pieces.space().clone(),
+            aux_names,
+            optimum,
+        });
+    }
+    let space = primary_mdp.actions().clone();
     let (tasks, optimum) = match &config.continuous {
         None => {
             let optimum = optimal.solution.average_value();
@@ -567,6 +640,9 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
     let complete = match &exp.tasks {
         Tasks::Discrete(protocol) => experiment::execute(&plan, protocol, &store, shard, &bars),
         Tasks::Continuous(protocol) => experiment::execute(&plan, protocol, &store, shard, &bars),
+        Tasks::ContinuousActions(protocol) => {
+            experiment::execute(&plan, protocol.as_ref(), &store, shard, &bars)
+        }
     };
     bars.finish();
     report_damaged(exp);

@@ -116,7 +116,14 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
         .map(|aux| Panel {
             title: format!("auxiliary map {}", aux.strip_prefix("aux_").unwrap_or(aux)),
             optimum: exp.optimum,
-            optimum_label: if continuous { "discrete optimum" } else { "optimal" }.into(),
+            optimum_label: if continuous {
+                "discrete optimum"
+            } else if exp.config.continuous_actions.is_some() {
+                "optimal (continuous p)"
+            } else {
+                "optimal"
+            }
+            .into(),
             curves: panel_curves(exp, aux)
                 .into_iter()
                 .map(|(kind, id)| {
@@ -193,6 +200,8 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     let mut out = String::new();
     let title = if c.continuous.is_some() {
         "# Figure 8 on continuous states\n"
+    } else if c.continuous_actions.is_some() {
+        "# Figure 8 with continuous actions\n"
     } else {
         "# Figure 8 reproduction\n"
     };
@@ -252,6 +261,26 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
             action_transfer::transfer::ValueRange::Observed => "observed rewards",
         }
     );
+    if let Some(a) = &c.continuous_actions {
+        let _ = writeln!(
+            out,
+            "**Continuous actions.** p is any real number in [0.5, 0.9]. Each action set is, per direction, a \
+             union of p-intervals with a relevance density: F is all of [0.5, 0.9]; O, T and R are built from \
+             the p values the (perturbed) tasks' greedy policies use, each widened to [p - {}, p + {}] \
+             (docs/method.md, section 8). Exact solutions maximise over p in closed form. The learner's tile \
+             coding over p makes Q constant on pieces {} wide; set sizes below count the pieces a set meets \
+             (F: all {}), and each set's intervals are in sets/*.json under \"continuous\". A step executes a \
+             p drawn from the set's density within the chosen piece; the evaluated greedy policy takes the \
+             density's mean in each piece.\n",
+            a.width,
+            a.width,
+            match c.learner.coding {
+                ActionCoding::TileCoded { tilings, tile_width } => tile_width / tilings as f64,
+                ActionCoding::Tabular => 0.0,
+            },
+            exp.space.len()
+        );
+    }
     match &c.continuous {
         None => {
             let _ = writeln!(
@@ -411,6 +440,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     }
 
     out.push_str(&fast_action_check(exp));
+    out.push_str(&continuous_optimum_check(exp));
     let summary = json!({
         "optimum": exp.optimum,
         "episodes": episodes[last],
@@ -446,6 +476,41 @@ fn fast_action_check(exp: &Experiment) -> String {
         let largest = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let fast = ps.iter().filter(|&&p| p > 0.65 + 1e-9).count();
         let _ = writeln!(out, "| {name} | {largest:.2} | {fast} of {} |", ps.len());
+    }
+    out
+}
+
+/// With continuous actions: each map's optimum with p real beside the
+/// optimum over the discrete grid's 41 values of p (the closed-form solver
+/// restricted to them, which is the discrete solver), and where the optimal
+/// p leaves the grid.
+fn continuous_optimum_check(exp: &Experiment) -> String {
+    use action_transfer::continuous_actions::{Allowed, ContinuousOptimum, distance_to_grid};
+    let Tasks::ContinuousActions(protocol) = &exp.tasks else {
+        return String::new();
+    };
+    let mut out = String::from(
+        "\n## Continuous versus discrete optimum\n\nExact solutions of this experiment's maps (average state \
+         value over all states), with p real and with p on the grid 0.50, 0.51, ..., 0.90:\n\n\
+         | map | discrete | continuous | gain | decision states whose optimal p is off the grid | largest distance to the grid |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    let options = SolveOptions::default();
+    let maps = std::iter::once((exp.primary_name.as_str(), &protocol.primary))
+        .chain(exp.aux_names.iter().map(String::as_str).zip(&protocol.auxiliary));
+    for (name, task) in maps {
+        let continuous = ContinuousOptimum::solve(task, None, options);
+        let grid = ContinuousOptimum::solve(task, Some(&Allowed::discrete_grid()), options);
+        let (c, d) = (continuous.solution.average_value(), grid.solution.average_value());
+        let ps = continuous.optimal_p(task);
+        let off = ps.iter().filter(|&&(_, p)| distance_to_grid(p) > 1e-6).count();
+        let far = ps.iter().map(|&(_, p)| distance_to_grid(p)).fold(0.0, f64::max);
+        let _ = writeln!(
+            out,
+            "| {name} | {d:.6} | {c:.6} | {:.1e} | {off} of {} | {far:.4} |",
+            c - d,
+            ps.len()
+        );
     }
     out
 }

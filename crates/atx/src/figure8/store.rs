@@ -135,6 +135,23 @@ mod tests {
         );
     }
 
+    /// docs/figure8-continuous-actions holds a run of the shipped
+    /// continuous-action configuration.
+    #[test]
+    fn the_committed_continuous_action_results_come_from_the_shipped_config() {
+        let config =
+            Config::parse(crate::figure8::config::CONTINUOUS_ACTIONS_CONFIG, &[], "shipped").unwrap();
+        let texts = vec![String::new(); 1 + config.auxiliary.len()];
+        let shipped = rewrite_paths(&config, &stored_names(&config, &texts));
+        let committed = include_str!("../../../../docs/figure8-continuous-actions/config.toml");
+        assert_eq!(
+            committed,
+            shipped.to_toml(),
+            "re-run `atx figure8 --continuous-actions` and copy results/figure8-continuous-actions to \
+             docs/figure8-continuous-actions"
+        );
+    }
+
     #[test]
     fn a_primary_named_like_an_auxiliary_map_gets_another_name() {
         let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
