@@ -407,7 +407,7 @@ const TOKENS: &[&str] = &[
     "\"grid\": {\"rows\": 100000, \"cols\": 100000}",
     "[[]]",
     "[[[0, 1.0]]]",
-    "episode,value,best\n",
+    "episode,value\n",
     "runs = ",
     "[learner]",
     "phi = ",

@@ -5,6 +5,7 @@ use std::error::Error;
 
 use action_transfer::action_set::ActionSet;
 use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::learn::BestSoFar;
 use action_transfer::learn::{QLearning, learning_curve};
 use action_transfer::rng::stream;
 use action_transfer::solve::SolveOptions;
@@ -24,7 +25,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let curve = learning_curve(&primary, &rtp, &QLearning::paper(5000), 1000, &mut rng)?;
     println!(
         "RTP set, one run: best average value {:.3}",
-        curve.best.last().unwrap()
+        curve.best(BestSoFar::Learned).last().unwrap()
     );
     // (end of the README's example)
 
@@ -52,7 +53,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         let curve = learning_curve(&primary, set, &QLearning::paper(5000), 1000, &mut rng)?;
         println!(
             "primary with {name:<7}: best average value {:.3} after 5,000 episodes",
-            curve.best.last().unwrap()
+            curve.best(BestSoFar::Learned).last().unwrap()
         );
     }
     Ok(())

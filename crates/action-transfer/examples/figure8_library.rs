@@ -10,6 +10,7 @@ use std::error::Error;
 use action_transfer::experiment::compare::relation;
 use action_transfer::experiment::{CurveId, MemoryStore, PaperProtocol, Plan, execute};
 use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::learn::BestSoFar;
 use action_transfer::learn::QLearning;
 use action_transfer::stats::Summary;
 use action_transfer::transfer::{AuxiliaryRtp, Rtp, Solver};
@@ -49,7 +50,12 @@ fn main() -> Result<(), Box<dyn Error>> {
     assert!(complete);
     let last = |curve: CurveId| {
         let runs = store.runs(curve);
-        Summary::of(&runs.iter().map(|r| *r.best.last().unwrap()).collect::<Vec<_>>())
+        Summary::of(
+            &runs
+                .iter()
+                .map(|r| *r.best(BestSoFar::Learned).last().unwrap())
+                .collect::<Vec<_>>(),
+        )
     };
     let full = last(CurveId::Full);
     println!(

@@ -9,6 +9,7 @@
 
 use action_transfer::action_set::ActionSet;
 use action_transfer::experiment::Runs;
+use action_transfer::learn::BestSoFar;
 use action_transfer::learn::{QLearning, Schedule, StateTiling};
 use action_transfer::mountain_car::{MountainCar, MountainCarOptions, MountainCarTask};
 use action_transfer::rng::stream;
@@ -82,8 +83,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             label: name,
         }
         .run(0..8, &|_, _| {})?;
-        let at = |i: usize| Summary::of(&curves.iter().map(|c| c.best[i]).collect::<Vec<_>>());
-        let (early, last) = (at(2), at(curves[0].best.len() - 1));
+        let at = |i: usize| {
+            Summary::of(
+                &curves
+                    .iter()
+                    .map(|c| c.best(BestSoFar::Learned)[i])
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let (early, last) = (at(2), at(curves[0].values.len() - 1));
         println!(
             "{name} ({:2} actions): best value after 100 episodes {:8.2} +- {:.2}, after 300 {:8.2} +- {:.2}",
             set.len(),

@@ -9,6 +9,7 @@ use action_transfer::continuous::{
 use action_transfer::env::{BoxSpace, Environment, FiniteEnv, ObservationSpace, TimeLimit};
 use action_transfer::error::RunError;
 use action_transfer::gridworld::{CellKind, GridWorld, Map};
+use action_transfer::learn::BestSoFar;
 use action_transfer::learn::{
     ActionCoding, Evaluation, MonteCarlo, QLearning, StateTiles, StateTiling, Task, TiledQ, learning_curve,
     monte_carlo_value,
@@ -671,7 +672,7 @@ fn learning_curves_are_reproducible_and_monotone() {
     let b = learning_curve(&task, &set, &params, 20, &mut rng(9)).unwrap();
     assert_eq!(a, b);
     assert_eq!(a.episodes, vec![0, 20, 40, 60]);
-    assert!(a.best.windows(2).all(|w| w[1] >= w[0]));
+    assert!(a.best(BestSoFar::Learned)[1..].windows(2).all(|w| w[1] >= w[0]));
     assert!(learning_curve(&task, &set, &params, 0, &mut rng(9)).is_err());
 }
 
@@ -697,7 +698,7 @@ fn learning_approaches_the_discrete_optimum() {
         &mut rng(10),
     )
     .unwrap();
-    let best = *curve.best.last().unwrap();
+    let best = *curve.best(BestSoFar::Learned).last().unwrap();
     assert!(curve.values[0] < optimum - 1.0, "{curve:?}");
     assert!(
         best > optimum - 0.3 && best < optimum + 0.2,
@@ -767,7 +768,7 @@ fn building_blocks_reproduce_the_misleading_auxiliary_ordering() {
     let params = QLearning::paper(3000);
     let best = |set: &ActionSet| {
         let curve = learning_curve(&primary_task, set, &params, 500, &mut rng(14)).unwrap();
-        *curve.best.last().unwrap()
+        *curve.best(BestSoFar::Learned).last().unwrap()
     };
     let (f, o, t, r) = (best(&ActionSet::full(164)), best(&own), best(t_set), best(r_set));
     assert!(

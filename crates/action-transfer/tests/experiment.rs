@@ -55,7 +55,7 @@ fn on_threads<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> T {
 fn everything(store: &MemoryStore, plan: &Plan) -> Vec<(CurveId, Vec<Vec<f64>>)> {
     plan.curves()
         .into_iter()
-        .map(|c| (c, store.runs(c).into_iter().map(|r| r.best).collect()))
+        .map(|c| (c, store.runs(c).into_iter().map(|r| r.values).collect()))
         .collect()
 }
 
@@ -115,9 +115,9 @@ fn shards_together_make_the_whole_and_a_stored_run_is_kept() {
     // A run already stored is not recomputed: plant a marker and resume.
     let store = MemoryStore::new();
     let mut marker = whole.runs(CurveId::Full)[0].clone();
-    marker.best[0] = 123.0;
+    marker.values[0] = 123.0;
     store.save_run(CurveId::Full, 0, &marker).unwrap();
     execute(&plan, &protocol, &store, None, &()).unwrap();
-    assert_eq!(store.runs(CurveId::Full)[0].best[0], 123.0);
+    assert_eq!(store.runs(CurveId::Full)[0].values[0], 123.0);
     assert_eq!(store.runs(CurveId::Full)[1], whole.runs(CurveId::Full)[1]);
 }

@@ -14,6 +14,7 @@ use action_transfer::domain::{Domain, Task};
 use action_transfer::env::FiniteEnv;
 use action_transfer::experiment::Runs;
 use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::learn::BestSoFar;
 use action_transfer::learn::{
     ActionCoding, Experience, Kernel, LearningCurve, Observer, QLearner, QLearning, QTable, Schedule,
     Task as _, learning_curve,
@@ -705,10 +706,22 @@ fn learning_curves_have_the_documented_shape() {
         .unwrap();
         assert_eq!(curve.episodes, expected);
         assert_eq!(curve.values.len(), expected.len());
-        let mut running = f64::NEG_INFINITY;
-        for (i, (&value, &best)) in curve.values.iter().zip(&curve.best).enumerate() {
+        // Counting the untrained policy: the running max of every value;
+        // counting learned policies only: the running max from checkpoint
+        // 1 on, the untrained value standing alone at checkpoint 0.
+        let (all, learned) = (
+            curve.best(BestSoFar::IncludingUntrained),
+            curve.best(BestSoFar::Learned),
+        );
+        let (mut running, mut running_learned) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (i, &value) in curve.values.iter().enumerate() {
             running = running.max(value);
-            assert_eq!(best, running, "checkpoint {i}: best is not the running max");
+            assert_eq!(all[i], running, "checkpoint {i}: best is not the running max");
+            running_learned = if i == 0 { value } else { running_learned.max(value) };
+            if i == 1 {
+                running_learned = value;
+            }
+            assert_eq!(learned[i], running_learned, "checkpoint {i}: learned best");
             assert!(
                 (v_min - 1e-6..=v_max + 1e-6).contains(&value),
                 "value {value} outside [{v_min}, {v_max}]"
@@ -741,14 +754,14 @@ fn learning_with_the_optimal_set_approaches_the_optimum() {
     };
     let curves = runs.run(0..4, &|_, _| {}).unwrap();
     for (i, curve) in curves.iter().enumerate() {
-        let last = *curve.best.last().unwrap();
+        let last = *curve.best(BestSoFar::Learned).last().unwrap();
         assert!(
             last > optimum - 0.05,
             "run {i}: best {last} after {PRIMARY_EPISODES} episodes, optimum {optimum}"
         );
         // Far from the optimum at first: the property is about learning.
         assert!(
-            curve.episodes[10] == 5000 && curve.best[10] < optimum - 0.5,
+            curve.episodes[10] == 5000 && curve.best(BestSoFar::Learned)[10] < optimum - 0.5,
             "run {i}"
         );
     }
@@ -793,7 +806,7 @@ fn generic_mdps_learn_and_transfer() {
 
     let curve = learning_curve(&mdp, &ActionSet::full(3), &QLearning::paper(300), 50, &mut rng(6)).unwrap();
     assert_eq!(curve.episodes, vec![0, 50, 100, 150, 200, 250, 300]);
-    let last = *curve.best.last().unwrap();
+    let last = *curve.best(BestSoFar::Learned).last().unwrap();
     assert!((last - optimum).abs() < 1e-6, "best {last}, optimum {optimum}");
 
     // Exact RTP needs only the model, not classes or outcomes.

@@ -4,6 +4,7 @@
 
 use action_transfer::action_set::ActionSet;
 use action_transfer::env::{Environment, Step};
+use action_transfer::learn::BestSoFar;
 use action_transfer::learn::{QLearning, StateTiling, Task, learning_curve};
 use action_transfer::mountain_car::{MountainCar, MountainCarOptions, MountainCarTask};
 use action_transfer::rng::{Stream, stream};
@@ -107,11 +108,18 @@ fn learning_improves_and_does_not_depend_on_dispatch() {
     let params = primary_params(150);
     let curve = learning_curve(&task, &set, &params, 50, &mut stream(3, "mc", 0)).unwrap();
     assert_eq!(curve.episodes, vec![0, 50, 100, 150]);
-    assert!(curve.best.windows(2).all(|w| w[1] >= w[0]));
+    assert!(
+        curve.best(BestSoFar::Learned)[1..]
+            .windows(2)
+            .all(|w| w[1] >= w[0])
+    );
     // The untrained greedy policy never reaches the goal within 1,000 steps
     // (value -(1 - 0.99^1000) / 0.01 = -99.996); a learned one does.
     assert!(curve.values[0] < -99.99, "{curve:?}");
-    assert!(curve.best[3] > -95.0, "no improvement: {curve:?}");
+    assert!(
+        curve.best(BestSoFar::Learned)[3] > -95.0,
+        "no improvement: {curve:?}"
+    );
 
     // The same run through `dyn Environment` gives the same table.
     let valid = params.clone().check().unwrap();

@@ -346,7 +346,7 @@ fn damaged_run_files_are_recomputed_and_edited_inputs_refused() {
     let full = fs::read_to_string(run("F/0000.csv")).unwrap();
     fs::write(run("F/0000.csv"), &full[..full.len() / 2]).unwrap();
     fs::write(run("O/0001.csv"), "").unwrap();
-    fs::write(run("T-aux_a/0002.csv"), b"episode,value,best\n0,\xff\xfe,1\n").unwrap();
+    fs::write(run("T-aux_a/0002.csv"), b"episode,value\n0,\xff\xfe\n").unwrap();
     let edited = fs::read_to_string(run("R-aux_b/0000.csv")).unwrap();
     let last = edited.lines().last().unwrap().to_string();
     let changed = last.replacen(',', ",9", 1);

@@ -206,7 +206,15 @@ fn learn_writes_the_same_curve_with_any_thread_count() {
             raw <= mean + 1e-12,
             "row {i}: raw mean above the best-so-far mean: {r:?}"
         );
-        if i > 0 {
+        // The untrained policy (row 0) is shown but not counted: the
+        // best-so-far is the learned policies' running max from row 1 on.
+        if i == 1 {
+            assert_eq!(
+                mean, raw,
+                "row 1: the best of one learned policy is its value: {r:?}"
+            );
+        }
+        if i > 1 {
             assert!(mean >= rows[i - 1][1], "row {i}: the best-so-far mean decreased");
         }
     }

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 
 use crate::action_set::ActionSet;
 use crate::error::RunError;
-use crate::learn::{LearningCurve, QLearning, Task, learning_curve};
+use crate::learn::{BestSoFar, LearningCurve, QLearning, Task, learning_curve};
 use crate::rng::stream;
 use crate::stats::Summary;
 
@@ -79,17 +79,20 @@ pub struct MeanCurve {
 }
 
 impl MeanCurve {
-    /// Summarises runs that share their checkpoints (panics otherwise).
-    pub fn of(curves: &[LearningCurve]) -> Self {
+    /// Summarises runs that share their checkpoints (panics otherwise),
+    /// their best-so-far values under `convention`.
+    pub fn of(curves: &[LearningCurve], convention: BestSoFar) -> Self {
         let episodes = curves[0].episodes.clone();
         assert!(
             curves.iter().all(|c| c.episodes == episodes),
             "runs must share checkpoints"
         );
+        let best: Vec<Vec<f64>> = curves.iter().map(|c| c.best(convention)).collect();
         let column = |i: usize, raw: bool| -> Vec<f64> {
             curves
                 .iter()
-                .map(|c| if raw { c.values[i] } else { c.best[i] })
+                .zip(&best)
+                .map(|(c, b)| if raw { c.values[i] } else { b[i] })
                 .collect()
         };
         let best = (0..episodes.len())

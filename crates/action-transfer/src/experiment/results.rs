@@ -7,7 +7,7 @@
 //! DIR/manifest.sha256        SHA-256 of every input, set and run (`sha256sum -c` reads it)
 //! DIR/shard.json             which shard this is (--shard runs only)
 //! DIR/sets/<curve>.json      the action sets
-//! DIR/runs/<curve>/<i>.csv   one file per completed run (episode,value,best)
+//! DIR/runs/<curve>/<i>.csv   one file per completed run (episode,value: the greedy policy's value at each checkpoint)
 //! DIR/curves/<curve>.csv     mean curves with standard error and 95% intervals
 //! DIR/figure8.png, .svg      the four-panel plot
 //! DIR/REPORT.md              orderings, claims, sizes
@@ -438,10 +438,9 @@ impl ResultsDir {
     pub fn save_run(&self, curve_id: &str, run: usize, curve: &LearningCurve) -> Result<()> {
         let mut out = csv::Writer::from_writer(Vec::new());
         let csv_error = |e: csv::Error| StoreError(format!("cannot write a run: {e}"));
-        out.write_record(["episode", "value", "best"])
-            .map_err(csv_error)?;
-        for ((e, v), b) in curve.episodes.iter().zip(&curve.values).zip(&curve.best) {
-            out.write_record([e.to_string(), v.to_string(), b.to_string()])
+        out.write_record(["episode", "value"]).map_err(csv_error)?;
+        for (e, v) in curve.episodes.iter().zip(&curve.values) {
+            out.write_record([e.to_string(), v.to_string()])
                 .map_err(csv_error)?;
         }
         let bytes = out
@@ -491,7 +490,7 @@ impl ResultsDir {
     }
 }
 
-/// Parses a run file (`episode,value,best` rows).
+/// Parses a run file (`episode,value` rows).
 pub fn parse_run(text: &str) -> Result<LearningCurve> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -499,23 +498,21 @@ pub fn parse_run(text: &str) -> Result<LearningCurve> {
     let header = reader
         .headers()
         .map_err(|_| StoreError("not a run file (bad header)".into()))?;
-    if header != vec!["episode", "value", "best"] {
+    if header != vec!["episode", "value"] {
         return Err(StoreError("not a run file (bad header)".into()));
     }
     let mut curve = LearningCurve {
         episodes: Vec::new(),
         values: Vec::new(),
-        best: Vec::new(),
     };
     for (i, record) in reader.records().enumerate() {
-        let bad = || StoreError(format!("line {}: expected episode,value,best", i + 2));
+        let bad = || StoreError(format!("line {}: expected episode,value", i + 2));
         let record = record.map_err(|_| bad())?;
-        if record.len() != 3 {
+        if record.len() != 2 {
             return Err(bad());
         }
         curve.episodes.push(record[0].parse().map_err(|_| bad())?);
         curve.values.push(record[1].parse().map_err(|_| bad())?);
-        curve.best.push(record[2].parse().map_err(|_| bad())?);
     }
     if !text.ends_with('\n') {
         return Err(StoreError("truncated (no final newline)".into()));

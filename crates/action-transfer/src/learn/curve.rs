@@ -6,7 +6,13 @@
 //! one, [`PolicyEvaluator`]; by Monte Carlo rollouts otherwise,
 //! [`MonteCarloEvaluator`](super::MonteCarloEvaluator)), never by the
 //! learner's own estimates. Policies are observed at checkpoints, so
-//! "discovered" means "greedy at a checkpoint".
+//! "discovered" means "greedy at a checkpoint" — and, by default
+//! ([`BestSoFar::Learned`]), at a checkpoint after learning began: the
+//! untrained greedy policy at episode 0 was produced by no learning, so it
+//! is shown as the curve's first point but not carried forward. (Early
+//! greedy policies are worse than the untrained one on the paper's primary
+//! map, so a best-so-far that counts it hides every difference between
+//! action sets until a learned policy beats it.)
 
 use serde::{Deserialize, Serialize};
 
@@ -28,8 +34,69 @@ pub struct LearningCurve {
     pub episodes: Vec<usize>,
     /// Average state value of the greedy policy at the checkpoint.
     pub values: Vec<f64>,
-    /// Running maximum of `values`: the curve the paper plots.
-    pub best: Vec<f64>,
+}
+
+impl LearningCurve {
+    /// The best value of any policy discovered so far at each checkpoint
+    /// (the curve the paper plots), under `convention`.
+    pub fn best(&self, convention: BestSoFar) -> Vec<f64> {
+        convention.apply(&self.values)
+    }
+}
+
+/// Which greedy policies a best-so-far curve counts as discovered.
+///
+/// ```
+/// use action_transfer::learn::BestSoFar;
+/// let values = [-5.0, -8.0, -6.0, -4.0];
+/// assert_eq!(BestSoFar::Learned.apply(&values), [-5.0, -8.0, -6.0, -4.0]);
+/// assert_eq!(BestSoFar::IncludingUntrained.apply(&values), [-5.0, -5.0, -5.0, -4.0]);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BestSoFar {
+    /// Policies that learning produced: the running maximum starts at the
+    /// first checkpoint after learning begins. The point at episode 0 is the
+    /// untrained policy's value, shown but never carried forward.
+    #[default]
+    Learned,
+    /// Also the untrained greedy policy at episode 0 (this project's
+    /// convention before it was corrected; kept for comparison).
+    IncludingUntrained,
+}
+
+impl BestSoFar {
+    /// The conventions as configs spell them.
+    pub const NAMES: [&'static str; 2] = ["learned", "including-untrained"];
+
+    /// The best-so-far curve of per-checkpoint `values` (the first being
+    /// the untrained policy's).
+    pub fn apply(self, values: &[f64]) -> Vec<f64> {
+        let mut best = Vec::with_capacity(values.len());
+        for (i, &v) in values.iter().enumerate() {
+            let carried = match (self, i) {
+                (_, 0) | (BestSoFar::Learned, 1) => v,
+                _ => best[i - 1],
+            };
+            best.push(v.max(carried));
+        }
+        best
+    }
+}
+
+impl std::str::FromStr for BestSoFar {
+    type Err = ParamError;
+
+    fn from_str(s: &str) -> Result<Self, ParamError> {
+        match s {
+            "learned" => Ok(BestSoFar::Learned),
+            "including-untrained" => Ok(BestSoFar::IncludingUntrained),
+            _ => Err(ParamError::new(
+                "best_so_far",
+                format!("must be \"learned\" or \"including-untrained\", found {s:?}"),
+            )),
+        }
+    }
 }
 
 /// Exact evaluation of successive greedy policies, warm-started from the
@@ -99,14 +166,11 @@ where
     let mut curve = LearningCurve {
         episodes: Vec::new(),
         values: Vec::new(),
-        best: Vec::new(),
     };
     let mut record = |learner: &QLearner<Q>, curve: &mut LearningCurve| -> Result<(), EnvError> {
         let value = evaluator.evaluate(&learner.table)?;
-        let best = curve.best.last().map_or(value, |&b: &f64| b.max(value));
         curve.episodes.push(learner.episodes_done());
         curve.values.push(value);
-        curve.best.push(best);
         Ok(())
     };
     record(learner, &mut curve)?;
@@ -127,14 +191,15 @@ where
 /// ```
 /// use action_transfer::action_set::ActionSet;
 /// use action_transfer::gridworld::{GridWorld, Map};
-/// use action_transfer::learn::{QLearning, learning_curve};
+/// use action_transfer::learn::{BestSoFar, QLearning, learning_curve};
 ///
 /// let map = Map::parse("...\n..G\n", false).unwrap();
 /// let (mdp, _) = GridWorld::default().compile(&map).unwrap();
 /// let mut rng = action_transfer::rng::stream(7, "doc", 0);
 /// let curve = learning_curve(&mdp, &ActionSet::full(164), &QLearning::paper(200), 50, &mut rng).unwrap();
 /// assert_eq!(curve.episodes, vec![0, 50, 100, 150, 200]);
-/// assert!(curve.best.windows(2).all(|w| w[1] >= w[0]));
+/// let best = curve.best(BestSoFar::Learned);
+/// assert!(best[1..].windows(2).all(|w| w[1] >= w[0]));
 /// ```
 pub fn learning_curve<T: Task + ?Sized>(
     task: &T,

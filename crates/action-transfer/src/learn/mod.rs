@@ -12,7 +12,7 @@ mod task;
 mod values;
 
 pub use coding::{ActionCoding, Kernel};
-pub use curve::{LearningCurve, PolicyEvaluator, learning_curve, record_curve};
+pub use curve::{BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve};
 pub use evaluate::{
     Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
 };

@@ -157,10 +157,28 @@ pub fn evaluate_policy(
     initial: Option<&[f64]>,
     options: SolveOptions,
 ) -> Solution {
-    let values = initial.map_or_else(|| vec![0.0; mdp.n_states()], <[f64]>::to_vec);
+    evaluate_policy_with(mdp, policy, None, initial, options)
+}
+
+/// [`evaluate_policy`] with `fixed` values held (RTP's perturbed tasks):
+/// a state with a held value keeps it, whatever the policy does there.
+pub fn evaluate_policy_with(
+    mdp: &FiniteMdp,
+    policy: &[usize],
+    fixed: Option<&[Option<f64>]>,
+    initial: Option<&[f64]>,
+    options: SolveOptions,
+) -> Solution {
+    let mut values = initial.map_or_else(|| vec![0.0; mdp.n_states()], <[f64]>::to_vec);
+    let held = |s: usize| fixed.and_then(|f| f[s]);
+    for (s, v) in values.iter_mut().enumerate() {
+        if let Some(x) = held(s) {
+            *v = x;
+        }
+    }
     let backup = Backup::new(mdp);
     sweep(values, options, |s, values| {
-        Some(backup.action(s, policy[s], values))
+        held(s).is_none().then(|| backup.action(s, policy[s], values))
     })
 }
 

@@ -215,21 +215,29 @@ pub fn rtp_exact(
             "observed reward ranges need the model-free form; the exact form uses the model's",
         ));
     }
-    let regular = ActionSet::optimal(mdp, options);
     let range = mdp.value_range();
+    let fixed: Vec<FixedStates> = (0..rtp.trials)
+        .map(|_| FixedStates::draw(mdp.n_states(), rtp.phi, range, rng))
+        .collect();
+    Ok(rtp_exact_with(mdp, rtp, &fixed, options))
+}
+
+/// RTP by value iteration with given perturbations: one perturbed task per
+/// `F` in `fixed` (its held values as drawn), solved exactly.
+pub fn rtp_exact_with(mdp: &FiniteMdp, rtp: &Rtp, fixed: &[FixedStates], options: SolveOptions) -> ActionSet {
+    let regular = ActionSet::optimal(mdp, options);
     let points = mdp.relevance_points();
-    let mut trials = Vec::with_capacity(rtp.trials);
-    for _ in 0..rtp.trials {
-        let fixed = FixedStates::draw(mdp.n_states(), rtp.phi, range, rng);
+    let mut trials = Vec::with_capacity(fixed.len());
+    for f in fixed {
         let perturbed = OptimalSolution::solve(
             mdp,
             Restriction {
                 actions: None,
-                fixed: Some(&fixed.values_f64(range)),
+                fixed: Some(&f.fixed_values()),
             },
             options,
         );
-        let counted = points.iter().filter(|s| !fixed.contains(s));
+        let counted = points.iter().filter(|s| !f.contains(s));
         let choices: Vec<usize> = counted.map(|&s| perturbed.policy[s]).collect();
         if !choices.is_empty() {
             trials.push(ActionSet::from_counts(choices, mdp.n_actions()));
@@ -237,7 +245,7 @@ pub fn rtp_exact(
     }
     let mut set = combine(&regular, trials, rtp, mdp.n_actions());
     set.provenance.insert("form".into(), "exact".into());
-    Ok(set)
+    set
 }
 
 /// The `k` perturbed tables `Q+_k` learning from a learner's transitions

@@ -3,11 +3,12 @@
 use std::path::PathBuf;
 
 use action_transfer::experiment::{MeanCurve, Runs};
-use action_transfer::learn::QLearning;
+use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
 use anyhow::{Context, Result, anyhow};
+use clap::builder::TypedValueParser as _;
 
 use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
 use crate::progress::Progress;
@@ -48,6 +49,11 @@ pub struct Args {
     /// Where to write the mean curve (CSV; `-`: standard output).
     #[arg(short, long, value_name = "CURVE.csv")]
     pub output: PathBuf,
+    /// Which greedy policies the best-so-far curve counts: `learned` (from
+    /// the first checkpoint after learning begins; the point at episode 0
+    /// is the untrained policy) or `including-untrained`.
+    #[arg(long, default_value = "learned", value_parser = clap::builder::PossibleValuesParser::new(BestSoFar::NAMES).map(|s| s.parse::<BestSoFar>().expect("a listed name")))]
+    pub best_so_far: BestSoFar,
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
@@ -108,7 +114,7 @@ pub fn run(args: Args) -> Result<()> {
     let curves =
         crate::threads::with_threads(args.threads, || runs.run(0..args.runs, &|_, _| progress.inc()))??;
     progress.finish();
-    let mean = MeanCurve::of(&curves);
+    let mean = MeanCurve::of(&curves, args.best_so_far);
     write_output(&args.output, crate::io::curve_csv(&mean)?.as_bytes())?;
     let last = mean.best.last().expect("a checkpoint");
     if args.json {

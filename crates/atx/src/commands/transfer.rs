@@ -5,7 +5,10 @@ use std::path::{Path, PathBuf};
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
-use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, Solver, ValueRange, transferred_sets};
+use action_transfer::transfer::quality::{AuxiliaryQuality, SetComparison};
+use action_transfer::transfer::{
+    ActionSet, AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
+};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use clap::builder::TypedValueParser as _;
@@ -61,6 +64,12 @@ pub struct Args {
     /// Where to write the action set (JSON; `-`: standard output).
     #[arg(short, long, value_name = "SET.json")]
     pub output: PathBuf,
+    /// Also measure each learned auxiliary solution against the exact one
+    /// (q-learning only): the greedy policy's value loss, the regular set
+    /// against the optimal set, and with RTP each perturbed table's policy
+    /// loss and the set against model-based RTP with the same F.
+    #[arg(long)]
+    pub compare_exact: bool,
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
@@ -94,7 +103,11 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--json and -o - would both write to standard output; give -o a file");
     }
     crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    if args.compare_exact && args.solver != Solver::QLearning {
+        bail!("--compare-exact measures a learned solution: it needs --solver q-learning");
+    }
     let mut sets = Vec::new();
+    let mut qualities = Vec::new();
     let mut reference: Option<FiniteMdp> = None;
     for path in &args.aux {
         let problem = load_problem(path, &args.task)?;
@@ -103,9 +116,10 @@ pub fn run(args: Args) -> Result<()> {
         {
             bail!("{} does not share the first task's action set", path.display());
         }
-        let set = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
+        let (set, quality) = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
         reference.get_or_insert(problem.mdp);
         sets.push(set);
+        qualities.extend(quality.map(|q| (crate::io::task_label(path), q)));
     }
     let mdp = reference.expect("at least one auxiliary task");
     let mut set = if sets.len() == 1 {
@@ -125,12 +139,51 @@ pub fn run(args: Args) -> Result<()> {
     }
     write_output(&args.output, json_text(&set.to_json(mdp.actions()))?.as_bytes())?;
     if args.json {
-        crate::out!("{}", json_text(&summary_json(&mdp, &set, &args.output))?)?;
+        let mut doc = summary_json(&mdp, &set, &args.output);
+        if args.compare_exact {
+            doc["compare_exact"] = qualities
+                .iter()
+                .map(|(label, q)| {
+                    let mut entry = serde_json::to_value(q).expect("serialisable");
+                    entry["auxiliary"] = label.as_str().into();
+                    entry
+                })
+                .collect();
+        }
+        crate::out!("{}", json_text(&doc)?)?;
     } else if !is_stdout(&args.output) {
         crate::out!("{}", summary(&mdp, &set))?;
+        for (label, q) in &qualities {
+            crate::outln!("{}", quality_line(label, q))?;
+        }
         status(&format!("wrote {}", args.output.display()))?;
     }
     Ok(())
+}
+
+/// One auxiliary task's learned solution against the exact one, in words.
+fn quality_line(label: &str, q: &AuxiliaryQuality) -> String {
+    let set = |s: &SetComparison| {
+        format!(
+            "{} learned vs {} exact ({} in both)",
+            s.learned, s.exact, s.common
+        )
+    };
+    let mut line = format!(
+        "{label} against the exact solution: greedy policy's value loss mean {:.2e}, max {:.2e}; regular set {}",
+        q.loss.mean,
+        q.loss.max,
+        set(&q.regular)
+    );
+    if let (Some(loss), Some(rtp)) = (&q.perturbed_loss, &q.rtp) {
+        line.push_str(&format!(
+            "; perturbed tasks' loss mean {:.2e}, max {:.2e}; RTP set {}",
+            loss.mean,
+            loss.max,
+            set(rtp)
+        ));
+    }
+    line
 }
 
 fn transfer_one(
@@ -139,7 +192,7 @@ fn transfer_one(
     args: &Args,
     rtp: &Rtp,
     learner: &QLearning,
-) -> Result<ActionSet> {
+) -> Result<(ActionSet, Option<AuxiliaryQuality>)> {
     let label = crate::io::task_label(path);
     let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
     let progress = (args.solver == Solver::QLearning)
@@ -148,17 +201,26 @@ fn transfer_one(
         rtp: *rtp,
         clip_targets: false,
     });
-    let (regular, rtp_set) =
-        transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut |e| {
-            if let Some(p) = &progress {
-                p.set(e as u64);
-            }
-        })
-        .with_context(|| format!("{}", path.display()))?;
+    let mut tick = |e: usize| {
+        if let Some(p) = &progress {
+            p.set(e as u64);
+        }
+    };
+    let (regular, rtp_set, quality) = if args.compare_exact {
+        let result = learn_auxiliary(mdp, learner, wanted.as_ref(), &mut rng, &mut tick)
+            .with_context(|| format!("{}", path.display()))?;
+        let quality = AuxiliaryQuality::of(mdp, &result, wanted.as_ref().map(|w| &w.rtp));
+        (result.regular, result.rtp, Some(quality))
+    } else {
+        let (regular, rtp_set) =
+            transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut tick)
+                .with_context(|| format!("{}", path.display()))?;
+        (regular, rtp_set, None)
+    };
     if let Some(p) = &progress {
         p.finish();
     }
-    Ok(rtp_set.unwrap_or(regular))
+    Ok((rtp_set.unwrap_or(regular), quality))
 }
 
 /// `--json`: size, directions, p range and the actions of a set.

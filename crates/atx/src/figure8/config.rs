@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use action_transfer::continuous::ContinuousOptions;
-use action_transfer::learn::QLearning;
+use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Result, anyhow, bail};
 
@@ -27,6 +27,11 @@ pub struct Config {
     pub significance: f64,
     /// Also learn with random subsets of the RTP set's size.
     pub random_subset: bool,
+    /// Which greedy policies the best-so-far curves count: `"learned"`
+    /// (from the first checkpoint after learning begins) or
+    /// `"including-untrained"` (also the policy at episode 0).
+    #[serde(default)]
+    pub best_so_far: BestSoFar,
     /// The primary map (relative to the config file).
     pub primary: String,
     /// The auxiliary maps (relative to the config file).

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use action_transfer::experiment::MeanCurve;
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
-use action_transfer::learn::{ActionCoding, Schedule};
+use action_transfer::learn::{ActionCoding, BestSoFar, Schedule};
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::stats::Summary;
@@ -90,7 +90,7 @@ fn load(exp: &Experiment) -> Result<Loaded> {
                     .ok_or_else(|| anyhow!("run {r} of curve {id} is missing"))
             })
             .collect::<Result<Vec<_>>>()?;
-        means.insert(id.clone(), MeanCurve::of(&runs));
+        means.insert(id.clone(), MeanCurve::of(&runs, exp.config.best_so_far));
         let set = exp
             .store
             .load_set(&id, space)?
@@ -257,9 +257,11 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
             let _ = writeln!(
                 out,
                 "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the \
-                 best average state value of any greedy policy seen so far, mean ± standard error over runs. \
+                 best average state value of any greedy policy {}, mean ± standard error over runs. \
                  Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
-                exp.optimum, c.significance
+                exp.optimum,
+                counted_policies(c),
+                c.significance
             );
         }
         Some(k) => {
@@ -273,7 +275,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
                  rollouts of {} steps from each of the {} lattice points ({} per cell side), with common random \
                  numbers across action sets. The dashed line is the discrete task's optimal average value over \
                  the empty cells, **{:.4}** (a reference: with noise the continuous optimum differs). Curve values \
-                 are the best Monte Carlo estimate of any greedy policy seen so far, mean ± standard error over \
+                 are the best Monte Carlo estimate of any greedy policy {}, mean ± standard error over \
                  runs. Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
                 k.noise,
                 c.learner.state_tiling.tilings,
@@ -286,6 +288,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
                 exp.evaluation_points(),
                 k.points_per_cell,
                 exp.optimum,
+                counted_policies(c),
                 c.significance
             );
         }
@@ -471,4 +474,20 @@ fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> String {
         }
     };
     format!("{state}, {action}")
+}
+
+/// Which policies the best-so-far curves count, in words.
+fn counted_policies(c: &super::config::Config) -> String {
+    match c.best_so_far {
+        BestSoFar::Learned => format!(
+            "that learning has produced so far (checkpoints from episode {} on; the point at episode 0 is the \
+             untrained policy, shown but not counted: early learned policies are worse than it, and counting it \
+             would hide every difference until a learned policy beats it)",
+            c.checkpoint_every.min(c.learner.episodes)
+        ),
+        BestSoFar::IncludingUntrained => {
+            "seen so far, the untrained policy at episode 0 included (`best_so_far = \"including-untrained\"`)"
+                .to_string()
+        }
+    }
 }

@@ -166,12 +166,14 @@ mod tests {
     fn damaged_run_files_are_recognised() {
         for bad in [
             "",
-            "episode,value,best\n0,1",
+            "episode,value\n0",
+            "episode,value\n0,1",
             "x\n",
-            "episode,value,best\n0,1,2,3\n",
+            "episode,value\n0,1,2\n",
+            "episode,value,best\n0,1,2\n",
         ] {
             assert!(parse_run(bad).is_err(), "{bad:?}");
         }
-        assert_eq!(parse_run("episode,value,best\n0,1,2\n").unwrap().best, [2.0]);
+        assert_eq!(parse_run("episode,value\n0,1\n").unwrap().values, [1.0]);
     }
 }
