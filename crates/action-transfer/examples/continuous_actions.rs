@@ -16,7 +16,7 @@ use action_transfer::continuous_actions::{
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::experiment::{MeanCurve, Runs};
 use action_transfer::gridworld::Map;
-use action_transfer::learn::QLearning;
+use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::rng::stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::Rtp;
@@ -100,7 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             seed: SEED,
             label: &label,
         };
-        let mean = MeanCurve::of(&batch.run(0..runs, &|_, _| {})?);
+        let mean = MeanCurve::of(&batch.run(0..runs, &|_, _| {})?, BestSoFar::Learned);
         let last = mean.best.last().expect("a checkpoint");
         let m = set.measure();
         println!(

@@ -313,7 +313,7 @@ use action_transfer::continuous_actions::{
     ContinuousActionLearning, ContinuousActionSet, Segment, optimal_set, regular_transfer,
     restricted_optimum, rtp_exact, union,
 };
-use action_transfer::learn::{ActionCoding, QLearning, Task, learning_curve};
+use action_transfer::learn::{ActionCoding, BestSoFar, QLearning, Task, learning_curve};
 use action_transfer::rng::stream;
 use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary};
 
@@ -334,14 +334,14 @@ fn the_learner_approaches_the_continuous_optimum_on_a_small_map() {
     assert_eq!(learning.action_set().len(), 160);
     let mut rng = stream(1, "small", 0);
     let curve = learning_curve(&learning, learning.action_set(), &params, 500, &mut rng).unwrap();
-    let last = *curve.best.last().unwrap();
+    let last = *curve.best(BestSoFar::Learned).last().unwrap();
     assert!(last <= optimum + 1e-9, "{last} > optimum {optimum}");
     assert!(
         last >= optimum - 0.1,
         "{last} far below {optimum}: {:?}",
-        curve.best
+        curve.values
     );
-    assert!(curve.best[0] < last - 0.1, "{:?}", curve.best);
+    assert!(curve.values[0] < last - 0.1, "{:?}", curve.values);
 }
 
 #[test]
@@ -355,7 +355,7 @@ fn a_narrow_set_learns_faster_than_the_full_one_and_is_reproducible() {
         let mut rng = stream(7, "narrow", r);
         *learning_curve(&learning, learning.action_set(), &params, 3000, &mut rng)
             .unwrap()
-            .best
+            .best(BestSoFar::Learned)
             .last()
             .unwrap()
     };
