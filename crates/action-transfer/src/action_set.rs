@@ -218,7 +218,16 @@ impl ActionSet {
             serde_json::from_value(entries.clone()).map_err(|e| ActionSetError::Format(e.to_string()))?;
         let mut pairs = Vec::with_capacity(entries.len());
         for entry in &entries {
-            pairs.push((entry.resolve(space)?, entry.relevance));
+            let action = entry.resolve(space).map_err(|e| match e {
+                // The pieces of a continuous set (as the continuous-action
+                // experiment stores them) on a task without those pieces.
+                ActionSetError::UnknownAction(_) if object.contains_key("continuous") => ActionSetError::Format(
+                    "this is a continuous action set (the pieces of p-intervals); this task's actions are discrete"
+                        .into(),
+                ),
+                e => e,
+            })?;
+            pairs.push((action, entry.relevance));
         }
         let mut set = Self::new(pairs, space.len())?;
         set.provenance = object

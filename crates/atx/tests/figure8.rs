@@ -309,6 +309,21 @@ fn the_continuous_action_experiment_resumes_shards_and_merges() {
     assert_eq!(set["continuous"]["kind"], "continuous");
     assert!(set["continuous"]["intervals"].as_array().unwrap().len() > 4);
     assert!(whole.join("runs/X-aux_d/0002.csv").is_file());
+    // A stored continuous set given to the discrete learner: one clear error.
+    let (set_file, curve) = (whole.join("sets/R-aux_a.json"), tmp.path().join("c.csv"));
+    let (s, c) = (set_file.display().to_string(), curve.display().to_string());
+    let out = atx(&[
+        "learn",
+        "maps/primary.txt",
+        "--actions",
+        s.as_str(),
+        "--episodes",
+        "10",
+        "-o",
+        c.as_str(),
+    ]);
+    fails_cleanly(&out, "continuous action set");
+    assert!(!curve.exists());
     // Shards merge to the whole.
     let (s0, s1) = (tmp.path().join("s0"), tmp.path().join("s1"));
     ok(&run(&s0, &["--shard", "0/2", "--threads", "1"]));
