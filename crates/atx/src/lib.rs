@@ -11,4 +11,5 @@ pub mod overrides;
 pub mod plot;
 pub mod progress;
 pub mod render;
+pub mod sweep;
 pub mod threads;

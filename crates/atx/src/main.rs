@@ -36,6 +36,8 @@ enum Command {
     Figure8(figure8::Args),
     /// Combine the shards of a Figure 8 experiment.
     Merge(figure8::merge::Args),
+    /// Figure 8 over a grid of config values: claims reproduced per cell.
+    Sweep(atx::sweep::Args),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +61,7 @@ fn main() -> ExitCode {
         Command::Learn(args) => commands::learn::run(args),
         Command::Figure8(args) => figure8::run(args),
         Command::Merge(args) => figure8::merge::run(args),
+        Command::Sweep(args) => atx::sweep::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

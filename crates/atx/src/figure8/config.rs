@@ -111,6 +111,14 @@ pub enum ConfigSource {
 }
 
 impl ConfigSource {
+    /// How errors name it: the file, or `NAME (built in)`.
+    pub fn name(&self) -> String {
+        match self {
+            Self::File(path) => path.display().to_string(),
+            Self::Builtin(name) => format!("{name} (built in)"),
+        }
+    }
+
     /// How the run describes it.
     pub fn describe(&self) -> String {
         match self {

@@ -162,14 +162,10 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("atx: using {}", source.describe());
     }
     let (threads, complete) = with_threads(args.threads, || {
-        (rayon::current_num_threads(), execute(&experiment, shard))
+        (rayon::current_num_threads(), run_to_end(&experiment, shard))
     })?;
     let complete = complete?;
     let elapsed = started.elapsed().as_secs_f64();
-    if complete {
-        report::aggregate(&experiment)?;
-    }
-    experiment.store.compact_manifest()?;
     let dir = experiment.store.dir().display();
     if args.json {
         let summary = if complete {
@@ -208,20 +204,31 @@ pub fn run(args: Args) -> Result<()> {
     status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
 }
 
-/// Reads the configuration (`--config`, else the shipped file, else the
-/// built-in copy) and the maps, checks everything, then opens the results
-/// directory; if this created the directory and a later step fails, it is
-/// removed again.
-fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
-    let name = if args.continuous {
+/// Runs everything of `exp` this process owns that is not on disk yet and,
+/// if every run is then on disk, writes the curves, plot and report.
+/// Returns whether the experiment is complete.
+pub fn run_to_end(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
+    let complete = execute(exp, shard)?;
+    if complete {
+        report::aggregate(exp)?;
+    }
+    exp.store.compact_manifest()?;
+    Ok(complete)
+}
+
+/// The text of the experiment's configuration: `config` if given, else the
+/// shipped file (`continuous`: the continuous one) found above the current
+/// directory or the binary, else the built-in copy.
+pub fn config_text(config: Option<&Path>, continuous: bool) -> Result<(String, ConfigSource)> {
+    let name = if continuous {
         "experiments/figure8-continuous.toml"
     } else {
         "experiments/figure8.toml"
     };
-    let (text, source) = match &args.config {
+    Ok(match config {
         Some(path) => (
             std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?,
-            ConfigSource::File(path.clone()),
+            ConfigSource::File(path.to_path_buf()),
         ),
         None => match config::find_shipped(name) {
             Some(path) => (
@@ -229,7 +236,7 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
                 ConfigSource::File(path),
             ),
             None => (
-                if args.continuous {
+                if continuous {
                     CONTINUOUS_CONFIG
                 } else {
                     DEFAULT_CONFIG
@@ -238,29 +245,63 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
                 ConfigSource::Builtin(name),
             ),
         },
-    };
-    let source_name = match &source {
-        ConfigSource::File(path) => path.display().to_string(),
-        ConfigSource::Builtin(name) => format!("{name} (built in)"),
-    };
-    let mut overrides: Vec<(String, String)> = Vec::new();
-    if args.quick {
-        overrides.extend(QUICK.iter().map(|&(k, v)| (k.to_string(), v.to_string())));
-        if args.continuous {
-            overrides.extend(
-                QUICK_CONTINUOUS
-                    .iter()
-                    .map(|&(k, v)| (k.to_string(), v.to_string())),
-            );
-        }
+    })
+}
+
+/// `--quick`'s overrides (with `continuous`: also the continuous ones).
+pub fn quick_overrides(continuous: bool) -> Vec<(String, String)> {
+    let mut overrides: Vec<(String, String)> = QUICK
+        .iter()
+        .map(|&(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    if continuous {
+        overrides.extend(
+            QUICK_CONTINUOUS
+                .iter()
+                .map(|&(k, v)| (k.to_string(), v.to_string())),
+        );
     }
+    overrides
+}
+
+/// Reads the configuration (`--config`, else the shipped file, else the
+/// built-in copy) and the maps, checks everything, then opens the results
+/// directory; if this created the directory and a later step fails, it is
+/// removed again.
+fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
+    let (text, source) = config_text(args.config.as_deref(), args.continuous)?;
+    let mut overrides = if args.quick {
+        quick_overrides(args.continuous)
+    } else {
+        Vec::new()
+    };
     overrides.extend(crate::overrides::parse_sets(&args.set)?);
-    let mut config = Config::parse(&text, &overrides, &source_name)?;
+    let mut config = Config::parse(&text, &overrides, &source.name())?;
     config.quick = args.quick;
     if args.continuous && config.continuous.is_none() {
-        bail!("{source_name}: --continuous needs a [continuous] section");
+        bail!("{}: --continuous needs a [continuous] section", source.name());
     }
-    let base = match &source {
+    let output = args.output.clone().unwrap_or_else(|| {
+        PathBuf::from(if config.continuous.is_some() {
+            "results/figure8-continuous"
+        } else {
+            "results/figure8"
+        })
+    });
+    Ok((open_new(config, &source, &output, shard)?, source))
+}
+
+/// Opens (creates or continues) the results directory `output` for a
+/// checked `config` read from `source`, after loading and checking its
+/// maps; if this created the directory and a later step fails, it is
+/// removed again.
+pub fn open_new(
+    config: Config,
+    source: &ConfigSource,
+    output: &Path,
+    shard: Option<Shard>,
+) -> Result<Experiment> {
+    let base = match source {
         ConfigSource::File(path) => path
             .parent()
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
@@ -272,7 +313,7 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
         .zip(std::iter::once(&config.primary))
         .chain(aux_paths.iter().zip(&config.auxiliary))
     {
-        texts.push(read_map(path, relative, &source)?);
+        texts.push(read_map(path, relative, source)?);
     }
     // Load (and so validate) every map before anything is written.
     let names = store::stored_names(&config, &texts);
@@ -287,18 +328,11 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
         .map(|n| format!("{n}.txt"))
         .zip(texts)
         .collect();
-    let output = args.output.clone().unwrap_or_else(|| {
-        PathBuf::from(if config.continuous.is_some() {
-            "results/figure8-continuous"
-        } else {
-            "results/figure8"
-        })
-    });
     let mut created = Created::new();
-    created.note_if_new(&output);
-    let store = store::open(&output, &stored, &maps, shard)?;
+    created.note_if_new(output);
+    let store = store::open(output, &stored, &maps, shard)?;
     created.keep();
-    Ok((Experiment::new(stored, store, loaded), source))
+    Ok(Experiment::new(stored, store, loaded))
 }
 
 /// A map's text: from its file; for the built-in configuration, the shipped

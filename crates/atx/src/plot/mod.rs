@@ -24,11 +24,13 @@ pub enum ImageFormat {
     Png,
 }
 
+mod heatmap;
 mod panels;
 mod policy_map;
 #[cfg(test)]
 mod tests;
 
+pub use heatmap::{CountMap, write_count_map};
 pub use panels::{Curve, Panel, write_panels};
 pub use policy_map::{PolicyMap, write_policy_map};
 

@@ -1,0 +1,134 @@
+//! End-to-end tests of `atx sweep`: a cell that reuses another cell's
+//! auxiliary solutions is byte-identical to a standalone `atx figure8` of
+//! its configuration; shards sharing a directory give the same cells as one
+//! process; bad grids fail cleanly and write nothing.
+
+use tempfile::TempDir;
+
+mod common;
+
+use common::{assert_clean_failure, atx, display, run_ok, tree};
+
+/// Small cells: 2 runs of 200 episodes, auxiliary tasks learned in 2,000
+/// episodes (so reuse has something to save).
+const SMALL: &[&str] = &[
+    "--set",
+    "runs=2",
+    "--set",
+    "learner.episodes=200",
+    "--set",
+    "checkpoint_every=100",
+    "--set",
+    "auxiliary_solver.learner.episodes=2000",
+];
+
+fn sweep(out: &str, extra: &[&str]) -> String {
+    let mut args = vec!["-q", "sweep", "-o", out, "--threads", "2"];
+    args.extend(SMALL);
+    args.extend(extra);
+    run_ok(args)
+}
+
+#[test]
+fn a_cell_that_reuses_auxiliary_solutions_equals_a_standalone_run() {
+    let dir = TempDir::new().unwrap();
+    let out = display(&dir.path().join("sweep"));
+    sweep(&out, &["--grid", "learner.tile_width=0.05,0.08", "--json"]);
+    let timings = |i: usize| {
+        let text = std::fs::read_to_string(dir.path().join(format!("sweep/timings/{i}.json"))).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["auxiliary"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!((timings(0), timings(1)), ("solved".into(), "reused".into()));
+    let alone = display(&dir.path().join("alone"));
+    let mut args = vec!["-q", "figure8", "-o", &alone, "--threads", "1"];
+    args.extend(SMALL);
+    args.extend(["--set", "learner.tile_width=0.08"]);
+    run_ok(args);
+    let cell = tree(&dir.path().join("sweep/cells/01-learner.tile_width=0.08"));
+    let standalone = tree(&dir.path().join("alone"));
+    assert_eq!(
+        cell.keys().collect::<Vec<_>>(),
+        standalone.keys().collect::<Vec<_>>()
+    );
+    for (file, bytes) in &cell {
+        assert!(
+            bytes == &standalone[file],
+            "{file} differs from the standalone run"
+        );
+    }
+    let summary = std::fs::read_to_string(dir.path().join("sweep/SUMMARY.md")).unwrap();
+    assert!(
+        summary.contains("1 cell(s) solved their auxiliary tasks, 1 reused"),
+        "{summary}"
+    );
+}
+
+#[test]
+fn shards_sharing_a_directory_give_the_cells_of_one_process() {
+    let dir = TempDir::new().unwrap();
+    let grid = ["--grid", "rtp.phi=0.1,0.2", "--grid", "learner.alpha=0.1,0.2"];
+    let one = display(&dir.path().join("one"));
+    sweep(&one, &grid);
+    let shared = display(&dir.path().join("shared"));
+    for shard in ["0/3", "1/3", "2/3"] {
+        let mut extra = grid.to_vec();
+        extra.extend(["--shard", shard]);
+        sweep(&shared, &extra);
+    }
+    // Every cell is done; running again only writes the summary.
+    let again = sweep(&shared, &grid);
+    assert!(again.contains("sweep of 4 cells"), "{again}");
+    let (a, b) = (
+        tree(&dir.path().join("one/cells")),
+        tree(&dir.path().join("shared/cells")),
+    );
+    assert_eq!(a, b, "sharded cells differ from one process's");
+    for file in ["summary.json", "heatmap.svg"] {
+        let read = |d: &str| std::fs::read(dir.path().join(d).join(file)).unwrap();
+        // summary.json holds timings, which differ; compare without them.
+        if file == "summary.json" {
+            let strip = |bytes: Vec<u8>| {
+                let mut doc: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+                for cell in doc["cells"].as_array_mut().unwrap() {
+                    cell["timing"] = serde_json::Value::Null;
+                }
+                doc
+            };
+            assert_eq!(strip(read("one")), strip(read("shared")));
+        } else {
+            assert_eq!(read("one"), read("shared"));
+        }
+    }
+}
+
+#[test]
+fn bad_grids_fail_cleanly_and_write_nothing() {
+    let dir = TempDir::new().unwrap();
+    let target = dir.path().join("out");
+    let out = display(&target);
+    let cases: &[(&[&str], &[&str])] = &[
+        (&[], &["no grid"]),
+        (&["--grid", "rtp.psi=0.1,0.2"], &["rtp.psi"]),
+        (&["--grid", "rtp.phi="], &["rtp.phi", "empty"]),
+        (&["--grid", "rtp.phi=abc,0.1"], &["rtp.phi", "invalid type"]),
+        (&["--grid", "rtp.phi=0.1,1.5"], &["rtp.phi"]),
+        (
+            &["--grid", "primary=\"a.txt\",\"b.txt\""],
+            &["primary", "cannot be swept"],
+        ),
+        (&["--grid", "learner=1,2"], &["learner"]),
+        (&["--grid", "rtp.phi=0.1,0.1"], &["rtp.phi", "twice"]),
+        (&["--grid", "runs=2,3"], &["runs", "also set"]),
+        (&["--grid", "rtp.phi"], &["KEY=V1,V2"]),
+    ];
+    for (extra, mentions) in cases {
+        let mut args = vec!["sweep", "-o", out.as_str()];
+        args.extend(SMALL);
+        args.extend(*extra);
+        let line = assert_clean_failure(&atx(&args), mentions);
+        assert!(!target.exists(), "{extra:?} created {out} ({line})");
+    }
+}
