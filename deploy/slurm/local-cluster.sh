@@ -22,6 +22,9 @@
 #   ATX_SLURM_SHARDS   array size, at least 3 [3]
 #   ATX_SLURM_ARGS     options for `atx figure8` in both runs, split at
 #                      spaces [--quick]
+#   ATX_SLURM_SWEEP_ARGS options for `atx sweep` in both sweeps, split at
+#                      spaces [--quick, a 2 x 2 grid over rtp.phi and
+#                      learner.tile_width, auxiliary tasks solved exactly]
 #   ATX_SLURM_TIMEOUT  seconds to wait for the jobs [900]
 #   ATX_SLURM_PORT     slurmctld's port; slurmd uses the next one [6817]
 #   ATX_SLURM_KEEP     1 keeps the scratch directory after a success [0]
@@ -350,9 +353,16 @@ diff -r "$scratch/shard-1-before" "$work/results/shards/1" ||
 say "shard 1 run again: refused without ATX_SHARDS; with ATX_SHARDS=$shards it completed and left its directory unchanged"
 phase_done "one shard again"
 
+# --- 5b. A sweep array: shards of the cells into one directory, then the summary
+read -r -a sweep_args <<<"${ATX_SLURM_SWEEP_ARGS:---quick --grid rtp.phi=0.1,0.2 --grid learner.tile_width=0.05,0.08 --set auxiliary_solver.solver=\"exact\"}"
+array_then_merge deploy/slurm/sweep.sbatch sweep \
+    "'$atx' -q sweep $(printf "'%s' " "${sweep_args[@]}")-o results/sweep" "${sweep_args[@]}"
+phase_done "Slurm sweep (array + summary)"
+
 # --- 6. The same configuration on one machine ---------------------------------
 (cd "$work" && "$atx" figure8 -q "${atx_args[@]}" -o single) || fail_with_logs "single-machine run failed"
-phase_done "single-machine run"
+(cd "$work" && "$atx" -q sweep "${sweep_args[@]}" -o single-sweep) || fail_with_logs "single-machine sweep failed"
+phase_done "single-machine runs"
 
 # --- 7. Byte-identical? -----------------------------------------------------------
 if ! diff -r "$work/results/figure8" "$work/single"; then
@@ -360,4 +370,12 @@ if ! diff -r "$work/results/figure8" "$work/single"; then
 fi
 files=$(find "$work/single" -type f | wc -l)
 say "identical: merged results of $shards Slurm shards = single-machine run ($files files, diff -r, nothing excluded)"
+# The sweep: every cell directory and the heat maps. SUMMARY.md,
+# summary.json and timings/ hold measured wall times, which differ.
+for part in cells heatmap.png heatmap.svg sweep.toml; do
+    diff -r "$work/results/sweep/$part" "$work/single-sweep/$part" ||
+        die "the sweep's $part from $shards Slurm shards differs from the single-machine sweep (above)"
+done
+cells=$(find "$work/single-sweep/cells" -type f | wc -l)
+say "identical: the sweep from $shards Slurm shards = single-machine sweep ($cells files in cells/, heat maps, sweep.toml; only the timing files differ)"
 say "$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "total %.1f s wall", b - a }')"

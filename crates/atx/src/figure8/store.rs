@@ -122,17 +122,32 @@ mod tests {
 
     /// docs/figure8 holds a run of the shipped configuration: if the
     /// configuration changes, the committed results must be made again.
+    /// docs/figure8 and docs/figure8-exact hold runs of the shipped
+    /// configurations: if one changes, its committed results must be made
+    /// again.
     #[test]
-    fn the_committed_results_come_from_the_shipped_config() {
-        let config = Config::parse(DEFAULT_CONFIG, &[], "shipped").unwrap();
-        let texts = vec![String::new(); 1 + config.auxiliary.len()];
-        let shipped = rewrite_paths(&config, &stored_names(&config, &texts));
-        let committed = include_str!("../../../../docs/figure8/config.toml");
-        assert_eq!(
-            committed,
-            shipped.to_toml(),
-            "re-run `atx figure8` and copy results/figure8 to docs/figure8"
-        );
+    fn the_committed_results_come_from_the_shipped_configs() {
+        for (text, committed, docs) in [
+            (
+                DEFAULT_CONFIG,
+                include_str!("../../../../docs/figure8/config.toml"),
+                "docs/figure8",
+            ),
+            (
+                include_str!("../../../../experiments/figure8-exact.toml"),
+                include_str!("../../../../docs/figure8-exact/config.toml"),
+                "docs/figure8-exact",
+            ),
+        ] {
+            let config = Config::parse(text, &[], "shipped").unwrap();
+            let texts = vec![String::new(); 1 + config.auxiliary.len()];
+            let shipped = rewrite_paths(&config, &stored_names(&config, &texts));
+            assert_eq!(
+                committed,
+                shipped.to_toml(),
+                "re-run `atx figure8` with the shipped config and copy its results to {docs}"
+            );
+        }
     }
 
     #[test]
