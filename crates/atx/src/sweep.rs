@@ -195,6 +195,9 @@ pub fn run(args: Args) -> Result<()> {
                 counts.iter().max().expect("a cell"),
                 s["claims"]
             )?;
+            if stored.quick {
+                crate::outln!("note: {}", figure8::QUICK_NOTE)?;
+            }
             status(&format!(
                 "wrote {dir}/SUMMARY.md, {dir}/summary.json, {dir}/heatmap.png, {dir}/heatmap.svg"
             ))?;
