@@ -1,0 +1,53 @@
+"""Action transfer and randomized task perturbation (RTP) for Gymnasium.
+
+After A. A. Sherstov and P. Stone, *Improving Action Selection in MDP's via
+Knowledge Transfer* (AAAI-05): learn one task, keep only the actions its
+(near-)optimal policy uses, and learn later tasks with that reduced set,
+made robust to a misleading first task by randomized task perturbation.
+
+* ``transfer(env, method="rtp", ...)`` learns ``env`` and returns the
+  transferred ``ActionSet``;
+* ``ActionSubset(env, action_set)`` exposes only the kept actions;
+* ``learn(env, action_set, ...)`` runs the paper's Q-learner with
+  relevance-weighted exploration and returns its learning curves;
+* ``gymnasium.make("action_transfer/GridWorld-v0", map="primary")`` and
+  ``"action_transfer/ContinuousGridWorld-v0"`` are the paper's grid worlds
+  (registered on import);
+* ``DiscretizedActions(env, levels=41)`` turns a one-dimensional ``Box``
+  action (Pendulum's torque) into ``Discrete(levels)``.
+
+The learner is the Rust library's; on the built-in grid worlds everything
+runs in Rust, on any other environment the Rust learner steps it through
+``env.reset`` / ``env.step``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from ._core import ActionSet, ActionSpace, __version__
+from .api import Curves, action_space_of, learn, transfer
+from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
+from .wrappers import ActionSubset, DiscretizedActions
+
+__all__ = [
+    "Action",
+    "ActionSet",
+    "ActionSpace",
+    "ActionSubset",
+    "ContinuousGridWorldEnv",
+    "Curves",
+    "DiscretizedActions",
+    "GridWorldEnv",
+    "__version__",
+    "action_space_of",
+    "learn",
+    "transfer",
+]
+
+for _id, _entry in (
+    ("action_transfer/GridWorld-v0", "action_transfer.envs:GridWorldEnv"),
+    ("action_transfer/ContinuousGridWorld-v0", "action_transfer.envs:ContinuousGridWorldEnv"),
+):
+    if _id not in gym.registry:
+        gym.register(id=_id, entry_point=_entry, max_episode_steps=100)

@@ -1,0 +1,315 @@
+"""``transfer`` and ``learn`` on any Gymnasium environment with a
+``Discrete`` action space."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _core
+from .envs import _GridEnvBase
+from .wrappers import _space_of
+
+__all__ = ["Curves", "action_space_of", "transfer", "learn"]
+
+
+def _count(name: str, value: Any, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer, found {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name}: must be at least {minimum}, found {value}")
+    return int(value)
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: expected a number, found {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name}: must be a finite number, found {value}")
+    return value
+
+
+def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
+    """The Rust world behind ``env`` when the calls can run without any
+    Python callback: ``env.unwrapped`` is a grid world and no wrapper changes
+    its action space."""
+    core = env.unwrapped if isinstance(env.unwrapped, _GridEnvBase) else None
+    usable = core is not None and env.action_space == core.action_space
+    if builtin and not usable:
+        raise ValueError("builtin: env is not an action_transfer grid world with its own action space")
+    if builtin is False or not usable:
+        return None
+    return core.core  # type: ignore[union-attr]
+
+
+def _action_count(env: gym.Env) -> int:
+    space = env.action_space
+    if not isinstance(space, spaces.Discrete):
+        raise ValueError(
+            f"env: the action space must be Discrete(n), found {space} "
+            "(wrap a one-dimensional Box with action_transfer.DiscretizedActions)"
+        )
+    if int(space.start) != 0:
+        raise ValueError(f"env: the action space must start at 0, found {space}")
+    return int(space.n)
+
+
+def action_space_of(env: gym.Env) -> _core.ActionSpace:
+    """The structured action space of ``env``: the grid world's ``(d, p)``
+    actions, the levels of ``DiscretizedActions``, or else ``n`` plain
+    actions labelled ``"0"``, ``"1"``, ..."""
+    n = _action_count(env)
+    space = _space_of(env)
+    if space is not None and len(space) == n:
+        return space
+    return _core.ActionSpace.plain(n)
+
+
+def _observations(env: gym.Env) -> dict[str, Any]:
+    space = env.observation_space
+    if isinstance(space, spaces.Discrete):
+        if int(space.start) != 0:
+            raise ValueError(f"env: a Discrete observation space must start at 0, found {space}")
+        return {"n_states": int(space.n)}
+    if isinstance(space, spaces.Box) and len(space.shape) == 1:
+        return {"low": [float(v) for v in space.low], "high": [float(v) for v in space.high]}
+    raise ValueError(f"env: the observation space must be Discrete(n) or a one-dimensional Box, found {space}")
+
+
+def transfer(
+    env: gym.Env,
+    method: str = "rtp",
+    phi: float = 0.1,
+    trials: int = 10,
+    episodes: Optional[int] = None,
+    seed: int = 1,
+    *,
+    solver: str = "q-learning",
+    gamma: float = 0.99,
+    value_range: Optional[tuple[float, float]] = None,
+    max_episode_steps: int = 1000,
+    initial_q: float = 0.0,
+    tiles_per_dim: int = 8,
+    region_cells: int = 10,
+    relevance_samples: int = 1000,
+    builtin: Optional[bool] = None,
+) -> _core.ActionSet:
+    """Learns ``env`` as the auxiliary task and returns its transferred
+    action set: ``method="regular"`` keeps the learned greedy policy's
+    actions, ``"rtp"`` adds those of ``trials`` randomly perturbed tasks
+    (each holding a fraction ``phi`` of the states at random values) learned
+    inside the same run from the same transitions.
+
+    The auxiliary learner is annealed Q-learning over all actions (step size
+    0.5 -> 0.005, exploration 0.5 -> 0.05 over ``episodes`` episodes).
+
+    On a built-in grid world (``gymnasium.make("action_transfer/GridWorld-v0",
+    ...)``) everything runs in Rust and gives exactly what ``atx transfer MAP
+    --method M --solver S --phi --trials --episodes --seed`` gives
+    (``episodes`` defaults to its 1,000,000; ``solver="exact"`` solves the
+    discrete world by value iteration); the other keyword arguments are for
+    Python environments and ignored there.
+
+    On any other environment (``Discrete`` actions; ``Discrete`` or bounded
+    one-dimensional ``Box`` observations) the Rust learner steps ``env``
+    through ``env.reset`` / ``env.step``: ``Q`` is a table for ``Discrete``
+    observations, tile coding (1 tiling of ``tiles_per_dim`` tiles per
+    dimension) over a ``Box``, where RTP holds cells of a grid of
+    ``region_cells`` per dimension fixed. ``gamma`` is the discount,
+    ``initial_q`` the initial value of every ``Q`` (make it optimistic),
+    ``max_episode_steps`` a step cap per episode besides the environment's
+    own time limit. RTP's fixed values are drawn from ``value_range`` =
+    ``(v_min, v_max)``, or, if None, from the range of rewards observed so
+    far divided by ``1 - gamma``. Relevance is counted over the observations
+    the run acted in (a reservoir of ``relevance_samples`` for a ``Box``).
+
+    Raises ``ValueError`` naming the argument for bad input, and the
+    environment's own exception (with its traceback) if it raises.
+    ``KeyboardInterrupt`` stops the run.
+    """
+    if method not in ("rtp", "regular"):
+        raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
+    phi = _number("phi", phi)
+    if not 0.0 <= phi <= 1.0:
+        raise ValueError(f"phi: must be in [0, 1], found {phi}")
+    trials = _count("trials", trials)
+    seed = _count("seed", seed, 0)
+    core = _builtin(env, builtin)
+    if core is not None:
+        episodes = 1_000_000 if episodes is None else _count("episodes", episodes)
+        return _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver)
+    if episodes is None:
+        raise ValueError("episodes: required for a Python environment (how many auxiliary episodes to learn)")
+    episodes = _count("episodes", episodes)
+    if solver != "q-learning":
+        raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
+    space = action_space_of(env)
+    if value_range is not None:
+        value_range = (_number("value_range", value_range[0]), _number("value_range", value_range[1]))
+    return _core.transfer_callback(
+        env,
+        space,
+        method,
+        phi,
+        trials,
+        episodes,
+        seed,
+        _number("gamma", gamma),
+        value_range=value_range,
+        max_episode_steps=_count("max_episode_steps", max_episode_steps),
+        initial_q=_number("initial_q", initial_q),
+        tiles_per_dim=_count("tiles_per_dim", tiles_per_dim),
+        region_cells=_count("region_cells", region_cells),
+        relevance_samples=_count("relevance_samples", relevance_samples),
+        **_observations(env),
+    )
+
+
+@dataclass
+class Curves:
+    """Learning curves of several runs.
+
+    ``episodes[j]`` is the ``j``-th checkpoint (0 = before learning);
+    ``values[i, j]`` the score of run ``i``'s greedy policy there (the exact
+    average state value on a built-in discrete world, a Monte Carlo
+    estimate otherwise), ``best[i, j]`` its running maximum (the curve the
+    paper plots); ``mean``, ``std_error`` and the 95% t interval summarise
+    ``best`` over the runs, ``raw_mean`` averages ``values``. ``steps`` is the
+    number of environment steps the learners took, ``set_size`` the number
+    of actions learned with.
+    """
+
+    episodes: np.ndarray
+    values: np.ndarray
+    best: np.ndarray
+    mean: np.ndarray
+    std_error: np.ndarray
+    ci95_lower: np.ndarray
+    ci95_upper: np.ndarray
+    raw_mean: np.ndarray
+    steps: int
+    set_size: int
+
+    @classmethod
+    def _of(cls, d: dict[str, Any]) -> "Curves":
+        arrays = {k: np.asarray(d[k], dtype=np.int64 if k == "episodes" else np.float64) for k in (
+            "episodes", "values", "best", "mean", "std_error", "ci95_lower", "ci95_upper", "raw_mean")}
+        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]))
+
+
+def learn(
+    env: gym.Env,
+    action_set: Optional[_core.ActionSet] = None,
+    episodes: int = 30_000,
+    runs: int = 1,
+    seed: int = 1,
+    checkpoint_every: int = 100,
+    *,
+    epsilon: float = 0.1,
+    alpha: float = 0.1,
+    tilings: int = 8,
+    tile_width: float = 0.08,
+    initial_q: Optional[float] = None,
+    label: Optional[str] = None,
+    threads: Optional[int] = None,
+    eval_env: Optional[gym.Env] = None,
+    eval_episodes: int = 10,
+    eval_seed: int = 1_000_000,
+    eval_horizon: int = 1000,
+    gamma: float = 0.99,
+    max_episode_steps: int = 1000,
+    state_tilings: int = 8,
+    tiles_per_dim: int = 8,
+    builtin: Optional[bool] = None,
+) -> Curves:
+    """Learns ``env`` ``runs`` times with the paper's Q-learner over
+    ``action_set`` (all actions if None): epsilon-greedy with exploratory
+    actions drawn in proportion to relevance, constant step size ``alpha``,
+    tile coding over the action parameter (``tilings`` of width
+    ``tile_width``; 0 for tabular), ``Q`` initialised to ``initial_q``. The
+    greedy policy is scored before learning, every ``checkpoint_every``
+    episodes and at the end.
+
+    On a built-in grid world this runs in Rust on ``threads`` threads (all
+    cores by default; results do not depend on it) and gives exactly the
+    curves of ``atx learn MAP --actions ... --episodes --runs --seed
+    --checkpoint-every``: run ``i`` draws from the stream ``(seed, label,
+    i)``, and ``atx learn`` labels its streams ``learn/STEM`` after its
+    ``--actions`` argument (``label`` defaults to ``"learn/full"`` for the
+    full set and ``"learn/" + method`` for a set). ``initial_q`` defaults to
+    the paper's 10; episodes are 100 steps.
+
+    On any other environment the runs step ``env`` one after another
+    through the callback (run ``i`` from stream ``(seed, "learn/python",
+    i)``); observations as for ``transfer`` (``state_tilings`` tilings of
+    ``tiles_per_dim`` tiles per dimension over a ``Box``); ``initial_q``
+    defaults to 0. A policy's score is its mean undiscounted return over
+    ``eval_episodes`` greedy episodes on ``eval_env`` (a deep copy of
+    ``env`` by default), episode ``k`` reset with ``seed = eval_seed + k``,
+    at most ``eval_horizon`` steps each.
+    """
+    episodes = _count("episodes", episodes)
+    runs = _count("runs", runs)
+    seed = _count("seed", seed, 0)
+    checkpoint_every = _count("checkpoint_every", checkpoint_every)
+    epsilon = _number("epsilon", epsilon)
+    alpha = _number("alpha", alpha)
+    tile_width = _number("tile_width", tile_width)
+    tilings = _count("tilings", tilings)
+    if action_set is not None and not isinstance(action_set, _core.ActionSet):
+        raise ValueError(f"action_set: expected an ActionSet or None, found {type(action_set).__name__}")
+    core = _builtin(env, builtin)
+    if core is not None:
+        if label is None:
+            label = "learn/full" if action_set is None else "learn/" + (action_set.method or "set")
+        if threads is not None:
+            threads = _count("threads", threads)
+        d = _core.learn_builtin(
+            core,
+            action_set,
+            episodes,
+            runs,
+            seed,
+            checkpoint_every,
+            label,
+            epsilon=epsilon,
+            alpha=alpha,
+            tilings=tilings,
+            tile_width=tile_width,
+            initial_q=10.0 if initial_q is None else _number("initial_q", initial_q),
+            threads=threads,
+        )
+        return Curves._of(d)
+    space = action_space_of(env)
+    if eval_env is None:
+        eval_env = copy.deepcopy(env)
+    d = _core.learn_callback(
+        env,
+        eval_env,
+        space,
+        action_set,
+        episodes,
+        runs,
+        seed,
+        checkpoint_every,
+        _number("gamma", gamma),
+        epsilon=epsilon,
+        alpha=alpha,
+        tilings=tilings,
+        tile_width=tile_width,
+        initial_q=0.0 if initial_q is None else _number("initial_q", initial_q),
+        max_episode_steps=_count("max_episode_steps", max_episode_steps),
+        state_tilings=_count("state_tilings", state_tilings),
+        tiles_per_dim=_count("tiles_per_dim", tiles_per_dim),
+        eval_episodes=_count("eval_episodes", eval_episodes),
+        eval_seed=_count("eval_seed", eval_seed, 0),
+        eval_horizon=_count("eval_horizon", eval_horizon),
+        **_observations(env),
+    )
+    return Curves._of(d)

@@ -1,0 +1,615 @@
+//! The entry points: `transfer` (an auxiliary task learned by Q-learning,
+//! optionally with RTP inside the same run, and its transferred set) and
+//! `learn` (learning curves of the paper's Q-learner with relevance-weighted
+//! exploration), each on a built-in world (in Rust, on worker threads) or on
+//! a Python environment (through the callback, on the calling thread).
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+
+use action_transfer::action_set::ActionSet as RustSet;
+use action_transfer::env::{BoxSpace, ObservationSpace};
+use action_transfer::error::RunError;
+use action_transfer::experiment::MeanCurve;
+use action_transfer::learn::{
+    ActionCoding, LearningCurve, QLearning, Schedule, StateTiling, Task, record_curve,
+};
+use action_transfer::mdp::ActionSpace as RustSpace;
+use action_transfer::rng::stream;
+use action_transfer::transfer::{AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets};
+
+use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask};
+use crate::sets::{ActionSet, ActionSpace};
+use crate::stop::{StopEnv, StopEval, Stoppable, interruptible};
+use crate::world::{Kind, World};
+use crate::{param_error, run_error};
+
+/// Largest `Q` table a foreign `Box` task may allocate (weights).
+const MAX_WEIGHTS: usize = 100_000_000;
+
+fn method_rtp(method: &str) -> PyResult<bool> {
+    match method {
+        "rtp" => Ok(true),
+        "regular" => Ok(false),
+        _ => Err(PyValueError::new_err(format!(
+            "method: expected \"regular\" or \"rtp\", found {method:?}"
+        ))),
+    }
+}
+
+fn rtp_params(phi: f64, trials: usize, value_range: ValueRange) -> PyResult<Rtp> {
+    let rtp = Rtp {
+        phi,
+        trials,
+        value_range,
+    };
+    rtp.check().map_err(param_error)?;
+    Ok(rtp)
+}
+
+fn episodes_checked(episodes: usize) -> PyResult<()> {
+    if episodes == 0 {
+        return Err(PyValueError::new_err("episodes: must be at least 1, found 0"));
+    }
+    Ok(())
+}
+
+/// The CLI's provenance for a learned set.
+fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, seed: u64) {
+    set.provenance.insert("sources".into(), vec![source.to_string()].into());
+    set.provenance
+        .insert("solver".into(), serde_json::to_value(solver).expect("serialisable"));
+    if solver == Solver::QLearning {
+        set.provenance.insert("episodes".into(), episodes.into());
+        set.provenance.insert("seed".into(), seed.into());
+    }
+}
+
+/// Transfer from a built-in world, exactly as `atx transfer MAP --method M
+/// --solver S --phi --trials --episodes --seed` computes it (the stream
+/// `aux/NAME`, the annealed auxiliary solver), with no Python call inside.
+#[pyfunction]
+#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model"))]
+#[allow(clippy::too_many_arguments)]
+pub fn transfer_builtin(
+    py: Python<'_>,
+    world: &World,
+    method: &str,
+    phi: f64,
+    trials: usize,
+    episodes: usize,
+    seed: u64,
+    solver: &str,
+    value_range: &str,
+) -> PyResult<ActionSet> {
+    let want_rtp = method_rtp(method)?;
+    let solver: Solver = solver.parse().map_err(|e: String| PyValueError::new_err(format!("solver: {e}")))?;
+    let range = match value_range {
+        "model" => ValueRange::Model,
+        "observed" => ValueRange::Observed,
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "value_range: expected \"model\" or \"observed\", found {value_range:?}"
+            )));
+        }
+    };
+    let rtp = rtp_params(phi, trials, range)?;
+    if range == ValueRange::Observed && solver == Solver::Exact {
+        return Err(PyValueError::new_err(
+            "value_range: \"observed\" needs solver=\"q-learning\" (the exact solver observes no rewards)",
+        ));
+    }
+    episodes_checked(episodes)?;
+    let learner = QLearning::annealed(episodes);
+    learner.check_ref().map_err(param_error)?;
+    let wanted = want_rtp.then_some(AuxiliaryRtp {
+        rtp,
+        clip_targets: false,
+    });
+    let stop = AtomicBool::new(false);
+    let label = format!("aux/{}", world.name);
+    let result = match &world.kind {
+        Kind::Discrete { mdp, .. } => {
+            let mdp = &**mdp;
+            interruptible(py, &stop, || {
+                let mut rng = stream(seed, &label, 0);
+                sets_of(mdp, &stop, solver, &learner, wanted.as_ref(), &mut rng)
+            })?
+        }
+        Kind::Continuous { task, .. } => {
+            if solver == Solver::Exact {
+                return Err(PyValueError::new_err(
+                    "solver: the continuous world has no model; use \"q-learning\"",
+                ));
+            }
+            let mut task = (**task).clone();
+            task.regions.rtp = rtp;
+            let wanted = want_rtp.then(|| task.regions.auxiliary());
+            interruptible(py, &stop, || {
+                let mut rng = stream(seed, &label, 0);
+                sets_of(&task, &stop, solver, &learner, wanted.as_ref(), &mut rng)
+            })?
+        }
+    };
+    let (regular, rtp_set) = result.map_err(run_error)?;
+    let mut set = rtp_set.unwrap_or(regular);
+    provenance(&mut set, &world.name, solver, episodes, seed);
+    Ok(ActionSet::wrap(set, world.action_space_arc()))
+}
+
+/// The library's `transferred_sets`, with a stoppable environment for the
+/// learned form.
+fn sets_of<T: ExactSolutions>(
+    task: &T,
+    stop: &AtomicBool,
+    solver: Solver,
+    learner: &QLearning,
+    rtp: Option<&AuxiliaryRtp>,
+    rng: &mut action_transfer::rng::Stream,
+) -> Result<(RustSet, Option<RustSet>), RunError> {
+    match solver {
+        Solver::Exact => transferred_sets(task, solver, learner, rtp, rng, &mut |_| {}),
+        Solver::QLearning => {
+            let solved = learn_auxiliary(&Stoppable { task, stop }, learner, rtp, rng, &mut |_| {})?;
+            Ok((solved.regular, solved.rtp))
+        }
+    }
+}
+
+/// The observation space of a foreign environment.
+fn obs_space(n_states: Option<usize>, low: Option<Vec<f64>>, high: Option<Vec<f64>>) -> PyResult<ObservationSpace> {
+    match (n_states, low, high) {
+        (Some(0), _, _) => Err(PyValueError::new_err("observation_space: Discrete(0) has no state")),
+        (Some(n), None, None) => Ok(ObservationSpace::Discrete(n)),
+        (None, Some(low), Some(high)) => {
+            if low.is_empty() || low.len() != high.len() {
+                return Err(PyValueError::new_err(
+                    "observation_space: a Box needs as many lower as upper bounds, at least one",
+                ));
+            }
+            for (i, (l, h)) in low.iter().zip(&high).enumerate() {
+                if !(l.is_finite() && h.is_finite() && l < h) {
+                    return Err(PyValueError::new_err(format!(
+                        "observation_space: dimension {i} has bounds [{l}, {h}]; tile coding needs finite bounds with low < high (wrap the environment to clip or rescale it)"
+                    )));
+                }
+            }
+            Ok(ObservationSpace::Box(BoxSpace { low, high }))
+        }
+        _ => Err(PyValueError::new_err(
+            "observation_space: expected Discrete(n) or a 1-D Box",
+        )),
+    }
+}
+
+/// Checks the size of a foreign task's tables.
+fn check_sizes(space: &ObservationSpace, n_actions: usize, tilings: usize, tiles_per_dim: usize, region_cells: usize) -> PyResult<()> {
+    if let ObservationSpace::Box(b) = space {
+        if tiles_per_dim == 0 {
+            return Err(PyValueError::new_err("tiles_per_dim: must be at least 1"));
+        }
+        if region_cells == 0 {
+            return Err(PyValueError::new_err("region_cells: must be at least 1"));
+        }
+        let per_tiling = (tiles_per_dim as f64 + 1.0).powi(b.dim() as i32);
+        if per_tiling * tilings as f64 * n_actions as f64 > MAX_WEIGHTS as f64 {
+            return Err(PyValueError::new_err(format!(
+                "tiles_per_dim: {tiles_per_dim} tiles in each of {} dimensions make more than {MAX_WEIGHTS} weights; use fewer",
+                b.dim()
+            )));
+        }
+        if (region_cells as f64).powi(b.dim() as i32) > 1e7 {
+            return Err(PyValueError::new_err(format!(
+                "region_cells: {region_cells} cells in each of {} dimensions are too many; use fewer",
+                b.dim()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Transfer from a Python environment stepped through the callback: the
+/// auxiliary task learned by annealed Q-learning over the full action set,
+/// with RTP's perturbed tables learned from the same transitions.
+#[pyfunction]
+#[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
+    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=8, region_cells=10, relevance_samples=1000))]
+#[allow(clippy::too_many_arguments)]
+pub fn transfer_callback(
+    py: Python<'_>,
+    env: &Bound<'_, PyAny>,
+    space: ActionSpace,
+    method: &str,
+    phi: f64,
+    trials: usize,
+    episodes: usize,
+    seed: u64,
+    gamma: f64,
+    n_states: Option<usize>,
+    low: Option<Vec<f64>>,
+    high: Option<Vec<f64>>,
+    value_range: Option<(f64, f64)>,
+    max_episode_steps: usize,
+    initial_q: f64,
+    tiles_per_dim: usize,
+    region_cells: usize,
+    relevance_samples: usize,
+) -> PyResult<ActionSet> {
+    let want_rtp = method_rtp(method)?;
+    let range_kind = if value_range.is_some() {
+        ValueRange::Model
+    } else {
+        ValueRange::Observed
+    };
+    let rtp = rtp_params(phi, trials, range_kind)?;
+    episodes_checked(episodes)?;
+    check_gamma(gamma)?;
+    if let Some((lo, hi)) = value_range
+        && !(lo.is_finite() && hi.is_finite() && lo <= hi)
+    {
+        return Err(PyValueError::new_err(format!(
+            "value_range: expected (v_min, v_max) with v_min <= v_max, found ({lo}, {hi})"
+        )));
+    }
+    if relevance_samples == 0 {
+        return Err(PyValueError::new_err("relevance_samples: must be at least 1"));
+    }
+    let obs = obs_space(n_states, low, high)?;
+    let learner = QLearning {
+        steps_per_episode: max_episode_steps,
+        initial_q,
+        ..QLearning::annealed(episodes)
+    };
+    learner.check_ref().map_err(param_error)?;
+    check_sizes(&obs, space.space.len(), 1, tiles_per_dim, region_cells)?;
+    let wanted = want_rtp.then_some(AuxiliaryRtp {
+        rtp,
+        clip_targets: false,
+    });
+    let mut set = match obs {
+        ObservationSpace::Discrete(_) => {
+            let task = foreign_task::<usize>(env, obs, &space, gamma, relevance_samples, seed, None, tiles_per_dim, region_cells, value_range)?;
+            transfer_foreign(py, &task, &learner, wanted.as_ref(), seed)?
+        }
+        ObservationSpace::Box(_) => {
+            let task = foreign_task::<Vec<f64>>(env, obs, &space, gamma, relevance_samples, seed, None, tiles_per_dim, region_cells, value_range)?;
+            transfer_foreign(py, &task, &learner, wanted.as_ref(), seed)?
+        }
+    };
+    provenance(&mut set, "python", Solver::QLearning, episodes, seed);
+    if value_range.is_none() && want_rtp {
+        set.provenance.insert("value_range".into(), "observed".into());
+    }
+    Ok(ActionSet::wrap(set, &space.space))
+}
+
+fn check_gamma(gamma: f64) -> PyResult<()> {
+    if !(0.0..1.0).contains(&gamma) {
+        return Err(PyValueError::new_err(format!("gamma: must be in [0, 1), found {gamma}")));
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn foreign_task<O: Obs>(
+    env: &Bound<'_, PyAny>,
+    obs: ObservationSpace,
+    space: &ActionSpace,
+    gamma: f64,
+    relevance_samples: usize,
+    seed: u64,
+    eval: Option<EvalSpec>,
+    tiles_per_dim: usize,
+    region_cells: usize,
+    value_range: Option<(f64, f64)>,
+) -> PyResult<PyTask<O>> {
+    Ok(PyTask {
+        env: PyEnv::new(env, obs, Arc::clone(&space.space), gamma, relevance_samples, seed)?,
+        eval,
+        tiles_per_dim,
+        region_cells,
+        value_range,
+    })
+}
+
+fn transfer_foreign<O: Obs>(
+    _py: Python<'_>,
+    task: &PyTask<O>,
+    learner: &QLearning,
+    rtp: Option<&AuxiliaryRtp>,
+    seed: u64,
+) -> PyResult<RustSet>
+where
+    PyTask<O>: action_transfer::transfer::Perturbable<Observation = O>,
+{
+    task.record(true);
+    let mut rng = stream(seed, "aux/python", 0);
+    let solved = learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {});
+    task.record(false);
+    if let Some(e) = task.env.take_error() {
+        return Err(e);
+    }
+    let solved = solved.map_err(run_error)?;
+    Ok(solved.rtp.unwrap_or(solved.regular))
+}
+
+/// The primary learner: the paper's (epsilon, alpha, Q0 = 10, 100-step
+/// episodes, tile coding over the action parameter), as `atx learn` builds
+/// it from its options.
+#[allow(clippy::too_many_arguments)]
+fn primary_learner(
+    episodes: usize,
+    epsilon: f64,
+    alpha: f64,
+    tilings: usize,
+    tile_width: f64,
+    initial_q: f64,
+    steps_per_episode: usize,
+    state_tilings: usize,
+) -> PyResult<QLearning> {
+    episodes_checked(episodes)?;
+    let params = QLearning {
+        alpha: Schedule::Constant(alpha),
+        epsilon: Schedule::Constant(epsilon),
+        coding: ActionCoding::from_tiles(tilings, tile_width),
+        initial_q,
+        steps_per_episode,
+        state_tiling: StateTiling {
+            tilings: state_tilings,
+            tile_width: 1.0,
+        },
+        ..QLearning::paper(episodes)
+    };
+    params.check_ref().map_err(param_error)?;
+    Ok(params)
+}
+
+fn set_for(set: Option<ActionSet>, space: &Arc<RustSpace>) -> PyResult<RustSet> {
+    match set {
+        None => Ok(RustSet::full(space.len())),
+        Some(s) => {
+            if *s.space != **space {
+                return Err(PyValueError::new_err(
+                    "action_set: the set is over another action space than the environment's",
+                ));
+            }
+            Ok(s.set)
+        }
+    }
+}
+
+/// Curves as a dict of lists (the Python side makes numpy arrays).
+fn curves_dict<'py>(py: Python<'py>, curves: &[LearningCurve], steps: u64, set_size: usize) -> PyResult<Bound<'py, PyDict>> {
+    let mean = MeanCurve::of(curves);
+    let d = PyDict::new(py);
+    d.set_item("episodes", &mean.episodes)?;
+    d.set_item("values", curves.iter().map(|c| c.values.clone()).collect::<Vec<_>>())?;
+    d.set_item("best", curves.iter().map(|c| c.best.clone()).collect::<Vec<_>>())?;
+    d.set_item("mean", mean.best.iter().map(|s| s.mean).collect::<Vec<_>>())?;
+    d.set_item("std_error", mean.best.iter().map(|s| s.std_error).collect::<Vec<_>>())?;
+    d.set_item("ci95_lower", mean.best.iter().map(|s| s.lower).collect::<Vec<_>>())?;
+    d.set_item("ci95_upper", mean.best.iter().map(|s| s.upper).collect::<Vec<_>>())?;
+    d.set_item("raw_mean", &mean.raw_mean)?;
+    d.set_item("steps", steps)?;
+    d.set_item("set_size", set_size)?;
+    Ok(d)
+}
+
+fn check_runs(runs: usize, checkpoint_every: usize) -> PyResult<()> {
+    if runs == 0 {
+        return Err(PyValueError::new_err("runs: must be at least 1, found 0"));
+    }
+    if checkpoint_every == 0 {
+        return Err(PyValueError::new_err("checkpoint_every: must be at least 1, found 0"));
+    }
+    Ok(())
+}
+
+/// One run of a built-in task, as `atx learn`'s run `i` (stream
+/// `(seed, label, i)`), stoppable.
+#[allow(clippy::too_many_arguments)]
+fn builtin_run<T: Task>(
+    task: &T,
+    set: &RustSet,
+    params: &QLearning,
+    checkpoint_every: usize,
+    seed: u64,
+    label: &str,
+    i: usize,
+    stop: &AtomicBool,
+) -> Result<(LearningCurve, u64), RunError> {
+    let mut rng = stream(seed, label, i as u64);
+    let params = params.clone().check()?;
+    let mut learner = task.learner(set, &params)?;
+    let mut env = StopEnv { env: task.env(), stop };
+    let mut evaluator = StopEval {
+        inner: task.evaluator()?,
+        stop,
+    };
+    let curve = record_curve(&mut env, &mut learner, checkpoint_every, &mut evaluator, &mut (), &mut rng)?;
+    Ok((curve, learner.steps_done()))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn builtin_runs<T: Task>(
+    py: Python<'_>,
+    task: &T,
+    set: &RustSet,
+    params: &QLearning,
+    runs: usize,
+    checkpoint_every: usize,
+    seed: u64,
+    label: &str,
+    threads: Option<usize>,
+) -> PyResult<(Vec<LearningCurve>, u64)> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 || n > 256 {
+            return Err(PyValueError::new_err(format!("threads: must be 1 to 256, found {n}")));
+        }
+        pool = pool.num_threads(n);
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("threads: {e}")))?;
+    let stop = AtomicBool::new(false);
+    let results = interruptible(py, &stop, || {
+        pool.install(|| {
+            (0..runs)
+                .into_par_iter()
+                .map(|i| builtin_run(task, set, params, checkpoint_every, seed, label, i, &stop))
+                .collect::<Result<Vec<_>, _>>()
+        })
+    })?
+    .map_err(run_error)?;
+    let steps = results.iter().map(|(_, s)| s).sum();
+    Ok((results.into_iter().map(|(c, _)| c).collect(), steps))
+}
+
+/// Learning curves on a built-in world, exactly as `atx learn MAP --actions
+/// ... --episodes --runs --seed --checkpoint-every` computes them (run `i`
+/// draws from `stream(seed, label, i)`; `atx learn` uses the label
+/// `learn/STEM` of its `--actions` argument: `learn/full` for the full set).
+#[pyfunction]
+#[pyo3(signature = (world, action_set, episodes, runs, seed, checkpoint_every, label,
+    epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn learn_builtin<'py>(
+    py: Python<'py>,
+    world: &World,
+    action_set: Option<ActionSet>,
+    episodes: usize,
+    runs: usize,
+    seed: u64,
+    checkpoint_every: usize,
+    label: &str,
+    epsilon: f64,
+    alpha: f64,
+    tilings: usize,
+    tile_width: f64,
+    initial_q: f64,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    check_runs(runs, checkpoint_every)?;
+    let params = primary_learner(episodes, epsilon, alpha, tilings, tile_width, initial_q, 100, 8)?;
+    let set = set_for(action_set, world.action_space_arc())?;
+    let (curves, steps) = match &world.kind {
+        Kind::Discrete { mdp, .. } => builtin_runs(py, &**mdp, &set, &params, runs, checkpoint_every, seed, label, threads)?,
+        Kind::Continuous { task, .. } => {
+            builtin_runs(py, &**task, &set, &params, runs, checkpoint_every, seed, label, threads)?
+        }
+    };
+    curves_dict(py, &curves, steps, set.len())
+}
+
+/// Learning curves on a Python environment through the callback: runs one
+/// after another on `env` (run `i` draws from `stream(seed,
+/// "learn/python", i)`), greedy policies scored on `eval_env`.
+#[pyfunction]
+#[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
+    n_states=None, low=None, high=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
+    max_episode_steps=1000, state_tilings=8, tiles_per_dim=8, eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000))]
+#[allow(clippy::too_many_arguments)]
+pub fn learn_callback<'py>(
+    py: Python<'py>,
+    env: &Bound<'py, PyAny>,
+    eval_env: &Bound<'py, PyAny>,
+    space: ActionSpace,
+    action_set: Option<ActionSet>,
+    episodes: usize,
+    runs: usize,
+    seed: u64,
+    checkpoint_every: usize,
+    gamma: f64,
+    n_states: Option<usize>,
+    low: Option<Vec<f64>>,
+    high: Option<Vec<f64>>,
+    epsilon: f64,
+    alpha: f64,
+    tilings: usize,
+    tile_width: f64,
+    initial_q: f64,
+    max_episode_steps: usize,
+    state_tilings: usize,
+    tiles_per_dim: usize,
+    eval_episodes: usize,
+    eval_seed: u64,
+    eval_horizon: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    check_runs(runs, checkpoint_every)?;
+    check_gamma(gamma)?;
+    if eval_episodes == 0 {
+        return Err(PyValueError::new_err("eval_episodes: must be at least 1, found 0"));
+    }
+    if eval_horizon == 0 {
+        return Err(PyValueError::new_err("eval_horizon: must be at least 1, found 0"));
+    }
+    let params = primary_learner(
+        episodes,
+        epsilon,
+        alpha,
+        tilings,
+        tile_width,
+        initial_q,
+        max_episode_steps,
+        state_tilings,
+    )?;
+    let set = set_for(action_set, &space.space)?;
+    let obs = obs_space(n_states, low, high)?;
+    check_sizes(&obs, set.len(), state_tilings, tiles_per_dim, 1)?;
+    let eval = || EvalSpec {
+        env: eval_env.clone().unbind(),
+        episodes: eval_episodes,
+        seed: eval_seed,
+        horizon: eval_horizon,
+    };
+    let (curves, steps) = match obs {
+        ObservationSpace::Discrete(_) => {
+            let task = foreign_task::<usize>(env, obs, &space, gamma, 1, seed, Some(eval()), tiles_per_dim, 1, None)?;
+            foreign_runs(&task, &set, &params, runs, checkpoint_every, seed)?
+        }
+        ObservationSpace::Box(_) => {
+            let task = foreign_task::<Vec<f64>>(env, obs, &space, gamma, 1, seed, Some(eval()), tiles_per_dim, 1, None)?;
+            foreign_runs(&task, &set, &params, runs, checkpoint_every, seed)?
+        }
+    };
+    curves_dict(py, &curves, steps, set.len())
+}
+
+fn foreign_runs<O: Obs>(
+    task: &PyTask<O>,
+    set: &RustSet,
+    params: &QLearning,
+    runs: usize,
+    checkpoint_every: usize,
+    seed: u64,
+) -> PyResult<(Vec<LearningCurve>, u64)>
+where
+    PyTask<O>: Task<Observation = O>,
+{
+    let params = params.clone().check().map_err(param_error)?;
+    let mut curves = Vec::with_capacity(runs);
+    let mut steps = 0;
+    for i in 0..runs {
+        let mut rng = stream(seed, "learn/python", i as u64);
+        let result = (|| {
+            let mut learner = task.learner(set, &params)?;
+            let mut env = task.env();
+            let mut evaluator = task.evaluator()?;
+            let curve = record_curve(&mut env, &mut learner, checkpoint_every, &mut evaluator, &mut (), &mut rng)?;
+            Ok::<_, RunError>((curve, learner.steps_done()))
+        })();
+        if let Some(e) = task.env.take_error() {
+            return Err(e);
+        }
+        let (curve, s) = result.map_err(run_error)?;
+        steps += s;
+        curves.push(curve);
+    }
+    Ok((curves, steps))
+}

@@ -1,0 +1,551 @@
+//! Any Python (Gymnasium) environment as a library [`Environment`] and
+//! [`Task`]: the Rust learner steps it through `env.reset` / `env.step`.
+//!
+//! * **Observations**: `Discrete(n)` (an index; `Q` is a [`QTable`], RTP's
+//!   `F` fixed states) or a bounded `Box` (a point; `Q` is a [`TiledQ`],
+//!   tiles3 over the box with `tiles_per_dim` tiles per dimension and
+//!   tiling, and `F` cells of a grid over the box, [`BoxRegions`]).
+//! * **Seeding**: the first `reset` of a run passes `seed=` drawn from the
+//!   run's stream (Gymnasium seeds its `np_random` there), later ones none;
+//!   a run is reproducible from its seed when the environment is.
+//! * **Relevance** is counted over the observations the auxiliary run
+//!   visited (the states it acted in; for a `Box`, a uniform reservoir
+//!   sample of them): a foreign task has no list of its states.
+//! * **Errors**: an exception raised by the environment (or a signal
+//!   handler: `KeyboardInterrupt`) is kept with its traceback and the
+//!   environment is *poisoned*: every later step ends its episode at once
+//!   without calling Python, so the run winds down, and the entry point
+//!   raises the original exception.
+//! * **Evaluation** (learning curves): the mean undiscounted return of
+//!   greedy episodes on a separate evaluation environment, episode `i`
+//!   reset with `seed = eval_seed + i`, so every action set faces the same
+//!   start states (common random numbers).
+
+use std::sync::{Arc, Mutex};
+
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+use rand::{RngExt, SeedableRng};
+
+use action_transfer::action_set::ActionSet;
+use action_transfer::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
+use action_transfer::error::{ParamError, RunError};
+use action_transfer::learn::{ActionValues, Evaluator, QLearning, QTable, StateTiles, Task, TiledQ};
+use action_transfer::mdp::ActionSpace;
+use action_transfer::rng::Stream;
+use action_transfer::transfer::{BoxRegions, FixedStates, Perturbable};
+
+/// An observation read from Python.
+pub trait Obs: Clone + Send + Sync + 'static {
+    /// Reads one observation.
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self>;
+    /// A placeholder observation of the space (for a poisoned environment).
+    fn placeholder(space: &ObservationSpace) -> Self;
+    /// Records a visited observation.
+    fn record(visited: &mut Visited<Self>, observation: &Self);
+    /// The recorded observations, for relevance.
+    fn points(visited: &Visited<Self>) -> Vec<Self>;
+}
+
+fn bad_observation(what: String) -> PyErr {
+    pyo3::exceptions::PyValueError::new_err(format!("observation_space: {what}"))
+}
+
+impl Obs for usize {
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self> {
+        let s: usize = obj
+            .extract()
+            .map_err(|_| bad_observation(format!("the environment returned {obj} for a Discrete space")))?;
+        let n = space.n().expect("discrete");
+        if s >= n {
+            return Err(bad_observation(format!("the environment returned {s}, not in Discrete({n})")));
+        }
+        Ok(s)
+    }
+
+    fn placeholder(_: &ObservationSpace) -> Self {
+        0
+    }
+
+    fn record(visited: &mut Visited<Self>, &s: &Self) {
+        if let Some(m) = visited.marks.get_mut(s) {
+            *m = true;
+        }
+    }
+
+    fn points(visited: &Visited<Self>) -> Vec<Self> {
+        (0..visited.marks.len()).filter(|&s| visited.marks[s]).collect()
+    }
+}
+
+impl Obs for Vec<f64> {
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self> {
+        let list = if obj.hasattr("tolist")? {
+            obj.call_method0("tolist")?
+        } else {
+            obj.clone()
+        };
+        let x: Vec<f64> = list
+            .extract()
+            .map_err(|_| bad_observation(format!("the environment returned {obj} for a 1-D Box space")))?;
+        let dim = space.as_box().expect("a box").dim();
+        if x.len() != dim {
+            return Err(bad_observation(format!(
+                "the environment returned {} numbers for a Box of {dim}",
+                x.len()
+            )));
+        }
+        Ok(x)
+    }
+
+    fn placeholder(space: &ObservationSpace) -> Self {
+        space.as_box().expect("a box").low.clone()
+    }
+
+    fn record(visited: &mut Visited<Self>, x: &Self) {
+        visited.seen += 1;
+        if visited.samples.len() < visited.cap {
+            visited.samples.push(x.clone());
+        } else {
+            let j = visited.rng.random_range(0..visited.seen);
+            if (j as usize) < visited.cap {
+                visited.samples[j as usize] = x.clone();
+            }
+        }
+    }
+
+    fn points(visited: &Visited<Self>) -> Vec<Self> {
+        visited.samples.clone()
+    }
+}
+
+/// The observations a run acted in: marks per state (`Discrete`) or a
+/// reservoir sample (`Box`).
+#[derive(Debug)]
+pub struct Visited<O> {
+    marks: Vec<bool>,
+    samples: Vec<O>,
+    seen: u64,
+    cap: usize,
+    rng: Stream,
+}
+
+/// What the environment copies share: the first error, and the visits.
+#[derive(Debug)]
+pub struct Shared<O> {
+    /// The exception that poisoned the environment.
+    pub error: Option<PyErr>,
+    /// Whether to record visits.
+    pub record: bool,
+    /// The visits.
+    pub visited: Visited<O>,
+}
+
+impl<O> Shared<O> {
+    fn poison(&mut self, e: PyErr) {
+        self.error.get_or_insert(e);
+    }
+}
+
+/// A Python environment as an [`Environment`] (see the module docs).
+#[derive(Debug)]
+pub struct PyEnv<O> {
+    env: Py<PyAny>,
+    reset_fn: Py<PyAny>,
+    step_fn: Py<PyAny>,
+    space: ObservationSpace,
+    actions: Arc<ActionSpace>,
+    gamma: f64,
+    seeded: bool,
+    current: O,
+    /// Shared with every copy and the evaluator.
+    pub shared: Arc<Mutex<Shared<O>>>,
+}
+
+impl<O: Clone> Clone for PyEnv<O> {
+    fn clone(&self) -> Self {
+        Python::attach(|py| Self {
+            env: self.env.clone_ref(py),
+            reset_fn: self.reset_fn.clone_ref(py),
+            step_fn: self.step_fn.clone_ref(py),
+            space: self.space.clone(),
+            actions: Arc::clone(&self.actions),
+            gamma: self.gamma,
+            seeded: false,
+            current: self.current.clone(),
+            shared: Arc::clone(&self.shared),
+        })
+    }
+}
+
+impl<O: Obs> PyEnv<O> {
+    /// Wraps `env`; `relevance_samples` bounds the reservoir of a `Box`.
+    pub fn new(
+        env: &Bound<'_, PyAny>,
+        space: ObservationSpace,
+        actions: Arc<ActionSpace>,
+        gamma: f64,
+        relevance_samples: usize,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let marks = vec![false; space.n().unwrap_or(0)];
+        Ok(Self {
+            reset_fn: env.getattr("reset")?.unbind(),
+            step_fn: env.getattr("step")?.unbind(),
+            env: env.clone().unbind(),
+            current: O::placeholder(&space),
+            space,
+            actions,
+            gamma,
+            seeded: false,
+            shared: Arc::new(Mutex::new(Shared {
+                error: None,
+                record: false,
+                visited: Visited {
+                    marks,
+                    samples: Vec::new(),
+                    seen: 0,
+                    cap: relevance_samples,
+                    rng: action_transfer::rng::stream(seed, "python/relevance-sample", 0),
+                },
+            })),
+        })
+    }
+
+    /// Takes the exception that poisoned the environment, if any.
+    pub fn take_error(&self) -> Option<PyErr> {
+        self.shared.lock().expect("not poisoned").error.take()
+    }
+
+    fn poisoned(&self) -> bool {
+        self.shared.lock().expect("not poisoned").error.is_some()
+    }
+
+    fn poison(&self, e: PyErr) {
+        self.shared.lock().expect("not poisoned").poison(e);
+    }
+
+    fn call_reset(&mut self, seed: Option<u64>) -> PyResult<O> {
+        Python::attach(|py| {
+            py.check_signals()?;
+            let kwargs = PyDict::new(py);
+            if let Some(seed) = seed {
+                kwargs.set_item("seed", seed)?;
+            }
+            let out = self.reset_fn.bind(py).call((), Some(&kwargs))?;
+            let out = out.cast::<PyTuple>().map_err(|_| {
+                pyo3::exceptions::PyTypeError::new_err("env.reset() must return (observation, info)")
+            })?;
+            O::extract(&out.get_item(0)?, &self.space)
+        })
+    }
+
+    fn call_step(&mut self, action: usize) -> PyResult<(O, f64, bool, bool)> {
+        Python::attach(|py| {
+            let out = self.step_fn.bind(py).call1((action,))?;
+            let out = out.cast::<PyTuple>().map_err(|_| {
+                pyo3::exceptions::PyTypeError::new_err(
+                    "env.step() must return (observation, reward, terminated, truncated, info)",
+                )
+            })?;
+            if out.len() != 5 {
+                return Err(pyo3::exceptions::PyTypeError::new_err(
+                    "env.step() must return (observation, reward, terminated, truncated, info)",
+                ));
+            }
+            let observation = O::extract(&out.get_item(0)?, &self.space)?;
+            let reward: f64 = out.get_item(1)?.extract()?;
+            if !reward.is_finite() {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "env.step() returned the reward {reward}, not a finite number"
+                )));
+            }
+            Ok((
+                observation,
+                reward,
+                out.get_item(2)?.is_truthy()?,
+                out.get_item(3)?.is_truthy()?,
+            ))
+        })
+    }
+}
+
+impl<O: Obs> Environment for PyEnv<O> {
+    type Observation = O;
+    type Info = ();
+
+    fn observation_space(&self) -> &ObservationSpace {
+        &self.space
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.actions
+    }
+
+    fn discount(&self) -> f64 {
+        self.gamma
+    }
+
+    fn reset(&mut self, rng: &mut Stream) -> (O, ()) {
+        if self.poisoned() {
+            return (O::placeholder(&self.space), ());
+        }
+        let seed = (!self.seeded).then(|| u64::from(rng.random::<u32>()));
+        self.seeded = true;
+        match self.call_reset(seed) {
+            Ok(o) => {
+                self.current = o.clone();
+                (o, ())
+            }
+            Err(e) => {
+                self.poison(e);
+                (O::placeholder(&self.space), ())
+            }
+        }
+    }
+
+    fn step(&mut self, action: usize, _rng: &mut Stream) -> Step<O> {
+        let ended = |observation| Step {
+            observation,
+            reward: 0.0,
+            terminated: true,
+            truncated: false,
+            info: (),
+        };
+        {
+            let mut shared = self.shared.lock().expect("not poisoned");
+            if shared.error.is_some() {
+                return ended(O::placeholder(&self.space));
+            }
+            if shared.record {
+                O::record(&mut shared.visited, &self.current);
+            }
+        }
+        match self.call_step(action) {
+            Ok((observation, reward, terminated, truncated)) => {
+                self.current = observation.clone();
+                Step {
+                    observation,
+                    reward,
+                    terminated,
+                    truncated,
+                    info: (),
+                }
+            }
+            Err(e) => {
+                self.poison(e);
+                ended(O::placeholder(&self.space))
+            }
+        }
+    }
+}
+
+/// Greedy evaluation on a Python environment (see the module docs).
+#[derive(Debug)]
+pub struct PyEvaluator<O> {
+    env: PyEnv<O>,
+    episodes: usize,
+    seed: u64,
+    horizon: usize,
+}
+
+impl<O: Obs, Q: ActionValues<Observation = O>> Evaluator<Q> for PyEvaluator<O> {
+    fn evaluate(&mut self, table: &Q) -> Result<f64, EnvError> {
+        let failed = || EnvError::Failed("the evaluation environment failed".into());
+        if self.env.poisoned() {
+            return Err(failed());
+        }
+        let mut at = table.cursor();
+        let mut total = 0.0;
+        for i in 0..self.episodes {
+            let mut observation = match self.env.call_reset(Some(self.seed + i as u64)) {
+                Ok(o) => o,
+                Err(e) => {
+                    self.env.poison(e);
+                    return Err(failed());
+                }
+            };
+            for _ in 0..self.horizon {
+                let action = table.greedy_action(&observation, &mut at);
+                match self.env.call_step(action) {
+                    Ok((next, reward, terminated, truncated)) => {
+                        total += reward;
+                        if terminated || truncated {
+                            break;
+                        }
+                        observation = next;
+                    }
+                    Err(e) => {
+                        self.env.poison(e);
+                        return Err(failed());
+                    }
+                }
+            }
+        }
+        Ok(total / self.episodes as f64)
+    }
+}
+
+/// How greedy policies of a foreign task are scored.
+#[derive(Debug)]
+pub struct EvalSpec {
+    /// The evaluation environment.
+    pub env: Py<PyAny>,
+    /// Episodes per evaluation.
+    pub episodes: usize,
+    /// Seed of episode 0.
+    pub seed: u64,
+    /// Step cap per episode.
+    pub horizon: usize,
+}
+
+/// A Python environment as a [`Task`] (see the module docs).
+#[derive(Debug)]
+pub struct PyTask<O> {
+    /// The environment every run steps (runs share it: they run one after
+    /// another).
+    pub env: PyEnv<O>,
+    /// Greedy evaluation, for learning curves.
+    pub eval: Option<EvalSpec>,
+    /// Tiles per dimension and tiling over a `Box`.
+    pub tiles_per_dim: usize,
+    /// Cells per dimension of RTP's regions over a `Box`.
+    pub region_cells: usize,
+    /// `[v_min, v_max]` if the user gave it.
+    pub value_range: Option<(f64, f64)>,
+}
+
+impl<O: Obs> PyTask<O> {
+    /// Turns recording of visited observations on or off.
+    pub fn record(&self, on: bool) {
+        self.env.shared.lock().expect("not poisoned").record = on;
+    }
+
+    fn py_evaluator(&self) -> Result<PyEvaluator<O>, RunError> {
+        let spec = self
+            .eval
+            .as_ref()
+            .ok_or_else(|| ParamError::new("eval_env", "learning curves need an evaluation environment"))?;
+        let env = Python::attach(|py| PyEnv::new(spec.env.bind(py), self.env.space.clone(), Arc::clone(&self.env.actions), self.env.gamma, 0, 0))
+            .map_err(|e| RunError::Env(EnvError::Failed(e.to_string())))?;
+        // The evaluator reports errors through the training environment's slot.
+        let env = PyEnv {
+            shared: Arc::clone(&self.env.shared),
+            ..env
+        };
+        Ok(PyEvaluator {
+            env,
+            episodes: spec.episodes,
+            seed: spec.seed,
+            horizon: spec.horizon,
+        })
+    }
+
+    fn relevance(&self) -> Vec<O> {
+        O::points(&self.env.shared.lock().expect("not poisoned").visited)
+    }
+}
+
+fn box_of<O>(env: &PyEnv<O>) -> &BoxSpace {
+    env.space.as_box().expect("a box")
+}
+
+impl Task for PyTask<usize> {
+    type Observation = usize;
+    type Env = PyEnv<usize>;
+    type Q = QTable;
+    type Evaluator<'a> = PyEvaluator<usize>;
+
+    fn env(&self) -> PyEnv<usize> {
+        self.env.clone()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.env.actions
+    }
+
+    fn discount(&self) -> f64 {
+        self.env.gamma
+    }
+
+    fn table(&self, set: &ActionSet, params: &QLearning) -> QTable {
+        let n = self.env.space.n().expect("discrete");
+        QTable::new(&self.env.actions, n, set.actions(), &params.coding, params.initial_q)
+    }
+
+    fn evaluator(&self) -> Result<PyEvaluator<usize>, RunError> {
+        self.py_evaluator()
+    }
+
+    fn relevance_points(&self) -> Vec<usize> {
+        self.relevance()
+    }
+}
+
+impl Task for PyTask<Vec<f64>> {
+    type Observation = Vec<f64>;
+    type Env = PyEnv<Vec<f64>>;
+    type Q = TiledQ<Vec<f64>>;
+    type Evaluator<'a> = PyEvaluator<Vec<f64>>;
+
+    fn env(&self) -> PyEnv<Vec<f64>> {
+        self.env.clone()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.env.actions
+    }
+
+    fn discount(&self) -> f64 {
+        self.env.gamma
+    }
+
+    /// Tiles `state_tiling.tile_width / tiles_per_dim` of each dimension's
+    /// range wide.
+    fn table(&self, set: &ActionSet, params: &QLearning) -> TiledQ<Vec<f64>> {
+        let b = box_of(&self.env);
+        let units: Vec<f64> = (0..b.dim())
+            .map(|i| (b.high[i] - b.low[i]) / self.tiles_per_dim as f64)
+            .collect();
+        let tiles = StateTiles::with_units(&params.state_tiling, b, &units);
+        TiledQ::with_tiles(&self.env.actions, set.actions(), &params.coding, tiles, params.initial_q)
+    }
+
+    fn evaluator(&self) -> Result<PyEvaluator<Vec<f64>>, RunError> {
+        self.py_evaluator()
+    }
+
+    fn relevance_points(&self) -> Vec<Vec<f64>> {
+        self.relevance()
+    }
+}
+
+impl Perturbable for PyTask<usize> {
+    type Fixed = FixedStates;
+
+    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<FixedStates, ParamError> {
+        Ok(FixedStates::draw(self.env.space.n().expect("discrete"), phi, range, rng))
+    }
+
+    fn value_range(&self) -> Option<(f64, f64)> {
+        self.value_range
+    }
+}
+
+impl Perturbable for PyTask<Vec<f64>> {
+    type Fixed = BoxRegions;
+
+    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<BoxRegions, ParamError> {
+        let b = box_of(&self.env);
+        BoxRegions::draw(b, &vec![self.region_cells; b.dim()], phi, range, rng)
+    }
+
+    fn value_range(&self) -> Option<(f64, f64)> {
+        self.value_range
+    }
+}
+
+/// A fresh stream for `seed` (re-exported for the entry points).
+pub fn seeded(seed: u64) -> Stream {
+    Stream::seed_from_u64(seed)
+}

@@ -1,0 +1,64 @@
+//! Python bindings of `action-transfer`: the compiled core (`action_transfer._core`)
+//! of the `action_transfer` Python package.
+//!
+//! The core is thin: the grid worlds ([`world::World`]), action spaces and
+//! sets ([`sets`]), and the two entry points `transfer` and `learn` ([`api`]),
+//! which run the library's own learner either on a built-in task (no Python
+//! call inside the run) or on any Python environment stepped through a
+//! callback ([`foreign`]). Gymnasium wrappers, argument checking and numpy
+//! conversion live in the Python package.
+//!
+//! Long runs stop cleanly on Ctrl-C ([`stop`]): `KeyboardInterrupt` is raised
+//! once the work in flight has wound down.
+
+#![warn(missing_docs)]
+
+pub mod api;
+pub mod foreign;
+pub mod sets;
+pub mod stop;
+pub mod world;
+
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+use action_transfer::error::{EnvError, ParamError, RunError};
+
+/// A library error as a Python exception: bad parameters are `ValueError`
+/// (the message names the parameter), anything else `RuntimeError`, each
+/// with the library's one-line message.
+pub(crate) fn run_error(e: RunError) -> PyErr {
+    match e {
+        RunError::Param(p) => param_error(p),
+        RunError::Env(e) => env_error(e),
+    }
+}
+
+/// `ValueError` with the library's message.
+pub(crate) fn param_error(e: ParamError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// `RuntimeError` with the library's message (`ValueError` for a bad start).
+pub(crate) fn env_error(e: EnvError) -> PyErr {
+    match e {
+        EnvError::BadStart(_) | EnvError::NoResetTo => PyValueError::new_err(e.to_string()),
+        EnvError::Failed(_) => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// The compiled core of `action_transfer`.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<world::World>()?;
+    m.add_class::<sets::ActionSpace>()?;
+    m.add_class::<sets::ActionSet>()?;
+    m.add_function(wrap_pyfunction!(api::transfer_builtin, m)?)?;
+    m.add_function(wrap_pyfunction!(api::transfer_callback, m)?)?;
+    m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;
+    m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
+    m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
+    m.add("SHIPPED_MAPS", world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

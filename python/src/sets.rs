@@ -1,0 +1,268 @@
+//! Action spaces and action sets as Python objects.
+
+use std::sync::Arc;
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rand::SeedableRng;
+
+use action_transfer::action_set::ActionSet as RustSet;
+use action_transfer::mdp::{Action, ActionSpace as RustSpace};
+use action_transfer::rng::Stream;
+
+/// The shared action set `A` of a domain: per action a label, a group (the
+/// grid world's direction) and an optional real parameter (the grid world's
+/// `p`), over which the learner generalises.
+#[pyclass(module = "action_transfer._core", frozen, from_py_object)]
+#[derive(Debug, Clone)]
+pub struct ActionSpace {
+    pub(crate) space: Arc<RustSpace>,
+}
+
+#[pymethods]
+impl ActionSpace {
+    /// `groups` names the groups; each action is `(label, group index,
+    /// parameter or None)`. Labels must be unique.
+    #[new]
+    fn py_new(groups: Vec<String>, actions: Vec<(String, usize, Option<f64>)>) -> PyResult<Self> {
+        if actions.is_empty() {
+            return Err(PyValueError::new_err("actions: the action space is empty"));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for (label, group, param) in &actions {
+            if *group >= groups.len() {
+                return Err(PyValueError::new_err(format!(
+                    "actions: {label:?} names group {group} of {}",
+                    groups.len()
+                )));
+            }
+            if !seen.insert(label.clone()) {
+                return Err(PyValueError::new_err(format!("actions: label {label:?} appears twice")));
+            }
+            if param.is_some_and(|p| !p.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "actions: {label:?} has a parameter that is not a finite number"
+                )));
+            }
+        }
+        let actions = actions
+            .into_iter()
+            .map(|(label, group, param)| Action { label, group, param })
+            .collect();
+        Ok(Self {
+            space: Arc::new(RustSpace::new(groups, actions)),
+        })
+    }
+
+    /// `n` unstructured actions labelled `"0"`, `"1"`, ..., each its own group.
+    #[staticmethod]
+    fn plain(n: usize) -> PyResult<Self> {
+        if n == 0 {
+            return Err(PyValueError::new_err("n: the action space is empty"));
+        }
+        Ok(Self {
+            space: Arc::new(RustSpace::plain((0..n).map(|i| i.to_string()).collect())),
+        })
+    }
+
+    fn __len__(&self) -> usize {
+        self.space.len()
+    }
+
+    /// The group names.
+    #[getter]
+    fn groups(&self) -> Vec<String> {
+        self.space.groups().to_vec()
+    }
+
+    /// Per action, `(label, group name, parameter or None)`.
+    #[getter]
+    fn actions(&self) -> Vec<(String, String, Option<f64>)> {
+        (0..self.space.len())
+            .map(|a| {
+                let action = self.space.get(a);
+                (
+                    action.label.clone(),
+                    self.space.group_name(a).to_string(),
+                    action.param,
+                )
+            })
+            .collect()
+    }
+
+    /// The index of the action labelled `label`, or None.
+    fn find(&self, label: &str) -> Option<usize> {
+        self.space.find(label)
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.space == other.space
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ActionSpace({} actions in groups {:?})",
+            self.space.len(),
+            self.space.groups()
+        )
+    }
+}
+
+/// A subset of a domain's actions, each with a relevance weight (weights sum
+/// to one), as regular transfer and RTP produce it.
+#[pyclass(module = "action_transfer._core", frozen, from_py_object)]
+#[derive(Debug, Clone)]
+pub struct ActionSet {
+    pub(crate) set: RustSet,
+    pub(crate) space: Arc<RustSpace>,
+}
+
+impl ActionSet {
+    /// `set` over `space`.
+    pub(crate) fn wrap(set: RustSet, space: &Arc<RustSpace>) -> Self {
+        Self {
+            set,
+            space: Arc::clone(space),
+        }
+    }
+}
+
+#[pymethods]
+impl ActionSet {
+    /// A set of `actions` (indices into `space`) with `relevance` weights
+    /// (non-negative, normalised to sum to one; uniform if omitted).
+    #[new]
+    #[pyo3(signature = (space, actions, relevance=None))]
+    fn py_new(space: ActionSpace, actions: Vec<usize>, relevance: Option<Vec<f64>>) -> PyResult<Self> {
+        let weights = relevance.unwrap_or_else(|| vec![1.0; actions.len()]);
+        if weights.len() != actions.len() {
+            return Err(PyValueError::new_err(format!(
+                "relevance: {} weights for {} actions",
+                weights.len(),
+                actions.len()
+            )));
+        }
+        let set = RustSet::new(actions.into_iter().zip(weights).collect(), space.space.len())
+            .map_err(|e| PyValueError::new_err(format!("actions: {e}")))?;
+        Ok(Self::wrap(set, &space.space))
+    }
+
+    /// Every action of `space`, uniform relevance.
+    #[staticmethod]
+    fn full(space: ActionSpace) -> Self {
+        Self::wrap(RustSet::full(space.space.len()), &space.space)
+    }
+
+    /// `size` actions of `space` drawn uniformly without replacement
+    /// (stream `seed`), uniform relevance: the paper's random-subset control.
+    #[staticmethod]
+    fn random_subset(space: ActionSpace, size: usize, seed: u64) -> PyResult<Self> {
+        let mut rng = Stream::seed_from_u64(seed);
+        let set = RustSet::random_subset(space.space.len(), size, &mut rng)
+            .map_err(|e| PyValueError::new_err(format!("size: {e}")))?;
+        Ok(Self::wrap(set, &space.space))
+    }
+
+    /// Reads an action-set JSON document (as `atx transfer` writes it)
+    /// against `space`: each entry is matched by label, else by direction and
+    /// p, else by index.
+    #[staticmethod]
+    fn from_json(text: &str, space: ActionSpace) -> PyResult<Self> {
+        let doc: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
+        let set = RustSet::from_json(&doc, &space.space).map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
+        Ok(Self::wrap(set, &space.space))
+    }
+
+    /// The JSON document, exactly as `atx transfer -o SET.json` writes it.
+    fn to_json(&self) -> String {
+        let doc = self.set.to_json(&self.space);
+        serde_json::to_string_pretty(&doc).expect("serialisable") + "\n"
+    }
+
+    /// The kept actions: indices into the original action space, ascending.
+    #[getter]
+    fn actions(&self) -> Vec<usize> {
+        self.set.actions().to_vec()
+    }
+
+    /// Relevance of each kept action (sums to one).
+    #[getter]
+    fn relevance(&self) -> Vec<f64> {
+        self.set.relevance().to_vec()
+    }
+
+    /// Labels of the kept actions.
+    #[getter]
+    fn labels(&self) -> Vec<String> {
+        self.set
+            .actions()
+            .iter()
+            .map(|&a| self.space.get(a).label.clone())
+            .collect()
+    }
+
+    /// Group names (directions) of the kept actions.
+    #[getter]
+    fn groups(&self) -> Vec<String> {
+        self.set
+            .actions()
+            .iter()
+            .map(|&a| self.space.group_name(a).to_string())
+            .collect()
+    }
+
+    /// Parameters (p) of the kept actions.
+    #[getter]
+    fn params(&self) -> Vec<Option<f64>> {
+        self.set.actions().iter().map(|&a| self.space.get(a).param).collect()
+    }
+
+    /// How the set was made (`"regular"`, `"rtp"`, ...), if recorded.
+    #[getter]
+    fn method(&self) -> Option<String> {
+        self.set
+            .provenance
+            .get("method")
+            .and_then(|m| m.as_str())
+            .map(str::to_string)
+    }
+
+    /// The provenance recorded with the set, as JSON text.
+    #[getter]
+    fn provenance_json(&self) -> String {
+        serde_json::to_string(&self.set.provenance).expect("serialisable")
+    }
+
+    /// The action space the set is over.
+    #[getter]
+    fn space(&self) -> ActionSpace {
+        ActionSpace {
+            space: Arc::clone(&self.space),
+        }
+    }
+
+    fn __len__(&self) -> usize {
+        self.set.len()
+    }
+
+    fn __contains__(&self, action: usize) -> bool {
+        self.set.contains(action)
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.set == other.set && self.space == other.space
+    }
+
+    fn __repr__(&self) -> String {
+        let mut groups: Vec<&str> = self.set.actions().iter().map(|&a| self.space.group_name(a)).collect();
+        groups.dedup();
+        format!(
+            "ActionSet({} of {} actions, method={}, groups={:?})",
+            self.set.len(),
+            self.space.len(),
+            self.method().unwrap_or_else(|| "None".into()),
+            groups
+        )
+    }
+}
