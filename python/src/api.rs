@@ -329,12 +329,14 @@ where
 {
     task.record(true);
     let mut rng = stream(seed, "aux/python", 0);
-    let solved = learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {});
+    let solved = crate::stop::catch(|| learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {}));
     task.record(false);
     if let Some(e) = task.env.take_error() {
         return Err(e);
     }
-    let solved = solved.map_err(run_error)?;
+    let solved = solved
+        .ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("the run was cancelled"))?
+        .map_err(run_error)?;
     Ok(solved.rtp.unwrap_or(solved.regular))
 }
 
@@ -597,17 +599,19 @@ where
     let mut steps = 0;
     for i in 0..runs {
         let mut rng = stream(seed, "learn/python", i as u64);
-        let result = (|| {
+        let result = crate::stop::catch(|| {
             let mut learner = task.learner(set, &params)?;
             let mut env = task.env();
             let mut evaluator = task.evaluator()?;
             let curve = record_curve(&mut env, &mut learner, checkpoint_every, &mut evaluator, &mut (), &mut rng)?;
             Ok::<_, RunError>((curve, learner.steps_done()))
-        })();
+        });
         if let Some(e) = task.env.take_error() {
             return Err(e);
         }
-        let (curve, s) = result.map_err(run_error)?;
+        let (curve, s) = result
+            .ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("the run was cancelled"))?
+            .map_err(run_error)?;
         steps += s;
         curves.push(curve);
     }

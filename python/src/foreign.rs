@@ -12,10 +12,9 @@
 //!   visited (the states it acted in; for a `Box`, a uniform reservoir
 //!   sample of them): a foreign task has no list of its states.
 //! * **Errors**: an exception raised by the environment (or a signal
-//!   handler: `KeyboardInterrupt`) is kept with its traceback and the
-//!   environment is *poisoned*: every later step ends its episode at once
-//!   without calling Python, so the run winds down, and the entry point
-//!   raises the original exception.
+//!   handler: `KeyboardInterrupt`, checked at every `reset`) is kept with
+//!   its traceback, the run is cancelled at once ([`crate::stop::bail`]),
+//!   and the entry point raises the original exception.
 //! * **Evaluation** (learning curves): the mean undiscounted return of
 //!   greedy episodes on a separate evaluation environment, episode `i`
 //!   reset with `seed = eval_seed + i`, so every action set faces the same
@@ -288,7 +287,7 @@ impl<O: Obs> Environment for PyEnv<O> {
 
     fn reset(&mut self, rng: &mut Stream) -> (O, ()) {
         if self.poisoned() {
-            return (O::placeholder(&self.space), ());
+            crate::stop::bail();
         }
         let seed = (!self.seeded).then(|| u64::from(rng.random::<u32>()));
         self.seeded = true;
@@ -299,23 +298,17 @@ impl<O: Obs> Environment for PyEnv<O> {
             }
             Err(e) => {
                 self.poison(e);
-                (O::placeholder(&self.space), ())
+                crate::stop::bail();
             }
         }
     }
 
     fn step(&mut self, action: usize, _rng: &mut Stream) -> Step<O> {
-        let ended = |observation| Step {
-            observation,
-            reward: 0.0,
-            terminated: true,
-            truncated: false,
-            info: (),
-        };
         {
             let mut shared = self.shared.lock().expect("not poisoned");
             if shared.error.is_some() {
-                return ended(O::placeholder(&self.space));
+                drop(shared);
+                crate::stop::bail();
             }
             if shared.record {
                 O::record(&mut shared.visited, &self.current);
@@ -334,7 +327,7 @@ impl<O: Obs> Environment for PyEnv<O> {
             }
             Err(e) => {
                 self.poison(e);
-                ended(O::placeholder(&self.space))
+                crate::stop::bail();
             }
         }
     }

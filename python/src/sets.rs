@@ -69,6 +69,25 @@ impl ActionSpace {
         self.space.len()
     }
 
+    /// Pickling: the constructor's arguments.
+    #[allow(clippy::type_complexity)]
+    fn __getnewargs__(&self) -> (Vec<String>, Vec<(String, usize, Option<f64>)>) {
+        let actions = self
+            .space
+            .iter()
+            .map(|a| (a.label.clone(), a.group, a.param))
+            .collect();
+        (self.space.groups().to_vec(), actions)
+    }
+
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
     /// The group names.
     #[getter]
     fn groups(&self) -> Vec<String> {
@@ -244,6 +263,22 @@ impl ActionSet {
 
     fn __len__(&self) -> usize {
         self.set.len()
+    }
+
+    /// Pickling: the document and its action space.
+    fn __reduce__(slf: &Bound<'_, Self>) -> PyResult<(Py<PyAny>, (String, ActionSpace))> {
+        let py = slf.py();
+        let this = slf.get();
+        let from_json = py.get_type::<Self>().getattr("from_json")?.unbind();
+        Ok((from_json, (this.to_json(), this.space())))
+    }
+
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
     }
 
     fn __contains__(&self, action: usize) -> bool {

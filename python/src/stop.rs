@@ -3,10 +3,11 @@
 //! Built-in tasks run on worker threads while the calling thread, holding
 //! the interpreter, waits and checks for signals ([`interruptible`]). On
 //! `KeyboardInterrupt` it raises a flag; every environment the workers step
-//! is wrapped in [`StopEnv`], which then ends each episode after one step,
-//! and evaluations fail, so the run winds down within milliseconds, and the
-//! exception propagates. Nothing about a run that is not interrupted
-//! changes: the wrappers draw nothing from the random stream.
+//! is wrapped in [`StopEnv`], whose next `reset` then unwinds the run with
+//! [`Interrupted`] (through `resume_unwind`, which prints nothing), caught
+//! at the boundary ([`catch`]), and the exception propagates. Nothing about
+//! a run that is not interrupted changes: the wrappers draw nothing from the
+//! random stream.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
@@ -23,6 +24,25 @@ use action_transfer::mdp::ActionSpace;
 use action_transfer::rng::Stream;
 use action_transfer::transfer::{AuxiliaryRtp, Perturbable};
 
+/// The unwinding payload that cancels a run.
+#[derive(Debug)]
+pub struct Interrupted;
+
+/// Cancels the run: unwinds to the nearest [`catch`].
+pub fn bail() -> ! {
+    std::panic::resume_unwind(Box::new(Interrupted))
+}
+
+/// Runs `f`; `None` if it was cancelled by [`bail`]. Any other panic goes on
+/// unwinding (PyO3 turns it into `PanicException` at the boundary).
+pub fn catch<R>(f: impl FnOnce() -> R) -> Option<R> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => Some(r),
+        Err(payload) if payload.is::<Interrupted>() => None,
+        Err(payload) => std::panic::resume_unwind(payload),
+    }
+}
+
 /// Runs `work` on a worker thread while this thread checks for signals
 /// every 50 ms; on `KeyboardInterrupt` (or any exception a signal handler
 /// raises) sets `stop`, waits for `work` to wind down, and returns the
@@ -31,7 +51,7 @@ pub fn interruptible<R: Send>(py: Python<'_>, stop: &AtomicBool, work: impl FnOn
     let done = (Mutex::new(false), Condvar::new());
     std::thread::scope(|scope| {
         let worker = scope.spawn(|| {
-            let result = work();
+            let result = catch(work);
             *done.0.lock().expect("not poisoned") = true;
             done.1.notify_all();
             result
@@ -59,14 +79,15 @@ pub fn interruptible<R: Send>(py: Python<'_>, stop: &AtomicBool, work: impl FnOn
         let result = worker
             .join()
             .map_err(|_| PyRuntimeError::new_err("the run failed (a worker thread panicked)"))?;
-        match interrupted {
-            Some(e) => Err(e),
-            None => Ok(result),
+        match (interrupted, result) {
+            (Some(e), _) => Err(e),
+            (None, Some(result)) => Ok(result),
+            (None, None) => Err(PyRuntimeError::new_err("the run was cancelled")),
         }
     })
 }
 
-/// An environment that ends every episode after one step once `stop` is set.
+/// An environment whose `reset` cancels the run ([`bail`]) once `stop` is set.
 #[derive(Debug, Clone)]
 pub struct StopEnv<'s, E> {
     /// The environment.
@@ -92,6 +113,9 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
     }
 
     fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info) {
+        if self.stop.load(Ordering::Relaxed) {
+            bail();
+        }
         self.env.reset(rng)
     }
 
@@ -101,11 +125,7 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
 
     #[inline]
     fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
-        let mut step = self.env.step(action, rng);
-        if self.stop.load(Ordering::Relaxed) {
-            step.terminated = true;
-        }
-        step
+        self.env.step(action, rng)
     }
 }
 

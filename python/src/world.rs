@@ -123,6 +123,14 @@ impl World {
         })
     }
 
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
     /// Whether the state is continuous.
     #[getter]
     fn continuous(&self) -> bool {
