@@ -21,7 +21,9 @@ use action_transfer::learn::{
 };
 use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
-use action_transfer::transfer::{AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets};
+use action_transfer::transfer::{
+    AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
+};
 
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask};
 use crate::sets::{ActionSet, ActionSpace};
@@ -61,9 +63,12 @@ fn episodes_checked(episodes: usize) -> PyResult<()> {
 
 /// The CLI's provenance for a learned set.
 fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, seed: u64) {
-    set.provenance.insert("sources".into(), vec![source.to_string()].into());
     set.provenance
-        .insert("solver".into(), serde_json::to_value(solver).expect("serialisable"));
+        .insert("sources".into(), vec![source.to_string()].into());
+    set.provenance.insert(
+        "solver".into(),
+        serde_json::to_value(solver).expect("serialisable"),
+    );
     if solver == Solver::QLearning {
         set.provenance.insert("episodes".into(), episodes.into());
         set.provenance.insert("seed".into(), seed.into());
@@ -88,7 +93,9 @@ pub fn transfer_builtin(
     value_range: &str,
 ) -> PyResult<ActionSet> {
     let want_rtp = method_rtp(method)?;
-    let solver: Solver = solver.parse().map_err(|e: String| PyValueError::new_err(format!("solver: {e}")))?;
+    let solver: Solver = solver
+        .parse()
+        .map_err(|e: String| PyValueError::new_err(format!("solver: {e}")))?;
     let range = match value_range {
         "model" => ValueRange::Model,
         "observed" => ValueRange::Observed,
@@ -162,9 +169,15 @@ fn sets_of<T: ExactSolutions>(
 }
 
 /// The observation space of a foreign environment.
-fn obs_space(n_states: Option<usize>, low: Option<Vec<f64>>, high: Option<Vec<f64>>) -> PyResult<ObservationSpace> {
+fn obs_space(
+    n_states: Option<usize>,
+    low: Option<Vec<f64>>,
+    high: Option<Vec<f64>>,
+) -> PyResult<ObservationSpace> {
     match (n_states, low, high) {
-        (Some(0), _, _) => Err(PyValueError::new_err("observation_space: Discrete(0) has no state")),
+        (Some(0), _, _) => Err(PyValueError::new_err(
+            "observation_space: Discrete(0) has no state",
+        )),
         (Some(n), None, None) => Ok(ObservationSpace::Discrete(n)),
         (None, Some(low), Some(high)) => {
             if low.is_empty() || low.len() != high.len() {
@@ -188,7 +201,13 @@ fn obs_space(n_states: Option<usize>, low: Option<Vec<f64>>, high: Option<Vec<f6
 }
 
 /// Checks the size of a foreign task's tables.
-fn check_sizes(space: &ObservationSpace, n_actions: usize, tilings: usize, tiles_per_dim: usize, region_cells: usize) -> PyResult<()> {
+fn check_sizes(
+    space: &ObservationSpace,
+    n_actions: usize,
+    tilings: usize,
+    tiles_per_dim: usize,
+    region_cells: usize,
+) -> PyResult<()> {
     if let ObservationSpace::Box(b) = space {
         if tiles_per_dim == 0 {
             return Err(PyValueError::new_err("tiles_per_dim: must be at least 1"));
@@ -273,11 +292,33 @@ pub fn transfer_callback(
     });
     let mut set = match obs {
         ObservationSpace::Discrete(_) => {
-            let task = foreign_task::<usize>(env, obs, &space, gamma, relevance_samples, seed, None, tiles_per_dim, region_cells, value_range)?;
+            let task = foreign_task::<usize>(
+                env,
+                obs,
+                &space,
+                gamma,
+                relevance_samples,
+                seed,
+                None,
+                tiles_per_dim,
+                region_cells,
+                value_range,
+            )?;
             transfer_foreign(py, &task, &learner, wanted.as_ref(), seed)?
         }
         ObservationSpace::Box(_) => {
-            let task = foreign_task::<Vec<f64>>(env, obs, &space, gamma, relevance_samples, seed, None, tiles_per_dim, region_cells, value_range)?;
+            let task = foreign_task::<Vec<f64>>(
+                env,
+                obs,
+                &space,
+                gamma,
+                relevance_samples,
+                seed,
+                None,
+                tiles_per_dim,
+                region_cells,
+                value_range,
+            )?;
             transfer_foreign(py, &task, &learner, wanted.as_ref(), seed)?
         }
     };
@@ -290,7 +331,9 @@ pub fn transfer_callback(
 
 fn check_gamma(gamma: f64) -> PyResult<()> {
     if !(0.0..1.0).contains(&gamma) {
-        return Err(PyValueError::new_err(format!("gamma: must be in [0, 1), found {gamma}")));
+        return Err(PyValueError::new_err(format!(
+            "gamma: must be in [0, 1), found {gamma}"
+        )));
     }
     Ok(())
 }
@@ -386,16 +429,33 @@ fn set_for(set: Option<ActionSet>, space: &Arc<RustSpace>) -> PyResult<RustSet> 
 }
 
 /// Curves as a dict of lists (the Python side makes numpy arrays).
-fn curves_dict<'py>(py: Python<'py>, curves: &[LearningCurve], steps: u64, set_size: usize) -> PyResult<Bound<'py, PyDict>> {
+fn curves_dict<'py>(
+    py: Python<'py>,
+    curves: &[LearningCurve],
+    steps: u64,
+    set_size: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let mean = MeanCurve::of(curves);
     let d = PyDict::new(py);
     d.set_item("episodes", &mean.episodes)?;
-    d.set_item("values", curves.iter().map(|c| c.values.clone()).collect::<Vec<_>>())?;
+    d.set_item(
+        "values",
+        curves.iter().map(|c| c.values.clone()).collect::<Vec<_>>(),
+    )?;
     d.set_item("best", curves.iter().map(|c| c.best.clone()).collect::<Vec<_>>())?;
     d.set_item("mean", mean.best.iter().map(|s| s.mean).collect::<Vec<_>>())?;
-    d.set_item("std_error", mean.best.iter().map(|s| s.std_error).collect::<Vec<_>>())?;
-    d.set_item("ci95_lower", mean.best.iter().map(|s| s.lower).collect::<Vec<_>>())?;
-    d.set_item("ci95_upper", mean.best.iter().map(|s| s.upper).collect::<Vec<_>>())?;
+    d.set_item(
+        "std_error",
+        mean.best.iter().map(|s| s.std_error).collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "ci95_lower",
+        mean.best.iter().map(|s| s.lower).collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "ci95_upper",
+        mean.best.iter().map(|s| s.upper).collect::<Vec<_>>(),
+    )?;
     d.set_item("raw_mean", &mean.raw_mean)?;
     d.set_item("steps", steps)?;
     d.set_item("set_size", set_size)?;
@@ -407,7 +467,9 @@ fn check_runs(runs: usize, checkpoint_every: usize) -> PyResult<()> {
         return Err(PyValueError::new_err("runs: must be at least 1, found 0"));
     }
     if checkpoint_every == 0 {
-        return Err(PyValueError::new_err("checkpoint_every: must be at least 1, found 0"));
+        return Err(PyValueError::new_err(
+            "checkpoint_every: must be at least 1, found 0",
+        ));
     }
     Ok(())
 }
@@ -428,12 +490,22 @@ fn builtin_run<T: Task>(
     let mut rng = stream(seed, label, i as u64);
     let params = params.clone().check()?;
     let mut learner = task.learner(set, &params)?;
-    let mut env = StopEnv { env: task.env(), stop };
+    let mut env = StopEnv {
+        env: task.env(),
+        stop,
+    };
     let mut evaluator = StopEval {
         inner: task.evaluator()?,
         stop,
     };
-    let curve = record_curve(&mut env, &mut learner, checkpoint_every, &mut evaluator, &mut (), &mut rng)?;
+    let curve = record_curve(
+        &mut env,
+        &mut learner,
+        checkpoint_every,
+        &mut evaluator,
+        &mut (),
+        &mut rng,
+    )?;
     Ok((curve, learner.steps_done()))
 }
 
@@ -452,7 +524,9 @@ fn builtin_runs<T: Task>(
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         if n == 0 || n > 256 {
-            return Err(PyValueError::new_err(format!("threads: must be 1 to 256, found {n}")));
+            return Err(PyValueError::new_err(format!(
+                "threads: must be 1 to 256, found {n}"
+            )));
         }
         pool = pool.num_threads(n);
     }
@@ -501,10 +575,28 @@ pub fn learn_builtin<'py>(
     let params = primary_learner(episodes, epsilon, alpha, tilings, tile_width, initial_q, 100, 8)?;
     let set = set_for(action_set, world.action_space_arc())?;
     let (curves, steps) = match &world.kind {
-        Kind::Discrete { mdp, .. } => builtin_runs(py, &**mdp, &set, &params, runs, checkpoint_every, seed, label, threads)?,
-        Kind::Continuous { task, .. } => {
-            builtin_runs(py, &**task, &set, &params, runs, checkpoint_every, seed, label, threads)?
-        }
+        Kind::Discrete { mdp, .. } => builtin_runs(
+            py,
+            &**mdp,
+            &set,
+            &params,
+            runs,
+            checkpoint_every,
+            seed,
+            label,
+            threads,
+        )?,
+        Kind::Continuous { task, .. } => builtin_runs(
+            py,
+            &**task,
+            &set,
+            &params,
+            runs,
+            checkpoint_every,
+            seed,
+            label,
+            threads,
+        )?,
     };
     curves_dict(py, &curves, steps, set.len())
 }
@@ -546,7 +638,9 @@ pub fn learn_callback<'py>(
     check_runs(runs, checkpoint_every)?;
     check_gamma(gamma)?;
     if eval_episodes == 0 {
-        return Err(PyValueError::new_err("eval_episodes: must be at least 1, found 0"));
+        return Err(PyValueError::new_err(
+            "eval_episodes: must be at least 1, found 0",
+        ));
     }
     if eval_horizon == 0 {
         return Err(PyValueError::new_err("eval_horizon: must be at least 1, found 0"));
@@ -572,11 +666,33 @@ pub fn learn_callback<'py>(
     };
     let (curves, steps) = match obs {
         ObservationSpace::Discrete(_) => {
-            let task = foreign_task::<usize>(env, obs, &space, gamma, 1, seed, Some(eval()), tiles_per_dim, 1, None)?;
+            let task = foreign_task::<usize>(
+                env,
+                obs,
+                &space,
+                gamma,
+                1,
+                seed,
+                Some(eval()),
+                tiles_per_dim,
+                1,
+                None,
+            )?;
             foreign_runs(&task, &set, &params, runs, checkpoint_every, seed)?
         }
         ObservationSpace::Box(_) => {
-            let task = foreign_task::<Vec<f64>>(env, obs, &space, gamma, 1, seed, Some(eval()), tiles_per_dim, 1, None)?;
+            let task = foreign_task::<Vec<f64>>(
+                env,
+                obs,
+                &space,
+                gamma,
+                1,
+                seed,
+                Some(eval()),
+                tiles_per_dim,
+                1,
+                None,
+            )?;
             foreign_runs(&task, &set, &params, runs, checkpoint_every, seed)?
         }
     };
@@ -603,7 +719,14 @@ where
             let mut learner = task.learner(set, &params)?;
             let mut env = task.env();
             let mut evaluator = task.evaluator()?;
-            let curve = record_curve(&mut env, &mut learner, checkpoint_every, &mut evaluator, &mut (), &mut rng)?;
+            let curve = record_curve(
+                &mut env,
+                &mut learner,
+                checkpoint_every,
+                &mut evaluator,
+                &mut (),
+                &mut rng,
+            )?;
             Ok::<_, RunError>((curve, learner.steps_done()))
         });
         if let Some(e) = task.env.take_error() {

@@ -57,7 +57,9 @@ impl Obs for usize {
             .map_err(|_| bad_observation(format!("the environment returned {obj} for a Discrete space")))?;
         let n = space.n().expect("discrete");
         if s >= n {
-            return Err(bad_observation(format!("the environment returned {s}, not in Discrete({n})")));
+            return Err(bad_observation(format!(
+                "the environment returned {s}, not in Discrete({n})"
+            )));
         }
         Ok(s)
     }
@@ -419,8 +421,17 @@ impl<O: Obs> PyTask<O> {
             .eval
             .as_ref()
             .ok_or_else(|| ParamError::new("eval_env", "learning curves need an evaluation environment"))?;
-        let env = Python::attach(|py| PyEnv::new(spec.env.bind(py), self.env.space.clone(), Arc::clone(&self.env.actions), self.env.gamma, 0, 0))
-            .map_err(|e| RunError::Env(EnvError::Failed(e.to_string())))?;
+        let env = Python::attach(|py| {
+            PyEnv::new(
+                spec.env.bind(py),
+                self.env.space.clone(),
+                Arc::clone(&self.env.actions),
+                self.env.gamma,
+                0,
+                0,
+            )
+        })
+        .map_err(|e| RunError::Env(EnvError::Failed(e.to_string())))?;
         // The evaluator reports errors through the training environment's slot.
         let env = PyEnv {
             shared: Arc::clone(&self.env.shared),
@@ -463,7 +474,13 @@ impl Task for PyTask<usize> {
 
     fn table(&self, set: &ActionSet, params: &QLearning) -> QTable {
         let n = self.env.space.n().expect("discrete");
-        QTable::new(&self.env.actions, n, set.actions(), &params.coding, params.initial_q)
+        QTable::new(
+            &self.env.actions,
+            n,
+            set.actions(),
+            &params.coding,
+            params.initial_q,
+        )
     }
 
     fn evaluator(&self) -> Result<PyEvaluator<usize>, RunError> {
@@ -501,7 +518,13 @@ impl Task for PyTask<Vec<f64>> {
             .map(|i| (b.high[i] - b.low[i]) / self.tiles_per_dim as f64)
             .collect();
         let tiles = StateTiles::with_units(&params.state_tiling, b, &units);
-        TiledQ::with_tiles(&self.env.actions, set.actions(), &params.coding, tiles, params.initial_q)
+        TiledQ::with_tiles(
+            &self.env.actions,
+            set.actions(),
+            &params.coding,
+            tiles,
+            params.initial_q,
+        )
     }
 
     fn evaluator(&self) -> Result<PyEvaluator<Vec<f64>>, RunError> {
@@ -517,7 +540,12 @@ impl Perturbable for PyTask<usize> {
     type Fixed = FixedStates;
 
     fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<FixedStates, ParamError> {
-        Ok(FixedStates::draw(self.env.space.n().expect("discrete"), phi, range, rng))
+        Ok(FixedStates::draw(
+            self.env.space.n().expect("discrete"),
+            phi,
+            range,
+            rng,
+        ))
     }
 
     fn value_range(&self) -> Option<(f64, f64)> {

@@ -58,7 +58,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
-    m.add("SHIPPED_MAPS", world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>())?;
+    m.add(
+        "SHIPPED_MAPS",
+        world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -37,7 +37,9 @@ impl ActionSpace {
                 )));
             }
             if !seen.insert(label.clone()) {
-                return Err(PyValueError::new_err(format!("actions: label {label:?} appears twice")));
+                return Err(PyValueError::new_err(format!(
+                    "actions: label {label:?} appears twice"
+                )));
             }
             if param.is_some_and(|p| !p.is_finite()) {
                 return Err(PyValueError::new_err(format!(
@@ -189,7 +191,8 @@ impl ActionSet {
     fn from_json(text: &str, space: ActionSpace) -> PyResult<Self> {
         let doc: serde_json::Value =
             serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
-        let set = RustSet::from_json(&doc, &space.space).map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
+        let set = RustSet::from_json(&doc, &space.space)
+            .map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
         Ok(Self::wrap(set, &space.space))
     }
 
@@ -234,7 +237,11 @@ impl ActionSet {
     /// Parameters (p) of the kept actions.
     #[getter]
     fn params(&self) -> Vec<Option<f64>> {
-        self.set.actions().iter().map(|&a| self.space.get(a).param).collect()
+        self.set
+            .actions()
+            .iter()
+            .map(|&a| self.space.get(a).param)
+            .collect()
     }
 
     /// How the set was made (`"regular"`, `"rtp"`, ...), if recorded.
@@ -290,7 +297,12 @@ impl ActionSet {
     }
 
     fn __repr__(&self) -> String {
-        let mut groups: Vec<&str> = self.set.actions().iter().map(|&a| self.space.group_name(a)).collect();
+        let mut groups: Vec<&str> = self
+            .set
+            .actions()
+            .iter()
+            .map(|&a| self.space.group_name(a))
+            .collect();
         groups.dedup();
         format!(
             "ActionSet({} of {} actions, method={}, groups={:?})",

@@ -47,7 +47,11 @@ pub fn catch<R>(f: impl FnOnce() -> R) -> Option<R> {
 /// every 50 ms; on `KeyboardInterrupt` (or any exception a signal handler
 /// raises) sets `stop`, waits for `work` to wind down, and returns the
 /// exception.
-pub fn interruptible<R: Send>(py: Python<'_>, stop: &AtomicBool, work: impl FnOnce() -> R + Send) -> PyResult<R> {
+pub fn interruptible<R: Send>(
+    py: Python<'_>,
+    stop: &AtomicBool,
+    work: impl FnOnce() -> R + Send,
+) -> PyResult<R> {
     let done = (Mutex::new(false), Condvar::new());
     std::thread::scope(|scope| {
         let worker = scope.spawn(|| {

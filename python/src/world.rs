@@ -91,7 +91,8 @@ impl World {
             let map = Map::parse(text, false).map_err(|e| PyValueError::new_err(format!("map: {e}")))?;
             let env = ContinuousGridWorld::new(&map, ContinuousOptions { world, noise })
                 .map_err(|e| PyValueError::new_err(format!("noise: {e}")))?;
-            let task = ContinuousTask::new(env.clone(), Discretization::default()).map_err(crate::param_error)?;
+            let task =
+                ContinuousTask::new(env.clone(), Discretization::default()).map_err(crate::param_error)?;
             Kind::Continuous {
                 task: Box::new(task),
                 env,
@@ -100,7 +101,11 @@ impl World {
         } else {
             let problem = Problem::parse(text, false, &world).map_err(|e| {
                 let e = e.to_string();
-                let sep = if e.starts_with(|c: char| c.is_ascii_digit()) { ":" } else { ": " };
+                let sep = if e.starts_with(|c: char| c.is_ascii_digit()) {
+                    ":"
+                } else {
+                    ": "
+                };
                 PyValueError::new_err(format!("map{sep}{e}"))
             })?;
             let mdp = Arc::new(problem.mdp);
@@ -204,22 +209,23 @@ impl World {
         self.terminated = false;
         match &mut self.kind {
             Kind::Discrete { env, .. } => {
-                let s = match start {
-                    Some(s) => env
-                        .reset_to(&s.extract::<usize>().map_err(|_| {
-                            PyValueError::new_err("options['state']: expected a state index")
-                        })?)
-                        .map_err(|e| PyValueError::new_err(format!("options['state']: {e}")))?,
-                    None => env.reset(&mut self.rng).0,
-                };
+                let s =
+                    match start {
+                        Some(s) => env
+                            .reset_to(&s.extract::<usize>().map_err(|_| {
+                                PyValueError::new_err("options['state']: expected a state index")
+                            })?)
+                            .map_err(|e| PyValueError::new_err(format!("options['state']: {e}")))?,
+                        None => env.reset(&mut self.rng).0,
+                    };
                 Ok(s.into_pyobject(py)?.into_any().unbind())
             }
             Kind::Continuous { env, .. } => {
                 let x = match start {
                     Some(s) => {
-                        let p: (f64, f64) = s.extract().map_err(|_| {
-                            PyValueError::new_err("options['position']: expected (x, y)")
-                        })?;
+                        let p: (f64, f64) = s
+                            .extract()
+                            .map_err(|_| PyValueError::new_err("options['position']: expected (x, y)"))?;
                         env.reset_to(&[p.0, p.1])
                             .map_err(|e| PyValueError::new_err(format!("options['position']: {e}")))?
                     }
@@ -241,7 +247,11 @@ impl World {
         match &mut self.kind {
             Kind::Discrete { env, .. } => {
                 let s = env.step(action, &mut self.rng);
-                Ok((s.observation.into_pyobject(py)?.into_any().unbind(), s.reward, false))
+                Ok((
+                    s.observation.into_pyobject(py)?.into_any().unbind(),
+                    s.reward,
+                    false,
+                ))
             }
             Kind::Continuous { env, .. } => {
                 if self.terminated {
@@ -292,7 +302,10 @@ impl World {
                     colour = colour.map(|v| (f64::from(v) * 0.85) as u8);
                 }
                 if let Some((ar, ac)) = agent {
-                    let (dy, dx) = ((y as f64 + 0.5) / px as f64 - ar, (x as f64 + 0.5) / px as f64 - ac);
+                    let (dy, dx) = (
+                        (y as f64 + 0.5) / px as f64 - ar,
+                        (x as f64 + 0.5) / px as f64 - ac,
+                    );
                     if dx * dx + dy * dy <= 0.3 * 0.3 {
                         colour = [40, 90, 220];
                     }

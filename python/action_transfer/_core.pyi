@@ -1,0 +1,152 @@
+"""Type stubs of the compiled core (``action_transfer._core``)."""
+
+from typing import Any, Optional, Sequence
+
+__version__: str
+SHIPPED_MAPS: list[str]
+
+def shipped_map(name: str) -> Optional[str]:
+    """The text of the shipped map ``name``, or None."""
+
+class ActionSpace:
+    """A domain's action set: per action a label, a group and an optional
+    real parameter."""
+
+    def __init__(self, groups: Sequence[str], actions: Sequence[tuple[str, int, Optional[float]]]) -> None: ...
+    @staticmethod
+    def plain(n: int) -> "ActionSpace":
+        """``n`` unstructured actions labelled ``"0"``, ``"1"``, ..."""
+    def __len__(self) -> int: ...
+    @property
+    def groups(self) -> list[str]: ...
+    @property
+    def actions(self) -> list[tuple[str, str, Optional[float]]]:
+        """Per action ``(label, group name, parameter or None)``."""
+    def find(self, label: str) -> Optional[int]: ...
+    def __eq__(self, other: object) -> bool: ...
+
+class ActionSet:
+    """Kept actions (indices into the original space) with relevance."""
+
+    def __init__(self, space: ActionSpace, actions: Sequence[int], relevance: Optional[Sequence[float]] = None) -> None: ...
+    @staticmethod
+    def full(space: ActionSpace) -> "ActionSet": ...
+    @staticmethod
+    def random_subset(space: ActionSpace, size: int, seed: int) -> "ActionSet": ...
+    @staticmethod
+    def from_json(text: str, space: ActionSpace) -> "ActionSet":
+        """Reads an action-set document as ``atx transfer`` writes it."""
+    def to_json(self) -> str:
+        """The document exactly as ``atx transfer -o SET.json`` writes it."""
+    @property
+    def actions(self) -> list[int]: ...
+    @property
+    def relevance(self) -> list[float]: ...
+    @property
+    def labels(self) -> list[str]: ...
+    @property
+    def groups(self) -> list[str]: ...
+    @property
+    def params(self) -> list[Optional[float]]: ...
+    @property
+    def method(self) -> Optional[str]: ...
+    @property
+    def provenance_json(self) -> str: ...
+    @property
+    def space(self) -> ActionSpace: ...
+    def __len__(self) -> int: ...
+    def __contains__(self, action: int) -> bool: ...
+    def __eq__(self, other: object) -> bool: ...
+
+class World:
+    """A grid world (discrete or continuous-state), stepped in Rust."""
+
+    def __init__(self, text: str, name: str, continuous: bool = False, noise: float = 0.05) -> None: ...
+    @property
+    def continuous(self) -> bool: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def n_states(self) -> Optional[int]: ...
+    @property
+    def shape(self) -> Optional[tuple[int, int]]: ...
+    @property
+    def gamma(self) -> float: ...
+    @property
+    def action_space(self) -> ActionSpace: ...
+    def optimum(self) -> Optional[float]: ...
+    def seed(self, seed: int) -> None: ...
+    def reset(self, start: Any = None) -> Any: ...
+    def step(self, action: int) -> tuple[Any, float, bool]: ...
+    def render_ansi(self) -> str: ...
+    def render_rgb(self, px: int) -> tuple[bytes, int, int]: ...
+
+def transfer_builtin(
+    world: World,
+    method: str,
+    phi: float,
+    trials: int,
+    episodes: int,
+    seed: int,
+    solver: str = "q-learning",
+    value_range: str = "model",
+) -> ActionSet: ...
+def transfer_callback(
+    env: Any,
+    space: ActionSpace,
+    method: str,
+    phi: float,
+    trials: int,
+    episodes: int,
+    seed: int,
+    gamma: float,
+    n_states: Optional[int] = None,
+    low: Optional[Sequence[float]] = None,
+    high: Optional[Sequence[float]] = None,
+    value_range: Optional[tuple[float, float]] = None,
+    max_episode_steps: int = 1000,
+    initial_q: float = 0.0,
+    tiles_per_dim: int = 8,
+    region_cells: int = 10,
+    relevance_samples: int = 1000,
+) -> ActionSet: ...
+def learn_builtin(
+    world: World,
+    action_set: Optional[ActionSet],
+    episodes: int,
+    runs: int,
+    seed: int,
+    checkpoint_every: int,
+    label: str,
+    epsilon: float = 0.1,
+    alpha: float = 0.1,
+    tilings: int = 8,
+    tile_width: float = 0.08,
+    initial_q: float = 10.0,
+    threads: Optional[int] = None,
+) -> dict[str, Any]: ...
+def learn_callback(
+    env: Any,
+    eval_env: Any,
+    space: ActionSpace,
+    action_set: Optional[ActionSet],
+    episodes: int,
+    runs: int,
+    seed: int,
+    checkpoint_every: int,
+    gamma: float,
+    n_states: Optional[int] = None,
+    low: Optional[Sequence[float]] = None,
+    high: Optional[Sequence[float]] = None,
+    epsilon: float = 0.1,
+    alpha: float = 0.1,
+    tilings: int = 8,
+    tile_width: float = 0.08,
+    initial_q: float = 0.0,
+    max_episode_steps: int = 1000,
+    state_tilings: int = 8,
+    tiles_per_dim: int = 8,
+    eval_episodes: int = 10,
+    eval_seed: int = 1_000_000,
+    eval_horizon: int = 1000,
+) -> dict[str, Any]: ...
