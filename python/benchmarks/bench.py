@@ -39,7 +39,7 @@ def cpu_children() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def gridworld(repeat: int = 3, episodes: int = 30_000, runs: int = 2) -> None:
+def gridworld(repeat: int = 5, episodes: int = 30_000, runs: int = 4) -> None:
     atx = os.environ.get("ATX_BIN", str(REPO / "target" / "release" / "atx"))
     steps = episodes * runs * 100
     env = gym.make("action_transfer/GridWorld-v0", map="primary")
@@ -53,12 +53,14 @@ def gridworld(repeat: int = 3, episodes: int = 30_000, runs: int = 2) -> None:
                 cwd=REPO, check=True,
             )
             wall, cpu = time.perf_counter() - t0, cpu_children() - c0
-            print(f"  atx learn        : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall / 1e6:6.2f} M steps/s")
+            print(f"  atx learn        : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall / 1e6:6.2f} M steps/s wall, "
+                  f"{steps / cpu / 1e6:6.2f} M steps/CPU-s")
             c0, t0 = cpu_self(), time.perf_counter()
             curves = at.learn(env, None, episodes=episodes, runs=runs, seed=1, threads=1)
             wall, cpu = time.perf_counter() - t0, cpu_self() - c0
             assert curves.steps == steps
-            print(f"  action_transfer  : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall / 1e6:6.2f} M steps/s")
+            print(f"  action_transfer  : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall / 1e6:6.2f} M steps/s wall, "
+                  f"{steps / cpu / 1e6:6.2f} M steps/CPU-s")
 
 
 class NumpyTileQ:
@@ -69,9 +71,11 @@ class NumpyTileQ:
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         self.n, self.tiles, self.k = tilings, tiles, n_actions
         self.scale = tiles * tilings / (self.high - self.low)
-        self.offsets = np.outer(np.arange(tilings), 2 * np.arange(len(low)) + 1)
-        self.per_tiling = (tiles + 1) ** len(low)
-        self.strides = (tiles + 1) ** np.arange(len(low))
+        d = len(low)
+        self.offsets = np.outer(np.arange(tilings), 2 * np.arange(d) + 1)
+        sizes = (tiles * tilings - 1 + (tilings - 1) * (2 * np.arange(d) + 1)) // tilings + 1
+        self.per_tiling = int(np.prod(sizes))
+        self.strides = np.concatenate(([1], np.cumprod(sizes)[:-1]))
         self.w = np.zeros((tilings * self.per_tiling, n_actions))
         self.alpha, self.epsilon, self.gamma = alpha / tilings, epsilon, gamma
         self.rng = np.random.default_rng(seed)
@@ -102,31 +106,54 @@ class NumpyTileQ:
                 return steps
 
 
-def pendulum(episodes: int = 200, repeat: int = 3) -> None:
-    make = lambda: at.DiscretizedActions(gym.make("Pendulum-v1"), levels=41)
+class Timed(gym.Wrapper):
+    """Accumulates the wall time spent inside the wrapped environment."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.inside = 0.0
+
+    def reset(self, **kwargs):
+        t0 = time.perf_counter()
+        out = self.env.reset(**kwargs)
+        self.inside += time.perf_counter() - t0
+        return out
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        out = self.env.step(action)
+        self.inside += time.perf_counter() - t0
+        return out
+
+
+def pendulum(episodes: int = 300, repeat: int = 3) -> None:
+    make = lambda: Timed(at.DiscretizedActions(gym.make("Pendulum-v1"), levels=41))
     steps = episodes * 200
-    print(f"Pendulum-v1, 41 torque levels, {episodes} episodes = {steps:,} steps (one core)")
+    print(f"Pendulum-v1, 41 torque levels, {episodes} episodes = {steps:,} training steps (one core); "
+          "time inside the environment measured by a wrapper around it")
     for _ in range(repeat):
         env = make()
+        rng = np.random.default_rng(0)
         env.reset(seed=0)
+        actions = rng.integers(41, size=200)
         c0, t0 = cpu_self(), time.perf_counter()
         for _ in range(episodes):
             env.reset()
-            for _ in range(200):
-                env.step(int(env.action_space.sample()))
-        env_wall, env_cpu = time.perf_counter() - t0, cpu_self() - c0
-        print(f"  environment alone (random actions): {env_wall:6.2f} s wall, {env_cpu:6.2f} s CPU, "
-              f"{steps / env_wall:8.0f} steps/s")
+            for a in actions:
+                env.step(int(a))
+        wall, cpu = time.perf_counter() - t0, cpu_self() - c0
+        print(f"  environment alone (fixed actions) : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall:8.0f} steps/s, "
+              f"inside the environment {100 * env.inside / wall:4.1f}%")
         env = make()
         c0, t0 = cpu_self(), time.perf_counter()
-        # One evaluation episode at each end (checkpoint_every = episodes): 400 more steps.
+        # No evaluation in the timed part: one checkpoint at each end on another env, 1 episode each.
         curves = at.learn(env, None, episodes=episodes, runs=1, checkpoint_every=episodes, eval_episodes=1,
-                          eval_env=make(), gamma=0.99, initial_q=0.0)
+                          eval_env=at.DiscretizedActions(gym.make("Pendulum-v1"), levels=41), gamma=0.99,
+                          initial_q=0.0)
         wall, cpu = time.perf_counter() - t0, cpu_self() - c0
         assert curves.steps == steps
-        total = steps + 2 * 200
-        print(f"  action_transfer.learn (callback)  : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {total / wall:8.0f} steps/s, "
-              f"environment {100 * env_wall * total / steps / wall:4.1f}% of the time")
+        print(f"  action_transfer.learn (callback)  : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall:8.0f} steps/s, "
+              f"inside the environment {100 * env.inside / wall:4.1f}% (2 evaluation episodes of 200 steps included)")
         env = make()
         b = env.observation_space
         learner = NumpyTileQ(b.low, b.high, 41)
@@ -137,7 +164,7 @@ def pendulum(episodes: int = 200, repeat: int = 3) -> None:
         wall, cpu = time.perf_counter() - t0, cpu_self() - c0
         assert n == steps
         print(f"  numpy tile-coded Q-learner        : {wall:6.2f} s wall, {cpu:6.2f} s CPU, {steps / wall:8.0f} steps/s, "
-              f"environment {100 * env_wall / wall:4.1f}% of the time")
+              f"inside the environment {100 * env.inside / wall:4.1f}%")
 
 
 if __name__ == "__main__":
