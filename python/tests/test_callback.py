@@ -3,6 +3,7 @@ errors, bad arguments, interruption."""
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 import _thread
@@ -134,31 +135,48 @@ def test_an_unbounded_box_observation_is_refused():
         at.transfer(env, episodes=10)
 
 
-def interrupt_after(seconds):
-    timer = threading.Timer(seconds, _thread.interrupt_main)
-    timer.start()
-    return timer
+@pytest.fixture
+def sigint():
+    """Python's own SIGINT handler, even where the test runner was started
+    with SIGINT ignored (a background job), and a way to deliver it after a
+    delay, as Ctrl-C would."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timers = []
+
+    def after(seconds):
+        timer = threading.Timer(seconds, _thread.interrupt_main)
+        timers.append(timer)
+        timer.start()
+
+    yield after
+    for t in timers:
+        t.cancel()
+    signal.signal(signal.SIGINT, previous)
 
 
-def test_ctrl_c_stops_a_builtin_run():
+# Uninterrupted, each run below takes hundreds of millions of steps (tens of
+# seconds at least); Ctrl-C comes after 0.5 s and must stop it within 4 s.
+
+
+def test_ctrl_c_stops_a_builtin_run(sigint):
     env = gym.make("action_transfer/GridWorld-v0")
     start = time.monotonic()
-    interrupt_after(0.5)
+    sigint(0.5)
     with pytest.raises(KeyboardInterrupt):
-        at.learn(env, episodes=10_000_000, runs=2, checkpoint_every=1000)
-    assert time.monotonic() - start < 10
+        at.learn(env, episodes=2_000_000, runs=2, checkpoint_every=1000)
+    assert time.monotonic() - start < 4
     # And the auxiliary solver.
     start = time.monotonic()
-    interrupt_after(0.5)
+    sigint(0.5)
     with pytest.raises(KeyboardInterrupt):
-        at.transfer(env, episodes=100_000_000)
-    assert time.monotonic() - start < 10
+        at.transfer(env, episodes=5_000_000)
+    assert time.monotonic() - start < 4
 
 
-def test_ctrl_c_stops_a_callback_run():
+def test_ctrl_c_stops_a_callback_run(sigint):
     env = gym.wrappers.TimeLimit(Corridor(), 50)
     start = time.monotonic()
-    interrupt_after(0.5)
+    sigint(0.5)
     with pytest.raises(KeyboardInterrupt):
-        at.transfer(env, episodes=100_000_000)
-    assert time.monotonic() - start < 10
+        at.transfer(env, episodes=1_000_000)
+    assert time.monotonic() - start < 4
