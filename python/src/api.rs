@@ -208,6 +208,13 @@ fn check_sizes(
     tiles_per_dim: usize,
     region_cells: usize,
 ) -> PyResult<()> {
+    if let ObservationSpace::Discrete(n) = space
+        && (*n as f64) * (n_actions as f64) > MAX_WEIGHTS as f64
+    {
+        return Err(PyValueError::new_err(format!(
+            "env: Discrete({n}) observations with {n_actions} actions make a table of more than {MAX_WEIGHTS} values"
+        )));
+    }
     if let ObservationSpace::Box(b) = space {
         if tiles_per_dim == 0 {
             return Err(PyValueError::new_err("tiles_per_dim: must be at least 1"));

@@ -128,6 +128,13 @@ def test_bad_learn_arguments_name_themselves():
                 at.learn(e, **{"episodes": 10, **kwargs})
 
 
+def test_a_huge_table_is_refused():
+    env = Corridor()
+    env.observation_space = gym.spaces.Discrete(10**12)
+    with pytest.raises(ValueError, match="^env"):
+        at.transfer(env, episodes=10)
+
+
 def test_an_unbounded_box_observation_is_refused():
     env = at.DiscretizedActions(gym.make("MountainCarContinuous-v0"))
     env.observation_space = gym.spaces.Box(-np.inf, np.inf, (2,))
