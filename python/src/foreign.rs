@@ -38,7 +38,7 @@ use action_transfer::transfer::{BoxRegions, FixedStates, Perturbable};
 pub trait Obs: Clone + Send + Sync + 'static {
     /// Reads one observation.
     fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self>;
-    /// A placeholder observation of the space (for a poisoned environment).
+    /// A placeholder observation of the space (before the first reset).
     fn placeholder(space: &ObservationSpace) -> Self;
     /// Records a visited observation.
     fn record(visited: &mut Visited<Self>, observation: &Self);
