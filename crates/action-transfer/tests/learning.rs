@@ -17,7 +17,7 @@ use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::learn::BestSoFar;
 use action_transfer::learn::{
     ActionCoding, Experience, Kernel, LearningCurve, Observer, QLearner, QLearning, QTable, Schedule,
-    Task as _, learning_curve,
+    Task as _, VisitAlpha, learning_curve,
 };
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::problem::Problem;
@@ -200,6 +200,45 @@ fn tabular_q_learning_finds_the_value_iteration_policy() {
             "state {s}: max Q = {best}, V* = {v_star}"
         );
     }
+}
+
+/// The largest `|Q(s, a) - Q*(s, a)|` over the decision states and actions.
+fn q_error(mdp: &FiniteMdp, table: &QTable, v_star: &[f64]) -> f64 {
+    let mut q = vec![0.0; mdp.n_actions()];
+    let mut worst: f64 = 0.0;
+    for s in mdp.decision_states() {
+        mdp.q_row(s, v_star, &mut q);
+        for (a, &q_star) in q.iter().enumerate() {
+            worst = worst.max((f64::from(table.row(s)[a]) - q_star).abs());
+        }
+    }
+    worst
+}
+
+/// Step sizes by visit count (`alpha_by_visits`, `c / n^omega` with no
+/// floor): every `Q(s, a)` of the chain converges to `Q*` (with the floor
+/// alone, alpha = 0, nothing would be learned: errors of 7-12).
+#[test]
+fn visit_count_step_sizes_converge_to_the_exact_q() {
+    let mdp = chain_mdp();
+    let v = solve(&mdp).values().to_vec();
+    let params = QLearning {
+        episodes: 10_000,
+        steps_per_episode: 50,
+        alpha: Schedule::Constant(0.0),
+        alpha_by_visits: Some(VisitAlpha { c: 1.0, omega: 0.6 }),
+        epsilon: Schedule::Constant(0.3),
+        initial_q: 0.0,
+        coding: ActionCoding::Tabular,
+        ..QLearning::paper(0)
+    };
+    let full = ActionSet::full(mdp.n_actions());
+    let mut learner = learner(&mdp, &full, &params);
+    run_episodes(&mut learner, &mdp, &mut (), params.episodes, &mut rng(11));
+    let error = q_error(&mdp, &learner.table, &v);
+    // Q* ranges over 7-12. Over seeds 0..20 the largest error was 0.079;
+    // allow twice that.
+    assert!(error < 0.16, "max |Q - Q*| = {error}");
 }
 
 // ------------------------ 2. the tile kernel equals explicit tile weights

@@ -97,7 +97,9 @@ pub fn learner(default: &QLearning, sets: &[String]) -> Result<QLearning> {
 }
 
 /// Sets `a.b.c = value` in a TOML table; the key must already exist (so a
-/// typo is an error, not a silently ignored setting).
+/// typo is an error, not a silently ignored setting), or be one of a
+/// learner's optional keys (absent when at their default; the learner's
+/// `deny_unknown_fields` still refuses them elsewhere).
 fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let parsed: toml::Value = match format!("x = {value}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("x").expect("the key just parsed"),
@@ -107,7 +109,7 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let mut current = table;
     while let Some(part) = parts.next() {
         if parts.peek().is_none() {
-            if !current.contains_key(part) {
+            if !current.contains_key(part) && !QLearning::OPTIONAL_KEYS.contains(&part) {
                 bail!("unknown key {key:?}");
             }
             current.insert(part.to_string(), parsed);

@@ -16,7 +16,7 @@ pub use curve::{BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, recor
 pub use evaluate::{
     Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
 };
-pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning};
+pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, VisitAlpha};
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{

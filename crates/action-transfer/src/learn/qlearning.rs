@@ -28,7 +28,8 @@ use crate::rng::Stream;
 /// action parameter as `tilings` and `tile_width` (width 0: tabular), and
 /// the state tiling of `Box` observations as `state_tilings` and
 /// `state_tile_width` (optional; written only when they differ from the
-/// default).
+/// default), and step sizes by visit count as `alpha_by_visits = [c,
+/// omega]` (optional; absent: the step size is `alpha`'s alone).
 ///
 /// ```
 /// use action_transfer::learn::{ActionCoding, QLearning};
@@ -59,6 +60,51 @@ pub struct QLearning {
     /// Tile coding over the state, for `Box` observations (unused for
     /// `Discrete` ones).
     pub state_tiling: StateTiling,
+    /// Step sizes by visit count: with `Some`, the `n`-th update of
+    /// `Q(s, a)` uses `max(alpha(episode), c / n^omega)`, so `alpha` is the
+    /// floor. Needs a representation with discrete states ([`QTable`]).
+    ///
+    /// [`QTable`]: super::QTable
+    pub alpha_by_visits: Option<VisitAlpha>,
+}
+
+/// Step sizes by visit count, `c / n^omega` for the `n`-th update of a
+/// state-action pair (Even-Dar and Mansour's "polynomial" learning rates):
+/// `omega = 1, c = 1` averages the targets seen (the sample mean when they
+/// do not move); `1/2 < omega < 1` forgets old, bootstrapped targets faster
+/// and converges faster than `1/n` when `gamma` is near 1 (their Theorem 4).
+/// Configs spell it `[c, omega]`.
+///
+/// # References
+/// E. Even-Dar and Y. Mansour, "Learning Rates for Q-learning", JMLR 5,
+/// 2003.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisitAlpha {
+    /// The scale `c`, in `(0, 1]` (the first update's step size).
+    pub c: f64,
+    /// The exponent `omega`, in `(0, 1]` (Robbins-Monro needs `omega > 1/2`).
+    pub omega: f64,
+}
+
+impl VisitAlpha {
+    /// The step size of the `n`-th update (`n >= 1`).
+    #[inline]
+    pub fn at(&self, n: u32) -> f64 {
+        self.c * f64::from(n).powf(-self.omega)
+    }
+
+    /// Checks `c` and `omega` in `(0, 1]`.
+    pub fn check(&self) -> Result<(), ParamError> {
+        for (what, x) in [("c", self.c), ("omega", self.omega)] {
+            if !(x > 0.0 && x <= 1.0) {
+                return Err(ParamError::new(
+                    "alpha_by_visits",
+                    format!("[c, omega] needs {what} in (0, 1], got {x}"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// How configs spell a [`QLearning`] (see there).
@@ -82,6 +128,8 @@ struct Keys {
         skip_serializing_if = "is_default_state_tile_width"
     )]
     state_tile_width: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    alpha_by_visits: Option<[f64; 2]>,
 }
 
 fn default_state_tilings() -> usize {
@@ -113,6 +161,7 @@ impl From<Keys> for QLearning {
                 tilings: k.state_tilings,
                 tile_width: k.state_tile_width,
             },
+            alpha_by_visits: k.alpha_by_visits.map(|[c, omega]| VisitAlpha { c, omega }),
         }
     }
 }
@@ -133,11 +182,17 @@ impl From<QLearning> for Keys {
             tile_width,
             state_tilings: q.state_tiling.tilings,
             state_tile_width: q.state_tiling.tile_width,
+            alpha_by_visits: q.alpha_by_visits.map(|v| [v.c, v.omega]),
         }
     }
 }
 
 impl QLearning {
+    /// The config keys that may be absent (they take their defaults), and
+    /// are written only when they differ from them.
+    pub const OPTIONAL_KEYS: &'static [&'static str] =
+        &["state_tilings", "state_tile_width", "alpha_by_visits"];
+
     /// The paper's primary-task learner: epsilon = 0.1, alpha = 0.1,
     /// `Q` initialised to 10, 100-step episodes, tile coding over `p`.
     pub fn paper(episodes: usize) -> Self {
@@ -149,6 +204,7 @@ impl QLearning {
             initial_q: 10.0,
             coding: ActionCoding::default(),
             state_tiling: StateTiling::default(),
+            alpha_by_visits: None,
         }
     }
 
@@ -212,6 +268,9 @@ impl QLearning {
         }
         check_range("initial_q", self.initial_q, -1e6, 1e6)?;
         self.coding.check()?;
+        if let Some(v) = &self.alpha_by_visits {
+            v.check()?;
+        }
         self.state_tiling.check()
     }
 }
@@ -233,7 +292,7 @@ pub struct Experience<'a, Q: ActionValues> {
     pub next_at: &'a Q::Cursor,
     /// Whether the episode terminated (no bootstrap from `next`).
     pub terminated: bool,
-    /// The step size of this episode.
+    /// The step size of this update (the episode's, or by visit count).
     pub alpha: f32,
 }
 
@@ -329,6 +388,8 @@ pub struct QLearner<Q: ActionValues> {
     episode: usize,
     steps: u64,
     cursors: [Q::Cursor; 2],
+    /// Updates per state-action pair, with `alpha_by_visits` (else empty).
+    visits: Vec<u32>,
 }
 
 impl<Q: ActionValues> QLearner<Q>
@@ -344,6 +405,16 @@ where
         let explore = WeightedAliasIndex::new(set.relevance().to_vec())
             .map_err(|e| ParamError::new("relevance", e.to_string()))?;
         let cursors = [table.cursor(), table.cursor()];
+        let visits = match (params.alpha_by_visits, table.visit_slots()) {
+            (None, _) => Vec::new(),
+            (Some(_), Some(n)) => vec![0; n],
+            (Some(_), None) => {
+                return Err(ParamError::new(
+                    "alpha_by_visits",
+                    "step sizes by visit count need discrete states (a Discrete observation space)",
+                ));
+            }
+        };
         Ok(Self {
             table,
             explore,
@@ -352,6 +423,7 @@ where
             episode: 0,
             steps: 0,
             cursors,
+            visits,
         })
     }
 
@@ -401,7 +473,7 @@ where
         O: Observer<Q>,
     {
         let p = &self.params;
-        let alpha = p.alpha.at(self.episode, p.episodes) as f32;
+        let episode_alpha = p.alpha.at(self.episode, p.episodes) as f32;
         let epsilon = p.epsilon.at(self.episode, p.episodes) as f32;
         let table = &mut self.table;
         let [cur, next] = &mut self.cursors;
@@ -418,6 +490,14 @@ where
             let step = env.step(table.global(local), rng);
             taken += 1;
             let reward = step.reward as f32;
+            let alpha = match &p.alpha_by_visits {
+                None => episode_alpha,
+                Some(v) => {
+                    let n = &mut self.visits[table.visit_slot(cur, local)];
+                    *n = n.saturating_add(1);
+                    (v.at(*n) as f32).max(episode_alpha)
+                }
+            };
             let target = if step.terminated {
                 reward
             } else {
@@ -451,5 +531,47 @@ where
         self.episode += 1;
         observer.episode_done(self.episode, &self.table);
         taken
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PAPER: &str = "episodes = 30000\nsteps_per_episode = 100\nalpha = 0.1\nepsilon = 0.1\n\
+                         initial_q = 10.0\ntilings = 8\ntile_width = 0.08\n";
+
+    #[test]
+    fn visit_step_sizes_are_one_optional_key() {
+        // Absent: today's learner, written without the key.
+        let plain: QLearning = toml::from_str(PAPER).unwrap();
+        assert_eq!(plain.alpha_by_visits, None);
+        assert!(!toml::to_string(&plain).unwrap().contains("alpha_by_visits"));
+        // Present: `[c, omega]`, and it round-trips.
+        let text = format!("{PAPER}alpha_by_visits = [1.0, 0.6]\n");
+        let by_visits: QLearning = toml::from_str(&text).unwrap();
+        assert_eq!(by_visits.alpha_by_visits, Some(VisitAlpha { c: 1.0, omega: 0.6 }));
+        let again: QLearning = toml::from_str(&toml::to_string(&by_visits).unwrap()).unwrap();
+        assert_eq!(again, by_visits);
+        by_visits.check_ref().unwrap();
+        for bad in [
+            "[0.0, 0.6]",
+            "[1.5, 0.6]",
+            "[1.0, 0.0]",
+            "[1.0, 1.2]",
+            "[1.0, nan]",
+        ] {
+            let learner: QLearning = toml::from_str(&format!("{PAPER}alpha_by_visits = {bad}\n")).unwrap();
+            let error = learner.check_ref().unwrap_err().to_string();
+            assert!(error.contains("alpha_by_visits"), "{bad}: {error}");
+        }
+    }
+
+    #[test]
+    fn visit_step_sizes_follow_c_over_n_to_the_omega() {
+        let v = VisitAlpha { c: 0.5, omega: 0.5 };
+        assert_eq!(v.at(1), 0.5);
+        assert!((v.at(4) - 0.25).abs() < 1e-15);
+        assert!((v.at(100) - 0.05).abs() < 1e-15);
     }
 }

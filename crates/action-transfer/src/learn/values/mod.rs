@@ -77,6 +77,21 @@ pub trait ActionValues: Clone {
     /// policies; `at` is scratch).
     fn q_values(&self, observation: &Self::Observation, at: &mut Self::Cursor) -> Vec<f32>;
 
+    /// How many state-action pairs the representation tells apart, for
+    /// step sizes by visit count: `Some` for a table over discrete states,
+    /// `None` (the default) where states are generalised over.
+    fn visit_slots(&self) -> Option<usize> {
+        None
+    }
+
+    /// The pair of `at` and local action `local`, in `0..visit_slots()`
+    /// (only called when [`visit_slots`](Self::visit_slots) is `Some`).
+    #[inline]
+    fn visit_slot(&self, at: &Self::Cursor, local: usize) -> usize {
+        let _ = (at, local);
+        0
+    }
+
     /// The greedy global action at `observation`, from the table itself;
     /// ties go to the lowest action index.
     fn greedy_action(&self, observation: &Self::Observation, at: &mut Self::Cursor) -> usize {

@@ -193,6 +193,15 @@ impl ActionValues for QTable {
         self.update_value(*from, local, target, alpha);
     }
 
+    fn visit_slots(&self) -> Option<usize> {
+        Some(self.n_states * self.actions.len())
+    }
+
+    #[inline]
+    fn visit_slot(&self, at: &usize, local: usize) -> usize {
+        *at * self.actions.len() + local
+    }
+
     fn q_values(&self, observation: &usize, _at: &mut usize) -> Vec<f32> {
         self.row(*observation).to_vec()
     }
