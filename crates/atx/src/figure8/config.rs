@@ -273,6 +273,7 @@ pub fn stem(path: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use action_transfer::learn::Schedule;
 
     #[test]
     fn the_shipped_config_is_the_papers() {
@@ -285,6 +286,11 @@ mod tests {
             c.auxiliary_solver.learner,
             QLearning {
                 state_tiling: Default::default(),
+                alpha: Schedule::Annealed {
+                    start: 0.5,
+                    end: 0.00005
+                },
+                epsilon: Schedule::Constant(0.5),
                 ..QLearning::annealed(1_000_000)
             }
         );
