@@ -290,7 +290,7 @@ mod tests {
                     start: 0.5,
                     end: 0.00005
                 },
-                epsilon: Schedule::Constant(0.5),
+                epsilon: Schedule::Constant(0.7),
                 ..QLearning::annealed(1_000_000)
             }
         );
