@@ -9,9 +9,10 @@ from auxiliary map c (auxiliary task solved exactly) is handed to
   ``action_masks()`` (through ``ActionMasker``), against ``MaskablePPO``
   with every action allowed.
 
-Each agent's deterministic policy is scored by the exact average state value
-of the primary task (the paper's measure, computed by the library from the
-policy's action in every state), so the numbers compare with Figure 8's.
+Each agent's deterministic policy is scored by a Monte Carlo estimate of its
+average state value on the primary task (mean discounted return over 300
+episodes from uniform random starts), the paper's measure, so the numbers
+compare with Figure 8's.
 This shows the interface working with agents nobody here wrote; with a few
 tens of thousands of steps and one seed it is a demonstration, not a
 benchmark.
@@ -36,19 +37,27 @@ from stable_baselines3 import DQN
 import action_transfer as at
 
 
-def policy_value(model, env: gym.Env, subset: at.ActionSubset | None, masks=None) -> float:
-    """Average state value of the model's deterministic policy, exactly."""
-    unwrapped = env.unwrapped
-    n_states = unwrapped.observation_space.n
-    actions = []
-    for s in range(n_states):
-        if masks is None:
-            a, _ = model.predict(s, deterministic=True)
-        else:
-            a, _ = model.predict(s, deterministic=True, action_masks=masks)
-        a = int(a)
-        actions.append(int(subset.kept[a]) if subset is not None else a)
-    return float(unwrapped.policy_value(actions))
+def policy_value(model, env: gym.Env, masks=None, episodes: int = 300, seed: int = 10_000) -> tuple[float, float]:
+    """Monte Carlo estimate of the deterministic policy's average state value:
+    the mean discounted return (gamma 0.95, 100 steps) over `episodes`
+    episodes from the environment's uniform random starts, and its standard
+    error."""
+    returns = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        total, discount, done = 0.0, 1.0, False
+        while not done:
+            if masks is None:
+                action, _ = model.predict(obs, deterministic=True)
+            else:
+                action, _ = model.predict(obs, deterministic=True, action_masks=masks)
+            obs, reward, terminated, truncated, _ = env.step(int(action))
+            total += discount * reward
+            discount *= 0.95
+            done = terminated or truncated
+        returns.append(total)
+    r = np.asarray(returns)
+    return float(r.mean()), float(r.std(ddof=1) / np.sqrt(len(r)))
 
 
 def main() -> None:
@@ -63,16 +72,18 @@ def main() -> None:
     make = lambda: gym.make("action_transfer/GridWorld-v0", map="primary")  # noqa: E731
     rows = []
 
-    def record(agent: str, actions: int, value: float, seconds: float) -> None:
-        rows.append({"agent": agent, "actions": actions, "value": value, "seconds": seconds})
-        print(f"{agent:34s} {actions:4d} actions: average state value {value:8.4f} ({seconds:.0f} s)", flush=True)
+    def record(agent: str, actions: int, value: tuple[float, float], seconds: float) -> None:
+        rows.append({"agent": agent, "actions": actions, "value": value[0], "std_error": value[1], "seconds": seconds})
+        print(f"{agent:36s} {actions:4d} actions: average state value {value[0]:8.4f} +- {value[1]:.4f} ({seconds:.0f} s)",
+              flush=True)
 
     for name, subset in [("DQN, full set", None), ("DQN, ActionSubset(RTP from aux_c)", at.ActionSubset(make(), rtp))]:
         env = subset if subset is not None else make()
         started = time.perf_counter()
         model = DQN("MlpPolicy", env, seed=args.seed, learning_starts=1_000, exploration_fraction=0.3, verbose=0)
         model.learn(total_timesteps=args.steps)
-        record(name, env.action_space.n, policy_value(model, make(), subset), time.perf_counter() - started)
+        score_env = at.ActionSubset(make(), rtp) if subset is not None else make()
+        record(name, env.action_space.n, policy_value(model, score_env), time.perf_counter() - started)
 
     full_mask = np.ones(164, dtype=bool)
     rtp_mask = at.ActionSubset(make(), rtp).action_masks()
@@ -81,9 +92,9 @@ def main() -> None:
         started = time.perf_counter()
         model = MaskablePPO("MlpPolicy", env, seed=args.seed, verbose=0)
         model.learn(total_timesteps=args.steps)
-        record(name, int(mask.sum()), policy_value(model, make(), None, masks=mask), time.perf_counter() - started)
+        record(name, int(mask.sum()), policy_value(model, make(), masks=mask), time.perf_counter() - started)
 
-    optimum = float(make().unwrapped.optimal_value())
+    optimum = float(make().unwrapped.core.optimum())
     print(f"optimal average state value: {optimum:.4f}")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -92,14 +103,18 @@ def main() -> None:
         lines = [
             f"# Stable-Baselines3 with a transferred action set ({args.steps} steps per agent, seed {args.seed})",
             "",
-            "Made by `python python/examples/sb3_subset.py`. The value is the exact average state value of the",
-            f"agent's deterministic policy on the primary map (the optimum is {optimum:.4f}). One seed: a",
-            "demonstration that the interface works, not a benchmark.",
+            "Made by `python python/examples/sb3_subset.py`. The value is a Monte Carlo estimate (300 episodes",
+            "from uniform random starts, mean ± s.e.) of the average state value of the agent's deterministic",
+            f"policy on the primary map (the exact optimum is {optimum:.4f}). One seed: a demonstration that",
+            "the interface works, not a benchmark.",
             "",
             "| agent | actions | average state value | wall time |",
             "|---|---|---|---|",
         ]
-        lines += [f"| {r['agent']} | {r['actions']} | {r['value']:.4f} | {r['seconds']:.0f} s |" for r in rows]
+        lines += [
+            f"| {r['agent']} | {r['actions']} | {r['value']:.3f} ± {r['std_error']:.3f} | {r['seconds']:.0f} s |"
+            for r in rows
+        ]
         (args.out / "results.md").write_text("\n".join(lines) + "\n")
 
 
