@@ -10,7 +10,7 @@ from auxiliary map c (auxiliary task solved exactly) is handed to
   with every action allowed.
 
 Each agent's deterministic policy is scored by a Monte Carlo estimate of its
-average state value on the primary task (mean discounted return over 300
+average state value on the primary task (mean discounted return over 200
 episodes from uniform random starts), the paper's measure, so the numbers
 compare with Figure 8's.
 This shows the interface working with agents nobody here wrote; with a few
@@ -37,7 +37,7 @@ from stable_baselines3 import DQN
 import action_transfer as at
 
 
-def policy_value(model, env: gym.Env, masks=None, episodes: int = 300, seed: int = 10_000) -> tuple[float, float]:
+def policy_value(model, env: gym.Env, masks=None, episodes: int = 200, seed: int = 10_000) -> tuple[float, float]:
     """Monte Carlo estimate of the deterministic policy's average state value:
     the mean discounted return (gamma 0.95, 100 steps) over `episodes`
     episodes from the environment's uniform random starts, and its standard
@@ -83,7 +83,7 @@ def main() -> None:
         model = DQN("MlpPolicy", env, seed=args.seed, learning_starts=1_000, exploration_fraction=0.3, verbose=0)
         model.learn(total_timesteps=args.steps)
         score_env = at.ActionSubset(make(), rtp) if subset is not None else make()
-        record(name, env.action_space.n, policy_value(model, score_env), time.perf_counter() - started)
+        record(name, int(env.action_space.n), policy_value(model, score_env), time.perf_counter() - started)
 
     full_mask = np.ones(164, dtype=bool)
     rtp_mask = at.ActionSubset(make(), rtp).action_masks()
@@ -103,7 +103,7 @@ def main() -> None:
         lines = [
             f"# Stable-Baselines3 with a transferred action set ({args.steps} steps per agent, seed {args.seed})",
             "",
-            "Made by `python python/examples/sb3_subset.py`. The value is a Monte Carlo estimate (300 episodes",
+            "Made by `python python/examples/sb3_subset.py`. The value is a Monte Carlo estimate (200 episodes",
             "from uniform random starts, mean ± s.e.) of the average state value of the agent's deterministic",
             f"policy on the primary map (the exact optimum is {optimum:.4f}). One seed: a demonstration that",
             "the interface works, not a benchmark.",
