@@ -297,37 +297,28 @@ pub fn transfer_callback(
         rtp,
         clip_targets: false,
     });
-    let mut set = match obs {
-        ObservationSpace::Discrete(_) => {
-            let task = foreign_task::<usize>(
-                env,
-                obs,
-                &space,
-                gamma,
-                relevance_samples,
-                seed,
-                None,
-                tiles_per_dim,
-                region_cells,
-                value_range,
-            )?;
-            transfer_foreign(py, &task, &learner, wanted.as_ref(), seed)?
-        }
-        ObservationSpace::Box(_) => {
-            let task = foreign_task::<Vec<f64>>(
-                env,
-                obs,
-                &space,
-                gamma,
-                relevance_samples,
-                seed,
-                None,
-                tiles_per_dim,
-                region_cells,
-                value_range,
-            )?;
-            transfer_foreign(py, &task, &learner, wanted.as_ref(), seed)?
-        }
+    let spec = TaskSpec {
+        env,
+        obs,
+        space: &space,
+        gamma,
+        relevance_samples,
+        seed,
+        eval: None,
+        tiles_per_dim,
+        region_cells,
+        value_range,
+    };
+    let mut set = if spec.discrete() {
+        transfer_foreign(py, &foreign_task::<usize>(spec)?, &learner, wanted.as_ref(), seed)?
+    } else {
+        transfer_foreign(
+            py,
+            &foreign_task::<Vec<f64>>(spec)?,
+            &learner,
+            wanted.as_ref(),
+            seed,
+        )?
     };
     provenance(&mut set, "python", Solver::QLearning, episodes, seed);
     if value_range.is_none() && want_rtp {
@@ -346,10 +337,11 @@ fn check_gamma(gamma: f64) -> PyResult<()> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn foreign_task<O: Obs>(
-    env: &Bound<'_, PyAny>,
+/// How a foreign task is set up, whatever its observation type.
+struct TaskSpec<'a, 'py> {
+    env: &'a Bound<'py, PyAny>,
     obs: ObservationSpace,
-    space: &ActionSpace,
+    space: &'a ActionSpace,
     gamma: f64,
     relevance_samples: usize,
     seed: u64,
@@ -357,13 +349,29 @@ fn foreign_task<O: Obs>(
     tiles_per_dim: usize,
     region_cells: usize,
     value_range: Option<(f64, f64)>,
-) -> PyResult<PyTask<O>> {
+}
+
+impl TaskSpec<'_, '_> {
+    /// Whether the observations are `Discrete` (else `Box`).
+    fn discrete(&self) -> bool {
+        matches!(self.obs, ObservationSpace::Discrete(_))
+    }
+}
+
+fn foreign_task<O: Obs>(spec: TaskSpec<'_, '_>) -> PyResult<PyTask<O>> {
     Ok(PyTask {
-        env: PyEnv::new(env, obs, Arc::clone(&space.space), gamma, relevance_samples, seed)?,
-        eval,
-        tiles_per_dim,
-        region_cells,
-        value_range,
+        env: PyEnv::new(
+            spec.env,
+            spec.obs,
+            Arc::clone(&spec.space.space),
+            spec.gamma,
+            spec.relevance_samples,
+            spec.seed,
+        )?,
+        eval: spec.eval,
+        tiles_per_dim: spec.tiles_per_dim,
+        region_cells: spec.region_cells,
+        value_range: spec.value_range,
     })
 }
 
@@ -672,43 +680,41 @@ pub fn learn_callback<'py>(
     let set = set_for(action_set, &space.space)?;
     let obs = obs_space(n_states, low, high)?;
     check_sizes(&obs, set.len(), state_tilings, tiles_per_dim, 1)?;
-    let eval = || EvalSpec {
-        env: eval_env.clone().unbind(),
-        episodes: eval_episodes,
-        seed: eval_seed,
-        horizon: eval_horizon,
+    let spec = TaskSpec {
+        env,
+        obs,
+        space: &space,
+        gamma,
+        relevance_samples: 1,
+        seed,
+        eval: Some(EvalSpec {
+            env: eval_env.clone().unbind(),
+            episodes: eval_episodes,
+            seed: eval_seed,
+            horizon: eval_horizon,
+        }),
+        tiles_per_dim,
+        region_cells: 1,
+        value_range: None,
     };
-    let (curves, steps) = match obs {
-        ObservationSpace::Discrete(_) => {
-            let task = foreign_task::<usize>(
-                env,
-                obs,
-                &space,
-                gamma,
-                1,
-                seed,
-                Some(eval()),
-                tiles_per_dim,
-                1,
-                None,
-            )?;
-            foreign_runs(&task, &set, &params, runs, checkpoint_every, seed)?
-        }
-        ObservationSpace::Box(_) => {
-            let task = foreign_task::<Vec<f64>>(
-                env,
-                obs,
-                &space,
-                gamma,
-                1,
-                seed,
-                Some(eval()),
-                tiles_per_dim,
-                1,
-                None,
-            )?;
-            foreign_runs(&task, &set, &params, runs, checkpoint_every, seed)?
-        }
+    let (curves, steps) = if spec.discrete() {
+        foreign_runs(
+            &foreign_task::<usize>(spec)?,
+            &set,
+            &params,
+            runs,
+            checkpoint_every,
+            seed,
+        )?
+    } else {
+        foreign_runs(
+            &foreign_task::<Vec<f64>>(spec)?,
+            &set,
+            &params,
+            runs,
+            checkpoint_every,
+            seed,
+        )?
     };
     curves_dict(py, &curves, steps, set.len())
 }

@@ -20,20 +20,9 @@ use rand::SeedableRng;
 
 const PRIMARY: &str = include_str!("../../../maps/primary.txt");
 
-fn open_map(size: usize) -> String {
-    let mut text = String::new();
-    for row in 0..size {
-        for col in 0..size {
-            text.push(if (row, col) == (size / 3, size / 3) {
-                'G'
-            } else {
-                '.'
-            });
-        }
-        text.push('\n');
-    }
-    text
-}
+mod common;
+
+use common::open_map;
 
 fn bench(c: &mut Criterion) {
     let map = Map::parse(&open_map(100), false).expect("a valid map");

@@ -5,20 +5,9 @@ use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::solve::{Restriction, SolveOptions, value_iteration};
 use criterion::{Criterion, criterion_group, criterion_main};
 
-fn open_map(size: usize) -> String {
-    let mut text = String::new();
-    for row in 0..size {
-        for col in 0..size {
-            text.push(if (row, col) == (size / 3, size / 3) {
-                'G'
-            } else {
-                '.'
-            });
-        }
-        text.push('\n');
-    }
-    text
-}
+mod common;
+
+use common::open_map;
 
 fn bench(c: &mut Criterion) {
     let map = Map::parse(&open_map(100), false).expect("a valid map");

@@ -12,6 +12,8 @@ use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::{dissimilarity, theorem1_bound};
 use proptest::prelude::*;
 
+mod common;
+
 fn maps_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
 }
@@ -250,27 +252,7 @@ fn bad_worlds_are_rejected() {
     }
 }
 
-fn random_map(max_side: usize) -> impl Strategy<Value = String> {
-    (3usize..=max_side, 3usize..=max_side)
-        .prop_flat_map(|(rows, cols)| {
-            let cell = prop_oneof![6 => Just('.'), 2 => Just('#'), 1 => Just('~')];
-            (
-                Just(rows),
-                Just(cols),
-                proptest::collection::vec(cell, rows * cols),
-                0..rows * cols,
-            )
-        })
-        .prop_map(|(rows, cols, mut cells, goal)| {
-            cells[goal] = 'G';
-            let mut text = String::new();
-            for r in 0..rows {
-                text.extend(&cells[r * cols..(r + 1) * cols]);
-                text.push('\n');
-            }
-            text
-        })
-}
+use common::random_map;
 
 proptest! {
     #![proptest_config(ProptestConfig {

@@ -16,6 +16,8 @@ use action_transfer::solve::{
 use action_transfer::transfer::{ActionSet, ActionSetError, dissimilarity, theorem1_bound, transfer_loss};
 use proptest::prelude::*;
 
+mod common;
+
 const GAMMA: f64 = 0.95;
 
 // ---------------------------------------------------------------- helpers
@@ -400,29 +402,7 @@ fn restricting_to_the_full_action_set_changes_nothing() {
 
 // --------------------------------------------------------- 4. Theorem 1
 
-/// A random `rows x cols` map of `.`, `#` and `~` with one `G`; any empty
-/// cell may be walled off from the goal.
-fn random_map(max_side: usize) -> impl Strategy<Value = String> {
-    (3usize..=max_side, 3usize..=max_side)
-        .prop_flat_map(|(rows, cols)| {
-            let cell = prop_oneof![6 => Just('.'), 2 => Just('#'), 1 => Just('~')];
-            (
-                Just(rows),
-                Just(cols),
-                proptest::collection::vec(cell, rows * cols),
-                0..rows * cols,
-            )
-        })
-        .prop_map(|(rows, cols, mut cells, goal)| {
-            cells[goal] = 'G';
-            let mut text = String::new();
-            for r in 0..rows {
-                text.extend(&cells[r * cols..(r + 1) * cols]);
-                text.push('\n');
-            }
-            text
-        })
-}
+use common::random_map;
 
 proptest! {
     #![proptest_config(ProptestConfig {

@@ -19,7 +19,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use action_transfer::experiment::Shard;
+use action_transfer::experiment::CurveId;
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
@@ -113,17 +113,8 @@ struct Cell {
 /// Keys that define the experiment's panels rather than a setting of it.
 const FIXED_KEYS: &[&str] = &["primary", "auxiliary", "quick"];
 
-/// Curves whose sets come from the auxiliary runs.
-fn is_auxiliary_set(curve: &str) -> bool {
-    curve.starts_with("T-") || curve.starts_with("R-")
-}
-
 pub fn run(args: Args) -> Result<()> {
-    let shard = args
-        .shard
-        .as_deref()
-        .map(|t| Shard::parse(t).map_err(|_| anyhow!("--shard takes I/N with 0 <= I < N, found {t:?}")))
-        .transpose()?;
+    let shard = figure8::parse_shard(args.shard.as_deref())?;
     crate::threads::check_threads(args.threads)?;
     let (stored, source) = read_sweep(&args)?;
     let cells = plan_cells(&stored, &source)?;
@@ -513,10 +504,18 @@ fn run_cells(dir: &Path, source: &ConfigSource, cells: &[Cell], mine: &[&Cell]) 
 /// Copies the auxiliary sets of another cell with the same key into `exp`'s
 /// directory, if `exp` lacks them and that cell has them all.
 fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) -> Result<AuxiliarySource> {
-    let wanted: Vec<String> = exp
-        .curve_ids()
+    // T and R come from the auxiliary runs; the continuous experiment's O
+    // from a long learned run that the auxiliary key also determines.
+    let plan = exp.plan();
+    let wanted: Vec<String> = plan
+        .curves()
         .into_iter()
-        .filter(|c| is_auxiliary_set(c) || (exp.config.continuous.is_some() && c == "O"))
+        .filter(|c| match c {
+            CurveId::Regular(_) | CurveId::Rtp(_) => true,
+            CurveId::Own => exp.config.continuous.is_some(),
+            CurveId::Full | CurveId::RandomSubset(_) => false,
+        })
+        .map(|c| c.name(&plan.aux_names))
         .collect();
     let have = |d: &Path| wanted.iter().all(|c| d.join(format!("sets/{c}.json")).is_file());
     if have(exp.store.dir()) {

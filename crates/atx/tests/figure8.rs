@@ -148,6 +148,16 @@ fn shards_merged_equal_the_unsharded_run_and_threads_do_not_matter() {
     assert_eq!(results(&merged), results(&whole));
 }
 
+/// Simulates an interruption that lost the `gone` files of `dir`, then
+/// resumes it (which must succeed).
+fn resume_without(dir: &Path, gone: &[&str]) {
+    for file in gone {
+        fs::remove_file(dir.join(file)).unwrap();
+    }
+    let d = dir.display().to_string();
+    ok(&atx(&["figure8", "--resume", d.as_str()]));
+}
+
 #[test]
 fn an_interrupted_run_resumes_to_identical_results() {
     let tmp = TempDir::new().unwrap();
@@ -156,17 +166,16 @@ fn an_interrupted_run_resumes_to_identical_results() {
     // Simulate an interruption: some runs, a set and every aggregate gone.
     let dir = tmp.path().join("resumed");
     ok(&figure8(&dir, &[]));
-    for gone in [
-        "runs/F/0001.csv",
-        "runs/R-aux_b/0002.csv",
-        "sets/T-aux_c.json",
-        "REPORT.md",
-        "curves/F.csv",
-    ] {
-        fs::remove_file(dir.join(gone)).unwrap();
-    }
-    let d = dir.display().to_string();
-    ok(&atx(&["figure8", "--resume", d.as_str()]));
+    resume_without(
+        &dir,
+        &[
+            "runs/F/0001.csv",
+            "runs/R-aux_b/0002.csv",
+            "sets/T-aux_c.json",
+            "REPORT.md",
+            "curves/F.csv",
+        ],
+    );
     assert_eq!(results(&dir), results(&reference));
 }
 
@@ -339,16 +348,15 @@ fn the_continuous_action_experiment_resumes_shards_and_merges() {
     // An interrupted run resumes to the same results.
     let resumed = tmp.path().join("resumed");
     ok(&run(&resumed, &[]));
-    for gone in [
-        "runs/F/0001.csv",
-        "runs/R-aux_b/0002.csv",
-        "sets/T-aux_c.json",
-        "REPORT.md",
-    ] {
-        fs::remove_file(resumed.join(gone)).unwrap();
-    }
-    let r = resumed.display().to_string();
-    ok(&atx(&["figure8", "--resume", r.as_str()]));
+    resume_without(
+        &resumed,
+        &[
+            "runs/F/0001.csv",
+            "runs/R-aux_b/0002.csv",
+            "sets/T-aux_c.json",
+            "REPORT.md",
+        ],
+    );
     assert_eq!(results(&resumed), results(&whole));
     // Bad input: one clear error, nothing written.
     let bad = tmp.path().join("bad");

@@ -19,7 +19,7 @@
 //! optimal actions (Puterman 1994, section 6.3.3).
 
 use super::world::{ContinuousActionTask, LATERAL, PAction, STAY, outcome_line};
-use crate::solve::{Solution, SolveOptions, TIE_TOLERANCE};
+use crate::solve::{Solution, SolveOptions, TIE_TOLERANCE, sweep};
 
 /// The values of `p` allowed per direction: closed intervals `[lo, hi]`
 /// (a point `[p, p]` allows that one value). A direction with no interval
@@ -143,33 +143,6 @@ fn backup(task: &ContinuousActionTask, s: usize, v: &[f64], allowed: &Allowed) -
 /// The value of an absorbing state: `r / (1 - gamma)`.
 fn absorbing_value(task: &ContinuousActionTask, s: usize) -> f64 {
     ContinuousActionTask::absorbing_reward(task.class_of(s) as u8) / (1.0 - task.gamma())
-}
-
-/// Gauss-Seidel sweeps until the largest change is below the tolerance (as
-/// the discrete solver's).
-fn sweep(
-    mut values: Vec<f64>,
-    options: SolveOptions,
-    mut update: impl FnMut(usize, &[f64]) -> Option<f64>,
-) -> Solution {
-    let mut sweeps = 0;
-    let mut residual = f64::INFINITY;
-    while sweeps < options.max_sweeps && residual >= options.tolerance {
-        residual = 0.0;
-        for s in 0..values.len() {
-            if let Some(v) = update(s, &values) {
-                residual = residual.max((v - values[s]).abs());
-                values[s] = v;
-            }
-        }
-        sweeps += 1;
-    }
-    Solution {
-        values,
-        sweeps,
-        converged: residual < options.tolerance,
-        residual,
-    }
 }
 
 /// Value iteration for `V*` with `p` real, over `allowed` (every `p` of the

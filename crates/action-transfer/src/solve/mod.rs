@@ -122,8 +122,8 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
 
 /// Gauss-Seidel sweeps: `update(s, values)` gives the new value of `s` (or
 /// `None` to leave it), until the largest change in a sweep is below the
-/// tolerance.
-fn sweep(
+/// tolerance. Shared with the continuous-action solver.
+pub(crate) fn sweep(
     mut values: Vec<f64>,
     options: SolveOptions,
     mut update: impl FnMut(usize, &[f64]) -> Option<f64>,

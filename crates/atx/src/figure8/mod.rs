@@ -158,12 +158,14 @@ impl Experiment {
     }
 }
 
+/// `--shard I/N`, if given.
+pub fn parse_shard(text: Option<&str>) -> Result<Option<Shard>> {
+    text.map(|t| Shard::parse(t).map_err(|_| anyhow!("--shard takes I/N with 0 <= I < N, found {t:?}")))
+        .transpose()
+}
+
 pub fn run(args: Args) -> Result<()> {
-    let shard = args
-        .shard
-        .as_deref()
-        .map(|t| Shard::parse(t).map_err(|_| anyhow!("--shard takes I/N with 0 <= I < N, found {t:?}")))
-        .transpose()?;
+    let shard = parse_shard(args.shard.as_deref())?;
     crate::threads::check_threads(args.threads)?;
     let started = Instant::now();
     let (experiment, source) = match &args.resume {
