@@ -32,10 +32,10 @@ use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
+use action_transfer_experiments::figure8::config::{Config, DEFAULT_CONFIG};
+use action_transfer_experiments::figure8::resume_experiment;
+use action_transfer_experiments::figure8::store::{Store, parse_manifest, parse_run};
 use anyhow::{Context, Result};
-use atx::figure8::config::{Config, DEFAULT_CONFIG};
-use atx::figure8::resume_experiment;
-use atx::figure8::store::{Store, parse_manifest, parse_run};
 use clap::Parser;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -524,7 +524,7 @@ impl ResultsDir {
         let work = tmp.path().join("results");
         let config = repo().join("experiments/figure8.toml");
         let set = |s: &str| s.to_string();
-        let args = atx::figure8::Args {
+        let args = atx::commands::figure8::Args {
             config: Some(config),
             output: Some(work.clone()),
             continuous: false,
@@ -542,7 +542,7 @@ impl ResultsDir {
             threads: Some(1),
             json: false,
         };
-        atx::figure8::run(args).context("making the seed results directory")?;
+        atx::commands::figure8::run(args).context("making the seed results directory")?;
         let mut files = Vec::new();
         collect(&work, &work, &mut files)?;
         files.sort();
@@ -570,7 +570,7 @@ impl ResultsDir {
         fs::write(self.work.join(&name), &input.bytes)?;
         if synced && name != "manifest.sha256" {
             let mut manifest = String::from_utf8_lossy(pristine_manifest).into_owned();
-            let hash = atx::figure8::store::sha256_hex(&input.bytes);
+            let hash = action_transfer_experiments::figure8::store::sha256_hex(&input.bytes);
             manifest.push_str(&format!("{hash}  {name}\n"));
             fs::write(self.work.join("manifest.sha256"), manifest)?;
         }

@@ -13,6 +13,9 @@ made robust to a misleading first task by randomized task perturbation.
 * ``gymnasium.make("action_transfer/GridWorld-v0", map="primary")`` and
   ``"action_transfer/ContinuousGridWorld-v0"`` are the paper's grid worlds
   (registered on import);
+* ``figure8(output, quick=True)`` and ``sweep(output, grid=...)`` run the
+  paper's experiment into the same results directories as ``atx figure8``
+  and ``atx sweep``;
 * ``DiscretizedActions(env, levels=41)`` turns a one-dimensional ``Box``
   action (Pendulum's torque) into ``Discrete(levels)``.
 
@@ -28,6 +31,7 @@ import gymnasium as gym
 from ._core import ActionSet, ActionSpace, __version__
 from .api import Curves, action_space_of, learn, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
+from .experiment import figure8, sweep
 from .wrappers import ActionSubset, DiscretizedActions
 
 __all__ = [
@@ -41,7 +45,9 @@ __all__ = [
     "GridWorldEnv",
     "__version__",
     "action_space_of",
+    "figure8",
     "learn",
+    "sweep",
     "transfer",
 ]
 

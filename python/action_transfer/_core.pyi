@@ -150,3 +150,21 @@ def learn_callback(
     eval_seed: int = 1_000_000,
     eval_horizon: int = 1000,
 ) -> dict[str, Any]: ...
+
+def figure8(
+    output: str,
+    config: Optional[str] = None,
+    quick: bool = False,
+    overrides: Sequence[tuple[str, str]] = ...,
+    continuous: bool = False,
+    continuous_actions: bool = False,
+    shard: Optional[tuple[int, int]] = None,
+) -> Optional[str]: ...
+def sweep(
+    output: str,
+    config: Optional[str] = None,
+    grid: Sequence[str] = ...,
+    overrides: Sequence[tuple[str, str]] = ...,
+    quick: bool = False,
+    shard: Optional[tuple[int, int]] = None,
+) -> Optional[str]: ...

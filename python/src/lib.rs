@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod api;
+pub mod experiment;
 pub mod foreign;
 pub mod sets;
 pub mod stop;
@@ -58,6 +59,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment::figure8, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment::sweep, m)?)?;
     m.add(
         "SHIPPED_MAPS",
         world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>(),

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use atx::{commands, figure8, io};
+use atx::{commands, io};
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
@@ -33,11 +33,11 @@ enum Command {
     /// Learn a task with an action set; write the mean learning curve.
     Learn(commands::learn::Args),
     /// Reproduce the paper's Figure 8 (the main job).
-    Figure8(figure8::Args),
+    Figure8(commands::figure8::Args),
     /// Combine the shards of a Figure 8 experiment.
-    Merge(figure8::merge::Args),
+    Merge(commands::merge::Args),
     /// Figure 8 over a grid of config values: claims reproduced per cell.
-    Sweep(atx::sweep::Args),
+    Sweep(commands::sweep::Args),
 }
 
 fn main() -> ExitCode {
@@ -59,9 +59,9 @@ fn main() -> ExitCode {
         Command::Export(args) => commands::export::run(args),
         Command::Transfer(args) => commands::transfer::run(args),
         Command::Learn(args) => commands::learn::run(args),
-        Command::Figure8(args) => figure8::run(args),
-        Command::Merge(args) => figure8::merge::run(args),
-        Command::Sweep(args) => atx::sweep::run(args),
+        Command::Figure8(args) => commands::figure8::run(args),
+        Command::Merge(args) => commands::merge::run(args),
+        Command::Sweep(args) => commands::sweep::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,11 +2,15 @@
 
 use anyhow::{Result, anyhow};
 
-/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](crate::limits::MAX_THREADS)).
+/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](action_transfer_experiments::limits::MAX_THREADS)).
 pub fn check_threads(threads: Option<usize>) -> Result<()> {
     match threads {
         Some(0) => Err(anyhow!("--threads must be at least 1")),
-        Some(n) => crate::limits::check_count("--threads", n, crate::limits::MAX_THREADS),
+        Some(n) => action_transfer_experiments::limits::check_count(
+            "--threads",
+            n,
+            action_transfer_experiments::limits::MAX_THREADS,
+        ),
         None => Ok(()),
     }
 }

@@ -74,6 +74,11 @@ pub trait Watch: Sync {
     }
     /// One more primary run is stored.
     fn run_done(&self) {}
+    /// Whether to stop: no new job starts once this is true (what is stored
+    /// stays stored, so the experiment can be continued).
+    fn cancelled(&self) -> bool {
+        false
+    }
 }
 
 /// The silent watch.
@@ -83,7 +88,7 @@ impl Watch for () {}
 /// `store` lacks: O, the transferred sets of every auxiliary task (every
 /// shard computes them, deterministically, so each can run its share of the
 /// transferred curves), and the pending runs. Returns whether every run of
-/// every curve is now stored.
+/// every curve is now stored (false if `watch` cancelled the work).
 pub fn execute<P, S>(
     plan: &Plan,
     protocol: &P,
@@ -134,8 +139,9 @@ where
         failed.store(true, Ordering::Relaxed);
         first_error.lock().expect("no poisoning").get_or_insert(e);
     };
+    let stopped = || failed.load(Ordering::Relaxed) || watch.cancelled();
     let learn = |curve: CurveId, set: &ActionSet, run: usize| {
-        if failed.load(Ordering::Relaxed) {
+        if stopped() {
             return;
         }
         let stored = protocol
@@ -156,9 +162,9 @@ where
     };
     rayon::scope_fifo(|scope| {
         for &aux in &unsolved {
-            let (learn, runs_of, fail, failed) = (&learn, &runs_of, &fail, &failed);
+            let (learn, runs_of, fail, stopped) = (&learn, &runs_of, &fail, &stopped);
             scope.spawn_fifo(move |scope| {
-                if failed.load(Ordering::Relaxed) {
+                if stopped() {
                     return;
                 }
                 match solve(plan, protocol, store, aux, watch) {
@@ -195,7 +201,7 @@ where
     if let Some(e) = first_error.into_inner().expect("no poisoning") {
         return Err(e);
     }
-    Ok(!missing_elsewhere)
+    Ok(!missing_elsewhere && !watch.cancelled())
 }
 
 /// The curves whose sets come from auxiliary task `aux`.

@@ -77,10 +77,22 @@ pub fn run(args: Args) -> Result<()> {
     if args.runs == 0 {
         return Err(anyhow!("--runs must be at least 1"));
     }
-    crate::limits::check_count("--runs", args.runs, crate::limits::MAX_RUNS)?;
-    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    action_transfer_experiments::limits::check_count(
+        "--runs",
+        args.runs,
+        action_transfer_experiments::limits::MAX_RUNS,
+    )?;
+    action_transfer_experiments::limits::check_count(
+        "--episodes",
+        args.episodes,
+        action_transfer_experiments::limits::MAX_EPISODES,
+    )?;
     if args.checkpoint_every > 0 {
-        crate::limits::check_curve_size(args.runs, args.episodes, args.checkpoint_every)?;
+        action_transfer_experiments::limits::check_curve_size(
+            args.runs,
+            args.episodes,
+            args.checkpoint_every,
+        )?;
     }
     crate::threads::check_threads(args.threads)?;
     check_output(&args.output)?;
@@ -91,7 +103,8 @@ pub fn run(args: Args) -> Result<()> {
     }
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
-    let params = crate::overrides::learner(&QLearning::paper(args.episodes), &args.set)?;
+    let params =
+        action_transfer_experiments::overrides::learner(&QLearning::paper(args.episodes), &args.set)?;
     let mdp = &problem.mdp;
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution

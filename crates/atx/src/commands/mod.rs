@@ -2,6 +2,9 @@
 
 pub mod bound;
 pub mod export;
+pub mod figure8;
 pub mod learn;
+pub mod merge;
 pub mod solve;
+pub mod sweep;
 pub mod transfer;

@@ -12,8 +12,8 @@ use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
 use crate::io::{Created, TaskOptions, check_output, json_text, load_problem, resolve_target, write_stdout};
-use crate::plot::{ImageFormat, PolicyMap, write_policy_map};
 use crate::render::policy_text;
+use action_transfer_experiments::plot::{ImageFormat, PolicyMap, write_policy_map};
 
 /// `atx solve FILE`
 #[derive(Debug, clap::Args)]

@@ -97,12 +97,17 @@ pub fn run(args: Args) -> Result<()> {
     if args.value_range == RangeArg::Observed && args.solver == Solver::Exact {
         bail!("--value-range observed needs --solver q-learning (the exact solver observes no rewards)");
     }
-    let learner = crate::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
+    let learner =
+        action_transfer_experiments::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
     check_output(&args.output)?;
     if args.json && is_stdout(&args.output) {
         bail!("--json and -o - would both write to standard output; give -o a file");
     }
-    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    action_transfer_experiments::limits::check_count(
+        "--episodes",
+        args.episodes,
+        action_transfer_experiments::limits::MAX_EPISODES,
+    )?;
     if args.compare_exact && args.solver != Solver::QLearning {
         bail!("--compare-exact measures a learned solution: it needs --solver q-learning");
     }

@@ -1,4 +1,4 @@
-//! `atx merge DIR... -o OUT`: combine the shards of one experiment.
+//! Combining the shards of one experiment (`atx merge DIR... -o OUT`).
 //!
 //! Everything is checked before anything is written: the shards ran the
 //! same configuration, they are distinct shards of one `--shard I/N` split
@@ -7,29 +7,18 @@
 //! writing `OUT` then fails, what this command created is removed.
 
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
 use crate::figure8::store::Store;
 use crate::figure8::{Experiment, report, resume_experiment};
-use crate::io::{Created, status};
+use crate::io::Created;
 
-/// `atx merge DIR... -o OUT`
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    /// Shard results directories (from `atx figure8 --shard I/N`).
-    #[arg(required = true)]
-    pub shards: Vec<PathBuf>,
-    /// The combined results directory.
-    #[arg(short, long, value_name = "OUT")]
-    pub output: PathBuf,
-    /// Print a JSON summary instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
-
-pub fn run(args: Args) -> Result<()> {
+/// Combines the shard directories `shards` into a complete results
+/// directory `output` (its curves, plot and report written) and returns it.
+pub fn merge(shards: &[PathBuf], output: &Path) -> Result<Experiment> {
+    let args = Args { shards, output };
     let shards: Vec<Experiment> = args
         .shards
         .iter()
@@ -51,35 +40,27 @@ pub fn run(args: Args) -> Result<()> {
     }
 
     let mut created = Created::new();
-    created.note_if_new(&args.output);
-    let store = crate::figure8::store::open(&args.output, config, &maps, None)?;
+    created.note_if_new(args.output);
+    let store = crate::figure8::store::open(args.output, config, &maps, None)?;
     for (relative, bytes) in &files {
         store.save_copy(relative, bytes)?;
     }
-    let experiment = resume_experiment(&args.output)?;
+    let experiment = resume_experiment(args.output)?;
     report::aggregate(&experiment)?;
     experiment.store.compact_manifest()?;
     created.keep();
-    if args.json {
-        let text = fs::read_to_string(experiment.store.path("summary.json"))?;
-        let doc = serde_json::json!({
-            "dir": args.output.display().to_string(),
-            "shards": args.shards.len(),
-            "summary": serde_json::from_str::<serde_json::Value>(&text)?,
-        });
-        return crate::out!("{}", crate::io::json_text(&doc)?);
-    }
-    crate::outln!("{}", report::summary_line(&experiment)?)?;
-    status(&format!(
-        "merged {} shards into {}",
-        args.shards.len(),
-        args.output.display()
-    ))
+    Ok(experiment)
+}
+
+/// The shards and where they go.
+struct Args<'a> {
+    shards: &'a [PathBuf],
+    output: &'a Path,
 }
 
 /// Same configuration, no directory twice, and a complete, consistent
 /// `I/N` split when the shards record theirs.
-fn check_shards(args: &Args, shards: &[Experiment]) -> Result<()> {
+fn check_shards(args: &Args<'_>, shards: &[Experiment]) -> Result<()> {
     let config = shards[0].config.to_toml();
     let mut seen: Vec<PathBuf> = Vec::new();
     for (dir, shard) in args.shards.iter().zip(shards) {
@@ -147,7 +128,7 @@ fn check_shards(args: &Args, shards: &[Experiment]) -> Result<()> {
 
 /// Every set and run file to write, checked: sets present, intact and the
 /// same in every shard; every run present and intact in some shard.
-fn collect(args: &Args, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8>)>> {
+fn collect(args: &Args<'_>, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8>)>> {
     let first = &shards[0];
     let mut files = Vec::new();
     for id in first.curve_ids() {

@@ -1,4 +1,4 @@
-//! `atx sweep`: Figure 8 over a grid of configuration values — one complete
+//! Sweeps (`atx sweep`): Figure 8 over a grid of configuration values — one complete
 //! `atx figure8` results directory per cell, auxiliary solutions reused
 //! across cells whose keys do not affect them, and a summary of which of
 //! the paper's claims each cell reproduces.
@@ -19,49 +19,45 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use action_transfer::experiment::CurveId;
+use action_transfer::experiment::{CurveId, Shard};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::figure8::config::{Config, ConfigSource};
-use crate::figure8::{self, Experiment};
-use crate::io::{Created, json_text, status, write_atomic};
+use crate::figure8::{self, Experiment, Monitor};
+use crate::io::{Created, json_text, write_atomic};
 use crate::plot::{CountMap, ImageFormat, write_count_map};
 
-/// `atx sweep`
-#[derive(Debug, clap::Args)]
-pub struct Args {
+/// What defines a sweep, from a front door's arguments.
+#[derive(Debug, Clone, Default)]
+pub struct Request {
     /// A sweep file (TOML): `config` (the base figure8 config, relative to
     /// the file), `[set]` (keys set in every cell) and `[grid]` (each key's
     /// values). Without it the base is the shipped experiments/figure8.toml
-    /// and the grid comes from --grid alone.
-    #[arg(long, value_name = "FILE")]
+    /// and the grid comes from `grid` alone.
     pub config: Option<PathBuf>,
-    /// A grid axis: `KEY=V1,V2,...` with TOML values (repeatable; adds to the
-    /// file's grid), e.g. `--grid learner.tile_width=0.03,0.05 --grid
-    /// auxiliary_solver.solver='"exact","q-learning"'`.
-    #[arg(long = "grid", value_name = "KEY=V1,V2,...")]
+    /// Grid axes `KEY=V1,V2,...` with TOML values (added to the file's grid).
     pub grid: Vec<String>,
-    /// Set a config key in every cell (repeatable; adds to the file's `[set]`).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Every cell with figure8's --quick settings (applied after --set and
-    /// the file's `[set]`, before the grid): a smoke test.
-    #[arg(long)]
+    /// `KEY=VALUE` set in every cell (added to the file's `[set]`).
+    pub set: Vec<(String, String)>,
+    /// Every cell with figure8's quick settings (applied after the sets,
+    /// before the grid): a smoke test.
     pub quick: bool,
-    /// Run only the cells of shard I of N (cell j belongs to shard j mod N);
-    /// shards may share the sweep directory.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Print a JSON summary instead of text.
-    #[arg(long)]
-    pub json: bool,
-    /// The sweep directory.
-    #[arg(short, long, value_name = "DIR", default_value = "results/sweep")]
-    pub output: PathBuf,
+}
+
+/// What one invocation of [`run`] did.
+#[derive(Debug)]
+pub struct Outcome {
+    /// Number of cells of the sweep.
+    pub cells: usize,
+    /// Which cells are complete now, in cell order.
+    pub complete: Vec<bool>,
+    /// The cells this invocation ran.
+    pub ran: Vec<Ran>,
+    /// The sweep's summary.json, once every cell is complete.
+    pub summary: Option<serde_json::Value>,
+    /// Whether the cells are smoke tests.
+    pub quick: bool,
 }
 
 /// A sweep file as written.
@@ -113,98 +109,38 @@ struct Cell {
 /// Keys that define the experiment's panels rather than a setting of it.
 const FIXED_KEYS: &[&str] = &["primary", "auxiliary", "quick"];
 
-pub fn run(args: Args) -> Result<()> {
-    let shard = figure8::parse_shard(args.shard.as_deref())?;
-    crate::threads::check_threads(args.threads)?;
-    let (stored, source) = read_sweep(&args)?;
+/// Runs the cells of `request` in `dir` that `shard` owns (all, if
+/// `None`) and are not complete yet, then writes the summary if every cell
+/// is complete.
+pub fn run(request: &Request, dir: &Path, shard: Option<Shard>, monitor: &dyn Monitor) -> Result<Outcome> {
+    let (stored, source) = read_sweep(request)?;
     let cells = plan_cells(&stored, &source)?;
     let mut created = Created::new();
-    created.note_if_new(&args.output);
-    open_dir(&args.output, &stored)?;
+    created.note_if_new(dir);
+    open_dir(dir, &stored)?;
     created.keep();
-    let started = Instant::now();
     let mine: Vec<&Cell> = cells
         .iter()
         .filter(|c| shard.is_none_or(|s| c.index % s.count == s.index))
         .collect();
-    let (threads, outcome) = crate::threads::with_threads(args.threads, || {
-        (
-            rayon::current_num_threads(),
-            run_cells(&args.output, &source, &cells, &mine),
-        )
-    })?;
-    let ran = outcome?;
-    let complete: Vec<bool> = cells
-        .iter()
-        .map(|c| is_complete(&cell_dir(&args.output, c)))
-        .collect();
-    let all = complete.iter().all(|&c| c);
-    let summary = if all {
-        Some(write_summary(&args.output, &stored, &cells)?)
+    let ran = run_cells(dir, &source, &cells, &mine, monitor)?;
+    let complete: Vec<bool> = cells.iter().map(|c| is_complete(&cell_dir(dir, c))).collect();
+    let summary = if complete.iter().all(|&c| c) {
+        Some(write_summary(dir, &stored, &cells)?)
     } else {
         None
     };
-    let elapsed = started.elapsed().as_secs_f64();
-    if args.json {
-        let doc = serde_json::json!({
-            "dir": args.output.display().to_string(),
-            "cells": cells.len(),
-            "complete_cells": complete.iter().filter(|&&c| c).count(),
-            "ran": ran.iter().map(|r| serde_json::to_value(r).expect("serialisable")).collect::<Vec<_>>(),
-            "threads": threads,
-            "wall_seconds": elapsed,
-            "summary": summary,
-        });
-        return crate::out!("{}", json_text(&doc)?);
-    }
-    let reused = ran
-        .iter()
-        .filter(|r| r.auxiliary == AuxiliarySource::Reused)
-        .count();
-    let solved = ran
-        .iter()
-        .filter(|r| r.auxiliary == AuxiliarySource::Solved)
-        .count();
-    status(&format!(
-        "ran {} cell{} ({solved} solving their auxiliary tasks, {reused} reusing another cell's)",
-        ran.len(),
-        if ran.len() == 1 { "" } else { "s" }
-    ))?;
-    let dir = args.output.display();
-    match summary {
-        Some(s) => {
-            let counts: Vec<usize> = s["cells"]
-                .as_array()
-                .expect("cells")
-                .iter()
-                .map(|c| c["reproduced"].as_u64().expect("a count") as usize)
-                .collect();
-            crate::outln!(
-                "sweep of {} cells: {}-{} of {} claims reproduced per cell",
-                cells.len(),
-                counts.iter().min().expect("a cell"),
-                counts.iter().max().expect("a cell"),
-                s["claims"]
-            )?;
-            if stored.quick {
-                crate::outln!("note: {}", figure8::QUICK_NOTE)?;
-            }
-            status(&format!(
-                "wrote {dir}/SUMMARY.md, {dir}/summary.json, {dir}/heatmap.png, {dir}/heatmap.svg"
-            ))?;
-        }
-        None => status(&format!(
-            "{} of {} cells complete in {dir}; the summary is written when all are (run again without --shard)",
-            complete.iter().filter(|&&c| c).count(),
-            cells.len()
-        ))?,
-    }
-    let plural = if threads == 1 { "thread" } else { "threads" };
-    status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
+    Ok(Outcome {
+        cells: cells.len(),
+        complete,
+        ran,
+        summary,
+        quick: stored.quick,
+    })
 }
 
 /// Reads the sweep file and the command line into what determines the cells.
-fn read_sweep(args: &Args) -> Result<(Stored, ConfigSource)> {
+fn read_sweep(args: &Request) -> Result<(Stored, ConfigSource)> {
     let (file, base_path) = match &args.config {
         Some(path) => {
             let text =
@@ -236,7 +172,7 @@ fn read_sweep(args: &Args) -> Result<(Stored, ConfigSource)> {
             });
         }
     }
-    set.extend(crate::overrides::parse_sets(&args.set)?);
+    set.extend(args.set.iter().cloned());
     for item in &args.grid {
         let (key, values) = item
             .split_once('=')
@@ -440,7 +376,7 @@ fn is_complete(dir: &Path) -> bool {
 /// Where a cell's auxiliary sets came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
-enum AuxiliarySource {
+pub enum AuxiliarySource {
     /// Solved in this cell.
     Solved,
     /// Copied from another cell with the same auxiliary key.
@@ -451,10 +387,13 @@ enum AuxiliarySource {
 
 /// One cell as this invocation ran it.
 #[derive(Debug, Clone, Serialize)]
-struct Ran {
-    cell: String,
-    wall_seconds: f64,
-    auxiliary: AuxiliarySource,
+pub struct Ran {
+    /// The cell's directory name.
+    pub cell: String,
+    /// Wall time of the cell in this invocation.
+    pub wall_seconds: f64,
+    /// Where its auxiliary sets came from.
+    pub auxiliary: AuxiliarySource,
 }
 
 /// Everything that determines a cell's auxiliary solutions (and, for the
@@ -474,19 +413,28 @@ fn auxiliary_key(config: &Config) -> String {
 
 /// Runs `mine` in order, each with the auxiliary sets of an earlier cell
 /// with the same auxiliary key when there is one on disk.
-fn run_cells(dir: &Path, source: &ConfigSource, cells: &[Cell], mine: &[&Cell]) -> Result<Vec<Ran>> {
+fn run_cells(
+    dir: &Path,
+    source: &ConfigSource,
+    cells: &[Cell],
+    mine: &[&Cell],
+    monitor: &dyn Monitor,
+) -> Result<Vec<Ran>> {
     let mut ran = Vec::new();
     for (n, cell) in mine.iter().enumerate() {
         let out = cell_dir(dir, cell);
         if is_complete(&out) {
             continue;
         }
-        status(&format!("cell {}/{}: {}", n + 1, mine.len(), cell.dir))?;
+        monitor.status(&format!("cell {}/{}: {}", n + 1, mine.len(), cell.dir));
         let started = Instant::now();
         let exp = figure8::open_new(cell.config.clone(), source, &out, None)
             .with_context(|| format!("cell {}", cell.dir))?;
         let auxiliary = reuse_auxiliary(dir, cells, cell, &exp)?;
-        figure8::run_to_end(&exp, None).with_context(|| format!("cell {}", cell.dir))?;
+        if !figure8::run_to_end(&exp, None, monitor).with_context(|| format!("cell {}", cell.dir))? {
+            // Cancelled: the cell stays resumable, and no later cell starts.
+            break;
+        }
         let record = Ran {
             cell: cell.dir.clone(),
             wall_seconds: started.elapsed().as_secs_f64(),

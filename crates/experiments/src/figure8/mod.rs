@@ -1,4 +1,5 @@
-//! `atx figure8`: the paper's Figure 8 experiment, resumable and shardable.
+//! The paper's Figure 8 experiment in a results directory, resumable and
+//! shardable: what `atx figure8` and the Python package's `figure8` run.
 
 pub mod config;
 pub mod merge;
@@ -6,8 +7,6 @@ pub mod report;
 pub mod store;
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::time::Instant;
 
 use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
 use action_transfer::continuous_actions::{
@@ -21,57 +20,13 @@ use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::AuxiliaryRtp;
 use anyhow::{Context, Result, anyhow, bail};
-use indicatif::MultiProgress;
 
-use crate::io::{Created, TaskOptions, parse_problem, status};
-use crate::progress::Progress;
-use crate::threads::with_threads;
-use action_transfer::transfer::Solver;
+use crate::io::{Created, TaskOptions, parse_problem};
 use config::{
     CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK,
     QUICK_CONTINUOUS, stem,
 };
 use store::{Store, rewrite_paths};
-
-/// `atx figure8`
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    /// The experiment's configuration (default: the repository's
-    /// experiments/figure8.toml, found above the current directory or the
-    /// binary; else a built-in copy of it).
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
-    /// Results directory (default results/figure8, results/figure8-continuous
-    /// or results/figure8-continuous-actions).
-    #[arg(short, long, value_name = "DIR")]
-    pub output: Option<PathBuf>,
-    /// The continuous-state version (default config experiments/figure8-continuous.toml).
-    #[arg(long, conflicts_with = "resume")]
-    pub continuous: bool,
-    /// The continuous-action version: p any real in [0.5, 0.9] (default config
-    /// experiments/figure8-continuous-actions.toml).
-    #[arg(long, conflicts_with_all = ["resume", "continuous"])]
-    pub continuous_actions: bool,
-    /// Continue the experiment in DIR with the configuration stored there.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set", "output"])]
-    pub resume: Option<PathBuf>,
-    /// A smoke test of the pipeline (10 runs, 5,000 episodes, 50,000
-    /// auxiliary episodes), not a reproduction.
-    #[arg(long)]
-    pub quick: bool,
-    /// Override any config key, e.g. --set rtp.phi=0.2 (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Run only shard I of N (I from 0): a deterministic slice of the runs.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
-    /// Worker threads (default: all cores; at most 256). Results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Print a JSON summary instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
 
 /// What `--quick` prints and REPORT.md says.
 pub const QUICK_NOTE: &str = "--quick is a smoke test of the pipeline, not a reproduction: its sets and curves are far from converged and its verdicts say nothing about the paper; run `atx figure8` without --quick for the experiment";
@@ -80,6 +35,25 @@ pub const QUICK_NOTE: &str = "--quick is a smoke test of the pipeline, not a rep
 pub const QUICK_REPORT_NOTE: &str = "This is a `--quick` run: a smoke test of the pipeline, not a reproduction. \
      With so few runs and episodes the sets and curves are far from converged, and the verdicts below say \
      nothing about the paper; `atx figure8` without --quick runs the experiment";
+
+/// What starts a new experiment (or continues one in the same directory
+/// with the same configuration): the front doors' arguments.
+#[derive(Debug, Clone, Default)]
+pub struct Start {
+    /// The configuration file (default: the shipped one for the domain).
+    pub config: Option<PathBuf>,
+    /// The results directory (default: `results/figure8` and its
+    /// continuous variants).
+    pub output: Option<PathBuf>,
+    /// The continuous-state version.
+    pub continuous: bool,
+    /// The continuous-action version.
+    pub continuous_actions: bool,
+    /// A smoke test of the pipeline.
+    pub quick: bool,
+    /// `KEY=VALUE` overrides, applied after `quick`'s.
+    pub set: Vec<(String, String)>,
+}
 
 /// The loaded experiment: tasks, config, results directory.
 pub struct Experiment {
@@ -164,70 +138,11 @@ pub fn parse_shard(text: Option<&str>) -> Result<Option<Shard>> {
         .transpose()
 }
 
-pub fn run(args: Args) -> Result<()> {
-    let shard = parse_shard(args.shard.as_deref())?;
-    crate::threads::check_threads(args.threads)?;
-    let started = Instant::now();
-    let (experiment, source) = match &args.resume {
-        Some(dir) => (resume(dir, shard)?, None),
-        None => {
-            let (experiment, source) = start(&args, shard)?;
-            (experiment, Some(source))
-        }
-    };
-    if let Some(source) = &source
-        && !crate::io::quiet()
-    {
-        eprintln!("atx: using {}", source.describe());
-    }
-    let (threads, complete) = with_threads(args.threads, || {
-        (rayon::current_num_threads(), run_to_end(&experiment, shard))
-    })?;
-    let complete = complete?;
-    let elapsed = started.elapsed().as_secs_f64();
-    let dir = experiment.store.dir().display();
-    if args.json {
-        let summary = if complete {
-            let text = std::fs::read_to_string(experiment.store.path("summary.json"))?;
-            serde_json::from_str(&text)?
-        } else {
-            serde_json::Value::Null
-        };
-        let doc = serde_json::json!({
-            "dir": dir.to_string(),
-            "complete": complete,
-            "quick": experiment.config.quick,
-            "shard": shard.map(|s| format!("{}/{}", s.index, s.count)),
-            "config": source.map(|s| s.describe()),
-            "threads": threads,
-            "wall_seconds": elapsed,
-            "summary": summary,
-        });
-        return crate::out!("{}", crate::io::json_text(&doc)?);
-    }
-    if complete {
-        crate::outln!("{}", report::summary_line(&experiment)?)?;
-        if experiment.config.quick {
-            crate::outln!("note: {QUICK_NOTE}")?;
-        }
-        status(&format!(
-            "wrote {dir}/REPORT.md, {dir}/figure8.png, {dir}/figure8.svg, {dir}/curves/"
-        ))?;
-    } else if let Some(s) = shard {
-        status(&format!(
-            "shard {}/{} complete in {dir}; combine all shards with `atx merge DIR... -o OUT`",
-            s.index, s.count
-        ))?;
-    }
-    let plural = if threads == 1 { "thread" } else { "threads" };
-    status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
-}
-
 /// Runs everything of `exp` this process owns that is not on disk yet and,
 /// if every run is then on disk, writes the curves, plot and report.
 /// Returns whether the experiment is complete.
-pub fn run_to_end(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
-    let complete = execute(exp, shard)?;
+pub fn run_to_end(exp: &Experiment, shard: Option<Shard>, monitor: &dyn Monitor) -> Result<bool> {
+    let complete = execute(exp, shard, monitor)?;
     if complete {
         report::aggregate(exp)?;
     }
@@ -288,7 +203,7 @@ pub fn quick_overrides(continuous: bool) -> Vec<(String, String)> {
 /// built-in copy) and the maps, checks everything, then opens the results
 /// directory; if this created the directory and a later step fails, it is
 /// removed again.
-fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
+pub fn start(args: &Start, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
     let (text, source) = if args.continuous_actions {
         config_text_named(
             args.config.as_deref(),
@@ -303,7 +218,7 @@ fn start(args: &Args, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)
     } else {
         Vec::new()
     };
-    overrides.extend(crate::overrides::parse_sets(&args.set)?);
+    overrides.extend(args.set.iter().cloned());
     let mut config = Config::parse(&text, &overrides, &source.name())?;
     config.quick = args.quick;
     if args.continuous && config.continuous.is_none() {
@@ -406,7 +321,9 @@ pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
     Ok(Experiment::new(config, store, loaded))
 }
 
-fn resume(dir: &Path, shard: Option<Shard>) -> Result<Experiment> {
+/// The experiment stored in `dir`, continued as `shard` (which must be the
+/// shard the directory holds, or `None` for a whole experiment).
+pub fn resume(dir: &Path, shard: Option<Shard>) -> Result<Experiment> {
     let experiment = resume_experiment(dir)?;
     let stored = experiment.store.shard()?;
     if let Some(s) = stored
@@ -666,14 +583,7 @@ fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[Strin
 /// Runs everything this process owns that is not on disk yet (the
 /// library's runner, with this results directory as its store). Returns
 /// whether every run of every curve is now on disk.
-fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
-    let bars = Bars {
-        group: MultiProgress::new(),
-        auxiliary: Mutex::new(None),
-        runs: Mutex::new(None),
-        learned: exp.config.auxiliary_solver.solver == Solver::QLearning,
-        episodes: exp.config.auxiliary_solver.learner.episodes as u64,
-    };
+fn execute(exp: &Experiment, shard: Option<Shard>, monitor: &dyn Monitor) -> Result<bool> {
     let store = DirStore {
         dir: &exp.store,
         space: &exp.space,
@@ -681,71 +591,60 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
         checkpoints: exp.checkpoints(),
     };
     let plan = exp.plan();
+    monitor.begin(exp);
+    let watch = monitor.watch();
     let complete = match &exp.tasks {
-        Tasks::Discrete(protocol) => experiment::execute(&plan, protocol, &store, shard, &bars),
-        Tasks::Continuous(protocol) => experiment::execute(&plan, protocol, &store, shard, &bars),
+        Tasks::Discrete(protocol) => experiment::execute(&plan, protocol, &store, shard, watch),
+        Tasks::Continuous(protocol) => experiment::execute(&plan, protocol, &store, shard, watch),
         Tasks::ContinuousActions(protocol) => {
-            experiment::execute(&plan, protocol.as_ref(), &store, shard, &bars)
+            experiment::execute(&plan, protocol.as_ref(), &store, shard, watch)
         }
     };
-    bars.finish();
-    report_damaged(exp);
+    monitor.finished();
+    report_damaged(exp, monitor);
     Ok(complete?)
 }
 
-/// Progress bars of the runner.
-struct Bars {
-    group: MultiProgress,
-    auxiliary: Mutex<Option<Progress>>,
-    runs: Mutex<Option<Progress>>,
-    learned: bool,
-    episodes: u64,
-}
-
-impl Bars {
-    fn finish(&self) {
-        for bar in [&self.auxiliary, &self.runs] {
-            if let Some(bar) = bar.lock().expect("no poisoning").as_ref() {
-                bar.finish();
-            }
-        }
+/// What a front door shows while an experiment runs: the runner's progress
+/// ([`Watch`]) and one-line notes (damaged files being recomputed, sweep
+/// cells starting).
+pub trait Monitor: Sync {
+    /// The runner's progress.
+    fn watch(&self) -> &dyn Watch;
+    /// The runner is about to work on `exp`.
+    fn begin(&self, exp: &Experiment) {
+        let _ = exp;
+    }
+    /// The runner has stopped (finish progress bars).
+    fn finished(&self) {}
+    /// A note for the user (a damaged file is recomputed).
+    fn note(&self, line: &str) {
+        let _ = line;
+    }
+    /// A status line (a sweep cell starts).
+    fn status(&self, line: &str) {
+        let _ = line;
     }
 }
 
-impl Watch for Bars {
-    fn start(&self, auxiliary: usize, runs: usize) {
-        if self.learned && auxiliary > 0 {
-            let bar = Progress::in_group(&self.group, auxiliary as u64 * self.episodes, "auxiliary tasks");
-            *self.auxiliary.lock().expect("no poisoning") = Some(bar);
-        }
-        let bar = Progress::in_group(&self.group, runs as u64, "primary runs");
-        *self.runs.lock().expect("no poisoning") = Some(bar);
-    }
-
-    fn auxiliary_episodes(&self, episodes: u64) {
-        if let Some(bar) = self.auxiliary.lock().expect("no poisoning").as_ref() {
-            bar.add(episodes);
-        }
-    }
-
-    fn run_done(&self) {
-        if let Some(bar) = self.runs.lock().expect("no poisoning").as_ref() {
-            bar.inc();
-        }
+/// The silent monitor.
+impl Monitor for () {
+    fn watch(&self) -> &dyn Watch {
+        &()
     }
 }
 
-/// Says which damaged files are recomputed (one line on stderr).
-fn report_damaged(exp: &Experiment) {
+/// Says which damaged files are recomputed (one line).
+fn report_damaged(exp: &Experiment, monitor: &dyn Monitor) {
     let damaged = exp.store.take_damaged();
     if !damaged.is_empty() {
         let list: Vec<String> = damaged.iter().map(|(f, why)| format!("{f} ({why})")).collect();
-        eprintln!(
-            "atx: recomputing {} damaged file{} in {}: {}",
+        monitor.note(&format!(
+            "recomputing {} damaged file{} in {}: {}",
             damaged.len(),
             if damaged.len() == 1 { "" } else { "s" },
             exp.store.dir().display(),
             list.join(", ")
-        );
+        ));
     }
 }

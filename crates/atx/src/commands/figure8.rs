@@ -1,0 +1,199 @@
+//! `atx figure8`: the paper's Figure 8 experiment, resumable and shardable
+//! (the experiment itself is [`action_transfer_experiments::figure8`]).
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+use action_transfer::experiment::Watch;
+use action_transfer::transfer::Solver;
+use action_transfer_experiments::figure8::{self, Experiment, Monitor, QUICK_NOTE, Start, parse_shard};
+use action_transfer_experiments::overrides::parse_sets;
+use anyhow::Result;
+use indicatif::MultiProgress;
+
+use crate::io::status;
+use crate::progress::Progress;
+use crate::threads::with_threads;
+
+/// `atx figure8`
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The experiment's configuration (default: the repository's
+    /// experiments/figure8.toml, found above the current directory or the
+    /// binary; else a built-in copy of it).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Results directory (default results/figure8, results/figure8-continuous
+    /// or results/figure8-continuous-actions).
+    #[arg(short, long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// The continuous-state version (default config experiments/figure8-continuous.toml).
+    #[arg(long, conflicts_with = "resume")]
+    pub continuous: bool,
+    /// The continuous-action version: p any real in [0.5, 0.9] (default config
+    /// experiments/figure8-continuous-actions.toml).
+    #[arg(long, conflicts_with_all = ["resume", "continuous"])]
+    pub continuous_actions: bool,
+    /// Continue the experiment in DIR with the configuration stored there.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set", "output"])]
+    pub resume: Option<PathBuf>,
+    /// A smoke test of the pipeline (10 runs, 5,000 episodes, 50,000
+    /// auxiliary episodes), not a reproduction.
+    #[arg(long)]
+    pub quick: bool,
+    /// Override any config key, e.g. --set rtp.phi=0.2 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Run only shard I of N (I from 0): a deterministic slice of the runs.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: all cores; at most 256). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `atx figure8`.
+pub fn run(args: Args) -> Result<()> {
+    let shard = parse_shard(args.shard.as_deref())?;
+    crate::threads::check_threads(args.threads)?;
+    let started = Instant::now();
+    let (experiment, source) = match &args.resume {
+        Some(dir) => (figure8::resume(dir, shard)?, None),
+        None => {
+            let start = Start {
+                config: args.config.clone(),
+                output: args.output.clone(),
+                continuous: args.continuous,
+                continuous_actions: args.continuous_actions,
+                quick: args.quick,
+                set: parse_sets(&args.set)?,
+            };
+            let (experiment, source) = figure8::start(&start, shard)?;
+            (experiment, Some(source))
+        }
+    };
+    if let Some(source) = &source
+        && !crate::io::quiet()
+    {
+        eprintln!("atx: using {}", source.describe());
+    }
+    let (threads, complete) = with_threads(args.threads, || {
+        (
+            rayon::current_num_threads(),
+            figure8::run_to_end(&experiment, shard, &Bars::default()),
+        )
+    })?;
+    let complete = complete?;
+    let elapsed = started.elapsed().as_secs_f64();
+    let dir = experiment.store.dir().display();
+    if args.json {
+        let summary = if complete {
+            let text = std::fs::read_to_string(experiment.store.path("summary.json"))?;
+            serde_json::from_str(&text)?
+        } else {
+            serde_json::Value::Null
+        };
+        let doc = serde_json::json!({
+            "dir": dir.to_string(),
+            "complete": complete,
+            "quick": experiment.config.quick,
+            "shard": shard.map(|s| format!("{}/{}", s.index, s.count)),
+            "config": source.map(|s| s.describe()),
+            "threads": threads,
+            "wall_seconds": elapsed,
+            "summary": summary,
+        });
+        return crate::out!("{}", crate::io::json_text(&doc)?);
+    }
+    if complete {
+        crate::outln!("{}", figure8::report::summary_line(&experiment)?)?;
+        if experiment.config.quick {
+            crate::outln!("note: {QUICK_NOTE}")?;
+        }
+        status(&format!(
+            "wrote {dir}/REPORT.md, {dir}/figure8.png, {dir}/figure8.svg, {dir}/curves/"
+        ))?;
+    } else if let Some(s) = shard {
+        status(&format!(
+            "shard {}/{} complete in {dir}; combine all shards with `atx merge DIR... -o OUT`",
+            s.index, s.count
+        ))?;
+    }
+    let plural = if threads == 1 { "thread" } else { "threads" };
+    status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
+}
+
+/// Progress bars of the runner (also used by `atx sweep`, per cell).
+pub struct Bars {
+    group: MultiProgress,
+    auxiliary: Mutex<Option<Progress>>,
+    runs: Mutex<Option<Progress>>,
+    learned: AtomicBool,
+    episodes: AtomicU64,
+}
+
+impl Default for Bars {
+    fn default() -> Self {
+        Self {
+            group: MultiProgress::new(),
+            auxiliary: Mutex::new(None),
+            runs: Mutex::new(None),
+            learned: AtomicBool::new(false),
+            episodes: AtomicU64::new(0),
+        }
+    }
+}
+
+impl Monitor for Bars {
+    fn watch(&self) -> &dyn Watch {
+        self
+    }
+
+    fn begin(&self, exp: &Experiment) {
+        let learned = exp.config.auxiliary_solver.solver == Solver::QLearning;
+        self.learned.store(learned, Ordering::Relaxed);
+        let episodes = exp.config.auxiliary_solver.learner.episodes as u64;
+        self.episodes.store(episodes, Ordering::Relaxed);
+    }
+
+    fn finished(&self) {
+        for bar in [&self.auxiliary, &self.runs] {
+            if let Some(bar) = bar.lock().expect("no poisoning").as_ref() {
+                bar.finish();
+            }
+        }
+    }
+
+    fn note(&self, line: &str) {
+        eprintln!("atx: {line}");
+    }
+}
+
+impl Watch for Bars {
+    fn start(&self, auxiliary: usize, runs: usize) {
+        if self.learned.load(Ordering::Relaxed) && auxiliary > 0 {
+            let total = auxiliary as u64 * self.episodes.load(Ordering::Relaxed);
+            let bar = Progress::in_group(&self.group, total, "auxiliary tasks");
+            *self.auxiliary.lock().expect("no poisoning") = Some(bar);
+        }
+        let bar = Progress::in_group(&self.group, runs as u64, "primary runs");
+        *self.runs.lock().expect("no poisoning") = Some(bar);
+    }
+
+    fn auxiliary_episodes(&self, episodes: u64) {
+        if let Some(bar) = self.auxiliary.lock().expect("no poisoning").as_ref() {
+            bar.add(episodes);
+        }
+    }
+
+    fn run_done(&self) {
+        if let Some(bar) = self.runs.lock().expect("no poisoning").as_ref() {
+            bar.inc();
+        }
+    }
+}
