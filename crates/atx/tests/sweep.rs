@@ -132,3 +132,94 @@ fn bad_grids_fail_cleanly_and_write_nothing() {
         assert!(!target.exists(), "{extra:?} created {out} ({line})");
     }
 }
+
+/// A continuous-action sweep over the width of the sets: every cell gets
+/// the sets that a standalone run of its configuration gets (the width
+/// changes them, so no cell may take another's).
+#[test]
+fn continuous_action_cells_never_take_sets_of_another_width() {
+    let dir = TempDir::new().unwrap();
+    let file = dir.path().join("sweep.toml");
+    let base = display(&common::repo().join("experiments/figure8-continuous-actions.toml"));
+    std::fs::write(
+        &file,
+        format!(
+            "config = {base:?}\n[set]\nruns = 2\n\"learner.episodes\" = 200\ncheckpoint_every = 100\n\
+             [grid]\n\"continuous_actions.width\" = [0.01, 0.05]\n"
+        ),
+    )
+    .unwrap();
+    let out = display(&dir.path().join("sweep"));
+    run_ok(["-q", "sweep", "--config", &display(&file), "-o", &out]);
+    let alone = display(&dir.path().join("alone"));
+    run_ok([
+        "-q",
+        "figure8",
+        "--continuous-actions",
+        "--set",
+        "runs=2",
+        "--set",
+        "learner.episodes=200",
+        "--set",
+        "checkpoint_every=100",
+        "--set",
+        "continuous_actions.width=0.05",
+        "-o",
+        &alone,
+    ]);
+    let cell = tree(
+        &dir.path()
+            .join("sweep/cells/01-continuous_actions.width=0.05/sets"),
+    );
+    let standalone = tree(&dir.path().join("alone/sets"));
+    assert_eq!(cell, standalone);
+    let other = tree(
+        &dir.path()
+            .join("sweep/cells/00-continuous_actions.width=0.01/sets"),
+    );
+    assert_ne!(cell["T-aux_a.json"], other["T-aux_a.json"]);
+}
+
+/// A donor cell's set that no longer matches its manifest line (edited
+/// after the cell ran) is not copied: the next cell solves its own, and
+/// says why on one line.
+#[test]
+fn an_edited_set_is_never_reused() {
+    let dir = TempDir::new().unwrap();
+    let out = display(&dir.path().join("sweep"));
+    sweep(&out, &["--grid", "significance=0.01,0.05"]);
+    let cells = dir.path().join("sweep/cells");
+    let donor = cells.join("00-significance=0.01/sets/T-aux_a.json");
+    let pristine = std::fs::read(cells.join("01-significance=0.05/sets/T-aux_a.json")).unwrap();
+    assert_eq!(
+        std::fs::read(&donor).unwrap(),
+        pristine,
+        "the second cell reused the first's set"
+    );
+    let text = std::fs::read_to_string(&donor).unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let first = doc["actions"][0].clone();
+    doc["actions"] = serde_json::json!([first]);
+    std::fs::write(&donor, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+    std::fs::remove_dir_all(cells.join("01-significance=0.05")).unwrap();
+    let mut args = vec![
+        "sweep",
+        "-o",
+        &out,
+        "--threads",
+        "2",
+        "--grid",
+        "significance=0.01,0.05",
+    ];
+    args.extend(SMALL);
+    let output = atx(&args);
+    assert!(output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let notes: Vec<&str> = stderr.lines().filter(|l| l.contains("not reusing")).collect();
+    assert_eq!(notes.len(), 1, "{stderr}");
+    assert!(notes[0].contains("sets/T-aux_a.json does not match"), "{stderr}");
+    assert_eq!(
+        std::fs::read(cells.join("01-significance=0.05/sets/T-aux_a.json")).unwrap(),
+        pristine
+    );
+}

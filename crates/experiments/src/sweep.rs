@@ -396,21 +396,6 @@ pub struct Ran {
     pub auxiliary: AuxiliarySource,
 }
 
-/// Everything that determines a cell's auxiliary solutions (and, for the
-/// continuous experiment, its learned O): two cells with the same key have
-/// the same T and R sets.
-fn auxiliary_key(config: &Config) -> String {
-    let key = serde_json::json!({
-        "seed": config.seed,
-        "auxiliary": config.auxiliary,
-        "auxiliary_solver": config.auxiliary_solver,
-        "rtp": config.rtp,
-        "continuous": config.continuous,
-        "primary": config.continuous.as_ref().map(|_| &config.primary),
-    });
-    key.to_string()
-}
-
 /// Runs `mine` in order, each with the auxiliary sets of an earlier cell
 /// with the same auxiliary key when there is one on disk.
 fn run_cells(
@@ -430,7 +415,7 @@ fn run_cells(
         let started = Instant::now();
         let exp = figure8::open_new(cell.config.clone(), source, &out, None)
             .with_context(|| format!("cell {}", cell.dir))?;
-        let auxiliary = reuse_auxiliary(dir, cells, cell, &exp)?;
+        let auxiliary = reuse_auxiliary(dir, cells, cell, &exp, monitor)?;
         if !figure8::run_to_end(&exp, None, monitor).with_context(|| format!("cell {}", cell.dir))? {
             // Cancelled: the cell stays resumable, and no later cell starts.
             break;
@@ -449,9 +434,19 @@ fn run_cells(
     Ok(ran)
 }
 
-/// Copies the auxiliary sets of another cell with the same key into `exp`'s
-/// directory, if `exp` lacks them and that cell has them all.
-fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) -> Result<AuxiliarySource> {
+/// Copies the auxiliary sets of another cell into `exp`'s directory, if
+/// `exp` lacks them and another cell's directory holds them for the same
+/// [`Config::auxiliary_key`] (computed from that directory's own stored
+/// config and maps, which its manifest vouches for) with every set file
+/// matching its manifest line. A donor that fails a check is passed over
+/// with a note, and the sets are solved here.
+fn reuse_auxiliary(
+    dir: &Path,
+    cells: &[Cell],
+    cell: &Cell,
+    exp: &Experiment,
+    monitor: &dyn Monitor,
+) -> Result<AuxiliarySource> {
     // T and R come from the auxiliary runs; the continuous experiment's O
     // from a long learned run that the auxiliary key also determines.
     let plan = exp.plan();
@@ -469,22 +464,55 @@ fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) ->
     if have(exp.store.dir()) {
         return Ok(AuxiliarySource::OnDisk);
     }
-    let key = auxiliary_key(&cell.config);
-    let donor = cells
+    let key = exp.config.auxiliary_key(&figure8::map_texts(exp)?);
+    for donor in cells
         .iter()
-        .filter(|c| c.index != cell.index && auxiliary_key(&c.config) == key)
+        .filter(|c| c.index != cell.index)
         .map(|c| cell_dir(dir, c))
-        .find(|d| have(d));
-    let Some(donor) = donor else {
-        return Ok(AuxiliarySource::Solved);
-    };
-    for curve in &wanted {
-        let relative = format!("sets/{curve}.json");
-        let bytes = std::fs::read(donor.join(&relative))
-            .with_context(|| format!("cannot read {}", donor.join(&relative).display()))?;
-        exp.store.save_copy(&relative, &bytes)?;
+    {
+        if !have(&donor) {
+            continue;
+        }
+        match donor_sets(&donor, &key, &wanted) {
+            Ok(Some(files)) => {
+                for (relative, bytes) in &files {
+                    exp.store.save_copy(relative, bytes)?;
+                }
+                return Ok(AuxiliarySource::Reused);
+            }
+            Ok(None) => {}
+            Err(e) => monitor.note(&format!(
+                "not reusing the auxiliary sets of {}: {}",
+                donor.display(),
+                crate::io::one_line(&e)
+            )),
+        }
     }
-    Ok(AuxiliarySource::Reused)
+    Ok(AuxiliarySource::Solved)
+}
+
+/// The set files `wanted` of the complete cell directory `donor`, if its
+/// stored configuration and maps give auxiliary key `key`; an error if a
+/// file does not match its manifest line (edited, damaged or unlisted).
+fn donor_sets(donor: &Path, key: &str, wanted: &[String]) -> Result<Option<Vec<(String, Vec<u8>)>>> {
+    let theirs = figure8::resume_experiment(donor)?;
+    if theirs.config.auxiliary_key(&figure8::map_texts(&theirs)?) != key {
+        return Ok(None);
+    }
+    let mut files = Vec::new();
+    for curve in wanted {
+        let relative = format!("sets/{curve}.json");
+        let bytes = std::fs::read(theirs.store.path(&relative))
+            .with_context(|| format!("cannot read {}", theirs.store.path(&relative).display()))?;
+        if !theirs.store.vouches_for(&relative, &bytes) {
+            bail!(
+                "{relative} does not match its line in {}",
+                action_transfer::experiment::results::MANIFEST
+            );
+        }
+        files.push((relative, bytes));
+    }
+    Ok(Some(files))
 }
 
 /// Reads every cell's summary.json and writes SUMMARY.md, summary.json and
@@ -614,6 +642,8 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         reused.len(),
         if cells[0].config.continuous.is_some() {
             ", continuous settings"
+        } else if cells[0].config.continuous_actions.is_some() {
+            ", continuous-action settings, the primary learner's coding over p"
         } else {
             ""
         }

@@ -319,6 +319,13 @@ impl ResultsDir {
         Ok(())
     }
 
+    /// Whether the manifest lists `relative` with the SHA-256 of `bytes`
+    /// (a file without a manifest line is not vouched for).
+    pub fn vouches_for(&self, relative: &str, bytes: &[u8]) -> bool {
+        let hashes = self.hashes.lock().expect("no poisoning");
+        hashes.get(relative).is_some_and(|h| *h == sha256_hex(bytes))
+    }
+
     fn hash_differs(&self, relative: &str, bytes: &[u8]) -> bool {
         let hashes = self.hashes.lock().expect("no poisoning");
         hashes.get(relative).is_some_and(|h| *h != sha256_hex(bytes))

@@ -8,6 +8,8 @@ use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Result, anyhow, bail};
 
+use action_transfer::experiment::results::sha256_hex;
+
 use crate::overrides;
 use serde::{Deserialize, Serialize};
 
@@ -294,6 +296,55 @@ impl Config {
     pub fn rtp(&self) -> Rtp {
         self.rtp
     }
+
+    /// What the auxiliary tasks' sets (T, R, and the continuous version's
+    /// learned O) depend on, as the SHA-256 of a canonical text: the whole
+    /// configuration (map paths as stored in a results directory, so
+    /// `maps/NAME.txt`), the SHA-256 of `maps` (their texts, primary first),
+    /// and without the keys that only the primary
+    /// runs and the report read ([`Config::PRIMARY_ONLY`]). A key that is
+    /// added to the configuration is in it unless it is declared there, so
+    /// two configurations that could give different sets never share a key.
+    pub fn auxiliary_key(&self, maps: &[String]) -> String {
+        let mut doc = serde_json::to_value(self).expect("a config serialises");
+        let table = doc.as_object_mut().expect("a config is a table");
+        for key in Self::PRIMARY_ONLY {
+            let (section, field) = key.split_once('.').unwrap_or((key, ""));
+            if field.is_empty() {
+                table.remove(section);
+            } else if let Some(inner) = table.get_mut(section).and_then(|v| v.as_object_mut()) {
+                inner.remove(field);
+            }
+        }
+        // The continuous-action sets are built from the primary learner's
+        // coding over p (its pieces); every other domain's from the
+        // auxiliary solver alone.
+        if self.continuous_actions.is_none() {
+            table.remove("learner");
+        }
+        // Map names stay (they name the random streams); their contents
+        // count, not where they were read from.
+        let hashes: Vec<String> = maps.iter().map(|m| sha256_hex(m.as_bytes())).collect();
+        table.insert("map_sha256".into(), hashes.into());
+        sha256_hex(doc.to_string().as_bytes())
+    }
+
+    /// The keys that only the primary runs and the report read: never part
+    /// of [`Config::auxiliary_key`]. (`learner` is left out too, except
+    /// with continuous actions.)
+    pub const PRIMARY_ONLY: &'static [&'static str] = &[
+        "runs",
+        "checkpoint_every",
+        "significance",
+        "random_subset",
+        "best_so_far",
+        "quick",
+        "learner.episodes",
+        "learner.steps_per_episode",
+        "learner.alpha",
+        "learner.epsilon",
+        "learner.initial_q",
+    ];
 
     /// Map paths resolved against `base` (the config file's folder).
     pub fn map_paths(&self, base: &Path) -> (PathBuf, Vec<PathBuf>) {

@@ -305,6 +305,17 @@ fn aux_stems(config: &Config) -> Vec<String> {
     config.auxiliary.iter().map(|p| stem(p)).collect()
 }
 
+/// The texts of `exp`'s stored maps, primary first (as in its `maps/`).
+pub fn map_texts(exp: &Experiment) -> Result<Vec<String>> {
+    std::iter::once(&exp.config.primary)
+        .chain(&exp.config.auxiliary)
+        .map(|relative| {
+            let path = exp.store.path(relative);
+            std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))
+        })
+        .collect()
+}
+
 /// The experiment stored in `dir`.
 pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
     let (store, config) = store::existing(dir)?;
