@@ -10,7 +10,7 @@ import pytest
 
 import action_transfer as at
 
-from .conftest import REPO
+from conftest import REPO
 
 # A small experiment: 2 runs of 300 episodes, 3,000 auxiliary episodes.
 SMALL = {"runs": 2, "learner.episodes": 300, "checkpoint_every": 100, "auxiliary_solver.learner.episodes": 3000}

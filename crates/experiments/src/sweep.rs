@@ -19,6 +19,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use action_transfer::experiment::claims::{ExperimentSummary, Verdict};
 use action_transfer::experiment::{CurveId, Shard};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
@@ -524,17 +525,15 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         let path = cell_dir(dir, cell).join("summary.json");
         let text =
             std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let doc: serde_json::Value =
+        let doc: ExperimentSummary =
             serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let mut claims = Vec::new();
-        for panel in doc["panels"].as_array().into_iter().flatten() {
-            let map = panel["map"].as_str().unwrap_or("?");
-            for claim in panel["claims"].as_array().into_iter().flatten() {
-                let name = format!("{map}: {}", claim["relation"].as_str().unwrap_or("?"));
+        for panel in &doc.panels {
+            for claim in &panel.claims {
                 claims.push((
-                    name,
-                    claim["verdict"].as_str().unwrap_or("?").to_string(),
-                    claim["holds_from"].as_u64(),
+                    format!("{}: {}", panel.map, claim.relation),
+                    claim.verdict,
+                    claim.holds_from,
                 ));
             }
         }
@@ -547,8 +546,9 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         rows.push((cell, claims, timing));
     }
     let total = claim_names.len();
-    let reproduced =
-        |claims: &[(String, String, Option<u64>)]| claims.iter().filter(|c| c.1 == "reproduced").count();
+    let reproduced = |claims: &[(String, Verdict, Option<usize>)]| {
+        claims.iter().filter(|c| c.1 == Verdict::Reproduced).count()
+    };
 
     // SUMMARY.md
     let mut md = String::from("# Figure 8 sweep\n\n");
@@ -597,7 +597,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         let mut line: Vec<String> = cell.values.clone();
         line.push(format!("{}/{total}", reproduced(claims)));
         for (_, verdict, from) in claims {
-            line.push(onset(verdict, *from));
+            line.push(onset(*verdict, *from));
         }
         let aux = timing
             .as_ref()
@@ -683,7 +683,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
                     let claims = &rows[i * n_cols + j].1;
                     let latest = claims
                         .iter()
-                        .filter(|c| c.1 == "reproduced")
+                        .filter(|c| c.1 == Verdict::Reproduced)
                         .filter_map(|c| c.2)
                         .max();
                     latest.map_or_else(String::new, |e| format!("latest onset {e}"))
@@ -723,10 +723,10 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
 }
 
 /// A claim's cell in the table: the episode it holds from, or why not.
-fn onset(verdict: &str, from: Option<u64>) -> String {
+fn onset(verdict: Verdict, from: Option<usize>) -> String {
     match (verdict, from) {
-        ("reproduced", Some(e)) => format!("{e}"),
-        (v, _) if v.starts_with("not testable") => "—".into(),
+        (Verdict::Reproduced, Some(e)) => format!("{e}"),
+        (Verdict::NotTestable, _) => "—".into(),
         (_, Some(e)) => format!("({e})"),
         (_, None) => "never".into(),
     }

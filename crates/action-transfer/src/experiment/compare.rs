@@ -1,12 +1,12 @@
 //! Pairwise ordering of learning curves by Welch's t-test, checkpoint by
 //! checkpoint (how the paper states its Figure 8 results).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::stats::{Summary, Welch, welch};
 
 /// How curve A stands to curve B at one checkpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Relation {
     /// A's mean is significantly below B's.
     Below,

@@ -3,6 +3,7 @@
 //! [`Protocol`], many independent learning runs reproducibly and in
 //! parallel ([`Runs`]), and the comparisons ([`compare`]).
 
+pub mod claims;
 pub mod compare;
 mod plan;
 mod protocol;

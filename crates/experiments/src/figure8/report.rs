@@ -6,49 +6,22 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use action_transfer::experiment::MeanCurve;
+use action_transfer::experiment::claims::{
+    ClaimResult, ExperimentSummary, PairResult, PanelSummary, Verdict, paper_claims,
+};
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::learn::{ActionCoding, BestSoFar, Schedule};
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::stats::Summary;
 use action_transfer::transfer::Solver;
-use anyhow::{Result, anyhow};
-use serde_json::json;
+use anyhow::{Context, Result, anyhow};
 
 use super::{Experiment, Tasks};
 use crate::io::curve_csv;
 use crate::io::{json_text, write_atomic};
 use crate::plot::{Curve, ImageFormat, Panel, write_panels};
 use action_transfer::experiment::PaperProtocol;
-
-/// One of the paper's stated orderings: `a rel b` from episode `from`.
-struct Claim {
-    a: &'static str,
-    b: &'static str,
-    from: usize,
-}
-
-/// The paper's Figure 8 caption, by auxiliary map (all at level 0.01):
-/// map a: T < F < {R, O} from 5000; map b: F < T < {R, O} from 17000;
-/// maps c, d: F < {T, R, O} from 100.
-fn paper_claims(map: &str) -> Option<(&'static str, Vec<Claim>)> {
-    let c = |a, b, from| Claim { a, b, from };
-    Some(match map {
-        "aux_a" => (
-            "T < F < {R, O} from 5,000",
-            vec![c("T", "F", 5000), c("F", "R", 5000), c("F", "O", 5000)],
-        ),
-        "aux_b" => (
-            "F < T < {R, O} from 17,000",
-            vec![c("F", "T", 17000), c("T", "R", 17000), c("T", "O", 17000)],
-        ),
-        "aux_c" | "aux_d" => (
-            "F < {T, R, O} from 100",
-            vec![c("F", "T", 100), c("F", "R", 100), c("F", "O", 100)],
-        ),
-        _ => return None,
-    })
-}
 
 fn legend(kind: &str, continuous: bool) -> &'static str {
     match kind {
@@ -147,25 +120,28 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
     Ok(())
 }
 
+/// The experiment's summary, as `summary.json` holds it.
+pub fn read_summary(exp: &Experiment) -> Result<ExperimentSummary> {
+    let path = exp.store.path("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))
+}
+
 /// One line for the terminal: the claims' verdicts.
 pub fn summary_line(exp: &Experiment) -> Result<String> {
-    let text = std::fs::read_to_string(exp.store.path("summary.json"))?;
-    let doc: serde_json::Value = serde_json::from_str(&text)?;
-    let mut parts = Vec::new();
-    for panel in doc["panels"].as_array().into_iter().flatten() {
-        let verdicts: Vec<&str> = panel["claims"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|c| c["verdict"].as_str())
-            .collect();
-        let held = verdicts.iter().filter(|v| **v == "reproduced").count();
-        parts.push(format!(
-            "{}: {held}/{} claims reproduced",
-            panel["map"].as_str().unwrap_or("?"),
-            verdicts.len()
-        ));
-    }
+    let summary = read_summary(exp)?;
+    let parts: Vec<String> = summary
+        .panels
+        .iter()
+        .map(|panel| {
+            let held = panel
+                .claims
+                .iter()
+                .filter(|c| c.verdict == Verdict::Reproduced)
+                .count();
+            format!("{}: {held}/{} claims reproduced", panel.map, panel.claims.len())
+        })
+        .collect();
     Ok(parts.join("; "))
 }
 
@@ -193,7 +169,7 @@ fn fmt_summary(s: &Summary) -> String {
     format!("{:.4} ± {:.4}", s.mean, s.std_error)
 }
 
-fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
+fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
     let c = &exp.config;
     let episodes = &loaded.means["F"].episodes;
     let last = episodes.len() - 1;
@@ -341,7 +317,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     });
 
     // Claims.
-    let mut panels_json = Vec::new();
+    let mut panels = Vec::new();
     out.push_str("\n## The paper's claims\n\n");
     out.push_str(
         "A claim `A < B from E` is reproduced when A is significantly below B at every checkpoint from episode E \
@@ -350,9 +326,9 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
     out.push_str("| map | paper | relation | holds from (here) | at the paper's episode | verdict |\n");
     out.push_str("|---|---|---|---|---|---|\n");
     for aux in &exp.aux_names {
-        let mut claims_json = Vec::new();
-        if let Some((caption, claims)) = paper_claims(aux) {
-            for claim in claims {
+        let mut claims = Vec::new();
+        if let Some((caption, paper)) = paper_claims(aux) {
+            for claim in paper {
                 let id = |kind: &str| {
                     if kind == "F" || kind == "O" {
                         kind.to_string()
@@ -361,44 +337,33 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
                     }
                 };
                 let (a, b) = (&loaded.means[&id(claim.a)], &loaded.means[&id(claim.b)]);
-                let relations: Vec<Relation> = (0..episodes.len())
-                    .map(|i| relation(&a.best[i], &b.best[i], c.significance).0)
-                    .collect();
-                let from_here = holds_from(&relations, Relation::Below).map(|i| episodes[i]);
-                let at = episodes.iter().position(|&e| e >= claim.from);
-                let verdict = match (at, from_here) {
-                    (None, _) => "not testable (the run is shorter)",
-                    (Some(_), Some(e)) if e <= claim.from => "reproduced",
-                    _ => "not reproduced",
-                };
-                let at_text = at.map_or("—".to_string(), |i| {
-                    let (rel, test) = relation(&a.best[i], &b.best[i], c.significance);
+                let (result, at) = ClaimResult::judge(&claim, a, b, c.significance);
+                let at_text = at.map_or("—".to_string(), |at| {
                     format!(
                         "{} {} {} ({} vs {}, p = {:.2e})",
                         claim.a,
-                        rel.symbol(),
+                        at.relation.symbol(),
                         claim.b,
-                        fmt_summary(&a.best[i]),
-                        fmt_summary(&b.best[i]),
-                        test.p_value
+                        fmt_summary(&a.best[at.index]),
+                        fmt_summary(&b.best[at.index]),
+                        at.test.p_value
                     )
                 });
                 let _ = writeln!(
                     out,
-                    "| {aux} | {caption} | {} < {} | {} | {at_text} | {verdict} |",
-                    claim.a,
-                    claim.b,
-                    from_here.map_or("never".to_string(), |e| e.to_string()),
+                    "| {aux} | {caption} | {} | {} | {at_text} | {} |",
+                    result.relation,
+                    result.holds_from.map_or("never".to_string(), |e| e.to_string()),
+                    result.verdict.text(),
                 );
-                claims_json.push(json!({
-                    "relation": format!("{} < {}", claim.a, claim.b),
-                    "paper_from": claim.from,
-                    "holds_from": from_here,
-                    "verdict": verdict,
-                }));
+                claims.push(result);
             }
         }
-        panels_json.push(json!({"map": aux, "claims": claims_json}));
+        panels.push(PanelSummary {
+            claims,
+            map: aux.clone(),
+            pairs: Vec::new(),
+        });
     }
 
     // Pairwise orderings.
@@ -413,7 +378,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
             "\n### {aux}\n\n| pair | at the end | p | holds from |\n|---|---|---|---|"
         );
         let curves = panel_curves(exp, aux);
-        let mut pairs_json = Vec::new();
+        let mut pairs = Vec::new();
         for i in 0..curves.len() {
             for j in i + 1..curves.len() {
                 let (ka, kb) = (curves[i].0, curves[j].0);
@@ -435,21 +400,26 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, serde_json::Value) {
                     test.p_value,
                     from.map_or("—".into(), |e| e.to_string())
                 );
-                pairs_json
-                    .push(json!({"a": name(ka), "b": name(kb), "end": end, "p": test.p_value, "from": from}));
+                pairs.push(PairResult {
+                    a: name(ka),
+                    b: name(kb),
+                    end,
+                    from,
+                    p: test.p_value,
+                });
             }
         }
-        panels_json[p]["pairs"] = pairs_json.into();
+        panels[p].pairs = pairs;
     }
 
     out.push_str(&fast_action_check(exp));
     out.push_str(&continuous_optimum_check(exp));
-    let summary = json!({
-        "optimum": exp.optimum,
-        "episodes": episodes[last],
-        "runs": c.runs,
-        "panels": panels_json,
-    });
+    let summary = ExperimentSummary {
+        episodes: episodes[last],
+        optimum: exp.optimum,
+        panels,
+        runs: c.runs,
+    };
     (out, summary)
 }
 
