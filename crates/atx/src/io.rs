@@ -208,13 +208,26 @@ pub fn quiet() -> bool {
     QUIET.load(Ordering::Relaxed)
 }
 
-/// A status line on standard output, unless `-q`.
+/// A status line on standard output (`wrote ...`, `cell 2/4: ...`), unless
+/// `-q`. Status is not the output a command was asked for, so a failed
+/// write (a closed pipe, a full disk) is ignored: the command goes on and
+/// writes its results. This never returns an error; the `Result` lets call
+/// sites treat it like the writes of requested output ([`write_stdout`]).
 pub fn status(line: &str) -> Result<()> {
-    if quiet() {
-        Ok(())
-    } else {
-        write_stdout(format!("{line}\n").as_bytes())
+    if !quiet() {
+        let mut out = std::io::stdout().lock();
+        let _ = out
+            .write_all(format!("{line}\n").as_bytes())
+            .and_then(|()| out.flush());
     }
+    Ok(())
+}
+
+/// A line on standard error (progress, notes, the final error). A failed
+/// write (a closed pipe or terminal, a full disk) is ignored: a run whose
+/// log has gone goes on and still writes its results.
+pub fn stderr_line(line: &str) {
+    let _ = std::io::stderr().lock().write_all(format!("{line}\n").as_bytes());
 }
 
 /// Pretty JSON with a trailing newline.

@@ -68,7 +68,9 @@ fn main() -> ExitCode {
         // The reader of our output has gone: nothing more to say.
         Err(err) if err.downcast_ref::<io::ClosedPipe>().is_some() => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {}", io::one_line(&err));
+            // Written even if standard error is closed or full: the exit
+            // status still says the command failed.
+            io::stderr_line(&format!("error: {}", io::one_line(&err)));
             ExitCode::FAILURE
         }
     }

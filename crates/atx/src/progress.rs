@@ -3,10 +3,14 @@
 //!
 //! The plain lines come every `ATX_PROGRESS_INTERVAL` seconds (default 5),
 //! and a closing line when a phase that printed any ends.
+//!
+//! Progress never stops a run: a write that fails (stderr closed with its
+//! pipe, terminal or ssh session, or a full disk) is ignored, here and in
+//! indicatif's bars, which ignore their draw errors.
 
 use std::io::IsTerminal;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, PoisonError, TryLockError};
 use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -56,12 +60,15 @@ impl Plain {
 
     fn update(&self, position: u64) {
         self.position.store(position, Ordering::Relaxed);
-        let Ok(mut last) = self.last.try_lock() else {
-            return; // another thread is printing
+        let mut last = match self.last.try_lock() {
+            Ok(last) => last,
+            // A thread that panicked while printing does not stop the others.
+            Err(TryLockError::Poisoned(e)) => e.into_inner(),
+            Err(TryLockError::WouldBlock) => return, // another thread is printing
         };
         if last.0.elapsed() >= self.interval {
             *last = (Instant::now(), true);
-            eprintln!("{}", self.line(position, false));
+            crate::io::stderr_line(&self.line(position, false));
         }
     }
 
@@ -88,9 +95,9 @@ impl Plain {
     }
 
     fn finish(&self) {
-        let printed = self.last.lock().map(|l| l.1).unwrap_or(false);
+        let printed = self.last.lock().unwrap_or_else(PoisonError::into_inner).1;
         if printed {
-            eprintln!("{}", self.line(self.position.load(Ordering::Relaxed), true));
+            crate::io::stderr_line(&self.line(self.position.load(Ordering::Relaxed), true));
         }
     }
 }

@@ -825,3 +825,67 @@ fn the_readme_library_example_is_the_compiled_example() {
         at += found.unwrap() + 1;
     }
 }
+
+// ------------------------------------------- closed logs never stop a run
+
+/// Runs `atx args` in the repository with standard output and standard
+/// error in one pipe (`2>&1 | head -1`), closed after its first line;
+/// returns how it exited.
+fn with_log_closed_after_one_line(args: &[&str]) -> std::process::ExitStatus {
+    use std::io::BufRead;
+    let (reader, writer) = std::io::pipe().unwrap();
+    let mut child = {
+        let mut command = Command::new(binary());
+        command
+            .args(args)
+            .current_dir(repo())
+            .env("ATX_PROGRESS_INTERVAL", "0")
+            .stdout(writer.try_clone().unwrap())
+            .stderr(writer);
+        command.spawn().unwrap()
+        // The command, holding our copies of the write end, is dropped here.
+    };
+    let mut first = String::new();
+    std::io::BufReader::new(reader).read_line(&mut first).unwrap();
+    assert!(!first.is_empty(), "atx printed nothing");
+    // The reader is gone now: every later write fails with a broken pipe.
+    child.wait().unwrap()
+}
+
+#[test]
+fn a_closed_log_pipe_never_stops_a_run() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["-q"]));
+    let dir = tmp.path().join("closed");
+    let d = display(&dir);
+    let mut args = vec!["figure8", "-o", d.as_str()];
+    args.extend_from_slice(TINY);
+    let status = with_log_closed_after_one_line(&args);
+    assert!(status.success(), "{status:?}");
+    assert_eq!(tree(&dir), tree(&reference), "complete, identical results");
+
+    // Status lines on standard output are not what was asked for: a sweep
+    // whose stdout closes after "cell 1/2" still runs every cell.
+    let sweep = display(&tmp.path().join("sweep"));
+    let mut args = vec!["sweep", "-o", sweep.as_str(), "--grid", "rtp.phi=0.1,0.2"];
+    args.extend_from_slice(TINY);
+    let status = with_log_closed_after_one_line(&args);
+    assert!(status.success(), "{status:?}");
+    assert!(
+        Path::new(&sweep).join("SUMMARY.md").is_file(),
+        "the sweep stopped"
+    );
+
+    // An error on a full standard error still exits with the error status.
+    if Path::new("/dev/full").exists() {
+        let full = fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let out = Command::new(binary())
+            .args(["solve", "/nonexistent"])
+            .stderr(full)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{:?}", out.status);
+        assert!(out.stdout.is_empty());
+    }
+}

@@ -6,7 +6,7 @@ pub mod report;
 pub mod store;
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
@@ -178,7 +178,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(source) = &source
         && !crate::io::quiet()
     {
-        eprintln!("atx: using {}", source.describe());
+        crate::io::stderr_line(&format!("atx: using {}", source.describe()));
     }
     let (threads, complete) = with_threads(args.threads, || {
         (rayon::current_num_threads(), run_to_end(&experiment, shard))
@@ -693,7 +693,9 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
     Ok(complete?)
 }
 
-/// Progress bars of the runner.
+/// Progress bars of the runner. A lock poisoned by a worker that panicked
+/// while holding it is taken over, not passed on: progress never turns one
+/// failure into another.
 struct Bars {
     group: MultiProgress,
     auxiliary: Mutex<Option<Progress>>,
@@ -705,7 +707,7 @@ struct Bars {
 impl Bars {
     fn finish(&self) {
         for bar in [&self.auxiliary, &self.runs] {
-            if let Some(bar) = bar.lock().expect("no poisoning").as_ref() {
+            if let Some(bar) = bar.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
                 bar.finish();
             }
         }
@@ -716,20 +718,25 @@ impl Watch for Bars {
     fn start(&self, auxiliary: usize, runs: usize) {
         if self.learned && auxiliary > 0 {
             let bar = Progress::in_group(&self.group, auxiliary as u64 * self.episodes, "auxiliary tasks");
-            *self.auxiliary.lock().expect("no poisoning") = Some(bar);
+            *self.auxiliary.lock().unwrap_or_else(PoisonError::into_inner) = Some(bar);
         }
         let bar = Progress::in_group(&self.group, runs as u64, "primary runs");
-        *self.runs.lock().expect("no poisoning") = Some(bar);
+        *self.runs.lock().unwrap_or_else(PoisonError::into_inner) = Some(bar);
     }
 
     fn auxiliary_episodes(&self, episodes: u64) {
-        if let Some(bar) = self.auxiliary.lock().expect("no poisoning").as_ref() {
+        if let Some(bar) = self
+            .auxiliary
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .as_ref()
+        {
             bar.add(episodes);
         }
     }
 
     fn run_done(&self) {
-        if let Some(bar) = self.runs.lock().expect("no poisoning").as_ref() {
+        if let Some(bar) = self.runs.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
             bar.inc();
         }
     }
@@ -740,12 +747,12 @@ fn report_damaged(exp: &Experiment) {
     let damaged = exp.store.take_damaged();
     if !damaged.is_empty() {
         let list: Vec<String> = damaged.iter().map(|(f, why)| format!("{f} ({why})")).collect();
-        eprintln!(
+        crate::io::stderr_line(&format!(
             "atx: recomputing {} damaged file{} in {}: {}",
             damaged.len(),
             if damaged.len() == 1 { "" } else { "s" },
             exp.store.dir().display(),
             list.join(", ")
-        );
+        ));
     }
 }
