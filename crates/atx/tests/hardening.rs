@@ -889,3 +889,100 @@ fn a_closed_log_pipe_never_stops_a_run() {
         assert!(out.stdout.is_empty());
     }
 }
+
+// ------------------------------------------------- bounded time on input
+
+/// Runs `atx args`, killing it if it has not ended after `limit` seconds: a
+/// guard against a hang (or a quadratic reader) with a wide margin, not a
+/// measurement of speed. Returns its output, or `None` if it was killed.
+fn output_within(args: &[&str], limit: u64) -> Option<Output> {
+    let mut child = Command::new(binary())
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Drain the pipes while waiting, so that a full pipe cannot stall it.
+    let mut stdout = child.stdout.take().unwrap();
+    let mut stderr = child.stderr.take().unwrap();
+    let out = std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        stdout.read_to_end(&mut buf).map(|_| buf)
+    });
+    let err = std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        stderr.read_to_end(&mut buf).map(|_| buf)
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(limit);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let (stdout, stderr) = (out.join().unwrap().unwrap(), err.join().unwrap().unwrap());
+    status.map(|status| Output {
+        status,
+        stdout,
+        stderr,
+    })
+}
+
+/// One state with `m` distinctly labelled actions (each its own group),
+/// all leading back to it; the last action labelled `last`.
+fn many_actions(m: usize, last: &str) -> String {
+    let mut actions: Vec<String> = (0..m - 1).map(|i| format!("{{\"label\":\"a{i}\"}}")).collect();
+    actions.push(format!("{{\"label\":\"{last}\"}}"));
+    format!(
+        "{{\"gamma\":0.9,\"actions\":[{}],\"transitions\":[[{}]],\"rewards\":[[{}]]}}",
+        actions.join(","),
+        vec!["[[0,1.0]]"; m].join(","),
+        vec!["0.0"; m].join(",")
+    )
+}
+
+/// Checking a JSON MDP's actions is linear: 300,000 actions in one state
+/// (well inside the 1e8 state-action limit) take about a second; with the
+/// quadratic check of labels and groups they took over five minutes.
+#[test]
+fn a_json_mdp_with_many_actions_is_read_in_linear_time() {
+    const M: usize = 300_000;
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("wide.json");
+    fs::write(&path, many_actions(M, "last")).unwrap();
+    let p = display(&path);
+    let out = output_within(&["solve", p.as_str()], 120).expect("solved within two minutes");
+    let stdout = ok(&out);
+    assert!(
+        stdout.contains(&format!("1 states (0 decision states), {M} actions")),
+        "{stdout}"
+    );
+    // A duplicate label at the very end is found as quickly, and named.
+    fs::write(&path, many_actions(M, "a0")).unwrap();
+    let out = output_within(&["solve", p.as_str()], 120).expect("refused within two minutes");
+    assert_clean_failure(&out, &[p.as_str(), "\"a0\" appears twice"]);
+}
+
+/// A one-row map is held to the cell limit as it is read, and a map file
+/// over the byte limit is refused before its cells are read (it took 21.7 s
+/// and 3.0 GB when the cells were counted only at the start of each row).
+#[test]
+fn one_row_maps_are_held_to_the_limits() {
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("row.txt");
+    let p = display(&path);
+    let mut row = String::from("G");
+    row.push_str(&".".repeat(20_000_000));
+    fs::write(&path, &row).unwrap();
+    let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
+    assert_clean_failure(&out, &[p.as_str(), "20000001 bytes", "16 MiB"]);
+    row.truncate(2_000_000);
+    fs::write(&path, &row).unwrap();
+    let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
+    assert_clean_failure(&out, &[&format!("{p}:1:1000001:"), "1000000 cells"]);
+}

@@ -2,7 +2,8 @@
 //!
 //! `.` empty, `#` wall, `~` quicksand, `G` goal. Exactly one goal. Trailing
 //! blank lines, `\r` line endings and a leading UTF-8 byte-order mark are
-//! accepted. At most [`MAX_CELLS`] cells.
+//! accepted. At most [`MAX_CELLS`] cells and [`MAX_MAP_BYTES`] bytes,
+//! both checked before the cells are stored.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -12,6 +13,10 @@ use thiserror::Error;
 
 /// Most cells of a map or grid (rows x columns).
 pub const MAX_CELLS: usize = 1_000_000;
+/// Most bytes of map text (16 MiB). A map at the cell limit takes at most
+/// about 3 MB (a byte per cell, and `\r\n` after each of up to a million
+/// rows).
+pub const MAX_MAP_BYTES: usize = 16 << 20;
 
 /// What a map cell holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -103,8 +108,14 @@ pub enum MapError {
     /// More than [`MAX_CELLS`] cells.
     #[error("{at}: the map has more than {MAX_CELLS} cells (the limit)")]
     TooLarge {
-        /// Where the limit was passed.
+        /// The first cell beyond the limit.
         at: Position,
+    },
+    /// Text longer than [`MAX_MAP_BYTES`].
+    #[error("the map is {bytes} bytes; the limit is {MAX_MAP_BYTES} bytes (16 MiB)")]
+    TooManyBytes {
+        /// The text's length.
+        bytes: usize,
     },
     /// Empty cells from which the goal cannot be reached.
     #[error(
@@ -151,27 +162,36 @@ impl Map {
     /// assert!(Map::parse("..G\n.#\n", false).is_err());
     /// ```
     pub fn parse(text: &str, allow_unreachable: bool) -> Result<Self, MapError> {
+        // Both limits hold before any work: the text's size at once, the
+        // number of cells as each is read (a one-row map too).
+        if text.len() > MAX_MAP_BYTES {
+            return Err(MapError::TooManyBytes { bytes: text.len() });
+        }
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let mut lines: Vec<&str> = text
-            .split('\n')
-            .map(|l| l.strip_suffix('\r').unwrap_or(l))
-            .collect();
-        while lines.last().is_some_and(|l| l.is_empty()) {
-            lines.pop();
-        }
-        if lines.is_empty() {
-            return Err(MapError::Empty);
-        }
-        let cols = lines[0].chars().count();
-        let mut cells = Vec::with_capacity(lines.len().saturating_mul(cols).min(MAX_CELLS));
+        let mut cells = Vec::new();
         let mut goal: Option<Position> = None;
-        for (row, line) in lines.iter().enumerate() {
-            if cells.len() > MAX_CELLS {
-                return Err(MapError::TooLarge {
+        // Columns of line 1; lines read up to the last non-blank one; the
+        // first of the blank lines since (dropped if nothing follows them).
+        let mut cols: Option<usize> = None;
+        let mut rows = 0;
+        let mut blank_since: Option<usize> = None;
+        for (row, line) in text.split('\n').enumerate() {
+            let line = line.strip_suffix('\r').unwrap_or(line);
+            let expected = *cols.get_or_insert_with(|| line.chars().count());
+            if line.is_empty() {
+                blank_since.get_or_insert(row);
+                continue;
+            }
+            if let Some(blank) = blank_since.take()
+                && expected != 0
+            {
+                return Err(MapError::Ragged {
                     at: Position {
-                        line: row + 1,
+                        line: blank + 1,
                         column: 1,
                     },
+                    expected,
+                    found: 0,
                 });
             }
             let mut count = 0;
@@ -187,28 +207,32 @@ impl Map {
                     }
                     goal = Some(at);
                 }
+                if cells.len() == MAX_CELLS {
+                    return Err(MapError::TooLarge { at });
+                }
                 cells.push(kind);
                 count += 1;
             }
-            if count != cols {
+            if count != expected {
                 return Err(MapError::Ragged {
                     at: Position {
                         line: row + 1,
-                        column: count.min(cols) + 1,
+                        column: count.min(expected) + 1,
                     },
-                    expected: cols,
+                    expected,
                     found: count,
                 });
             }
+            rows = row + 1;
         }
+        if rows == 0 {
+            return Err(MapError::Empty);
+        }
+        let cols = cols.unwrap_or(0);
         if goal.is_none() {
             return Err(MapError::NoGoal);
         }
-        let map = Self {
-            rows: lines.len(),
-            cols,
-            cells,
-        };
+        let map = Self { rows, cols, cells };
         if !allow_unreachable {
             let stranded = map.unreachable_cells();
             if !stranded.is_empty() {
@@ -278,5 +302,81 @@ impl fmt::Display for Map {
             writeln!(f, "{line}")?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `rows` lines of `cols` cells, the goal first.
+    fn open_map(rows: usize, cols: usize) -> String {
+        let mut text = String::with_capacity(rows * (cols + 1));
+        for r in 0..rows {
+            for c in 0..cols {
+                text.push(if r == 0 && c == 0 { 'G' } else { '.' });
+            }
+            text.push('\n');
+        }
+        text
+    }
+
+    #[test]
+    fn the_cell_limit_is_exact_in_every_shape() {
+        assert_eq!(Map::parse(&open_map(1000, 1000), true).unwrap().rows(), 1000);
+        for (rows, cols, at) in [(1001, 1000, (1001, 1)), (1000, 1001, (1000, 2))] {
+            let error = Map::parse(&open_map(rows, cols), true).unwrap_err();
+            let at = Position {
+                line: at.0,
+                column: at.1,
+            };
+            assert_eq!(error, MapError::TooLarge { at }, "{rows} x {cols}");
+        }
+        // One row: refused at the first cell past the limit.
+        let error = Map::parse(&open_map(1, 3_000_000), true).unwrap_err();
+        let at = Position {
+            line: 1,
+            column: MAX_CELLS + 1,
+        };
+        assert_eq!(error, MapError::TooLarge { at });
+    }
+
+    #[test]
+    fn text_over_the_byte_limit_is_refused_before_reading_cells() {
+        let mut text = "G".to_string();
+        text.push_str(&".".repeat(MAX_MAP_BYTES));
+        let bytes = text.len();
+        assert_eq!(Map::parse(&text, true), Err(MapError::TooManyBytes { bytes }));
+        // Blank lines count too, although trailing ones are dropped.
+        let mut text = "G\n".to_string();
+        text.push_str(&"\n".repeat(MAX_MAP_BYTES));
+        assert!(matches!(
+            Map::parse(&text, true),
+            Err(MapError::TooManyBytes { .. })
+        ));
+        text.truncate(1000);
+        assert_eq!(Map::parse(&text, true).unwrap().rows(), 1);
+    }
+
+    #[test]
+    fn blank_lines_inside_a_map_are_ragged_rows() {
+        let at = |line, column| Position { line, column };
+        assert_eq!(
+            Map::parse("..G\n\n\n...\n\n", false),
+            Err(MapError::Ragged {
+                at: at(2, 1),
+                expected: 3,
+                found: 0
+            })
+        );
+        assert_eq!(
+            Map::parse("\n\nG\n", false),
+            Err(MapError::Ragged {
+                at: at(3, 1),
+                expected: 0,
+                found: 1
+            })
+        );
+        assert_eq!(Map::parse("\r\n\n", false), Err(MapError::Empty));
     }
 }

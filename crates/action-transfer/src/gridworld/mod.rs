@@ -13,7 +13,7 @@
 
 mod map;
 
-pub use map::{CellKind, MAX_CELLS, Map, MapError, Position};
+pub use map::{CellKind, MAX_CELLS, MAX_MAP_BYTES, Map, MapError, Position};
 
 use crate::domain::{Domain, Task};
 use crate::error::{MdpError, check_range};

@@ -20,6 +20,8 @@
 //! are optional and only used for drawing. When both `structure` and
 //! `transitions` are given they must agree.
 
+use std::collections::{HashMap, HashSet};
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::MdpError;
@@ -211,11 +213,16 @@ impl MdpDocument {
         Ok(mdp)
     }
 
+    /// The actions, checked (labels unique, parameters finite), with the
+    /// groups in order of first appearance. Linear in the number of
+    /// actions: labels and group names are looked up in hash tables.
     fn action_space(&self) -> Result<ActionSpace, MdpError> {
         let mut groups: Vec<String> = Vec::new();
+        let mut group_index: HashMap<&str, usize> = HashMap::new();
+        let mut labels: HashSet<&str> = HashSet::with_capacity(self.actions.len());
         let mut actions = Vec::with_capacity(self.actions.len());
-        for (i, a) in self.actions.iter().enumerate() {
-            if self.actions[..i].iter().any(|b| b.label == a.label) {
+        for a in &self.actions {
+            if !labels.insert(&a.label) {
                 return Err(MdpError::Shape(format!(
                     "action label {:?} appears twice",
                     a.label
@@ -227,9 +234,9 @@ impl MdpDocument {
                     a.label
                 )));
             }
-            let name = a.group.clone().unwrap_or_else(|| a.label.clone());
-            let group = groups.iter().position(|g| *g == name).unwrap_or_else(|| {
-                groups.push(name);
+            let name = a.group.as_deref().unwrap_or(&a.label);
+            let group = *group_index.entry(name).or_insert_with(|| {
+                groups.push(name.to_string());
                 groups.len() - 1
             });
             actions.push(Action {
@@ -322,4 +329,43 @@ fn check_agreement(mdp: &FiniteMdp, sparse: &SparseDynamics) -> Result<(), MdpEr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn doc(actions: &[(&str, Option<&str>)]) -> MdpDocument {
+        MdpDocument {
+            format: None,
+            gamma: 0.9,
+            actions: actions
+                .iter()
+                .map(|&(label, group)| ActionDoc {
+                    label: label.into(),
+                    group: group.map(Into::into),
+                    param: None,
+                })
+                .collect(),
+            states: Vec::new(),
+            grid: None,
+            transitions: None,
+            rewards: None,
+            structure: None,
+        }
+    }
+
+    #[test]
+    fn groups_come_in_order_of_first_appearance_and_labels_are_unique() {
+        let space = doc(&[("x", Some("B")), ("y", Some("A")), ("z", Some("B")), ("w", None)])
+            .action_space()
+            .unwrap();
+        assert_eq!(space.groups(), ["B", "A", "w"]);
+        let groups: Vec<usize> = space.iter().map(|a| a.group).collect();
+        assert_eq!(groups, [0, 1, 0, 2]);
+        let err = doc(&[("x", None), ("y", None), ("x", Some("G"))])
+            .action_space()
+            .unwrap_err();
+        assert!(err.to_string().contains("\"x\" appears twice"), "{err}");
+    }
 }
