@@ -825,3 +825,164 @@ fn the_readme_library_example_is_the_compiled_example() {
         at += found.unwrap() + 1;
     }
 }
+
+// ------------------------------------------- closed logs never stop a run
+
+/// Runs `atx args` in the repository with standard output and standard
+/// error in one pipe (`2>&1 | head -1`), closed after its first line;
+/// returns how it exited.
+fn with_log_closed_after_one_line(args: &[&str]) -> std::process::ExitStatus {
+    use std::io::BufRead;
+    let (reader, writer) = std::io::pipe().unwrap();
+    let mut child = {
+        let mut command = Command::new(binary());
+        command
+            .args(args)
+            .current_dir(repo())
+            .env("ATX_PROGRESS_INTERVAL", "0")
+            .stdout(writer.try_clone().unwrap())
+            .stderr(writer);
+        command.spawn().unwrap()
+        // The command, holding our copies of the write end, is dropped here.
+    };
+    let mut first = String::new();
+    std::io::BufReader::new(reader).read_line(&mut first).unwrap();
+    assert!(!first.is_empty(), "atx printed nothing");
+    // The reader is gone now: every later write fails with a broken pipe.
+    child.wait().unwrap()
+}
+
+#[test]
+fn a_closed_log_pipe_never_stops_a_run() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["-q"]));
+    let dir = tmp.path().join("closed");
+    let d = display(&dir);
+    let mut args = vec!["figure8", "-o", d.as_str()];
+    args.extend_from_slice(TINY);
+    let status = with_log_closed_after_one_line(&args);
+    assert!(status.success(), "{status:?}");
+    assert_eq!(tree(&dir), tree(&reference), "complete, identical results");
+
+    // Status lines on standard output are not what was asked for: a sweep
+    // whose stdout closes after "cell 1/2" still runs every cell.
+    let sweep = display(&tmp.path().join("sweep"));
+    let mut args = vec!["sweep", "-o", sweep.as_str(), "--grid", "rtp.phi=0.1,0.2"];
+    args.extend_from_slice(TINY);
+    let status = with_log_closed_after_one_line(&args);
+    assert!(status.success(), "{status:?}");
+    assert!(
+        Path::new(&sweep).join("SUMMARY.md").is_file(),
+        "the sweep stopped"
+    );
+
+    // An error on a full standard error still exits with the error status.
+    if Path::new("/dev/full").exists() {
+        let full = fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let out = Command::new(binary())
+            .args(["solve", "/nonexistent"])
+            .stderr(full)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{:?}", out.status);
+        assert!(out.stdout.is_empty());
+    }
+}
+
+// ------------------------------------------------- bounded time on input
+
+/// Runs `atx args`, killing it if it has not ended after `limit` seconds: a
+/// guard against a hang (or a quadratic reader) with a wide margin, not a
+/// measurement of speed. Returns its output, or `None` if it was killed.
+fn output_within(args: &[&str], limit: u64) -> Option<Output> {
+    let mut child = Command::new(binary())
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Drain the pipes while waiting, so that a full pipe cannot stall it.
+    let mut stdout = child.stdout.take().unwrap();
+    let mut stderr = child.stderr.take().unwrap();
+    let out = std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        stdout.read_to_end(&mut buf).map(|_| buf)
+    });
+    let err = std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        stderr.read_to_end(&mut buf).map(|_| buf)
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(limit);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let (stdout, stderr) = (out.join().unwrap().unwrap(), err.join().unwrap().unwrap());
+    status.map(|status| Output {
+        status,
+        stdout,
+        stderr,
+    })
+}
+
+/// One state with `m` distinctly labelled actions (each its own group),
+/// all leading back to it; the last action labelled `last`.
+fn many_actions(m: usize, last: &str) -> String {
+    let mut actions: Vec<String> = (0..m - 1).map(|i| format!("{{\"label\":\"a{i}\"}}")).collect();
+    actions.push(format!("{{\"label\":\"{last}\"}}"));
+    format!(
+        "{{\"gamma\":0.9,\"actions\":[{}],\"transitions\":[[{}]],\"rewards\":[[{}]]}}",
+        actions.join(","),
+        vec!["[[0,1.0]]"; m].join(","),
+        vec!["0.0"; m].join(",")
+    )
+}
+
+/// Checking a JSON MDP's actions is linear: 300,000 actions in one state
+/// (well inside the 1e8 state-action limit) take about a second; with the
+/// quadratic check of labels and groups they took over five minutes.
+#[test]
+fn a_json_mdp_with_many_actions_is_read_in_linear_time() {
+    const M: usize = 300_000;
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("wide.json");
+    fs::write(&path, many_actions(M, "last")).unwrap();
+    let p = display(&path);
+    let out = output_within(&["solve", p.as_str()], 120).expect("solved within two minutes");
+    let stdout = ok(&out);
+    assert!(
+        stdout.contains(&format!("1 states (0 decision states), {M} actions")),
+        "{stdout}"
+    );
+    // A duplicate label at the very end is found as quickly, and named.
+    fs::write(&path, many_actions(M, "a0")).unwrap();
+    let out = output_within(&["solve", p.as_str()], 120).expect("refused within two minutes");
+    assert_clean_failure(&out, &[p.as_str(), "\"a0\" appears twice"]);
+}
+
+/// A one-row map is held to the cell limit as it is read, and a map file
+/// over the byte limit is refused before its cells are read (it took 21.7 s
+/// and 3.0 GB when the cells were counted only at the start of each row).
+#[test]
+fn one_row_maps_are_held_to_the_limits() {
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("row.txt");
+    let p = display(&path);
+    let mut row = String::from("G");
+    row.push_str(&".".repeat(20_000_000));
+    fs::write(&path, &row).unwrap();
+    let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
+    assert_clean_failure(&out, &[p.as_str(), "20000001 bytes", "16 MiB"]);
+    row.truncate(2_000_000);
+    fs::write(&path, &row).unwrap();
+    let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
+    assert_clean_failure(&out, &[&format!("{p}:1:1000001:"), "1000000 cells"]);
+}

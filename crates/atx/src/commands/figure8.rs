@@ -2,7 +2,7 @@
 //! (the experiment itself is [`action_transfer_experiments::figure8`]).
 
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -80,7 +80,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(source) = &source
         && !crate::io::quiet()
     {
-        eprintln!("atx: using {}", source.describe());
+        crate::io::stderr_line(&format!("atx: using {}", source.describe()));
     }
     let (threads, complete) = with_threads(args.threads, || {
         (
@@ -163,14 +163,14 @@ impl Monitor for Bars {
 
     fn finished(&self) {
         for bar in [&self.auxiliary, &self.runs] {
-            if let Some(bar) = bar.lock().expect("no poisoning").as_ref() {
+            if let Some(bar) = bar.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
                 bar.finish();
             }
         }
     }
 
     fn note(&self, line: &str) {
-        eprintln!("atx: {line}");
+        crate::io::stderr_line(&format!("atx: {line}"));
     }
 }
 
@@ -179,20 +179,20 @@ impl Watch for Bars {
         if self.learned.load(Ordering::Relaxed) && auxiliary > 0 {
             let total = auxiliary as u64 * self.episodes.load(Ordering::Relaxed);
             let bar = Progress::in_group(&self.group, total, "auxiliary tasks");
-            *self.auxiliary.lock().expect("no poisoning") = Some(bar);
+            *self.auxiliary.lock().unwrap_or_else(PoisonError::into_inner) = Some(bar);
         }
         let bar = Progress::in_group(&self.group, runs as u64, "primary runs");
-        *self.runs.lock().expect("no poisoning") = Some(bar);
+        *self.runs.lock().unwrap_or_else(PoisonError::into_inner) = Some(bar);
     }
 
     fn auxiliary_episodes(&self, episodes: u64) {
-        if let Some(bar) = self.auxiliary.lock().expect("no poisoning").as_ref() {
+        if let Some(bar) = self.auxiliary.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
             bar.add(episodes);
         }
     }
 
     fn run_done(&self) {
-        if let Some(bar) = self.runs.lock().expect("no poisoning").as_ref() {
+        if let Some(bar) = self.runs.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
             bar.inc();
         }
     }
