@@ -20,7 +20,7 @@ use action_transfer::transfer::{ActionSet, PerturbedTables};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 
-const PRIMARY: &str = include_str!("../../../maps/primary.txt");
+const PRIMARY: &str = include_str!("../maps/primary.txt");
 
 fn world() -> ContinuousGridWorld {
     let map = Map::parse(PRIMARY, false).expect("the shipped map");

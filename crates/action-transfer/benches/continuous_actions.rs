@@ -1,4 +1,4 @@
-//! Issue 11's performance target: value iteration with the closed-form `p`
+//! Value iteration with the closed-form `p`
 //! on the 100x100 open map to residual 1e-6, beside the discrete value
 //! iteration (164 actions) on the same map in the same run; target at most
 //! 1.5 times the discrete time. Then Q-learning's step rate on the shipped
@@ -18,7 +18,7 @@ use action_transfer::rng::Stream;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 
-const PRIMARY: &str = include_str!("../../../maps/primary.txt");
+const PRIMARY: &str = include_str!("../maps/primary.txt");
 
 mod common;
 

@@ -12,7 +12,7 @@ use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, learn_auxiliary};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 
-const PRIMARY: &str = include_str!("../../../maps/primary.txt");
+const PRIMARY: &str = include_str!("../maps/primary.txt");
 
 fn bench(c: &mut Criterion) {
     let map = Map::parse(PRIMARY, false).expect("the shipped map");

@@ -1,5 +1,5 @@
 //! Value iteration to residual 1e-6 on a 100x100 open map (10,000 states,
-//! 164 actions): the core issue's performance target is 0.3 s on one core.
+//! 164 actions); the target is at most 0.3 s on one core.
 
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::solve::{Restriction, SolveOptions, value_iteration};

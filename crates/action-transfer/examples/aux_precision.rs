@@ -27,7 +27,7 @@ use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 fn main() {
     let mut paths: Vec<String> = std::env::args().skip(1).collect();
     if paths.is_empty() {
-        let maps = concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/");
+        let maps = concat!(env!("CARGO_MANIFEST_DIR"), "/maps/");
         paths = ["aux_a", "aux_b", "aux_c", "aux_d"]
             .iter()
             .map(|m| format!("{maps}{m}.txt"))

@@ -22,11 +22,11 @@ use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::Rtp;
 
 const MAPS: [(&str, &str); 5] = [
-    ("primary", include_str!("../../../maps/primary.txt")),
-    ("aux_a", include_str!("../../../maps/aux_a.txt")),
-    ("aux_b", include_str!("../../../maps/aux_b.txt")),
-    ("aux_c", include_str!("../../../maps/aux_c.txt")),
-    ("aux_d", include_str!("../../../maps/aux_d.txt")),
+    ("primary", include_str!("../maps/primary.txt")),
+    ("aux_a", include_str!("../maps/aux_a.txt")),
+    ("aux_b", include_str!("../maps/aux_b.txt")),
+    ("aux_c", include_str!("../maps/aux_c.txt")),
+    ("aux_d", include_str!("../maps/aux_d.txt")),
 ];
 const SEED: u64 = 1;
 const WIDTH: f64 = 0.01;

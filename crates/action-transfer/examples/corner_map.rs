@@ -12,9 +12,11 @@ use action_transfer::solve::SolveOptions;
 use action_transfer::transfer::{Rtp, rtp_exact};
 
 fn main() -> Result<(), Box<dyn Error>> {
-    // Paths as from the repository root, wherever this runs.
-    std::env::set_current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))?;
-    // README.md's library example, line for line (a test checks it):
+    // Paths as from the crate's directory (its maps/ are the shipped maps),
+    // wherever this runs.
+    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR"))?;
+    // The library example of README.md and docs/guide/library.md, line for
+    // line (a test checks it):
     let world = GridWorld::default();
     let read = |name: &str| std::fs::read_to_string(format!("maps/{name}.txt"));
     let (aux, _) = world.compile(&Map::parse(&read("aux_a")?, false)?)?;
@@ -27,7 +29,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         "RTP set, one run: best average value {:.3}",
         curve.best(BestSoFar::Learned).last().unwrap()
     );
-    // (end of the README's example)
+    // (end of the docs' example)
 
     let directions = |set: &ActionSet| {
         let mut d: Vec<&str> = set

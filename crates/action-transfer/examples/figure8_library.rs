@@ -16,7 +16,7 @@ use action_transfer::stats::Summary;
 use action_transfer::transfer::{AuxiliaryRtp, Rtp, Solver};
 
 fn main() -> Result<(), Box<dyn Error>> {
-    std::env::set_current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))?;
+    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR"))?;
     let world = GridWorld::default();
     let load = |name: &str| -> Result<_, Box<dyn Error>> {
         let text = std::fs::read_to_string(format!("maps/{name}.txt"))?;

@@ -5,7 +5,7 @@
 //! later tasks with that reduced set — made robust to misleading first tasks
 //! by *randomized task perturbation* (RTP).
 //!
-//! The crate is pure computation, one pipeline for any environment:
+//! The crate is one pipeline for any environment:
 //! environments in Gymnasium's vocabulary ([`env`]); finite MDPs ([`mdp`]),
 //! the related-task formalism ([`domain`]) and exact solvers ([`solve`]);
 //! action sets and relevance ([`action_set`]); tasks, value representations,
@@ -15,6 +15,11 @@
 //! and comparisons ([`experiment`]). Three domains ship: the paper's grid
 //! world ([`gridworld`]), its continuous-state version ([`continuous`]) and
 //! mountain car ([`mountain_car`]), which has no model.
+//!
+//! Everything is computation in memory except one thing: a Figure 8
+//! results directory ([`experiment::ResultsDir`], the store behind `atx
+//! figure8`), which reads and writes files when a caller opens one. Nothing
+//! else touches the file system, the network or the terminal.
 //!
 //! ```
 //! use action_transfer::gridworld::{GridWorld, Map};

@@ -27,7 +27,7 @@ const GAMMA: f64 = 0.95;
 // ---------------------------------------------------------------- helpers
 
 fn read_map(name: &str) -> String {
-    let path = format!("{}/../../maps/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/maps/{name}", env!("CARGO_MANIFEST_DIR"));
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"))
 }
 

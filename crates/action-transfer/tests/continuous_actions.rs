@@ -1,4 +1,4 @@
-//! Truly continuous actions (issue 11): the exact side against the discrete
+//! Truly continuous actions: the exact side against the discrete
 //! solver and brute force, and Theorem 1 with continuous actions.
 
 use std::path::PathBuf;
@@ -15,7 +15,7 @@ use proptest::prelude::*;
 mod common;
 
 fn maps_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/maps/"))
 }
 
 fn shipped_maps() -> Vec<(String, Map)> {

@@ -23,7 +23,7 @@ const GAMMA: f64 = 0.95;
 // ---------------------------------------------------------------- helpers
 
 fn maps_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/maps/"))
 }
 
 fn read_map(name: &str) -> String {

@@ -33,7 +33,7 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 // ---------------------------------------------------------------- helpers
 
 fn maps_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/maps/"))
 }
 
 fn shipped(name: &str) -> FiniteMdp {

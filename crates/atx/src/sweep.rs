@@ -113,6 +113,8 @@ struct Cell {
 /// Keys that define the experiment's panels rather than a setting of it.
 const FIXED_KEYS: &[&str] = &["primary", "auxiliary", "quick"];
 
+/// Runs `atx sweep`: every cell of the grid as a Figure 8 results
+/// directory, then the summary and heat map once all are complete.
 pub fn run(args: Args) -> Result<()> {
     let shard = figure8::parse_shard(args.shard.as_deref())?;
     crate::threads::check_threads(args.threads)?;

@@ -777,16 +777,16 @@ fn json_summaries_on_transfer_learn_figure8_and_merge() {
     );
 }
 
-// ---------------------------------------------------- README
+// ---------------------------------------------------- the docs' examples
 
-/// The JSON MDP example of README.md works as printed.
+/// The JSON MDP example of the CLI guide works as printed.
 #[test]
-fn the_readme_json_mdp_example_solves() {
-    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
-    let section = readme
+fn the_docs_json_mdp_example_solves() {
+    let guide = fs::read_to_string(repo().join("docs/guide/cli.md")).unwrap();
+    let section = guide
         .split("## Your own MDPs")
         .nth(1)
-        .expect("README.md has a section \"Your own MDPs\"");
+        .expect("docs/guide/cli.md has a section \"Your own MDPs\"");
     let example = section
         .split("```json\n")
         .nth(1)
@@ -802,26 +802,31 @@ fn the_readme_json_mdp_example_solves() {
     assert!(doc["average_value"].as_f64().unwrap().is_finite());
 }
 
-/// The library example of README.md is, line for line, part of
-/// `examples/corner_map.rs`, which the build compiles (and CI runs clippy on).
+/// Every Rust block of README.md and of the library guide is, line for
+/// line, part of `examples/corner_map.rs`, which the build compiles (and CI
+/// runs clippy on).
 #[test]
-fn the_readme_library_example_is_the_compiled_example() {
-    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
-    let section = readme.split("## The library").nth(1).expect("a library section");
-    let snippet = section
-        .split("```rust\n")
-        .nth(1)
-        .and_then(|rest| rest.split("```").next())
-        .expect("a ```rust block in it");
+fn the_docs_library_examples_are_the_compiled_example() {
     let example = fs::read_to_string(repo().join("crates/action-transfer/examples/corner_map.rs")).unwrap();
     let lines: Vec<&str> = example.lines().map(str::trim).collect();
-    let mut at = 0;
-    for line in snippet.lines().map(str::trim).filter(|l| !l.is_empty()) {
-        let found = lines[at..].iter().position(|l| *l == line);
-        assert!(
-            found.is_some(),
-            "README line not in the example (in order): {line}"
-        );
-        at += found.unwrap() + 1;
+    for doc in ["README.md", "docs/guide/library.md"] {
+        let text = fs::read_to_string(repo().join(doc)).unwrap();
+        let snippets: Vec<&str> = text
+            .split("```rust\n")
+            .skip(1)
+            .filter_map(|rest| rest.split("```").next())
+            .collect();
+        assert!(!snippets.is_empty(), "{doc} has a ```rust block");
+        for snippet in snippets {
+            let mut at = 0;
+            for line in snippet.lines().map(str::trim).filter(|l| !l.is_empty()) {
+                let found = lines[at..].iter().position(|l| *l == line);
+                assert!(
+                    found.is_some(),
+                    "{doc}: line not in examples/corner_map.rs (in order): {line}"
+                );
+                at += found.unwrap() + 1;
+            }
+        }
     }
 }

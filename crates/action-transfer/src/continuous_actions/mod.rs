@@ -1,4 +1,4 @@
-//! Truly continuous actions (issue 11): the grid world with `p` any real
+//! Truly continuous actions: the grid world with `p` any real
 //! number in `[0.5, 0.9]`, solved exactly, learned with tile coding over
 //! `p`, and transferred as unions of `p`-intervals with a relevance density
 //! (docs/method.md, section 8).

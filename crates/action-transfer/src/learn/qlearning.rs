@@ -208,10 +208,14 @@ impl QLearning {
         }
     }
 
-    /// The auxiliary-task solver: tabular over the action parameter, one
+    /// An auxiliary-task learner: tabular over the action parameter, one
     /// tiling of width 1 over a `Box` state (state aggregation: one cell of
     /// the grid worlds), with annealed step size and exploration (alpha
-    /// 0.5 -> 0.005, epsilon 0.5 -> 0.05).
+    /// 0.5 -> 0.005, epsilon 0.5 -> 0.05). It is the default of `atx
+    /// transfer` and of the Python package's `transfer`; the shipped Figure 8
+    /// configuration anneals alpha further, 0.5 -> 5e-5, with a constant
+    /// epsilon of 0.7 (`experiments/figure8.toml`,
+    /// `docs/studies/auxiliary-solver.md`).
     ///
     /// Tabular because RTP's perturbed tables learn off-policy (the agent
     /// acts on the unperturbed `Q`), and off-policy Q-learning with tile

@@ -203,26 +203,6 @@ impl FiniteMdp {
         };
         merge_successors(row)
     }
-
-    /// The same MDP in sparse form (what `atx export` writes).
-    pub fn to_sparse(&self) -> SparseDynamics {
-        match &self.dynamics {
-            Dynamics::Sparse(sp) => sp.clone(),
-            Dynamics::Factored(_) => {
-                let (n, m) = (self.n_states(), self.n_actions());
-                let mut rows = Vec::with_capacity(n * m);
-                let mut rewards = Vec::with_capacity(n * m);
-                for s in 0..n {
-                    for a in 0..m {
-                        rows.push(self.transition_row(s, a));
-                        rewards.push(self.reward(s, a));
-                    }
-                }
-                SparseDynamics::from_rows(n, m, &rows, rewards)
-                    .expect("a valid factored MDP has valid sparse rows")
-            }
-        }
-    }
 }
 
 /// Sorts a successor list by next state, merging duplicates and dropping

@@ -68,11 +68,6 @@ impl SetComparison {
             common: learned.actions().iter().filter(|&&a| exact.contains(a)).count(),
         }
     }
-
-    /// Learned size over exact size.
-    pub fn size_ratio(&self) -> f64 {
-        self.learned as f64 / self.exact as f64
-    }
 }
 
 /// A model-free auxiliary solution measured against the exact one.

@@ -15,6 +15,7 @@ pub struct Args {
     pub primary: PathBuf,
     /// The auxiliary task whose optimal action set is transferred.
     pub aux: PathBuf,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
     /// Value-iteration tolerance.
@@ -25,6 +26,8 @@ pub struct Args {
     pub json: bool,
 }
 
+/// Runs `atx bound`: prints the dissimilarity, Theorem 1's bound and the
+/// true loss of transferring the auxiliary task's optimal set.
 pub fn run(args: Args) -> Result<()> {
     let options = SolveOptions::with_tolerance(args.tolerance);
     options.check()?;

@@ -11,6 +11,7 @@ use crate::io::{TaskOptions, check_output, load_problem, write_output, write_std
 pub struct Args {
     /// A map file or a JSON MDP.
     pub file: PathBuf,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
     /// Write to this file instead of standard output (`-`: standard output).
@@ -18,6 +19,7 @@ pub struct Args {
     pub output: Option<PathBuf>,
 }
 
+/// Runs `atx export`: writes the compiled task as a JSON MDP.
 pub fn run(args: Args) -> Result<()> {
     if let Some(path) = &args.output {
         check_output(path)?;

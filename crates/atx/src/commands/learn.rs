@@ -41,6 +41,7 @@ pub struct Args {
     /// tilings of width 0.08 over p).
     #[arg(long = "set", value_name = "learner.KEY=VALUE")]
     pub set: Vec<String>,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
     /// Worker threads (default: all cores). Results do not depend on it.
@@ -73,6 +74,8 @@ pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
     }
 }
 
+/// Runs `atx learn`: learns the task `runs` times with the action set and
+/// writes the mean learning curve.
 pub fn run(args: Args) -> Result<()> {
     if args.runs == 0 {
         return Err(anyhow!("--runs must be at least 1"));

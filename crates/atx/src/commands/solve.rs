@@ -20,6 +20,7 @@ use crate::render::policy_text;
 pub struct Args {
     /// A map file or a JSON MDP.
     pub file: PathBuf,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
     /// Stop value iteration when the largest change in a sweep is below this.
@@ -39,6 +40,8 @@ pub struct Args {
     pub png: Option<PathBuf>,
 }
 
+/// Runs `atx solve`: solves the task exactly and prints (or draws) the
+/// optimal values, action set and policy.
 pub fn run(args: Args) -> Result<()> {
     let options = SolveOptions::with_tolerance(args.tolerance);
     options.check()?;

@@ -59,6 +59,7 @@ pub struct Args {
     /// `learner.KEY=VALUE`: `--set learner.alpha=[0.5,0.01]`. Repeatable.
     #[arg(long = "set", value_name = "learner.KEY=VALUE")]
     pub set: Vec<String>,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
     /// Where to write the action set (JSON; `-`: standard output).
@@ -84,6 +85,8 @@ pub enum RangeArg {
     Observed,
 }
 
+/// Runs `atx transfer`: solves or learns the auxiliary tasks and writes the
+/// transferred action set.
 pub fn run(args: Args) -> Result<()> {
     let rtp = Rtp {
         phi: args.phi,

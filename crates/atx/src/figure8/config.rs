@@ -96,24 +96,23 @@ pub struct AuxiliarySolver {
 
 /// The default configuration, shipped as `experiments/figure8.toml` (this
 /// copy is used when that file cannot be found).
-pub const DEFAULT_CONFIG: &str = include_str!("../../../../experiments/figure8.toml");
+pub const DEFAULT_CONFIG: &str = include_str!("../../experiments/figure8.toml");
 
 /// The continuous-state configuration, shipped as
 /// `experiments/figure8-continuous.toml`.
-pub const CONTINUOUS_CONFIG: &str = include_str!("../../../../experiments/figure8-continuous.toml");
+pub const CONTINUOUS_CONFIG: &str = include_str!("../../experiments/figure8-continuous.toml");
 
 /// The continuous-action configuration, shipped as
 /// `experiments/figure8-continuous-actions.toml`.
-pub const CONTINUOUS_ACTIONS_CONFIG: &str =
-    include_str!("../../../../experiments/figure8-continuous-actions.toml");
+pub const CONTINUOUS_ACTIONS_CONFIG: &str = include_str!("../../experiments/figure8-continuous-actions.toml");
 
 /// The shipped maps, for the built-in configurations: `(file name, text)`.
 pub const BUILTIN_MAPS: &[(&str, &str)] = &[
-    ("primary.txt", include_str!("../../../../maps/primary.txt")),
-    ("aux_a.txt", include_str!("../../../../maps/aux_a.txt")),
-    ("aux_b.txt", include_str!("../../../../maps/aux_b.txt")),
-    ("aux_c.txt", include_str!("../../../../maps/aux_c.txt")),
-    ("aux_d.txt", include_str!("../../../../maps/aux_d.txt")),
+    ("primary.txt", include_str!("../../maps/primary.txt")),
+    ("aux_a.txt", include_str!("../../maps/aux_a.txt")),
+    ("aux_b.txt", include_str!("../../maps/aux_b.txt")),
+    ("aux_c.txt", include_str!("../../maps/aux_c.txt")),
+    ("aux_d.txt", include_str!("../../maps/aux_d.txt")),
 ];
 
 /// Where the configuration came from.
@@ -320,8 +319,8 @@ mod tests {
     fn the_shipped_config_is_the_papers() {
         let c = Config::parse(DEFAULT_CONFIG, &[], "default").unwrap();
         assert_eq!((c.runs, c.rtp.phi, c.rtp.trials), (100, 0.1, 10));
-        // The paper's learner, and its auxiliary solver as `atx transfer`
-        // runs it.
+        // The paper's learner, and the shipped auxiliary schedule (alpha
+        // annealed further than `atx transfer`'s default, constant epsilon).
         assert_eq!(c.learner, QLearning::paper(30_000));
         assert_eq!(
             c.auxiliary_solver.learner,

@@ -29,6 +29,8 @@ pub struct Args {
     pub json: bool,
 }
 
+/// Runs `atx merge`: checks the shards and combines them into one results
+/// directory.
 pub fn run(args: Args) -> Result<()> {
     let shards: Vec<Experiment> = args
         .shards

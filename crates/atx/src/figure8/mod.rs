@@ -164,6 +164,8 @@ pub fn parse_shard(text: Option<&str>) -> Result<Option<Shard>> {
         .transpose()
 }
 
+/// Runs `atx figure8`: starts or resumes the experiment, computes what is
+/// missing, and writes the report once every run is on disk.
 pub fn run(args: Args) -> Result<()> {
     let shard = parse_shard(args.shard.as_deref())?;
     crate::threads::check_threads(args.threads)?;

@@ -134,7 +134,7 @@ mod tests {
                 "docs/figure8",
             ),
             (
-                include_str!("../../../../experiments/figure8-exact.toml"),
+                include_str!("../../experiments/figure8-exact.toml"),
                 include_str!("../../../../docs/figure8-exact/config.toml"),
                 "docs/figure8-exact",
             ),

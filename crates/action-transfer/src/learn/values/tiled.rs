@@ -45,7 +45,8 @@ pub struct StateTiling {
     /// Number of offset tilings (1 to [`MAX_TILINGS`]; a power of two is usual).
     pub tilings: usize,
     /// Tile side, in units of the observation (cell lengths in the grid
-    /// worlds), or per dimension in [`widths`](Self::widths) units.
+    /// worlds), or per dimension in the units given to
+    /// [`StateTiles::with_units`].
     pub tile_width: f64,
 }
 
