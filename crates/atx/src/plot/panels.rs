@@ -22,7 +22,10 @@ pub struct Curve {
     pub upper: Vec<f64>,
 }
 
-/// One panel: a title, the optimal average value (drawn as a horizontal line), curves.
+/// One panel: a title, the optimal average value (drawn as a horizontal
+/// line), curves. It is drawn twice: over the whole value range, and below
+/// that zoomed on the top of the range, where the curves
+/// near the optimum differ.
 pub struct Panel {
     /// Caption above the panel.
     pub title: String,
@@ -65,9 +68,18 @@ pub(super) fn curve_colour(name: &str) -> RGBColor {
 }
 
 const PANEL_WIDTH: u32 = 700;
-const PANEL_HEIGHT: u32 = 500;
+/// Height of a panel's main plot (the whole value range).
+const MAIN_HEIGHT: u32 = 470;
+/// Height of a panel's zoom below it (the top of the value range).
+const ZOOM_HEIGHT: u32 = 290;
+const PANEL_HEIGHT: u32 = MAIN_HEIGHT + ZOOM_HEIGHT;
 const LEGEND_FONT: f64 = 15.0;
 const LEGEND_MARGIN: u32 = 10;
+/// Room right of the plotting area, so that the last x label (centred on
+/// the right edge) is not cut off.
+const RIGHT_MARGIN: u32 = 34;
+/// The zoom frames the curves that end in this top share of the value range.
+const ZOOM_TOP: f64 = 0.3;
 
 struct PanelsFigure<'a> {
     panels: &'a [Panel],
@@ -158,6 +170,131 @@ pub(super) fn panel_ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     (x, (y.0 - pad, y.1 + pad))
 }
 
+/// The y range of a panel's zoom, inside the main range `(y0, y1)`: from the
+/// lowest end (band included) of the curves that end in the top
+/// `ZOOM_TOP` of the main range, or the optimum if lower, up to the highest
+/// value drawn, with a small margin. When no curve ends there, the top
+/// `ZOOM_TOP` of the main range itself.
+pub(super) fn zoom_range(panel: &Panel, (y0, y1): (f64, f64)) -> (f64, f64) {
+    let top = y1 - ZOOM_TOP * (y1 - y0);
+    let mut hi = panel.optimum;
+    let mut lo = f64::INFINITY;
+    for c in &panel.curves {
+        for &v in c.upper.iter().chain(&c.mean) {
+            hi = hi.max(v);
+        }
+        if let (Some(&m), Some(&l)) = (c.mean.last(), c.lower.last())
+            && m >= top
+        {
+            lo = lo.min(m.min(l));
+        }
+    }
+    if !lo.is_finite() {
+        return (top, y1);
+    }
+    let lo = lo.min(panel.optimum);
+    let span = hi - lo;
+    if span <= 1e-9 * hi.abs().max(lo.abs()).max(1.0) {
+        return (top, y1);
+    }
+    ((lo - 0.3 * span).max(y0), (hi + 0.06 * span).min(y1))
+}
+
+/// The part of the segment `a`-`b` inside the strip `lo <= y <= hi`, with
+/// the parameters (0 at `a`, 1 at `b`) where it starts and ends, or `None`.
+fn clip_segment(
+    a: (f64, f64),
+    b: (f64, f64),
+    (lo, hi): (f64, f64),
+) -> Option<((f64, f64), (f64, f64), f64, f64)> {
+    let dy = b.1 - a.1;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    // Liang-Barsky: p t <= q for each of y >= lo and y <= hi.
+    for (p, q) in [(-dy, a.1 - lo), (dy, hi - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else if p < 0.0 {
+            t0 = t0.max(q / p);
+        } else {
+            t1 = t1.min(q / p);
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    // The ends themselves where the segment is not cut, exactly.
+    let at = |t: f64| {
+        if t <= 0.0 {
+            a
+        } else if t >= 1.0 {
+            b
+        } else {
+            (a.0 + t * (b.0 - a.0), a.1 + t * dy)
+        }
+    };
+    Some((at(t0), at(t1), t0, t1))
+}
+
+/// The pieces of a polyline inside the strip `lo <= y <= hi`.
+pub(super) fn clip_polyline(points: &[(f64, f64)], strip: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    if let [only] = points
+        && (strip.0..=strip.1).contains(&only.1)
+    {
+        return vec![vec![*only]];
+    }
+    for w in points.windows(2) {
+        match clip_segment(w[0], w[1], strip) {
+            Some((a, b, t0, t1)) => {
+                if t0 > 0.0 || current.is_empty() {
+                    if !current.is_empty() {
+                        pieces.push(std::mem::take(&mut current));
+                    }
+                    current.push(a);
+                }
+                current.push(b);
+                if t1 < 1.0 {
+                    pieces.push(std::mem::take(&mut current));
+                }
+            }
+            None => {
+                if !current.is_empty() {
+                    pieces.push(std::mem::take(&mut current));
+                }
+            }
+        }
+    }
+    if !current.is_empty() {
+        pieces.push(current);
+    }
+    pieces
+}
+
+/// A polygon cut to the strip `lo <= y <= hi` (Sutherland-Hodgman against
+/// its two edges). Parts outside that touch the strip only along an edge
+/// leave zero-area slivers, which fill nothing.
+pub(super) fn clip_polygon(polygon: &[(f64, f64)], (lo, hi): (f64, f64)) -> Vec<(f64, f64)> {
+    let cut = |points: Vec<(f64, f64)>, edge: f64, inside: &dyn Fn(f64) -> bool| {
+        let mut out = Vec::with_capacity(points.len() + 4);
+        for (i, &a) in points.iter().enumerate() {
+            let b = points[(i + 1) % points.len()];
+            if inside(a.1) {
+                out.push(a);
+            }
+            if inside(a.1) != inside(b.1) {
+                let t = (edge - a.1) / (b.1 - a.1);
+                out.push((a.0 + t * (b.0 - a.0), edge));
+            }
+        }
+        out
+    };
+    let above = cut(polygon.to_vec(), lo, &|y| y >= lo);
+    cut(above, hi, &|y| y <= hi)
+}
+
 /// Linear interpolation of `ys` over ascending `xs` at `x`, or `None` outside.
 pub(super) fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> Option<f64> {
     let (first, last) = (*xs.first()?, *xs.last()?);
@@ -242,8 +379,25 @@ pub(super) fn legend_position(
     best.map_or(LowerRight, |(_, p)| p)
 }
 
+/// One panel: the whole value range above, with the zoom's window shaded,
+/// and the zoom on the top of the range below.
 fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) -> Result<()> {
     let ranges = panel_ranges(panel);
+    let zoom = zoom_range(panel, ranges.1);
+    let (main_area, zoom_area) = area.split_vertically(MAIN_HEIGHT);
+    draw_chart(panel, &main_area, ranges, Some(zoom), true)?;
+    draw_chart(panel, &zoom_area, (ranges.0, zoom), None, false)
+}
+
+/// One chart of a panel over `(x_range, y_range)`: the caption and legend
+/// if `main`, and `window` (a y range) shaded across the chart if given.
+fn draw_chart<DB: DrawingBackend>(
+    panel: &Panel,
+    area: &DrawingArea<DB, Shift>,
+    ranges: ((f64, f64), (f64, f64)),
+    window: Option<(f64, f64)>,
+    main: bool,
+) -> Result<()> {
     let ((x0, x1), (y0, y1)) = ranges;
     // Episode counts are whole numbers; show decimals only for short ranges.
     let x_decimals = match x1 - x0 {
@@ -251,27 +405,55 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
         s if s >= 2.0 => 1,
         _ => 2,
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, (FONT, 20))
+    // Enough decimals on the y axis to tell its ticks apart.
+    let y_decimals = match y1 - y0 {
+        s if s >= 5.0 => 1,
+        s if s >= 0.2 => 2,
+        s if s >= 0.02 => 3,
+        _ => 4,
+    };
+    let mut builder = ChartBuilder::on(area);
+    if main {
+        builder.caption(&panel.title, (FONT, 20));
+    }
+    let mut chart = builder
         .margin(14)
-        .x_label_area_size(48)
+        .margin_right(RIGHT_MARGIN)
+        .x_label_area_size(if main { 30 } else { 48 })
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(de)?;
-    chart
-        .configure_mesh()
-        .x_desc("episodes")
-        .y_desc("average state value")
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(238, 238, 238))
-        .bold_line_style(RGBColor(210, 210, 210))
-        .x_labels(8)
-        .x_label_formatter(&|v: &f64| format!("{v:.x_decimals$}"))
-        .y_labels(8)
-        .draw()
-        .map_err(de)?;
+    let x_format = |v: &f64| format!("{v:.x_decimals$}");
+    let y_format = |v: &f64| format!("{v:.y_decimals$}");
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(if main {
+        "average state value"
+    } else {
+        "zoom: top of the range"
+    })
+    .label_style((FONT, 14))
+    .axis_desc_style((FONT, 16))
+    .light_line_style(RGBColor(238, 238, 238))
+    .bold_line_style(RGBColor(210, 210, 210))
+    .x_labels(8)
+    .x_label_formatter(&x_format)
+    .y_labels(if main { 8 } else { 6 })
+    .y_label_formatter(&y_format);
+    if !main {
+        mesh.x_desc("episodes");
+    }
+    mesh.draw().map_err(de)?;
 
+    if let Some((lo, hi)) = window {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(x0, lo), (x1, hi)],
+                RGBColor(120, 120, 120).mix(0.10).filled(),
+            )))
+            .map_err(de)?;
+    }
+    // Plotters squashes what lies outside the chart onto its edge, so bands
+    // and lines are cut to the y range first (a no-op on the main chart).
     // Bands first, so every line stays visible on top of all bands.
     for c in &panel.curves {
         let colour = curve_colour(&c.name);
@@ -282,9 +464,12 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
             .map(|(&x, &y)| (x, y))
             .chain(c.episodes.iter().zip(&c.lower).rev().map(|(&x, &y)| (x, y)))
             .collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(outline, colour.mix(0.2).filled())))
-            .map_err(de)?;
+        let outline = clip_polygon(&outline, (y0, y1));
+        if outline.len() >= 3 {
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, colour.mix(0.2).filled())))
+                .map_err(de)?;
+        }
     }
     let dashed = BLACK.stroke_width(2);
     chart
@@ -303,12 +488,26 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
         });
     for c in &panel.curves {
         let colour = curve_colour(&c.name);
-        let points = c.episodes.iter().zip(&c.mean).map(|(&x, &y)| (x, y));
+        let points: Vec<(f64, f64)> = c.episodes.iter().zip(&c.mean).map(|(&x, &y)| (x, y)).collect();
+        let mut pieces = clip_polyline(&points, (y0, y1)).into_iter();
+        // The first piece carries the legend entry (an empty one if the
+        // curve never enters the range).
         chart
-            .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                pieces.next().unwrap_or_default(),
+                colour.stroke_width(2),
+            ))
             .map_err(de)?
             .label(c.name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 21, y)], colour.stroke_width(3)));
+        for piece in pieces {
+            chart
+                .draw_series(LineSeries::new(piece, colour.stroke_width(2)))
+                .map_err(de)?;
+        }
+    }
+    if !main {
+        return Ok(());
     }
 
     // Where the legend hides least.
@@ -338,7 +537,8 @@ fn draw_panel<DB: DrawingBackend>(panel: &Panel, area: &DrawingArea<DB, Shift>) 
     Ok(())
 }
 
-/// Draws the panels in a grid of two columns (four panels -> 2 x 2).
+/// Draws the panels in a grid of two columns (four panels -> 2 x 2), each
+/// with its zoom on the top of the value range below it.
 pub fn write_panels(panels: &[Panel], path: &Path, format: ImageFormat) -> Result<()> {
     let draw = || -> Result<()> {
         register_fonts()?;

@@ -1,6 +1,8 @@
 //! Tests of the pictures: real files, their sizes and contents.
 
-use super::panels::{curve_colour, interpolate, legend_position, panel_ranges};
+use super::panels::{
+    clip_polygon, clip_polyline, curve_colour, interpolate, legend_position, panel_ranges, zoom_range,
+};
 use super::policy_map::PolicyFigure;
 use super::*;
 use action_transfer::gridworld::Map;
@@ -177,7 +179,7 @@ fn panels_png_and_svg() {
     let four = panels(4);
     let png = dir.path().join("fig8.png");
     write_panels(&four, &png, ImageFormat::Png).unwrap();
-    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (1400, 1000));
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (1400, 1520));
 
     let svg = dir.path().join("fig8.svg");
     write_panels(&four, &svg, ImageFormat::Svg).unwrap();
@@ -201,10 +203,10 @@ fn panels_png_and_svg() {
     // Odd counts: one panel is one column, three panels fill 2 x 2.
     let one = dir.path().join("one.png");
     write_panels(&panels(1), &one, ImageFormat::Png).unwrap();
-    assert_eq!(png_size(&std::fs::read(&one).unwrap()), (700, 500));
+    assert_eq!(png_size(&std::fs::read(&one).unwrap()), (700, 760));
     let three = dir.path().join("three.png");
     write_panels(&panels(3), &three, ImageFormat::Png).unwrap();
-    assert_eq!(png_size(&std::fs::read(&three).unwrap()), (1400, 1000));
+    assert_eq!(png_size(&std::fs::read(&three).unwrap()), (1400, 1520));
 }
 
 #[test]
@@ -265,10 +267,10 @@ fn existing_pictures_are_replaced_whole() {
     let path = dir.path().join("fig.png");
     std::fs::write(&path, b"old").unwrap();
     write_panels(&panels(2), &path, ImageFormat::Png).unwrap();
-    assert_eq!(png_size(&std::fs::read(&path).unwrap()), (1400, 500));
+    assert_eq!(png_size(&std::fs::read(&path).unwrap()), (1400, 760));
     // A failed draw keeps the previous picture.
     assert!(write_panels(&[], &path, ImageFormat::Png).is_err());
-    assert_eq!(png_size(&std::fs::read(&path).unwrap()), (1400, 500));
+    assert_eq!(png_size(&std::fs::read(&path).unwrap()), (1400, 760));
     assert_eq!(entries(dir.path()), ["fig.png"]);
 }
 
@@ -436,4 +438,71 @@ fn helpers() {
         !matches!(pos, SeriesLabelPosition::LowerRight),
         "legend hides falling curves"
     );
+}
+
+/// The zoom frames the ends of the curves near the top and the optimum, and
+/// leaves out a curve that ends far below.
+#[test]
+fn the_zoom_frames_the_top_of_the_range() {
+    let mut p = panels(1).remove(0);
+    // Ends: F 0.5, O 1.1, T 0.8, R 1.0, and a random subset ending at -0.2.
+    p.curves[4] = curve("random subset", 200, 0.8);
+    let ends: Vec<f64> = p.curves.iter().map(|c| *c.mean.last().unwrap()).collect();
+    let ranges = panel_ranges(&p);
+    let (lo, hi) = zoom_range(&p, ranges.1);
+    assert!(lo > ranges.1.0 && hi <= ranges.1.1, "inside the main range");
+    assert!(hi >= p.optimum && lo <= p.optimum, "the optimum is in the zoom");
+    let (y0, y1) = ranges.1;
+    let top = y1 - 0.3 * (y1 - y0);
+    for (c, &end) in p.curves.iter().zip(&ends) {
+        let lower = *c.lower.last().unwrap();
+        if end >= top {
+            assert!(lo <= lower && end <= hi, "{} ends inside the zoom", c.name);
+        }
+    }
+    assert!(lo > ends[4], "a curve ending far below stays out of the zoom");
+    assert!(hi - lo < 0.7 * (y1 - y0), "the zoom is a zoom");
+
+    // No curve near the top: the top 30% of the main range.
+    let mut low = panels(1).remove(0);
+    low.optimum = 10.0;
+    let ranges = panel_ranges(&low);
+    let (lo, hi) = zoom_range(&low, ranges.1);
+    let (y0, y1) = ranges.1;
+    assert!((hi - y1).abs() < 1e-12 && (lo - (y1 - 0.3 * (y1 - y0))).abs() < 1e-9);
+}
+
+/// Lines and bands are cut at the zoom's edges instead of being squashed
+/// onto them.
+#[test]
+fn clipping_to_a_strip() {
+    // Up through the strip [0, 1], out of it, and back in.
+    let line = [(0.0, -1.0), (1.0, 0.5), (2.0, 3.0), (3.0, 0.5), (4.0, 0.25)];
+    let pieces = clip_polyline(&line, (0.0, 1.0));
+    assert_eq!(pieces.len(), 2, "{pieces:?}");
+    let close = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12;
+    assert!(close(pieces[0][0], (2.0 / 3.0, 0.0)));
+    assert!(close(pieces[0][1], (1.0, 0.5)));
+    assert!(close(pieces[0][2], (1.2, 1.0)));
+    assert!(close(pieces[1][0], (2.8, 1.0)));
+    assert_eq!(pieces[1][1..], [(3.0, 0.5), (4.0, 0.25)]);
+    assert!(pieces.iter().flatten().all(|p| (0.0..=1.0).contains(&p.1)));
+    // Entirely inside: unchanged; entirely outside: nothing.
+    assert_eq!(clip_polyline(&line[3..], (0.0, 1.0)), vec![line[3..].to_vec()]);
+    assert!(clip_polyline(&[(0.0, 5.0), (1.0, 6.0)], (0.0, 1.0)).is_empty());
+
+    // A square from -1 to 2 cut to [0, 1] keeps the area of a 3 x 1 strip.
+    let square = [(0.0, -1.0), (3.0, -1.0), (3.0, 2.0), (0.0, 2.0)];
+    let cut = clip_polygon(&square, (0.0, 1.0));
+    assert!(cut.iter().all(|p| (0.0..=1.0).contains(&p.1)));
+    let area: f64 = (0..cut.len())
+        .map(|i| {
+            let (a, b) = (cut[i], cut[(i + 1) % cut.len()]);
+            a.0 * b.1 - b.0 * a.1
+        })
+        .sum::<f64>()
+        .abs()
+        / 2.0;
+    assert!((area - 3.0).abs() < 1e-12, "{area}");
+    assert!(clip_polygon(&[(0.0, 5.0), (1.0, 5.0), (1.0, 6.0)], (0.0, 1.0)).is_empty());
 }
