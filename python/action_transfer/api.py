@@ -61,9 +61,20 @@ def _action_count(env: gym.Env) -> int:
 
 
 def action_space_of(env: gym.Env) -> _core.ActionSpace:
-    """The structured action space of ``env``: the grid world's ``(d, p)``
-    actions, the levels of ``DiscretizedActions``, or else ``n`` plain
-    actions labelled ``"0"``, ``"1"``, ..."""
+    """The structured action space of ``env``.
+
+    Args:
+        env: A Gymnasium environment with a ``Discrete(n)`` action space
+            starting at 0 (wrappers included).
+
+    Returns:
+        ActionSpace: the grid world's ``(d, p)`` actions, the levels of
+        ``DiscretizedActions``, or else ``n`` plain actions labelled ``"0"``,
+        ``"1"``, ...
+
+    Raises:
+        ValueError: ``env``'s action space is not ``Discrete(n)`` starting at 0.
+    """
     n = _action_count(env)
     space = _space_of(env)
     if space is not None and len(space) == n:
@@ -100,38 +111,70 @@ def transfer(
     relevance_samples: int = 1000,
     builtin: Optional[bool] = None,
 ) -> _core.ActionSet:
-    """Learns ``env`` as the auxiliary task and returns its transferred
-    action set: ``method="regular"`` keeps the learned greedy policy's
-    actions, ``"rtp"`` adds those of ``trials`` randomly perturbed tasks
-    (each holding a fraction ``phi`` of the states at random values) learned
-    inside the same run from the same transitions.
+    """Learns ``env`` as the auxiliary task and returns its transferred action set.
 
-    The auxiliary learner is annealed Q-learning over all actions (step size
-    0.5 -> 0.005, exploration 0.5 -> 0.05 over ``episodes`` episodes).
+    ``method="regular"`` keeps the learned greedy policy's actions; ``"rtp"``
+    adds those of ``trials`` randomly perturbed tasks (each holding a fraction
+    ``phi`` of the states at random values) learned inside the same run from
+    the same transitions. The auxiliary learner is annealed Q-learning over
+    all actions (step size 0.5 -> 0.005, exploration 0.5 -> 0.05 over
+    ``episodes`` episodes).
 
     On a built-in grid world (``gymnasium.make("action_transfer/GridWorld-v0",
     ...)``) everything runs in Rust and gives exactly what ``atx transfer MAP
-    --method M --solver S --phi --trials --episodes --seed`` gives
-    (``episodes`` defaults to its 1,000,000; ``solver="exact"`` solves the
-    discrete world by value iteration); the other keyword arguments are for
-    Python environments and ignored there.
+    --method M --solver S --phi --trials --episodes --seed`` gives; the
+    keyword arguments after ``solver`` are for Python environments and are
+    ignored there. On any other environment (``Discrete`` actions;
+    ``Discrete`` or bounded one-dimensional ``Box`` observations) the Rust
+    learner steps ``env`` through ``env.reset`` / ``env.step``: ``Q`` is a
+    table for ``Discrete`` observations and tile coding over a ``Box``, where
+    RTP holds cells of a grid fixed. Relevance is counted over the
+    observations the run acted in.
 
-    On any other environment (``Discrete`` actions; ``Discrete`` or bounded
-    one-dimensional ``Box`` observations) the Rust learner steps ``env``
-    through ``env.reset`` / ``env.step``: ``Q`` is a table for ``Discrete``
-    observations, tile coding (1 tiling of ``tiles_per_dim`` tiles per
-    dimension) over a ``Box``, where RTP holds cells of a grid of
-    ``region_cells`` per dimension fixed. ``gamma`` is the discount,
-    ``initial_q`` the initial value of every ``Q`` (make it optimistic),
-    ``max_episode_steps`` a step cap per episode besides the environment's
-    own time limit. RTP's fixed values are drawn from ``value_range`` =
-    ``(v_min, v_max)``, or, if None, from the range of rewards observed so
-    far divided by ``1 - gamma``. Relevance is counted over the observations
-    the run acted in (a reservoir of ``relevance_samples`` for a ``Box``).
+    Args:
+        env: The auxiliary task: a Gymnasium environment with a
+            ``Discrete(n)`` action space.
+        method: ``"rtp"`` (default) or ``"regular"``.
+        phi: RTP's probability that a state (or region) is held fixed, in
+            [0, 1]. Default 0.1.
+        trials: RTP's number of perturbed tasks, at least 1. Default 10.
+        episodes: Auxiliary episodes to learn, at least 1. Default: 1,000,000
+            on a built-in world; required for a Python environment.
+        seed: Master seed (at least 0); the same seed gives the same set.
+            Default 1.
+        solver: ``"q-learning"`` (default) or, on the discrete built-in
+            world only, ``"exact"`` (value iteration).
+        gamma: Discount factor for a Python environment. Default 0.99.
+        value_range: ``(v_min, v_max)`` for RTP's fixed values, or None
+            (default) for the range of rewards observed so far divided by
+            ``1 - gamma``.
+        max_episode_steps: A step cap per episode, besides the environment's
+            own time limit. Default 1000.
+        initial_q: The initial value of every ``Q`` (make it optimistic).
+            Default 0.
+        tiles_per_dim: Tiles per dimension of the one tiling over a ``Box``
+            observation. Default 8.
+        region_cells: Cells per dimension of the grid of regions RTP holds
+            fixed over a ``Box``. Default 10.
+        relevance_samples: Size of the reservoir of observations over which
+            relevance is counted for a ``Box``. Default 1000.
+        builtin: None (default) to run in Rust when ``env`` is a built-in
+            grid world; True to require that; False to step ``env`` through
+            the callback even then.
 
-    Raises ``ValueError`` naming the argument for bad input, and the
-    environment's own exception (with its traceback) if it raises.
-    ``KeyboardInterrupt`` stops the run.
+    Returns:
+        ActionSet: the transferred actions (indices into ``env``'s action
+        space) with their relevance; ``to_json()`` gives ``atx transfer``'s
+        file.
+
+    Raises:
+        ValueError: a bad argument; the message starts with its name
+            (``phi: must be in [0, 1], found 1.5``), or with ``env`` for an
+            unsupported action or observation space.
+        RuntimeError: the library failed during the run (its message).
+        KeyboardInterrupt: Ctrl-C; the run stops within one episode.
+        Exception: whatever ``env.reset`` or ``env.step`` raised, unchanged,
+            with its traceback.
     """
     if method not in ("rtp", "regular"):
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
@@ -173,16 +216,25 @@ def transfer(
 
 @dataclass
 class Curves:
-    """Learning curves of several runs.
+    """Learning curves of several runs, as ``learn`` returns them.
 
-    ``episodes[j]`` is the ``j``-th checkpoint (0 = before learning);
-    ``values[i, j]`` the score of run ``i``'s greedy policy there (the exact
-    average state value on a built-in discrete world, a Monte Carlo
-    estimate otherwise), ``best[i, j]`` its running maximum (the curve the
-    paper plots); ``mean``, ``std_error`` and the 95% t interval summarise
-    ``best`` over the runs, ``raw_mean`` averages ``values``. ``steps`` is the
-    number of environment steps the learners took, ``set_size`` the number
-    of actions learned with.
+    Attributes:
+        episodes: The checkpoints (``int64``, shape ``(k,)``): 0 (before
+            learning), every ``checkpoint_every`` episodes, and the last.
+        values: ``values[i, j]``, the score of run ``i``'s greedy policy at
+            checkpoint ``j`` (shape ``(runs, k)``): the exact average state
+            value on a built-in discrete world, a Monte Carlo estimate
+            otherwise.
+        best: The running maximum of ``values`` over the checkpoints after
+            learning began (the value at episode 0 is the untrained
+            policy's, not carried forward): the curve the paper plots.
+        mean: The mean of ``best`` over the runs (shape ``(k,)``).
+        std_error: Its standard error.
+        ci95_lower: The lower end of its 95% t interval.
+        ci95_upper: The upper end of its 95% t interval.
+        raw_mean: The mean of ``values`` over the runs.
+        steps: The number of environment steps the learners took.
+        set_size: The number of actions learned with.
     """
 
     episodes: np.ndarray
@@ -228,31 +280,72 @@ def learn(
     tiles_per_dim: int = 8,
     builtin: Optional[bool] = None,
 ) -> Curves:
-    """Learns ``env`` ``runs`` times with the paper's Q-learner over
-    ``action_set`` (all actions if None): epsilon-greedy with exploratory
-    actions drawn in proportion to relevance, constant step size ``alpha``,
-    tile coding over the action parameter (``tilings`` of width
-    ``tile_width``; 0 for tabular), ``Q`` initialised to ``initial_q``. The
-    greedy policy is scored before learning, every ``checkpoint_every``
-    episodes and at the end.
+    """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
-    On a built-in grid world this runs in Rust on ``threads`` threads (all
-    cores by default; results do not depend on it) and gives exactly the
-    curves of ``atx learn MAP --actions ... --episodes --runs --seed
-    --checkpoint-every``: run ``i`` draws from the stream ``(seed, label,
-    i)``, and ``atx learn`` labels its streams ``learn/STEM`` after its
-    ``--actions`` argument (``label`` defaults to ``"learn/full"`` for the
-    full set and ``"learn/" + method`` for a set). ``initial_q`` defaults to
-    the paper's 10; episodes are 100 steps.
+    The learner is epsilon-greedy with exploratory actions drawn in
+    proportion to relevance, a constant step size ``alpha``, tile coding over
+    the action parameter and ``Q`` initialised to ``initial_q``. The greedy
+    policy is scored before learning, every ``checkpoint_every`` episodes and
+    at the end.
 
-    On any other environment the runs step ``env`` one after another
-    through the callback (run ``i`` from stream ``(seed, "learn/python",
-    i)``); observations as for ``transfer`` (``state_tilings`` tilings of
-    ``tiles_per_dim`` tiles per dimension over a ``Box``); ``initial_q``
-    defaults to 0. A policy's score is its mean undiscounted return over
-    ``eval_episodes`` greedy episodes on ``eval_env`` (a deep copy of
-    ``env`` by default), episode ``k`` reset with ``seed = eval_seed + k``,
-    at most ``eval_horizon`` steps each.
+    On a built-in grid world this runs in Rust on ``threads`` threads and
+    gives exactly the curves of ``atx learn MAP --actions ... --episodes
+    --runs --seed --checkpoint-every``: run ``i`` draws from the stream
+    ``(seed, label, i)``; episodes are 100 steps. On any other environment
+    the runs step ``env`` one after another through the callback (run ``i``
+    from stream ``(seed, "learn/python", i)``), and a policy's score is its
+    mean undiscounted return over ``eval_episodes`` greedy episodes on
+    ``eval_env``, episode ``k`` reset with ``seed = eval_seed + k``.
+
+    Args:
+        env: The task to learn: a Gymnasium environment with a
+            ``Discrete(n)`` action space.
+        action_set: The actions to learn with (an ``ActionSet`` over
+            ``env``'s actions), or None (default) for all of them.
+        episodes: Episodes per run, at least 1. Default 30,000.
+        runs: Independent runs, at least 1. Default 1.
+        seed: Master seed, at least 0. Default 1.
+        checkpoint_every: Episodes between scorings of the greedy policy, at
+            least 1. Default 100.
+        epsilon: Exploration probability. Default 0.1.
+        alpha: Step size. Default 0.1.
+        tilings: Tilings over the action parameter. Default 8.
+        tile_width: Tile width over the action parameter; 0 for tabular.
+            Default 0.08.
+        initial_q: Initial ``Q``. Default: 10 (the paper's) on a built-in
+            world, 0 on a Python environment.
+        label: Names the random streams on a built-in world; default
+            ``"learn/full"`` for the full set and ``"learn/" + method`` for a
+            set (``atx learn --actions STEM.json`` uses ``learn/STEM``).
+        threads: Worker threads on a built-in world (at least 1), or None
+            (default) for all cores; results do not depend on it.
+        eval_env: The environment greedy policies are scored on, for a
+            Python environment; default a deep copy of ``env``.
+        eval_episodes: Greedy episodes per score, at least 1. Default 10.
+        eval_seed: Seed of the first scoring episode, at least 0. Default
+            1,000,000.
+        eval_horizon: Step cap of a scoring episode, at least 1. Default 1000.
+        gamma: Discount factor for a Python environment. Default 0.99.
+        max_episode_steps: A step cap per learning episode (Python
+            environments), besides the environment's own time limit. Default
+            1000.
+        state_tilings: Tilings over a ``Box`` observation. Default 8.
+        tiles_per_dim: Tiles per dimension of each tiling over a ``Box``.
+            Default 8.
+        builtin: None (default) to run in Rust when ``env`` is a built-in
+            grid world; True to require that; False to use the callback.
+
+    Returns:
+        Curves: the runs' scores and their summary, as numpy arrays.
+
+    Raises:
+        ValueError: a bad argument; the message starts with its name
+            (``runs: must be at least 1, found 0``), or with ``env`` for an
+            unsupported action or observation space.
+        RuntimeError: the library failed during the run (its message).
+        KeyboardInterrupt: Ctrl-C; the run stops within one episode.
+        Exception: whatever ``env.reset`` or ``env.step`` raised, unchanged,
+            with its traceback.
     """
     episodes = _count("episodes", episodes)
     runs = _count("runs", runs)

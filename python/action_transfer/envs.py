@@ -41,10 +41,19 @@ class Action(NamedTuple):
 
 
 def resolve_map(map: Union[str, os.PathLike]) -> tuple[str, str]:
-    """``(text, name)`` of a map given as a shipped map name (``"primary"``,
-    ``"aux_a"`` ... ``"aux_d"``), a path to a map file, or map text. ``name``
-    labels the random streams as ``atx transfer`` labels a map file (its
-    stem)."""
+    """The text and name of a map.
+
+    Args:
+        map: A shipped map name (``"primary"``, ``"aux_a"`` ... ``"aux_d"``),
+            a path to a map file, or map text (or a JSON MDP).
+
+    Returns:
+        tuple[str, str]: ``(text, name)``; ``name`` labels the random streams
+        as ``atx transfer`` labels a map file (its stem; ``"map"`` for text).
+
+    Raises:
+        ValueError: ``map`` is none of these.
+    """
     if isinstance(map, os.PathLike):
         map = os.fspath(map)
     if not isinstance(map, str):
@@ -105,8 +114,15 @@ class _GridEnvBase(gym.Env):
 class GridWorldEnv(_GridEnvBase):
     """The discrete grid world (see the module docs).
 
-    ``map``: a shipped map name, a path to a map file, or map text (or a JSON
-    MDP). ``reset(options={"state": s})`` starts in state ``s``.
+    ``reset(options={"state": s})`` starts in state ``s``.
+
+    Args:
+        map: A shipped map name, a path to a map file, or map text (or a JSON
+            MDP). Default ``"primary"``.
+        render_mode: None (default), ``"ansi"`` or ``"rgb_array"``.
+
+    Raises:
+        ValueError: a bad map (the message says why) or render mode.
     """
 
     def __init__(self, map: Union[str, os.PathLike] = "primary", render_mode: Optional[str] = None) -> None:
@@ -115,11 +131,33 @@ class GridWorldEnv(_GridEnvBase):
         self.observation_space = spaces.Discrete(self.core.n_states)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None) -> tuple[int, dict[str, Any]]:
+        """Starts an episode, in a uniformly random non-wall cell.
+
+        Args:
+            seed: Seeds the environment's random stream, or None.
+            options: ``{"state": s}`` to start in state ``s``, or None.
+
+        Returns:
+            tuple[int, dict]: the state and an empty info dict.
+
+        Raises:
+            ValueError: ``s`` is not a state.
+        """
         self._seed_core(seed)
         start = (options or {}).get("state")
         return int(self.core.reset(start)), {}
 
     def step(self, action: Any) -> tuple[int, float, bool, bool, dict[str, Any]]:
+        """Takes one action.
+
+        Args:
+            action: An action index, ``0 <= action < 164``.
+
+        Returns:
+            tuple: ``(state, reward, terminated, truncated, info)``;
+            ``terminated`` is always False (goal and quicksand are absorbing)
+            and ``truncated`` False (the ``TimeLimit`` wrapper truncates).
+        """
         obs, reward, terminated = self.core.step(int(action))
         return int(obs), float(reward), bool(terminated), False, {}
 
@@ -127,8 +165,17 @@ class GridWorldEnv(_GridEnvBase):
 class ContinuousGridWorldEnv(_GridEnvBase):
     """The continuous-state grid world (see the module docs).
 
-    ``noise``: half-width of the uniform noise on a move's length, in cell
-    lengths (0 to 0.5). ``reset(options={"position": (x, y)})`` starts there.
+    ``reset(options={"position": (x, y)})`` starts there.
+
+    Args:
+        map: A shipped map name, a path to a map file, or map text. Default
+            ``"primary"``.
+        render_mode: None (default), ``"ansi"`` or ``"rgb_array"``.
+        noise: Half-width of the uniform noise on a move's length, in cell
+            lengths (0 to 0.5). Default 0.05.
+
+    Raises:
+        ValueError: a bad map, render mode or noise.
     """
 
     def __init__(
@@ -147,6 +194,18 @@ class ContinuousGridWorldEnv(_GridEnvBase):
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Starts an episode at a uniformly random point of a random empty cell.
+
+        Args:
+            seed: Seeds the environment's random stream, or None.
+            options: ``{"position": (x, y)}`` to start there, or None.
+
+        Returns:
+            tuple[numpy.ndarray, dict]: the position and an empty info dict.
+
+        Raises:
+            ValueError: the position is not in a free cell of the map.
+        """
         self._seed_core(seed)
         start = (options or {}).get("position")
         if start is not None:
@@ -154,5 +213,15 @@ class ContinuousGridWorldEnv(_GridEnvBase):
         return np.array(self.core.reset(start), dtype=np.float64), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Takes one action.
+
+        Args:
+            action: An action index, ``0 <= action < 164``.
+
+        Returns:
+            tuple: ``(position, reward, terminated, truncated, info)``;
+            ``terminated`` when the agent enters the goal or quicksand (the
+            absorbing value folded into the reward).
+        """
         obs, reward, terminated = self.core.step(int(action))
         return np.array(obs, dtype=np.float64), float(reward), bool(terminated), False, {}

@@ -23,6 +23,15 @@ class ActionSubset(gym.ActionWrapper):
     actions over the *original* ``Discrete(n)`` space, for agents that mask
     instead of reducing (sb3-contrib's ``MaskablePPO`` on the unwrapped
     environment, e.g. through ``sb3_contrib.common.wrappers.ActionMasker``).
+
+    Args:
+        env: An environment with a ``Discrete(n)`` action space.
+        action_set: A set over ``env``'s ``n`` actions (as ``transfer``
+            returns or ``ActionSet.from_json`` reads).
+
+    Raises:
+        ValueError: ``env``'s action space is not ``Discrete``, or the set is
+            over another number of actions.
     """
 
     def __init__(self, env: gym.Env, action_set: _core.ActionSet) -> None:
@@ -43,14 +52,28 @@ class ActionSubset(gym.ActionWrapper):
         self.action_space = spaces.Discrete(len(self.kept))
 
     def action(self, action: Any) -> int:
-        """The original action of reduced action ``action``."""
+        """The original action of a reduced action.
+
+        Args:
+            action: A reduced action, ``0 <= action < k``.
+
+        Returns:
+            int: the original action it stands for.
+
+        Raises:
+            ValueError: ``action`` is not in ``Discrete(k)``.
+        """
         i = int(action)
         if not 0 <= i < len(self.kept):
             raise ValueError(f"action: {i} is not in Discrete({len(self.kept)})")
         return self._start + int(self.kept[i])
 
     def action_masks(self) -> np.ndarray:
-        """The kept actions as a boolean mask over the original action space."""
+        """The kept actions as a mask over the original action space.
+
+        Returns:
+            numpy.ndarray: ``bool``, shape ``(n,)``, True for the kept actions.
+        """
         return self._mask.copy()
 
 
@@ -63,6 +86,17 @@ class DiscretizedActions(gym.ActionWrapper):
     ``name``), so the learner's tile coding over the parameter generalises
     between neighbouring levels, as over the grid world's ``p``, and
     action-set files name each level by its value.
+
+    Args:
+        env: An environment with a one-dimensional ``Box`` action space with
+            finite bounds.
+        levels: How many evenly spaced values, 2 to 10,001. Default 41.
+        name: The name of the actions' group (the one "direction"). Default
+            ``"torque"``.
+
+    Raises:
+        ValueError: ``env``'s action space is not a bounded one-dimensional
+            ``Box``, or ``levels`` is out of range.
     """
 
     def __init__(self, env: gym.Env, levels: int = 41, name: str = "torque") -> None:
@@ -84,7 +118,18 @@ class DiscretizedActions(gym.ActionWrapper):
         )
 
     def action(self, action: Any) -> np.ndarray:
-        """The continuous action of level ``action``."""
+        """The continuous action of a level.
+
+        Args:
+            action: A level, ``0 <= action < levels``.
+
+        Returns:
+            numpy.ndarray: the level's value, in the shape and dtype of the
+            wrapped ``Box``.
+
+        Raises:
+            ValueError: ``action`` is not in ``Discrete(levels)``.
+        """
         i = int(action)
         if not 0 <= i < len(self.values):
             raise ValueError(f"action: {i} is not in Discrete({len(self.values)})")

@@ -13,6 +13,15 @@ use action_transfer::rng::Stream;
 /// The shared action set `A` of a domain: per action a label, a group (the
 /// grid world's direction) and an optional real parameter (the grid world's
 /// `p`), over which the learner generalises.
+///
+/// Args:
+///     groups: The group names.
+///     actions: Per action `(label, group index, parameter or None)`;
+///         labels must be unique.
+///
+/// Raises:
+///     ValueError: no actions, a group index out of range, a repeated label
+///         or a parameter that is not finite.
 #[pyclass(module = "action_transfer._core", frozen, from_py_object)]
 #[derive(Debug, Clone)]
 pub struct ActionSpace {
@@ -131,6 +140,17 @@ impl ActionSpace {
 
 /// A subset of a domain's actions, each with a relevance weight (weights sum
 /// to one), as regular transfer and RTP produce it.
+///
+/// Args:
+///     space: The action space the set is over.
+///     actions: The kept actions, indices into `space`.
+///     relevance: Their weights (non-negative, normalised to sum to one), or
+///         None (default) for uniform weights.
+///
+/// Raises:
+///     ValueError: no actions, an action listed twice or outside `space`,
+///         `relevance` of another length than `actions`, or weights that are
+///         negative, not finite or sum to zero.
 #[pyclass(module = "action_transfer._core", frozen, from_py_object)]
 #[derive(Debug, Clone)]
 pub struct ActionSet {

@@ -2,7 +2,7 @@
 //! `--set KEY=VALUE` (dotted keys, TOML values): `atx figure8`'s config,
 //! and the learner of `atx learn` and `atx transfer`, which use the same
 //! keys as the config's `[learner]` section (the library's
-//! [`QLearning`](action_transfer::learn::QLearning), spelt once).
+//! [`QLearning`], spelt once).
 
 use action_transfer::error::ParamError;
 use action_transfer::learn::QLearning;

@@ -200,13 +200,12 @@ pub(super) fn zoom_range(panel: &Panel, (y0, y1): (f64, f64)) -> (f64, f64) {
     ((lo - 0.3 * span).max(y0), (hi + 0.06 * span).min(y1))
 }
 
+/// A point of a chart, `(x, y)`.
+type Point = (f64, f64);
+
 /// The part of the segment `a`-`b` inside the strip `lo <= y <= hi`, with
 /// the parameters (0 at `a`, 1 at `b`) where it starts and ends, or `None`.
-fn clip_segment(
-    a: (f64, f64),
-    b: (f64, f64),
-    (lo, hi): (f64, f64),
-) -> Option<((f64, f64), (f64, f64), f64, f64)> {
+fn clip_segment(a: Point, b: Point, (lo, hi): (f64, f64)) -> Option<(Point, Point, f64, f64)> {
     let dy = b.1 - a.1;
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
     // Liang-Barsky: p t <= q for each of y >= lo and y <= hi.
