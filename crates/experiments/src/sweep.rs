@@ -492,10 +492,13 @@ fn reuse_auxiliary(
     Ok(AuxiliarySource::Solved)
 }
 
-/// The set files `wanted` of the complete cell directory `donor`, if its
+/// A set file: its path in a results directory and its bytes.
+type SetFile = (String, Vec<u8>);
+
+/// The set files `wanted` of the cell directory `donor`, if its
 /// stored configuration and maps give auxiliary key `key`; an error if a
 /// file does not match its manifest line (edited, damaged or unlisted).
-fn donor_sets(donor: &Path, key: &str, wanted: &[String]) -> Result<Option<Vec<(String, Vec<u8>)>>> {
+fn donor_sets(donor: &Path, key: &str, wanted: &[String]) -> Result<Option<Vec<SetFile>>> {
     let theirs = figure8::resume_experiment(donor)?;
     if theirs.config.auxiliary_key(&figure8::map_texts(&theirs)?) != key {
         return Ok(None);
