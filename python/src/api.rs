@@ -25,6 +25,8 @@ use action_transfer::transfer::{
     AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
 };
 
+use action_transfer_experiments::{limits, overrides};
+
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask};
 use crate::sets::{ActionSet, ActionSpace};
 use crate::stop::{StopEnv, StopEval, Stoppable, interruptible};
@@ -58,7 +60,19 @@ fn episodes_checked(episodes: usize) -> PyResult<()> {
     if episodes == 0 {
         return Err(PyValueError::new_err("episodes: must be at least 1, found 0"));
     }
-    Ok(())
+    limit("episodes", episodes, limits::MAX_EPISODES)
+}
+
+/// `value <= limit` (the command line's limits), or a `ValueError` naming
+/// the argument.
+fn limit(name: &str, value: usize, limit: usize) -> PyResult<()> {
+    limits::check_count(name, value, limit).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The learner's parameters and sizes, checked as the command line checks
+/// its `[learner]`, errors naming the Python argument.
+fn learner_checked(learner: &QLearning) -> PyResult<()> {
+    overrides::check_learner("", learner).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// The CLI's provenance for a learned set.
@@ -113,7 +127,7 @@ pub fn transfer_builtin(
     }
     episodes_checked(episodes)?;
     let learner = QLearning::annealed(episodes);
-    learner.check_ref().map_err(param_error)?;
+    learner_checked(&learner)?;
     let wanted = want_rtp.then_some(AuxiliaryRtp {
         rtp,
         clip_targets: false,
@@ -291,7 +305,7 @@ pub fn transfer_callback(
         initial_q,
         ..QLearning::annealed(episodes)
     };
-    learner.check_ref().map_err(param_error)?;
+    learner_checked(&learner)?;
     check_sizes(&obs, space.space.len(), 1, tiles_per_dim, region_cells)?;
     let wanted = want_rtp.then_some(AuxiliaryRtp {
         rtp,
@@ -425,7 +439,7 @@ fn primary_learner(
         },
         ..QLearning::paper(episodes)
     };
-    params.check_ref().map_err(param_error)?;
+    learner_checked(&params)?;
     Ok(params)
 }
 
@@ -484,7 +498,7 @@ fn curves_dict<'py>(
     Ok(d)
 }
 
-fn check_runs(runs: usize, checkpoint_every: usize) -> PyResult<()> {
+fn check_runs(runs: usize, episodes: usize, checkpoint_every: usize) -> PyResult<()> {
     if runs == 0 {
         return Err(PyValueError::new_err("runs: must be at least 1, found 0"));
     }
@@ -493,7 +507,9 @@ fn check_runs(runs: usize, checkpoint_every: usize) -> PyResult<()> {
             "checkpoint_every: must be at least 1, found 0",
         ));
     }
-    Ok(())
+    limit("runs", runs, limits::MAX_RUNS)?;
+    limits::check_curve_size(runs, episodes, checkpoint_every)
+        .map_err(|e| PyValueError::new_err(format!("checkpoint_every: {e}")))
 }
 
 /// One run of a built-in task, as `atx learn`'s run `i` (stream
@@ -593,7 +609,7 @@ pub fn learn_builtin<'py>(
     initial_q: f64,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    check_runs(runs, checkpoint_every)?;
+    check_runs(runs, episodes, checkpoint_every)?;
     let params = primary_learner(episodes, epsilon, alpha, tilings, tile_width, initial_q, 100, 8)?;
     let set = set_for(action_set, world.action_space_arc())?;
     let (curves, steps) = match &world.kind {
@@ -657,13 +673,15 @@ pub fn learn_callback<'py>(
     eval_seed: u64,
     eval_horizon: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    check_runs(runs, checkpoint_every)?;
+    check_runs(runs, episodes, checkpoint_every)?;
     check_gamma(gamma)?;
     if eval_episodes == 0 {
         return Err(PyValueError::new_err(
             "eval_episodes: must be at least 1, found 0",
         ));
     }
+    limit("eval_episodes", eval_episodes, limits::MAX_EVALUATION_EPISODES)?;
+    limit("eval_horizon", eval_horizon, limits::MAX_STEPS)?;
     if eval_horizon == 0 {
         return Err(PyValueError::new_err("eval_horizon: must be at least 1, found 0"));
     }

@@ -108,3 +108,20 @@ def test_bad_python_arguments_name_the_argument(tmp_path):
         at.figure8(tmp_path / "x", continuous=True, continuous_actions=True)
     with pytest.raises(ValueError, match="^grid"):
         at.sweep(tmp_path / "x", grid={"rtp.phi": 0.1})
+
+
+def test_sizes_beyond_the_clis_limits_are_refused_naming_the_argument():
+    import gymnasium as gym
+
+    grid = gym.make("action_transfer/GridWorld-v0", map="aux_a")
+    for kwargs, name in [
+        (dict(runs=10**9), "runs"),
+        (dict(episodes=10**10), "episodes"),
+        (dict(episodes=10**6, checkpoint_every=1), "checkpoint_every"),
+        (dict(tilings=10**6), "tilings"),
+    ]:
+        with pytest.raises(ValueError, match=f"^{name}"):
+            at.learn(grid, **kwargs)
+    for kwargs, name in [(dict(trials=10**6, episodes=10), "trials"), (dict(episodes=10**12), "episodes")]:
+        with pytest.raises(ValueError, match=f"^{name}: "):
+            at.transfer(grid, **kwargs)

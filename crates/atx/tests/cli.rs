@@ -427,3 +427,27 @@ fn solve_draws_the_policy_as_png_and_svg() {
     assert_clean_failure(&out, &["grid"]);
     assert!(!out_png.exists());
 }
+
+/// RTP's trials are bounded in every command, not only in figure8's
+/// config: a million perturbed tables is one error line, not an
+/// allocation failure.
+#[test]
+fn rtp_trials_beyond_the_limit_are_refused() {
+    let dir = TempDir::new().unwrap();
+    let out = dir.path().join("t.json");
+    let aux = display(&map_path("aux_a.txt"));
+    let failed = atx([
+        "transfer",
+        &aux,
+        "--method",
+        "rtp",
+        "--trials",
+        "1000000",
+        "--episodes",
+        "10",
+        "-o",
+        &display(&out),
+    ]);
+    assert_clean_failure(&failed, &["trials", "1000"]);
+    assert!(!out.exists());
+}

@@ -18,6 +18,11 @@ pub const MAX_CHECKPOINTS: usize = 100_000;
 pub const MAX_POINTS: usize = 50_000_000;
 /// Most steps of one episode (`steps_per_episode`, `horizon`).
 pub const MAX_STEPS: usize = 1_000_000;
+/// Most tilings of a tile coding (`tilings`, `state_tilings`).
+pub const MAX_TILINGS: usize = 1_000;
+/// Most episodes that score one greedy policy of a Python environment
+/// (`eval_episodes`).
+pub const MAX_EVALUATION_EPISODES: usize = 100_000;
 
 /// `value <= limit`, or an error naming the setting and the limit.
 pub fn check_count(name: &str, value: usize, limit: usize) -> Result<()> {

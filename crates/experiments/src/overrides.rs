@@ -52,25 +52,31 @@ pub fn in_section(section: &str, e: ParamError) -> anyhow::Error {
     anyhow!("invalid parameter `{section}.{}`: {}", e.name, e.message)
 }
 
-/// Checks a learner's parameters and sizes, naming keys under `section`.
+/// Checks a learner's parameters and sizes, naming keys under `section`
+/// (`""`: the keys alone, as the Python package names its arguments).
 pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
-    use crate::limits::{MAX_EPISODES, MAX_STEPS, check_count};
+    use crate::limits::{MAX_EPISODES, MAX_STEPS, MAX_TILINGS, check_count};
     use action_transfer::learn::ActionCoding;
-    check_count(&format!("{section}.episodes"), learner.episodes, MAX_EPISODES)?;
-    check_count(
-        &format!("{section}.steps_per_episode"),
-        learner.steps_per_episode,
-        MAX_STEPS,
-    )?;
+    let key = |name: &str| {
+        if section.is_empty() {
+            name.to_string()
+        } else {
+            format!("{section}.{name}")
+        }
+    };
+    check_count(&key("episodes"), learner.episodes, MAX_EPISODES)?;
+    check_count(&key("steps_per_episode"), learner.steps_per_episode, MAX_STEPS)?;
     if let ActionCoding::TileCoded { tilings, .. } = learner.coding {
-        check_count(&format!("{section}.tilings"), tilings, 1_000)?;
+        check_count(&key("tilings"), tilings, MAX_TILINGS)?;
     }
-    check_count(
-        &format!("{section}.state_tilings"),
-        learner.state_tiling.tilings,
-        1_000,
-    )?;
-    learner.check_ref().map_err(|e| in_section(section, e))
+    check_count(&key("state_tilings"), learner.state_tiling.tilings, MAX_TILINGS)?;
+    learner.check_ref().map_err(|e| {
+        if section.is_empty() {
+            anyhow!("{}: {}", e.name, e.message)
+        } else {
+            in_section(section, e)
+        }
+    })
 }
 
 /// `default` with `--set learner.KEY=VALUE` overrides applied (the keys of

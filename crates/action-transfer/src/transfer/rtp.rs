@@ -67,16 +67,26 @@ impl Rtp {
         }
     }
 
-    /// Validates phi in `[0, 1]` and `k >= 1`.
+    /// Most perturbed tasks (`trials`): each is a table as large as the
+    /// task's, so a typo must not become an allocation of gigabytes.
+    pub const MAX_TRIALS: usize = 1_000;
+
+    /// Validates phi in `[0, 1]` and `1 <= k <= MAX_TRIALS`.
     pub fn check(&self) -> Result<(), ParamError> {
         self.check_ref()
     }
 
-    /// Validates phi in `[0, 1]` and `k >= 1`.
+    /// Validates phi in `[0, 1]` and `1 <= k <= MAX_TRIALS`.
     fn check_ref(&self) -> Result<(), ParamError> {
         check_range("phi", self.phi, 0.0, 1.0)?;
         if self.trials == 0 {
             return Err(ParamError::new("trials", "must be at least 1"));
+        }
+        if self.trials > Self::MAX_TRIALS {
+            return Err(ParamError::new(
+                "trials",
+                format!("is {}; the limit is {}", self.trials, Self::MAX_TRIALS),
+            ));
         }
         Ok(())
     }

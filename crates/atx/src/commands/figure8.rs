@@ -2,8 +2,8 @@
 //! (the experiment itself is [`action_transfer_experiments::figure8`]).
 
 use std::path::PathBuf;
-use std::sync::{Mutex, PoisonError};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 use action_transfer::experiment::Watch;
@@ -186,7 +186,12 @@ impl Watch for Bars {
     }
 
     fn auxiliary_episodes(&self, episodes: u64) {
-        if let Some(bar) = self.auxiliary.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
+        if let Some(bar) = self
+            .auxiliary
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .as_ref()
+        {
             bar.add(episodes);
         }
     }
