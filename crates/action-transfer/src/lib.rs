@@ -6,7 +6,7 @@
 //! by *randomized task perturbation* (RTP).
 //!
 //! The crate is one pipeline for any environment:
-//! environments in Gymnasium's vocabulary ([`env`]); finite MDPs ([`mdp`]),
+//! environments in Gymnasium's vocabulary ([`env`](mod@env)); finite MDPs ([`mdp`]),
 //! the related-task formalism ([`domain`]) and exact solvers ([`solve`]);
 //! action sets and relevance ([`action_set`]); tasks, value representations,
 //! the Q-learner with relevance-weighted exploration and learning curves
