@@ -87,45 +87,34 @@ def figure8(
 ) -> Optional[dict]:
     """Runs (or continues) the Figure 8 experiment into the directory ``output``.
 
-    Parameters
-    ----------
-    output:
-        The results directory (created, or continued if it holds the same
-        configuration; another configuration there is a ``ValueError``).
-    config:
-        A figure8 TOML file; default: the shipped ``experiments/figure8.toml``
-        (or its continuous variant), found above the current directory, else
-        the copy built into the package.
-    quick:
-        A smoke test of the pipeline (10 runs, 5,000 episodes, 50,000
-        auxiliary episodes), not a reproduction.
-    overrides:
-        Config keys to set, e.g. ``{"rtp.phi": 0.2}``, applied after
-        ``quick``'s.
-    continuous, continuous_actions:
-        The continuous-state or the continuous-action version of the
-        experiment (at most one).
-    shard:
-        ``(i, n)``: compute only shard ``i`` of ``n`` (combine the shards with
-        ``atx merge``).
+    Args:
+        output: The results directory (created, or continued if it holds the
+            same configuration; another configuration there is a
+            ``ValueError``).
+        config: A figure8 TOML file; default: the shipped
+            ``experiments/figure8.toml`` (or its continuous variant), found
+            above the current directory, else the copy built into the package.
+        quick: A smoke test of the pipeline (10 runs, 5,000 episodes, 50,000
+            auxiliary episodes), not a reproduction.
+        overrides: Config keys to set, e.g. ``{"rtp.phi": 0.2}``, applied
+            after ``quick``'s.
+        continuous: The continuous-state version of the experiment.
+        continuous_actions: The continuous-action version (not both).
+        shard: ``(i, n)``: compute only shard ``i`` of ``n`` (combine the
+            shards with ``atx merge``).
 
-    Returns
-    -------
-    dict or None
-        The directory's ``summary.json`` (the paper's claims with their
-        verdicts and every pairwise ordering) when the experiment is complete,
-        ``None`` for a shard that leaves runs to others.
+    Returns:
+        The directory's ``summary.json`` as a dict (the paper's claims with
+        their verdicts and every pairwise ordering) when the experiment is
+        complete; ``None`` for a shard that leaves runs to others.
 
-    Raises
-    ------
-    ValueError
-        A bad configuration, key or value (the message names the key, as
-        ``atx figure8`` does), or a directory holding something else.
-    RuntimeError
-        The run failed.
-    KeyboardInterrupt
-        On Ctrl-C, once the jobs in flight have finished; what was stored is
-        kept, and the same call continues.
+    Raises:
+        ValueError: A bad configuration, key or value (the message names the
+            key, as ``atx figure8`` does), or a directory holding something
+            else.
+        RuntimeError: The run failed.
+        KeyboardInterrupt: On Ctrl-C, once the jobs in flight have finished;
+            what was stored is kept, and the same call continues.
     """
     text = _core.figure8(
         _path("output", output),
@@ -149,38 +138,28 @@ def sweep(
 ) -> Optional[dict]:
     """Runs (or continues) Figure 8 over a grid of config values into ``output``.
 
-    Parameters
-    ----------
-    output:
-        The sweep directory: one figure8 results directory per cell under
-        ``cells/``, then ``SUMMARY.md``, ``summary.json`` and heat maps.
-    config:
-        A sweep file (TOML: ``config``, ``[set]``, ``[grid]``); default: the
-        shipped figure8 configuration and the grid given here.
-    grid:
-        Each swept key's values, e.g. ``{"rtp.phi": [0.1, 0.2]}`` (added to
-        the file's grid; the last key varies fastest).
-    overrides:
-        Keys set in every cell (added to the file's ``[set]``).
-    quick:
-        Every cell with figure8's quick settings (a smoke test).
-    shard:
-        ``(i, n)``: run only cells ``j`` with ``j % n == i``.
+    Args:
+        output: The sweep directory: one figure8 results directory per cell
+            under ``cells/``, then ``SUMMARY.md``, ``summary.json`` and heat
+            maps.
+        config: A sweep file (TOML: ``config``, ``[set]``, ``[grid]``);
+            default: the shipped figure8 configuration and the grid given
+            here.
+        grid: Each swept key's values, e.g. ``{"rtp.phi": [0.1, 0.2]}``
+            (added to the file's grid; the last key varies fastest).
+        overrides: Keys set in every cell (added to the file's ``[set]``).
+        quick: Every cell with figure8's quick settings (a smoke test).
+        shard: ``(i, n)``: run only cells ``j`` with ``j % n == i``.
 
-    Returns
-    -------
-    dict or None
-        The sweep's ``summary.json`` once every cell is complete, else
-        ``None``.
+    Returns:
+        The sweep's ``summary.json`` as a dict once every cell is complete,
+        else ``None``.
 
-    Raises
-    ------
-    ValueError
-        A bad sweep, grid, key or value (the message names it, as ``atx
-        sweep`` does), or a run that failed.
-    KeyboardInterrupt
-        On Ctrl-C, once the jobs in flight have finished; the same call
-        continues.
+    Raises:
+        ValueError: A bad sweep, grid, key or value (the message names it, as
+            ``atx sweep`` does), or a run that failed.
+        KeyboardInterrupt: On Ctrl-C, once the jobs in flight have finished;
+            the same call continues.
     """
     axes = []
     if grid is not None:
