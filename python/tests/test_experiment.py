@@ -123,5 +123,5 @@ def test_sizes_beyond_the_clis_limits_are_refused_naming_the_argument():
         with pytest.raises(ValueError, match=f"^{name}"):
             at.learn(grid, **kwargs)
     for kwargs, name in [(dict(trials=10**6, episodes=10), "trials"), (dict(episodes=10**12), "episodes")]:
-        with pytest.raises(ValueError, match=f"^{name}: "):
+        with pytest.raises(ValueError, match=rf"^{name}\b"):
             at.transfer(grid, **kwargs)
