@@ -116,7 +116,7 @@ def test_sizes_beyond_the_clis_limits_are_refused_naming_the_argument():
     grid = gym.make("action_transfer/GridWorld-v0", map="aux_a")
     for kwargs, name in [
         (dict(runs=10**9), "runs"),
-        (dict(episodes=10**10), "episodes"),
+        (dict(episodes=10**10, checkpoint_every=10**6), "episodes"),
         (dict(episodes=10**6, checkpoint_every=1), "checkpoint_every"),
         (dict(tilings=10**6), "tilings"),
     ]:
