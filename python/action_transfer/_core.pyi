@@ -8,6 +8,10 @@ SHIPPED_MAPS: list[str]
 def shipped_map(name: str) -> Optional[str]:
     """The text of the shipped map ``name``, or None."""
 
+def read_task_file(path: str) -> str:
+    """The text of a map or JSON MDP file, read as ``atx`` reads one (only a
+    regular file, within the size limit for tasks); ``ValueError`` otherwise."""
+
 class ActionSpace:
     """A domain's action set: per action a label, a group and an optional
     real parameter."""

@@ -52,9 +52,10 @@ def resolve_map(map: Union[str, os.PathLike]) -> tuple[str, str]:
     shipped = _core.shipped_map(map)
     if shipped is not None:
         return shipped, map
-    if "\n" not in map and os.path.isfile(map):
-        with open(map, encoding="utf-8") as f:
-            text = f.read()
+    if "\n" not in map and os.path.exists(map):
+        # Read as atx reads it: a FIFO, a device or a directory is refused
+        # without being opened, and the size is limited before reading.
+        text = _core.read_task_file(map)
         return text, os.path.splitext(os.path.basename(map))[0]
     if "\n" in map or map.strip().startswith("{"):
         return map, "map"

@@ -58,6 +58,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
+    m.add_function(wrap_pyfunction!(world::read_task_file, m)?)?;
     m.add(
         "SHIPPED_MAPS",
         world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>(),

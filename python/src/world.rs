@@ -33,6 +33,16 @@ pub fn shipped_map(name: &str) -> Option<&'static str> {
     SHIPPED.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
 }
 
+/// The text of the task file `path` (a map or a JSON MDP), read as `atx`
+/// reads one: only a regular file, within the library's size limit for
+/// tasks, UTF-8. Otherwise `ValueError` saying why (`map: cannot read PATH:
+/// a FIFO, not a regular file`).
+#[pyfunction]
+pub fn read_task_file(path: std::path::PathBuf) -> PyResult<String> {
+    action_transfer::files::read_text(&path, &action_transfer::files::TASK)
+        .map_err(|e| PyValueError::new_err(format!("map: cannot read {}: {e}", path.display())))
+}
+
 /// What a world is.
 #[derive(Debug, Clone)]
 pub(crate) enum Kind {

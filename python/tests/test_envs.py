@@ -86,6 +86,30 @@ def test_a_bad_map_is_a_value_error():
         gym.make(IDS[0], map="..\n.X\n")
 
 
+def test_map_files_are_read_as_atx_reads_them(tmp_path):
+    import os
+
+    # Not a regular file: refused without being opened, saying what it is.
+    with pytest.raises(ValueError, match="a directory, not a regular file"):
+        gym.make(IDS[0], map=str(tmp_path))
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "fifo"
+        os.mkfifo(fifo)
+        with pytest.raises(ValueError, match="a FIFO, not a regular file"):
+            gym.make(IDS[0], map=str(fifo))
+        link = tmp_path / "zero.txt"
+        link.symlink_to("/dev/zero")
+        with pytest.raises(ValueError, match="a device, not a regular file"):
+            gym.make(IDS[0], map=str(link))
+    # Over the size limit for tasks (4 GiB): refused before reading (a
+    # sparse file, so it takes no space).
+    huge = tmp_path / "huge.txt"
+    with open(huge, "wb") as f:
+        f.truncate((4 << 30) + 1)
+    with pytest.raises(ValueError, match="over the limit of 4 GiB"):
+        gym.make(IDS[0], map=str(huge))
+
+
 def test_render_modes():
     env = gym.make(IDS[0], map="primary", render_mode="ansi")
     env.reset(seed=1)

@@ -12,7 +12,8 @@
 //! the Q-learner with relevance-weighted exploration and learning curves
 //! ([`learn`]); the Theorem 1 bound and RTP, model-based and learned inside
 //! the auxiliary run ([`transfer`]); the Figure 8 experiment's plan, runner
-//! and comparisons ([`experiment`]). Three domains ship: the paper's grid
+//! and comparisons ([`experiment`]); reading input files, only regular ones
+//! within a size limit ([`files`]). Three domains ship: the paper's grid
 //! world ([`gridworld`]), its continuous-state version ([`continuous`]) and
 //! mountain car ([`mountain_car`]), which has no model.
 //!
@@ -42,6 +43,7 @@ pub mod domain;
 pub mod env;
 pub mod error;
 pub mod experiment;
+pub mod files;
 pub mod gridworld;
 pub mod learn;
 pub mod mdp;

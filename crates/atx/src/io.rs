@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use action_transfer::experiment::results;
+use action_transfer::files;
 use action_transfer::gridworld::GridWorld;
 use action_transfer::problem::Problem;
 use anyhow::{Context, Result, anyhow, bail};
@@ -35,9 +36,11 @@ pub struct TaskOptions {
     pub gamma: f64,
 }
 
-/// Reads a map file or a JSON MDP file; errors name the file.
+/// Reads a map file or a JSON MDP file (a regular file within
+/// [`files::TASK`]'s limit; a map is then held to [`files::MAP`]'s); errors
+/// name the file.
 pub fn load_problem(path: &Path, options: &TaskOptions) -> Result<Problem> {
-    let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = read_input(path, &files::TASK)?;
     let name = path.display().to_string();
     match String::from_utf8(bytes) {
         Ok(text) => parse_problem(&name, &text, options),
@@ -46,6 +49,18 @@ pub fn load_problem(path: &Path, options: &TaskOptions) -> Result<Problem> {
             utf8_position(e.as_bytes(), e.utf8_error())
         ),
     }
+}
+
+/// The bytes of the input file `path`: a regular file within `limit`
+/// ([`files::read`]); the error names the file and says what it is
+/// otherwise.
+pub fn read_input(path: &Path, limit: &files::Limit) -> Result<Vec<u8>> {
+    files::read(path, limit).with_context(|| format!("cannot read {}", path.display()))
+}
+
+/// [`read_input`] as UTF-8 text.
+pub fn read_input_text(path: &Path, limit: &files::Limit) -> Result<String> {
+    files::read_text(path, limit).with_context(|| format!("cannot read {}", path.display()))
 }
 
 /// Parses map or JSON MDP text; errors begin with `name`.

@@ -25,8 +25,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::figure8::config::{Config, ConfigSource};
 use crate::figure8::{self, Experiment};
-use crate::io::{Created, json_text, status, write_atomic};
+use crate::io::{Created, json_text, read_input, read_input_text, status, write_atomic};
 use crate::plot::{CountMap, ImageFormat, write_count_map};
+use action_transfer::files;
 
 /// `atx sweep`
 #[derive(Debug, clap::Args)]
@@ -207,8 +208,7 @@ pub fn run(args: Args) -> Result<()> {
 fn read_sweep(args: &Args) -> Result<(Stored, ConfigSource)> {
     let (file, base_path) = match &args.config {
         Some(path) => {
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let text = read_input_text(path, &files::CONFIG)?;
             let file: SweepFile = crate::overrides::deserialize(
                 text.parse::<toml::Table>()
                     .map_err(|e| anyhow!("{}: {e}", path.display()))?,
@@ -410,7 +410,7 @@ fn describe(assignments: &[(String, String)]) -> String {
 fn open_dir(dir: &Path, stored: &Stored) -> Result<()> {
     let text = toml::to_string(stored).expect("a sweep serialises");
     let path = dir.join("sweep.toml");
-    match std::fs::read_to_string(&path) {
+    match files::read_text(&path, &files::CONFIG) {
         Ok(existing) if existing == text => Ok(()),
         Ok(_) => bail!(
             "{} holds another sweep (its sweep.toml differs); choose another -o or remove it",
@@ -532,8 +532,7 @@ fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) ->
     };
     for curve in &wanted {
         let relative = format!("sets/{curve}.json");
-        let bytes = std::fs::read(donor.join(&relative))
-            .with_context(|| format!("cannot read {}", donor.join(&relative).display()))?;
+        let bytes = read_input(&donor.join(&relative), &files::ACTION_SET)?;
         exp.store.save_copy(&relative, &bytes)?;
     }
     Ok(AuxiliarySource::Reused)
@@ -546,8 +545,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
     let mut claim_names: Vec<String> = Vec::new();
     for cell in cells {
         let path = cell_dir(dir, cell).join("summary.json");
-        let text =
-            std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = read_input_text(&path, &files::RECORD)?;
         let doc: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let mut claims = Vec::new();
@@ -565,9 +563,12 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         if claim_names.is_empty() {
             claim_names = claims.iter().map(|c| c.0.clone()).collect();
         }
-        let timing = std::fs::read_to_string(dir.join("timings").join(format!("{}.json", cell.index)))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+        let timing = files::read_text(
+            &dir.join("timings").join(format!("{}.json", cell.index)),
+            &files::RECORD,
+        )
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
         rows.push((cell, claims, timing));
     }
     let total = claim_names.len();

@@ -986,3 +986,159 @@ fn one_row_maps_are_held_to_the_limits() {
     let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
     assert_clean_failure(&out, &[&format!("{p}:1:1000001:"), "1000000 cells"]);
 }
+
+// --------------------------------------------- readers read regular files
+
+/// Every reader opens only regular files, saying in one line what it found
+/// instead, and holds files to a size limit before reading them. The FIFO
+/// cases come first: where readers block on them, the hang guard fails the
+/// test before it reaches `/dev/zero`, which such readers would read until
+/// memory ran out.
+#[cfg(unix)]
+#[test]
+fn readers_refuse_fifos_devices_directories_and_huge_files() {
+    let tmp = TempDir::new().unwrap();
+    let fail = |args: &[&str], mentions: &[&str]| {
+        let out = output_within(args, 60).unwrap_or_else(|| panic!("atx {args:?} hung"));
+        assert_clean_failure(&out, mentions)
+    };
+    let fifo = tmp.path().join("fifo");
+    assert!(mkfifo(&fifo), "mkfifo works here");
+    let f = display(&fifo);
+    let zero = tmp.path().join("zero");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let z = display(&zero);
+    let primary = display(&map_path("primary.txt"));
+    let csv = display(&tmp.path().join("c.csv"));
+
+    // A results directory whose files are replaced one at a time.
+    let dir = tmp.path().join("f8");
+    ok(&figure8(&dir, &["-q"]));
+    let d = display(&dir);
+    let resume = ["figure8", "--resume", d.as_str()];
+    let replace = |relative: &str, with: &Path| {
+        let path = dir.join(relative);
+        let saved = tmp.path().join("saved");
+        fs::rename(&path, &saved).unwrap();
+        std::os::unix::fs::symlink(with, &path).unwrap();
+        move || {
+            fs::remove_file(&path).unwrap();
+            fs::rename(&saved, &path).unwrap();
+        }
+    };
+    for relative in [
+        "runs/F/0002.csv",
+        "config.toml",
+        "manifest.sha256",
+        "sets/O.json",
+        "maps/aux_a.txt",
+    ] {
+        let restore = replace(relative, &fifo);
+        fail(&resume, &[relative, "a FIFO, not a regular file"]);
+        restore();
+    }
+    let restore = replace("runs/T-aux_b/0001.csv", &fifo);
+    let m = display(&tmp.path().join("merged"));
+    fail(
+        &["merge", d.as_str(), "-o", m.as_str()],
+        &["runs/T-aux_b/0001.csv", "a FIFO"],
+    );
+    assert!(!Path::new(&m).exists());
+    restore();
+    fail(
+        &["solve", f.as_str()],
+        &[f.as_str(), "a FIFO, not a regular file"],
+    );
+    fail(
+        &["figure8", "--config", f.as_str(), "-o", m.as_str()],
+        &[f.as_str(), "a FIFO"],
+    );
+    fail(
+        &["sweep", "--config", f.as_str(), "-o", m.as_str()],
+        &[f.as_str(), "a FIFO"],
+    );
+    fail(
+        &[
+            "learn",
+            primary.as_str(),
+            "--actions",
+            f.as_str(),
+            "-o",
+            csv.as_str(),
+        ],
+        &[f.as_str(), "a FIFO"],
+    );
+    let config = tmp.path().join("fifo-map.toml");
+    let shipped = fs::read_to_string(repo().join("experiments/figure8.toml")).unwrap();
+    let maps = display(&map_path(""));
+    let with_fifo = shipped
+        .replace("\"../maps/aux_b.txt\"", &format!("{f:?}"))
+        .replace("\"../maps/", &format!("\"{maps}"));
+    assert_ne!(with_fifo, shipped);
+    fs::write(&config, with_fifo).unwrap();
+    fail(
+        &["figure8", "--config", &display(&config), "-o", m.as_str()],
+        &["cannot read map", f.as_str(), "a FIFO"],
+    );
+    assert!(!Path::new(&m).exists());
+
+    // Devices, links to them, directories.
+    fail(
+        &["solve", "/dev/zero"],
+        &["/dev/zero", "a device, not a regular file"],
+    );
+    fail(&["solve", z.as_str()], &[z.as_str(), "a device"]);
+    fail(
+        &["solve", &display(tmp.path())],
+        &["a directory, not a regular file"],
+    );
+    fail(
+        &["figure8", "--config", z.as_str(), "-o", m.as_str()],
+        &[z.as_str(), "a device"],
+    );
+    fail(
+        &["sweep", "--config", "/dev/zero", "-o", m.as_str()],
+        &["/dev/zero", "a device"],
+    );
+    let restore = replace("runs/F/0001.csv", &zero);
+    fail(&resume, &["runs/F/0001.csv", "a device"]);
+    restore();
+    ok(&atx(["figure8", "--resume", d.as_str(), "-q"]));
+
+    // Files over their limit, refused before reading (sparse: no space used).
+    let sparse = |name: &str, bytes: u64| {
+        let path = tmp.path().join(name);
+        fs::File::create(&path).unwrap().set_len(bytes).unwrap();
+        display(&path)
+    };
+    let big_config = sparse("big.toml", (16 << 20) + 1);
+    fail(
+        &["figure8", "--config", big_config.as_str(), "-o", m.as_str()],
+        &[
+            big_config.as_str(),
+            "16777217 bytes, over the limit of 16 MiB for a configuration",
+        ],
+    );
+    let big_task = sparse("big.json", (4 << 30) + 1);
+    fail(
+        &["solve", big_task.as_str()],
+        &[big_task.as_str(), "over the limit of 4 GiB"],
+    );
+    // A run file too large to be one is damage: recomputed.
+    let run = dir.join("runs/R-aux_c/0000.csv");
+    let good = fs::read(&run).unwrap();
+    fs::File::options()
+        .write(true)
+        .open(&run)
+        .unwrap()
+        .set_len((16 << 20) + 1)
+        .unwrap();
+    let out = atx(["figure8", "--resume", d.as_str()]);
+    let stderr = text(&out.stderr);
+    ok(&out);
+    assert!(
+        stderr.contains("recomputing 1 damaged file") && stderr.contains("runs/R-aux_c/0000.csv"),
+        "{stderr}"
+    );
+    assert_eq!(fs::read(&run).unwrap(), good);
+}

@@ -21,7 +21,9 @@
 //! file or set that does not parse, or a run file that does not match its
 //! hash, is damaged: it is recomputed, and the run says so. An input (the
 //! config, a map) or a well-formed set that does not match its hash was
-//! edited: that is an error naming the file.
+//! edited: that is an error naming the file. Every file is read through
+//! [`crate::files`]: only a regular file, within the limit of its kind; a
+//! run file or set over its limit is damaged.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -35,6 +37,7 @@ use super::plan::{CurveId, Shard};
 use super::runner::Store;
 use crate::action_set::ActionSet;
 use crate::error::RunError;
+use crate::files;
 use crate::learn::LearningCurve;
 use crate::mdp::ActionSpace;
 
@@ -88,31 +91,9 @@ pub fn check_output(path: &Path) -> Result<()> {
         Ok(meta) if !meta.is_file() => Err(StoreError(format!(
             "{} exists and is not a regular file ({}); refusing to replace it",
             path.display(),
-            kind_of(&meta)
+            crate::files::kind_of(&meta)
         ))),
         _ => Ok(()),
-    }
-}
-
-fn kind_of(meta: &fs::Metadata) -> &'static str {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt;
-        let t = meta.file_type();
-        if t.is_char_device() || t.is_block_device() {
-            return "a device";
-        }
-        if t.is_fifo() {
-            return "a FIFO";
-        }
-        if t.is_socket() {
-            return "a socket";
-        }
-    }
-    if meta.is_dir() {
-        "a directory"
-    } else {
-        "not a file"
     }
 }
 
@@ -202,7 +183,7 @@ impl ResultsDir {
     /// The directory `dir` with its manifest read (an absent manifest is empty).
     pub fn at(dir: &Path) -> Result<Self> {
         let path = dir.join(MANIFEST);
-        let hashes = match fs::read(&path) {
+        let hashes = match files::read(&path, &files::MANIFEST) {
             Ok(bytes) => parse_manifest(&String::from_utf8_lossy(&bytes)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
@@ -245,7 +226,8 @@ impl ResultsDir {
     pub fn differing_map<'m>(&self, maps: &'m [(String, String)]) -> Option<&'m str> {
         maps.iter()
             .find(|(name, contents)| {
-                fs::read_to_string(self.path(&format!("maps/{name}"))).unwrap_or_default() != *contents
+                files::read_text(&self.path(&format!("maps/{name}")), &files::MAP).unwrap_or_default()
+                    != *contents
             })
             .map(|(name, _)| name.as_str())
     }
@@ -253,7 +235,7 @@ impl ResultsDir {
     /// The shard recorded in the directory, if it is one.
     pub fn shard(&self) -> Result<Option<Shard>> {
         let path = self.dir.join(SHARD);
-        let text = match fs::read_to_string(&path) {
+        let text = match files::read_text(&path, &files::RECORD) {
             Ok(text) => text,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
@@ -299,7 +281,7 @@ impl ResultsDir {
     pub fn verify_inputs(&self, relatives: &[String]) -> Result<()> {
         for relative in relatives {
             let path = self.dir.join(relative);
-            let bytes = fs::read(&path)
+            let bytes = files::read(&path, &files::MAP)
                 .map_err(|e| StoreError(format!("cannot read map {}: {e}", path.display())))?;
             self.verify(relative, &bytes)?;
         }
@@ -401,9 +383,15 @@ impl ResultsDir {
     /// The run at `relative` and its bytes, or `None` (see [`load_run`](Self::load_run)).
     pub fn check_run(&self, relative: &str, checkpoints: usize) -> Result<Option<(LearningCurve, Vec<u8>)>> {
         let path = self.path(relative);
-        let bytes = match fs::read(&path) {
+        let bytes = match files::read(&path, &files::RUN) {
             Ok(bytes) => bytes,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            // A regular file too large to be one is damaged; anything else
+            // in its place (a FIFO, a device) is not ours to replace.
+            Err(e) if e.kind() == std::io::ErrorKind::FileTooLarge => {
+                self.note_damaged(relative, e.to_string());
+                return Ok(None);
+            }
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
         };
         if self.hash_differs(relative, &bytes) {
@@ -455,9 +443,15 @@ impl ResultsDir {
     pub fn load_set(&self, curve: &str, space: &ActionSpace) -> Result<Option<ActionSet>> {
         let relative = format!("sets/{curve}.json");
         let path = self.path(&relative);
-        let bytes = match fs::read(&path) {
+        let bytes = match files::read(&path, &files::ACTION_SET) {
             Ok(bytes) => bytes,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            // A regular file too large to be one is damaged; anything else
+            // in its place (a FIFO, a device) is not ours to replace.
+            Err(e) if e.kind() == std::io::ErrorKind::FileTooLarge => {
+                self.note_damaged(&relative, e.to_string());
+                return Ok(None);
+            }
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
         };
         let parsed = serde_json::from_slice::<serde_json::Value>(&bytes)

@@ -7,7 +7,7 @@ use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use clap::builder::TypedValueParser as _;
 
 use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
@@ -66,7 +66,8 @@ pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
         "full" => Ok(ActionSet::full(mdp.n_actions())),
         "optimal" => Ok(ActionSet::optimal(mdp, SolveOptions::default())),
         path => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
+            let text =
+                crate::io::read_input_text(std::path::Path::new(path), &action_transfer::files::ACTION_SET)?;
             let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| anyhow!("{path}: {e}"))?;
             ActionSet::from_json(&doc, mdp.actions()).map_err(|e| anyhow!("{path}: {e}"))
         }

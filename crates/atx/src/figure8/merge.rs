@@ -9,11 +9,12 @@
 use std::fs;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
 use crate::figure8::store::Store;
 use crate::figure8::{Experiment, report, resume_experiment};
-use crate::io::{Created, status};
+use crate::io::{Created, read_input, read_input_text, status};
+use action_transfer::files;
 
 /// `atx merge DIR... -o OUT`
 #[derive(Debug, clap::Args)]
@@ -42,7 +43,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut maps = Vec::new();
     for relative in std::iter::once(&config.primary).chain(&config.auxiliary) {
         let path = first.store.path(relative);
-        let text = fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = read_input_text(&path, &files::MAP)?;
         let name = relative.strip_prefix("maps/").unwrap_or(relative).to_string();
         maps.push((name, text));
     }
@@ -162,7 +163,7 @@ fn collect(args: &Args, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8>)>>
                     dir.display()
                 );
             }
-            let bytes = fs::read(shard.store.path(&relative))?;
+            let bytes = read_input(&shard.store.path(&relative), &files::ACTION_SET)?;
             match &agreed {
                 Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
                 _ => agreed = Some(bytes),

@@ -23,9 +23,10 @@ use action_transfer::transfer::AuxiliaryRtp;
 use anyhow::{Context, Result, anyhow, bail};
 use indicatif::MultiProgress;
 
-use crate::io::{Created, TaskOptions, parse_problem, status};
+use crate::io::{Created, TaskOptions, parse_problem, read_input_text, status};
 use crate::progress::Progress;
 use crate::threads::with_threads;
+use action_transfer::files;
 use action_transfer::transfer::Solver;
 use config::{
     CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK,
@@ -255,14 +256,11 @@ pub fn config_text_named(
 ) -> Result<(String, ConfigSource)> {
     Ok(match config {
         Some(path) => (
-            std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?,
+            read_input_text(path, &files::CONFIG)?,
             ConfigSource::File(path.to_path_buf()),
         ),
         None => match config::find_shipped(name) {
-            Some(path) => (
-                std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?,
-                ConfigSource::File(path),
-            ),
+            Some(path) => (read_input_text(&path, &files::CONFIG)?, ConfigSource::File(path)),
             None => (builtin.to_string(), ConfigSource::Builtin(name)),
         },
     })
@@ -381,7 +379,13 @@ fn read_map(path: &Path, relative: &str, source: &ConfigSource) -> Result<String
     {
         return Ok(text.to_string());
     }
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read map {}", path.display()))?;
+    read_map_file(path)
+}
+
+/// A map file's text: a regular file within [`files::MAP`]'s limit, UTF-8.
+fn read_map_file(path: &Path) -> Result<String> {
+    let bytes =
+        files::read(path, &files::MAP).with_context(|| format!("cannot read map {}", path.display()))?;
     String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))
 }
 
@@ -397,9 +401,7 @@ pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
     let mut texts = Vec::new();
     let mut labels = Vec::new();
     for path in std::iter::once(&primary_path).chain(&aux_paths) {
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read map {}", path.display()))?;
-        texts
-            .push(String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))?);
+        texts.push(read_map_file(path)?);
         labels.push(path.display().to_string());
     }
     let loaded = load(&config, &labels, &texts, &aux_stems(&config))?;

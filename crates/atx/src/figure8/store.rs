@@ -2,12 +2,14 @@
 //! [`ResultsDir`] (layout, manifest, run files, atomic writes), opened for a
 //! configuration here, where the configuration's TOML is known.
 
-use std::fs;
 use std::path::Path;
 
 pub use action_transfer::experiment::results::{MANIFEST, SHARD, parse_manifest, parse_run, sha256_hex};
 use action_transfer::experiment::{ResultsDir, Shard};
+use action_transfer::files;
 use anyhow::{Context, Result, bail};
+
+use crate::io::read_input_text;
 
 use super::config::{Config, stem};
 
@@ -22,8 +24,7 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
     let config_path = dir.join("config.toml");
     let text = config.to_toml();
     if config_path.exists() {
-        let existing = fs::read_to_string(&config_path)
-            .with_context(|| format!("cannot read {}", config_path.display()))?;
+        let existing = read_input_text(&config_path, &files::CONFIG)?;
         if existing != text {
             let theirs = Config::parse(&existing, &[], &config_path.display().to_string());
             let detail = match theirs {
@@ -53,8 +54,12 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
 /// config, with the config and maps checked against the manifest.
 pub fn existing(dir: &Path) -> Result<(Store, Config)> {
     let path = dir.join("config.toml");
-    let text = fs::read_to_string(&path)
-        .with_context(|| format!("{} is not a results directory (no config.toml)", dir.display()))?;
+    let text = match files::read_text(&path, &files::CONFIG) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            bail!("{} is not a results directory (no config.toml)", dir.display())
+        }
+        read => read.with_context(|| format!("cannot read {}", path.display()))?,
+    };
     let store = Store::at(dir)?;
     store.verify("config.toml", text.as_bytes())?;
     let config = Config::parse(&text, &[], &path.display().to_string())?;
