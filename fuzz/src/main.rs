@@ -604,7 +604,7 @@ impl ResultsDir {
             }
             for run in 0..exp.config.runs {
                 let relative = Store::run_file(&id, run);
-                match exp.store.check_run(&relative, exp.checkpoints()) {
+                match exp.store.check_run(&relative, &exp.checkpoints()) {
                     Ok(Some((_, bytes))) => {
                         let _ = parse_run(&String::from_utf8_lossy(&bytes));
                     }

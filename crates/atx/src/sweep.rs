@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::figure8::config::{Config, ConfigSource};
 use crate::figure8::{self, Experiment};
-use crate::io::{Created, json_text, read_input, read_input_text, status, write_atomic};
+use crate::io::{Created, json_text, read_input_text, status, write_atomic};
 use crate::plot::{CountMap, ImageFormat, write_count_map};
 use action_transfer::files;
 
@@ -530,9 +530,11 @@ fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) ->
     let Some(donor) = donor else {
         return Ok(AuxiliarySource::Solved);
     };
+    // The donor's sets as its manifest vouches for them.
+    let donor = action_transfer::experiment::ResultsDir::at(&donor)?;
     for curve in &wanted {
         let relative = format!("sets/{curve}.json");
-        let bytes = read_input(&donor.join(&relative), &files::ACTION_SET)?;
+        let bytes = donor.read_listed(&relative, &files::ACTION_SET)?;
         exp.store.save_copy(&relative, &bytes)?;
     }
     Ok(AuxiliarySource::Reused)

@@ -1142,3 +1142,179 @@ fn readers_refuse_fifos_devices_directories_and_huge_files() {
     );
     assert_eq!(fs::read(&run).unwrap(), good);
 }
+
+// ------------------------------------------- the manifest vouches for all
+
+/// Writes `files` (relative path -> bytes) into a new directory `dir`.
+fn write_tree(dir: &Path, files: &std::collections::BTreeMap<String, Vec<u8>>) {
+    for (relative, bytes) in files {
+        let path = dir.join(relative);
+        fs::create_dir_all(path.parent().unwrap()).unwrap();
+        fs::write(path, bytes).unwrap();
+    }
+}
+
+/// The manifest of `dir` without the line of `relative`.
+fn unlist(dir: &Path, relative: &str) {
+    let path = dir.join("manifest.sha256");
+    let manifest = fs::read_to_string(&path).unwrap();
+    let kept: String = manifest
+        .lines()
+        .filter(|l| !l.ends_with(&format!("  {relative}")))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(kept, manifest, "{relative} was listed");
+    fs::write(path, kept).unwrap();
+}
+
+/// Replaces the file `relative` of `dir` by `edit` of its text and, if
+/// `listed`, updates its manifest line to match (as `sha256sum` would).
+fn tamper(dir: &Path, relative: &str, edit: impl Fn(&str) -> String, listed: bool) {
+    let path = dir.join(relative);
+    let old = fs::read_to_string(&path).unwrap();
+    let new = edit(&old);
+    assert_ne!(new, old, "{relative} unchanged");
+    fs::write(&path, &new).unwrap();
+    if listed {
+        let hash = action_transfer::experiment::results::sha256_hex(new.as_bytes());
+        let manifest = dir.join("manifest.sha256");
+        let mut text = fs::read_to_string(&manifest).unwrap();
+        text.push_str(&format!("{hash}  {relative}\n"));
+        fs::write(manifest, text).unwrap();
+    } else {
+        unlist(dir, relative);
+    }
+}
+
+/// The last value of a run file replaced by `value`.
+fn last_value(value: &'static str) -> impl Fn(&str) -> String {
+    move |text: &str| {
+        let last = text.lines().last().unwrap();
+        let (episode, _) = last.split_once(',').unwrap();
+        text.replace(last, &format!("{episode},{value}"))
+    }
+}
+
+/// Once a results directory has a manifest, resume and merge require it,
+/// and every file they read must be listed in it with its hash: a missing
+/// line is damage, not permission. Run values that are not finite or beyond
+/// the value bound, or runs at the wrong checkpoints, are damage named by
+/// their file (they reached the curves, or a panic, before).
+#[test]
+fn the_manifest_is_required_and_vouches_for_every_file() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["-q"]));
+    let pristine = tree(&reference);
+    let mut fresh_count = 0;
+    let mut fresh = || {
+        fresh_count += 1;
+        let dir = tmp.path().join(format!("case{fresh_count}"));
+        write_tree(&dir, &pristine);
+        dir
+    };
+    let resume = |dir: &Path| atx_in(&repo(), &["figure8", "--resume", &display(dir)], &[]);
+    let merge = |dir: &Path| {
+        let out = tmp.path().join("merged");
+        let result = atx(["merge", display(dir).as_str(), "-o", display(&out).as_str()]);
+        assert!(
+            !out.exists(),
+            "merge wrote {} (it succeeded, or left its output)",
+            display(&out)
+        );
+        result
+    };
+    // Damage that resume recomputes (naming the file and why) and merge refuses.
+    type Edit = Box<dyn Fn(&str) -> String>;
+    // (file, edit, whether its manifest line is updated to match, why)
+    let damage: Vec<(&str, Edit, bool, &str)> = vec![
+        (
+            "runs/F/0000.csv",
+            Box::new(last_value("0.5")),
+            false,
+            "not listed",
+        ),
+        (
+            "runs/O/0001.csv",
+            Box::new(last_value("NaN")),
+            true,
+            "not a finite number",
+        ),
+        (
+            "runs/T-aux_a/0002.csv",
+            Box::new(last_value("1e308")),
+            true,
+            "within +-1e30",
+        ),
+        (
+            "runs/R-aux_b/0000.csv",
+            Box::new(last_value("-inf")),
+            true,
+            "not a finite number",
+        ),
+        (
+            "runs/R-aux_c/0001.csv",
+            Box::new(|t: &str| t.replace("\n100,", "\n101,")),
+            true,
+            "checkpoint 2 is at episode 101, expected 100",
+        ),
+        (
+            "sets/O.json",
+            Box::new(|t: &str| t.replacen("\"relevance\": 0.", "\"relevance\": 0.9", 1)),
+            false,
+            "not listed",
+        ),
+    ];
+    for (relative, edit, listed, why) in &damage {
+        let dir = fresh();
+        tamper(&dir, relative, edit, *listed);
+        assert_clean_failure(&merge(&dir), &[relative, "damaged", why]);
+        let out = resume(&dir);
+        let stderr = text(&out.stderr);
+        ok(&out);
+        assert!(
+            stderr.contains("recomputing 1 damaged file")
+                && stderr.contains(relative)
+                && stderr.contains(why),
+            "{relative}: {stderr}"
+        );
+        assert_eq!(tree(&dir), pristine, "{relative} recomputed");
+    }
+    // Inputs that are not listed are refused, naming them.
+    for relative in ["config.toml", "maps/aux_a.txt"] {
+        let dir = fresh();
+        unlist(&dir, relative);
+        for out in [resume(&dir), merge(&dir)] {
+            assert_clean_failure(&out, &[relative, "not listed in manifest.sha256"]);
+        }
+    }
+    // No manifest: refused, even with the config edited to match a new run.
+    let dir = fresh();
+    fs::remove_file(dir.join("manifest.sha256")).unwrap();
+    let config = dir.join("config.toml");
+    let edited = fs::read_to_string(&config)
+        .unwrap()
+        .replace("phi = 0.1", "phi = 0.3");
+    fs::write(&config, edited).unwrap();
+    for out in [
+        resume(&dir),
+        merge(&dir),
+        figure8(&dir, &["--set", "rtp.phi=0.3"]),
+    ] {
+        assert_clean_failure(&out, &[&display(&dir), "no manifest.sha256"]);
+    }
+    let mut untouched = pristine.clone();
+    untouched.remove("manifest.sha256");
+    untouched.insert("config.toml".into(), fs::read(&config).unwrap());
+    assert_eq!(tree(&dir), untouched, "nothing was recomputed");
+    // A shard's record is an input too.
+    let shard = tmp.path().join("shard");
+    ok(&figure8(&shard, &["-q", "--shard", "0/2"]));
+    unlist(&shard, "shard.json");
+    let out = atx_in(
+        &repo(),
+        &["figure8", "--resume", &display(&shard), "--shard", "0/2"],
+        &[],
+    );
+    assert_clean_failure(&out, &["shard.json", "not listed in manifest.sha256"]);
+}

@@ -14,16 +14,26 @@
 //! ```
 //!
 //! Every file is written atomically, so an interrupted run leaves only
-//! complete files; a run file is the unit of resumption. Each written file's
-//! hash is appended to the manifest (one line per write; the last line for a
-//! file counts; a torn last line is ignored) and the manifest is rewritten
-//! sorted, one line per file, when a command completes. On reading, a run
-//! file or set that does not parse, or a run file that does not match its
-//! hash, is damaged: it is recomputed, and the run says so. An input (the
-//! config, a map) or a well-formed set that does not match its hash was
-//! edited: that is an error naming the file. Every file is read through
-//! [`crate::files`]: only a regular file, within the limit of its kind; a
-//! run file or set over its limit is damaged.
+//! complete files; a run file is the unit of resumption. Each file's hash
+//! is appended to the manifest before the file is written (one line per
+//! write; the last line for a file counts; a torn last line is ignored), and
+//! the manifest is rewritten sorted, one line per file, when a command
+//! completes.
+//!
+//! The manifest is what makes the directory trustworthy, so reading
+//! requires it: a directory without one is refused (not recomputed: an
+//! edited `config.toml` would silently become the experiment), and every
+//! file read must be listed in it with its hash; a missing line is damage,
+//! never permission. A run file or set that is not listed, does not parse,
+//! or (a run file) does not match its hash is damaged: it is recomputed,
+//! and the run says so (`merge`, which does not compute, refuses it). So is
+//! a run with a value that is not finite or beyond the value bound, or not
+//! evaluated at the configuration's checkpoints. An input (the config, a
+//! map, the shard record) that is not listed or does not match its hash,
+//! or a well-formed set that does not match its hash, was edited: that is
+//! an error naming the file. Every file is read through [`crate::files`]:
+//! only a regular file, within the limit of its kind; a run file or set
+//! over its limit is damaged.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -39,7 +49,7 @@ use crate::action_set::ActionSet;
 use crate::error::RunError;
 use crate::files;
 use crate::learn::LearningCurve;
-use crate::mdp::ActionSpace;
+use crate::mdp::{ActionSpace, MAX_VALUE_BOUND};
 
 /// Why the results directory could not be read or written (one line,
 /// naming the file).
@@ -179,20 +189,45 @@ pub fn parse_manifest(text: &str) -> BTreeMap<String, String> {
     hashes
 }
 
+/// Whether a file is listed in the manifest with the hash of its contents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Listed {
+    /// Listed, with this hash.
+    Matches,
+    /// Listed with another hash: changed since it was written.
+    Differs,
+    /// Not listed: nothing vouches for it.
+    Unlisted,
+}
+
 impl ResultsDir {
-    /// The directory `dir` with its manifest read (an absent manifest is empty).
+    /// An existing results directory `dir`, with its manifest read. The
+    /// manifest is required: without it no file in the directory can be
+    /// checked against what the experiment wrote (an edited `config.toml`
+    /// would silently become the experiment), so a directory without one
+    /// is refused rather than recomputed.
     pub fn at(dir: &Path) -> Result<Self> {
         let path = dir.join(MANIFEST);
         let hashes = match files::read(&path, &files::MANIFEST) {
             Ok(bytes) => parse_manifest(&String::from_utf8_lossy(&bytes)),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(StoreError(format!(
+                    "{} has no {MANIFEST}, so its files cannot be checked against what the experiment \
+                     wrote; restore it, or start a new results directory",
+                    dir.display()
+                )));
+            }
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
         };
-        Ok(Self {
+        Ok(Self::with_hashes(dir, hashes))
+    }
+
+    fn with_hashes(dir: &Path, hashes: BTreeMap<String, String>) -> Self {
+        Self {
             dir: dir.to_path_buf(),
             hashes: Mutex::new(hashes),
             damaged: Mutex::new(Default::default()),
-        })
+        }
     }
 
     /// Makes a new results directory `dir` (absent or empty) holding `maps`
@@ -210,13 +245,14 @@ impl ResultsDir {
                 dir.display()
             )));
         }
-        let store = Self::at(dir)?;
+        fs::create_dir_all(dir).map_err(|e| StoreError(format!("cannot create {}: {e}", dir.display())))?;
+        let store = Self::with_hashes(dir, BTreeMap::new());
         for (name, contents) in maps {
             store.write(&format!("maps/{name}"), contents.as_bytes())?;
         }
         if let Some(s) = shard {
             let record = serde_json::json!({"index": s.index, "count": s.count});
-            write_atomic(&dir.join(SHARD), json_text(&record).as_bytes())?;
+            store.write(SHARD, json_text(&record).as_bytes())?;
         }
         store.write("config.toml", config_text.as_bytes())?;
         Ok(store)
@@ -232,14 +268,17 @@ impl ResultsDir {
             .map(|(name, _)| name.as_str())
     }
 
-    /// The shard recorded in the directory, if it is one.
+    /// The shard recorded in the directory, if it is one (its record must
+    /// match the manifest).
     pub fn shard(&self) -> Result<Option<Shard>> {
         let path = self.dir.join(SHARD);
-        let text = match files::read_text(&path, &files::RECORD) {
-            Ok(text) => text,
+        let bytes = match files::read(&path, &files::RECORD) {
+            Ok(bytes) => bytes,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
         };
+        self.verify(SHARD, &bytes)?;
+        let text = String::from_utf8_lossy(&bytes);
         let doc: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| StoreError(format!("{}: {e}", path.display())))?;
         match (doc["index"].as_u64(), doc["count"].as_u64()) {
@@ -280,36 +319,66 @@ impl ResultsDir {
     /// Checks the input files `relatives` (the maps) against the manifest.
     pub fn verify_inputs(&self, relatives: &[String]) -> Result<()> {
         for relative in relatives {
-            let path = self.dir.join(relative);
-            let bytes = files::read(&path, &files::MAP)
-                .map_err(|e| StoreError(format!("cannot read map {}: {e}", path.display())))?;
-            self.verify(relative, &bytes)?;
+            self.read_listed(relative, &files::MAP)?;
         }
         Ok(())
     }
 
-    /// `relative` must match its manifest hash, if it has one.
+    /// The contents of `relative` (within `limit`), which must be listed
+    /// in the manifest with their hash: an input, or a file copied from
+    /// this directory into another.
+    pub fn read_listed(&self, relative: &str, limit: &files::Limit) -> Result<Vec<u8>> {
+        let path = self.path(relative);
+        let bytes = files::read(&path, limit)
+            .map_err(|e| StoreError(format!("cannot read {}: {e}", path.display())))?;
+        self.verify(relative, &bytes)?;
+        Ok(bytes)
+    }
+
+    /// `relative` must be listed in the manifest with the hash of `bytes`:
+    /// a file the manifest does not list is not trusted, and one that does
+    /// not match was changed.
     pub fn verify(&self, relative: &str, bytes: &[u8]) -> Result<()> {
-        if self.hash_differs(relative, bytes) {
-            return Err(StoreError(format!(
-                "{} was changed after the experiment started (it does not match its SHA-256 in {}); \
-                 restore it, or start a new results directory",
-                self.path(relative).display(),
-                MANIFEST
-            )));
+        match self.listed(relative, bytes) {
+            Listed::Matches => Ok(()),
+            listed => Err(self.untrusted(relative, listed)),
         }
-        Ok(())
     }
 
-    fn hash_differs(&self, relative: &str, bytes: &[u8]) -> bool {
+    /// The error for a file that is not listed, or does not match.
+    fn untrusted(&self, relative: &str, listed: Listed) -> StoreError {
+        let path = self.path(relative);
+        StoreError(if listed == Listed::Unlisted {
+            format!(
+                "{} is not listed in {MANIFEST}, so it cannot be checked; restore the manifest, or start a \
+                 new results directory",
+                path.display()
+            )
+        } else {
+            format!(
+                "{} was changed after the experiment started (it does not match its SHA-256 in {MANIFEST}); \
+                 restore it, or start a new results directory",
+                path.display()
+            )
+        })
+    }
+
+    fn listed(&self, relative: &str, bytes: &[u8]) -> Listed {
         let hashes = self.hashes.lock().expect("no poisoning");
-        hashes.get(relative).is_some_and(|h| *h != sha256_hex(bytes))
+        match hashes.get(relative) {
+            Some(h) if *h == sha256_hex(bytes) => Listed::Matches,
+            Some(_) => Listed::Differs,
+            None => Listed::Unlisted,
+        }
     }
 
-    /// Writes `relative` atomically and records its hash.
+    /// Records `relative`'s hash in the manifest, then writes it
+    /// atomically. In this order an interrupted write leaves a file that is
+    /// absent or does not match its line (recomputed), never a file that
+    /// the manifest does not list.
     pub fn write(&self, relative: &str, bytes: &[u8]) -> Result<()> {
-        write_atomic(&self.path(relative), bytes)?;
-        self.record(relative, bytes)
+        self.record(relative, bytes)?;
+        write_atomic(&self.path(relative), bytes)
     }
 
     /// Appends `relative`'s hash to the manifest.
@@ -372,16 +441,22 @@ impl ResultsDir {
         new
     }
 
-    /// A completed run: `None` if its file is missing or damaged (does not
-    /// parse, has not `checkpoints` rows, or does not match its hash); a
-    /// damaged file is noted (see [`take_damaged`](Self::take_damaged)).
-    pub fn load_run(&self, curve: &str, run: usize, checkpoints: usize) -> Result<Option<LearningCurve>> {
+    /// A completed run: `None` if its file is missing or damaged (not
+    /// listed in the manifest or not matching its hash, does not parse, has
+    /// a value that is not finite or beyond the value bound, or is not
+    /// evaluated at the episodes `checkpoints`); a damaged file is noted
+    /// (see [`take_damaged`](Self::take_damaged)).
+    pub fn load_run(&self, curve: &str, run: usize, checkpoints: &[usize]) -> Result<Option<LearningCurve>> {
         let relative = Self::run_file(curve, run);
         Ok(self.check_run(&relative, checkpoints)?.map(|(curve, _)| curve))
     }
 
     /// The run at `relative` and its bytes, or `None` (see [`load_run`](Self::load_run)).
-    pub fn check_run(&self, relative: &str, checkpoints: usize) -> Result<Option<(LearningCurve, Vec<u8>)>> {
+    pub fn check_run(
+        &self,
+        relative: &str,
+        checkpoints: &[usize],
+    ) -> Result<Option<(LearningCurve, Vec<u8>)>> {
         let path = self.path(relative);
         let bytes = match files::read(&path, &files::RUN) {
             Ok(bytes) => bytes,
@@ -394,29 +469,18 @@ impl ResultsDir {
             }
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
         };
-        if self.hash_differs(relative, &bytes) {
-            self.note_damaged(relative, format!("it does not match its SHA-256 in {MANIFEST}"));
-            return Ok(None);
-        }
-        let parsed = std::str::from_utf8(&bytes)
-            .map_err(|_| StoreError("not UTF-8 text".into()))
-            .and_then(parse_run);
-        match parsed {
-            Ok(curve) if curve.episodes.len() == checkpoints => {
-                // A file written before its hash was recorded (an interrupted
-                // run, or a directory from before manifests).
-                self.record(relative, &bytes)?;
-                Ok(Some((curve, bytes)))
-            }
-            Ok(curve) => {
-                self.note_damaged(
-                    relative,
-                    format!("{} checkpoints, expected {checkpoints}", curve.episodes.len()),
-                );
-                Ok(None)
-            }
-            Err(e) => {
-                self.note_damaged(relative, e.to_string());
+        let checked = match self.listed(relative, &bytes) {
+            Listed::Matches => std::str::from_utf8(&bytes)
+                .map_err(|_| "not UTF-8 text".to_string())
+                .and_then(|text| parse_run(text).map_err(|e| e.to_string()))
+                .and_then(|curve| check_checkpoints(&curve.episodes, checkpoints).map(|()| curve)),
+            Listed::Differs => Err(format!("it does not match its SHA-256 in {MANIFEST}")),
+            Listed::Unlisted => Err(format!("it is not listed in {MANIFEST}")),
+        };
+        match checked {
+            Ok(curve) => Ok(Some((curve, bytes))),
+            Err(why) => {
+                self.note_damaged(relative, why);
                 Ok(None)
             }
         }
@@ -438,8 +502,9 @@ impl ResultsDir {
     }
 
     /// A stored action set: `None` if missing or damaged (does not parse as
-    /// a set of this action space; noted). A well-formed set that does not
-    /// match its hash was edited: an error.
+    /// a set of this action space, or is not listed in the manifest;
+    /// noted). A well-formed set that does not match its hash was edited:
+    /// an error.
     pub fn load_set(&self, curve: &str, space: &ActionSpace) -> Result<Option<ActionSet>> {
         let relative = format!("sets/{curve}.json");
         let path = self.path(&relative);
@@ -457,13 +522,14 @@ impl ResultsDir {
         let parsed = serde_json::from_slice::<serde_json::Value>(&bytes)
             .map_err(|e| StoreError(e.to_string()))
             .and_then(|doc| ActionSet::from_json(&doc, space).map_err(|e| StoreError(e.to_string())));
-        match parsed {
-            Ok(set) => {
-                self.verify(&relative, &bytes)?;
-                self.record(&relative, &bytes)?;
-                Ok(Some(set))
+        match (parsed, self.listed(&relative, &bytes)) {
+            (Ok(set), Listed::Matches) => Ok(Some(set)),
+            (Ok(_), Listed::Differs) => Err(self.untrusted(&relative, Listed::Differs)),
+            (Ok(_), Listed::Unlisted) => {
+                self.note_damaged(&relative, format!("it is not listed in {MANIFEST}"));
+                Ok(None)
             }
-            Err(e) => {
+            (Err(e), _) => {
                 self.note_damaged(&relative, e.to_string());
                 Ok(None)
             }
@@ -484,7 +550,40 @@ impl ResultsDir {
     }
 }
 
-/// Parses a run file (`episode,value` rows).
+/// The episodes at which a run of `episodes` episodes, evaluated every
+/// `every` episodes, is evaluated: before learning, every `every`
+/// episodes, and after the last ([`crate::learn::record_curve`]).
+pub fn checkpoint_episodes(episodes: usize, every: usize) -> Vec<usize> {
+    let every = every.max(1);
+    let mut at: Vec<usize> = (0..=episodes).step_by(every).collect();
+    if !episodes.is_multiple_of(every) {
+        at.push(episodes);
+    }
+    at
+}
+
+/// A run evaluated at `episodes` must be evaluated at `expected`.
+fn check_checkpoints(episodes: &[usize], expected: &[usize]) -> std::result::Result<(), String> {
+    if episodes.len() != expected.len() {
+        return Err(format!(
+            "{} checkpoints, expected {}",
+            episodes.len(),
+            expected.len()
+        ));
+    }
+    match episodes.iter().zip(expected).position(|(e, x)| e != x) {
+        Some(i) => Err(format!(
+            "checkpoint {} is at episode {}, expected {}",
+            i + 1,
+            episodes[i],
+            expected[i]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Parses a run file (`episode,value` rows; every value finite and within
+/// the value bound, [`MAX_VALUE_BOUND`]).
 pub fn parse_run(text: &str) -> Result<LearningCurve> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -506,7 +605,16 @@ pub fn parse_run(text: &str) -> Result<LearningCurve> {
             return Err(bad());
         }
         curve.episodes.push(record[0].parse().map_err(|_| bad())?);
-        curve.values.push(record[1].parse().map_err(|_| bad())?);
+        let value: f64 = record[1].parse().map_err(|_| bad())?;
+        if !value.is_finite() || value.abs() > MAX_VALUE_BOUND {
+            return Err(StoreError(format!(
+                "line {}: the value {} is not a finite number within +-{}",
+                i + 2,
+                crate::error::number(value),
+                crate::error::number(MAX_VALUE_BOUND)
+            )));
+        }
+        curve.values.push(value);
     }
     if !text.ends_with('\n') {
         return Err(StoreError("truncated (no final newline)".into()));
@@ -524,8 +632,9 @@ pub struct DirStore<'a> {
     pub space: &'a ActionSpace,
     /// The auxiliary tasks' names (curve names).
     pub aux_names: &'a [String],
-    /// Checkpoints of a complete run.
-    pub checkpoints: usize,
+    /// The episodes at which a complete run is evaluated
+    /// ([`checkpoint_episodes`]).
+    pub checkpoints: &'a [usize],
 }
 
 impl Store for DirStore<'_> {
@@ -548,5 +657,66 @@ impl Store for DirStore<'_> {
 
     fn save_run(&self, curve: CurveId, run: usize, learned: &LearningCurve) -> Result<()> {
         self.dir.save_run(&curve.name(self.aux_names), run, learned)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gridworld::{GridWorld, Map};
+    use crate::learn::{QLearning, learning_curve};
+
+    #[test]
+    fn checkpoint_episodes_are_where_learning_curves_are_evaluated() {
+        let map = Map::parse("...\n..G\n", false).unwrap();
+        let (mdp, _) = GridWorld::default().compile(&map).unwrap();
+        let full = ActionSet::full(mdp.n_actions());
+        for (episodes, every) in [(200, 50), (250, 100), (7, 3), (3, 10), (1, 1)] {
+            let mut rng = crate::rng::stream(1, "test", 0);
+            let curve = learning_curve(&mdp, &full, &QLearning::paper(episodes), every, &mut rng).unwrap();
+            assert_eq!(
+                checkpoint_episodes(episodes, every),
+                curve.episodes,
+                "{episodes}/{every}"
+            );
+        }
+    }
+
+    #[test]
+    fn run_values_must_be_finite_and_within_the_value_bound() {
+        assert_eq!(parse_run("episode,value\n0,-1e30\n").unwrap().values, [-1e30]);
+        for bad in ["NaN", "inf", "-inf", "1e31", "-1.5e30", "1e308"] {
+            let e = parse_run(&format!("episode,value\n0,1\n100,{bad}\n")).unwrap_err();
+            assert!(e.0.starts_with("line 3: the value"), "{bad}: {e}");
+        }
+        assert_eq!(
+            check_checkpoints(&[0, 100, 150], &[0, 100, 200]),
+            Err("checkpoint 3 is at episode 150, expected 200".into())
+        );
+        assert_eq!(
+            check_checkpoints(&[0, 100], &[0, 100, 200]),
+            Err("2 checkpoints, expected 3".into())
+        );
+        assert_eq!(check_checkpoints(&[0, 100], &[0, 100]), Ok(()));
+    }
+
+    #[test]
+    fn a_directory_without_its_manifest_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let store =
+            ResultsDir::create(dir.path(), &[("a.txt".into(), "G\n".into())], None, "x = 1\n").unwrap();
+        store.verify_inputs(&["maps/a.txt".into()]).unwrap();
+        // Written files are listed before they are written.
+        let listed = parse_manifest(&fs::read_to_string(dir.path().join(MANIFEST)).unwrap());
+        assert_eq!(listed.keys().collect::<Vec<_>>(), ["config.toml", "maps/a.txt"]);
+        fs::write(dir.path().join("maps/b.txt"), "G\n").unwrap();
+        let e = ResultsDir::at(dir.path())
+            .unwrap()
+            .verify_inputs(&["maps/b.txt".into()])
+            .unwrap_err();
+        assert!(e.0.contains("maps/b.txt is not listed in manifest.sha256"), "{e}");
+        fs::remove_file(dir.path().join(MANIFEST)).unwrap();
+        let e = ResultsDir::at(dir.path()).unwrap_err();
+        assert!(e.0.contains("has no manifest.sha256"), "{e}");
     }
 }

@@ -9,11 +9,11 @@
 use std::fs;
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Result, anyhow, bail};
 
 use crate::figure8::store::Store;
 use crate::figure8::{Experiment, report, resume_experiment};
-use crate::io::{Created, read_input, read_input_text, status};
+use crate::io::{Created, status};
 use action_transfer::files;
 
 /// `atx merge DIR... -o OUT`
@@ -43,7 +43,9 @@ pub fn run(args: Args) -> Result<()> {
     let mut maps = Vec::new();
     for relative in std::iter::once(&config.primary).chain(&config.auxiliary) {
         let path = first.store.path(relative);
-        let text = read_input_text(&path, &files::MAP)?;
+        let bytes = first.store.read_listed(relative, &files::MAP)?;
+        let text =
+            String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))?;
         let name = relative.strip_prefix("maps/").unwrap_or(relative).to_string();
         maps.push((name, text));
     }
@@ -163,7 +165,7 @@ fn collect(args: &Args, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8>)>>
                     dir.display()
                 );
             }
-            let bytes = read_input(&shard.store.path(&relative), &files::ACTION_SET)?;
+            let bytes = shard.store.read_listed(&relative, &files::ACTION_SET)?;
             match &agreed {
                 Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
                 _ => agreed = Some(bytes),
@@ -178,7 +180,7 @@ fn collect(args: &Args, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8>)>>
             let relative = Store::run_file(&id, run);
             let mut found: Option<Vec<u8>> = None;
             for (dir, shard) in args.shards.iter().zip(shards) {
-                if let Some((_, bytes)) = shard.store.check_run(&relative, checkpoints)? {
+                if let Some((_, bytes)) = shard.store.check_run(&relative, &checkpoints)? {
                     match &found {
                         Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
                         _ => found = Some(bytes),

@@ -152,10 +152,9 @@ impl Experiment {
         }
     }
 
-    /// Number of checkpoints in a run.
-    pub fn checkpoints(&self) -> usize {
-        let (e, k) = (self.config.learner.episodes, self.config.checkpoint_every);
-        1 + e / k + usize::from(e % k != 0)
+    /// The episodes at which a run is evaluated (its checkpoints).
+    pub fn checkpoints(&self) -> Vec<usize> {
+        experiment::results::checkpoint_episodes(self.config.learner.episodes, self.config.checkpoint_every)
     }
 }
 
@@ -676,11 +675,12 @@ fn execute(exp: &Experiment, shard: Option<Shard>) -> Result<bool> {
         learned: exp.config.auxiliary_solver.solver == Solver::QLearning,
         episodes: exp.config.auxiliary_solver.learner.episodes as u64,
     };
+    let checkpoints = exp.checkpoints();
     let store = DirStore {
         dir: &exp.store,
         space: &exp.space,
         aux_names: &exp.aux_names,
-        checkpoints: exp.checkpoints(),
+        checkpoints: &checkpoints,
     };
     let plan = exp.plan();
     let complete = match &exp.tasks {

@@ -86,7 +86,7 @@ fn load(exp: &Experiment) -> Result<Loaded> {
         let runs = (0..exp.config.runs)
             .map(|r| {
                 exp.store
-                    .load_run(&id, r, checkpoints)?
+                    .load_run(&id, r, &checkpoints)?
                     .ok_or_else(|| anyhow!("run {r} of curve {id} is missing"))
             })
             .collect::<Result<Vec<_>>>()?;

@@ -39,6 +39,7 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
             );
         }
         let store = Store::at(dir)?;
+        store.verify("config.toml", existing.as_bytes())?;
         if let Some(name) = store.differing_map(maps) {
             bail!("{} holds results for a different {name}", dir.display());
         }
