@@ -3,7 +3,7 @@
 //! It mutates a seed corpus (the shipped maps and configurations, the files
 //! in `fuzz/corpus/`, a JSON export of a small map, and the files of a small
 //! results directory made at start) with a seeded random generator and feeds
-//! every mutant to one of five targets:
+//! every mutant to one of seven targets:
 //!
 //! - `map`: `Map::parse` and compiling the grid world;
 //! - `json`: `Problem::parse` (JSON MDPs, and anything else as a map), then
@@ -12,7 +12,12 @@
 //! - `set`: a mutated `--set KEY=VALUE` on the shipped configuration, and
 //!   `--shard I/N`;
 //! - `results`: a results directory with one mutated file, read as
-//!   `--resume` and `merge` read it (config, manifest, maps, sets, runs).
+//!   `--resume` and `merge` read it (config, manifest, maps, sets, runs);
+//! - `sweep`: a mutated sweep file (`atx sweep --config`), read, checked
+//!   and planned into cells as `atx sweep` does before it writes anything;
+//! - `grid`: mutated `--grid KEY=V1,V2,...` items (one per line; a line
+//!   `--set KEY=VALUE` is a `--set`), planned the same way on the shipped
+//!   configuration.
 //!
 //! Panics are caught with `catch_unwind` and the input is saved under the
 //! findings folder; an input running longer than `--hang-seconds` is saved
@@ -54,8 +59,9 @@ struct Args {
     /// Stop after this many inputs (default: run for --seconds).
     #[arg(long)]
     inputs: Option<u64>,
-    /// Targets to fuzz, comma-separated: map, json, config, set, results.
-    #[arg(long, default_value = "map,json,config,set,results")]
+    /// Targets to fuzz, comma-separated: map, json, config, set, results,
+    /// sweep, grid.
+    #[arg(long, default_value = "map,json,config,set,results,sweep,grid")]
     targets: String,
     /// Largest mutated input, in bytes.
     #[arg(long, default_value_t = 65_536)]
@@ -68,7 +74,7 @@ struct Args {
     findings: PathBuf,
 }
 
-const TARGETS: [&str; 5] = ["map", "json", "config", "set", "results"];
+const TARGETS: [&str; 7] = ["map", "json", "config", "set", "results", "sweep", "grid"];
 
 /// Per-target counts.
 #[derive(Default, Clone)]
@@ -102,6 +108,7 @@ fn run(args: Args) -> Result<bool> {
     atx::io::set_quiet(true);
     let corpus = Corpus::load()?;
     let results = ResultsDir::make()?;
+    let sweeps = SweepDir::make()?;
     fs::create_dir_all(&args.findings)?;
 
     // Panics are expected to be caught and counted: keep their messages
@@ -157,7 +164,7 @@ fn run(args: Args) -> Result<bool> {
         *current.lock().unwrap_or_else(|e| e.into_inner()) = (target.to_string(), input.bytes.clone());
         started_ns.store(clock.elapsed().as_nanos() as u64 + 1, Ordering::Relaxed);
         let began = Instant::now();
-        let outcome = catch_unwind(AssertUnwindSafe(|| feed(target, &input, &results)));
+        let outcome = catch_unwind(AssertUnwindSafe(|| feed(target, &input, &results, &sweeps)));
         let took = began.elapsed();
         started_ns.store(0, Ordering::Relaxed);
         let tally = &mut tallies[t];
@@ -221,7 +228,7 @@ struct Input {
 }
 
 /// Runs one target on one input; `true` if the input was accepted.
-fn feed(target: &str, input: &Input, results: &ResultsDir) -> bool {
+fn feed(target: &str, input: &Input, results: &ResultsDir, sweeps: &SweepDir) -> bool {
     let text = String::from_utf8_lossy(&input.bytes);
     match target {
         "map" => match Map::parse(&text, input.bytes.len().is_multiple_of(2)) {
@@ -254,6 +261,17 @@ fn feed(target: &str, input: &Input, results: &ResultsDir) -> bool {
             }
         }
         "results" => results.read_with(input).unwrap_or(false),
+        "sweep" => sweeps.plan_file(&input.bytes).is_ok(),
+        "grid" => {
+            let (mut grid, mut set) = (Vec::new(), Vec::new());
+            for line in text.lines() {
+                match line.strip_prefix("--set ") {
+                    Some(item) => set.push(item.to_string()),
+                    None => grid.push(line.to_string()),
+                }
+            }
+            atx::sweep::plan(&SweepDir::args(None, grid, set, input.bytes.len() % 2 == 1)).is_ok()
+        }
         _ => unreachable!("a known target"),
     }
 }
@@ -281,6 +299,8 @@ struct Corpus {
     json: Vec<Vec<u8>>,
     configs: Vec<Vec<u8>>,
     sets: Vec<Vec<u8>>,
+    sweeps: Vec<Vec<u8>>,
+    grids: Vec<Vec<u8>>,
     /// Everything, for splicing across kinds.
     all: Vec<Vec<u8>>,
 }
@@ -318,11 +338,27 @@ impl Corpus {
             })
             .chain(["0/2", "1/3", "3/2", " 0 / 1 "].map(|s| s.as_bytes().to_vec()))
             .collect();
+        let mut sweeps = vec![fs::read(root.join("experiments/sweep.toml"))?];
+        sweeps.extend(read_dir(&root.join("fuzz/corpus/sweep"))?);
+        // Grid seeds: each line alone, and each file whole (several axes).
+        let grid_files = read_dir(&root.join("fuzz/corpus/grid"))?;
+        let mut grids: Vec<Vec<u8>> = grid_files
+            .iter()
+            .flat_map(|f| {
+                String::from_utf8_lossy(f)
+                    .lines()
+                    .map(|l| l.as_bytes().to_vec())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        grids.extend(grid_files);
         let all = maps
             .iter()
             .chain(&json)
             .chain(&configs)
             .chain(&sets)
+            .chain(&sweeps)
+            .chain(&grids)
             .cloned()
             .collect();
         Ok(Self {
@@ -330,6 +366,8 @@ impl Corpus {
             json,
             configs,
             sets,
+            sweeps,
+            grids,
             all,
         })
     }
@@ -350,6 +388,8 @@ impl Corpus {
             "json" => (pick(rng, &self.maps), None),
             "config" => (pick(rng, &self.configs), None),
             "set" => (pick(rng, &self.sets), None),
+            "sweep" => (pick(rng, &self.sweeps), None),
+            "grid" => (pick(rng, &self.grids), None),
             _ => {
                 let (name, bytes) = &results.files[rng.random_range(0..results.files.len())];
                 (bytes.clone(), Some((name.clone(), rng.random_bool(0.5))))
@@ -411,6 +451,11 @@ const TOKENS: &[&str] = &[
     "runs = ",
     "[learner]",
     "phi = ",
+    "[grid]",
+    "[set]",
+    "config = ",
+    "\"rtp.phi\" = [",
+    "learner.tile_width=",
     "\\u0000",
     "\u{0}",
     "\u{7f}",
@@ -614,6 +659,52 @@ impl ResultsDir {
         }
         let _ = exp.store.take_damaged();
         all_ok
+    }
+}
+
+// ------------------------------------------------------------------ sweeps
+
+/// A folder holding the shipped configuration as `figure8.toml` (what the
+/// sweep seeds name) and the sweep file under test.
+struct SweepDir {
+    _tmp: tempfile::TempDir,
+    file: PathBuf,
+}
+
+impl SweepDir {
+    fn make() -> Result<Self> {
+        let tmp = tempfile::tempdir()?;
+        fs::copy(
+            repo().join("experiments/figure8.toml"),
+            tmp.path().join("figure8.toml"),
+        )?;
+        let file = tmp.path().join("sweep.toml");
+        Ok(Self { _tmp: tmp, file })
+    }
+
+    /// `atx sweep` arguments that only plan (nothing is run or written).
+    fn args(config: Option<PathBuf>, grid: Vec<String>, set: Vec<String>, quick: bool) -> atx::sweep::Args {
+        atx::sweep::Args {
+            config,
+            grid,
+            set,
+            quick,
+            shard: None,
+            threads: None,
+            json: false,
+            output: PathBuf::from("unused"),
+        }
+    }
+
+    /// Plans the sweep file `bytes` as `atx sweep --config` does.
+    fn plan_file(&self, bytes: &[u8]) -> Result<usize> {
+        fs::write(&self.file, bytes)?;
+        atx::sweep::plan(&Self::args(
+            Some(self.file.clone()),
+            Vec::new(),
+            Vec::new(),
+            false,
+        ))
     }
 }
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import gymnasium as gym
@@ -87,8 +88,6 @@ def test_a_bad_map_is_a_value_error():
 
 
 def test_map_files_are_read_as_atx_reads_them(tmp_path):
-    import os
-
     # Not a regular file: refused without being opened, saying what it is.
     with pytest.raises(ValueError, match="a directory, not a regular file"):
         gym.make(IDS[0], map=str(tmp_path))

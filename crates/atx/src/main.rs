@@ -68,8 +68,8 @@ fn main() -> ExitCode {
         // The reader of our output has gone: nothing more to say.
         Err(err) if err.downcast_ref::<io::ClosedPipe>().is_some() => ExitCode::SUCCESS,
         Err(err) => {
-            // Written even if standard error is closed or full: the exit
-            // status still says the command failed.
+            // If standard error is closed or full the line is lost, not a
+            // panic: the exit status still says the command failed.
             io::stderr_line(&format!("error: {}", io::one_line(&err)));
             ExitCode::FAILURE
         }

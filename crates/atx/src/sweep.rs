@@ -204,6 +204,14 @@ pub fn run(args: Args) -> Result<()> {
     status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
 }
 
+/// Reads and checks a sweep as [`run`] does (the sweep file, `--grid`,
+/// `--set`, `--quick`) and plans its cells, writing nothing; returns the
+/// number of cells. The fuzz harness feeds its parsers through this.
+pub fn plan(args: &Args) -> Result<usize> {
+    let (stored, source) = read_sweep(args)?;
+    Ok(plan_cells(&stored, &source)?.len())
+}
+
 /// Reads the sweep file and the command line into what determines the cells.
 fn read_sweep(args: &Args) -> Result<(Stored, ConfigSource)> {
     let (file, base_path) = match &args.config {
