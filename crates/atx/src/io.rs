@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 pub use action_transfer_experiments::io::{
     ClosedPipe, Created, TaskOptions as TaskFile, check_output, curve_csv, is_stdout, json_text, one_line,
-    parse_problem, resolve_target, write_atomic, write_output, write_stdout,
+    parse_problem, read_input_text, resolve_target, write_atomic, write_output, write_stdout,
 };
 use anyhow::Result;
 

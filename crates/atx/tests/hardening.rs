@@ -991,3 +991,335 @@ fn one_row_maps_are_held_to_the_limits() {
     let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
     assert_clean_failure(&out, &[&format!("{p}:1:1000001:"), "1000000 cells"]);
 }
+
+// --------------------------------------------- readers read regular files
+
+/// Every reader opens only regular files, saying in one line what it found
+/// instead, and holds files to a size limit before reading them. The FIFO
+/// cases come first: where readers block on them, the hang guard fails the
+/// test before it reaches `/dev/zero`, which such readers would read until
+/// memory ran out.
+#[cfg(unix)]
+#[test]
+fn readers_refuse_fifos_devices_directories_and_huge_files() {
+    let tmp = TempDir::new().unwrap();
+    let fail = |args: &[&str], mentions: &[&str]| {
+        let out = output_within(args, 60).unwrap_or_else(|| panic!("atx {args:?} hung"));
+        assert_clean_failure(&out, mentions)
+    };
+    let fifo = tmp.path().join("fifo");
+    assert!(mkfifo(&fifo), "mkfifo works here");
+    let f = display(&fifo);
+    let zero = tmp.path().join("zero");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let z = display(&zero);
+    let primary = display(&map_path("primary.txt"));
+    let csv = display(&tmp.path().join("c.csv"));
+
+    // A results directory whose files are replaced one at a time.
+    let dir = tmp.path().join("f8");
+    ok(&figure8(&dir, &["-q"]));
+    let d = display(&dir);
+    let resume = ["figure8", "--resume", d.as_str()];
+    let replace = |relative: &str, with: &Path| {
+        let path = dir.join(relative);
+        let saved = tmp.path().join("saved");
+        fs::rename(&path, &saved).unwrap();
+        std::os::unix::fs::symlink(with, &path).unwrap();
+        move || {
+            fs::remove_file(&path).unwrap();
+            fs::rename(&saved, &path).unwrap();
+        }
+    };
+    for relative in [
+        "runs/F/0002.csv",
+        "config.toml",
+        "manifest.sha256",
+        "sets/O.json",
+        "maps/aux_a.txt",
+    ] {
+        let restore = replace(relative, &fifo);
+        fail(&resume, &[relative, "a FIFO, not a regular file"]);
+        restore();
+    }
+    let restore = replace("runs/T-aux_b/0001.csv", &fifo);
+    let m = display(&tmp.path().join("merged"));
+    fail(
+        &["merge", d.as_str(), "-o", m.as_str()],
+        &["runs/T-aux_b/0001.csv", "a FIFO"],
+    );
+    assert!(!Path::new(&m).exists());
+    restore();
+    fail(
+        &["solve", f.as_str()],
+        &[f.as_str(), "a FIFO, not a regular file"],
+    );
+    fail(
+        &["figure8", "--config", f.as_str(), "-o", m.as_str()],
+        &[f.as_str(), "a FIFO"],
+    );
+    fail(
+        &["sweep", "--config", f.as_str(), "-o", m.as_str()],
+        &[f.as_str(), "a FIFO"],
+    );
+    fail(
+        &[
+            "learn",
+            primary.as_str(),
+            "--actions",
+            f.as_str(),
+            "-o",
+            csv.as_str(),
+        ],
+        &[f.as_str(), "a FIFO"],
+    );
+    let config = tmp.path().join("fifo-map.toml");
+    let shipped = fs::read_to_string(repo().join("experiments/figure8.toml")).unwrap();
+    let maps = display(&map_path(""));
+    let with_fifo = shipped
+        .replace("\"../maps/aux_b.txt\"", &format!("{f:?}"))
+        .replace("\"../maps/", &format!("\"{maps}"));
+    assert_ne!(with_fifo, shipped);
+    fs::write(&config, with_fifo).unwrap();
+    fail(
+        &["figure8", "--config", &display(&config), "-o", m.as_str()],
+        &["cannot read map", f.as_str(), "a FIFO"],
+    );
+    assert!(!Path::new(&m).exists());
+
+    // Devices, links to them, directories.
+    fail(
+        &["solve", "/dev/zero"],
+        &["/dev/zero", "a device, not a regular file"],
+    );
+    fail(&["solve", z.as_str()], &[z.as_str(), "a device"]);
+    fail(
+        &["solve", &display(tmp.path())],
+        &["a directory, not a regular file"],
+    );
+    fail(
+        &["figure8", "--config", z.as_str(), "-o", m.as_str()],
+        &[z.as_str(), "a device"],
+    );
+    fail(
+        &["sweep", "--config", "/dev/zero", "-o", m.as_str()],
+        &["/dev/zero", "a device"],
+    );
+    let restore = replace("runs/F/0001.csv", &zero);
+    fail(&resume, &["runs/F/0001.csv", "a device"]);
+    restore();
+    ok(&atx(["figure8", "--resume", d.as_str(), "-q"]));
+
+    // Files over their limit, refused before reading (sparse: no space used).
+    let sparse = |name: &str, bytes: u64| {
+        let path = tmp.path().join(name);
+        fs::File::create(&path).unwrap().set_len(bytes).unwrap();
+        display(&path)
+    };
+    let big_config = sparse("big.toml", (16 << 20) + 1);
+    fail(
+        &["figure8", "--config", big_config.as_str(), "-o", m.as_str()],
+        &[
+            big_config.as_str(),
+            "16777217 bytes, over the limit of 16 MiB for a configuration",
+        ],
+    );
+    let big_task = sparse("big.json", (4 << 30) + 1);
+    fail(
+        &["solve", big_task.as_str()],
+        &[big_task.as_str(), "over the limit of 4 GiB"],
+    );
+    // A run file too large to be one is damage: recomputed.
+    let run = dir.join("runs/R-aux_c/0000.csv");
+    let good = fs::read(&run).unwrap();
+    fs::File::options()
+        .write(true)
+        .open(&run)
+        .unwrap()
+        .set_len((16 << 20) + 1)
+        .unwrap();
+    let out = atx(["figure8", "--resume", d.as_str()]);
+    let stderr = text(&out.stderr);
+    ok(&out);
+    assert!(
+        stderr.contains("recomputing 1 damaged file") && stderr.contains("runs/R-aux_c/0000.csv"),
+        "{stderr}"
+    );
+    assert_eq!(fs::read(&run).unwrap(), good);
+}
+
+// ------------------------------------------- the manifest vouches for all
+
+/// Writes `files` (relative path -> bytes) into a new directory `dir`.
+fn write_tree(dir: &Path, files: &std::collections::BTreeMap<String, Vec<u8>>) {
+    for (relative, bytes) in files {
+        let path = dir.join(relative);
+        fs::create_dir_all(path.parent().unwrap()).unwrap();
+        fs::write(path, bytes).unwrap();
+    }
+}
+
+/// The manifest of `dir` without the line of `relative`.
+fn unlist(dir: &Path, relative: &str) {
+    let path = dir.join("manifest.sha256");
+    let manifest = fs::read_to_string(&path).unwrap();
+    let kept: String = manifest
+        .lines()
+        .filter(|l| !l.ends_with(&format!("  {relative}")))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(kept, manifest, "{relative} was listed");
+    fs::write(path, kept).unwrap();
+}
+
+/// Replaces the file `relative` of `dir` by `edit` of its text and, if
+/// `listed`, updates its manifest line to match (as `sha256sum` would).
+fn tamper(dir: &Path, relative: &str, edit: impl Fn(&str) -> String, listed: bool) {
+    let path = dir.join(relative);
+    let old = fs::read_to_string(&path).unwrap();
+    let new = edit(&old);
+    assert_ne!(new, old, "{relative} unchanged");
+    fs::write(&path, &new).unwrap();
+    if listed {
+        let hash = action_transfer::experiment::results::sha256_hex(new.as_bytes());
+        let manifest = dir.join("manifest.sha256");
+        let mut text = fs::read_to_string(&manifest).unwrap();
+        text.push_str(&format!("{hash}  {relative}\n"));
+        fs::write(manifest, text).unwrap();
+    } else {
+        unlist(dir, relative);
+    }
+}
+
+/// The last value of a run file replaced by `value`.
+fn last_value(value: &'static str) -> impl Fn(&str) -> String {
+    move |text: &str| {
+        let last = text.lines().last().unwrap();
+        let (episode, _) = last.split_once(',').unwrap();
+        text.replace(last, &format!("{episode},{value}"))
+    }
+}
+
+/// Once a results directory has a manifest, resume and merge require it,
+/// and every file they read must be listed in it with its hash: a missing
+/// line is damage, not permission. Run values that are not finite or beyond
+/// the value bound, or runs at the wrong checkpoints, are damage named by
+/// their file (they reached the curves, or a panic, before).
+#[test]
+fn the_manifest_is_required_and_vouches_for_every_file() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["-q"]));
+    let pristine = tree(&reference);
+    let mut fresh_count = 0;
+    let mut fresh = || {
+        fresh_count += 1;
+        let dir = tmp.path().join(format!("case{fresh_count}"));
+        write_tree(&dir, &pristine);
+        dir
+    };
+    let resume = |dir: &Path| atx_in(&repo(), &["figure8", "--resume", &display(dir)], &[]);
+    let merge = |dir: &Path| {
+        let out = tmp.path().join("merged");
+        let result = atx(["merge", display(dir).as_str(), "-o", display(&out).as_str()]);
+        assert!(
+            !out.exists(),
+            "merge wrote {} (it succeeded, or left its output)",
+            display(&out)
+        );
+        result
+    };
+    // Damage that resume recomputes (naming the file and why) and merge refuses.
+    type Edit = Box<dyn Fn(&str) -> String>;
+    // (file, edit, whether its manifest line is updated to match, why)
+    let damage: Vec<(&str, Edit, bool, &str)> = vec![
+        (
+            "runs/F/0000.csv",
+            Box::new(last_value("0.5")),
+            false,
+            "not listed",
+        ),
+        (
+            "runs/O/0001.csv",
+            Box::new(last_value("NaN")),
+            true,
+            "not a finite number",
+        ),
+        (
+            "runs/T-aux_a/0002.csv",
+            Box::new(last_value("1e308")),
+            true,
+            "within +-1e30",
+        ),
+        (
+            "runs/R-aux_b/0000.csv",
+            Box::new(last_value("-inf")),
+            true,
+            "not a finite number",
+        ),
+        (
+            "runs/R-aux_c/0001.csv",
+            Box::new(|t: &str| t.replace("\n100,", "\n101,")),
+            true,
+            "checkpoint 2 is at episode 101, expected 100",
+        ),
+        (
+            "sets/O.json",
+            Box::new(|t: &str| t.replacen("\"relevance\": 0.", "\"relevance\": 0.9", 1)),
+            false,
+            "not listed",
+        ),
+    ];
+    for (relative, edit, listed, why) in &damage {
+        let dir = fresh();
+        tamper(&dir, relative, edit, *listed);
+        assert_clean_failure(&merge(&dir), &[relative, "damaged", why]);
+        let out = resume(&dir);
+        let stderr = text(&out.stderr);
+        ok(&out);
+        assert!(
+            stderr.contains("recomputing 1 damaged file")
+                && stderr.contains(relative)
+                && stderr.contains(why),
+            "{relative}: {stderr}"
+        );
+        assert_eq!(tree(&dir), pristine, "{relative} recomputed");
+    }
+    // Inputs that are not listed are refused, naming them.
+    for relative in ["config.toml", "maps/aux_a.txt"] {
+        let dir = fresh();
+        unlist(&dir, relative);
+        for out in [resume(&dir), merge(&dir)] {
+            assert_clean_failure(&out, &[relative, "not listed in manifest.sha256"]);
+        }
+    }
+    // No manifest: refused, even with the config edited to match a new run.
+    let dir = fresh();
+    fs::remove_file(dir.join("manifest.sha256")).unwrap();
+    let config = dir.join("config.toml");
+    let edited = fs::read_to_string(&config)
+        .unwrap()
+        .replace("phi = 0.1", "phi = 0.3");
+    fs::write(&config, edited).unwrap();
+    for out in [
+        resume(&dir),
+        merge(&dir),
+        figure8(&dir, &["--set", "rtp.phi=0.3"]),
+    ] {
+        assert_clean_failure(&out, &[&display(&dir), "no manifest.sha256"]);
+    }
+    let mut untouched = pristine.clone();
+    untouched.remove("manifest.sha256");
+    untouched.insert("config.toml".into(), fs::read(&config).unwrap());
+    assert_eq!(tree(&dir), untouched, "nothing was recomputed");
+    // A shard's record is an input too.
+    let shard = tmp.path().join("shard");
+    ok(&figure8(&shard, &["-q", "--shard", "0/2"]));
+    unlist(&shard, "shard.json");
+    let out = atx_in(
+        &repo(),
+        &["figure8", "--resume", &display(&shard), "--shard", "0/2"],
+        &[],
+    );
+    assert_clean_failure(&out, &["shard.json", "not listed in manifest.sha256"]);
+}

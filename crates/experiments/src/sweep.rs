@@ -26,8 +26,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::figure8::config::{Config, ConfigSource};
 use crate::figure8::{self, Experiment, Monitor};
-use crate::io::{Created, json_text, write_atomic};
+use crate::io::{Created, json_text, read_input_text, write_atomic};
 use crate::plot::{CountMap, ImageFormat, write_count_map};
+use action_transfer::files;
 
 /// What defines a sweep, from a front door's arguments.
 #[derive(Debug, Clone, Default)]
@@ -140,12 +141,20 @@ pub fn run(request: &Request, dir: &Path, shard: Option<Shard>, monitor: &dyn Mo
     })
 }
 
+/// Reads and checks a sweep as [`run`] does (the sweep file, `--grid`,
+/// `--set`, `--quick`) and plans its cells, writing nothing; returns the
+/// number of cells. The fuzz harness feeds its parsers through this.
+pub fn plan(request: &Request) -> Result<usize> {
+    let args = request;
+    let (stored, source) = read_sweep(args)?;
+    Ok(plan_cells(&stored, &source)?.len())
+}
+
 /// Reads the sweep file and the command line into what determines the cells.
 fn read_sweep(args: &Request) -> Result<(Stored, ConfigSource)> {
     let (file, base_path) = match &args.config {
         Some(path) => {
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let text = read_input_text(path, &files::CONFIG)?;
             let file: SweepFile = crate::overrides::deserialize(
                 text.parse::<toml::Table>()
                     .map_err(|e| anyhow!("{}: {e}", path.display()))?,
@@ -347,7 +356,7 @@ fn describe(assignments: &[(String, String)]) -> String {
 fn open_dir(dir: &Path, stored: &Stored) -> Result<()> {
     let text = toml::to_string(stored).expect("a sweep serialises");
     let path = dir.join("sweep.toml");
-    match std::fs::read_to_string(&path) {
+    match files::read_text(&path, &files::CONFIG) {
         Ok(existing) if existing == text => Ok(()),
         Ok(_) => bail!(
             "{} holds another sweep (its sweep.toml differs); choose another -o or remove it",
@@ -503,20 +512,14 @@ fn donor_sets(donor: &Path, key: &str, wanted: &[String]) -> Result<Option<Vec<S
     if theirs.config.auxiliary_key(&figure8::map_texts(&theirs)?) != key {
         return Ok(None);
     }
-    let mut files = Vec::new();
+    let mut sets = Vec::new();
     for curve in wanted {
         let relative = format!("sets/{curve}.json");
-        let bytes = std::fs::read(theirs.store.path(&relative))
-            .with_context(|| format!("cannot read {}", theirs.store.path(&relative).display()))?;
-        if !theirs.store.vouches_for(&relative, &bytes) {
-            bail!(
-                "{relative} does not match its line in {}",
-                action_transfer::experiment::results::MANIFEST
-            );
-        }
-        files.push((relative, bytes));
+        // The donor's sets as its manifest vouches for them.
+        let bytes = theirs.store.read_listed(&relative, &files::ACTION_SET)?;
+        sets.push((relative, bytes));
     }
-    Ok(Some(files))
+    Ok(Some(sets))
 }
 
 /// Reads every cell's summary.json and writes SUMMARY.md, summary.json and
@@ -526,8 +529,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
     let mut claim_names: Vec<String> = Vec::new();
     for cell in cells {
         let path = cell_dir(dir, cell).join("summary.json");
-        let text =
-            std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = read_input_text(&path, &files::RECORD)?;
         let doc: ExperimentSummary =
             serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let mut claims = Vec::new();
@@ -543,9 +545,12 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         if claim_names.is_empty() {
             claim_names = claims.iter().map(|c| c.0.clone()).collect();
         }
-        let timing = std::fs::read_to_string(dir.join("timings").join(format!("{}.json", cell.index)))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+        let timing = files::read_text(
+            &dir.join("timings").join(format!("{}.json", cell.index)),
+            &files::RECORD,
+        )
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
         rows.push((cell, claims, timing));
     }
     let total = claim_names.len();

@@ -9,11 +9,12 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, anyhow, bail};
 
 use crate::figure8::store::Store;
 use crate::figure8::{Experiment, report, resume_experiment};
 use crate::io::Created;
+use action_transfer::files;
 
 /// Combines the shard directories `shards` into a complete results
 /// directory `output` (its curves, plot and report written) and returns it.
@@ -31,7 +32,9 @@ pub fn merge(shards: &[PathBuf], output: &Path) -> Result<Experiment> {
     let mut maps = Vec::new();
     for relative in std::iter::once(&config.primary).chain(&config.auxiliary) {
         let path = first.store.path(relative);
-        let text = fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let bytes = first.store.read_listed(relative, &files::MAP)?;
+        let text =
+            String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))?;
         let name = relative.strip_prefix("maps/").unwrap_or(relative).to_string();
         maps.push((name, text));
     }
@@ -143,7 +146,7 @@ fn collect(args: &Args<'_>, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8
                     dir.display()
                 );
             }
-            let bytes = fs::read(shard.store.path(&relative))?;
+            let bytes = shard.store.read_listed(&relative, &files::ACTION_SET)?;
             match &agreed {
                 Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
                 _ => agreed = Some(bytes),
@@ -158,7 +161,7 @@ fn collect(args: &Args<'_>, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8
             let relative = Store::run_file(&id, run);
             let mut found: Option<Vec<u8>> = None;
             for (dir, shard) in args.shards.iter().zip(shards) {
-                if let Some((_, bytes)) = shard.store.check_run(&relative, checkpoints)? {
+                if let Some((_, bytes)) = shard.store.check_run(&relative, &checkpoints)? {
                     match &found {
                         Some(b) if *b != bytes => bail!("the shards disagree about {relative}"),
                         _ => found = Some(bytes),

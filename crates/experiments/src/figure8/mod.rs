@@ -21,7 +21,8 @@ use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::AuxiliaryRtp;
 use anyhow::{Context, Result, anyhow, bail};
 
-use crate::io::{Created, TaskOptions, parse_problem};
+use crate::io::{Created, TaskOptions, parse_problem, read_input_text};
+use action_transfer::files;
 use config::{
     CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK,
     QUICK_CONTINUOUS, stem,
@@ -125,10 +126,9 @@ impl Experiment {
         }
     }
 
-    /// Number of checkpoints in a run.
-    pub fn checkpoints(&self) -> usize {
-        let (e, k) = (self.config.learner.episodes, self.config.checkpoint_every);
-        1 + e / k + usize::from(e % k != 0)
+    /// The episodes at which a run is evaluated (its checkpoints).
+    pub fn checkpoints(&self) -> Vec<usize> {
+        experiment::results::checkpoint_episodes(self.config.learner.episodes, self.config.checkpoint_every)
     }
 }
 
@@ -170,14 +170,11 @@ pub fn config_text_named(
 ) -> Result<(String, ConfigSource)> {
     Ok(match config {
         Some(path) => (
-            std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?,
+            read_input_text(path, &files::CONFIG)?,
             ConfigSource::File(path.to_path_buf()),
         ),
         None => match config::find_shipped(name) {
-            Some(path) => (
-                std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?,
-                ConfigSource::File(path),
-            ),
+            Some(path) => (read_input_text(&path, &files::CONFIG)?, ConfigSource::File(path)),
             None => (builtin.to_string(), ConfigSource::Builtin(name)),
         },
     })
@@ -296,7 +293,13 @@ fn read_map(path: &Path, relative: &str, source: &ConfigSource) -> Result<String
     {
         return Ok(text.to_string());
     }
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read map {}", path.display()))?;
+    read_map_file(path)
+}
+
+/// A map file's text: a regular file within [`files::MAP`]'s limit, UTF-8.
+fn read_map_file(path: &Path) -> Result<String> {
+    let bytes =
+        files::read(path, &files::MAP).with_context(|| format!("cannot read map {}", path.display()))?;
     String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))
 }
 
@@ -323,9 +326,7 @@ pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
     let mut texts = Vec::new();
     let mut labels = Vec::new();
     for path in std::iter::once(&primary_path).chain(&aux_paths) {
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read map {}", path.display()))?;
-        texts
-            .push(String::from_utf8(bytes).map_err(|_| anyhow!("map {} is not UTF-8 text", path.display()))?);
+        texts.push(read_map_file(path)?);
         labels.push(path.display().to_string());
     }
     let loaded = load(&config, &labels, &texts, &aux_stems(&config))?;
@@ -595,11 +596,12 @@ fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[Strin
 /// library's runner, with this results directory as its store). Returns
 /// whether every run of every curve is now on disk.
 fn execute(exp: &Experiment, shard: Option<Shard>, monitor: &dyn Monitor) -> Result<bool> {
+    let checkpoints = exp.checkpoints();
     let store = DirStore {
         dir: &exp.store,
         space: &exp.space,
         aux_names: &exp.aux_names,
-        checkpoints: exp.checkpoints(),
+        checkpoints: &checkpoints,
     };
     let plan = exp.plan();
     monitor.begin(exp);
