@@ -107,6 +107,12 @@ fn shards_sharing_a_directory_give_the_cells_of_one_process() {
 #[test]
 fn bad_grids_fail_cleanly_and_write_nothing() {
     let dir = TempDir::new().unwrap();
+    // A million cells: refused before any is planned.
+    let values = |key: &str| {
+        let list: Vec<String> = (1..=1000).map(|i| format!("{}", i as f64 / 1000.0)).collect();
+        format!("{key}={}", list.join(","))
+    };
+    let (wide, wide_too) = (values("--grid=rtp.phi"), values("--grid=learner.alpha"));
     let target = dir.path().join("out");
     let out = display(&target);
     let cases: &[(&[&str], &[&str])] = &[
@@ -121,6 +127,12 @@ fn bad_grids_fail_cleanly_and_write_nothing() {
         ),
         (&["--grid", "learner=1,2"], &["learner"]),
         (&["--grid", "rtp.phi=0.1,0.1"], &["rtp.phi", "twice"]),
+        // The same value in two spellings is the same cell.
+        (
+            &["--grid", "rtp.phi=0.1,0.10"],
+            &["rtp.phi=0.10", "same configuration"],
+        ),
+        (&[&wide, &wide_too], &["1000000 cells", "limit is 10000"]),
         (&["--grid", "runs=2,3"], &["runs", "also set"]),
         (&["--grid", "rtp.phi"], &["KEY=V1,V2"]),
     ];
@@ -130,6 +142,61 @@ fn bad_grids_fail_cleanly_and_write_nothing() {
         args.extend(*extra);
         let line = assert_clean_failure(&atx(&args), mentions);
         assert!(!target.exists(), "{extra:?} created {out} ({line})");
+    }
+}
+
+/// A value of 301 digits gives a cell directory whose name the file
+/// system takes (the name is cut after the index and 120 bytes).
+#[test]
+fn a_long_value_gives_a_usable_cell_directory() {
+    let dir = TempDir::new().unwrap();
+    let out = display(&dir.path().join("sweep"));
+    let long = format!("rtp.phi=0.1,0.{}1", "0".repeat(298));
+    sweep(&out, &["--grid", &long]);
+    let names: Vec<String> = std::fs::read_dir(dir.path().join("sweep/cells"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+    assert!(names.iter().all(|n| n.len() <= 3 + 120), "{names:?}");
+    assert!(dir.path().join("sweep/SUMMARY.md").is_file());
+}
+
+/// Shards started at the same moment into a new directory: each finds the
+/// other's sweep.toml (or its temporary file) and goes on, never "not
+/// empty".
+#[test]
+fn shards_started_together_into_a_new_directory_all_run() {
+    let dir = TempDir::new().unwrap();
+    // The moment another shard is publishing sweep.toml.
+    let publishing = dir.path().join("publishing");
+    std::fs::create_dir(&publishing).unwrap();
+    std::fs::write(publishing.join(".sweep.toml.x1y2z3"), "").unwrap();
+    sweep(&display(&publishing), &["--grid", "rtp.phi=0.1,0.2"]);
+    for trial in 0..4 {
+        let out = display(&dir.path().join(format!("race{trial}")));
+        let children: Vec<_> = ["0/2", "1/2"]
+            .iter()
+            .map(|shard| {
+                let mut args = vec!["-q", "sweep", "-o", &out, "--threads", "1", "--shard", shard];
+                args.extend(SMALL);
+                args.extend(["--grid", "rtp.phi=0.1,0.2"]);
+                std::process::Command::new(common::binary())
+                    .args(&args)
+                    .stdout(std::process::Stdio::null())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for child in children {
+            let output = child.wait_with_output().unwrap();
+            assert!(
+                output.status.success(),
+                "trial {trial}: {}",
+                common::text(&output.stderr)
+            );
+        }
     }
 }
 
@@ -217,7 +284,10 @@ fn an_edited_set_is_never_reused() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     let notes: Vec<&str> = stderr.lines().filter(|l| l.contains("not reusing")).collect();
     assert_eq!(notes.len(), 1, "{stderr}");
-    assert!(notes[0].contains("sets/T-aux_a.json does not match"), "{stderr}");
+    assert!(
+        notes[0].contains("sets/T-aux_a.json") && notes[0].contains("does not match"),
+        "{stderr}"
+    );
     assert_eq!(
         std::fs::read(cells.join("01-significance=0.05/sets/T-aux_a.json")).unwrap(),
         pristine

@@ -23,6 +23,9 @@ pub const MAX_TILINGS: usize = 1_000;
 /// Most episodes that score one greedy policy of a Python environment
 /// (`eval_episodes`).
 pub const MAX_EVALUATION_EPISODES: usize = 100_000;
+/// Most cells of a sweep's grid (the product of its axes' lengths),
+/// checked before any cell is planned.
+pub const MAX_SWEEP_CELLS: usize = 10_000;
 
 /// `value <= limit`, or an error naming the setting and the limit.
 pub fn check_count(name: &str, value: usize, limit: usize) -> Result<()> {

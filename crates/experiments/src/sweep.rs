@@ -15,7 +15,7 @@
 //! DIR/heatmap.png, .svg     claims reproduced per cell
 //! ```
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::figure8::config::{Config, ConfigSource};
 use crate::figure8::{self, Experiment, Monitor};
 use crate::io::{Created, json_text, read_input_text, write_atomic};
+use crate::limits::MAX_SWEEP_CELLS;
 use crate::plot::{CountMap, ImageFormat, write_count_map};
 use action_transfer::files;
 
@@ -266,6 +267,14 @@ fn check_axes(axes: &[Axis], set: &[(String, String)]) -> Result<()> {
 /// Every cell's config, checked (so a bad value fails before anything is
 /// written); cells in row-major order, the last axis fastest.
 fn plan_cells(stored: &Stored, source: &ConfigSource) -> Result<Vec<Cell>> {
+    let count = stored
+        .axis
+        .iter()
+        .try_fold(1usize, |n, axis| n.checked_mul(axis.values.len()))
+        .unwrap_or(usize::MAX);
+    if count > MAX_SWEEP_CELLS {
+        bail!("the grid has {count} cells; the limit is {MAX_SWEEP_CELLS}");
+    }
     let mut combos: Vec<Vec<String>> = vec![Vec::new()];
     for axis in &stored.axis {
         combos = combos
@@ -320,11 +329,39 @@ fn plan_cells(stored: &Stored, source: &ConfigSource) -> Result<Vec<Cell>> {
             Ok(Cell {
                 index,
                 values,
-                dir: format!("{index:0width$}-{safe}"),
+                dir: format!("{index:0width$}-{}", &safe[..safe.len().min(MAX_NAME)]),
                 config,
             })
         })
-        .collect()
+        .collect::<Result<Vec<Cell>>>()
+        .and_then(distinct_cells)
+}
+
+/// Most bytes of a cell directory's name after its index: longer names
+/// are cut (the index keeps them apart), so that a long value never makes
+/// a name the file system refuses.
+const MAX_NAME: usize = 120;
+
+/// Refuses two cells with the same configuration: a value listed twice in
+/// two spellings (`0.1` and `0.10`, `1` and `1.0`) computes the same cell
+/// twice.
+fn distinct_cells(cells: Vec<Cell>) -> Result<Vec<Cell>> {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    for cell in &cells {
+        let canonical = serde_json::to_string(&cell.config).expect("a config serialises");
+        if let Some(&first) = seen.get(&canonical) {
+            bail!(
+                "grid cells {} and {} have the same configuration: a value is listed twice \
+                 (as {:?} and {:?})",
+                cells[first].dir,
+                cell.dir,
+                cells[first].values.join(", "),
+                cell.values.join(", ")
+            );
+        }
+        seen.insert(canonical, cell.index);
+    }
+    Ok(cells)
 }
 
 /// Whether any assigned key names a table in the base config.
@@ -353,26 +390,68 @@ fn describe(assignments: &[(String, String)]) -> String {
 }
 
 /// Creates the sweep directory or checks that it holds the same sweep.
+///
+/// Shards started together into a new directory race here, so
+/// `sweep.toml` is published exclusively (a temporary file, then a link
+/// that fails if another process published first; then the two are
+/// compared) and before anything else is created in the directory.
 fn open_dir(dir: &Path, stored: &Stored) -> Result<()> {
     let text = toml::to_string(stored).expect("a sweep serialises");
-    let path = dir.join("sweep.toml");
-    match files::read_text(&path, &files::CONFIG) {
-        Ok(existing) if existing == text => Ok(()),
-        Ok(_) => bail!(
-            "{} holds another sweep (its sweep.toml differs); choose another -o or remove it",
-            dir.display()
-        ),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            if dir.exists() && std::fs::read_dir(dir)?.next().is_some() {
-                bail!("{} is not empty and holds no sweep.toml", dir.display());
-            }
-            std::fs::create_dir_all(dir.join("cells"))
-                .with_context(|| format!("cannot create {}", dir.display()))?;
-            write_atomic(&path, text.as_bytes())
+    let path = dir.join(SWEEP_FILE);
+    let same = |existing: String| {
+        if existing == text {
+            Ok(())
+        } else {
+            Err(anyhow!(
+                "{} holds another sweep (its {SWEEP_FILE} differs); choose another -o or remove it",
+                dir.display()
+            ))
         }
-        Err(e) => Err(anyhow!("cannot read {}: {e}", path.display())),
+    };
+    match files::read_text(&path, &files::CONFIG) {
+        Ok(existing) => same(existing)?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            // Anything but another shard's sweep.toml in the making is
+            // someone else's.
+            let foreign = std::fs::read_dir(dir)
+                .with_context(|| format!("cannot read {}", dir.display()))?
+                .filter_map(|entry| entry.ok())
+                .any(|entry| !entry.file_name().to_string_lossy().starts_with(PUBLISHING));
+            if foreign && !path.exists() {
+                bail!("{} is not empty and holds no {SWEEP_FILE}", dir.display());
+            }
+            if !path.exists() {
+                let mut tmp = tempfile::Builder::new()
+                    .prefix(PUBLISHING)
+                    .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+                    .tempfile_in(dir)
+                    .with_context(|| format!("cannot write in {}", dir.display()))?;
+                std::io::Write::write_all(&mut tmp, text.as_bytes())
+                    .and_then(|()| tmp.as_file().sync_all())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                match tmp.persist_noclobber(&path) {
+                    Ok(_) => {}
+                    Err(e) if e.error.kind() == std::io::ErrorKind::AlreadyExists => {}
+                    Err(e) => return Err(anyhow!("cannot write {}: {}", path.display(), e.error)),
+                }
+            }
+            same(
+                files::read_text(&path, &files::CONFIG)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+            )?;
+        }
+        Err(e) => return Err(anyhow!("cannot read {}: {e}", path.display())),
     }
+    let cells = dir.join("cells");
+    std::fs::create_dir_all(&cells).with_context(|| format!("cannot create {}", cells.display()))
 }
+
+/// The file that defines a sweep directory.
+const SWEEP_FILE: &str = "sweep.toml";
+
+/// The name prefix of a `sweep.toml` being published.
+const PUBLISHING: &str = ".sweep.toml.";
 
 fn cell_dir(dir: &Path, cell: &Cell) -> PathBuf {
     dir.join("cells").join(&cell.dir)
