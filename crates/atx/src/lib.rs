@@ -4,6 +4,7 @@
 //! and reports errors.
 
 pub mod commands;
+pub mod estimate;
 pub mod io;
 pub mod progress;
 pub mod render;

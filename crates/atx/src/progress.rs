@@ -10,7 +10,7 @@
 
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, PoisonError, TryLockError};
+use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -21,6 +21,18 @@ const DEFAULT_INTERVAL: f64 = 5.0;
 /// A progress report for one phase of work.
 pub struct Progress {
     inner: Inner,
+    /// The time left as last estimated by the caller, and when: shown
+    /// instead of the report's own rate-based estimate once set.
+    eta: Eta,
+}
+
+/// An estimate of the time left made at an instant (counting down from it).
+type Eta = Arc<Mutex<Option<(Instant, f64)>>>;
+
+/// The seconds left by `eta` now, if it is set.
+fn eta_now(eta: &Eta) -> Option<f64> {
+    let guard = eta.lock().unwrap_or_else(PoisonError::into_inner);
+    guard.map(|(at, seconds)| (seconds - at.elapsed().as_secs_f64()).max(0.0))
 }
 
 enum Inner {
@@ -58,7 +70,7 @@ impl Plain {
         }
     }
 
-    fn update(&self, position: u64) {
+    fn update(&self, position: u64, eta: &Eta) {
         self.position.store(position, Ordering::Relaxed);
         let mut last = match self.last.try_lock() {
             Ok(last) => last,
@@ -68,22 +80,25 @@ impl Plain {
         };
         if last.0.elapsed() >= self.interval {
             *last = (Instant::now(), true);
-            crate::io::stderr_line(&self.line(position, false));
+            crate::io::stderr_line(&self.line(position, false, eta_now(eta)));
         }
     }
 
-    fn line(&self, position: u64, done: bool) -> String {
+    fn line(&self, position: u64, done: bool, estimate: Option<f64>) -> String {
         let elapsed = self.started.elapsed().as_secs_f64();
         let percent = if self.total == 0 {
             100.0
         } else {
             100.0 * position as f64 / self.total as f64
         };
-        let eta = if done || position == 0 {
-            String::new()
-        } else {
-            let rest = elapsed * (self.total.saturating_sub(position)) as f64 / position as f64;
-            format!(", eta {}", duration(rest))
+        let eta = match estimate {
+            _ if done => String::new(),
+            Some(rest) => format!(", eta {}", duration(rest)),
+            None if position == 0 => String::new(),
+            None => {
+                let rest = elapsed * (self.total.saturating_sub(position)) as f64 / position as f64;
+                format!(", eta {}", duration(rest))
+            }
         };
         let state = if done { " done" } else { "" };
         format!(
@@ -97,7 +112,7 @@ impl Plain {
     fn finish(&self) {
         let printed = self.last.lock().unwrap_or_else(PoisonError::into_inner).1;
         if printed {
-            crate::io::stderr_line(&self.line(self.position.load(Ordering::Relaxed), true));
+            crate::io::stderr_line(&self.line(self.position.load(Ordering::Relaxed), true, None));
         }
     }
 }
@@ -124,22 +139,28 @@ fn plain_or_bar() -> Option<bool> {
 impl Progress {
     /// A report of `total` steps labelled `message`.
     pub fn new(total: u64, message: &str) -> Self {
-        match plain_or_bar() {
-            None => Self { inner: Inner::Hidden },
-            Some(false) => Self {
-                inner: Inner::Plain(Plain::new(total, message)),
-            },
-            Some(true) => Self {
-                inner: Inner::Bar(Self::bar(total, message, ProgressDrawTarget::stderr())),
-            },
-        }
+        let eta = Eta::default();
+        let inner = match plain_or_bar() {
+            None => Inner::Hidden,
+            Some(false) => Inner::Plain(Plain::new(total, message)),
+            Some(true) => Inner::Bar(Self::bar(total, message, ProgressDrawTarget::stderr(), &eta)),
+        };
+        Self { inner, eta }
     }
 
-    fn bar(total: u64, message: &str, target: ProgressDrawTarget) -> ProgressBar {
+    fn bar(total: u64, message: &str, target: ProgressDrawTarget, eta: &Eta) -> ProgressBar {
         let bar = ProgressBar::with_draw_target(Some(total), target);
+        let eta = eta.clone();
         bar.set_style(
-            ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
+            ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {estimate})")
                 .expect("a valid template")
+                .with_key(
+                    "estimate",
+                    move |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                        let rest = eta_now(&eta).unwrap_or_else(|| state.eta().as_secs_f64());
+                        let _ = write!(w, "{}", duration(rest));
+                    },
+                )
                 .progress_chars("=> "),
         );
         bar.set_message(message.to_string());
@@ -151,9 +172,11 @@ impl Progress {
         match plain_or_bar() {
             Some(true) => {
                 // Hidden until the group draws it, so no stray first frame.
-                let bar = Self::bar(total, message, ProgressDrawTarget::hidden());
+                let eta = Eta::default();
+                let bar = Self::bar(total, message, ProgressDrawTarget::hidden(), &eta);
                 Self {
                     inner: Inner::Bar(group.add(bar)),
+                    eta,
                 }
             }
             _ => Self::new(total, message),
@@ -166,7 +189,7 @@ impl Progress {
             Inner::Bar(bar) => bar.inc(n),
             Inner::Plain(plain) => {
                 let position = plain.position.fetch_add(n, Ordering::Relaxed) + n;
-                plain.update(position);
+                plain.update(position, &self.eta);
             }
             Inner::Hidden => {}
         }
@@ -176,7 +199,7 @@ impl Progress {
     pub fn set(&self, position: u64) {
         match &self.inner {
             Inner::Bar(bar) => bar.set_position(position),
-            Inner::Plain(plain) => plain.update(position),
+            Inner::Plain(plain) => plain.update(position, &self.eta),
             Inner::Hidden => {}
         }
     }
@@ -184,6 +207,17 @@ impl Progress {
     /// Advances by one.
     pub fn inc(&self) {
         self.add(1);
+    }
+
+    /// Shows `seconds` (from now) as the time left, instead of the rate of
+    /// this report's own steps; `None` goes back to that rate.
+    pub fn set_eta(&self, seconds: Option<f64>) {
+        *self.eta.lock().unwrap_or_else(PoisonError::into_inner) = seconds.map(|s| (Instant::now(), s));
+        match &self.inner {
+            Inner::Bar(bar) => bar.tick(),
+            Inner::Plain(plain) => plain.update(plain.position.load(Ordering::Relaxed), &self.eta),
+            Inner::Hidden => {}
+        }
     }
 
     /// Completes the report (a bar stays on screen, full).

@@ -715,6 +715,43 @@ fn progress_lines_quiet_mode_and_no_color() {
     assert!(!plain.stderr.contains(&0x1b), "{}", text(&plain.stderr));
 }
 
+/// figure8's progress: the auxiliary phase's closing line comes when that
+/// phase ends (the transferred curves' runs, which need its sets, report
+/// after it), and the primary runs' time left is an estimate from measured
+/// costs, shown from the first run on.
+#[test]
+fn figure8_progress_closes_each_phase_when_it_ends() {
+    let tmp = TempDir::new().unwrap();
+    let out = display(&tmp.path().join("r"));
+    let args = [
+        "figure8",
+        "--quick",
+        "--set",
+        "runs=4",
+        "--threads",
+        "2",
+        "-o",
+        out.as_str(),
+    ];
+    let run = atx_in(tmp.path(), &args, &[("ATX_PROGRESS_INTERVAL", "0")]);
+    ok(&run);
+    let stderr = text(&run.stderr);
+    let lines: Vec<&str> = stderr.lines().collect();
+    let aux_done = lines
+        .iter()
+        .position(|l| l.starts_with("atx: auxiliary tasks: ") && l.contains(" done,"))
+        .unwrap_or_else(|| panic!("no closing line of the auxiliary phase:\n{stderr}"));
+    let runs_after: Vec<&&str> = lines[aux_done..]
+        .iter()
+        .filter(|l| l.starts_with("atx: primary runs: ") && !l.contains(" done,"))
+        .collect();
+    assert!(
+        !runs_after.is_empty(),
+        "the auxiliary phase closed only with the run:\n{stderr}"
+    );
+    assert!(runs_after.iter().any(|l| l.contains(", eta ")), "{stderr}");
+}
+
 #[test]
 fn json_summaries_on_transfer_learn_figure8_and_merge() {
     let tmp = TempDir::new().unwrap();

@@ -12,6 +12,7 @@
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 use super::plan::{CurveId, Plan, Shard};
 use crate::action_set::ActionSet;
@@ -68,12 +69,21 @@ pub trait Watch: Sync {
     fn start(&self, auxiliary: usize, runs: usize) {
         let _ = (auxiliary, runs);
     }
-    /// `episodes` more auxiliary episodes are done.
-    fn auxiliary_episodes(&self, episodes: u64) {
-        let _ = episodes;
+    /// `episodes` more episodes of auxiliary task `aux` are done, in
+    /// `seconds` of wall time of the thread solving it since its last
+    /// report (so a watch can measure each task's throughput).
+    fn auxiliary_episodes(&self, aux: usize, episodes: u64, seconds: f64) {
+        let _ = (aux, episodes, seconds);
     }
-    /// One more primary run is stored.
-    fn run_done(&self) {}
+    /// Auxiliary task `aux` is solved and its sets are stored.
+    fn auxiliary_solved(&self, aux: usize) {
+        let _ = aux;
+    }
+    /// One more primary run is stored; learning it took `seconds` of wall
+    /// time on its thread.
+    fn run_done(&self, seconds: f64) {
+        let _ = seconds;
+    }
     /// Whether to stop: no new job starts once this is true (what is stored
     /// stays stored, so the experiment can be continued).
     fn cancelled(&self) -> bool {
@@ -144,12 +154,13 @@ where
         if stopped() {
             return;
         }
+        let started = Instant::now();
         let stored = protocol
             .primary_run(curve, set, run)
             .map_err(S::Error::from)
             .and_then(|learned| store.save_run(curve, run, &learned));
         match stored {
-            Ok(()) => watch.run_done(),
+            Ok(()) => watch.run_done(started.elapsed().as_secs_f64()),
             Err(e) => fail(e),
         }
     };
@@ -220,13 +231,15 @@ fn solve<P: Protocol, S: Store>(
     aux: usize,
     watch: &dyn Watch,
 ) -> Result<Vec<(CurveId, ActionSet)>, S::Error> {
-    let mut last = 0;
+    let (mut last, mut since) = (0, Instant::now());
     let (regular, rtp) = protocol.transfer(aux, &mut |e| {
-        watch.auxiliary_episodes((e - last) as u64);
-        last = e;
+        let now = Instant::now();
+        watch.auxiliary_episodes(aux, (e - last) as u64, (now - since).as_secs_f64());
+        (last, since) = (e, now);
     })?;
     store.save_set(CurveId::Regular(aux), &regular)?;
     store.save_set(CurveId::Rtp(aux), &rtp)?;
+    watch.auxiliary_solved(aux);
     // Learn with the sets as stored, so that a fresh run and a resumed one
     // use the very same sets (what the store keeps is what counts).
     stored_sets(plan, protocol, store, aux)

@@ -13,6 +13,7 @@ use action_transfer_experiments::overrides::parse_sets;
 use anyhow::Result;
 use indicatif::MultiProgress;
 
+use crate::estimate::Estimate;
 use crate::io::status;
 use crate::progress::Progress;
 use crate::threads::with_threads;
@@ -135,6 +136,8 @@ pub struct Bars {
     runs: Mutex<Option<Progress>>,
     learned: AtomicBool,
     episodes: AtomicU64,
+    /// The time left, from the throughput measured so far.
+    estimate: Mutex<Option<Estimate>>,
 }
 
 impl Default for Bars {
@@ -145,6 +148,25 @@ impl Default for Bars {
             runs: Mutex::new(None),
             learned: AtomicBool::new(false),
             episodes: AtomicU64::new(0),
+            estimate: Mutex::new(None),
+        }
+    }
+}
+
+impl Bars {
+    /// Updates the estimate with `change` and shows the time left on the
+    /// primary runs' report.
+    fn measure(&self, change: impl FnOnce(&mut Estimate)) {
+        let rest = {
+            let mut estimate = self.estimate.lock().unwrap_or_else(PoisonError::into_inner);
+            let Some(estimate) = estimate.as_mut() else {
+                return;
+            };
+            change(estimate);
+            estimate.remaining()
+        };
+        if let Some(bar) = self.runs.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
+            bar.set_eta(rest);
         }
     }
 }
@@ -163,7 +185,7 @@ impl Monitor for Bars {
 
     fn finished(&self) {
         for bar in [&self.auxiliary, &self.runs] {
-            if let Some(bar) = bar.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
+            if let Some(bar) = bar.lock().unwrap_or_else(PoisonError::into_inner).take() {
                 bar.finish();
             }
         }
@@ -176,16 +198,26 @@ impl Monitor for Bars {
 
 impl Watch for Bars {
     fn start(&self, auxiliary: usize, runs: usize) {
-        if self.learned.load(Ordering::Relaxed) && auxiliary > 0 {
-            let total = auxiliary as u64 * self.episodes.load(Ordering::Relaxed);
-            let bar = Progress::in_group(&self.group, total, "auxiliary tasks");
+        let learned = self.learned.load(Ordering::Relaxed);
+        let episodes = self.episodes.load(Ordering::Relaxed);
+        if learned && auxiliary > 0 {
+            let bar = Progress::in_group(&self.group, auxiliary as u64 * episodes, "auxiliary tasks");
             *self.auxiliary.lock().unwrap_or_else(PoisonError::into_inner) = Some(bar);
         }
         let bar = Progress::in_group(&self.group, runs as u64, "primary runs");
         *self.runs.lock().unwrap_or_else(PoisonError::into_inner) = Some(bar);
+        // Exact auxiliary solutions report no episodes: only the runs are
+        // costed then.
+        let (tasks, episodes) = if learned { (auxiliary, episodes) } else { (0, 0) };
+        *self.estimate.lock().unwrap_or_else(PoisonError::into_inner) = Some(Estimate::new(
+            rayon::current_num_threads(),
+            tasks,
+            episodes,
+            runs as u64,
+        ));
     }
 
-    fn auxiliary_episodes(&self, episodes: u64) {
+    fn auxiliary_episodes(&self, aux: usize, episodes: u64, seconds: f64) {
         if let Some(bar) = self
             .auxiliary
             .lock()
@@ -194,11 +226,31 @@ impl Watch for Bars {
         {
             bar.add(episodes);
         }
+        self.measure(|e| e.auxiliary_episodes(aux, episodes, seconds));
     }
 
-    fn run_done(&self) {
+    fn auxiliary_solved(&self, aux: usize) {
+        let mut done = false;
+        self.measure(|e| {
+            e.auxiliary_solved(aux);
+            done = e.auxiliary_done();
+        });
+        // The phase's closing line when the phase ends, not with the run.
+        if done
+            && let Some(bar) = self
+                .auxiliary
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .take()
+        {
+            bar.finish();
+        }
+    }
+
+    fn run_done(&self, seconds: f64) {
         if let Some(bar) = self.runs.lock().unwrap_or_else(PoisonError::into_inner).as_ref() {
             bar.inc();
         }
+        self.measure(|e| e.run_done(seconds));
     }
 }
