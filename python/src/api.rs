@@ -5,6 +5,8 @@
 //! a Python environment (through the callback, on the calling thread).
 
 use std::sync::Arc;
+
+use action_transfer::solve::budget::{self, Budget};
 use std::sync::atomic::AtomicBool;
 
 use pyo3::exceptions::PyValueError;
@@ -14,7 +16,7 @@ use rayon::prelude::*;
 
 use action_transfer::action_set::ActionSet as RustSet;
 use action_transfer::env::{BoxSpace, ObservationSpace};
-use action_transfer::error::RunError;
+use action_transfer::error::{ParamError, RunError};
 use action_transfer::experiment::MeanCurve;
 use action_transfer::learn::{
     ActionCoding, BestSoFar, LearningCurve, QLearning, Schedule, StateTiling, Task, record_curve,
@@ -132,7 +134,7 @@ pub fn transfer_builtin(
         rtp,
         clip_targets: false,
     });
-    let stop = AtomicBool::new(false);
+    let stop = Arc::new(AtomicBool::new(false));
     let label = format!("aux/{}", world.name);
     let result = match &world.kind {
         Kind::Discrete { mdp, .. } => {
@@ -167,14 +169,27 @@ pub fn transfer_builtin(
 /// learned form.
 fn sets_of<T: ExactSolutions>(
     task: &T,
-    stop: &AtomicBool,
+    stop: &Arc<AtomicBool>,
     solver: Solver,
     learner: &QLearning,
     rtp: Option<&AuxiliaryRtp>,
     rng: &mut action_transfer::rng::Stream,
 ) -> Result<(RustSet, Option<RustSet>), RunError> {
     match solver {
-        Solver::Exact => transferred_sets(task, solver, learner, rtp, rng, &mut |_| {}),
+        // Value iteration checks the flag after every sweep.
+        Solver::Exact => {
+            let budget = Budget {
+                stop: Some(Arc::clone(stop)),
+                ..Budget::default()
+            };
+            match budget::within(&budget, || {
+                transferred_sets(task, solver, learner, rtp, rng, &mut |_| {})
+            }) {
+                Ok(sets) => sets,
+                Err(cut) if cut.cut == budget::Cut::Stopped => crate::stop::bail(),
+                Err(cut) => Err(RunError::Param(ParamError::new("solver", cut.to_string()))),
+            }
+        }
         Solver::QLearning => {
             let solved = learn_auxiliary(&Stoppable { task, stop }, learner, rtp, rng, &mut |_| {})?;
             Ok((solved.regular, solved.rtp))

@@ -187,3 +187,15 @@ def test_ctrl_c_stops_a_callback_run(sigint):
     with pytest.raises(KeyboardInterrupt):
         at.transfer(env, episodes=1_000_000)
     assert time.monotonic() - start < 4
+
+
+def test_ctrl_c_stops_an_exact_solve(sigint):
+    # 360,000 cells: value iteration runs for tens of seconds uninterrupted;
+    # it checks the stop flag after every sweep.
+    text = "\n".join(["G" + "." * 599] + ["." * 600] * 599) + "\n"
+    env = gym.make("action_transfer/GridWorld-v0", map=text)
+    start = time.monotonic()
+    sigint(0.5)
+    with pytest.raises(KeyboardInterrupt):
+        at.transfer(env, solver="exact")
+    assert time.monotonic() - start < 4

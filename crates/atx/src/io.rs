@@ -12,7 +12,7 @@ pub use action_transfer_experiments::io::{
     ClosedPipe, Created, TaskOptions as TaskFile, check_output, curve_csv, is_stdout, json_text, one_line,
     parse_problem, read_input_text, resolve_target, write_atomic, write_output, write_stdout,
 };
-use anyhow::Result;
+use anyhow::{Result, bail};
 
 /// Options shared by every command that reads a task.
 #[derive(Debug, Clone, clap::Args)]
@@ -23,6 +23,63 @@ pub struct TaskOptions {
     /// Discount factor for map files (JSON MDPs carry their own).
     #[arg(long, default_value_t = 0.95, allow_negative_numbers = true)]
     pub gamma: f64,
+}
+
+/// Bounds on exact solving (value iteration and policy evaluation), for
+/// the commands that solve: `solve`, `bound`, `transfer`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SolveLimits {
+    /// Most sweeps of any one value iteration (at most the default,
+    /// 1000000); one that needs more is an error.
+    #[arg(long, value_name = "N")]
+    pub max_sweeps: Option<usize>,
+    /// Most seconds of exact solving in the whole command; when they run
+    /// out the command stops with an error (nothing is written).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub time_limit: Option<f64>,
+}
+
+impl SolveLimits {
+    /// Runs `work` within these limits, with a progress line every few
+    /// seconds of a long solve (not with `-q`).
+    pub fn within<R>(&self, work: impl FnOnce() -> Result<R>) -> Result<R> {
+        use action_transfer::solve::SolveOptions;
+        use action_transfer::solve::budget::{self, Budget};
+        use action_transfer_experiments::limits::MAX_SOLVE_SECONDS;
+        let default_sweeps = SolveOptions::default().max_sweeps;
+        if let Some(n) = self.max_sweeps
+            && (n == 0 || n > default_sweeps)
+        {
+            bail!("--max-sweeps is {n}; give 1 to {default_sweeps}");
+        }
+        let time = match self.time_limit {
+            Some(t) if !(t > 0.0 && t <= MAX_SOLVE_SECONDS) => {
+                bail!("--time-limit is {t}; give seconds above 0 and at most {MAX_SOLVE_SECONDS}")
+            }
+            Some(t) => Some(std::time::Duration::from_secs_f64(t)),
+            None => None,
+        };
+        let started = std::time::Instant::now();
+        let last = std::sync::Mutex::new(started);
+        let interval = std::time::Duration::from_secs_f64(crate::progress::interval());
+        let report: budget::SweepReport = std::sync::Arc::new(move |sweeps, residual| {
+            let mut last = last.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            if !quiet() && last.elapsed() >= interval {
+                *last = std::time::Instant::now();
+                stderr_line(&format!(
+                    "atx: value iteration: sweep {sweeps}, residual {residual:.3e}, {:.0} s elapsed",
+                    started.elapsed().as_secs_f64()
+                ));
+            }
+        });
+        let limits = Budget {
+            max_sweeps: self.max_sweeps,
+            time,
+            stop: None,
+            report: Some(report),
+        };
+        budget::within(&limits, work)?
+    }
 }
 
 /// Reads a map file or a JSON MDP file; errors name the file.

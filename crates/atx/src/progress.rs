@@ -54,18 +54,14 @@ struct Plain {
 
 impl Plain {
     fn new(total: u64, message: &str) -> Self {
-        let seconds = std::env::var("ATX_PROGRESS_INTERVAL")
-            .ok()
-            .and_then(|v| v.trim().parse::<f64>().ok())
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .unwrap_or(DEFAULT_INTERVAL);
+        let seconds = interval();
         let now = Instant::now();
         Self {
             message: message.to_string(),
             total,
             position: AtomicU64::new(0),
             started: now,
-            interval: Duration::from_secs_f64(seconds.min(1e6)),
+            interval: Duration::from_secs_f64(seconds),
             last: Mutex::new((now, false)),
         }
     }
@@ -115,6 +111,16 @@ impl Plain {
             crate::io::stderr_line(&self.line(self.position.load(Ordering::Relaxed), true, None));
         }
     }
+}
+
+/// Seconds between plain progress lines: `ATX_PROGRESS_INTERVAL`, or 5.
+pub fn interval() -> f64 {
+    std::env::var("ATX_PROGRESS_INTERVAL")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .unwrap_or(DEFAULT_INTERVAL)
+        .min(1e6)
 }
 
 /// `42 s`, `3 min 05 s`, `1 h 02 min`.

@@ -1360,3 +1360,76 @@ fn the_manifest_is_required_and_vouches_for_every_file() {
     );
     assert_clean_failure(&out, &["shard.json", "not listed in manifest.sha256"]);
 }
+
+/// An MDP that value iteration needs hours for: 200 states x 20 actions
+/// with gamma 1 - 1e-9 and a reward on every step (values near 1e9,
+/// approached at rate gamma per sweep).
+fn slow_mdp(dir: &Path) -> String {
+    let n = 200;
+    let actions: Vec<Value> = (0..20)
+        .map(|a| serde_json::json!({"label": format!("a{a}")}))
+        .collect();
+    let transitions: Vec<Value> = (0..n)
+        .map(|s| {
+            let row: Vec<Value> = (0..20)
+                .map(|a| serde_json::json!([[s, 0.5], [(s + 1 + a) % n, 0.5]]))
+                .collect();
+            Value::from(row)
+        })
+        .collect();
+    let rewards: Vec<Vec<f64>> = (0..n)
+        .map(|s| (0..20).map(|a| 1.0 + (s * a % 7) as f64).collect())
+        .collect();
+    let doc = serde_json::json!({
+        "format": "action-transfer-mdp/1",
+        "gamma": 0.999_999_999,
+        "actions": actions,
+        "transitions": transitions,
+        "rewards": rewards,
+    });
+    let path = dir.join("slow.json");
+    fs::write(&path, doc.to_string()).unwrap();
+    display(&path)
+}
+
+/// Value iteration is bounded in sweeps and time: `--max-sweeps` and
+/// `--time-limit` end it with one error line naming the limit, and no
+/// output file, long before it would converge; a long solve shows progress.
+#[test]
+fn value_iteration_is_bounded_in_sweeps_and_time() {
+    let tmp = TempDir::new().unwrap();
+    let mdp = slow_mdp(tmp.path());
+    let out = display(&tmp.path().join("set.json"));
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--max-sweeps", "10"], &["did not converge in 10 sweeps"]),
+        (&["--time-limit", "1"], &["time limit of 1 s"]),
+        (&["--max-sweeps", "0"], &["--max-sweeps", "1 to 1000000"]),
+        (&["--max-sweeps", "2000000"], &["--max-sweeps"]),
+        (&["--time-limit", "-1"], &["--time-limit"]),
+        (&["--time-limit", "nan"], &["--time-limit"]),
+    ];
+    for (limits, mentions) in cases {
+        let mut args = vec!["solve", mdp.as_str(), "--json"];
+        args.extend(*limits);
+        let started = std::time::Instant::now();
+        let output = atx_in(tmp.path(), &args, &[]);
+        // A hang guard, not a speed claim: unbounded, this solve takes hours.
+        assert!(started.elapsed().as_secs() < 60, "{limits:?} was not bounded");
+        assert_clean_failure(&output, mentions);
+        let mut transfer = vec!["transfer", mdp.as_str(), "--solver", "exact", "-o", out.as_str()];
+        transfer.extend(*limits);
+        assert_clean_failure(&atx_in(tmp.path(), &transfer, &[]), mentions);
+        assert!(!Path::new(&out).exists());
+    }
+    // A long solve shows progress; the error closes it.
+    let output = atx_in(
+        tmp.path(),
+        &["solve", mdp.as_str(), "--time-limit", "1"],
+        &[("ATX_PROGRESS_INTERVAL", "0.2")],
+    );
+    let stderr = text(&output.stderr);
+    assert!(stderr.starts_with("atx: value iteration: sweep "), "{stderr}");
+    let last = stderr.trim_end().lines().last().unwrap_or_default();
+    assert!(last.starts_with("error: value iteration stopped"), "{stderr}");
+    assert!(output.stdout.is_empty());
+}

@@ -27,6 +27,10 @@ pub const MAX_EVALUATION_EPISODES: usize = 100_000;
 /// checked before any cell is planned.
 pub const MAX_SWEEP_CELLS: usize = 10_000;
 
+/// Most seconds of exact solving a command may be given
+/// (`--time-limit`; about 115 days).
+pub const MAX_SOLVE_SECONDS: f64 = 1e7;
+
 /// `value <= limit`, or an error naming the setting and the limit.
 pub fn check_count(name: &str, value: usize, limit: usize) -> Result<()> {
     if value > limit {

@@ -9,6 +9,7 @@
 //! `tolerance * gamma / (1 - gamma)` of `V*`.
 
 mod backup;
+pub mod budget;
 
 use backup::Backup;
 
@@ -122,7 +123,8 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
 
 /// Gauss-Seidel sweeps: `update(s, values)` gives the new value of `s` (or
 /// `None` to leave it), until the largest change in a sweep is below the
-/// tolerance. Shared with the continuous-action solver.
+/// tolerance, within the [`budget`] in force. Shared with the
+/// continuous-action solver.
 pub(crate) fn sweep(
     mut values: Vec<f64>,
     options: SolveOptions,
@@ -130,7 +132,8 @@ pub(crate) fn sweep(
 ) -> Solution {
     let mut sweeps = 0;
     let mut residual = f64::INFINITY;
-    while sweeps < options.max_sweeps && residual >= options.tolerance {
+    let max_sweeps = budget::max_sweeps(options.max_sweeps);
+    while sweeps < max_sweeps && residual >= options.tolerance {
         residual = 0.0;
         for s in 0..values.len() {
             if let Some(v) = update(s, &values) {
@@ -139,6 +142,12 @@ pub(crate) fn sweep(
             }
         }
         sweeps += 1;
+        if residual >= options.tolerance {
+            budget::sweep_done(sweeps, residual);
+        }
+    }
+    if sweeps == max_sweeps && residual >= options.tolerance {
+        budget::sweeps_exhausted(max_sweeps, residual);
     }
     Solution {
         values,

@@ -6,7 +6,7 @@ use action_transfer::solve::SolveOptions;
 use action_transfer::transfer::transfer_loss;
 use anyhow::{Result, anyhow};
 
-use crate::io::{TaskOptions, json_text, load_problem};
+use crate::io::{SolveLimits, TaskOptions, json_text, load_problem};
 
 /// `atx bound PRIMARY AUX`
 #[derive(Debug, clap::Args)]
@@ -18,6 +18,9 @@ pub struct Args {
     /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
+    /// Bounds on exact solving.
+    #[command(flatten)]
+    pub limits: SolveLimits,
     /// Value-iteration tolerance.
     #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
     pub tolerance: f64,
@@ -29,6 +32,12 @@ pub struct Args {
 /// Runs `atx bound`: prints the dissimilarity, Theorem 1's bound and the
 /// true loss of transferring the auxiliary task's optimal set.
 pub fn run(args: Args) -> Result<()> {
+    let limits = args.limits.clone();
+    limits.within(|| run_within(args))
+}
+
+/// [`run`] within the solve limits.
+fn run_within(args: Args) -> Result<()> {
     let options = SolveOptions::with_tolerance(args.tolerance);
     options.check()?;
     let primary = load_problem(&args.primary, &args.task)?;

@@ -11,7 +11,9 @@ use action_transfer::transfer::ActionSet;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use crate::io::{Created, TaskOptions, check_output, json_text, load_problem, resolve_target, write_stdout};
+use crate::io::{
+    Created, SolveLimits, TaskOptions, check_output, json_text, load_problem, resolve_target, write_stdout,
+};
 use crate::render::policy_text;
 use action_transfer_experiments::plot::{ImageFormat, PolicyMap, write_policy_map};
 
@@ -23,6 +25,9 @@ pub struct Args {
     /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
+    /// Bounds on exact solving.
+    #[command(flatten)]
+    pub limits: SolveLimits,
     /// Stop value iteration when the largest change in a sweep is below this.
     #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
     pub tolerance: f64,
@@ -43,6 +48,12 @@ pub struct Args {
 /// Runs `atx solve`: solves the task exactly and prints (or draws) the
 /// optimal values, action set and policy.
 pub fn run(args: Args) -> Result<()> {
+    let limits = args.limits.clone();
+    limits.within(|| run_within(args))
+}
+
+/// [`run`] within the solve limits.
+fn run_within(args: Args) -> Result<()> {
     let options = SolveOptions::with_tolerance(args.tolerance);
     options.check()?;
     let problem = load_problem(&args.file, &args.task)?;
@@ -53,13 +64,6 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let optimal = OptimalSolution::solve(&problem.mdp, Restriction::default(), options);
-    if !optimal.solution.converged {
-        bail!(
-            "value iteration did not converge in {} sweeps (residual {:e})",
-            optimal.solution.sweeps,
-            optimal.solution.residual
-        );
-    }
     let set = ActionSet::of_policy(&problem.mdp, &optimal.policy);
     let shown = shown_actions(&problem, &optimal.policy);
     // Pictures: both paths checked before either is drawn, and the first

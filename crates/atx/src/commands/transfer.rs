@@ -13,7 +13,9 @@ use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use clap::builder::TypedValueParser as _;
 
-use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
+use crate::io::{
+    SolveLimits, TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output,
+};
 use crate::progress::Progress;
 use crate::render::summary;
 
@@ -62,6 +64,9 @@ pub struct Args {
     /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
+    /// Bounds on exact solving.
+    #[command(flatten)]
+    pub limits: SolveLimits,
     /// Where to write the action set (JSON; `-`: standard output).
     #[arg(short, long, value_name = "SET.json")]
     pub output: PathBuf,
@@ -88,6 +93,12 @@ pub enum RangeArg {
 /// Runs `atx transfer`: solves or learns the auxiliary tasks and writes the
 /// transferred action set.
 pub fn run(args: Args) -> Result<()> {
+    let limits = args.limits.clone();
+    limits.within(|| run_within(args))
+}
+
+/// [`run`] within the solve limits.
+fn run_within(args: Args) -> Result<()> {
     let rtp = Rtp {
         phi: args.phi,
         trials: args.trials,
