@@ -19,7 +19,8 @@ use pyo3::prelude::*;
 use action_transfer::action_set::ActionSet;
 use action_transfer::env::{EnvError, Environment, ObservationSpace, Step};
 use action_transfer::error::ParamError;
-use action_transfer::learn::{Evaluator, QLearning, Task};
+use action_transfer::error::Valid;
+use action_transfer::learn::{Evaluator, QLearner, QLearning, Task};
 use action_transfer::mdp::ActionSpace;
 use action_transfer::rng::Stream;
 use action_transfer::transfer::{AuxiliaryRtp, Perturbable};
@@ -195,6 +196,13 @@ impl<'a, T: Task> Task for Stoppable<'a, T> {
 
     fn relevance_points(&self) -> Vec<Self::Observation> {
         self.task.relevance_points()
+    }
+
+    // Every method of the trait is forwarded, the provided ones too: a task
+    // that overrides `learner` (the continuous-action task builds its own)
+    // must learn the same under a stop flag.
+    fn learner(&self, set: &ActionSet, params: &Valid<QLearning>) -> Result<QLearner<Self::Q>, ParamError> {
+        self.task.learner(set, params)
     }
 }
 
