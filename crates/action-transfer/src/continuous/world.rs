@@ -45,11 +45,10 @@ use rand::RngExt;
 
 use crate::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
 use crate::error::{MdpError, ParamError, check_range};
-use crate::gridworld::{CellKind, GridWorld, Map};
+use crate::gridworld::{CellKind, GridWorld, Map, STAY};
 use crate::mdp::ActionSpace;
 use crate::rng::Stream;
 
-const STAY: usize = 4;
 /// `(dx, dy)` of outcomes N, S, E, W (y grows southwards, like rows).
 const OUTCOME_STEPS: [(i64, i64); 4] = [(0, -1), (0, 1), (1, 0), (-1, 0)];
 

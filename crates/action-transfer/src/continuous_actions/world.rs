@@ -8,12 +8,7 @@ use super::ContinuousActionError;
 use crate::gridworld::{GridLayout, GridWorld, Map};
 use crate::rng::Stream;
 
-/// Outcome index of STAY (after N, S, E, W), as in [`crate::gridworld::OUTCOMES`].
-pub(crate) const STAY: usize = 4;
-/// The two directions perpendicular to each of N, S, E, W.
-pub(crate) const LATERAL: [[usize; 2]; 4] = [[2, 3], [2, 3], [0, 1], [0, 1]];
-/// The direction opposite each of N, S, E, W.
-pub(crate) const OPPOSITE: [usize; 4] = [1, 0, 3, 2];
+pub(crate) use crate::gridworld::{LATERAL, STAY, outcome_line};
 
 /// A continuous action `(d, p)`: a direction (0..4 = N, S, E, W) and a real
 /// `p`.
@@ -105,32 +100,9 @@ impl ContinuousActionWorld {
 }
 
 /// Outcome probabilities `[N, S, E, W, STAY]` of action `(d, p)` in an empty
-/// cell: `p` for `d`, `(p - 0.5) / 8` for each perpendicular direction,
-/// `(9 - 10 p) / 8` for STAY, 0 for the opposite direction.
+/// cell: the grid world's ([`crate::gridworld::outcome_probabilities`]).
 pub fn outcome_probabilities(action: PAction) -> [f64; 5] {
-    let PAction { direction: d, p } = action;
-    let mut row = [0.0; 5];
-    row[d] = p;
-    for side in LATERAL[d] {
-        row[side] = (p - 0.5) / 8.0;
-    }
-    row[STAY] = (9.0 - 10.0 * p) / 8.0;
-    row
-}
-
-/// Each outcome's probability is `alpha + beta p`: `(alpha, beta)` for
-/// outcome `o` of direction `d`.
-#[inline]
-pub(crate) fn outcome_line(d: usize, o: usize) -> (f64, f64) {
-    if o == d {
-        (0.0, 1.0)
-    } else if o == STAY {
-        (9.0 / 8.0, -10.0 / 8.0)
-    } else if o == OPPOSITE[d] {
-        (0.0, 0.0)
-    } else {
-        (-1.0 / 16.0, 1.0 / 8.0)
-    }
+    crate::gridworld::outcome_probabilities(action.direction, action.p)
 }
 
 /// A map compiled for the continuous-action grid world: states are the

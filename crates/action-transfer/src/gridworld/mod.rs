@@ -27,7 +27,42 @@ pub const OUTCOMES: [&str; 5] = ["NORTH", "SOUTH", "EAST", "WEST", "STAY"];
 pub const CLASSES: [&str; 3] = ["empty", "goal", "quicksand"];
 /// `(row, col)` steps of N, S, E, W (row 0 is north).
 pub(crate) const DIRECTION_STEPS: [(isize, isize); 4] = [(-1, 0), (1, 0), (0, 1), (0, -1)];
-const STAY: usize = 4;
+/// Outcome index of STAY (after N, S, E, W) in [`OUTCOMES`].
+pub const STAY: usize = 4;
+/// The two directions perpendicular to each of N, S, E, W.
+pub const LATERAL: [[usize; 2]; 4] = [[2, 3], [2, 3], [0, 1], [0, 1]];
+/// The direction opposite each of N, S, E, W.
+pub const OPPOSITE: [usize; 4] = [1, 0, 3, 2];
+
+/// The domain's physics: outcome probabilities `[N, S, E, W, STAY]` of
+/// moving in `direction` with parameter `p` from an empty cell: `p` for the
+/// direction, `(p - 0.5) / 8` for each perpendicular one, `(9 - 10 p) / 8`
+/// for STAY, 0 for the opposite one. Every grid world of the library (the
+/// discrete one, continuous states, continuous `p`) moves by this.
+pub fn outcome_probabilities(direction: usize, p: f64) -> [f64; 5] {
+    let mut row = [0.0; 5];
+    row[direction] = p;
+    for side in LATERAL[direction] {
+        row[side] = (p - 0.5) / 8.0;
+    }
+    row[STAY] = (9.0 - 10.0 * p) / 8.0;
+    row
+}
+
+/// [`outcome_probabilities`] as lines in `p`: outcome `o` of `direction`
+/// has probability `alpha + beta p`; `(alpha, beta)`.
+#[inline]
+pub(crate) fn outcome_line(direction: usize, o: usize) -> (f64, f64) {
+    if o == direction {
+        (0.0, 1.0)
+    } else if o == STAY {
+        (9.0 / 8.0, -10.0 / 8.0)
+    } else if o == OPPOSITE[direction] {
+        (0.0, 0.0)
+    } else {
+        (-1.0 / 16.0, 1.0 / 8.0)
+    }
+}
 
 /// Parameters of the grid-world domain; [`GridWorld::default`] is the paper's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -106,12 +141,7 @@ impl GridWorld {
         for (a, action) in actions.iter().enumerate() {
             let p = action.param.expect("grid actions have p");
             let d = action.group;
-            let row = &mut transition[a * n_o..(a + 1) * n_o];
-            row[d] = p;
-            for side in perpendicular(d) {
-                row[side] = (p - 0.5) / 8.0;
-            }
-            row[STAY] = (9.0 - 10.0 * p) / 8.0;
+            transition[a * n_o..(a + 1) * n_o].copy_from_slice(&outcome_probabilities(d, p));
             reward[a] = -p * p;
             for (class, r) in [(1, 0.5), (2, -0.5)] {
                 transition[(class * n_a + a) * n_o + STAY] = 1.0;
@@ -165,10 +195,6 @@ impl GridWorld {
         let (task, layout) = self.task(map);
         Ok((self.domain()?.compile(&task)?, layout))
     }
-}
-
-fn perpendicular(d: usize) -> [usize; 2] {
-    if d < 2 { [2, 3] } else { [0, 1] }
 }
 
 /// Where each state of a grid task sits on the map.
