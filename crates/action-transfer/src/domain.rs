@@ -1,7 +1,7 @@
 //! The related-task formalism (Sherstov & Stone, Definitions 1 and 2).
 //!
 //! A [`Domain`] `<A, C, O, t, r>` holds what all related tasks share; a
-//! [`Task`] `<S, kappa, eta>` holds what is specific to one of them. Together
+//! [`TaskStructure`] `<S, kappa, eta>` holds what is specific to one of them. Together
 //! they compile into an ordinary [`FiniteMdp`]:
 //! `P(s'|s,a) = sum_o t(kappa(s), a, o) [eta(s, o) = s']` and
 //! `R(s, a) = r(kappa(s), a)`.
@@ -26,9 +26,11 @@ pub struct Domain {
     pub gamma: f64,
 }
 
-/// A task `<S, kappa, eta>` within a domain; states are `0..kappa.len()`.
+/// A task's structure `<S, kappa, eta>` within a domain (the paper's
+/// Definition 2 calls it a task; here the name is kept for the learning
+/// problem, [`crate::learn::Task`]); states are `0..kappa.len()`.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Task {
+pub struct TaskStructure {
     /// `kappa(s)`: the class index of each state.
     pub kappa: Vec<usize>,
     /// `eta(s, o)`, laid out `[state][outcome]`.
@@ -40,7 +42,7 @@ impl Domain {
     ///
     /// # Examples
     /// ```
-    /// use action_transfer::domain::{Domain, Task};
+    /// use action_transfer::domain::{Domain, TaskStructure};
     /// use action_transfer::mdp::ActionSpace;
     ///
     /// // One class, two outcomes ("stay", "move"), two actions.
@@ -52,11 +54,11 @@ impl Domain {
     ///     reward: vec![0.0, -0.1],
     ///     gamma: 0.9,
     /// };
-    /// let task = Task { kappa: vec![0, 0], eta: vec![0, 1, 1, 0] };
+    /// let task = TaskStructure { kappa: vec![0, 0], eta: vec![0, 1, 1, 0] };
     /// let mdp = domain.compile(&task).unwrap();
     /// assert_eq!(mdp.transition_row(0, 1), vec![(0, 0.2), (1, 0.8)]);
     /// ```
-    pub fn compile(&self, task: &Task) -> Result<FiniteMdp, MdpError> {
+    pub fn compile(&self, task: &TaskStructure) -> Result<FiniteMdp, MdpError> {
         let dynamics = FactoredDynamics::new(
             self.classes.clone(),
             self.outcomes.clone(),

@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use action_transfer::domain::{Domain, Task};
+use action_transfer::domain::{Domain, TaskStructure};
 use action_transfer::env::FiniteEnv;
 use action_transfer::experiment::Runs;
 use action_transfer::gridworld::{GridWorld, Map};
@@ -140,7 +140,7 @@ fn chain_mdp() -> FiniteMdp {
         reward,
         gamma: 0.9,
     };
-    let task = Task {
+    let task = TaskStructure {
         kappa: vec![0, 0, 1, 2],
         eta: vec![0, 1, 0, 1, 2, 0, 2, 3, 1, 3, 0, 3],
     };

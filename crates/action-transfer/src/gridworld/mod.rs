@@ -15,7 +15,7 @@ mod map;
 
 pub use map::{CellKind, MAX_CELLS, MAX_MAP_BYTES, Map, MapError, Position};
 
-use crate::domain::{Domain, Task};
+use crate::domain::{Domain, TaskStructure};
 use crate::error::{MdpError, check_range};
 use crate::mdp::{Action, ActionSpace, FiniteMdp};
 
@@ -159,7 +159,7 @@ impl GridWorld {
     }
 
     /// The task of a map and its grid layout.
-    pub fn task(&self, map: &Map) -> (Task, GridLayout) {
+    pub fn task(&self, map: &Map) -> (TaskStructure, GridLayout) {
         let layout = GridLayout::new(map);
         let mut kappa = Vec::with_capacity(layout.n_states());
         let mut eta = Vec::with_capacity(layout.n_states() * OUTCOMES.len());
@@ -179,7 +179,7 @@ impl GridWorld {
             }
             eta.push(here);
         }
-        (Task { kappa, eta }, layout)
+        (TaskStructure { kappa, eta }, layout)
     }
 
     /// Compiles a map into an MDP and its layout.

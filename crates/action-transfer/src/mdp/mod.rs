@@ -4,7 +4,7 @@
 //! on. It comes in two internal forms that share one API:
 //!
 //! * **factored** — compiled from a [`Domain`](crate::domain::Domain) and a
-//!   [`Task`](crate::domain::Task) (Sherstov & Stone, Definitions 1-2). The
+//!   [`TaskStructure`](crate::domain::TaskStructure) (Sherstov & Stone, Definitions 1-2). The
 //!   transition and reward functions depend on a state only through its class,
 //!   so `Q(s, ·)` is a `(|A| x |O|)` class table times the state's outcome
 //!   value vector, which keeps value iteration in cache;
