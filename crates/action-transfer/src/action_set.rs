@@ -20,6 +20,15 @@ pub struct ActionSet {
     pub provenance: serde_json::Map<String, serde_json::Value>,
 }
 
+/// Relevance weights that sum to one within this tolerance are taken as
+/// already normalised: [`ActionSet::from_relevance`] and
+/// [`ActionSet::from_json`] keep them exactly as given (dividing by a sum
+/// that is one up to rounding would change them in the last digit, so a set
+/// read back from its own document would differ from the set written).
+/// Far above the rounding of a sum of normalised weights (about `n * 1e-16`
+/// for `n` actions), far below any meaningful difference in relevance.
+pub const RELEVANCE_TOLERANCE: f64 = 1e-9;
+
 /// An action set that cannot be built or loaded.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ActionSetError {
@@ -43,7 +52,23 @@ pub enum ActionSetError {
 impl ActionSet {
     /// Builds a set from `(action, weight)` pairs; weights are normalised to
     /// sum to one and actions sorted by index.
-    pub fn new(mut weighted: Vec<(usize, f64)>, n_actions: usize) -> Result<Self, ActionSetError> {
+    pub fn new(weighted: Vec<(usize, f64)>, n_actions: usize) -> Result<Self, ActionSetError> {
+        Self::build(weighted, n_actions, false)
+    }
+
+    /// Builds a set from `(action, relevance)` pairs, as [`new`](Self::new)
+    /// does, except that weights already summing to one within
+    /// [`RELEVANCE_TOLERANCE`] are kept exactly as given: the set of another
+    /// set's actions and relevance is that set.
+    pub fn from_relevance(weighted: Vec<(usize, f64)>, n_actions: usize) -> Result<Self, ActionSetError> {
+        Self::build(weighted, n_actions, true)
+    }
+
+    fn build(
+        mut weighted: Vec<(usize, f64)>,
+        n_actions: usize,
+        keep_normalised: bool,
+    ) -> Result<Self, ActionSetError> {
         if weighted.is_empty() {
             return Err(ActionSetError::Empty);
         }
@@ -63,9 +88,13 @@ impl ActionSet {
         if total <= 0.0 {
             return Err(ActionSetError::Relevance("all weights are zero".into()));
         }
+        let keep = keep_normalised && (total - 1.0).abs() <= RELEVANCE_TOLERANCE;
         Ok(Self {
             actions: weighted.iter().map(|&(a, _)| a).collect(),
-            relevance: weighted.iter().map(|&(_, w)| w / total).collect(),
+            relevance: weighted
+                .iter()
+                .map(|&(_, w)| if keep { w } else { w / total })
+                .collect(),
             provenance: serde_json::Map::new(),
         })
     }
@@ -200,7 +229,10 @@ impl ActionSet {
 
     /// Reads the JSON document against an action space. Each entry is found
     /// by `label`, else by `direction` and `p`, else by `index`; an entry
-    /// that names an action the space lacks is an error.
+    /// that names an action the space lacks is an error. Relevance that sums
+    /// to one (within [`RELEVANCE_TOLERANCE`]) is kept as written, so a set
+    /// read back from the document [`to_json`](Self::to_json) wrote is equal
+    /// to the set written; other weights are normalised.
     pub fn from_json(doc: &serde_json::Value, space: &ActionSpace) -> Result<Self, ActionSetError> {
         let object = doc
             .as_object()
@@ -229,7 +261,7 @@ impl ActionSet {
             })?;
             pairs.push((action, entry.relevance));
         }
-        let mut set = Self::new(pairs, space.len())?;
+        let mut set = Self::from_relevance(pairs, space.len())?;
         set.provenance = object
             .iter()
             .filter(|(k, _)| k.as_str() != "actions" && k.as_str() != "size")

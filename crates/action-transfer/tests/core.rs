@@ -820,12 +820,24 @@ fn action_set_json_round_trip() {
     assert_eq!(doc["method"], "optimal");
     assert_eq!(doc["actions"][1]["label"], space.get(45).label.as_str());
     let back = ActionSet::from_json(&doc, &space).unwrap();
-    assert_eq!(back.actions(), set.actions());
-    for (x, y) in back.relevance().iter().zip(set.relevance()) {
-        assert!((x - y).abs() < 1e-12);
-    }
+    // Exactly the set written: relevance is not renormalised on reading.
+    assert_eq!(back, set);
     assert!((set.relevance()[1] - 2.0 / 3.5).abs() < 1e-12);
-    assert_eq!(back.provenance, set.provenance);
+    // Likewise for sets whose relevance does not sum to one exactly in
+    // floating point (dividing again by that sum would change the last
+    // digit of some weights).
+    for k in 2..40 {
+        let weighted = (0..k).map(|i| (i * 4 % n, 1.0 / (i as f64 + 3.0))).collect();
+        let set = ActionSet::new(weighted, n).unwrap();
+        let text = serde_json::to_string(&set.to_json(&space)).unwrap();
+        let back = ActionSet::from_json(&serde_json::from_str(&text).unwrap(), &space).unwrap();
+        assert_eq!(back, set, "{k} actions");
+        let again = ActionSet::from_relevance(set.actions().iter().copied().zip(set.relevance().iter().copied()).collect(), n);
+        assert_eq!(again.unwrap(), set, "{k} actions");
+    }
+    // Weights that do not sum to one are normalised, as by `new`.
+    let doc = serde_json::json!({"actions": [{"index": 0, "relevance": 1.0}, {"index": 1, "relevance": 3.0}]});
+    assert_eq!(ActionSet::from_json(&doc, &space).unwrap().relevance(), [0.25, 0.75]);
 
     // Entries may name actions by direction and p, or by index.
     let doc = serde_json::json!({"actions": [
