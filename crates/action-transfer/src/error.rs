@@ -14,8 +14,9 @@ pub enum MdpError {
     /// A probability row is negative, not finite, or does not sum to 1.
     #[error("{0}")]
     Probability(String),
-    /// A reward is not finite, or makes the values unbounded.
-    #[error("reward is not finite: {0}")]
+    /// A reward is not finite, or bounds the values beyond
+    /// [`crate::mdp::MAX_VALUE_BOUND`] (the message says which).
+    #[error("{0}")]
     Reward(String),
     /// A size beyond one of the limits (see [`crate::mdp::MAX_STATE_ACTIONS`]
     /// and [`crate::gridworld::MAX_CELLS`]).

@@ -101,7 +101,7 @@ impl FactoredDynamics {
                 let reward = r[c * n_actions + a];
                 if !reward.is_finite() {
                     return Err(MdpError::Reward(format!(
-                        "r(class {}, action {a}) = {reward}",
+                        "reward r(class {}, action {a}) = {reward} is not finite",
                         class_names[c]
                     )));
                 }
@@ -439,7 +439,7 @@ impl SparseDynamics {
             check_distribution(&probs, || format!("P(·|state {s}, action {a})"))?;
             if !rewards[i].is_finite() {
                 return Err(MdpError::Reward(format!(
-                    "R(state {s}, action {a}) = {}",
+                    "reward R(state {s}, action {a}) = {} is not finite",
                     rewards[i]
                 )));
             }
