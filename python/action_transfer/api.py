@@ -11,28 +11,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _core
+from . import _checks, _core
 from .envs import _GridEnvBase
-from .wrappers import _space_of
+from .wrappers import _declared_space
 
 __all__ = ["Curves", "action_space_of", "transfer", "learn"]
-
-
-def _count(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name}: expected an integer, found {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name}: must be at least {minimum}, found {value}")
-    return int(value)
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a number, found {value!r}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise ValueError(f"{name}: must be a finite number, found {value}")
-    return value
 
 
 def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
@@ -49,6 +32,7 @@ def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
 
 
 def _action_count(env: gym.Env) -> int:
+    _checks.env("env", env)
     space = env.action_space
     if not isinstance(space, spaces.Discrete):
         raise ValueError(
@@ -63,23 +47,27 @@ def _action_count(env: gym.Env) -> int:
 def action_space_of(env: gym.Env) -> _core.ActionSpace:
     """The structured action space of ``env``.
 
+    An environment (or any wrapper of it) declares the structure of its
+    ``Discrete(n)`` actions in an attribute ``action_transfer_space``: an
+    ``ActionSpace`` of ``n`` actions, each with a label, a group and an
+    optional real parameter. The grid worlds, ``DiscretizedActions`` and
+    ``ActionSubset`` declare theirs; any environment can.
+
     Args:
         env: A Gymnasium environment with a ``Discrete(n)`` action space
             starting at 0 (wrappers included).
 
     Returns:
-        ActionSpace: the grid world's ``(d, p)`` actions, the levels of
-        ``DiscretizedActions``, or else ``n`` plain actions labelled ``"0"``,
-        ``"1"``, ...
+        ActionSpace: the ``action_transfer_space`` that ``env`` or one of its
+        wrappers declares (found with ``env.get_wrapper_attr``), if it has
+        ``n`` actions; else ``n`` plain actions labelled ``"0"``, ``"1"``,
+        ...
 
     Raises:
-        ValueError: ``env``'s action space is not ``Discrete(n)`` starting at 0.
+        ValueError: ``env`` is not a Gymnasium environment, or its action
+            space is not ``Discrete(n)`` starting at 0.
     """
-    n = _action_count(env)
-    space = _space_of(env)
-    if space is not None and len(space) == n:
-        return space
-    return _core.ActionSpace.plain(n)
+    return _declared_space(env, _action_count(env))
 
 
 def _observations(env: gym.Env) -> dict[str, Any]:
@@ -99,7 +87,7 @@ def transfer(
     phi: float = 0.1,
     trials: int = 10,
     episodes: Optional[int] = None,
-    seed: int = 1,
+    seed: Optional[int] = 1,
     *,
     solver: str = "q-learning",
     gamma: float = 0.99,
@@ -140,14 +128,16 @@ def transfer(
         trials: RTP's number of perturbed tasks, at least 1. Default 10.
         episodes: Auxiliary episodes to learn, at least 1. Default: 1,000,000
             on a built-in world; required for a Python environment.
-        seed: Master seed (at least 0); the same seed gives the same set.
-            Default 1.
+        seed: Master seed, an integer from 0 to 2**64 - 1: the same seed
+            gives the same set. None draws one from the operating system's
+            entropy; the seed used is the set's ``seed`` (and ``"seed"`` in
+            its JSON document). Default 1.
         solver: ``"q-learning"`` (default) or, on the discrete built-in
             world only, ``"exact"`` (value iteration).
         gamma: Discount factor for a Python environment. Default 0.99.
-        value_range: ``(v_min, v_max)`` for RTP's fixed values, or None
-            (default) for the range of rewards observed so far divided by
-            ``1 - gamma``.
+        value_range: ``(v_min, v_max)``, two finite numbers with ``v_min <=
+            v_max``, for RTP's fixed values, or None (default) for the range
+            of rewards observed so far divided by ``1 - gamma``.
         max_episode_steps: A step cap per episode, besides the environment's
             own time limit. Default 1000.
         initial_q: The initial value of every ``Q`` (make it optimistic).
@@ -169,32 +159,36 @@ def transfer(
 
     Raises:
         ValueError: a bad argument; the message starts with its name
-            (``phi: must be in [0, 1], found 1.5``), or with ``env`` for an
-            unsupported action or observation space.
+            (``phi: must be in [0, 1], found 1.5``), or with ``env`` for
+            something that is not a Gymnasium environment, an unsupported
+            action or observation space, or an observation or reward that
+            ``env`` returned and the learner cannot take (see "Bad
+            observations and rewards" in the Python guide).
         RuntimeError: the library failed during the run (its message).
         KeyboardInterrupt: Ctrl-C; the run stops within one episode.
         Exception: whatever ``env.reset`` or ``env.step`` raised, unchanged,
             with its traceback.
     """
+    _checks.env("env", env)
     if method not in ("rtp", "regular"):
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
-    phi = _number("phi", phi)
+    phi = _checks.number("phi", phi)
     if not 0.0 <= phi <= 1.0:
         raise ValueError(f"phi: must be in [0, 1], found {phi}")
-    trials = _count("trials", trials)
-    seed = _count("seed", seed, 0)
+    trials = _checks.count("trials", trials)
+    seed = _checks.seed("seed", seed)
     core = _builtin(env, builtin)
     if core is not None:
-        episodes = 1_000_000 if episodes is None else _count("episodes", episodes)
+        episodes = 1_000_000 if episodes is None else _checks.count("episodes", episodes)
         return _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver)
     if episodes is None:
         raise ValueError("episodes: required for a Python environment (how many auxiliary episodes to learn)")
-    episodes = _count("episodes", episodes)
+    episodes = _checks.count("episodes", episodes)
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     space = action_space_of(env)
     if value_range is not None:
-        value_range = (_number("value_range", value_range[0]), _number("value_range", value_range[1]))
+        value_range = _checks.pair("value_range", value_range)
     return _core.transfer_callback(
         env,
         space,
@@ -203,13 +197,13 @@ def transfer(
         trials,
         episodes,
         seed,
-        _number("gamma", gamma),
+        _checks.number("gamma", gamma),
         value_range=value_range,
-        max_episode_steps=_count("max_episode_steps", max_episode_steps),
-        initial_q=_number("initial_q", initial_q),
-        tiles_per_dim=_count("tiles_per_dim", tiles_per_dim),
-        region_cells=_count("region_cells", region_cells),
-        relevance_samples=_count("relevance_samples", relevance_samples),
+        max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
+        initial_q=_checks.number("initial_q", initial_q),
+        tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
+        region_cells=_checks.count("region_cells", region_cells),
+        relevance_samples=_checks.count("relevance_samples", relevance_samples),
         **_observations(env),
     )
 
@@ -217,6 +211,14 @@ def transfer(
 @dataclass
 class Curves:
     """Learning curves of several runs, as ``learn`` returns them.
+
+    Two curves summarise the runs: ``best_mean``, the mean over the runs of
+    each run's best-so-far score (the curve the paper plots, with its
+    standard error and 95% interval), and ``value_mean``, the mean of each
+    run's current score (how good the greedy policy is at that checkpoint,
+    not the best one so far). ``mean`` and ``raw_mean`` are their former
+    names, kept as aliases: ``mean`` is ``best_mean``, ``raw_mean`` is
+    ``value_mean``.
 
     Attributes:
         episodes: The checkpoints (``int64``, shape ``(k,)``): 0 (before
@@ -227,32 +229,54 @@ class Curves:
             otherwise.
         best: The running maximum of ``values`` over the checkpoints after
             learning began (the value at episode 0 is the untrained
-            policy's, not carried forward): the curve the paper plots.
-        mean: The mean of ``best`` over the runs (shape ``(k,)``).
-        std_error: Its standard error.
-        ci95_lower: The lower end of its 95% t interval.
-        ci95_upper: The upper end of its 95% t interval.
-        raw_mean: The mean of ``values`` over the runs.
+            policy's, not carried forward).
+        best_mean: The mean of ``best`` over the runs (shape ``(k,)``): the
+            best-so-far curve the paper plots.
+        std_error: The standard error of ``best_mean``.
+        ci95_lower: The lower end of ``best_mean``'s 95% t interval.
+        ci95_upper: The upper end of ``best_mean``'s 95% t interval.
+        value_mean: The mean of ``values`` over the runs (shape ``(k,)``):
+            the current performance of the greedy policies.
         steps: The number of environment steps the learners took.
         set_size: The number of actions learned with.
+        seed: The master seed the runs drew from (the one drawn when
+            ``learn`` was called with ``seed=None``).
+        eval_seed: The seed of the first scoring episode on a Python
+            environment (the one drawn for ``eval_seed=None``); None on a
+            built-in world, whose scores are exact or seeded by ``seed``.
     """
 
     episodes: np.ndarray
     values: np.ndarray
     best: np.ndarray
-    mean: np.ndarray
+    best_mean: np.ndarray
     std_error: np.ndarray
     ci95_lower: np.ndarray
     ci95_upper: np.ndarray
-    raw_mean: np.ndarray
+    value_mean: np.ndarray
     steps: int
     set_size: int
+    seed: int
+    eval_seed: Optional[int] = None
+
+    @property
+    def mean(self) -> np.ndarray:
+        """``best_mean`` under its former name."""
+        return self.best_mean
+
+    @property
+    def raw_mean(self) -> np.ndarray:
+        """``value_mean`` under its former name."""
+        return self.value_mean
 
     @classmethod
-    def _of(cls, d: dict[str, Any]) -> "Curves":
-        arrays = {k: np.asarray(d[k], dtype=np.int64 if k == "episodes" else np.float64) for k in (
-            "episodes", "values", "best", "mean", "std_error", "ci95_lower", "ci95_upper", "raw_mean")}
-        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]))
+    def _of(cls, d: dict[str, Any], seed: int, eval_seed: Optional[int] = None) -> "Curves":
+        names = {"mean": "best_mean", "raw_mean": "value_mean"}
+        arrays = {
+            names.get(k, k): np.asarray(d[k], dtype=np.int64 if k == "episodes" else np.float64)
+            for k in ("episodes", "values", "best", "mean", "std_error", "ci95_lower", "ci95_upper", "raw_mean")
+        }
+        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]), seed=seed, eval_seed=eval_seed)
 
 
 def learn(
@@ -260,7 +284,7 @@ def learn(
     action_set: Optional[_core.ActionSet] = None,
     episodes: int = 30_000,
     runs: int = 1,
-    seed: int = 1,
+    seed: Optional[int] = 1,
     checkpoint_every: int = 100,
     *,
     epsilon: float = 0.1,
@@ -272,7 +296,7 @@ def learn(
     threads: Optional[int] = None,
     eval_env: Optional[gym.Env] = None,
     eval_episodes: int = 10,
-    eval_seed: int = 1_000_000,
+    eval_seed: Optional[int] = 1_000_000,
     eval_horizon: int = 1000,
     gamma: float = 0.99,
     max_episode_steps: int = 1000,
@@ -304,7 +328,9 @@ def learn(
             ``env``'s actions), or None (default) for all of them.
         episodes: Episodes per run, at least 1. Default 30,000.
         runs: Independent runs, at least 1. Default 1.
-        seed: Master seed, at least 0. Default 1.
+        seed: Master seed, an integer from 0 to 2**64 - 1, or None for one
+            drawn from the operating system's entropy (``Curves.seed`` is the
+            seed used). Default 1.
         checkpoint_every: Episodes between scorings of the greedy policy, at
             least 1. Default 100.
         epsilon: Exploration probability. Default 0.1.
@@ -322,8 +348,10 @@ def learn(
         eval_env: The environment greedy policies are scored on, for a
             Python environment; default a deep copy of ``env``.
         eval_episodes: Greedy episodes per score, at least 1. Default 10.
-        eval_seed: Seed of the first scoring episode, at least 0. Default
-            1,000,000.
+        eval_seed: Seed of the first scoring episode, an integer from 0 to
+            ``2**64 - 1 - eval_episodes`` (room for the seeds counted up from
+            it), or None for one drawn from the operating system's entropy
+            (``Curves.eval_seed`` is the seed used). Default 1,000,000.
         eval_horizon: Step cap of a scoring episode, at least 1. Default 1000.
         gamma: Discount factor for a Python environment. Default 0.99.
         max_episode_steps: A step cap per learning episode (Python
@@ -340,29 +368,33 @@ def learn(
 
     Raises:
         ValueError: a bad argument; the message starts with its name
-            (``runs: must be at least 1, found 0``), or with ``env`` for an
-            unsupported action or observation space.
+            (``runs: must be at least 1, found 0``), or with ``env`` (or
+            ``eval_env``) for something that is not a Gymnasium
+            environment, an unsupported action or observation space, or an
+            observation or reward that it returned and the learner cannot
+            take (see "Bad observations and rewards" in the Python guide).
         RuntimeError: the library failed during the run (its message).
         KeyboardInterrupt: Ctrl-C; the run stops within one episode.
         Exception: whatever ``env.reset`` or ``env.step`` raised, unchanged,
             with its traceback.
     """
-    episodes = _count("episodes", episodes)
-    runs = _count("runs", runs)
-    seed = _count("seed", seed, 0)
-    checkpoint_every = _count("checkpoint_every", checkpoint_every)
-    epsilon = _number("epsilon", epsilon)
-    alpha = _number("alpha", alpha)
-    tile_width = _number("tile_width", tile_width)
-    tilings = _count("tilings", tilings)
-    if action_set is not None and not isinstance(action_set, _core.ActionSet):
-        raise ValueError(f"action_set: expected an ActionSet or None, found {type(action_set).__name__}")
+    space = action_space_of(env)
+    episodes = _checks.count("episodes", episodes)
+    runs = _checks.count("runs", runs)
+    seed = _checks.seed("seed", seed)
+    checkpoint_every = _checks.count("checkpoint_every", checkpoint_every)
+    epsilon = _checks.number("epsilon", epsilon)
+    alpha = _checks.number("alpha", alpha)
+    tile_width = _checks.number("tile_width", tile_width)
+    tilings = _checks.count("tilings", tilings)
+    if action_set is not None:
+        action_set = _checks.action_set("action_set", action_set, space)
     core = _builtin(env, builtin)
     if core is not None:
         if label is None:
             label = "learn/full" if action_set is None else "learn/" + (action_set.method or "set")
         if threads is not None:
-            threads = _count("threads", threads)
+            threads = _checks.count("threads", threads)
         d = _core.learn_builtin(
             core,
             action_set,
@@ -375,13 +407,18 @@ def learn(
             alpha=alpha,
             tilings=tilings,
             tile_width=tile_width,
-            initial_q=10.0 if initial_q is None else _number("initial_q", initial_q),
+            initial_q=10.0 if initial_q is None else _checks.number("initial_q", initial_q),
             threads=threads,
         )
-        return Curves._of(d)
-    space = action_space_of(env)
+        return Curves._of(d, seed)
+    # The name the evaluation environment goes by in messages.
+    eval_name = "env" if eval_env is None else "eval_env"
     if eval_env is None:
         eval_env = copy.deepcopy(env)
+    else:
+        _checks.env("eval_env", eval_env)
+    eval_episodes = _checks.count("eval_episodes", eval_episodes)
+    eval_seed = _checks.seed("eval_seed", eval_seed, room=eval_episodes)
     d = _core.learn_callback(
         env,
         eval_env,
@@ -391,18 +428,19 @@ def learn(
         runs,
         seed,
         checkpoint_every,
-        _number("gamma", gamma),
+        _checks.number("gamma", gamma),
         epsilon=epsilon,
         alpha=alpha,
         tilings=tilings,
         tile_width=tile_width,
-        initial_q=0.0 if initial_q is None else _number("initial_q", initial_q),
-        max_episode_steps=_count("max_episode_steps", max_episode_steps),
-        state_tilings=_count("state_tilings", state_tilings),
-        tiles_per_dim=_count("tiles_per_dim", tiles_per_dim),
-        eval_episodes=_count("eval_episodes", eval_episodes),
-        eval_seed=_count("eval_seed", eval_seed, 0),
-        eval_horizon=_count("eval_horizon", eval_horizon),
+        initial_q=0.0 if initial_q is None else _checks.number("initial_q", initial_q),
+        max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
+        state_tilings=_checks.count("state_tilings", state_tilings),
+        tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
+        eval_episodes=eval_episodes,
+        eval_seed=eval_seed,
+        eval_horizon=_checks.count("eval_horizon", eval_horizon),
+        eval_name=eval_name,
         **_observations(env),
     )
-    return Curves._of(d)
+    return Curves._of(d, seed, eval_seed)

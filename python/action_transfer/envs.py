@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _core
+from . import _checks, _core
 
 __all__ = ["Action", "GridWorldEnv", "ContinuousGridWorldEnv", "resolve_map"]
 
@@ -152,14 +152,19 @@ class GridWorldEnv(_GridEnvBase):
         """Takes one action.
 
         Args:
-            action: An action index, ``0 <= action < 164``.
+            action: An action index: an integer (Python or numpy) with
+                ``0 <= action < 164``.
 
         Returns:
             tuple: ``(state, reward, terminated, truncated, info)``;
             ``terminated`` is always False (goal and quicksand are absorbing)
             and ``truncated`` False (the ``TimeLimit`` wrapper truncates).
+
+        Raises:
+            ValueError: ``action`` is not an integer in ``Discrete(164)``
+                (a float or a bool is refused).
         """
-        obs, reward, terminated = self.core.step(int(action))
+        obs, reward, terminated = self.core.step(_checks.action_index("action", action, self.action_space.n))
         return int(obs), float(reward), bool(terminated), False, {}
 
 
@@ -217,12 +222,18 @@ class ContinuousGridWorldEnv(_GridEnvBase):
         """Takes one action.
 
         Args:
-            action: An action index, ``0 <= action < 164``.
+            action: An action index: an integer (Python or numpy) with
+                ``0 <= action < 164``.
 
         Returns:
             tuple: ``(position, reward, terminated, truncated, info)``;
             ``terminated`` when the agent enters the goal or quicksand (the
             absorbing value folded into the reward).
+
+        Raises:
+            ValueError: ``action`` is not an integer in ``Discrete(164)``
+                (a float or a bool is refused), or the episode has
+                terminated.
         """
-        obs, reward, terminated = self.core.step(int(action))
+        obs, reward, terminated = self.core.step(_checks.action_index("action", action, self.action_space.n))
         return np.array(obs, dtype=np.float64), float(reward), bool(terminated), False, {}

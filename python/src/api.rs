@@ -645,7 +645,8 @@ pub fn learn_builtin<'py>(
 #[pyfunction]
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
-    max_episode_steps=1000, state_tilings=8, tiles_per_dim=8, eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000))]
+    max_episode_steps=1000, state_tilings=8, tiles_per_dim=8, eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
+    eval_name="eval_env"))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -672,6 +673,7 @@ pub fn learn_callback<'py>(
     eval_episodes: usize,
     eval_seed: u64,
     eval_horizon: usize,
+    eval_name: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     check_runs(runs, episodes, checkpoint_every)?;
     check_gamma(gamma)?;
@@ -710,6 +712,7 @@ pub fn learn_callback<'py>(
             episodes: eval_episodes,
             seed: eval_seed,
             horizon: eval_horizon,
+            name: eval_name.to_string(),
         }),
         tiles_per_dim,
         region_cells: 1,

@@ -11,6 +11,13 @@
 //! * **Relevance** is counted over the observations the auxiliary run
 //!   visited (the states it acted in; for a `Box`, a uniform reservoir
 //!   sample of them): a foreign task has no list of its states.
+//! * **Checked**: every observation must be in the observation space as
+//!   declared (a `Box` point with no NaN and inside its bounds exactly,
+//!   with no tolerance and no clipping; a `Discrete` index below `n`), and
+//!   every reward finite with `|r| / (1 - gamma)` within the library's
+//!   value bound [`MAX_VALUE_BOUND`] (the bound a JSON MDP's rewards must
+//!   keep); otherwise a `ValueError` names the environment argument
+//!   (`env` or `eval_env`), the call, the step and the episode.
 //! * **Errors**: an exception raised by the environment (or a signal
 //!   handler: `KeyboardInterrupt`, checked at every `reset`) is kept with
 //!   its traceback, the run is cancelled at once ([`crate::stop::bail`]),
@@ -30,14 +37,15 @@ use action_transfer::action_set::ActionSet;
 use action_transfer::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
 use action_transfer::error::{ParamError, RunError};
 use action_transfer::learn::{ActionValues, Evaluator, QLearning, QTable, StateTiles, Task, TiledQ};
-use action_transfer::mdp::ActionSpace;
+use action_transfer::mdp::{ActionSpace, MAX_VALUE_BOUND};
 use action_transfer::rng::Stream;
 use action_transfer::transfer::{BoxRegions, FixedStates, Perturbable};
 
 /// An observation read from Python.
 pub trait Obs: Clone + Send + Sync + 'static {
-    /// Reads one observation.
-    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self>;
+    /// Reads one observation, or says what is wrong with it (completing
+    /// "the observation ...": "is 7, not in Discrete(6)").
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String>;
     /// A placeholder observation of the space (before the first reset).
     fn placeholder(space: &ObservationSpace) -> Self;
     /// Records a visited observation.
@@ -46,22 +54,22 @@ pub trait Obs: Clone + Send + Sync + 'static {
     fn points(visited: &Visited<Self>) -> Vec<Self>;
 }
 
-fn bad_observation(what: String) -> PyErr {
-    pyo3::exceptions::PyValueError::new_err(format!("observation_space: {what}"))
+/// A number for a message: `1e308` rather than 309 digits.
+fn number(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-5..1e15).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        x.to_string()
+    }
 }
 
 impl Obs for usize {
-    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self> {
-        let s: usize = obj
-            .extract()
-            .map_err(|_| bad_observation(format!("the environment returned {obj} for a Discrete space")))?;
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String> {
         let n = space.n().expect("discrete");
-        if s >= n {
-            return Err(bad_observation(format!(
-                "the environment returned {s}, not in Discrete({n})"
-            )));
+        match obj.extract::<usize>() {
+            Ok(s) if s < n => Ok(s),
+            _ => Err(format!("is {obj}, not in Discrete({n})")),
         }
-        Ok(s)
     }
 
     fn placeholder(_: &ObservationSpace) -> Self {
@@ -80,21 +88,40 @@ impl Obs for usize {
 }
 
 impl Obs for Vec<f64> {
-    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> PyResult<Self> {
-        let list = if obj.hasattr("tolist")? {
-            obj.call_method0("tolist")?
-        } else {
-            obj.clone()
+    /// A `Box` point: `dim` numbers, none NaN, each within its bounds
+    /// exactly (as Gymnasium's `Box.contains` checks, with no tolerance:
+    /// tile coding and RTP's regions cover `[low, high]`, and a point
+    /// outside would be clipped into the edge tiles silently).
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String> {
+        let unreadable = || format!("is {obj}, not a list of numbers");
+        let list = match obj.hasattr("tolist") {
+            Ok(true) => obj.call_method0("tolist").map_err(|_| unreadable())?,
+            _ => obj.clone(),
         };
-        let x: Vec<f64> = list
-            .extract()
-            .map_err(|_| bad_observation(format!("the environment returned {obj} for a 1-D Box space")))?;
-        let dim = space.as_box().expect("a box").dim();
-        if x.len() != dim {
-            return Err(bad_observation(format!(
-                "the environment returned {} numbers for a Box of {dim}",
-                x.len()
-            )));
+        let x: Vec<f64> = list.extract().map_err(|_| unreadable())?;
+        let b = space.as_box().expect("a box");
+        if x.len() != b.dim() {
+            return Err(format!(
+                "has {} numbers, for a Box of {} dimensions",
+                x.len(),
+                b.dim()
+            ));
+        }
+        for (i, &v) in x.iter().enumerate() {
+            if v.is_nan() {
+                return Err(format!("has NaN in dimension {i}"));
+            }
+            let (low, high) = (b.low[i], b.high[i]);
+            if !(low..=high).contains(&v) {
+                let (side, bound) = if v < low { ("below the lower", low) } else { ("above the upper", high) };
+                return Err(format!(
+                    "is outside the observation space: dimension {i} is {}, {side} bound {} \
+                     (observations are not clipped: clip them in the environment or with \
+                     gymnasium.wrappers.ClipObservation, or declare a Box that holds them)",
+                    number(v),
+                    number(bound)
+                ));
+            }
         }
         Ok(x)
     }
@@ -159,6 +186,16 @@ pub struct PyEnv<O> {
     gamma: f64,
     seeded: bool,
     current: O,
+    /// The argument the environment was given as (`env`, `eval_env`), for
+    /// messages.
+    name: String,
+    /// Whether it scores greedy policies (its episodes are "scoring
+    /// episodes" in messages).
+    scoring: bool,
+    /// Resets of this copy so far (the current episode, from 1).
+    episode: u64,
+    /// Steps of the current episode so far.
+    step: u64,
     /// Shared with every copy and the evaluator.
     pub shared: Arc<Mutex<Shared<O>>>,
 }
@@ -174,6 +211,10 @@ impl<O: Clone> Clone for PyEnv<O> {
             gamma: self.gamma,
             seeded: false,
             current: self.current.clone(),
+            name: self.name.clone(),
+            scoring: self.scoring,
+            episode: 0,
+            step: 0,
             shared: Arc::clone(&self.shared),
         })
     }
@@ -199,6 +240,10 @@ impl<O: Obs> PyEnv<O> {
             actions,
             gamma,
             seeded: false,
+            name: "env".into(),
+            scoring: false,
+            episode: 0,
+            step: 0,
             shared: Arc::new(Mutex::new(Shared {
                 error: None,
                 record: false,
@@ -211,6 +256,15 @@ impl<O: Obs> PyEnv<O> {
                 },
             })),
         })
+    }
+
+    /// The same environment as the evaluator's, named `name` in messages.
+    fn for_scoring(self, name: String) -> Self {
+        Self {
+            name,
+            scoring: true,
+            ..self
+        }
     }
 
     /// Takes the exception that poisoned the environment, if any.
@@ -234,11 +288,61 @@ impl<O: Obs> PyEnv<O> {
                 kwargs.set_item("seed", seed)?;
             }
             let out = self.reset_fn.bind(py).call((), Some(&kwargs))?;
+            self.episode += 1;
+            self.step = 0;
             let out = out.cast::<PyTuple>().map_err(|_| {
                 pyo3::exceptions::PyTypeError::new_err("env.reset() must return (observation, info)")
             })?;
-            O::extract(&out.get_item(0)?, &self.space)
+            O::extract(&out.get_item(0)?, &self.space).map_err(|e| self.bad("observation", &e))
         })
+    }
+
+    /// Where the environment is: `env.step() at step 7 of episode 3`
+    /// (`... of scoring episode 3` for the evaluator's).
+    fn at(&self) -> String {
+        let (name, episode) = (&self.name, self.episode);
+        let kind = if self.scoring { "scoring episode" } else { "episode" };
+        if self.step == 0 {
+            format!("{name}.reset() of {kind} {episode}")
+        } else {
+            format!("{name}.step() at step {} of {kind} {episode}", self.step)
+        }
+    }
+
+    /// `ValueError`: `env: the observation from env.step() at step 7 of
+    /// episode 3 has NaN in dimension 0`.
+    fn bad(&self, what: &str, problem: &str) -> PyErr {
+        pyo3::exceptions::PyValueError::new_err(format!(
+            "{}: the {what} from {} {problem}",
+            self.name,
+            self.at()
+        ))
+    }
+
+    /// A reward the learner can take: finite, and within the value bound
+    /// over `1 - gamma`, as a JSON MDP's rewards must be.
+    fn reward_checked(&self, reward: f64) -> PyResult<f64> {
+        if reward.is_nan() {
+            return Err(self.bad("reward", "is NaN, not a number"));
+        }
+        if reward.is_infinite() {
+            return Err(self.bad("reward", &format!("is {reward}, not finite")));
+        }
+        let bound = reward.abs() / (1.0 - self.gamma);
+        if bound > MAX_VALUE_BOUND {
+            return Err(self.bad(
+                "reward",
+                &format!(
+                    "is {}: with gamma {} it bounds the values by |reward| / (1 - gamma) = {}, over the limit of {} \
+                     (scale the rewards down)",
+                    number(reward),
+                    self.gamma,
+                    number(bound),
+                    number(MAX_VALUE_BOUND)
+                ),
+            ));
+        }
+        Ok(reward)
     }
 
     fn call_step(&mut self, action: usize) -> PyResult<(O, f64, bool, bool)> {
@@ -254,13 +358,13 @@ impl<O: Obs> PyEnv<O> {
                     "env.step() must return (observation, reward, terminated, truncated, info)",
                 ));
             }
-            let observation = O::extract(&out.get_item(0)?, &self.space)?;
-            let reward: f64 = out.get_item(1)?.extract()?;
-            if !reward.is_finite() {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                    "env.step() returned the reward {reward}, not a finite number"
-                )));
-            }
+            self.step += 1;
+            let observation = O::extract(&out.get_item(0)?, &self.space).map_err(|e| self.bad("observation", &e))?;
+            let reward = out.get_item(1)?;
+            let reward = reward
+                .extract::<f64>()
+                .map_err(|_| self.bad("reward", &format!("is {reward}, not a number")))?;
+            let reward = self.reward_checked(reward)?;
             Ok((
                 observation,
                 reward,
@@ -392,6 +496,9 @@ pub struct EvalSpec {
     pub seed: u64,
     /// Step cap per episode.
     pub horizon: usize,
+    /// The argument it was given as, for messages: `eval_env`, or `env`
+    /// when it is a copy of the training environment.
+    pub name: String,
 }
 
 /// A Python environment as a [`Task`] (see the module docs).
@@ -436,7 +543,8 @@ impl<O: Obs> PyTask<O> {
         let env = PyEnv {
             shared: Arc::clone(&self.env.shared),
             ..env
-        };
+        }
+        .for_scoring(spec.name.clone());
         Ok(PyEvaluator {
             env,
             episodes: spec.episodes,

@@ -1,0 +1,114 @@
+"""Argument checks shared by the package's functions and wrappers.
+
+Each check raises ``ValueError`` whose message starts with the argument's
+name (``seed: must be an integer from 0 to 2**64 - 1, found -1``), so that
+every bad argument reads the same wherever it is taken.
+"""
+
+from __future__ import annotations
+
+import secrets
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from . import _core
+
+# Seeds are unsigned 64-bit integers in the library and on the command line.
+SEED_MAX = 2**64 - 1
+
+
+def count(name: str, value: Any, minimum: int = 1) -> int:
+    """An integer (Python or numpy, not bool) of at least ``minimum``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer, found {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name}: must be at least {minimum}, found {value}")
+    return int(value)
+
+
+def number(name: str, value: Any) -> float:
+    """A finite real number (Python or numpy, not bool)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: expected a number, found {value!r}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name}: must be a finite number, found {value}")
+    return value
+
+
+def seed(name: str, value: Any, room: int = 0) -> int:
+    """A seed: an integer from 0 to ``2**64 - 1 - room`` (``room`` leaves space
+    for the seeds counted up from it), or None for one drawn from the
+    operating system's entropy (``secrets``), as Gymnasium's ``seed=None``
+    means a random seed."""
+    top = SEED_MAX - room
+    if value is None:
+        return secrets.randbelow(top + 1)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer from 0 to {_top(room)} or None, found {value!r}")
+    if not 0 <= value <= top:
+        raise ValueError(f"{name}: must be an integer from 0 to {_top(room)} or None, found {value}")
+    return int(value)
+
+
+def _top(room: int) -> str:
+    return "2**64 - 1" if room == 0 else f"2**64 - 1 - {room}"
+
+
+def pair(name: str, value: Any) -> tuple[float, float]:
+    """``(low, high)``: two finite numbers with ``low <= high``."""
+    try:
+        low, high = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a pair (low, high) of numbers, found {value!r}") from None
+    low, high = number(name, low), number(name, high)
+    if low > high:
+        raise ValueError(f"{name}: expected (low, high) with low <= high, found ({low}, {high})")
+    return low, high
+
+
+def env(name: str, value: Any) -> gym.Env:
+    """A Gymnasium environment (a ``gymnasium.Env``, wrappers included)."""
+    if not isinstance(value, gym.Env):
+        raise ValueError(
+            f"{name}: expected a gymnasium.Env (reset, step, action_space, observation_space), "
+            f"found {type(value).__name__}"
+        )
+    return value
+
+
+def action_set(name: str, value: Any, space: _core.ActionSpace) -> _core.ActionSet:
+    """An ``ActionSet`` over the action space ``space``: the same actions,
+    labels, groups and parameters (``ActionSpace.__eq__``, the comparison the
+    learner makes)."""
+    if not isinstance(value, _core.ActionSet):
+        raise ValueError(f"{name}: expected an ActionSet, found {type(value).__name__}")
+    if value.space != space:
+        raise ValueError(
+            f"{name}: the set is over another action space than the environment's "
+            f"({_describe(value.space)}, the environment has {_describe(space)})"
+        )
+    return value
+
+
+def _describe(space: _core.ActionSpace) -> str:
+    labels = [label for label, _, _ in space.actions]
+    shown = ", ".join(repr(label) for label in labels[:3]) + (", ..." if len(labels) > 3 else "")
+    return f"{len(labels)} actions {shown}"
+
+
+def action_index(name: str, value: Any, n: int) -> int:
+    """An action of ``Discrete(n)``: a Python or numpy integer (or a 0-d
+    integer array) from 0 to ``n - 1``. A float is refused even if whole
+    (``Discrete.contains`` refuses it too), and so is a bool: ``True`` as an
+    action is a mask or a flag passed by mistake, not an index."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer in Discrete({n}), found {value!r}")
+    if not 0 <= value < n:
+        raise ValueError(f"{name}: {value} is not in Discrete({n})")
+    return int(value)
+
