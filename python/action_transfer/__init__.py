@@ -8,6 +8,9 @@ made robust to a misleading first task by randomized task perturbation.
 * ``transfer(env, method="rtp", ...)`` learns ``env`` and returns the
   transferred ``ActionSet``;
 * ``ActionSubset(env, action_set)`` exposes only the kept actions;
+  ``ActionMask(env, action_set)`` keeps every action and offers the kept
+  ones as a mask (``action_masks()``, ``info["action_mask"]``, optionally a
+  ``Dict`` observation);
 * ``learn(env, action_set, ...)`` runs the paper's Q-learner with
   relevance-weighted exploration and returns its learning curves;
 * ``gymnasium.make("action_transfer/GridWorld-v0", map="primary")`` and
@@ -32,10 +35,11 @@ from ._core import ActionSet, ActionSpace, __version__
 from .api import Curves, action_space_of, learn, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
 from .experiment import figure8, sweep
-from .wrappers import ActionSubset, DiscretizedActions
+from .wrappers import ActionMask, ActionSubset, DiscretizedActions
 
 __all__ = [
     "Action",
+    "ActionMask",
     "ActionSet",
     "ActionSpace",
     "ActionSubset",

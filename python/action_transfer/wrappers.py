@@ -1,5 +1,5 @@
-"""Wrappers: a transferred action set as a smaller action space, and a
-continuous action discretised into levels."""
+"""Wrappers: a transferred action set as a smaller action space or as a
+mask over the full one, and a continuous action discretised into levels."""
 
 from __future__ import annotations
 
@@ -8,84 +8,187 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import RecordConstructorArgs
 
-from . import _core
+from . import _checks, _core
 
-__all__ = ["ActionSubset", "DiscretizedActions"]
+__all__ = ["ActionMask", "ActionSubset", "DiscretizedActions"]
 
 
-class ActionSubset(gym.ActionWrapper):
+class ActionSubset(gym.ActionWrapper, RecordConstructorArgs):
     """Exposes ``Discrete(k)`` over the ``k`` actions kept by ``action_set``:
     reduced action ``i`` is original action ``action_set.actions[i]``.
 
     ``relevance`` holds each kept action's relevance (for exploration in
-    proportion to it); ``action_masks()`` is the boolean mask of the kept
-    actions over the *original* ``Discrete(n)`` space, for agents that mask
-    instead of reducing (sb3-contrib's ``MaskablePPO`` on the unwrapped
-    environment, e.g. through ``sb3_contrib.common.wrappers.ActionMasker``).
+    proportion to it), ``labels`` their labels, and
+    ``action_transfer_space`` the reduced space with each kept action's
+    label, group and parameter, so that ``transfer`` and ``learn`` on the
+    wrapped environment generalise over the parameter as on the original.
+
+    ``action_masks()`` is all True, of the reduced space's length ``k``:
+    every action of the reduced space is allowed. It is there so that an
+    agent looking for a mask through ``get_wrapper_attr("action_masks")``
+    (sb3-contrib's ``MaskablePPO``) finds one of the right length here
+    rather than a mask of the full space further down. To mask the full
+    space instead of reducing it, use ``ActionMask``.
 
     Args:
         env: An environment with a ``Discrete(n)`` action space.
-        action_set: A set over ``env``'s ``n`` actions (as ``transfer``
-            returns or ``ActionSet.from_json`` reads).
+        action_set: A set over ``env``'s actions (as ``transfer`` returns or
+            ``ActionSet.from_json`` reads): over the same action space as
+            ``action_space_of(env)``.
 
     Raises:
-        ValueError: ``env``'s action space is not ``Discrete``, or the set is
-            over another number of actions.
+        ValueError: ``env`` is not a Gymnasium environment or its action
+            space is not ``Discrete``, or ``action_set`` is not an
+            ``ActionSet`` over ``env``'s action space.
     """
 
     def __init__(self, env: gym.Env, action_set: _core.ActionSet) -> None:
-        super().__init__(env)
-        if not isinstance(env.action_space, spaces.Discrete):
-            raise ValueError(f"env: the action space must be Discrete, found {env.action_space}")
-        n = int(env.action_space.n)
-        if len(action_set.space) != n:
-            raise ValueError(
-                f"action_set: the set is over {len(action_set.space)} actions, the environment has {n}"
-            )
+        RecordConstructorArgs.__init__(self, action_set=action_set)
+        n, start = _discrete(env)
+        action_set = _checks.action_set("action_set", action_set, _declared_space(env, n))
+        gym.ActionWrapper.__init__(self, env)
         self.kept = np.asarray(action_set.actions, dtype=np.int64)
         self.relevance = np.asarray(action_set.relevance, dtype=np.float64)
         self.labels = list(action_set.labels)
-        self._start = int(env.action_space.start)
-        self._mask = np.zeros(n, dtype=bool)
-        self._mask[self.kept] = True
+        self._start = start
         self.action_space = spaces.Discrete(len(self.kept))
+        self.action_transfer_space = _subspace(action_set)
 
     def action(self, action: Any) -> int:
         """The original action of a reduced action.
 
         Args:
-            action: A reduced action, ``0 <= action < k``.
+            action: A reduced action: an integer (Python or numpy) with
+                ``0 <= action < k``.
 
         Returns:
             int: the original action it stands for.
 
         Raises:
-            ValueError: ``action`` is not in ``Discrete(k)``.
+            ValueError: ``action`` is not an integer in ``Discrete(k)``.
         """
-        i = int(action)
-        if not 0 <= i < len(self.kept):
-            raise ValueError(f"action: {i} is not in Discrete({len(self.kept)})")
-        return self._start + int(self.kept[i])
+        return self._start + int(self.kept[_checks.action_index("action", action, len(self.kept))])
 
     def action_masks(self) -> np.ndarray:
-        """The kept actions as a mask over the original action space.
+        """Every action of the reduced space allowed.
+
+        Returns:
+            numpy.ndarray: ``bool``, shape ``(k,)``, all True.
+        """
+        return np.ones(len(self.kept), dtype=bool)
+
+
+class ActionMask(gym.Wrapper, RecordConstructorArgs):
+    """Keeps ``env``'s full ``Discrete(n)`` action space and offers the
+    transferred set as a mask over it, in the conventions agents read:
+
+    * ``action_masks()``: ``numpy.bool_``, shape ``(n,)`` (sb3-contrib's
+      ``MaskablePPO``, which finds it through ``get_wrapper_attr`` under
+      any further wrappers);
+    * ``info["action_mask"]``: ``int8``, shape ``(n,)``, in what ``reset``
+      and ``step`` return (Gymnasium's Taxi convention); it replaces an
+      ``"action_mask"`` the environment itself put in ``info``;
+    * with ``dict_observation=True``, the observation becomes
+      ``{"observation": obs, "action_mask": mask}`` (``int8``) and
+      ``observation_space`` the matching ``Dict`` (RLlib, PettingZoo).
+
+    The mask is True (1) for the kept actions. Actions are passed to ``env``
+    unchanged: the wrapper does not refuse a masked action.
+
+    Args:
+        env: An environment with a ``Discrete(n)`` action space.
+        action_set: A set over ``env``'s actions: over the same action space
+            as ``action_space_of(env)``.
+        dict_observation: Whether to put the mask in a ``Dict`` observation
+            too. Default False.
+
+    Raises:
+        ValueError: ``env`` is not a Gymnasium environment or its action
+            space is not ``Discrete``, ``action_set`` is not an
+            ``ActionSet`` over ``env``'s action space, or
+            ``dict_observation`` is not a bool.
+    """
+
+    def __init__(self, env: gym.Env, action_set: _core.ActionSet, dict_observation: bool = False) -> None:
+        RecordConstructorArgs.__init__(self, action_set=action_set, dict_observation=dict_observation)
+        n, start = _discrete(env)
+        action_set = _checks.action_set("action_set", action_set, _declared_space(env, n))
+        if not isinstance(dict_observation, (bool, np.bool_)):
+            raise ValueError(f"dict_observation: expected True or False, found {dict_observation!r}")
+        gym.Wrapper.__init__(self, env)
+        self.kept = np.asarray(action_set.actions, dtype=np.int64)
+        self.relevance = np.asarray(action_set.relevance, dtype=np.float64)
+        self.labels = list(action_set.labels)
+        self.dict_observation = bool(dict_observation)
+        self._mask = np.zeros(n, dtype=bool)
+        self._mask[self.kept] = True
+        if self.dict_observation:
+            self.observation_space = spaces.Dict(
+                {
+                    "observation": env.observation_space,
+                    "action_mask": spaces.Box(0, 1, shape=(n,), dtype=np.int8),
+                }
+            )
+
+    def action_masks(self) -> np.ndarray:
+        """The kept actions as a mask over the full action space.
 
         Returns:
             numpy.ndarray: ``bool``, shape ``(n,)``, True for the kept actions.
         """
         return self._mask.copy()
 
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None) -> tuple[Any, dict[str, Any]]:
+        """Resets ``env`` and adds the mask.
 
-class DiscretizedActions(gym.ActionWrapper):
+        Args:
+            seed: Passed to ``env.reset``.
+            options: Passed to ``env.reset``.
+
+        Returns:
+            tuple: ``(observation, info)`` with ``info["action_mask"]`` (and
+            the mask in the observation with ``dict_observation=True``).
+        """
+        obs, info = self.env.reset(seed=seed, options=options)
+        return self._observation(obs), self._info(info)
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        """Steps ``env`` and adds the mask.
+
+        Args:
+            action: An action of ``env``'s full action space, passed on
+                unchanged.
+
+        Returns:
+            tuple: ``(observation, reward, terminated, truncated, info)`` with
+            ``info["action_mask"]`` (and the mask in the observation with
+            ``dict_observation=True``).
+        """
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._observation(obs), reward, terminated, truncated, self._info(info)
+
+    def _observation(self, obs: Any) -> Any:
+        if self.dict_observation:
+            return {"observation": obs, "action_mask": self._mask.astype(np.int8)}
+        return obs
+
+    def _info(self, info: dict[str, Any]) -> dict[str, Any]:
+        info = dict(info)
+        info["action_mask"] = self._mask.astype(np.int8)
+        return info
+
+
+class DiscretizedActions(gym.ActionWrapper, RecordConstructorArgs):
     """A one-dimensional ``Box`` action (Pendulum's torque, say) as
     ``Discrete(levels)``: action ``i`` is the ``i``-th of ``levels`` values
     evenly spaced from ``low`` to ``high``.
 
     The levels are declared as the actions' parameter (one group named
-    ``name``), so the learner's tile coding over the parameter generalises
-    between neighbouring levels, as over the grid world's ``p``, and
-    action-set files name each level by its value.
+    ``name``) in ``action_transfer_space``, so the learner's tile coding
+    over the parameter generalises between neighbouring levels, as over the
+    grid world's ``p``, and action-set files name each level by its value.
 
     Args:
         env: An environment with a one-dimensional ``Box`` action space with
@@ -95,20 +198,25 @@ class DiscretizedActions(gym.ActionWrapper):
             ``"torque"``.
 
     Raises:
-        ValueError: ``env``'s action space is not a bounded one-dimensional
-            ``Box``, or ``levels`` is out of range.
+        ValueError: ``env`` is not a Gymnasium environment, its action space
+            is not a bounded one-dimensional ``Box``, or ``levels`` is out of
+            range.
     """
 
     def __init__(self, env: gym.Env, levels: int = 41, name: str = "torque") -> None:
-        super().__init__(env)
+        RecordConstructorArgs.__init__(self, levels=levels, name=name)
+        _checks.env("env", env)
         box = env.action_space
         if not isinstance(box, spaces.Box) or box.shape not in ((1,), ()):
             raise ValueError(f"env: expected a one-dimensional Box action space, found {box}")
-        if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not 2 <= levels <= 10_001:
+        if isinstance(levels, (bool, np.bool_)) or not isinstance(levels, (int, np.integer)) or not 2 <= levels <= 10_001:
             raise ValueError(f"levels: must be an integer from 2 to 10001, found {levels!r}")
+        if not isinstance(name, str):
+            raise ValueError(f"name: expected a string, found {name!r}")
         low, high = float(np.ravel(box.low)[0]), float(np.ravel(box.high)[0])
         if not (np.isfinite(low) and np.isfinite(high) and low < high):
             raise ValueError(f"env: the action bounds [{low}, {high}] must be finite")
+        gym.ActionWrapper.__init__(self, env)
         self.values = np.linspace(low, high, int(levels))
         self._shape = box.shape
         self._dtype = box.dtype
@@ -121,25 +229,56 @@ class DiscretizedActions(gym.ActionWrapper):
         """The continuous action of a level.
 
         Args:
-            action: A level, ``0 <= action < levels``.
+            action: A level: an integer (Python or numpy) with
+                ``0 <= action < levels``.
 
         Returns:
             numpy.ndarray: the level's value, in the shape and dtype of the
             wrapped ``Box``.
 
         Raises:
-            ValueError: ``action`` is not in ``Discrete(levels)``.
+            ValueError: ``action`` is not an integer in ``Discrete(levels)``.
         """
-        i = int(action)
-        if not 0 <= i < len(self.values):
-            raise ValueError(f"action: {i} is not in Discrete({len(self.values)})")
+        i = _checks.action_index("action", action, len(self.values))
         return np.full(self._shape, self.values[i], dtype=self._dtype)
 
 
+def _discrete(env: Any) -> tuple[int, int]:
+    """``(n, start)`` of a Gymnasium environment's ``Discrete`` action space."""
+    _checks.env("env", env)
+    space = env.action_space
+    if not isinstance(space, spaces.Discrete):
+        raise ValueError(f"env: the action space must be Discrete, found {space}")
+    return int(space.n), int(space.start)
+
+
 def _space_of(env: gym.Env) -> Optional[_core.ActionSpace]:
-    """The action space an environment (or one of its wrappers) declares."""
+    """The action space an environment (or one of its wrappers) declares in
+    ``action_transfer_space``."""
     try:
         space = env.get_wrapper_attr("action_transfer_space")
     except AttributeError:
         return None
     return space if isinstance(space, _core.ActionSpace) else None
+
+
+def _declared_space(env: gym.Env, n: int) -> _core.ActionSpace:
+    """The structured space of ``env``'s ``n`` actions: the one it declares
+    if it has ``n`` actions, else ``n`` plain actions ``"0"``, ``"1"``, ..."""
+    space = _space_of(env)
+    if space is not None and len(space) == n:
+        return space
+    return _core.ActionSpace.plain(n)
+
+
+def _subspace(action_set: _core.ActionSet) -> _core.ActionSpace:
+    """The kept actions of ``action_set`` as an action space of their own,
+    with their labels, groups and parameters."""
+    groups: list[str] = []
+    for g in action_set.groups:
+        if g not in groups:
+            groups.append(g)
+    return _core.ActionSpace(
+        groups,
+        [(label, groups.index(g), p) for label, g, p in zip(action_set.labels, action_set.groups, action_set.params)],
+    )

@@ -38,8 +38,9 @@ def test_action_subset_maps_each_reduced_action_to_its_original():
     assert spy.received == kept
     assert [env.unwrapped.actions[a].label for a in spy.received] == s.labels == sub.labels
     np.testing.assert_allclose(sub.relevance, np.array([1, 2, 3, 4, 10]) / 20)
+    # The reduced space's own mask (ActionMask masks the full space).
     mask = sub.action_masks()
-    assert mask.shape == (164,) and mask.sum() == 5 and mask[kept].all()
+    assert mask.shape == (5,) and mask.all()
     with pytest.raises(ValueError, match="action"):
         sub.step(5)
 
