@@ -36,7 +36,9 @@ class ActionSet:
     @staticmethod
     def full(space: ActionSpace) -> "ActionSet": ...
     @staticmethod
-    def random_subset(space: ActionSpace, size: int, seed: int) -> "ActionSet": ...
+    def random_subset(space: ActionSpace, size: int, seed: Optional[int] = None) -> "ActionSet":
+        """``size`` actions drawn uniformly (``seed=None``: a seed drawn from
+        the operating system's entropy, recorded as the set's ``seed``)."""
     @staticmethod
     def from_json(text: str, space: ActionSpace) -> "ActionSet":
         """Reads an action-set document as ``atx transfer`` writes it."""
@@ -54,6 +56,9 @@ class ActionSet:
     def params(self) -> list[Optional[float]]: ...
     @property
     def method(self) -> Optional[str]: ...
+    @property
+    def seed(self) -> Optional[int]:
+        """The seed recorded in the set's provenance, or None."""
     @property
     def provenance_json(self) -> str: ...
     @property
@@ -153,6 +158,7 @@ def learn_callback(
     eval_episodes: int = 10,
     eval_seed: int = 1_000_000,
     eval_horizon: int = 1000,
+    eval_name: str = "eval_env",
 ) -> dict[str, Any]: ...
 
 def figure8(

@@ -55,6 +55,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<world::World>()?;
     m.add_class::<sets::ActionSpace>()?;
     m.add_class::<sets::ActionSet>()?;
+    // A class with `__eq__` gets all six comparison slots, and the four
+    // orderings would show in `help()` although they raise `TypeError`:
+    // sets and spaces have no order. Without them, `<` still raises.
+    for class in ["ActionSpace", "ActionSet"] {
+        let class = m.getattr(class)?;
+        for name in ["__lt__", "__le__", "__gt__", "__ge__"] {
+            class.delattr(name)?;
+        }
+    }
     m.add_function(wrap_pyfunction!(api::transfer_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::transfer_callback, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;

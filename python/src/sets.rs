@@ -144,8 +144,10 @@ impl ActionSpace {
 /// Args:
 ///     space: The action space the set is over.
 ///     actions: The kept actions, indices into `space`.
-///     relevance: Their weights (non-negative, normalised to sum to one), or
-///         None (default) for uniform weights.
+///     relevance: Their weights (non-negative, normalised to sum to one;
+///         weights that already sum to one within 1e-9, such as another
+///         set's `relevance`, are kept exactly), or None (default) for
+///         uniform weights.
 ///
 /// Raises:
 ///     ValueError: no actions, an action listed twice or outside `space`,
@@ -171,7 +173,8 @@ impl ActionSet {
 #[pymethods]
 impl ActionSet {
     /// A set of `actions` (indices into `space`) with `relevance` weights
-    /// (non-negative, normalised to sum to one; uniform if omitted).
+    /// (non-negative, normalised to sum to one unless they already do;
+    /// uniform if omitted).
     #[new]
     #[pyo3(signature = (space, actions, relevance=None))]
     fn py_new(space: ActionSpace, actions: Vec<usize>, relevance: Option<Vec<f64>>) -> PyResult<Self> {
@@ -183,7 +186,7 @@ impl ActionSet {
                 actions.len()
             )));
         }
-        let set = RustSet::new(actions.into_iter().zip(weights).collect(), space.space.len())
+        let set = RustSet::from_relevance(actions.into_iter().zip(weights).collect(), space.space.len())
             .map_err(|e| PyValueError::new_err(format!("actions: {e}")))?;
         Ok(Self::wrap(set, &space.space))
     }
@@ -195,12 +198,27 @@ impl ActionSet {
     }
 
     /// `size` actions of `space` drawn uniformly without replacement
-    /// (stream `seed`), uniform relevance: the paper's random-subset control.
+    /// (stream `seed`, an integer from 0 to 2**64 - 1, or None for one drawn
+    /// from the operating system's entropy; the seed used is the set's
+    /// `seed`), uniform relevance: the paper's random-subset control.
     #[staticmethod]
-    fn random_subset(space: ActionSpace, size: usize, seed: u64) -> PyResult<Self> {
+    #[pyo3(signature = (space, size, seed=None))]
+    fn random_subset(
+        py: Python<'_>,
+        space: ActionSpace,
+        size: usize,
+        seed: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        // The package's one seed check (and its draw for None).
+        let seed: u64 = py
+            .import("action_transfer._checks")?
+            .getattr("seed")?
+            .call1(("seed", seed))?
+            .extract()?;
         let mut rng = Stream::seed_from_u64(seed);
-        let set = RustSet::random_subset(space.space.len(), size, &mut rng)
+        let mut set = RustSet::random_subset(space.space.len(), size, &mut rng)
             .map_err(|e| PyValueError::new_err(format!("size: {e}")))?;
+        set.provenance.insert("seed".into(), seed.into());
         Ok(Self::wrap(set, &space.space))
     }
 
@@ -272,6 +290,14 @@ impl ActionSet {
             .get("method")
             .and_then(|m| m.as_str())
             .map(str::to_string)
+    }
+
+    /// The seed the set was made from (recorded in its provenance by
+    /// `transfer` with the Q-learning solver and by `random_subset`), or
+    /// None.
+    #[getter]
+    fn seed(&self) -> Option<u64> {
+        self.set.provenance.get("seed").and_then(serde_json::Value::as_u64)
     }
 
     /// The provenance recorded with the set, as JSON text.

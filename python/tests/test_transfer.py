@@ -37,14 +37,10 @@ def test_transfer_from_the_corner_map(aux_a, atx, tmp_path, method, directions):
     ours = json.loads(got.to_json())
     assert ours["actions"] == cli["actions"]
     assert {k: v for k, v in ours.items() if k != "sources"} == {k: v for k, v in cli.items() if k != "sources"}
-    # Reading the CLI's file and writing it again gives the file, up to the
-    # renormalisation of relevance on reading (last-digit changes, as when
-    # `atx learn` reads it).
-    again = json.loads(at.ActionSet.from_json(out.read_text(), aux_a.unwrapped.action_transfer_space).to_json())
-    strip = lambda doc: [{k: v for k, v in a.items() if k != "relevance"} for a in doc["actions"]]
-    assert strip(again) == strip(cli)
-    assert [a["relevance"] for a in again["actions"]] == pytest.approx([a["relevance"] for a in cli["actions"]], rel=1e-14)
-    assert {k: v for k, v in again.items() if k != "actions"} == {k: v for k, v in cli.items() if k != "actions"}
+    # Reading the CLI's file and writing it again gives the file byte for
+    # byte: relevance is read exactly and not renormalised.
+    again = at.ActionSet.from_json(out.read_text(), aux_a.unwrapped.action_transfer_space)
+    assert again.to_json() == out.read_text()
 
 
 def test_rtp_keeps_what_regular_keeps(aux_a):
