@@ -113,7 +113,11 @@ impl Obs for Vec<f64> {
             }
             let (low, high) = (b.low[i], b.high[i]);
             if !(low..=high).contains(&v) {
-                let (side, bound) = if v < low { ("below the lower", low) } else { ("above the upper", high) };
+                let (side, bound) = if v < low {
+                    ("below the lower", low)
+                } else {
+                    ("above the upper", high)
+                };
                 return Err(format!(
                     "is outside the observation space: dimension {i} is {}, {side} bound {} \
                      (observations are not clipped: clip them in the environment or with \
@@ -301,7 +305,11 @@ impl<O: Obs> PyEnv<O> {
     /// (`... of scoring episode 3` for the evaluator's).
     fn at(&self) -> String {
         let (name, episode) = (&self.name, self.episode);
-        let kind = if self.scoring { "scoring episode" } else { "episode" };
+        let kind = if self.scoring {
+            "scoring episode"
+        } else {
+            "episode"
+        };
         if self.step == 0 {
             format!("{name}.reset() of {kind} {episode}")
         } else {
@@ -359,7 +367,8 @@ impl<O: Obs> PyEnv<O> {
                 ));
             }
             self.step += 1;
-            let observation = O::extract(&out.get_item(0)?, &self.space).map_err(|e| self.bad("observation", &e))?;
+            let observation =
+                O::extract(&out.get_item(0)?, &self.space).map_err(|e| self.bad("observation", &e))?;
             let reward = out.get_item(1)?;
             let reward = reward
                 .extract::<f64>()

@@ -297,7 +297,10 @@ impl ActionSet {
     /// None.
     #[getter]
     fn seed(&self) -> Option<u64> {
-        self.set.provenance.get("seed").and_then(serde_json::Value::as_u64)
+        self.set
+            .provenance
+            .get("seed")
+            .and_then(serde_json::Value::as_u64)
     }
 
     /// The provenance recorded with the set, as JSON text.

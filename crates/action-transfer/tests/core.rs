@@ -832,12 +832,23 @@ fn action_set_json_round_trip() {
         let text = serde_json::to_string(&set.to_json(&space)).unwrap();
         let back = ActionSet::from_json(&serde_json::from_str(&text).unwrap(), &space).unwrap();
         assert_eq!(back, set, "{k} actions");
-        let again = ActionSet::from_relevance(set.actions().iter().copied().zip(set.relevance().iter().copied()).collect(), n);
+        let again = ActionSet::from_relevance(
+            set.actions()
+                .iter()
+                .copied()
+                .zip(set.relevance().iter().copied())
+                .collect(),
+            n,
+        );
         assert_eq!(again.unwrap(), set, "{k} actions");
     }
     // Weights that do not sum to one are normalised, as by `new`.
-    let doc = serde_json::json!({"actions": [{"index": 0, "relevance": 1.0}, {"index": 1, "relevance": 3.0}]});
-    assert_eq!(ActionSet::from_json(&doc, &space).unwrap().relevance(), [0.25, 0.75]);
+    let doc =
+        serde_json::json!({"actions": [{"index": 0, "relevance": 1.0}, {"index": 1, "relevance": 3.0}]});
+    assert_eq!(
+        ActionSet::from_json(&doc, &space).unwrap().relevance(),
+        [0.25, 0.75]
+    );
 
     // Entries may name actions by direction and p, or by index.
     let doc = serde_json::json!({"actions": [
