@@ -107,7 +107,7 @@ def main() -> int:
         c = at.learn(primary, s, runs=args.runs, seed=args.seed, **learner)
         curves[name], episodes, sizes[name] = c.best, c.episodes, c.set_size
         steps += c.steps
-        print(f"{name}: {c.set_size} actions, final {c.mean[-1]:.1f} +- {c.std_error[-1]:.1f} ({time.time() - t0:.0f} s)", flush=True)
+        print(f"{name}: {c.set_size} actions, final {c.best_mean[-1]:.1f} +- {c.std_error[-1]:.1f} ({time.time() - t0:.0f} s)", flush=True)
     t0 = time.time()
     random_runs = []
     for i in range(args.runs):

@@ -5,9 +5,9 @@ from auxiliary map c (auxiliary task solved exactly) is handed to
 
 * DQN on ``ActionSubset(env, rtp)``: a ``Discrete(k)`` space over the kept
   actions, against DQN on the full ``Discrete(164)``;
-* sb3-contrib's ``MaskablePPO`` on the unwrapped primary with
-  ``action_masks()`` (through ``ActionMasker``), against ``MaskablePPO``
-  with every action allowed.
+* sb3-contrib's ``MaskablePPO`` on the full primary with the set as a mask
+  (``ActionMask(env, rtp).action_masks()``, through ``ActionMasker``),
+  against ``MaskablePPO`` with every action allowed.
 
 Each agent's deterministic policy is scored by a Monte Carlo estimate of its
 average state value on the primary task (mean discounted return over 200
@@ -86,7 +86,7 @@ def main() -> None:
         record(name, int(env.action_space.n), policy_value(model, score_env), time.perf_counter() - started)
 
     full_mask = np.ones(164, dtype=bool)
-    rtp_mask = at.ActionSubset(make(), rtp).action_masks()
+    rtp_mask = at.ActionMask(make(), rtp).action_masks()
     for name, mask in [("MaskablePPO, all actions", full_mask), ("MaskablePPO, action_masks() of RTP", rtp_mask)]:
         env = ActionMasker(make(), lambda _env, m=mask: m)
         started = time.perf_counter()
