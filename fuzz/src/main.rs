@@ -33,13 +33,13 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use action_transfer::experiment::Shard;
+use action_transfer::experiment::results::{parse_manifest, parse_run, sha256_hex};
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::ActionSet;
 use action_transfer_experiments::figure8::config::{Config, DEFAULT_CONFIG};
 use action_transfer_experiments::figure8::resume_experiment;
-use action_transfer_experiments::figure8::store::{Store, parse_manifest, parse_run};
 use action_transfer_experiments::overrides::parse_sets;
 use action_transfer_experiments::sweep;
 use anyhow::{Context, Result};
@@ -619,7 +619,7 @@ impl ResultsDir {
         fs::write(self.work.join(&name), &input.bytes)?;
         if synced && name != "manifest.sha256" {
             let mut manifest = String::from_utf8_lossy(pristine_manifest).into_owned();
-            let hash = action_transfer_experiments::figure8::store::sha256_hex(&input.bytes);
+            let hash = sha256_hex(&input.bytes);
             manifest.push_str(&format!("{hash}  {name}\n"));
             fs::write(self.work.join("manifest.sha256"), manifest)?;
         }
@@ -652,7 +652,7 @@ impl ResultsDir {
                 _ => all_ok = false,
             }
             for run in 0..exp.config.runs {
-                let relative = Store::run_file(&id, run);
+                let relative = action_transfer::experiment::ResultsDir::run_file(&id, run);
                 match exp.store.check_run(&relative, &exp.checkpoints()) {
                     Ok(Some((_, bytes))) => {
                         let _ = parse_run(&String::from_utf8_lossy(&bytes));

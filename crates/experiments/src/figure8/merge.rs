@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow, bail};
 
-use crate::figure8::store::Store;
 use crate::figure8::{Experiment, report, resume_experiment};
 use crate::io::Created;
+use action_transfer::experiment::ResultsDir;
 use action_transfer::files;
 
 /// Combines the shard directories `shards` into a complete results
@@ -158,7 +158,7 @@ fn collect(args: &Args<'_>, shards: &[Experiment]) -> Result<Vec<(String, Vec<u8
     let mut missing = 0;
     for id in first.curve_ids() {
         for run in 0..first.config.runs {
-            let relative = Store::run_file(&id, run);
+            let relative = ResultsDir::run_file(&id, run);
             let mut found: Option<Vec<u8>> = None;
             for (dir, shard) in args.shards.iter().zip(shards) {
                 if let Some((_, bytes)) = shard.store.check_run(&relative, &checkpoints)? {

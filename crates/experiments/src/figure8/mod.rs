@@ -12,7 +12,7 @@ use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretiz
 use action_transfer::continuous_actions::{
     ContinuousActionProtocol, ContinuousActionTask, ContinuousActionWorld, ContinuousOptimum, Pieces,
 };
-use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Shard, Watch};
+use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, ResultsDir, Shard, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::QLearning;
 use action_transfer::learn::{Evaluation, MonteCarlo};
@@ -27,7 +27,7 @@ use config::{
     CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK,
     QUICK_CONTINUOUS, stem,
 };
-use store::{Store, rewrite_paths};
+use store::rewrite_paths;
 
 /// What `--quick` prints and REPORT.md says.
 pub const QUICK_NOTE: &str = "--quick is a smoke test of the pipeline, not a reproduction: its sets and curves are far from converged and its verdicts say nothing about the paper; run `atx figure8` without --quick for the experiment";
@@ -61,7 +61,7 @@ pub struct Experiment {
     /// The effective config (paths into the results directory).
     pub config: Config,
     /// The results directory.
-    pub store: Store,
+    pub store: ResultsDir,
     /// The primary map's name.
     pub primary_name: String,
     /// The auxiliary maps' names.
@@ -373,7 +373,7 @@ struct Loaded {
 }
 
 impl Experiment {
-    fn new(config: Config, store: Store, loaded: Loaded) -> Self {
+    fn new(config: Config, store: ResultsDir, loaded: Loaded) -> Self {
         let aux_names = loaded.aux_names;
         let tasks = match loaded.tasks {
             Raw::Discrete { primary, auxiliary } => {

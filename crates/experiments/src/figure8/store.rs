@@ -4,7 +4,6 @@
 
 use std::path::Path;
 
-pub use action_transfer::experiment::results::{MANIFEST, SHARD, parse_manifest, parse_run, sha256_hex};
 use action_transfer::experiment::{ResultsDir, Shard};
 use action_transfer::files;
 use anyhow::{Context, Result, bail};
@@ -13,14 +12,16 @@ use crate::io::read_input_text;
 
 use super::config::{Config, stem};
 
-/// The results directory of an experiment.
-pub type Store = ResultsDir;
-
 /// Opens `dir` for `config` (already rewritten to point into
 /// `dir/maps`) and `maps` (stored name, text), creating it if needed. A
 /// directory that holds another configuration, other maps or another
 /// shard is an error and is left untouched.
-pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Option<Shard>) -> Result<Store> {
+pub fn open(
+    dir: &Path,
+    config: &Config,
+    maps: &[(String, String)],
+    shard: Option<Shard>,
+) -> Result<ResultsDir> {
     let config_path = dir.join("config.toml");
     let text = config.to_toml();
     if config_path.exists() {
@@ -38,7 +39,7 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
                 dir.display()
             );
         }
-        let store = Store::at(dir)?;
+        let store = ResultsDir::at(dir)?;
         store.verify("config.toml", existing.as_bytes())?;
         if let Some(name) = store.differing_map(maps) {
             bail!("{} holds results for a different {name}", dir.display());
@@ -47,13 +48,13 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
         store.check_shard(shard)?;
         Ok(store)
     } else {
-        Ok(Store::create(dir, maps, shard, &text)?)
+        Ok(ResultsDir::create(dir, maps, shard, &text)?)
     }
 }
 
 /// An existing results directory (for `--resume` and `merge`): its
 /// config, with the config and maps checked against the manifest.
-pub fn existing(dir: &Path) -> Result<(Store, Config)> {
+pub fn existing(dir: &Path) -> Result<(ResultsDir, Config)> {
     let path = dir.join("config.toml");
     let text = match files::read_text(&path, &files::CONFIG) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -61,7 +62,7 @@ pub fn existing(dir: &Path) -> Result<(Store, Config)> {
         }
         read => read.with_context(|| format!("cannot read {}", path.display()))?,
     };
-    let store = Store::at(dir)?;
+    let store = ResultsDir::at(dir)?;
     store.verify("config.toml", text.as_bytes())?;
     let config = Config::parse(&text, &[], &path.display().to_string())?;
     store.verify_inputs(&map_paths(&config))?;
@@ -125,6 +126,7 @@ pub fn rewrite_paths(config: &Config, names: &(String, Vec<String>)) -> Config {
 mod tests {
     use super::*;
     use crate::figure8::config::DEFAULT_CONFIG;
+    use action_transfer::experiment::results::{parse_manifest, parse_run, sha256_hex};
 
     /// docs/figure8 holds a run of the shipped configuration: if the
     /// configuration changes, the committed results must be made again.
