@@ -32,12 +32,12 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::experiment::Shard;
 use action_transfer::experiment::results::{parse_manifest, parse_run, sha256_hex};
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::ActionSet;
 use action_transfer_experiments::figure8::config::{Config, DEFAULT_CONFIG};
 use action_transfer_experiments::figure8::resume_experiment;
 use action_transfer_experiments::overrides::parse_sets;

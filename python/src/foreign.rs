@@ -34,7 +34,8 @@ use pyo3::types::{PyDict, PyTuple};
 use rand::{RngExt, SeedableRng};
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
+use action_transfer::env::{BoxSpace, Environment, ObservationSpace, Step};
+use action_transfer::error::EnvError;
 use action_transfer::error::{ParamError, RunError};
 use action_transfer::learn::{ActionValues, Evaluator, QLearning, QTable, StateTiles, Task, TiledQ};
 use action_transfer::mdp::{ActionSpace, MAX_VALUE_BOUND};

@@ -17,7 +17,8 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::env::{EnvError, Environment, ObservationSpace, Step};
+use action_transfer::env::{Environment, ObservationSpace, Step};
+use action_transfer::error::EnvError;
 use action_transfer::error::ParamError;
 use action_transfer::error::Valid;
 use action_transfer::learn::{Evaluator, QLearner, QLearning, Task};

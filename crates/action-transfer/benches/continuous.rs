@@ -8,6 +8,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::continuous::{
     ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
     RegionRtp,
@@ -16,7 +17,7 @@ use action_transfer::env::Environment;
 use action_transfer::gridworld::Map;
 use action_transfer::learn::{Evaluator, QLearner, QLearning, Task, TiledQ};
 use action_transfer::rng::Stream;
-use action_transfer::transfer::{ActionSet, PerturbedTables};
+use action_transfer::transfer::PerturbedTables;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 

@@ -4,11 +4,12 @@
 
 use std::hint::black_box;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::env::FiniteEnv;
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::learn::{QLearning, Task};
 use action_transfer::rng::Stream;
-use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, learn_auxiliary};
+use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 

@@ -33,7 +33,8 @@ use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::action_set::ActionSet;
-use crate::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
+use crate::env::{BoxSpace, Environment, ObservationSpace, Step};
+use crate::error::EnvError;
 use crate::error::{ParamError, RunError, check_range};
 use crate::learn::{Evaluation, MonteCarlo, MonteCarloEvaluator, QLearning, StateTiles, Task, TiledQ};
 use crate::mdp::{Action, ActionSpace};

@@ -2,6 +2,7 @@
 //! discrete domain, tile coding, RTP's fixed-value regions, Monte Carlo
 //! evaluation against the exact solver, and the experiment building blocks.
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::continuous::{
     ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
     RegionRtp, own_action_set,
@@ -17,7 +18,7 @@ use action_transfer::learn::{
 use action_transfer::rng::Stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions, evaluate_policy};
 use action_transfer::transfer::{
-    ActionSet, AuxiliaryResult, FixedSet, Perturbed, PerturbedTables, Rtp, ValueRange, learn_auxiliary,
+    AuxiliaryResult, FixedSet, Perturbed, PerturbedTables, Rtp, ValueRange, learn_auxiliary,
 };
 use rand::{RngExt, SeedableRng};
 use statrs::distribution::{ChiSquared, ContinuousCDF};

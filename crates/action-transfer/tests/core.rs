@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
+use action_transfer::action_set::{ActionSet, ActionSetError};
 use action_transfer::error::MdpError;
 use action_transfer::gridworld::{CellKind, GridLayout, GridWorld, Map, MapError, Position};
 use action_transfer::mdp::FiniteMdp;
@@ -13,7 +14,7 @@ use action_transfer::solve::{
     OptimalSolution, Restriction, SolveOptions, TIE_TOLERANCE, evaluate_policy, greedy_policy,
     value_iteration,
 };
-use action_transfer::transfer::{ActionSet, ActionSetError, dissimilarity, theorem1_bound, transfer_loss};
+use action_transfer::transfer::{dissimilarity, theorem1_bound, transfer_loss};
 use proptest::prelude::*;
 
 mod common;

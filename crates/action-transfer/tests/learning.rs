@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::domain::{Domain, TaskStructure};
 use action_transfer::env::FiniteEnv;
 use action_transfer::experiment::Runs;
@@ -24,8 +25,7 @@ use action_transfer::problem::Problem;
 use action_transfer::rng::{Stream, stream};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::{
-    ActionSet, AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Rtp, ValueRange, learn_auxiliary,
-    rtp_exact,
+    AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Rtp, ValueRange, learn_auxiliary, rtp_exact,
 };
 use rand::{RngExt, SeedableRng};
 use statrs::distribution::{ChiSquared, ContinuousCDF};

@@ -3,9 +3,9 @@
 
 use std::fmt::Write as _;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::gridworld::{CellKind, GridLayout};
 use action_transfer::mdp::FiniteMdp;
-use action_transfer::transfer::ActionSet;
 
 /// One line per map row; each cell is five characters wide.
 pub fn policy_text(layout: &GridLayout, actions: &[Option<(usize, f64)>]) -> String {

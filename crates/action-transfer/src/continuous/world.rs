@@ -43,7 +43,8 @@
 
 use rand::RngExt;
 
-use crate::env::{BoxSpace, EnvError, Environment, ObservationSpace, Step};
+use crate::env::{BoxSpace, Environment, ObservationSpace, Step};
+use crate::error::EnvError;
 use crate::error::{MdpError, ParamError, check_range};
 use crate::gridworld::{CellKind, GridWorld, Map, STAY};
 use crate::mdp::ActionSpace;

@@ -5,7 +5,8 @@ use std::sync::Arc;
 
 use rand::RngExt;
 
-use super::{EnvError, Environment, ObservationSpace, Step};
+use super::{Environment, ObservationSpace, Step};
+use crate::error::EnvError;
 use crate::mdp::{ActionSpace, Dynamics, FiniteMdp};
 use crate::rng::Stream;
 

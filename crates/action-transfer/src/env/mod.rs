@@ -29,7 +29,7 @@
 
 mod finite;
 
-pub use crate::error::EnvError;
+use crate::error::EnvError;
 pub use finite::{FactoredSampler, FiniteEnv, Sampler, SparseSampler, StepModel};
 
 use crate::mdp::ActionSpace;

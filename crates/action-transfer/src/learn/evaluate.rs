@@ -26,7 +26,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::values::ActionValues;
-use crate::env::{EnvError, Environment};
+use crate::env::Environment;
+use crate::error::EnvError;
 use crate::error::ParamError;
 use crate::rng::stream;
 

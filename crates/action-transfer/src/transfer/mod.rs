@@ -8,7 +8,6 @@ pub mod rtp;
 mod solver;
 pub mod theorem1;
 
-pub use crate::action_set::{ActionSet, ActionSetError};
 pub use box_regions::BoxRegions;
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,

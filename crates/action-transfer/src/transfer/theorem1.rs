@@ -111,7 +111,7 @@ pub fn transfer_loss(
     let p = OptimalSolution::solve(primary, Restriction::default(), options);
     let a = OptimalSolution::solve(aux, Restriction::default(), options);
     let dissimilarity = dissimilarity(primary, p.values(), aux, a.values())?;
-    let transferred = crate::transfer::ActionSet::of_policy(aux, &a.policy);
+    let transferred = crate::action_set::ActionSet::of_policy(aux, &a.policy);
     let (mean_loss, max_loss) = restricted_loss(primary, p.values(), transferred.actions(), options);
     Ok(TransferLoss {
         dissimilarity,

@@ -2,11 +2,11 @@
 
 use std::path::PathBuf;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::experiment::{MeanCurve, Runs};
 use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::ActionSet;
 use anyhow::{Result, anyhow};
 use clap::builder::TypedValueParser as _;
 

@@ -3,11 +3,11 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::gridworld::CellKind;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::ActionSet;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 

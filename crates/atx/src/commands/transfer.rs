@@ -2,13 +2,12 @@
 
 use std::path::{Path, PathBuf};
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
 use action_transfer::transfer::quality::{AuxiliaryQuality, SetComparison};
-use action_transfer::transfer::{
-    ActionSet, AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
-};
+use action_transfer::transfer::{AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use clap::builder::TypedValueParser as _;
