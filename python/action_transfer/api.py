@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _checks, _core
+from . import _checks, _core, _feedback
 from .envs import _GridEnvBase
 from .wrappers import _declared_space
 
@@ -98,6 +98,8 @@ def transfer(
     region_cells: int = 10,
     relevance_samples: int = 1000,
     builtin: Optional[bool] = None,
+    progress_bar: bool = False,
+    callback: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> _core.ActionSet:
     """Learns ``env`` as the auxiliary task and returns its transferred action set.
 
@@ -151,6 +153,19 @@ def transfer(
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to step ``env`` through
             the callback even then.
+        progress_bar: True to draw a progress line on stderr (episodes done
+            of ``episodes``; tqdm's when tqdm is installed), updated about
+            every 0.1 s. It changes no result. Default False.
+        callback: None (default), or a function called as the auxiliary run
+            starts (on a Python environment at its first step; on a built-in
+            world within 50 ms, if the run lasts that long) and then about
+            every 0.1 s, with a dict of ``steps`` (environment steps so far),
+            ``episodes`` (episodes started), ``elapsed`` (seconds) and
+            ``run`` (0). If it returns ``False`` (Stable-Baselines3's
+            convention; None or True go on) the run stops within one episode
+            and ``transfer`` raises ``RuntimeError`` (an auxiliary run cut
+            short has no set to give); an exception it raises propagates.
+            A callback that never returns False changes no result.
 
     Returns:
         ActionSet: the transferred actions (indices into ``env``'s action
@@ -166,8 +181,8 @@ def transfer(
             observations and rewards" in the Python guide).
         RuntimeError: the library failed during the run (its message).
         KeyboardInterrupt: Ctrl-C; the run stops within one episode.
-        Exception: whatever ``env.reset`` or ``env.step`` raised, unchanged,
-            with its traceback.
+        Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
+            raised, unchanged, with its traceback.
     """
     _checks.env("env", env)
     if method not in ("rtp", "regular"):
@@ -180,15 +195,50 @@ def transfer(
     core = _builtin(env, builtin)
     if core is not None:
         episodes = 1_000_000 if episodes is None else _checks.count("episodes", episodes)
-        return _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver)
+        feedback = _feedback.Feedback(progress_bar, callback, episodes, None, 1, "transfer")
+        try:
+            result = _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver, hook=feedback.hook)
+        except BaseException:
+            feedback.close()
+            raise
+        feedback.close(None, episodes)
+        return result
     if episodes is None:
         raise ValueError("episodes: required for a Python environment (how many auxiliary episodes to learn)")
     episodes = _checks.count("episodes", episodes)
+    feedback = _feedback.Feedback(progress_bar, callback, episodes, None, 1, "transfer")
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     space = action_space_of(env)
     if value_range is not None:
         value_range = _checks.pair("value_range", value_range)
+    try:
+        result = _transfer_callback(env, space, method, phi, trials, episodes, seed, gamma, value_range,
+                                    max_episode_steps, initial_q, tiles_per_dim, region_cells, relevance_samples, feedback)
+    except BaseException:
+        feedback.close()
+        raise
+    feedback.close(None, episodes)
+    return result
+
+
+def _transfer_callback(
+    env: gym.Env,
+    space: _core.ActionSpace,
+    method: str,
+    phi: float,
+    trials: int,
+    episodes: int,
+    seed: int,
+    gamma: Any,
+    value_range: Optional[tuple[float, float]],
+    max_episode_steps: Any,
+    initial_q: Any,
+    tiles_per_dim: Any,
+    region_cells: Any,
+    relevance_samples: Any,
+    feedback: _feedback.Feedback,
+) -> _core.ActionSet:
     return _core.transfer_callback(
         env,
         space,
@@ -204,6 +254,7 @@ def transfer(
         tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
         region_cells=_checks.count("region_cells", region_cells),
         relevance_samples=_checks.count("relevance_samples", relevance_samples),
+        hook=feedback.hook,
         **_observations(env),
     )
 
@@ -282,7 +333,7 @@ class Curves:
 def learn(
     env: gym.Env,
     action_set: Optional[_core.ActionSet] = None,
-    episodes: int = 30_000,
+    episodes: Optional[int] = None,
     runs: int = 1,
     seed: Optional[int] = 1,
     checkpoint_every: int = 100,
@@ -303,6 +354,9 @@ def learn(
     state_tilings: int = 8,
     tiles_per_dim: int = 8,
     builtin: Optional[bool] = None,
+    total_timesteps: Optional[int] = None,
+    progress_bar: bool = False,
+    callback: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> Curves:
     """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
@@ -326,7 +380,10 @@ def learn(
             ``Discrete(n)`` action space.
         action_set: The actions to learn with (an ``ActionSet`` over
             ``env``'s actions), or None (default) for all of them.
-        episodes: Episodes per run, at least 1. Default 30,000.
+        episodes: Episodes per run, at least 1 (at most 10**9). Default:
+            30,000 on a built-in world; on a Python environment, whose
+            episode length is unknown, there is no default: give
+            ``episodes`` or ``total_timesteps``.
         runs: Independent runs, at least 1. Default 1.
         seed: Master seed, an integer from 0 to 2**64 - 1, or None for one
             drawn from the operating system's entropy (``Curves.seed`` is the
@@ -362,24 +419,55 @@ def learn(
             Default 8.
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to use the callback.
+        total_timesteps: A budget in environment steps instead of
+            ``episodes`` (give one, not both), at least 1 and at most
+            10**9, per run: each run ends at the first episode boundary at
+            or after ``total_timesteps`` learning steps (scoring episodes
+            are not counted), so it takes at least ``total_timesteps`` and
+            less than ``total_timesteps`` plus one episode's length (at most
+            ``max_episode_steps``; 100 on a built-in world). Its policy is
+            scored there as well as every ``checkpoint_every`` episodes.
+            Runs end at different episodes: ``Curves.episodes`` holds the
+            checkpoints every run reached. Default None.
+        progress_bar: True to draw a progress line on stderr (steps of
+            ``runs * total_timesteps``, or episodes of ``runs * episodes``;
+            tqdm's when tqdm is installed), updated about every 0.1 s. It
+            changes no result. Default False.
+        callback: None (default), or a function called as the runs start
+            (on a Python environment at the first step; on a built-in world
+            within 50 ms, if the runs last that long) and then about every
+            0.1 s, with a dict of ``steps`` (learning steps so far, all runs),
+            ``episodes`` (learning episodes started, all runs), ``elapsed``
+            (seconds) and ``run`` (the run in progress on a Python
+            environment; on a built-in world, whose runs go in parallel, the
+            number of runs finished). If it returns ``False``
+            (Stable-Baselines3's convention; None or True go on), every run
+            in progress ends at its next episode boundary, its policy is
+            scored, no further run starts, and ``learn`` returns the curves
+            computed so far (at the checkpoints every run reached); an
+            exception it raises propagates. A callback that never returns
+            False changes no result.
 
     Returns:
         Curves: the runs' scores and their summary, as numpy arrays.
 
     Raises:
         ValueError: a bad argument; the message starts with its name
-            (``runs: must be at least 1, found 0``), or with ``env`` (or
+            (``runs: must be at least 1, found 0``; ``episodes,
+            total_timesteps`` when both or, on a Python environment,
+            neither is given), or with ``env`` (or
             ``eval_env``) for something that is not a Gymnasium
             environment, an unsupported action or observation space, or an
             observation or reward that it returned and the learner cannot
             take (see "Bad observations and rewards" in the Python guide).
         RuntimeError: the library failed during the run (its message).
         KeyboardInterrupt: Ctrl-C; the run stops within one episode.
-        Exception: whatever ``env.reset`` or ``env.step`` raised, unchanged,
-            with its traceback.
+        Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
+            raised, unchanged, with its traceback.
     """
     space = action_space_of(env)
-    episodes = _checks.count("episodes", episodes)
+    core = _builtin(env, builtin)
+    episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 30_000 if core is not None else None)
     runs = _checks.count("runs", runs)
     seed = _checks.seed("seed", seed)
     checkpoint_every = _checks.count("checkpoint_every", checkpoint_every)
@@ -389,7 +477,45 @@ def learn(
     tilings = _checks.count("tilings", tilings)
     if action_set is not None:
         action_set = _checks.action_set("action_set", action_set, space)
-    core = _builtin(env, builtin)
+    feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, runs, "learn")
+    try:
+        curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
+                        tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
+                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, feedback)
+    except BaseException:
+        feedback.close()
+        raise
+    feedback.close(curves.steps, int(curves.episodes[-1]) * runs)
+    return curves
+
+
+def _learn(
+    env: gym.Env,
+    core: Optional[_core.World],
+    space: _core.ActionSpace,
+    action_set: Optional[_core.ActionSet],
+    episodes: int,
+    runs: int,
+    seed: int,
+    checkpoint_every: int,
+    epsilon: float,
+    alpha: float,
+    tilings: int,
+    tile_width: float,
+    initial_q: Optional[float],
+    label: Optional[str],
+    threads: Optional[int],
+    eval_env: Optional[gym.Env],
+    eval_episodes: int,
+    eval_seed: Optional[int],
+    eval_horizon: int,
+    gamma: float,
+    max_episode_steps: int,
+    state_tilings: int,
+    tiles_per_dim: int,
+    total_timesteps: Optional[int],
+    feedback: _feedback.Feedback,
+) -> Curves:
     if core is not None:
         if label is None:
             label = "learn/full" if action_set is None else "learn/" + (action_set.method or "set")
@@ -409,6 +535,8 @@ def learn(
             tile_width=tile_width,
             initial_q=10.0 if initial_q is None else _checks.number("initial_q", initial_q),
             threads=threads,
+            total_timesteps=total_timesteps,
+            hook=feedback.hook,
         )
         return Curves._of(d, seed)
     # The name the evaluation environment goes by in messages.
@@ -441,6 +569,8 @@ def learn(
         eval_seed=eval_seed,
         eval_horizon=_checks.count("eval_horizon", eval_horizon),
         eval_name=eval_name,
+        total_timesteps=total_timesteps,
+        hook=feedback.hook,
         **_observations(env),
     )
     return Curves._of(d, seed, eval_seed)

@@ -7,7 +7,7 @@
 use std::sync::Arc;
 
 use action_transfer::solve::budget::{self, Budget};
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -18,8 +18,10 @@ use action_transfer::action_set::ActionSet as RustSet;
 use action_transfer::env::{BoxSpace, ObservationSpace};
 use action_transfer::error::{ParamError, RunError};
 use action_transfer::experiment::MeanCurve;
+use action_transfer::env::Environment;
 use action_transfer::learn::{
-    ActionCoding, BestSoFar, LearningCurve, QLearning, Schedule, StateTiling, Task, record_curve,
+    ActionCoding, ActionValues, BestSoFar, Evaluator, LearningCurve, QLearner, QLearning, Schedule,
+    StateTiling, Task, record_curve,
 };
 use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
@@ -31,7 +33,7 @@ use action_transfer_experiments::{limits, overrides};
 
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask};
 use crate::sets::{ActionSet, ActionSpace};
-use crate::stop::{StopEnv, StopEval, Stoppable, interruptible};
+use crate::stop::{Feedback, StopEnv, StopEval, Stoppable, interruptible_with};
 use crate::world::{Kind, World};
 use crate::{param_error, run_error};
 
@@ -95,7 +97,7 @@ fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, 
 /// --solver S --phi --trials --episodes --seed` computes it (the stream
 /// `aux/NAME`, the annealed auxiliary solver), with no Python call inside.
 #[pyfunction]
-#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model"))]
+#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model", hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn transfer_builtin(
     py: Python<'_>,
@@ -107,6 +109,7 @@ pub fn transfer_builtin(
     seed: u64,
     solver: &str,
     value_range: &str,
+    hook: Option<Py<PyAny>>,
 ) -> PyResult<ActionSet> {
     let want_rtp = method_rtp(method)?;
     let solver: Solver = solver
@@ -135,14 +138,17 @@ pub fn transfer_builtin(
         clip_targets: false,
     });
     let stop = Arc::new(AtomicBool::new(false));
+    let feedback = Feedback::new(hook, false, true);
+    let fb = feedback.active().then_some(&feedback);
+    let mut tick = |py: Python<'_>| feedback.report(py, 0, &stop, false);
     let label = format!("aux/{}", world.name);
     let result = match &world.kind {
         Kind::Discrete { mdp, .. } => {
             let mdp = &**mdp;
-            interruptible(py, &stop, || {
+            interruptible_with(py, &stop, &mut tick, || {
                 let mut rng = stream(seed, &label, 0);
-                sets_of(mdp, &stop, solver, &learner, wanted.as_ref(), &mut rng)
-            })?
+                sets_of(mdp, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
+            })
         }
         Kind::Continuous { task, .. } => {
             if solver == Solver::Exact {
@@ -153,13 +159,13 @@ pub fn transfer_builtin(
             let mut task = (**task).clone();
             task.regions.rtp = rtp;
             let wanted = want_rtp.then(|| task.regions.auxiliary());
-            interruptible(py, &stop, || {
+            interruptible_with(py, &stop, &mut tick, || {
                 let mut rng = stream(seed, &label, 0);
-                sets_of(&task, &stop, solver, &learner, wanted.as_ref(), &mut rng)
-            })?
+                sets_of(&task, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
+            })
         }
     };
-    let (regular, rtp_set) = result.map_err(run_error)?;
+    let (regular, rtp_set) = halted_transfer(&feedback, result)?.map_err(run_error)?;
     let mut set = rtp_set.unwrap_or(regular);
     provenance(&mut set, &world.name, solver, episodes, seed);
     Ok(ActionSet::wrap(set, world.action_space_arc()))
@@ -170,6 +176,7 @@ pub fn transfer_builtin(
 fn sets_of<T: ExactSolutions>(
     task: &T,
     stop: &Arc<AtomicBool>,
+    feedback: Option<&Feedback>,
     solver: Solver,
     learner: &QLearning,
     rtp: Option<&AuxiliaryRtp>,
@@ -191,10 +198,26 @@ fn sets_of<T: ExactSolutions>(
             }
         }
         Solver::QLearning => {
-            let solved = learn_auxiliary(&Stoppable { task, stop }, learner, rtp, rng, &mut |_| {})?;
+            let solved = learn_auxiliary(&Stoppable { task, stop, feedback }, learner, rtp, rng, &mut |_| {})?;
             Ok((solved.regular, solved.rtp))
         }
     }
+}
+
+/// The outcome of a transfer run that a callback may have stopped: a
+/// callback's exception first, then the halt (the auxiliary run cannot end
+/// early with a set), then the run's own outcome.
+fn halted_transfer<R>(feedback: &Feedback, result: PyResult<R>) -> PyResult<R> {
+    if let Some(e) = feedback.take_error() {
+        return Err(e);
+    }
+    if feedback.is_halted() {
+        return Err(pyo3::exceptions::PyRuntimeError::new_err(format!(
+            "callback: returned False after {} steps; transfer stopped before the auxiliary run ended, so there is no set",
+            feedback.steps.load(Ordering::Relaxed)
+        )));
+    }
+    result
 }
 
 /// The observation space of a foreign environment.
@@ -273,10 +296,10 @@ fn check_sizes(
 /// with RTP's perturbed tables learned from the same transitions.
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
-    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=8, region_cells=10, relevance_samples=1000))]
+    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=8, region_cells=10, relevance_samples=1000,
+    hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn transfer_callback(
-    py: Python<'_>,
     env: &Bound<'_, PyAny>,
     space: ActionSpace,
     method: &str,
@@ -294,6 +317,7 @@ pub fn transfer_callback(
     tiles_per_dim: usize,
     region_cells: usize,
     relevance_samples: usize,
+    hook: Option<Py<PyAny>>,
 ) -> PyResult<ActionSet> {
     let want_rtp = method_rtp(method)?;
     let range_kind = if value_range.is_some() {
@@ -338,15 +362,22 @@ pub fn transfer_callback(
         region_cells,
         value_range,
     };
+    let feedback = Feedback::new(hook, true, true);
     let mut set = if spec.discrete() {
-        transfer_foreign(py, &foreign_task::<usize>(spec)?, &learner, wanted.as_ref(), seed)?
+        transfer_foreign(
+            &foreign_task::<usize>(spec)?,
+            &learner,
+            wanted.as_ref(),
+            seed,
+            &feedback,
+        )?
     } else {
         transfer_foreign(
-            py,
             &foreign_task::<Vec<f64>>(spec)?,
             &learner,
             wanted.as_ref(),
             seed,
+            &feedback,
         )?
     };
     provenance(&mut set, "python", Solver::QLearning, episodes, seed);
@@ -405,25 +436,39 @@ fn foreign_task<O: Obs>(spec: TaskSpec<'_, '_>) -> PyResult<PyTask<O>> {
 }
 
 fn transfer_foreign<O: Obs>(
-    _py: Python<'_>,
     task: &PyTask<O>,
     learner: &QLearning,
     rtp: Option<&AuxiliaryRtp>,
     seed: u64,
+    feedback: &Feedback,
 ) -> PyResult<RustSet>
 where
     PyTask<O>: action_transfer::transfer::Perturbable<Observation = O>,
 {
     task.record(true);
     let mut rng = stream(seed, "aux/python", 0);
-    let solved = crate::stop::catch(|| learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {}));
+    let solved = if feedback.active() {
+        // The flag only a callback raises: Ctrl-C reaches the environment
+        // itself, at its next reset.
+        let stop = AtomicBool::new(false);
+        let stoppable = Stoppable {
+            task,
+            stop: &stop,
+            feedback: Some(feedback),
+        };
+        crate::stop::catch(|| learn_auxiliary(&stoppable, learner, rtp, &mut rng, &mut |_| {}))
+    } else {
+        crate::stop::catch(|| learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {}))
+    };
     task.record(false);
     if let Some(e) = task.env.take_error() {
         return Err(e);
     }
-    let solved = solved
-        .ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("the run was cancelled"))?
-        .map_err(run_error)?;
+    let solved = halted_transfer(
+        feedback,
+        solved.ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("the run was cancelled")),
+    )?
+    .map_err(run_error)?;
     Ok(solved.rtp.unwrap_or(solved.regular))
 }
 
@@ -479,6 +524,8 @@ fn curves_dict<'py>(
     steps: u64,
     set_size: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let common = common_checkpoints(curves);
+    let curves = &common[..];
     // Best-so-far over learned policies only, as `atx learn` by default.
     let mean = MeanCurve::of(curves, BestSoFar::Learned);
     let d = PyDict::new(py);
@@ -513,7 +560,80 @@ fn curves_dict<'py>(
     Ok(d)
 }
 
-fn check_runs(runs: usize, episodes: usize, checkpoint_every: usize) -> PyResult<()> {
+/// The curves at the checkpoints every run reached (runs under a step
+/// budget, or stopped by a callback, end at different episodes); the curves
+/// themselves when they share their checkpoints, as runs of a fixed number
+/// of episodes do.
+fn common_checkpoints(curves: &[LearningCurve]) -> Vec<LearningCurve> {
+    let shared = |e: &usize| curves.iter().all(|c| c.episodes.binary_search(e).is_ok());
+    curves
+        .iter()
+        .map(|c| {
+            let (episodes, values) = c
+                .episodes
+                .iter()
+                .zip(&c.values)
+                .filter(|(e, _)| shared(e))
+                .unzip();
+            LearningCurve { episodes, values }
+        })
+        .collect()
+}
+
+/// [`record_curve`], ending also at the first episode boundary at or after
+/// `total_steps` steps of the learner, or at the first one after the
+/// callback asked to stop (`feedback.halted`); the policy of the last
+/// episode is always scored. Exactly [`record_curve`] when neither can end
+/// the run.
+fn budgeted_curve<E, Q, V>(
+    env: &mut E,
+    learner: &mut QLearner<Q>,
+    checkpoint_every: usize,
+    evaluator: &mut V,
+    total_steps: Option<u64>,
+    feedback: Option<&Feedback>,
+    rng: &mut action_transfer::rng::Stream,
+) -> Result<LearningCurve, RunError>
+where
+    E: Environment<Observation = Q::Observation>,
+    Q: ActionValues,
+    Q::Cursor: Clone,
+    V: Evaluator<Q>,
+{
+    let halts = feedback.is_some_and(Feedback::active);
+    if total_steps.is_none() && !halts {
+        return record_curve(env, learner, checkpoint_every, evaluator, &mut (), rng);
+    }
+    let episodes = learner.params().episodes;
+    let mut curve = LearningCurve {
+        episodes: Vec::new(),
+        values: Vec::new(),
+    };
+    let mut record = |learner: &QLearner<Q>, curve: &mut LearningCurve| -> Result<(), RunError> {
+        let value = evaluator.evaluate(&learner.table)?;
+        curve.episodes.push(learner.episodes_done());
+        curve.values.push(value);
+        Ok(())
+    };
+    record(learner, &mut curve)?;
+    while learner.episodes_done() < episodes {
+        learner.run_episode(env, &mut (), rng);
+        let e = learner.episodes_done();
+        let ended = total_steps.is_some_and(|t| learner.steps_done() >= t)
+            || feedback.is_some_and(Feedback::is_halted);
+        if e.is_multiple_of(checkpoint_every) || e == episodes || ended {
+            record(learner, &mut curve)?;
+        }
+        if ended {
+            break;
+        }
+    }
+    Ok(curve)
+}
+
+/// Checks the runs and their curves' size; `budget` names what bounds the
+/// episodes (`episodes`, or `total_timesteps`, which bounds them too).
+fn check_runs(runs: usize, episodes: usize, checkpoint_every: usize, budget: &str) -> PyResult<()> {
     if runs == 0 {
         return Err(PyValueError::new_err("runs: must be at least 1, found 0"));
     }
@@ -524,7 +644,10 @@ fn check_runs(runs: usize, episodes: usize, checkpoint_every: usize) -> PyResult
     }
     limit("runs", runs, limits::MAX_RUNS)?;
     limits::check_curve_size(runs, episodes, checkpoint_every)
-        .map_err(|e| PyValueError::new_err(format!("checkpoint_every: {e}")))
+        .map_err(|e| {
+            let e = e.to_string().replace("episodes /", &format!("{budget} /"));
+            PyValueError::new_err(format!("checkpoint_every: {e}"))
+        })
 }
 
 /// One run of a built-in task, as `atx learn`'s run `i` (stream
@@ -539,26 +662,29 @@ fn builtin_run<T: Task>(
     label: &str,
     i: usize,
     stop: &AtomicBool,
+    total_steps: Option<u64>,
+    feedback: Option<&Feedback>,
 ) -> Result<(LearningCurve, u64), RunError> {
     let mut rng = stream(seed, label, i as u64);
     let params = params.clone().check()?;
     let mut learner = task.learner(set, &params)?;
-    let mut env = StopEnv {
-        env: task.env(),
-        stop,
-    };
+    let mut env = StopEnv::new(task.env(), stop, feedback, i as u64);
     let mut evaluator = StopEval {
         inner: task.evaluator()?,
         stop,
     };
-    let curve = record_curve(
+    let curve = budgeted_curve(
         &mut env,
         &mut learner,
         checkpoint_every,
         &mut evaluator,
-        &mut (),
+        total_steps,
+        feedback,
         &mut rng,
     )?;
+    if let Some(f) = feedback {
+        f.runs_done.fetch_add(1, Ordering::Relaxed);
+    }
     Ok((curve, learner.steps_done()))
 }
 
@@ -573,6 +699,8 @@ fn builtin_runs<T: Task>(
     seed: u64,
     label: &str,
     threads: Option<usize>,
+    total_steps: Option<u64>,
+    hook: Option<Py<PyAny>>,
 ) -> PyResult<(Vec<LearningCurve>, u64)> {
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
@@ -587,17 +715,65 @@ fn builtin_runs<T: Task>(
         .build()
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("threads: {e}")))?;
     let stop = AtomicBool::new(false);
-    let results = interruptible(py, &stop, || {
+    let feedback = Feedback::new(hook, false, false);
+    let fb = feedback.active().then_some(&feedback);
+    let mut tick = |py: Python<'_>| {
+        let run = feedback.runs_done.load(Ordering::Relaxed);
+        feedback.report(py, run, &stop, false)
+    };
+    let results = interruptible_with(py, &stop, &mut tick, || {
         pool.install(|| {
             (0..runs)
                 .into_par_iter()
-                .map(|i| builtin_run(task, set, params, checkpoint_every, seed, label, i, &stop))
+                .map(|i| {
+                    builtin_run(
+                        task,
+                        set,
+                        params,
+                        checkpoint_every,
+                        seed,
+                        label,
+                        i,
+                        &stop,
+                        total_steps,
+                        fb,
+                    )
+                })
                 .collect::<Result<Vec<_>, _>>()
         })
-    })?
-    .map_err(run_error)?;
+    });
+    if let Some(e) = feedback.take_error() {
+        return Err(e);
+    }
+    let results = results?.map_err(run_error)?;
     let steps = results.iter().map(|(_, s)| s).sum();
     Ok((results.into_iter().map(|(c, _)| c).collect(), steps))
+}
+
+/// The episodes to learn and the step budget: with `total_timesteps`, a
+/// run ends at the first episode boundary at or after that many steps, and
+/// as every episode takes a step it has at most `total_timesteps` episodes
+/// (so the episodes' limits bound it too).
+fn budget_of(episodes: usize, total_timesteps: Option<usize>) -> PyResult<(usize, Option<u64>)> {
+    match total_timesteps {
+        None => Ok((episodes, None)),
+        Some(0) => Err(PyValueError::new_err(
+            "total_timesteps: must be at least 1, found 0",
+        )),
+        Some(t) => {
+            limit("total_timesteps", t, limits::MAX_EPISODES)?;
+            Ok((t, Some(t as u64)))
+        }
+    }
+}
+
+/// The argument that bounds a run's episodes.
+fn budget_name(total_timesteps: Option<usize>) -> &'static str {
+    if total_timesteps.is_some() {
+        "total_timesteps"
+    } else {
+        "episodes"
+    }
 }
 
 /// Learning curves on a built-in world, exactly as `atx learn MAP --actions
@@ -606,7 +782,7 @@ fn builtin_runs<T: Task>(
 /// `learn/STEM` of its `--actions` argument: `learn/full` for the full set).
 #[pyfunction]
 #[pyo3(signature = (world, action_set, episodes, runs, seed, checkpoint_every, label,
-    epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None))]
+    epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None, total_timesteps=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_builtin<'py>(
     py: Python<'py>,
@@ -623,8 +799,11 @@ pub fn learn_builtin<'py>(
     tile_width: f64,
     initial_q: f64,
     threads: Option<usize>,
+    total_timesteps: Option<usize>,
+    hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    check_runs(runs, episodes, checkpoint_every)?;
+    let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
+    check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
     let params = primary_learner(episodes, epsilon, alpha, tilings, tile_width, initial_q, 100, 8)?;
     let set = set_for(action_set, world.action_space_arc())?;
     let (curves, steps) = match &world.kind {
@@ -638,6 +817,8 @@ pub fn learn_builtin<'py>(
             seed,
             label,
             threads,
+            total_steps,
+            hook,
         )?,
         Kind::Continuous { task, .. } => builtin_runs(
             py,
@@ -649,6 +830,8 @@ pub fn learn_builtin<'py>(
             seed,
             label,
             threads,
+            total_steps,
+            hook,
         )?,
     };
     curves_dict(py, &curves, steps, set.len())
@@ -661,7 +844,7 @@ pub fn learn_builtin<'py>(
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=8, eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
-    eval_name="eval_env"))]
+    eval_name="eval_env", total_timesteps=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -689,8 +872,11 @@ pub fn learn_callback<'py>(
     eval_seed: u64,
     eval_horizon: usize,
     eval_name: &str,
+    total_timesteps: Option<usize>,
+    hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    check_runs(runs, episodes, checkpoint_every)?;
+    let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
+    check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
     check_gamma(gamma)?;
     if eval_episodes == 0 {
         return Err(PyValueError::new_err(
@@ -733,6 +919,7 @@ pub fn learn_callback<'py>(
         region_cells: 1,
         value_range: None,
     };
+    let feedback = Feedback::new(hook, true, false);
     let (curves, steps) = if spec.discrete() {
         foreign_runs(
             &foreign_task::<usize>(spec)?,
@@ -741,6 +928,8 @@ pub fn learn_callback<'py>(
             runs,
             checkpoint_every,
             seed,
+            total_steps,
+            &feedback,
         )?
     } else {
         foreign_runs(
@@ -750,6 +939,8 @@ pub fn learn_callback<'py>(
             runs,
             checkpoint_every,
             seed,
+            total_steps,
+            &feedback,
         )?
     };
     curves_dict(py, &curves, steps, set.len())
@@ -762,6 +953,8 @@ fn foreign_runs<O: Obs>(
     runs: usize,
     checkpoint_every: usize,
     seed: u64,
+    total_steps: Option<u64>,
+    feedback: &Feedback,
 ) -> PyResult<(Vec<LearningCurve>, u64)>
 where
     PyTask<O>: Task<Observation = O>,
@@ -769,23 +962,30 @@ where
     let params = params.clone().check().map_err(param_error)?;
     let mut curves = Vec::with_capacity(runs);
     let mut steps = 0;
+    // The flag only a callback raises (with its exception): Ctrl-C reaches
+    // the environment itself, at its next reset.
+    let stop = AtomicBool::new(false);
     for i in 0..runs {
+        if feedback.is_halted() {
+            break;
+        }
         let mut rng = stream(seed, "learn/python", i as u64);
         let result = crate::stop::catch(|| {
             let mut learner = task.learner(set, &params)?;
-            let mut env = task.env();
+            let mut env = StopEnv::new(task.env(), &stop, Some(feedback), i as u64);
             let mut evaluator = task.evaluator()?;
-            let curve = record_curve(
+            let curve = budgeted_curve(
                 &mut env,
                 &mut learner,
                 checkpoint_every,
                 &mut evaluator,
-                &mut (),
+                total_steps,
+                Some(feedback),
                 &mut rng,
             )?;
             Ok::<_, RunError>((curve, learner.steps_done()))
         });
-        if let Some(e) = task.env.take_error() {
+        if let Some(e) = task.env.take_error().or_else(|| feedback.take_error()) {
             return Err(e);
         }
         let (curve, s) = result

@@ -8,10 +8,18 @@
 //! at the boundary ([`catch`]), and the exception propagates. Nothing about
 //! a run that is not interrupted changes: the wrappers draw nothing from the
 //! random stream.
+//!
+//! The same machinery reports progress ([`Feedback`]): the wrappers count
+//! the steps and episodes they pass, and a Python hook (the progress bar,
+//! the user's callback) is called with them about every 100 ms, from the
+//! polling loop of [`interruptible_with`] while Rust workers run, or from
+//! the step itself when the environment is Python's (stepped on the calling
+//! thread). A hook that asks to stop raises [`Feedback::halted`]; a hook
+//! that raises stops the run and its exception propagates.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -53,6 +61,19 @@ pub fn interruptible<R: Send>(
     stop: &AtomicBool,
     work: impl FnOnce() -> R + Send,
 ) -> PyResult<R> {
+    interruptible_with(py, stop, &mut |_| Ok(()), work)
+}
+
+/// [`interruptible`], calling `tick` on this thread (with the interpreter)
+/// after every wait of at most 50 ms; an error from `tick` is handled as a
+/// signal's exception (`stop` is set and the error returned once `work` has
+/// wound down).
+pub fn interruptible_with<R: Send>(
+    py: Python<'_>,
+    stop: &AtomicBool,
+    tick: &mut dyn FnMut(Python<'_>) -> PyResult<()>,
+    work: impl FnOnce() -> R + Send,
+) -> PyResult<R> {
     let done = (Mutex::new(false), Condvar::new());
     std::thread::scope(|scope| {
         let worker = scope.spawn(|| {
@@ -75,7 +96,7 @@ pub fn interruptible<R: Send>(
                 break;
             }
             if interrupted.is_none()
-                && let Err(e) = py.check_signals()
+                && let Err(e) = py.check_signals().and_then(|()| tick(py))
             {
                 stop.store(true, Ordering::Relaxed);
                 interrupted = Some(e);
@@ -92,13 +113,161 @@ pub fn interruptible<R: Send>(
     })
 }
 
-/// An environment whose `reset` cancels the run ([`bail`]) once `stop` is set.
+/// Steps a [`StopEnv`] counts before adding them to its [`Feedback`] (one
+/// shared atomic add per this many steps, not one per step).
+const FLUSH_EVERY: u64 = 256;
+
+/// How often the hook of a [`Feedback`] is called.
+pub const REPORT_EVERY: Duration = Duration::from_millis(100);
+
+/// Progress of a run and the Python hook it is reported to (see the module
+/// docs).
+#[derive(Debug)]
+pub struct Feedback {
+    /// Environment steps taken so far, over all runs (a worker's last few
+    /// hundred may not have been added yet).
+    pub steps: AtomicU64,
+    /// Episodes started so far, over all runs.
+    pub episodes: AtomicU64,
+    /// Runs finished so far.
+    pub runs_done: AtomicU64,
+    /// Raised when the hook returned `False`: learning ends at the next
+    /// episode boundary.
+    pub halted: AtomicBool,
+    /// Whether a halt must cancel the run (a run that cannot end early with
+    /// a result, such as the auxiliary solver's): then `halted` also raises
+    /// the stop flag.
+    cancel_on_halt: bool,
+    /// Called with the statistics dict; returns whether to go on.
+    hook: Option<Py<PyAny>>,
+    /// Whether the environment is stepped on the calling thread, so that
+    /// [`StopEnv::step`] may call the hook itself.
+    inline: bool,
+    start: Instant,
+    next: Mutex<Instant>,
+    /// The exception the hook raised.
+    error: Mutex<Option<PyErr>>,
+}
+
+impl Feedback {
+    /// Feedback to `hook` (None: counting only); `inline` when the
+    /// environment is stepped on the calling thread; `cancel_on_halt` when
+    /// the run cannot end early with a result.
+    pub fn new(hook: Option<Py<PyAny>>, inline: bool, cancel_on_halt: bool) -> Self {
+        let start = Instant::now();
+        Self {
+            steps: AtomicU64::new(0),
+            episodes: AtomicU64::new(0),
+            runs_done: AtomicU64::new(0),
+            halted: AtomicBool::new(false),
+            cancel_on_halt,
+            hook,
+            inline,
+            start,
+            next: Mutex::new(start),
+            error: Mutex::new(None),
+        }
+    }
+
+    /// Whether there is a hook to report to.
+    pub fn active(&self) -> bool {
+        self.hook.is_some()
+    }
+
+    /// Whether the hook asked to stop.
+    pub fn is_halted(&self) -> bool {
+        self.halted.load(Ordering::Relaxed)
+    }
+
+    /// Takes the exception the hook raised, if any.
+    pub fn take_error(&self) -> Option<PyErr> {
+        self.error.lock().expect("not poisoned").take()
+    }
+
+    /// Calls the hook if [`REPORT_EVERY`] has passed since the last call (or
+    /// if `force`), with `{"steps", "episodes", "elapsed", "run"}`; a
+    /// `False` answer raises `halted` (and `stop` if the run must be
+    /// cancelled). An exception from the hook is returned.
+    pub fn report(&self, py: Python<'_>, run: u64, stop: &AtomicBool, force: bool) -> PyResult<()> {
+        let Some(hook) = &self.hook else {
+            return Ok(());
+        };
+        let now = Instant::now();
+        {
+            let mut next = self.next.lock().expect("not poisoned");
+            if !force && now < *next {
+                return Ok(());
+            }
+            *next = now + REPORT_EVERY;
+        }
+        let stats = pyo3::types::PyDict::new(py);
+        stats.set_item("steps", self.steps.load(Ordering::Relaxed))?;
+        stats.set_item("episodes", self.episodes.load(Ordering::Relaxed))?;
+        stats.set_item("elapsed", (now - self.start).as_secs_f64())?;
+        stats.set_item("run", run)?;
+        let go_on: bool = hook.bind(py).call1((stats,))?.extract()?;
+        if !go_on {
+            self.halted.store(true, Ordering::Relaxed);
+            if self.cancel_on_halt {
+                stop.store(true, Ordering::Relaxed);
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Feedback::report`] from an environment stepped on the calling
+    /// thread: an exception is kept and stops the run.
+    fn report_inline(&self, run: u64, stop: &AtomicBool) {
+        if Instant::now() < *self.next.lock().expect("not poisoned") {
+            return;
+        }
+        if let Err(e) = Python::attach(|py| self.report(py, run, stop, false)) {
+            self.error.lock().expect("not poisoned").get_or_insert(e);
+            stop.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+/// An environment whose `reset` cancels the run ([`bail`]) once `stop` is
+/// set, and that counts its steps and episodes into a [`Feedback`].
 #[derive(Debug, Clone)]
 pub struct StopEnv<'s, E> {
     /// The environment.
     pub env: E,
     /// Raised on interruption.
     pub stop: &'s AtomicBool,
+    /// Where steps and episodes are counted, if anywhere.
+    pub feedback: Option<&'s Feedback>,
+    /// Steps not yet added to `feedback`.
+    pub pending: u64,
+    /// The run's index, for the hook's statistics.
+    pub run: u64,
+}
+
+impl<'s, E> StopEnv<'s, E> {
+    /// `env`, stopped by `stop`, counted into `feedback` as run `run`.
+    pub fn new(env: E, stop: &'s AtomicBool, feedback: Option<&'s Feedback>, run: u64) -> Self {
+        Self {
+            env,
+            stop,
+            feedback,
+            pending: 0,
+            run,
+        }
+    }
+
+    fn flush(&mut self, f: &Feedback) {
+        f.steps.fetch_add(self.pending, Ordering::Relaxed);
+        self.pending = 0;
+    }
+}
+
+impl<E> Drop for StopEnv<'_, E> {
+    fn drop(&mut self) {
+        if let Some(f) = self.feedback {
+            self.flush(f);
+        }
+    }
 }
 
 impl<E: Environment> Environment for StopEnv<'_, E> {
@@ -121,6 +290,10 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
         if self.stop.load(Ordering::Relaxed) {
             bail();
         }
+        if let Some(f) = self.feedback {
+            self.flush(f);
+            f.episodes.fetch_add(1, Ordering::Relaxed);
+        }
         self.env.reset(rng)
     }
 
@@ -130,6 +303,17 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
 
     #[inline]
     fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
+        if let Some(f) = self.feedback {
+            self.pending += 1;
+            if f.inline {
+                self.flush(f);
+                if f.active() {
+                    f.report_inline(self.run, self.stop);
+                }
+            } else if self.pending >= FLUSH_EVERY {
+                self.flush(f);
+            }
+        }
         self.env.step(action, rng)
     }
 }
@@ -160,6 +344,8 @@ pub struct Stoppable<'a, T> {
     pub task: &'a T,
     /// Raised on interruption.
     pub stop: &'a AtomicBool,
+    /// Where the environments count their steps, if anywhere.
+    pub feedback: Option<&'a Feedback>,
 }
 
 impl<'a, T: Task> Task for Stoppable<'a, T> {
@@ -172,10 +358,7 @@ impl<'a, T: Task> Task for Stoppable<'a, T> {
         Self: 'b;
 
     fn env(&self) -> Self::Env {
-        StopEnv {
-            env: self.task.env(),
-            stop: self.stop,
-        }
+        StopEnv::new(self.task.env(), self.stop, self.feedback, 0)
     }
 
     fn action_space(&self) -> &ActionSpace {
