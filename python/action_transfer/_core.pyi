@@ -1,6 +1,6 @@
 """Type stubs of the compiled core (``action_transfer._core``)."""
 
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 __version__: str
 SHIPPED_MAPS: list[str]
@@ -99,6 +99,7 @@ def transfer_builtin(
     seed: int,
     solver: str = "q-learning",
     value_range: str = "model",
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> ActionSet: ...
 def transfer_callback(
     env: Any,
@@ -118,6 +119,7 @@ def transfer_callback(
     tiles_per_dim: int = 8,
     region_cells: int = 10,
     relevance_samples: int = 1000,
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> ActionSet: ...
 def learn_builtin(
     world: World,
@@ -133,6 +135,8 @@ def learn_builtin(
     tile_width: float = 0.08,
     initial_q: float = 10.0,
     threads: Optional[int] = None,
+    total_timesteps: Optional[int] = None,
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...
 def learn_callback(
     env: Any,
@@ -159,6 +163,8 @@ def learn_callback(
     eval_seed: int = 1_000_000,
     eval_horizon: int = 1000,
     eval_name: str = "eval_env",
+    total_timesteps: Optional[int] = None,
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...
 
 def figure8(
