@@ -15,10 +15,10 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use action_transfer::action_set::ActionSet as RustSet;
+use action_transfer::env::Environment;
 use action_transfer::env::{BoxSpace, ObservationSpace};
 use action_transfer::error::{ParamError, RunError};
 use action_transfer::experiment::MeanCurve;
-use action_transfer::env::Environment;
 use action_transfer::learn::{
     ActionCoding, ActionValues, BestSoFar, Evaluator, LearningCurve, QLearner, QLearning, Schedule,
     StateTiling, Task, record_curve,
@@ -198,7 +198,13 @@ fn sets_of<T: ExactSolutions>(
             }
         }
         Solver::QLearning => {
-            let solved = learn_auxiliary(&Stoppable { task, stop, feedback }, learner, rtp, rng, &mut |_| {})?;
+            let solved = learn_auxiliary(
+                &Stoppable { task, stop, feedback },
+                learner,
+                rtp,
+                rng,
+                &mut |_| {},
+            )?;
             Ok((solved.regular, solved.rtp))
         }
     }
@@ -643,11 +649,10 @@ fn check_runs(runs: usize, episodes: usize, checkpoint_every: usize, budget: &st
         ));
     }
     limit("runs", runs, limits::MAX_RUNS)?;
-    limits::check_curve_size(runs, episodes, checkpoint_every)
-        .map_err(|e| {
-            let e = e.to_string().replace("episodes /", &format!("{budget} /"));
-            PyValueError::new_err(format!("checkpoint_every: {e}"))
-        })
+    limits::check_curve_size(runs, episodes, checkpoint_every).map_err(|e| {
+        let e = e.to_string().replace("episodes /", &format!("{budget} /"));
+        PyValueError::new_err(format!("checkpoint_every: {e}"))
+    })
 }
 
 /// One run of a built-in task, as `atx learn`'s run `i` (stream
@@ -946,6 +951,7 @@ pub fn learn_callback<'py>(
     curves_dict(py, &curves, steps, set.len())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn foreign_runs<O: Obs>(
     task: &PyTask<O>,
     set: &RustSet,

@@ -76,9 +76,10 @@ def test_a_budget_is_one_of_episodes_and_total_timesteps():
 
 
 def test_the_builtin_default_of_learn_is_unchanged():
-    # 30,000 episodes of at most 100 steps: the default budget is episodes.
-    stopped = at.learn(grid(), checkpoint_every=1000, callback=lambda s: False)
-    assert stopped.steps < 30_000 * 100
+    # The default budget on a built-in world is 30,000 episodes, as before.
+    default = at.learn(grid(), checkpoint_every=5000, seed=9)
+    same_curves(default, at.learn(grid(), episodes=30_000, checkpoint_every=5000, seed=9))
+    assert default.episodes[-1] == 30_000
 
 
 def test_a_callback_that_returns_false_stops_learn_early_with_the_curves_so_far():
