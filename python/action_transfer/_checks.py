@@ -20,11 +20,16 @@ SEED_MAX = 2**64 - 1
 
 
 def count(name: str, value: Any, minimum: int = 1) -> int:
-    """An integer (Python or numpy, not bool) of at least ``minimum``."""
+    """An integer (Python or numpy, not bool) of at least ``minimum`` and at
+    most ``2**64 - 1`` (the library's own limit on the setting, far lower,
+    is checked there with its message; above ``2**64 - 1`` the value could
+    not even reach it)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"{name}: expected an integer, found {value!r}")
     if value < minimum:
         raise ValueError(f"{name}: must be at least {minimum}, found {value}")
+    if value > SEED_MAX:
+        raise ValueError(f"{name}: {value} is far above the limit of this setting")
     return int(value)
 
 
