@@ -388,6 +388,10 @@ impl<'a, T: Task> Task for Stoppable<'a, T> {
     fn learner(&self, set: &ActionSet, params: &Valid<QLearning>) -> Result<QLearner<Self::Q>, ParamError> {
         self.task.learner(set, params)
     }
+
+    fn terminates(&self) -> bool {
+        self.task.terminates()
+    }
 }
 
 impl<T: Perturbable> Perturbable for Stoppable<'_, T> {

@@ -1433,3 +1433,43 @@ fn value_iteration_is_bounded_in_sweeps_and_time() {
     assert!(last.starts_with("error: value iteration stopped"), "{stderr}");
     assert!(output.stdout.is_empty());
 }
+
+/// A learned auxiliary solution reports how its run went (--json:
+/// episodes, steps, a learning curve) and warns on stderr about a set
+/// that transfers nothing; the set file is written as before.
+#[test]
+fn a_learned_auxiliary_reports_its_run_and_warns_about_a_useless_set() {
+    let tmp = TempDir::new().unwrap();
+    let mdp = slow_mdp(tmp.path());
+    let out = display(&tmp.path().join("set.json"));
+    let args = [
+        "transfer",
+        mdp.as_str(),
+        "--episodes",
+        "200",
+        "-o",
+        out.as_str(),
+        "--json",
+    ];
+    let output = atx_in(tmp.path(), &args, &[]);
+    let doc: Value = serde_json::from_str(&ok(&output)).unwrap();
+    let run = &doc["auxiliary"][0];
+    assert_eq!(run["diagnostics"]["episodes"], 200);
+    assert_eq!(run["diagnostics"]["curve"].as_array().unwrap().len(), 100);
+    // A JSON MDP has no terminal state: no warning about termination.
+    assert_eq!(run["diagnostics"]["terminates"], false);
+    let warnings = run["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0]
+            .as_str()
+            .unwrap()
+            .starts_with("the set keeps 20 of 20 actions")
+    );
+    let stderr = text(&output.stderr);
+    assert!(
+        stderr.contains("atx: warning: ") && stderr.contains("keeps 20 of 20 actions"),
+        "{stderr}"
+    );
+    assert!(Path::new(&out).is_file());
+}

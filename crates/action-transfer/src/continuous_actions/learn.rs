@@ -458,6 +458,11 @@ fn coding_fits(coding: &ActionCoding, pieces: &Pieces) -> bool {
 }
 
 impl Task for ContinuousActionLearning {
+    /// The grid world's goal is absorbing: no episode terminates.
+    fn terminates(&self) -> bool {
+        false
+    }
+
     type Observation = usize;
     type Env = PieceEnv;
     type Q = QTable;

@@ -47,6 +47,14 @@ pub trait Task: Sync {
     /// "Relevance"): a task's states, or a discretization of its space.
     fn relevance_points(&self) -> Vec<Self::Observation>;
 
+    /// Whether episodes can end in a terminal state (a goal, a failure).
+    /// A finite MDP cannot (its goal is absorbing, episodes run to their
+    /// step limit), so a run in which no episode terminated says nothing
+    /// there; elsewhere it may mean the goal was never reached.
+    fn terminates(&self) -> bool {
+        true
+    }
+
     /// A learner over `set` with validated `params`.
     fn learner(&self, set: &ActionSet, params: &Valid<QLearning>) -> Result<QLearner<Self::Q>, ParamError> {
         if set
@@ -64,6 +72,10 @@ pub trait Task: Sync {
 /// greedy policies evaluated exactly on the model, relevance counted over
 /// the decision states (every state if none is a decision state).
 impl Task for FiniteMdp {
+    fn terminates(&self) -> bool {
+        false
+    }
+
     type Observation = usize;
     type Env = FiniteEnv;
     type Q = QTable;

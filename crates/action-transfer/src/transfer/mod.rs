@@ -3,6 +3,7 @@
 //! [`Task`](crate::learn::Task).
 
 mod box_regions;
+pub mod diagnostics;
 pub mod quality;
 pub mod rtp;
 mod solver;

@@ -31,6 +31,7 @@ use crate::learn::{ActionValues, EveryEpisodes, Experience, Observer, QLearning,
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
+use crate::transfer::diagnostics::{Diagnostics, Recorder};
 
 /// Where `v_min` and `v_max` come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -382,6 +383,9 @@ pub struct AuxiliaryResult<Q, F> {
     pub perturbed: Vec<Perturbed<Q, F>>,
     /// Environment steps taken.
     pub steps: u64,
+    /// How the run went (episodes that terminated, a learning curve), and
+    /// the warnings it gives.
+    pub diagnostics: Diagnostics,
 }
 
 /// A task whose auxiliary solution can carry RTP: it says how `F` is drawn
@@ -464,12 +468,16 @@ pub fn learn_auxiliary<T: Perturbable>(
     let clip = rtp.is_some_and(|r| r.clip_targets).then_some(range);
     let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
     let mut env = task.env();
+    let mut recorder = Recorder::new(params.episodes, task.terminates());
     let mut observer = (
         &mut tables,
-        EveryEpisodes {
-            every: 1000,
-            call: progress,
-        },
+        (
+            EveryEpisodes {
+                every: 1000,
+                call: progress,
+            },
+            &mut recorder,
+        ),
     );
     learner.train(&mut env, &mut observer, rng);
     let points = task.relevance_points();
@@ -489,6 +497,7 @@ pub fn learn_auxiliary<T: Perturbable>(
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
+        diagnostics: recorder.finish(),
         steps: learner.steps_done(),
         table: learner.table,
         perturbed,

@@ -6,6 +6,7 @@ use action_transfer::action_set::ActionSet;
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
+use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::quality::{AuxiliaryQuality, SetComparison};
 use action_transfer::transfer::{AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets};
 use anyhow::{Context, Result, bail};
@@ -126,6 +127,7 @@ fn run_within(args: Args) -> Result<()> {
     }
     let mut sets = Vec::new();
     let mut qualities = Vec::new();
+    let mut runs = Vec::new();
     let mut reference: Option<FiniteMdp> = None;
     for path in &args.aux {
         let problem = load_problem(path, &args.task)?;
@@ -134,10 +136,11 @@ fn run_within(args: Args) -> Result<()> {
         {
             bail!("{} does not share the first task's action set", path.display());
         }
-        let (set, quality) = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
+        let (set, quality, diagnostics) = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
         reference.get_or_insert(problem.mdp);
         sets.push(set);
         qualities.extend(quality.map(|q| (crate::io::task_label(path), q)));
+        runs.extend(diagnostics.map(|(d, w)| (crate::io::task_label(path), d, w)));
     }
     let mdp = reference.expect("at least one auxiliary task");
     let mut set = if sets.len() == 1 {
@@ -158,6 +161,14 @@ fn run_within(args: Args) -> Result<()> {
     write_output(&args.output, json_text(&set.to_json(mdp.actions()))?.as_bytes())?;
     if args.json {
         let mut doc = summary_json(&mdp, &set, &args.output);
+        if !runs.is_empty() {
+            doc["auxiliary"] = runs
+                .iter()
+                .map(|(label, d, warnings)| {
+                    serde_json::json!({"auxiliary": label, "diagnostics": d, "warnings": warnings})
+                })
+                .collect();
+        }
         if args.compare_exact {
             doc["compare_exact"] = qualities
                 .iter()
@@ -204,13 +215,21 @@ fn quality_line(label: &str, q: &AuxiliaryQuality) -> String {
     line
 }
 
+/// One auxiliary task's set, its comparison with the exact solution
+/// (`--compare-exact`), and a learned run's diagnostics with their warnings.
+type Transferred = (
+    ActionSet,
+    Option<AuxiliaryQuality>,
+    Option<(Diagnostics, Vec<String>)>,
+);
+
 fn transfer_one(
     mdp: &FiniteMdp,
     path: &Path,
     args: &Args,
     rtp: &Rtp,
     learner: &QLearning,
-) -> Result<(ActionSet, Option<AuxiliaryQuality>)> {
+) -> Result<Transferred> {
     let label = crate::io::task_label(path);
     let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
     let progress = (args.solver == Solver::QLearning)
@@ -224,21 +243,33 @@ fn transfer_one(
             p.set(e as u64);
         }
     };
-    let (regular, rtp_set, quality) = if args.compare_exact {
+    let (regular, rtp_set, quality, diagnostics) = if args.solver == Solver::QLearning {
+        // (What transferred_sets does for this solver, keeping the run's
+        // diagnostics.)
         let result = learn_auxiliary(mdp, learner, wanted.as_ref(), &mut rng, &mut tick)
             .with_context(|| format!("{}", path.display()))?;
-        let quality = AuxiliaryQuality::of(mdp, &result, wanted.as_ref().map(|w| &w.rtp));
-        (result.regular, result.rtp, Some(quality))
+        let quality = args
+            .compare_exact
+            .then(|| AuxiliaryQuality::of(mdp, &result, wanted.as_ref().map(|w| &w.rtp)));
+        (result.regular, result.rtp, quality, Some(result.diagnostics))
     } else {
         let (regular, rtp_set) =
             transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut tick)
                 .with_context(|| format!("{}", path.display()))?;
-        (regular, rtp_set, None)
+        (regular, rtp_set, None, None)
     };
     if let Some(p) = &progress {
         p.finish();
     }
-    Ok((rtp_set.unwrap_or(regular), quality))
+    let set = rtp_set.unwrap_or(regular);
+    let warnings = diagnostics
+        .as_ref()
+        .map(|d| d.warnings(&set, mdp.actions()))
+        .unwrap_or_default();
+    for warning in &warnings {
+        crate::io::stderr_line(&format!("atx: warning: {}: {warning}", path.display()));
+    }
+    Ok((set, quality, diagnostics.map(|d| (d, warnings))))
 }
 
 /// `--json`: size, directions, p range and the actions of a set.

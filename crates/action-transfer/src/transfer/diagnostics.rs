@@ -1,0 +1,226 @@
+//! What an auxiliary run did, so that a user can see whether it learned
+//! anything: episodes, steps, how many episodes reached a terminal state,
+//! a learning curve in blocks of episodes, and warnings that name a failed
+//! or doubtful solution.
+
+use serde::Serialize;
+
+use crate::action_set::ActionSet;
+use crate::learn::{ActionValues, Experience, Observer};
+use crate::mdp::ActionSpace;
+
+/// A block of consecutive auxiliary episodes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Block {
+    /// The last episode of the block (counted from 1).
+    pub episode: usize,
+    /// Mean undiscounted return of its episodes.
+    pub mean_return: f64,
+    /// Mean number of steps of its episodes.
+    pub mean_steps: f64,
+    /// Fraction of its episodes that ended in a terminal state (not cut
+    /// off by the step limit).
+    pub terminated: f64,
+}
+
+/// An auxiliary run, as it went.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Diagnostics {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Environment steps taken.
+    pub steps: u64,
+    /// Episodes that ended in a terminal state.
+    pub terminated: usize,
+    /// Whether the task's episodes can terminate at all
+    /// ([`crate::learn::Task::terminates`]).
+    pub terminates: bool,
+    /// The learning curve: about 100 blocks of episodes.
+    pub curve: Vec<Block>,
+}
+
+/// Blocks in a curve.
+const BLOCKS: usize = 100;
+
+/// The fraction of the action space above which a set transfers little.
+const NEARLY_ALL: f64 = 0.9;
+
+impl Diagnostics {
+    /// Warnings about the run and the set it gave (`set` over `space`): no
+    /// episode terminated (in a task that can terminate); the set keeps
+    /// nearly every action, or a single action in each of its groups. Each
+    /// says what it means and what to try. (Few terminated episodes late in
+    /// a run are no warning: in a task whose terminal states are failures,
+    /// such as CartPole's fallen pole, that is success.)
+    pub fn warnings(&self, set: &ActionSet, space: &ActionSpace) -> Vec<String> {
+        let mut out = Vec::new();
+        if !self.terminates {
+            // Episodes run to their step limit by design: nothing to judge.
+        } else if self.episodes > 0 && self.terminated == 0 {
+            out.push(format!(
+                "no auxiliary episode reached a terminal state ({} episodes, {} steps): if the task has a \
+                 goal, it was never reached, and the learned values and the set taken from them say \
+                 nothing about reaching it; give more or longer episodes",
+                self.episodes, self.steps
+            ));
+        }
+        let n = space.len();
+        if n >= 10 && set.len() as f64 >= NEARLY_ALL * n as f64 {
+            out.push(format!(
+                "the set keeps {} of {n} actions ({:.0}%), so it transfers little: either nearly every action \
+                 is optimal somewhere, or the auxiliary learner left actions it hardly tried greedy through \
+                 their initial values (give more episodes, or a lower initial value)",
+                set.len(),
+                100.0 * set.len() as f64 / n as f64
+            ));
+        }
+        let mut groups: Vec<usize> = set.actions().iter().map(|&a| space.get(a).group).collect();
+        groups.dedup();
+        let per_group = n / space.groups().len().max(1);
+        if per_group >= 5 && set.len() == groups.len() && set.len() < n {
+            out.push(format!(
+                "the set keeps a single action in each of its {} group(s) of {per_group}: the auxiliary \
+                 policy hardly varies, as when its values were never learned; check the warnings above, or \
+                 give more episodes",
+                groups.len()
+            ));
+        }
+        out
+    }
+}
+
+/// Records [`Diagnostics`] as a learner runs (an [`Observer`]).
+#[derive(Debug)]
+pub(crate) struct Recorder {
+    block: usize,
+    /// The current episode: return, steps, whether it terminated.
+    episode: (f64, u64, bool),
+    /// The current block: sums of returns and steps, terminated count, episodes.
+    sums: (f64, f64, usize, usize),
+    pub(crate) diagnostics: Diagnostics,
+}
+
+impl Recorder {
+    /// A recorder for a run of `episodes` episodes.
+    pub(crate) fn new(episodes: usize, terminates: bool) -> Self {
+        Self {
+            block: episodes.div_ceil(BLOCKS).max(1),
+            episode: (0.0, 0, false),
+            sums: (0.0, 0.0, 0, 0),
+            diagnostics: Diagnostics {
+                terminates,
+                ..Diagnostics::default()
+            },
+        }
+    }
+
+    /// The diagnostics, with a last partial block closed.
+    pub(crate) fn finish(mut self) -> Diagnostics {
+        self.close_block();
+        self.diagnostics
+    }
+
+    fn close_block(&mut self) {
+        let (ret, steps, terminated, n) = self.sums;
+        if n > 0 {
+            self.diagnostics.curve.push(Block {
+                episode: self.diagnostics.episodes,
+                mean_return: ret / n as f64,
+                mean_steps: steps / n as f64,
+                terminated: terminated as f64 / n as f64,
+            });
+        }
+        self.sums = (0.0, 0.0, 0, 0);
+    }
+}
+
+impl<Q: ActionValues> Observer<Q> for Recorder {
+    #[inline]
+    fn transition(&mut self, experience: &Experience<'_, Q>) {
+        self.episode.0 += f64::from(experience.reward);
+        self.episode.1 += 1;
+        self.episode.2 |= experience.terminated;
+    }
+
+    fn episode_done(&mut self, _episodes: usize, _table: &Q) {
+        let (ret, steps, terminated) = std::mem::replace(&mut self.episode, (0.0, 0, false));
+        let d = &mut self.diagnostics;
+        d.episodes += 1;
+        d.steps += steps;
+        d.terminated += usize::from(terminated);
+        self.sums.0 += ret;
+        self.sums.1 += steps as f64;
+        self.sums.2 += usize::from(terminated);
+        self.sums.3 += 1;
+        if self.sums.3 == self.block {
+            self.close_block();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gridworld::GridWorld;
+
+    fn log(episodes: usize, terminated: usize, last: f64) -> Diagnostics {
+        Diagnostics {
+            episodes,
+            steps: 1000,
+            terminated,
+            terminates: true,
+            curve: vec![Block {
+                episode: episodes,
+                mean_return: 0.0,
+                mean_steps: 10.0,
+                terminated: last,
+            }],
+        }
+    }
+
+    /// `per_group` actions in each group.
+    fn one_each_of(space: &ActionSpace, per_group: usize) -> ActionSet {
+        let actions = (0..space.len())
+            .filter(|a| a % 41 < per_group)
+            .map(|a| (a, 1.0))
+            .collect();
+        ActionSet::new(actions, space.len()).unwrap()
+    }
+
+    #[test]
+    fn a_sound_run_and_set_give_no_warning() {
+        let space = GridWorld::default().action_space();
+        let set = ActionSet::new((0..20).map(|a| (a * 8, 1.0)).collect(), space.len()).unwrap();
+        assert!(log(100, 100, 1.0).warnings(&set, &space).is_empty());
+    }
+
+    #[test]
+    fn each_failure_is_named() {
+        let space = GridWorld::default().action_space();
+        let n = space.len();
+        let all = ActionSet::full(n);
+        let never = log(100, 0, 0.0).warnings(&all, &space);
+        assert!(
+            never[0].starts_with("no auxiliary episode reached a terminal state"),
+            "{never:?}"
+        );
+        assert!(
+            never[1].contains(&format!("keeps {n} of {n} actions")),
+            "{never:?}"
+        );
+        // A task that cannot terminate: no warning about termination.
+        let continuing = Diagnostics {
+            terminates: false,
+            ..log(100, 0, 0.0)
+        };
+        assert!(continuing.warnings(&one_each_of(&space, 8), &space).is_empty());
+        // One action in each of the four directions (41 actions each).
+        let one_each = ActionSet::new(vec![(0, 1.0), (41, 1.0), (82, 1.0), (123, 1.0)], n).unwrap();
+        let single = log(100, 100, 1.0).warnings(&one_each, &space);
+        assert_eq!(single.len(), 1);
+        assert!(
+            single[0].contains("single action in each of its 4 group(s) of 41"),
+            "{single:?}"
+        );
+    }
+}
