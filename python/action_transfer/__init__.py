@@ -32,7 +32,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 from ._core import ActionSet, ActionSpace, __version__
-from .api import Curves, action_space_of, learn, transfer
+from .api import Curves, TransferWarning, action_space_of, learn, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
 from .experiment import figure8, sweep
 from .wrappers import ActionMask, ActionSubset, DiscretizedActions
@@ -47,6 +47,7 @@ __all__ = [
     "Curves",
     "DiscretizedActions",
     "GridWorldEnv",
+    "TransferWarning",
     "__version__",
     "action_space_of",
     "figure8",

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import copy
+import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
 
@@ -202,7 +203,7 @@ def transfer(
             feedback.close()
             raise
         feedback.close(None, episodes)
-        return result
+        return _warned(result)
     if episodes is None:
         raise ValueError("episodes: required for a Python environment (how many auxiliary episodes to learn)")
     episodes = _checks.count("episodes", episodes)
@@ -219,6 +220,22 @@ def transfer(
         feedback.close()
         raise
     feedback.close(None, episodes)
+    return _warned(result)
+
+
+class TransferWarning(UserWarning):
+    """A learned auxiliary solution not to trust: no episode reached a
+    terminal state (in a task that can terminate), or the set keeps nearly
+    every action, or one action per group. The message says which and what
+    to try; ``set.diagnostics["warnings"]`` holds the same messages."""
+
+
+def _warned(result: _core.ActionSet) -> _core.ActionSet:
+    """Issues the run's warnings as :class:`TransferWarning` (attributed to
+    the caller of ``transfer``)."""
+    diagnostics = result.diagnostics
+    for message in (diagnostics or {}).get("warnings", []):
+        warnings.warn(message, TransferWarning, stacklevel=3)
     return result
 
 

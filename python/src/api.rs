@@ -25,6 +25,7 @@ use action_transfer::learn::{
 };
 use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
+use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::{
     AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
 };
@@ -165,10 +166,10 @@ pub fn transfer_builtin(
             })
         }
     };
-    let (regular, rtp_set) = halted_transfer(&feedback, result)?.map_err(run_error)?;
+    let (regular, rtp_set, diagnostics) = halted_transfer(&feedback, result)?.map_err(run_error)?;
     let mut set = rtp_set.unwrap_or(regular);
     provenance(&mut set, &world.name, solver, episodes, seed);
-    Ok(ActionSet::wrap(set, world.action_space_arc()))
+    Ok(ActionSet::wrap(set, world.action_space_arc()).with_diagnostics(diagnostics))
 }
 
 /// The library's `transferred_sets`, with a stoppable environment for the
@@ -181,7 +182,7 @@ fn sets_of<T: ExactSolutions>(
     learner: &QLearning,
     rtp: Option<&AuxiliaryRtp>,
     rng: &mut action_transfer::rng::Stream,
-) -> Result<(RustSet, Option<RustSet>), RunError> {
+) -> Result<Transferred, RunError> {
     match solver {
         // Value iteration checks the flag after every sweep.
         Solver::Exact => {
@@ -192,7 +193,7 @@ fn sets_of<T: ExactSolutions>(
             match budget::within(&budget, || {
                 transferred_sets(task, solver, learner, rtp, rng, &mut |_| {})
             }) {
-                Ok(sets) => sets,
+                Ok(sets) => sets.map(|(regular, rtp)| (regular, rtp, None)),
                 Err(cut) if cut.cut == budget::Cut::Stopped => crate::stop::bail(),
                 Err(cut) => Err(RunError::Param(ParamError::new("solver", cut.to_string()))),
             }
@@ -205,10 +206,15 @@ fn sets_of<T: ExactSolutions>(
                 rng,
                 &mut |_| {},
             )?;
-            Ok((solved.regular, solved.rtp))
+            let set = solved.rtp.as_ref().unwrap_or(&solved.regular);
+            let diagnostics = diagnostics_json(&solved.diagnostics, set, task.action_space());
+            Ok((solved.regular, solved.rtp, Some(diagnostics)))
         }
     }
 }
+
+/// The regular set, RTP's, and a learned run's diagnostics (JSON).
+type Transferred = (RustSet, Option<RustSet>, Option<String>);
 
 /// The outcome of a transfer run that a callback may have stopped: a
 /// callback's exception first, then the halt (the auxiliary run cannot end
@@ -369,7 +375,7 @@ pub fn transfer_callback(
         value_range,
     };
     let feedback = Feedback::new(hook, true, true);
-    let mut set = if spec.discrete() {
+    let (mut set, diagnostics) = if spec.discrete() {
         transfer_foreign(
             &foreign_task::<usize>(spec)?,
             &learner,
@@ -390,7 +396,7 @@ pub fn transfer_callback(
     if value_range.is_none() && want_rtp {
         set.provenance.insert("value_range".into(), "observed".into());
     }
-    Ok(ActionSet::wrap(set, &space.space))
+    Ok(ActionSet::wrap(set, &space.space).with_diagnostics(diagnostics))
 }
 
 fn check_gamma(gamma: f64) -> PyResult<()> {
@@ -447,7 +453,7 @@ fn transfer_foreign<O: Obs>(
     rtp: Option<&AuxiliaryRtp>,
     seed: u64,
     feedback: &Feedback,
-) -> PyResult<RustSet>
+) -> PyResult<(RustSet, Option<String>)>
 where
     PyTask<O>: action_transfer::transfer::Perturbable<Observation = O>,
 {
@@ -475,7 +481,21 @@ where
         solved.ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("the run was cancelled")),
     )?
     .map_err(run_error)?;
-    Ok(solved.rtp.unwrap_or(solved.regular))
+    let set = solved.rtp.unwrap_or(solved.regular);
+    let diagnostics = diagnostics_json(&solved.diagnostics, &set, task.action_space());
+    Ok((set, Some(diagnostics)))
+}
+
+/// A learned auxiliary run's diagnostics and the warnings they give about
+/// `set`, as the JSON that `ActionSet.diagnostics` reads.
+fn diagnostics_json(
+    diagnostics: &Diagnostics,
+    set: &RustSet,
+    space: &action_transfer::mdp::ActionSpace,
+) -> String {
+    let mut doc = serde_json::to_value(diagnostics).expect("diagnostics serialise");
+    doc["warnings"] = diagnostics.warnings(set, space).into();
+    doc.to_string()
 }
 
 /// The primary learner: the paper's (epsilon, alpha, Q0 = 10, 100-step

@@ -158,6 +158,9 @@ impl ActionSpace {
 pub struct ActionSet {
     pub(crate) set: RustSet,
     pub(crate) space: Arc<RustSpace>,
+    /// How the learned auxiliary run that made the set went, as JSON
+    /// (`transfer`'s sets only; not part of the set's value).
+    pub(crate) diagnostics: Option<String>,
 }
 
 impl ActionSet {
@@ -166,7 +169,13 @@ impl ActionSet {
         Self {
             set,
             space: Arc::clone(space),
+            diagnostics: None,
         }
+    }
+
+    /// The same set, carrying `diagnostics` (JSON) of the run that made it.
+    pub(crate) fn with_diagnostics(self, diagnostics: Option<String>) -> Self {
+        Self { diagnostics, ..self }
     }
 }
 
@@ -310,6 +319,21 @@ impl ActionSet {
     }
 
     /// The action space the set is over.
+    /// How the learned auxiliary run that made this set went (a dict:
+    /// `episodes`, `steps`, `terminated` episodes, whether the task
+    /// `terminates` at all, a `curve` of about 100 blocks with
+    /// `episode`, `mean_return`, `mean_steps`, `terminated`, and the
+    /// `warnings` it gives), or None (a set not made by a learned run, or
+    /// read back from JSON or a pickle: the diagnostics describe the run,
+    /// not the set, and are not part of its value).
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        match &self.diagnostics {
+            Some(text) => Ok(Some(py.import("json")?.call_method1("loads", (text.as_str(),))?)),
+            None => Ok(None),
+        }
+    }
+
     #[getter]
     fn space(&self) -> ActionSpace {
         ActionSpace {
