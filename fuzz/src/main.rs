@@ -332,29 +332,15 @@ impl Corpus {
         json.push(serde_json::to_vec_pretty(&small.to_document())?);
         let mut configs = read_dir(&root.join("experiments"))?;
         configs.extend(read_dir(&root.join("fuzz/corpus/config"))?);
-        let sets: Vec<Vec<u8>> = read_dir(&root.join("fuzz/corpus/set"))?
-            .iter()
-            .flat_map(|f| {
-                String::from_utf8_lossy(f)
-                    .lines()
-                    .map(|l| l.as_bytes().to_vec())
-                    .collect::<Vec<_>>()
-            })
+        let sets: Vec<Vec<u8>> = lines_of(&read_dir(&root.join("fuzz/corpus/set"))?)
+            .into_iter()
             .chain(["0/2", "1/3", "3/2", " 0 / 1 "].map(|s| s.as_bytes().to_vec()))
             .collect();
         let mut sweeps = vec![fs::read(root.join("experiments/sweep.toml"))?];
         sweeps.extend(read_dir(&root.join("fuzz/corpus/sweep"))?);
         // Grid seeds: each line alone, and each file whole (several axes).
         let grid_files = read_dir(&root.join("fuzz/corpus/grid"))?;
-        let mut grids: Vec<Vec<u8>> = grid_files
-            .iter()
-            .flat_map(|f| {
-                String::from_utf8_lossy(f)
-                    .lines()
-                    .map(|l| l.as_bytes().to_vec())
-                    .collect::<Vec<_>>()
-            })
-            .collect();
+        let mut grids = lines_of(&grid_files);
         grids.extend(grid_files);
         let all = maps
             .iter()
@@ -720,4 +706,17 @@ fn collect(root: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) -> Result<
         }
     }
     Ok(())
+}
+
+/// Every line of every file, each as a seed of its own.
+fn lines_of(files: &[Vec<u8>]) -> Vec<Vec<u8>> {
+    files
+        .iter()
+        .flat_map(|f| {
+            String::from_utf8_lossy(f)
+                .lines()
+                .map(|l| l.as_bytes().to_vec())
+                .collect::<Vec<_>>()
+        })
+        .collect()
 }

@@ -21,7 +21,7 @@ use action_transfer::error::{ParamError, RunError};
 use action_transfer::experiment::MeanCurve;
 use action_transfer::learn::{
     ActionCoding, ActionValues, BestSoFar, Evaluator, LearningCurve, QLearner, QLearning, Schedule,
-    StateTiling, Task, record_curve,
+    StateTiling, Task, record_curve_until,
 };
 use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
@@ -193,7 +193,7 @@ fn sets_of<T: ExactSolutions>(
             match budget::within(&budget, || {
                 transferred_sets(task, solver, learner, rtp, rng, &mut |_| {})
             }) {
-                Ok(sets) => sets.map(|(regular, rtp)| (regular, rtp, None)),
+                Ok(sets) => sets.map(|t| (t.regular, t.rtp, None)),
                 Err(cut) if cut.cut == budget::Cut::Stopped => crate::stop::bail(),
                 Err(cut) => Err(RunError::Param(ParamError::new("solver", cut.to_string()))),
             }
@@ -609,8 +609,7 @@ fn common_checkpoints(curves: &[LearningCurve]) -> Vec<LearningCurve> {
 /// [`record_curve`], ending also at the first episode boundary at or after
 /// `total_steps` steps of the learner, or at the first one after the
 /// callback asked to stop (`feedback.halted`); the policy of the last
-/// episode is always scored. Exactly [`record_curve`] when neither can end
-/// the run.
+/// episode is always scored (the library's [`record_curve_until`]).
 fn budgeted_curve<E, Q, V>(
     env: &mut E,
     learner: &mut QLearner<Q>,
@@ -626,35 +625,18 @@ where
     Q::Cursor: Clone,
     V: Evaluator<Q>,
 {
-    let halts = feedback.is_some_and(Feedback::active);
-    if total_steps.is_none() && !halts {
-        return record_curve(env, learner, checkpoint_every, evaluator, &mut (), rng);
-    }
-    let episodes = learner.params().episodes;
-    let mut curve = LearningCurve {
-        episodes: Vec::new(),
-        values: Vec::new(),
-    };
-    let mut record = |learner: &QLearner<Q>, curve: &mut LearningCurve| -> Result<(), RunError> {
-        let value = evaluator.evaluate(&learner.table)?;
-        curve.episodes.push(learner.episodes_done());
-        curve.values.push(value);
-        Ok(())
-    };
-    record(learner, &mut curve)?;
-    while learner.episodes_done() < episodes {
-        learner.run_episode(env, &mut (), rng);
-        let e = learner.episodes_done();
-        let ended = total_steps.is_some_and(|t| learner.steps_done() >= t)
-            || feedback.is_some_and(Feedback::is_halted);
-        if e.is_multiple_of(checkpoint_every) || e == episodes || ended {
-            record(learner, &mut curve)?;
-        }
-        if ended {
-            break;
-        }
-    }
-    Ok(curve)
+    record_curve_until(
+        env,
+        learner,
+        checkpoint_every,
+        evaluator,
+        &mut (),
+        rng,
+        &mut |learner| {
+            total_steps.is_some_and(|t| learner.steps_done() >= t)
+                || feedback.is_some_and(Feedback::is_halted)
+        },
+    )
 }
 
 /// Checks the runs and their curves' size; `budget` names what bounds the

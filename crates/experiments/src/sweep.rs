@@ -418,10 +418,10 @@ fn open_dir(dir: &Path, stored: &Stored) -> Result<()> {
                 .with_context(|| format!("cannot read {}", dir.display()))?
                 .filter_map(|entry| entry.ok())
                 .any(|entry| !entry.file_name().to_string_lossy().starts_with(PUBLISHING));
-            if foreign && !path.exists() {
-                bail!("{} is not empty and holds no {SWEEP_FILE}", dir.display());
-            }
             if !path.exists() {
+                if foreign {
+                    bail!("{} is not empty and holds no {SWEEP_FILE}", dir.display());
+                }
                 let mut tmp = tempfile::Builder::new()
                     .prefix(PUBLISHING)
                     .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))

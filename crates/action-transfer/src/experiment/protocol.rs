@@ -12,7 +12,7 @@ use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError};
 use crate::learn::{LearningCurve, QLearning, learning_curve};
 use crate::rng::stream;
-use crate::transfer::{AuxiliaryRtp, ExactSolutions, Solver, learned_own_set, transferred_sets};
+use crate::transfer::{AuxiliaryRtp, ExactSolutions, Solver, Transferred, learned_own_set, transferred_sets};
 
 /// The Figure 8 experiment's protocol on a primary task and its auxiliary
 /// tasks (all sharing one action set).
@@ -69,7 +69,7 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
     ) -> Result<(ActionSet, ActionSet), RunError> {
         let task = &self.auxiliary[aux];
         let mut rng = stream(self.seed, &format!("aux/{}", self.aux_names[aux]), 0);
-        let (regular, rtp) = transferred_sets(
+        let Transferred { regular, rtp, .. } = transferred_sets(
             task,
             self.solver,
             &self.auxiliary_learner,

@@ -160,6 +160,36 @@ where
     V: Evaluator<Q>,
     O: Observer<Q>,
 {
+    record_curve_until(
+        env,
+        learner,
+        checkpoint_every,
+        evaluator,
+        observer,
+        rng,
+        &mut |_| false,
+    )
+}
+
+/// [`record_curve`] that also ends after the first episode at which
+/// `ended(learner)` holds (a step budget, a callback's stop), scoring the
+/// policy of that episode.
+pub fn record_curve_until<E, Q, V, O>(
+    env: &mut E,
+    learner: &mut QLearner<Q>,
+    checkpoint_every: usize,
+    evaluator: &mut V,
+    observer: &mut O,
+    rng: &mut Stream,
+    ended: &mut dyn FnMut(&QLearner<Q>) -> bool,
+) -> Result<LearningCurve, RunError>
+where
+    E: Environment<Observation = Q::Observation> + ?Sized,
+    Q: ActionValues,
+    Q::Cursor: Clone,
+    V: Evaluator<Q>,
+    O: Observer<Q>,
+{
     if checkpoint_every == 0 {
         return Err(ParamError::new("checkpoint_every", "must be at least 1").into());
     }
@@ -178,8 +208,12 @@ where
     while learner.episodes_done() < episodes {
         learner.run_episode(env, observer, rng);
         let e = learner.episodes_done();
-        if e.is_multiple_of(checkpoint_every) || e == episodes {
+        let end = ended(learner);
+        if e.is_multiple_of(checkpoint_every) || e == episodes || end {
             record(learner, &mut curve)?;
+        }
+        if end {
+            break;
         }
     }
     Ok(curve)

@@ -12,7 +12,9 @@ mod task;
 mod values;
 
 pub use coding::{ActionCoding, Kernel};
-pub use curve::{BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve};
+pub use curve::{
+    BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve, record_curve_until,
+};
 pub use evaluate::{
     Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
 };

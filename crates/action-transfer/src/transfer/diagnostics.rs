@@ -3,6 +3,8 @@
 //! a learning curve in blocks of episodes, and warnings that name a failed
 //! or doubtful solution.
 
+use std::collections::BTreeSet;
+
 use serde::Serialize;
 
 use crate::action_set::ActionSet;
@@ -74,8 +76,9 @@ impl Diagnostics {
                 100.0 * set.len() as f64 / n as f64
             ));
         }
-        let mut groups: Vec<usize> = set.actions().iter().map(|&a| space.get(a).group).collect();
-        groups.dedup();
+        // (Distinct groups: an action space need not keep a group's
+        // actions together.)
+        let groups: BTreeSet<usize> = set.actions().iter().map(|&a| space.get(a).group).collect();
         let per_group = n / space.groups().len().max(1);
         if per_group >= 5 && set.len() == groups.len() && set.len() < n {
             out.push(format!(
@@ -222,5 +225,17 @@ mod tests {
             single[0].contains("single action in each of its 4 group(s) of 41"),
             "{single:?}"
         );
+        // Groups interleaved in the space: two actions in each of two groups
+        // is not one per group.
+        let actions = (0..10)
+            .map(|a| crate::mdp::Action {
+                label: format!("a{a}"),
+                group: a % 2,
+                param: None,
+            })
+            .collect();
+        let interleaved = ActionSpace::new(vec!["x".into(), "y".into()], actions);
+        let two_each = ActionSet::new(vec![(0, 1.0), (1, 1.0), (2, 1.0), (3, 1.0)], 10).unwrap();
+        assert!(log(100, 100, 1.0).warnings(&two_each, &interleaved).is_empty());
     }
 }

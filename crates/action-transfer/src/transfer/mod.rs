@@ -14,5 +14,5 @@ pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,
     ValueRange, learn_auxiliary, learned_own_set, rtp_exact,
 };
-pub use solver::{ExactSolutions, Solver, transferred_sets};
+pub use solver::{ExactSolutions, Solver, Transferred, transferred_sets};
 pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

@@ -6,6 +6,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+use super::diagnostics::Diagnostics;
 use super::rtp::{AuxiliaryRtp, Perturbable, Rtp, learn_auxiliary, rtp_exact};
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError};
@@ -76,6 +77,17 @@ impl ExactSolutions for FiniteMdp {
     }
 }
 
+/// The sets [`transferred_sets`] gives, and how a learned run went.
+#[derive(Debug, Clone)]
+pub struct Transferred {
+    /// Regular transfer's set.
+    pub regular: ActionSet,
+    /// RTP's set, if RTP was asked for.
+    pub rtp: Option<ActionSet>,
+    /// The learned auxiliary run's diagnostics (Q-learning only).
+    pub diagnostics: Option<Diagnostics>,
+}
+
 /// Regular transfer from `task` and, if `rtp` is given, RTP: by value
 /// iteration (tasks with a model), or by Q-learning with RTP's tables inside
 /// the same run. `progress` gets the episodes done (Q-learning only).
@@ -86,7 +98,7 @@ pub fn transferred_sets<T: ExactSolutions>(
     rtp: Option<&AuxiliaryRtp>,
     rng: &mut Stream,
     progress: &mut dyn FnMut(usize),
-) -> Result<(ActionSet, Option<ActionSet>), RunError> {
+) -> Result<Transferred, RunError> {
     let no_model = || ParamError::new("solver", "exact solutions need a task with a model");
     match solver {
         Solver::Exact => {
@@ -95,11 +107,19 @@ pub fn transferred_sets<T: ExactSolutions>(
                 Some(r) => Some(task.exact_rtp(&r.rtp, rng).ok_or_else(no_model)??),
                 None => None,
             };
-            Ok((regular, rtp_set))
+            Ok(Transferred {
+                regular,
+                rtp: rtp_set,
+                diagnostics: None,
+            })
         }
         Solver::QLearning => {
             let result = learn_auxiliary(task, learner, rtp, rng, progress)?;
-            Ok((result.regular, result.rtp))
+            Ok(Transferred {
+                regular: result.regular,
+                rtp: result.rtp,
+                diagnostics: Some(result.diagnostics),
+            })
         }
     }
 }

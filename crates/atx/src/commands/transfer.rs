@@ -243,20 +243,20 @@ fn transfer_one(
             p.set(e as u64);
         }
     };
-    let (regular, rtp_set, quality, diagnostics) = if args.solver == Solver::QLearning {
-        // (What transferred_sets does for this solver, keeping the run's
-        // diagnostics.)
+    let (regular, rtp_set, quality, diagnostics) = if args.compare_exact {
         let result = learn_auxiliary(mdp, learner, wanted.as_ref(), &mut rng, &mut tick)
             .with_context(|| format!("{}", path.display()))?;
-        let quality = args
-            .compare_exact
-            .then(|| AuxiliaryQuality::of(mdp, &result, wanted.as_ref().map(|w| &w.rtp)));
-        (result.regular, result.rtp, quality, Some(result.diagnostics))
+        let quality = AuxiliaryQuality::of(mdp, &result, wanted.as_ref().map(|w| &w.rtp));
+        (
+            result.regular,
+            result.rtp,
+            Some(quality),
+            Some(result.diagnostics),
+        )
     } else {
-        let (regular, rtp_set) =
-            transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut tick)
-                .with_context(|| format!("{}", path.display()))?;
-        (regular, rtp_set, None, None)
+        let sets = transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut tick)
+            .with_context(|| format!("{}", path.display()))?;
+        (sets.regular, sets.rtp, None, sets.diagnostics)
     };
     if let Some(p) = &progress {
         p.finish();
