@@ -10,8 +10,8 @@
 //! (default 20 runs of 30,000 episodes, checkpoints every 500 episodes).
 
 use action_transfer::continuous_actions::{
-    ContinuousActionLearning, ContinuousActionSet, ContinuousActionWorld, ContinuousOptimum,
-    distance_to_grid, optimal_set, regular_transfer, restricted_optimum, rtp_exact,
+    ContinuousActionLearning, ContinuousActionSet, ContinuousActionWorld, ContinuousOptimum, SetOptions,
+    distance_to_grid, optimal_set, regular_transfer, restricted_optimum,
 };
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::experiment::{MeanCurve, Runs};
@@ -19,7 +19,7 @@ use action_transfer::gridworld::Map;
 use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::rng::stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::Rtp;
+use action_transfer::transfer::{Rtp, rtp_exact};
 
 const MAPS: [(&str, &str); 5] = [
     ("primary", include_str!("../maps/primary.txt")),
@@ -78,7 +78,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut rng = stream(SEED, &format!("aux/{name}"), i as u64);
         sets.push((
             format!("R-{name}"),
-            rtp_exact(aux, &Rtp::paper(), WIDTH, options, &mut rng)?,
+            rtp_exact(
+                aux,
+                &Rtp::paper(),
+                SetOptions {
+                    width: WIDTH,
+                    solve: options,
+                },
+                &mut rng,
+            )?,
         ));
     }
     let params = QLearning::paper(episodes);

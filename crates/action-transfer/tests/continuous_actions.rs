@@ -36,6 +36,14 @@ fn shipped_maps() -> Vec<(String, Map)> {
         .collect()
 }
 
+/// Sets widened by `width`, solved with [`tight`] options.
+fn widened(width: f64) -> SetOptions {
+    SetOptions {
+        width,
+        solve: tight(),
+    }
+}
+
 fn tight() -> SolveOptions {
     SolveOptions::with_tolerance(1e-12)
 }
@@ -292,12 +300,12 @@ proptest! {
 
 use action_transfer::action_set::ActionSet;
 use action_transfer::continuous_actions::{
-    ContinuousActionLearning, ContinuousActionSet, Segment, optimal_set, regular_transfer,
-    restricted_optimum, rtp_exact, union,
+    ContinuousActionLearning, ContinuousActionSet, Segment, SetOptions, optimal_set, regular_transfer,
+    restricted_optimum, union,
 };
 use action_transfer::learn::{ActionCoding, BestSoFar, QLearning, Task, learning_curve};
 use action_transfer::rng::stream;
-use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary};
+use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary, rtp_exact};
 
 fn shipped(name: &str) -> ContinuousActionTask {
     let (_, map) = shipped_maps().into_iter().find(|(n, _)| n == name).unwrap();
@@ -411,7 +419,7 @@ fn transfer_from_the_corner_map_misleads_and_rtp_repairs_it() {
     let t_best = restricted_optimum(&primary, &t, tight()).solution.average_value();
     assert!(t_best < opt - 1.0, "{t_best} vs {opt}");
     let mut rng = stream(1, "rtp", 0);
-    let r = rtp_exact(&aux, &Rtp::paper(), 0.01, tight(), &mut rng).unwrap();
+    let r = rtp_exact(&aux, &Rtp::paper(), widened(0.01), &mut rng).unwrap();
     assert!(r.measure().iter().all(|&m| m > 0.0), "{:?}", r.measure());
     for s in t.segments() {
         assert!(r.contains(PAction {
@@ -423,7 +431,7 @@ fn transfer_from_the_corner_map_misleads_and_rtp_repairs_it() {
     assert!(r_best > t_best + 1.0 && r_best <= opt + 1e-9, "{r_best}");
     assert_eq!(r.provenance["method"], "rtp");
     // The same stream gives the same set.
-    let again = rtp_exact(&aux, &Rtp::paper(), 0.01, tight(), &mut stream(1, "rtp", 0)).unwrap();
+    let again = rtp_exact(&aux, &Rtp::paper(), widened(0.01), &mut stream(1, "rtp", 0)).unwrap();
     assert_eq!(again, r);
     // The union over auxiliary tasks holds each of them.
     let c = regular_transfer(&shipped("aux_c.txt"), 0.01, tight()).unwrap();
@@ -489,7 +497,7 @@ fn model_free_rtp_runs_inside_the_generic_auxiliary_learner() {
 fn continuous_sets_round_trip_through_json() {
     let task = shipped("aux_b.txt");
     let mut rng = stream(3, "json", 0);
-    let set = rtp_exact(&task, &Rtp::paper(), 0.01, tight(), &mut rng).unwrap();
+    let set = rtp_exact(&task, &Rtp::paper(), widened(0.01), &mut rng).unwrap();
     let doc = set.to_json();
     assert_eq!(doc["kind"], "continuous");
     let text = serde_json::to_string_pretty(&doc).unwrap();
@@ -603,27 +611,42 @@ fn the_continuous_action_protocol_runs_through_the_experiment_runner() {
         assert!(execute(&plan, &protocol, &store, None, &()).unwrap());
         for curve in plan.curves() {
             assert_eq!(store.runs(curve).len(), 3, "{curve:?}");
-            let set = store.set(curve).unwrap();
-            // Every transferred set carries its continuous set, whose pieces
-            // are the stored ones.
+            let stored = store.set(curve).unwrap();
+            // Every transferred set is stored with its continuous set, and
+            // reads back as the same typed set.
             if matches!(curve, CurveId::Own | CurveId::Regular(_) | CurveId::Rtp(_)) {
-                assert!(set.provenance.contains_key(CONTINUOUS_KEY), "{curve:?}");
+                assert!(stored.provenance.contains_key(CONTINUOUS_KEY), "{curve:?}");
             }
+            let set = protocol.read_stored(stored.clone()).unwrap();
+            assert_eq!(
+                set.continuous.is_some(),
+                stored.provenance.contains_key(CONTINUOUS_KEY)
+            );
+            // Stored again, the pieces are the same (the continuous set's
+            // densities are read back normalised, so equal to about 1e-16).
+            let again = protocol.to_stored(&set);
+            assert_eq!(
+                (again.actions(), again.relevance()),
+                (stored.actions(), stored.relevance()),
+                "{curve:?}"
+            );
+            // Its pieces are those of its continuous set.
             let continuous = protocol.continuous_set(&set).unwrap();
             assert_eq!(
-                protocol.piece_set(&continuous).unwrap().actions(),
-                set.actions(),
+                protocol.curve_set(continuous).unwrap().pieces.actions(),
+                set.pieces.actions(),
                 "{curve:?}"
             );
         }
         // A run recomputed alone equals the stored one.
-        let set = store.set(CurveId::Rtp(0)).unwrap();
+        let set = protocol.read_stored(store.set(CurveId::Rtp(0)).unwrap()).unwrap();
         let again = protocol.primary_run(CurveId::Rtp(0), &set, 1).unwrap();
         assert_eq!(again, store.runs(CurveId::Rtp(0))[1]);
         // The corner map's regular set has no N or W pieces; RTP's has all four.
-        let corner = protocol
-            .continuous_set(&store.set(CurveId::Regular(0)).unwrap())
+        let regular = protocol
+            .read_stored(store.set(CurveId::Regular(0)).unwrap())
             .unwrap();
+        let corner = protocol.continuous_set(&regular).unwrap();
         let rtp = protocol.continuous_set(&set).unwrap();
         if solver == Solver::Exact {
             assert_eq!((corner.measure()[0], corner.measure()[3]), (0.0, 0.0));
@@ -657,9 +680,9 @@ fn the_continuous_action_protocol_runs_through_the_experiment_runner() {
     }
     // A stored set whose pieces disagree with its continuous set is refused.
     let (protocol, _) = experiment(Solver::Exact);
-    let mut set = protocol.own_set().unwrap();
-    let mut tampered = ActionSet::new(vec![(0, 1.0)], protocol.n_actions()).unwrap();
-    tampered.provenance = std::mem::take(&mut set.provenance);
-    let err = protocol.primary_run(CurveId::Own, &tampered, 0).unwrap_err();
+    let own = protocol.to_stored(&protocol.own_set().unwrap());
+    let mut tampered = ActionSet::new(vec![(0, 1.0)], protocol.full_set().pieces.len()).unwrap();
+    tampered.provenance = own.provenance;
+    let err = protocol.read_stored(tampered).unwrap_err();
     assert!(err.to_string().contains("pieces"), "{err}");
 }

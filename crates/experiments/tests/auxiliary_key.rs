@@ -25,7 +25,7 @@ fn auxiliary_sets(exp: &Experiment) -> Vec<ActionSet> {
         if learned_own {
             sets.push(p.own_set().expect("O"));
         }
-        sets
+        sets.iter().map(|s| p.to_stored(s)).collect()
     }
     match &exp.tasks {
         Tasks::Discrete(p) => of(p, false),

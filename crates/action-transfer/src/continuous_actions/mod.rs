@@ -33,7 +33,7 @@ pub use set::{ContinuousActionSet, Segment};
 pub use solve::{
     Allowed, ContinuousOptimum, distance_to_grid, evaluate_policy, greedy_policy, value_iteration,
 };
-pub use transfer::{optimal_set, regular_transfer, restricted_optimum, rtp_exact, union, value_range};
+pub use transfer::{SetOptions, optimal_set, regular_transfer, restricted_optimum, union, value_range};
 pub use world::{ContinuousActionTask, ContinuousActionWorld, PAction, outcome_probabilities};
 
 use thiserror::Error;

@@ -3,14 +3,12 @@
 //! [`ContinuousActionSet`] built from the `p` values a greedy policy uses,
 //! widened by `width` (docs/method.md, section 8).
 
-use rand::Rng;
-
 use super::ContinuousActionError;
 use super::set::{ContinuousActionSet, check_width};
 use super::solve::{ContinuousOptimum, greedy_policy, value_iteration};
 use super::world::ContinuousActionTask;
 use crate::solve::SolveOptions;
-use crate::transfer::{FixedStates, Rtp, ValueRange};
+use crate::transfer::{ExactRtp, FixedSet, FixedStates};
 
 /// **O** (of the primary) or **T** (of an auxiliary task): the set of the
 /// task's own optimal policy, widened by `width`.
@@ -43,54 +41,70 @@ pub fn value_range(task: &ContinuousActionTask) -> (f64, f64) {
     (r_min / (1.0 - w.gamma), r_max / (1.0 - w.gamma))
 }
 
-/// RTP by exact solution (the model-based form): `k` perturbed tasks, each
-/// with a random set F of states (each state in F with probability `phi`)
-/// held at values uniform in `[v_min, v_max]` and the rest solved exactly
-/// with `p` real; each trial's set is its greedy policy's `(d, p)` over the
-/// decision states outside F, widened by `width`; the RTP set averages the
-/// densities of the unperturbed set and the `k` trials' (as the discrete
-/// `rtp_exact` averages relevances). The draws are the discrete form's
-/// ([`FixedStates::draw`]), so a stream gives the same F's to both.
-pub fn rtp_exact(
-    aux: &ContinuousActionTask,
-    rtp: &Rtp,
-    width: f64,
-    options: SolveOptions,
-    rng: &mut impl Rng,
-) -> Result<ContinuousActionSet, ContinuousActionError> {
-    rtp.check()?;
-    check_width(width)?;
-    if rtp.value_range == ValueRange::Observed {
-        return Err(crate::error::ParamError::new(
-            "value_range",
-            "observed reward ranges need the model-free form; the exact form uses the model's",
-        )
-        .into());
+/// How a continuous-action set is formed from an exact solution: every `p`
+/// a greedy policy uses widened to `[p - width, p + width]`, the task
+/// solved with `solve`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetOptions {
+    /// How far each used `p` is widened.
+    pub width: f64,
+    /// The solver's options.
+    pub solve: SolveOptions,
+}
+
+/// RTP by exact solution ([`rtp_exact`](crate::transfer::rtp_exact)) with
+/// `p` real: each perturbed task is solved exactly with `p` maximised in
+/// closed form, and each trial's set is its greedy policy's `(d, p)` over
+/// the decision states outside `F`, widened by `width`; the RTP set averages
+/// the densities (as the discrete form averages relevances). The draws are
+/// the discrete form's, so a stream gives the same `F`s to both.
+impl ExactRtp for ContinuousActionTask {
+    type Set = ContinuousActionSet;
+    type Options = SetOptions;
+    type Error = ContinuousActionError;
+
+    fn n_states(&self) -> usize {
+        ContinuousActionTask::n_states(self)
     }
-    let regular = optimal_set(aux, width, options)?;
-    let range = value_range(aux);
-    let mut all = vec![regular];
-    for _ in 0..rtp.trials {
-        let fixed = FixedStates::draw(aux.n_states(), rtp.phi, range, rng);
-        let values = fixed.values_f64(range);
-        let solution = value_iteration(aux, None, Some(&values), options);
-        let policy = greedy_policy(aux, &solution.values, None);
-        let counted: Vec<usize> = aux
+
+    fn value_range(&self) -> (f64, f64) {
+        value_range(self)
+    }
+
+    fn optimal_set(&self, options: SetOptions) -> Result<ContinuousActionSet, ContinuousActionError> {
+        optimal_set(self, options.width, options.solve)
+    }
+
+    fn perturbed_set(
+        &self,
+        fixed: &FixedStates,
+        options: SetOptions,
+    ) -> Result<Option<ContinuousActionSet>, ContinuousActionError> {
+        let values = fixed.fixed_values();
+        let solution = value_iteration(self, None, Some(&values), options.solve);
+        let policy = greedy_policy(self, &solution.values, None);
+        let counted: Vec<usize> = self
             .decision_states()
             .into_iter()
             .filter(|s| values[*s].is_none())
             .collect();
         if counted.is_empty() {
-            continue;
+            return Ok(None);
         }
-        all.push(ContinuousActionSet::of_policy_at(aux, &policy, &counted, width)?);
+        ContinuousActionSet::of_policy_at(self, &policy, &counted, options.width).map(Some)
     }
-    let mut set = ContinuousActionSet::average(&all)?.with_method("rtp");
-    set.provenance.insert("phi".into(), rtp.phi.into());
-    set.provenance.insert("trials".into(), rtp.trials.into());
-    set.provenance.insert("form".into(), "exact".into());
-    set.provenance.insert("width".into(), width.into());
-    Ok(set)
+
+    fn rtp_set(
+        &self,
+        sets: &[ContinuousActionSet],
+        provenance: serde_json::Map<String, serde_json::Value>,
+        options: SetOptions,
+    ) -> Result<ContinuousActionSet, ContinuousActionError> {
+        let mut set = ContinuousActionSet::average(sets)?;
+        set.provenance.extend(provenance);
+        set.provenance.insert("width".into(), options.width.into());
+        Ok(set)
+    }
 }
 
 /// The union over several auxiliary tasks' sets (densities averaged).

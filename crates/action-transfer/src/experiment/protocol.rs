@@ -48,8 +48,10 @@ pub struct PaperProtocol<T> {
 }
 
 impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
-    fn n_actions(&self) -> usize {
-        self.primary.action_space().len()
+    type Set = ActionSet;
+
+    fn full_set(&self) -> ActionSet {
+        ActionSet::full(self.primary.action_space().len())
     }
 
     /// The primary's optimal set if it has a model, else regular transfer
@@ -86,9 +88,9 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
         Ok((regular, rtp))
     }
 
-    fn random_subset(&self, aux: usize, size: usize) -> Result<ActionSet, RunError> {
+    fn random_subset(&self, aux: usize, like: &ActionSet) -> Result<ActionSet, RunError> {
         let mut rng = stream(self.seed, &format!("random-subset/{}", self.aux_names[aux]), 0);
-        ActionSet::random_subset(self.n_actions(), size, &mut rng)
+        ActionSet::random_subset(self.primary.action_space().len(), like.len(), &mut rng)
             .map_err(|e| ParamError::new("random_subset", e.to_string()).into())
     }
 
@@ -96,5 +98,13 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
         let label = format!("primary/{}", curve.name(&self.aux_names));
         let mut rng = stream(self.seed, &label, run as u64);
         learning_curve(&self.primary, set, &self.learner, self.checkpoint_every, &mut rng)
+    }
+
+    fn to_stored(&self, set: &ActionSet) -> ActionSet {
+        set.clone()
+    }
+
+    fn read_stored(&self, stored: ActionSet) -> Result<ActionSet, RunError> {
+        Ok(stored)
     }
 }

@@ -21,11 +21,16 @@ use crate::learn::LearningCurve;
 
 /// How an experiment's sets and runs are computed.
 pub trait Protocol: Sync {
-    /// The size of the shared action set (F's size).
-    fn n_actions(&self) -> usize;
+    /// The sets the curves learn with, as themselves: an [`ActionSet`] for
+    /// the paper's protocol, a continuous set with the learner's pieces for
+    /// the continuous-action one.
+    type Set: Clone + Send + Sync;
+
+    /// **F**: the full set.
+    fn full_set(&self) -> Self::Set;
 
     /// **O**: the primary task's own set.
-    fn own_set(&self) -> Result<ActionSet, RunError>;
+    fn own_set(&self) -> Result<Self::Set, RunError>;
 
     /// Regular and RTP transfer from auxiliary task `aux`; `progress` gets
     /// the episodes done so far (for learned solutions).
@@ -33,14 +38,22 @@ pub trait Protocol: Sync {
         &self,
         aux: usize,
         progress: &mut dyn FnMut(usize),
-    ) -> Result<(ActionSet, ActionSet), RunError>;
+    ) -> Result<(Self::Set, Self::Set), RunError>;
 
-    /// A random subset of the full set with `size` actions, for auxiliary
-    /// task `aux`.
-    fn random_subset(&self, aux: usize, size: usize) -> Result<ActionSet, RunError>;
+    /// A random subset of the full set with as many actions as `like` (RTP's
+    /// set), for auxiliary task `aux`.
+    fn random_subset(&self, aux: usize, like: &Self::Set) -> Result<Self::Set, RunError>;
 
     /// Run `run` of curve `curve`, learning the primary task with `set`.
-    fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError>;
+    fn primary_run(&self, curve: CurveId, set: &Self::Set, run: usize) -> Result<LearningCurve, RunError>;
+
+    /// `set` as a [`Store`] keeps it: an action set (a results directory
+    /// writes its JSON).
+    fn to_stored(&self, set: &Self::Set) -> ActionSet;
+
+    /// A stored set read back, checked against the protocol's tasks (the
+    /// inverse of [`to_stored`](Self::to_stored)).
+    fn read_stored(&self, stored: ActionSet) -> Result<Self::Set, RunError>;
 }
 
 /// Where an experiment's results live: sets by curve, runs by curve and
@@ -125,19 +138,26 @@ where
             }
         }
     }
-    let full = ActionSet::full(protocol.n_actions());
-    store.save_set(CurveId::Full, &full)?;
-    let own = match store.load_set(CurveId::Own)? {
+    let full = protocol.full_set();
+    store.save_set(CurveId::Full, &protocol.to_stored(&full))?;
+    let own = match load_set(protocol, store, CurveId::Own)? {
         Some(set) => set,
         None => {
-            let set = protocol.own_set()?;
-            store.save_set(CurveId::Own, &set)?;
-            set
+            store.save_set(CurveId::Own, &protocol.to_stored(&protocol.own_set()?))?;
+            // Learn with the set as stored, as a resumed run would.
+            load_set(protocol, store, CurveId::Own)?.ok_or_else(|| {
+                S::Error::from(RunError::Param(crate::error::ParamError::new(
+                    "store",
+                    "the set O just stored is missing",
+                )))
+            })?
         }
     };
     let mut unsolved = Vec::new();
     for aux in 0..plan.aux_names.len() {
-        if store.load_set(CurveId::Regular(aux))?.is_none() || store.load_set(CurveId::Rtp(aux))?.is_none() {
+        if load_set(protocol, store, CurveId::Regular(aux))?.is_none()
+            || load_set(protocol, store, CurveId::Rtp(aux))?.is_none()
+        {
             unsolved.push(aux);
         }
     }
@@ -150,7 +170,7 @@ where
         first_error.lock().expect("no poisoning").get_or_insert(e);
     };
     let stopped = || failed.load(Ordering::Relaxed) || watch.cancelled();
-    let learn = |curve: CurveId, set: &ActionSet, run: usize| {
+    let learn = |curve: CurveId, set: &P::Set, run: usize| {
         if stopped() {
             return;
         }
@@ -223,6 +243,18 @@ fn aux_curves(plan: &Plan, aux: usize) -> Vec<CurveId> {
         .collect()
 }
 
+/// The stored set of `curve`, read back through the protocol.
+fn load_set<P: Protocol, S: Store>(
+    protocol: &P,
+    store: &S,
+    curve: CurveId,
+) -> Result<Option<P::Set>, S::Error> {
+    store
+        .load_set(curve)?
+        .map(|stored| protocol.read_stored(stored).map_err(S::Error::from))
+        .transpose()
+}
+
 /// Solves auxiliary task `aux` and stores its sets.
 fn solve<P: Protocol, S: Store>(
     plan: &Plan,
@@ -230,15 +262,15 @@ fn solve<P: Protocol, S: Store>(
     store: &S,
     aux: usize,
     watch: &dyn Watch,
-) -> Result<Vec<(CurveId, ActionSet)>, S::Error> {
+) -> Result<Vec<(CurveId, P::Set)>, S::Error> {
     let (mut last, mut since) = (0, Instant::now());
     let (regular, rtp) = protocol.transfer(aux, &mut |e| {
         let now = Instant::now();
         watch.auxiliary_episodes(aux, (e - last) as u64, (now - since).as_secs_f64());
         (last, since) = (e, now);
     })?;
-    store.save_set(CurveId::Regular(aux), &regular)?;
-    store.save_set(CurveId::Rtp(aux), &rtp)?;
+    store.save_set(CurveId::Regular(aux), &protocol.to_stored(&regular))?;
+    store.save_set(CurveId::Rtp(aux), &protocol.to_stored(&rtp))?;
     watch.auxiliary_solved(aux);
     // Learn with the sets as stored, so that a fresh run and a resumed one
     // use the very same sets (what the store keeps is what counts).
@@ -252,19 +284,19 @@ fn stored_sets<P: Protocol, S: Store>(
     protocol: &P,
     store: &S,
     aux: usize,
-) -> Result<Vec<(CurveId, ActionSet)>, S::Error> {
+) -> Result<Vec<(CurveId, P::Set)>, S::Error> {
     let missing = |curve: CurveId| {
         S::Error::from(RunError::Param(crate::error::ParamError::new(
             "store",
             format!("missing set {}", curve.name(&plan.aux_names)),
         )))
     };
-    let load = |curve: CurveId| store.load_set(curve)?.ok_or_else(|| missing(curve));
+    let load = |curve: CurveId| load_set(protocol, store, curve)?.ok_or_else(|| missing(curve));
     let (regular, rtp) = (load(CurveId::Regular(aux))?, load(CurveId::Rtp(aux))?);
     let mut sets = Vec::new();
     if plan.random_subset {
-        let subset = protocol.random_subset(aux, rtp.len())?;
-        store.save_set(CurveId::RandomSubset(aux), &subset)?;
+        let subset = protocol.random_subset(aux, &rtp)?;
+        store.save_set(CurveId::RandomSubset(aux), &protocol.to_stored(&subset))?;
         sets.push((CurveId::RandomSubset(aux), subset));
     }
     sets.push((CurveId::Regular(aux), regular));

@@ -11,8 +11,8 @@ pub mod theorem1;
 
 pub use box_regions::BoxRegions;
 pub use rtp::{
-    AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,
-    ValueRange, learn_auxiliary, learned_own_set, rtp_exact,
+    AuxiliaryResult, AuxiliaryRtp, ExactRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables,
+    Rtp, ValueRange, learn_auxiliary, learned_own_set, rtp_exact, rtp_exact_with,
 };
 pub use solver::{ExactSolutions, Solver, Transferred, transferred_sets};
 pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

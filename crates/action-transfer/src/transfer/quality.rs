@@ -123,7 +123,8 @@ impl AuxiliaryQuality {
                     mean += l.mean / result.perturbed.len() as f64;
                     max = max.max(l.max);
                 }
-                let exact = rtp_exact_with(mdp, rtp, &fixed, options);
+                let exact =
+                    rtp_exact_with(mdp, rtp, &fixed, options).expect("a finite MDP's exact RTP cannot fail");
                 (
                     Some(PolicyLoss { mean, max }),
                     Some(SetComparison::of(learned, &exact)),

@@ -197,14 +197,110 @@ fn combine(regular: &ActionSet, trials: Vec<ActionSet>, rtp: &Rtp, n_actions: us
     set
 }
 
-/// RTP by value iteration: `k` perturbed tasks solved exactly, their
-/// optimal actions outside `F` added to the task's own optimal set, and the
-/// relevances averaged over the `k + 1` trials (the unperturbed one first).
+/// A task that RTP can solve exactly (its model-based form): the task's
+/// own optimal set and, for a perturbation `F`, the set of the perturbed
+/// task's optimal policy over the points outside `F`. [`rtp_exact`] is
+/// written once over it; finite MDPs implement it with action sets, the
+/// continuous-action grid world with sets of `p`-intervals.
+pub trait ExactRtp {
+    /// The sets the task's exact solutions give.
+    type Set;
+    /// How a set is formed from a solution (a finite MDP: the solver's
+    /// options).
+    type Options: Copy;
+    /// What can go wrong.
+    type Error: From<ParamError>;
+
+    /// The states a perturbation draws `F` from.
+    fn n_states(&self) -> usize;
+
+    /// `[v_min, v_max]` from the model's rewards (where held values are
+    /// drawn).
+    fn value_range(&self) -> (f64, f64);
+
+    /// The set of the task's own optimal policy (the unperturbed trial).
+    fn optimal_set(&self, options: Self::Options) -> Result<Self::Set, Self::Error>;
+
+    /// The set of the optimal policy of the task with `fixed`'s states held
+    /// at their values, over the points outside `F`; `None` if every point
+    /// is in `F`.
+    fn perturbed_set(
+        &self,
+        fixed: &FixedStates,
+        options: Self::Options,
+    ) -> Result<Option<Self::Set>, Self::Error>;
+
+    /// RTP's set: `sets` (the unperturbed one first) with their relevances
+    /// averaged, and `provenance` added to the set's own.
+    fn rtp_set(
+        &self,
+        sets: &[Self::Set],
+        provenance: serde_json::Map<String, serde_json::Value>,
+        options: Self::Options,
+    ) -> Result<Self::Set, Self::Error>;
+}
+
+impl ExactRtp for FiniteMdp {
+    type Set = ActionSet;
+    type Options = SolveOptions;
+    type Error = ParamError;
+
+    fn n_states(&self) -> usize {
+        FiniteMdp::n_states(self)
+    }
+
+    fn value_range(&self) -> (f64, f64) {
+        FiniteMdp::value_range(self)
+    }
+
+    fn optimal_set(&self, options: SolveOptions) -> Result<ActionSet, ParamError> {
+        Ok(ActionSet::optimal(self, options))
+    }
+
+    fn perturbed_set(
+        &self,
+        fixed: &FixedStates,
+        options: SolveOptions,
+    ) -> Result<Option<ActionSet>, ParamError> {
+        let perturbed = OptimalSolution::solve(
+            self,
+            Restriction {
+                actions: None,
+                fixed: Some(&fixed.fixed_values()),
+            },
+            options,
+        );
+        let points = self.relevance_points();
+        let choices: Vec<usize> = points
+            .iter()
+            .filter(|s| !fixed.contains(s))
+            .map(|&s| perturbed.policy[s])
+            .collect();
+        Ok((!choices.is_empty()).then(|| ActionSet::from_counts(choices, self.n_actions())))
+    }
+
+    fn rtp_set(
+        &self,
+        sets: &[ActionSet],
+        provenance: serde_json::Map<String, serde_json::Value>,
+        _: SolveOptions,
+    ) -> Result<ActionSet, ParamError> {
+        let mut set = ActionSet::average(sets, self.n_actions());
+        set.provenance.extend(provenance);
+        Ok(set)
+    }
+}
+
+/// RTP by exact solution: `k` perturbed tasks, each with a random set `F`
+/// of states (each state in `F` with probability `phi`) held at values
+/// uniform in `[v_min, v_max]` and the rest solved exactly; each trial's
+/// optimal actions outside `F` join the task's own optimal set, relevances
+/// averaged over the `k + 1` trials (the unperturbed one first).
 ///
 /// ```
 /// use action_transfer::gridworld::{GridWorld, Map};
 /// use action_transfer::solve::SolveOptions;
-/// use action_transfer::transfer::rtp::{Rtp, rtp_exact};
+/// use action_transfer::transfer::{Rtp, rtp_exact};
 /// use rand::SeedableRng;
 ///
 /// let map = Map::parse("....\n...G\n", false).unwrap();
@@ -213,50 +309,45 @@ fn combine(regular: &ActionSet, trials: Vec<ActionSet>, rtp: &Rtp, n_actions: us
 /// let set = rtp_exact(&mdp, &Rtp::paper(), SolveOptions::default(), &mut rng).unwrap();
 /// assert!((set.relevance().iter().sum::<f64>() - 1.0).abs() < 1e-12);
 /// ```
-pub fn rtp_exact(
-    mdp: &FiniteMdp,
+pub fn rtp_exact<T: ExactRtp>(
+    task: &T,
     rtp: &Rtp,
-    options: SolveOptions,
+    options: T::Options,
     rng: &mut impl Rng,
-) -> Result<ActionSet, ParamError> {
+) -> Result<T::Set, T::Error> {
     rtp.check()?;
     if rtp.value_range == ValueRange::Observed {
         return Err(ParamError::new(
             "value_range",
             "observed reward ranges need the model-free form; the exact form uses the model's",
-        ));
+        )
+        .into());
     }
-    let range = mdp.value_range();
+    let range = task.value_range();
     let fixed: Vec<FixedStates> = (0..rtp.trials)
-        .map(|_| FixedStates::draw(mdp.n_states(), rtp.phi, range, rng))
+        .map(|_| FixedStates::draw(task.n_states(), rtp.phi, range, rng))
         .collect();
-    Ok(rtp_exact_with(mdp, rtp, &fixed, options))
+    rtp_exact_with(task, rtp, &fixed, options)
 }
 
-/// RTP by value iteration with given perturbations: one perturbed task per
-/// `F` in `fixed` (its held values as drawn), solved exactly.
-pub fn rtp_exact_with(mdp: &FiniteMdp, rtp: &Rtp, fixed: &[FixedStates], options: SolveOptions) -> ActionSet {
-    let regular = ActionSet::optimal(mdp, options);
-    let points = mdp.relevance_points();
-    let mut trials = Vec::with_capacity(fixed.len());
+/// RTP by exact solution with given perturbations: one perturbed task per
+/// `F` in `fixed` (its held values as drawn), as [`rtp_exact`].
+pub fn rtp_exact_with<T: ExactRtp>(
+    task: &T,
+    rtp: &Rtp,
+    fixed: &[FixedStates],
+    options: T::Options,
+) -> Result<T::Set, T::Error> {
+    let mut sets = vec![task.optimal_set(options)?];
     for f in fixed {
-        let perturbed = OptimalSolution::solve(
-            mdp,
-            Restriction {
-                actions: None,
-                fixed: Some(&f.fixed_values()),
-            },
-            options,
-        );
-        let counted = points.iter().filter(|s| !f.contains(s));
-        let choices: Vec<usize> = counted.map(|&s| perturbed.policy[s]).collect();
-        if !choices.is_empty() {
-            trials.push(ActionSet::from_counts(choices, mdp.n_actions()));
-        }
+        sets.extend(task.perturbed_set(f, options)?);
     }
-    let mut set = combine(&regular, trials, rtp, mdp.n_actions());
-    set.provenance.insert("form".into(), "exact".into());
-    set
+    let mut provenance = serde_json::Map::new();
+    provenance.insert("method".into(), "rtp".into());
+    provenance.insert("phi".into(), rtp.phi.into());
+    provenance.insert("trials".into(), rtp.trials.into());
+    provenance.insert("form".into(), "exact".into());
+    task.rtp_set(&sets, provenance, options)
 }
 
 /// The `k` perturbed tables `Q+_k` learning from a learner's transitions
