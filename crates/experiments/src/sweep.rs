@@ -166,7 +166,8 @@ fn read_sweep(args: &Request) -> Result<(Stored, ConfigSource)> {
         }
         None => (None, None),
     };
-    let (base, source) = figure8::config_text(base_path.as_deref(), false)?;
+    // Without a base configuration, the paper's grid world.
+    let (base, source) = figure8::config_text(base_path.as_deref(), &figure8::domain::Grid)?;
     let mut set: Vec<(String, String)> = Vec::new();
     let mut axes: Vec<Axis> = Vec::new();
     if let Some(file) = &file {
@@ -296,7 +297,7 @@ fn plan_cells(stored: &Stored, source: &ConfigSource) -> Result<Vec<Cell>> {
             // --quick last but for the grid, so that it stays a smoke test.
             let mut overrides = stored.set.clone();
             if stored.quick {
-                overrides.extend(figure8::quick_overrides(false));
+                overrides.extend(figure8::quick_overrides(&figure8::domain::Grid));
             }
             let assignments: Vec<(String, String)> = stored
                 .axis
@@ -544,7 +545,7 @@ fn reuse_auxiliary(
         .into_iter()
         .filter(|c| match c {
             CurveId::Regular(_) | CurveId::Rtp(_) => true,
-            CurveId::Own => exp.config.continuous.is_some(),
+            CurveId::Own => exp.domain().learns_own_set(),
             CurveId::Full | CurveId::RandomSubset(_) => false,
         })
         .map(|c| c.name(&plan.aux_names))
@@ -727,13 +728,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
          same auxiliary key (seed, maps, auxiliary solver, RTP{}).",
         solved.len(),
         reused.len(),
-        if cells[0].config.continuous.is_some() {
-            ", continuous settings"
-        } else if cells[0].config.continuous_actions.is_some() {
-            ", continuous-action settings, the primary learner's coding over p"
-        } else {
-            ""
-        }
+        cells[0].config.domain().key_inputs()
     ));
     if !solved.is_empty() && !reused.is_empty() {
         md.push_str(&format!(

@@ -8,9 +8,8 @@
 use std::path::{Path, PathBuf};
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::experiment::Protocol;
 use action_transfer_experiments::figure8::config::{Config, ConfigSource};
-use action_transfer_experiments::figure8::{Experiment, Tasks, map_texts, open_new};
+use action_transfer_experiments::figure8::{Experiment, map_texts, open_new};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -19,19 +18,7 @@ fn repo() -> PathBuf {
 /// The sets an auxiliary key must determine: T and R of the first
 /// auxiliary map, and O where it is learned (continuous states).
 fn auxiliary_sets(exp: &Experiment) -> Vec<ActionSet> {
-    fn of<P: Protocol>(p: &P, learned_own: bool) -> Vec<ActionSet> {
-        let (t, r) = p.transfer(0, &mut |_| {}).expect("the auxiliary task solves");
-        let mut sets = vec![t, r];
-        if learned_own {
-            sets.push(p.own_set().expect("O"));
-        }
-        sets.iter().map(|s| p.to_stored(s)).collect()
-    }
-    match &exp.tasks {
-        Tasks::Discrete(p) => of(p, false),
-        Tasks::Continuous(p) => of(p, true),
-        Tasks::ContinuousActions(p) => of(p.as_ref(), false),
-    }
+    exp.tasks.auxiliary_sets(0).expect("the auxiliary task solves")
 }
 
 /// Another valid-looking value for a leaf, if there is one to try.

@@ -192,7 +192,7 @@ impl Config {
     }
 
     fn check(&self) -> Result<()> {
-        use crate::limits::{MAX_EPISODES, MAX_RUNS, MAX_STEPS, check_count, check_curve_size};
+        use crate::limits::{MAX_RUNS, check_count, check_curve_size};
         if self.runs == 0 {
             bail!("runs must be at least 1");
         }
@@ -207,13 +207,6 @@ impl Config {
             overrides::check_learner(section, learner)?;
         }
         check_curve_size(self.runs, self.learner.episodes, self.checkpoint_every)?;
-        if let Some(c) = &self.continuous {
-            check_count("continuous.own_episodes", c.own_episodes, MAX_EPISODES)?;
-            check_count("continuous.horizon", c.horizon, MAX_STEPS)?;
-            check_count("continuous.rollouts", c.rollouts, 10_000)?;
-            check_count("continuous.points_per_cell", c.points_per_cell, 100)?;
-            check_count("continuous.regions_per_cell", c.regions_per_cell, 100)?;
-        }
         check_count("rtp.trials", self.rtp.trials, 1_000)?;
         if !(self.significance > 0.0 && self.significance < 1.0) {
             bail!("significance must be in (0, 1), found {}", self.significance);
@@ -227,37 +220,7 @@ impl Config {
             bail!("auxiliary maps must have distinct file names");
         }
         self.rtp().check().map_err(|e| overrides::in_section("rtp", e))?;
-        if self.continuous.is_some() && self.auxiliary_solver.solver == Solver::Exact {
-            bail!("the continuous experiment has no model: auxiliary_solver.solver must be \"q-learning\"");
-        }
-        if let Some(c) = &self.continuous {
-            self.continuous_world(c)
-                .check()
-                .map_err(|e| anyhow!("continuous: {e}"))?;
-            if c.own_episodes == 0 || c.points_per_cell == 0 || c.rollouts == 0 || c.horizon == 0 {
-                bail!("continuous: own_episodes, points_per_cell, rollouts and horizon must be at least 1");
-            }
-            if c.regions_per_cell == 0 {
-                bail!("continuous: regions_per_cell must be at least 1");
-            }
-        }
-        if let Some(a) = &self.continuous_actions {
-            if self.continuous.is_some() {
-                bail!("a config has [continuous] (continuous states) or [continuous_actions], not both");
-            }
-            if !(a.width.is_finite() && a.width >= 0.0) {
-                bail!(
-                    "continuous_actions.width must be a non-negative number, found {}",
-                    a.width
-                );
-            }
-            if !matches!(
-                self.learner.coding,
-                action_transfer::learn::ActionCoding::TileCoded { .. }
-            ) {
-                bail!("continuous actions need tile coding over p: learner.tile_width must be positive");
-            }
-        }
+        super::domain::check(self)?;
         if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
             bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
         }
@@ -318,7 +281,7 @@ impl Config {
         // The continuous-action sets are built from the primary learner's
         // coding over p (its pieces); every other domain's from the
         // auxiliary solver alone.
-        if self.continuous_actions.is_none() {
+        if !self.domain().sets_read_primary_learner() {
             table.remove("learner");
         }
         // Map names stay (they name the random streams); their contents

@@ -2,31 +2,21 @@
 //! shardable: what `atx figure8` and the Python package's `figure8` run.
 
 pub mod config;
+pub mod domain;
 pub mod merge;
 pub mod report;
 pub mod store;
 
 use std::path::{Path, PathBuf};
 
-use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
-use action_transfer::continuous_actions::{
-    ContinuousActionProtocol, ContinuousActionTask, ContinuousActionWorld, ContinuousOptimum, Pieces,
-};
-use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, ResultsDir, Shard, Watch};
-use action_transfer::gridworld::Map;
-use action_transfer::learn::QLearning;
-use action_transfer::learn::{Evaluation, MonteCarlo};
-use action_transfer::mdp::{ActionSpace, FiniteMdp};
-use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::AuxiliaryRtp;
+use action_transfer::experiment::{self, DirStore, Plan, ResultsDir, Shard, Watch};
+use action_transfer::mdp::ActionSpace;
 use anyhow::{Context, Result, anyhow, bail};
 
-use crate::io::{Created, TaskOptions, parse_problem, read_input_text};
+use crate::io::{Created, read_input_text};
 use action_transfer::files;
-use config::{
-    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ConfigSource, DEFAULT_CONFIG, QUICK,
-    QUICK_CONTINUOUS, stem,
-};
+use config::{Config, ConfigSource, QUICK, stem};
+use domain::{Domain, DomainTasks, Loaded};
 use store::rewrite_paths;
 
 /// What `--quick` prints and REPORT.md says.
@@ -66,40 +56,13 @@ pub struct Experiment {
     pub primary_name: String,
     /// The auxiliary maps' names.
     pub aux_names: Vec<String>,
-    /// The tasks.
-    pub tasks: Tasks,
+    /// The tasks, with their domain's protocol.
+    pub tasks: Box<dyn DomainTasks>,
     /// The shared action space.
     pub space: ActionSpace,
     /// The line at the top of the plot: the primary's exact optimal average
     /// value (continuous: the discrete task's, over the empty cells).
     pub optimum: f64,
-}
-
-/// The tasks of a discrete or a continuous experiment, each with the
-/// paper's protocol (the library's [`PaperProtocol`]).
-pub enum Tasks {
-    /// Grid-world MDPs.
-    Discrete(PaperProtocol<FiniteMdp>),
-    /// Continuous-state grid worlds.
-    Continuous(PaperProtocol<ContinuousTask>),
-    /// Continuous-action grid worlds.
-    ContinuousActions(Box<ContinuousActionProtocol>),
-}
-
-/// The tasks as loaded, before the protocol is set up.
-enum Raw {
-    Discrete {
-        primary: FiniteMdp,
-        auxiliary: Vec<FiniteMdp>,
-    },
-    Continuous {
-        primary: ContinuousTask,
-        auxiliary: Vec<ContinuousTask>,
-    },
-    ContinuousActions {
-        primary: ContinuousActionTask,
-        auxiliary: Vec<ContinuousActionTask>,
-    },
 }
 
 impl Experiment {
@@ -118,12 +81,14 @@ impl Experiment {
         plan.curves().iter().map(|c| c.name(&plan.aux_names)).collect()
     }
 
-    /// Start points of the continuous evaluation (0 for discrete).
+    /// Start points of a Monte Carlo evaluation (0 if evaluated exactly).
     pub fn evaluation_points(&self) -> usize {
-        match &self.tasks {
-            Tasks::Discrete { .. } | Tasks::ContinuousActions(_) => 0,
-            Tasks::Continuous(p) => p.primary.evaluation.starts.len(),
-        }
+        self.tasks.evaluation_points()
+    }
+
+    /// The experiment's domain.
+    pub fn domain(&self) -> &'static dyn Domain {
+        self.config.domain()
     }
 
     /// The episodes at which a run is evaluated (its checkpoints).
@@ -150,15 +115,12 @@ pub fn run_to_end(exp: &Experiment, shard: Option<Shard>, monitor: &dyn Monitor)
     Ok(complete)
 }
 
-/// The text of the experiment's configuration: `config` if given, else the
-/// shipped file (`continuous`: the continuous one) found above the current
-/// directory or the binary, else the built-in copy.
-pub fn config_text(config: Option<&Path>, continuous: bool) -> Result<(String, ConfigSource)> {
-    if continuous {
-        config_text_named(config, "experiments/figure8-continuous.toml", CONTINUOUS_CONFIG)
-    } else {
-        config_text_named(config, "experiments/figure8.toml", DEFAULT_CONFIG)
-    }
+/// The text of `domain`'s configuration: `config` if given, else the
+/// shipped file found above the current directory or the binary, else the
+/// built-in copy.
+pub fn config_text(config: Option<&Path>, domain: &dyn Domain) -> Result<(String, ConfigSource)> {
+    let (name, builtin) = domain.shipped_config();
+    config_text_named(config, name, builtin)
 }
 
 /// The text of a configuration: `config` if given, else the shipped file
@@ -180,20 +142,13 @@ pub fn config_text_named(
     })
 }
 
-/// `--quick`'s overrides (with `continuous`: also the continuous ones).
-pub fn quick_overrides(continuous: bool) -> Vec<(String, String)> {
-    let mut overrides: Vec<(String, String)> = QUICK
+/// `--quick`'s overrides for `domain`.
+pub fn quick_overrides(domain: &dyn Domain) -> Vec<(String, String)> {
+    QUICK
         .iter()
+        .chain(domain.quick_overrides())
         .map(|&(k, v)| (k.to_string(), v.to_string()))
-        .collect();
-    if continuous {
-        overrides.extend(
-            QUICK_CONTINUOUS
-                .iter()
-                .map(|&(k, v)| (k.to_string(), v.to_string())),
-        );
-    }
-    overrides
+        .collect()
 }
 
 /// Reads the configuration (`--config`, else the shipped file, else the
@@ -201,41 +156,25 @@ pub fn quick_overrides(continuous: bool) -> Vec<(String, String)> {
 /// directory; if this created the directory and a later step fails, it is
 /// removed again.
 pub fn start(args: &Start, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
-    let (text, source) = if args.continuous_actions {
-        config_text_named(
-            args.config.as_deref(),
-            "experiments/figure8-continuous-actions.toml",
-            CONTINUOUS_ACTIONS_CONFIG,
-        )?
-    } else {
-        config_text(args.config.as_deref(), args.continuous)?
-    };
+    let wanted = domain::by_flags(args.continuous, args.continuous_actions);
+    let (text, source) = config_text(args.config.as_deref(), wanted)?;
     let mut overrides = if args.quick {
-        quick_overrides(args.continuous)
+        quick_overrides(wanted)
     } else {
         Vec::new()
     };
     overrides.extend(args.set.iter().cloned());
     let mut config = Config::parse(&text, &overrides, &source.name())?;
     config.quick = args.quick;
-    if args.continuous && config.continuous.is_none() {
-        bail!("{}: --continuous needs a [continuous] section", source.name());
+    if let (Some(flag), Some(section)) = (wanted.flag(), wanted.section())
+        && config.domain().section() != Some(section)
+    {
+        bail!("{}: {flag} needs a [{section}] section", source.name());
     }
-    if args.continuous_actions && config.continuous_actions.is_none() {
-        bail!(
-            "{}: --continuous-actions needs a [continuous_actions] section",
-            source.name()
-        );
-    }
-    let output = args.output.clone().unwrap_or_else(|| {
-        PathBuf::from(if config.continuous.is_some() {
-            "results/figure8-continuous"
-        } else if config.continuous_actions.is_some() {
-            "results/figure8-continuous-actions"
-        } else {
-            "results/figure8"
-        })
-    });
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(config.domain().default_output()));
     Ok((open_new(config, &source, &output, shard)?, source))
 }
 
@@ -270,7 +209,7 @@ pub fn open_new(
         .chain(&aux_paths)
         .map(|p| p.display().to_string())
         .collect();
-    let loaded = load(&config, &labels, &texts, &aux_stems(&stored))?;
+    let loaded = stored.domain().load(&stored, &labels, &texts)?;
     let maps: Vec<(String, String)> = std::iter::once(&names.0)
         .chain(&names.1)
         .map(|n| format!("{n}.txt"))
@@ -329,7 +268,7 @@ pub fn resume_experiment(dir: &Path) -> Result<Experiment> {
         texts.push(read_map_file(path)?);
         labels.push(path.display().to_string());
     }
-    let loaded = load(&config, &labels, &texts, &aux_stems(&config))?;
+    let loaded = config.domain().load(&config, &labels, &texts)?;
     Ok(Experiment::new(config, store, loaded))
 }
 
@@ -364,232 +303,18 @@ pub fn resume(dir: &Path, shard: Option<Shard>) -> Result<Experiment> {
     Ok(experiment)
 }
 
-/// What [`load`] reads from the maps.
-struct Loaded {
-    tasks: Raw,
-    space: ActionSpace,
-    aux_names: Vec<String>,
-    optimum: f64,
-}
-
 impl Experiment {
     fn new(config: Config, store: ResultsDir, loaded: Loaded) -> Self {
-        let aux_names = loaded.aux_names;
-        let tasks = match loaded.tasks {
-            Raw::Discrete { primary, auxiliary } => {
-                let rtp = AuxiliaryRtp {
-                    rtp: config.rtp(),
-                    clip_targets: false,
-                };
-                let learners = [
-                    config.primary_learner(),
-                    config.auxiliary_learner(),
-                    config.auxiliary_learner(),
-                ];
-                Tasks::Discrete(paper_protocol(
-                    &config,
-                    &aux_names,
-                    (primary, auxiliary),
-                    learners,
-                    rtp,
-                ))
-            }
-            Raw::Continuous { primary, auxiliary } => {
-                let c = config.continuous.as_ref().expect("a continuous config");
-                let learners = [
-                    config.primary_learner(),
-                    config.auxiliary_learner(),
-                    config.continuous_own_learner(c),
-                ];
-                let rtp = primary.regions.auxiliary();
-                Tasks::Continuous(paper_protocol(
-                    &config,
-                    &aux_names,
-                    (primary, auxiliary),
-                    learners,
-                    rtp,
-                ))
-            }
-            Raw::ContinuousActions { primary, auxiliary } => {
-                let width = config
-                    .continuous_actions
-                    .as_ref()
-                    .expect("a continuous-action config")
-                    .width;
-                Tasks::ContinuousActions(Box::new(ContinuousActionProtocol {
-                    primary,
-                    auxiliary,
-                    aux_names: aux_names.clone(),
-                    sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
-                    learner: config.primary_learner(),
-                    solver: config.auxiliary_solver.solver,
-                    auxiliary_learner: config.auxiliary_learner(),
-                    rtp: AuxiliaryRtp {
-                        rtp: config.rtp(),
-                        clip_targets: false,
-                    },
-                    width,
-                    seed: config.seed,
-                    checkpoint_every: config.checkpoint_every,
-                }))
-            }
-        };
         Self {
             primary_name: stem(&config.primary),
-            aux_names: aux_names.clone(),
+            aux_names: aux_stems(&config),
             config,
             store,
-            tasks,
+            tasks: loaded.tasks,
             space: loaded.space,
             optimum: loaded.optimum,
         }
     }
-}
-
-/// The paper's protocol on `tasks` (primary, auxiliary) with `learners`
-/// (primary, auxiliary, for O) and `rtp`, named and seeded by `config`.
-fn paper_protocol<T>(
-    config: &Config,
-    aux_names: &[String],
-    (primary, auxiliary): (T, Vec<T>),
-    [learner, auxiliary_learner, own_learner]: [QLearning; 3],
-    rtp: AuxiliaryRtp,
-) -> PaperProtocol<T> {
-    PaperProtocol {
-        primary,
-        primary_name: stem(&config.primary),
-        auxiliary,
-        aux_names: aux_names.to_vec(),
-        sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
-        learner,
-        auxiliary_learner,
-        own_learner,
-        solver: config.auxiliary_solver.solver,
-        rtp,
-        seed: config.seed,
-        checkpoint_every: config.checkpoint_every,
-    }
-}
-
-/// Loads and checks the maps: `labels` name them in errors (primary
-/// first), `texts` are their contents, `aux_names` the auxiliary maps' names.
-fn load(config: &Config, labels: &[String], texts: &[String], aux_names: &[String]) -> Result<Loaded> {
-    let options = TaskOptions {
-        allow_unreachable: false,
-        gamma: 0.95,
-    };
-    let primary_mdp = parse_problem(&labels[0], &texts[0], &options)?.mdp;
-    let mut aux_mdps = Vec::new();
-    for (label, text) in labels[1..].iter().zip(&texts[1..]) {
-        let mdp = parse_problem(label, text, &options)?.mdp;
-        if mdp.actions() != primary_mdp.actions() {
-            bail!("{label} does not share the primary task's action set");
-        }
-        aux_mdps.push(mdp);
-    }
-    let optimal = OptimalSolution::solve(&primary_mdp, Restriction::default(), SolveOptions::default());
-    let aux_names = aux_names.to_vec();
-    if config.continuous_actions.is_some() {
-        let world = ContinuousActionWorld::default();
-        let compile = |label: &String, text: &String| -> Result<ContinuousActionTask> {
-            let map = Map::parse(text, false).map_err(|e| anyhow!("{label}:{e}"))?;
-            world.compile(&map).map_err(|e| anyhow!("{label}: {e}"))
-        };
-        let primary = compile(&labels[0], &texts[0])?;
-        let auxiliary = labels[1..]
-            .iter()
-            .zip(&texts[1..])
-            .map(|(l, t)| compile(l, t))
-            .collect::<Result<Vec<_>>>()?;
-        let pieces = Pieces::new((world.p_min, world.p_max), &config.learner.coding)
-            .map_err(|e| anyhow!("learner: {e}"))?;
-        let optimum = ContinuousOptimum::solve(&primary, None, SolveOptions::default())
-            .solution
-            .average_value();
-        return Ok(Loaded {
-            tasks: Raw::ContinuousActions { primary, auxiliary },
-            space: pieces.space().clone(),
-            aux_names,
-            optimum,
-        });
-    }
-    let space = primary_mdp.actions().clone();
-    let (tasks, optimum) = match &config.continuous {
-        None => {
-            let optimum = optimal.solution.average_value();
-            (
-                Raw::Discrete {
-                    primary: primary_mdp,
-                    auxiliary: aux_mdps,
-                },
-                optimum,
-            )
-        }
-        Some(c) => {
-            let world = |label: &String, text: &String| -> Result<ContinuousGridWorld> {
-                let map = Map::parse(text, false).map_err(|e| anyhow!("{label}:{e}"))?;
-                ContinuousGridWorld::new(&map, config.continuous_world(c))
-                    .map_err(|e| anyhow!("{label}: {e}"))
-            };
-            let primary_world = world(&labels[0], &texts[0])?;
-            let discretization = Discretization {
-                per_cell: c.points_per_cell,
-            };
-            let regions = RegionRtp {
-                rtp: config.rtp(),
-                regions_per_cell: c.regions_per_cell,
-                ..RegionRtp::paper()
-            };
-            regions.check()?;
-            let auxiliary = labels[1..]
-                .iter()
-                .zip(&texts[1..])
-                .map(|(l, t)| {
-                    Ok(ContinuousTask {
-                        world: world(l, t)?,
-                        discretization,
-                        evaluation: Evaluation {
-                            starts: Vec::new(),
-                            monte_carlo: MonteCarlo::default(),
-                        },
-                        regions,
-                    })
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let evaluation = Evaluation::lattice(
-                &primary_world,
-                &discretization,
-                MonteCarlo {
-                    rollouts: c.rollouts,
-                    horizon: c.horizon,
-                    seed: config.seed,
-                },
-            )?;
-            // The continuous task's episodes end on capture, so its values
-            // are over the empty cells: compare with the discrete optimum
-            // over the same cells.
-            let empty = primary_mdp.decision_states();
-            let optimum = empty.iter().map(|&s| optimal.values()[s]).sum::<f64>() / empty.len() as f64;
-            (
-                Raw::Continuous {
-                    primary: ContinuousTask {
-                        world: primary_world,
-                        discretization,
-                        evaluation,
-                        regions,
-                    },
-                    auxiliary,
-                },
-                optimum,
-            )
-        }
-    };
-    Ok(Loaded {
-        tasks,
-        space,
-        aux_names,
-        optimum,
-    })
 }
 
 /// Runs everything this process owns that is not on disk yet (the
@@ -606,13 +331,7 @@ fn execute(exp: &Experiment, shard: Option<Shard>, monitor: &dyn Monitor) -> Res
     let plan = exp.plan();
     monitor.begin(exp);
     let watch = monitor.watch();
-    let complete = match &exp.tasks {
-        Tasks::Discrete(protocol) => experiment::execute(&plan, protocol, &store, shard, watch),
-        Tasks::Continuous(protocol) => experiment::execute(&plan, protocol, &store, shard, watch),
-        Tasks::ContinuousActions(protocol) => {
-            experiment::execute(&plan, protocol.as_ref(), &store, shard, watch)
-        }
-    };
+    let complete = exp.tasks.execute(&plan, &store, shard, watch);
     monitor.finished();
     report_damaged(exp, monitor);
     Ok(complete?)

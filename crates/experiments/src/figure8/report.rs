@@ -11,22 +11,19 @@ use action_transfer::experiment::claims::{
 };
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::learn::{ActionCoding, BestSoFar, Schedule};
-use action_transfer::mdp::FiniteMdp;
-use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::stats::Summary;
 use action_transfer::transfer::Solver;
 use anyhow::{Context, Result, anyhow};
 
-use super::{Experiment, Tasks};
+use super::Experiment;
 use crate::io::curve_csv;
 use crate::io::{json_text, write_atomic};
 use crate::plot::{Curve, ImageFormat, Panel, write_panels};
-use action_transfer::experiment::PaperProtocol;
 
-fn legend(kind: &str, continuous: bool) -> &'static str {
+fn legend(kind: &str, learned_own: bool) -> &'static str {
     match kind {
         "F" => "F (full)",
-        "O" if continuous => "O (own set, learned)",
+        "O" if learned_own => "O (own set, learned)",
         "O" => "O (optimal)",
         "T" => "T (regular transfer)",
         "R" => "R (RTP)",
@@ -82,27 +79,20 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
             curve_csv(mean)?.as_bytes(),
         )?;
     }
-    let continuous = exp.config.continuous.is_some();
+    let learned_own = exp.domain().learns_own_set();
     let panels: Vec<Panel> = exp
         .aux_names
         .iter()
         .map(|aux| Panel {
             title: format!("auxiliary map {}", aux.strip_prefix("aux_").unwrap_or(aux)),
             optimum: exp.optimum,
-            optimum_label: if continuous {
-                "discrete optimum"
-            } else if exp.config.continuous_actions.is_some() {
-                "optimal (continuous p)"
-            } else {
-                "optimal"
-            }
-            .into(),
+            optimum_label: exp.domain().optimum_label().into(),
             curves: panel_curves(exp, aux)
                 .into_iter()
                 .map(|(kind, id)| {
                     let m = &loaded.means[&id];
                     Curve {
-                        name: legend(kind, continuous).to_string(),
+                        name: legend(kind, learned_own).to_string(),
                         episodes: m.episodes.iter().map(|&e| e as f64).collect(),
                         mean: m.best.iter().map(|s| s.mean).collect(),
                         lower: m.best.iter().map(|s| s.lower).collect(),
@@ -174,22 +164,12 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
     let episodes = &loaded.means["F"].episodes;
     let last = episodes.len() - 1;
     let mut out = String::new();
-    let title = if c.continuous.is_some() {
-        "# Figure 8 on continuous states\n"
-    } else if c.continuous_actions.is_some() {
-        "# Figure 8 with continuous actions\n"
-    } else {
-        "# Figure 8 reproduction\n"
-    };
+    let title = exp.domain().title();
     let _ = writeln!(out, "{title}");
     if c.quick {
         let _ = writeln!(out, "**{}.**\n", super::QUICK_REPORT_NOTE);
     }
-    let evaluated = if c.continuous.is_some() {
-        "by Monte Carlo"
-    } else {
-        "exactly"
-    };
+    let evaluated = exp.domain().evaluated();
     let _ = writeln!(
         out,
         "Computed by `atx figure8` from the runs in this directory. Primary map `{}`; {} runs per curve; \
@@ -237,67 +217,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
             action_transfer::transfer::ValueRange::Observed => "observed rewards",
         }
     );
-    if let Some(a) = &c.continuous_actions {
-        let _ = writeln!(
-            out,
-            "**Continuous actions.** p is any real number in [0.5, 0.9]. Each action set is, per direction, a \
-             union of p-intervals with a relevance density: F is all of [0.5, 0.9]; O, T and R are built from \
-             the p values the (perturbed) tasks' greedy policies use, each widened to [p - {}, p + {}] \
-             (docs/method.md, section 8). Exact solutions maximise over p in closed form. The learner's tile \
-             coding over p makes Q constant on pieces {} wide; set sizes below count the pieces a set meets \
-             (F: all {}), and each set's intervals are in sets/*.json under \"continuous\". A step executes a \
-             p drawn from the set's density within the chosen piece; the evaluated greedy policy takes the \
-             density's mean in each piece.\n",
-            a.width,
-            a.width,
-            match c.learner.coding {
-                ActionCoding::TileCoded { tilings, tile_width } => tile_width / tilings as f64,
-                ActionCoding::Tabular => 0.0,
-            },
-            exp.space.len()
-        );
-    }
-    match &c.continuous {
-        None => {
-            let _ = writeln!(
-                out,
-                "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the \
-                 best average state value of any greedy policy {}, mean ± standard error over runs. \
-                 Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
-                exp.optimum,
-                counted_policies(c),
-                c.significance
-            );
-        }
-        Some(k) => {
-            let _ = writeln!(
-                out,
-                "**Continuous states.** The agent is a point (x, y); a move is one cell length with uniform noise \
-                 ±{} cells; the primary learner tile-codes (x, y) with {} tilings of width {} cells, crossed with \
-                 the tile coding over p; the auxiliary solver and the long run that estimates O ({} episodes) use \
-                 {}. RTP's F is a set of fixed-value regions ({} per cell \
-                 side) covering a fraction phi of the free area. Greedy policies are evaluated by Monte Carlo: {} \
-                 rollouts of {} steps from each of the {} lattice points ({} per cell side), with common random \
-                 numbers across action sets. The dashed line is the discrete task's optimal average value over \
-                 the empty cells, **{:.4}** (a reference: with noise the continuous optimum differs). Curve values \
-                 are the best Monte Carlo estimate of any greedy policy {}, mean ± standard error over \
-                 runs. Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n",
-                k.noise,
-                c.learner.state_tiling.tilings,
-                c.learner.state_tiling.tile_width,
-                k.own_episodes,
-                auxiliary_tiling(&c.auxiliary_solver.learner),
-                k.regions_per_cell,
-                k.rollouts,
-                k.horizon,
-                exp.evaluation_points(),
-                k.points_per_cell,
-                exp.optimum,
-                counted_policies(c),
-                c.significance
-            );
-        }
-    }
+    out.push_str(&exp.tasks.description(exp));
     out.push_str("![Figure 8](figure8.png)\n\n");
 
     // Action-set sizes and final values, one row per panel.
@@ -412,8 +332,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
         panels[p].pairs = pairs;
     }
 
-    out.push_str(&fast_action_check(exp));
-    out.push_str(&continuous_optimum_check(exp));
+    out.push_str(&exp.tasks.checks(exp));
     let summary = ExperimentSummary {
         episodes: episodes[last],
         optimum: exp.optimum,
@@ -421,71 +340,6 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
         runs: c.runs,
     };
     (out, summary)
-}
-
-/// The paper's claim that the fastest 62% of actions (p > 0.65) are never
-/// optimal, checked on every map of the experiment.
-fn fast_action_check(exp: &Experiment) -> String {
-    let mut out = String::from(
-        "\n## The paper's claim about fast actions\n\nThe paper says optimal policies use only p <= 0.65. \
-         Exact solutions of this experiment's maps:\n\n| map | largest optimal p | decision states using p > 0.65 |\n|---|---|---|\n",
-    );
-    let Tasks::Discrete(PaperProtocol {
-        primary, auxiliary, ..
-    }) = &exp.tasks
-    else {
-        return String::new();
-    };
-    let maps: Vec<(&str, &FiniteMdp)> = std::iter::once((exp.primary_name.as_str(), primary))
-        .chain(exp.aux_names.iter().map(String::as_str).zip(auxiliary))
-        .collect();
-    for (name, mdp) in maps {
-        let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
-        let ps: Vec<f64> = mdp
-            .decision_states()
-            .into_iter()
-            .filter_map(|s| mdp.actions().get(optimal.policy[s]).param)
-            .collect();
-        let largest = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let fast = ps.iter().filter(|&&p| p > 0.65 + 1e-9).count();
-        let _ = writeln!(out, "| {name} | {largest:.2} | {fast} of {} |", ps.len());
-    }
-    out
-}
-
-/// With continuous actions: each map's optimum with p real beside the
-/// optimum over the discrete grid's 41 values of p (the closed-form solver
-/// restricted to them, which is the discrete solver), and where the optimal
-/// p leaves the grid.
-fn continuous_optimum_check(exp: &Experiment) -> String {
-    use action_transfer::continuous_actions::{Allowed, ContinuousOptimum, distance_to_grid};
-    let Tasks::ContinuousActions(protocol) = &exp.tasks else {
-        return String::new();
-    };
-    let mut out = String::from(
-        "\n## Continuous versus discrete optimum\n\nExact solutions of this experiment's maps (average state \
-         value over all states), with p real and with p on the grid 0.50, 0.51, ..., 0.90:\n\n\
-         | map | discrete | continuous | gain | decision states whose optimal p is off the grid | largest distance to the grid |\n\
-         |---|---|---|---|---|---|\n",
-    );
-    let options = SolveOptions::default();
-    let maps = std::iter::once((exp.primary_name.as_str(), &protocol.primary))
-        .chain(exp.aux_names.iter().map(String::as_str).zip(&protocol.auxiliary));
-    for (name, task) in maps {
-        let continuous = ContinuousOptimum::solve(task, None, options);
-        let grid = ContinuousOptimum::solve(task, Some(&Allowed::discrete_grid()), options);
-        let (c, d) = (continuous.solution.average_value(), grid.solution.average_value());
-        let ps = continuous.optimal_p(task);
-        let off = ps.iter().filter(|&&(_, p)| distance_to_grid(p) > 1e-6).count();
-        let far = ps.iter().map(|&(_, p)| distance_to_grid(p)).fold(0.0, f64::max);
-        let _ = writeln!(
-            out,
-            "| {name} | {d:.6} | {c:.6} | {:.1e} | {off} of {} | {far:.4} |",
-            c - d,
-            ps.len()
-        );
-    }
-    out
 }
 
 /// A schedule as the report writes it: `0.1`, or `0.5 -> 0.005`.
@@ -497,7 +351,7 @@ fn schedule(s: &Schedule) -> String {
 }
 
 /// The continuous auxiliary learner's representation, in words.
-fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> String {
+pub(super) fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> String {
     let state = match learner.state_tiling {
         t if t.tilings == 1 && t.tile_width == 1.0 => "one tiling of whole cells".to_string(),
         t => format!("{} tilings of width {} cells", t.tilings, t.tile_width),
@@ -512,7 +366,7 @@ fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> String {
 }
 
 /// Which policies the best-so-far curves count, in words.
-fn counted_policies(c: &super::config::Config) -> String {
+pub(super) fn counted_policies(c: &super::config::Config) -> String {
     match c.best_so_far {
         BestSoFar::Learned => format!(
             "that learning has produced so far (checkpoints from episode {} on; the point at episode 0 is the \

@@ -1,0 +1,727 @@
+//! The experiment's domains as plug-ins: the paper's grid world,
+//! continuous states and continuous actions. Everything that differs
+//! between them is here, behind two traits — [`Domain`] (what the
+//! configuration's domain section means: its checks, its tasks, how the
+//! report and the sweep describe it) and [`DomainTasks`] (the loaded tasks
+//! with their protocol) — and the rest of the experiment never asks which
+//! domain it runs. A configuration's domain is [`Config::domain`], the one
+//! place that tells them apart.
+
+use std::fmt::Write as _;
+
+use action_transfer::action_set::ActionSet;
+use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
+use action_transfer::continuous_actions::{
+    Allowed, ContinuousActionProtocol, ContinuousActionTask, ContinuousActionWorld, ContinuousOptimum,
+    Pieces, distance_to_grid,
+};
+use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Protocol, Shard, StoreError, Watch};
+use action_transfer::gridworld::Map;
+use action_transfer::learn::{ActionCoding, Evaluation, MonteCarlo, QLearning};
+use action_transfer::mdp::{ActionSpace, FiniteMdp};
+use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer::transfer::{AuxiliaryRtp, Solver};
+use anyhow::{Result, anyhow, bail};
+
+use super::Experiment;
+use super::config::{
+    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ContinuousActionsConfig, ContinuousConfig,
+    DEFAULT_CONFIG, QUICK_CONTINUOUS, stem,
+};
+use crate::io::{TaskOptions, parse_problem};
+use crate::limits::{MAX_EPISODES, MAX_STEPS, check_count};
+
+/// What a configuration's domain section means.
+pub trait Domain: Sync {
+    /// The front doors' flag that asks for this domain (`--continuous`),
+    /// or `None` for the default.
+    fn flag(&self) -> Option<&'static str>;
+
+    /// The section of the configuration that selects it (`continuous`), or
+    /// `None` for the default.
+    fn section(&self) -> Option<&'static str>;
+
+    /// The shipped configuration (path in the repository) and its built-in
+    /// copy.
+    fn shipped_config(&self) -> (&'static str, &'static str);
+
+    /// What `--quick` sets beyond the common quick overrides.
+    fn quick_overrides(&self) -> &'static [(&'static str, &'static str)] {
+        &[]
+    }
+
+    /// The default results directory.
+    fn default_output(&self) -> &'static str;
+
+    /// The domain's cross-field rules (beyond the sections' own limits).
+    fn check(&self, config: &Config) -> Result<()>;
+
+    /// Whether O is learned (no model), so that the auxiliary key
+    /// determines it too.
+    fn learns_own_set(&self) -> bool {
+        false
+    }
+
+    /// Whether the auxiliary tasks' sets depend on the primary learner
+    /// (the continuous-action sets are built from its coding over p).
+    fn sets_read_primary_learner(&self) -> bool {
+        false
+    }
+
+    /// REPORT.md's title.
+    fn title(&self) -> &'static str;
+
+    /// How greedy policies are evaluated, in REPORT.md's words.
+    fn evaluated(&self) -> &'static str {
+        "exactly"
+    }
+
+    /// The plot's label of the optimum line.
+    fn optimum_label(&self) -> &'static str;
+
+    /// What the sweep's summary lists as the auxiliary key's inputs beyond
+    /// the common ones (`", continuous settings"`).
+    fn key_inputs(&self) -> &'static str {
+        ""
+    }
+
+    /// Loads the tasks from the maps' `texts` (primary first; `labels`
+    /// name them in errors).
+    fn load(&self, config: &Config, labels: &[String], texts: &[String]) -> Result<Loaded>;
+}
+
+/// What [`Domain::load`] gives.
+pub struct Loaded {
+    /// The tasks with their protocol.
+    pub tasks: Box<dyn DomainTasks>,
+    /// The shared action space.
+    pub space: ActionSpace,
+    /// The line at the top of the plot.
+    pub optimum: f64,
+}
+
+/// A domain's loaded tasks with their protocol.
+pub trait DomainTasks: Send + Sync {
+    /// Runs what `shard` owns that `store` lacks ([`experiment::execute`]).
+    fn execute(
+        &self,
+        plan: &Plan,
+        store: &DirStore<'_>,
+        shard: Option<Shard>,
+        watch: &dyn Watch,
+    ) -> Result<bool, StoreError>;
+
+    /// Start points of a Monte Carlo evaluation (0 if evaluated exactly).
+    fn evaluation_points(&self) -> usize {
+        0
+    }
+
+    /// REPORT.md's paragraphs on the domain and how curves are valued.
+    fn description(&self, exp: &Experiment) -> String;
+
+    /// REPORT.md's closing checks on the domain's maps (may be empty).
+    fn checks(&self, exp: &Experiment) -> String {
+        let _ = exp;
+        String::new()
+    }
+
+    /// The sets an auxiliary key must determine, as stored: T and R of
+    /// auxiliary task `aux`, and O where it is learned.
+    fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>>;
+}
+
+impl Config {
+    /// The configuration's domain: the one place that tells them apart.
+    pub fn domain(&self) -> &'static dyn Domain {
+        match (&self.continuous, &self.continuous_actions) {
+            (Some(_), _) => &ContinuousStates,
+            (None, Some(_)) => &ContinuousActions,
+            (None, None) => &Grid,
+        }
+    }
+}
+
+/// Checks the configuration's domain section: at most one, and the rules
+/// of the domain it selects.
+pub fn check(config: &Config) -> Result<()> {
+    if config.continuous.is_some() && config.continuous_actions.is_some() {
+        bail!("a config has [continuous] (continuous states) or [continuous_actions], not both");
+    }
+    config.domain().check(config)
+}
+
+/// The domain the front doors' flags ask for.
+pub fn by_flags(continuous: bool, continuous_actions: bool) -> &'static dyn Domain {
+    if continuous_actions {
+        &ContinuousActions
+    } else if continuous {
+        &ContinuousStates
+    } else {
+        &Grid
+    }
+}
+
+/// The paper's grid world.
+pub struct Grid;
+
+/// The continuous-state grid world.
+pub struct ContinuousStates;
+
+/// The continuous-action grid world.
+pub struct ContinuousActions;
+
+/// The grid-world MDPs of `texts`, checked to share one action space.
+fn grid_mdps(labels: &[String], texts: &[String]) -> Result<(FiniteMdp, Vec<FiniteMdp>)> {
+    let options = TaskOptions {
+        allow_unreachable: false,
+        gamma: 0.95,
+    };
+    let primary = parse_problem(&labels[0], &texts[0], &options)?.mdp;
+    let mut auxiliary = Vec::new();
+    for (label, text) in labels[1..].iter().zip(&texts[1..]) {
+        let mdp = parse_problem(label, text, &options)?.mdp;
+        if mdp.actions() != primary.actions() {
+            bail!("{label} does not share the primary task's action set");
+        }
+        auxiliary.push(mdp);
+    }
+    Ok((primary, auxiliary))
+}
+
+/// The paper's protocol on `(primary, auxiliary)` with `learners` (primary,
+/// auxiliary, for O) and `rtp`, named and seeded by `config`.
+fn paper_protocol<T>(
+    config: &Config,
+    (primary, auxiliary): (T, Vec<T>),
+    [learner, auxiliary_learner, own_learner]: [QLearning; 3],
+    rtp: AuxiliaryRtp,
+) -> PaperProtocol<T> {
+    let aux_names = aux_names(config);
+    PaperProtocol {
+        primary,
+        primary_name: stem(&config.primary),
+        auxiliary,
+        sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
+        aux_names,
+        learner,
+        auxiliary_learner,
+        own_learner,
+        solver: config.auxiliary_solver.solver,
+        rtp,
+        seed: config.seed,
+        checkpoint_every: config.checkpoint_every,
+    }
+}
+
+/// The auxiliary maps' names (curve names and streams use them).
+fn aux_names(config: &Config) -> Vec<String> {
+    config.auxiliary.iter().map(|p| stem(p)).collect()
+}
+
+/// RTP inside the auxiliary runs, targets not clipped (the paper's).
+fn paper_rtp(config: &Config) -> AuxiliaryRtp {
+    AuxiliaryRtp {
+        rtp: config.rtp(),
+        clip_targets: false,
+    }
+}
+
+/// Runs `protocol` with the library's runner.
+fn execute_protocol<P: Protocol>(
+    protocol: &P,
+    plan: &Plan,
+    store: &DirStore<'_>,
+    shard: Option<Shard>,
+    watch: &dyn Watch,
+) -> Result<bool, StoreError> {
+    experiment::execute(plan, protocol, store, shard, watch)
+}
+
+/// T and R of `aux` (and O, if `with_own`) as stored.
+fn stored_auxiliary_sets<P: Protocol>(protocol: &P, aux: usize, with_own: bool) -> Result<Vec<ActionSet>> {
+    let (t, r) = protocol.transfer(aux, &mut |_| {})?;
+    let mut sets = vec![t, r];
+    if with_own {
+        sets.push(protocol.own_set()?);
+    }
+    Ok(sets.iter().map(|s| protocol.to_stored(s)).collect())
+}
+
+/// The optimal policy's average state value and how curves are valued, for
+/// the domains evaluated exactly.
+fn exact_values_paragraph(exp: &Experiment) -> String {
+    let c = &exp.config;
+    format!(
+        "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the \
+         best average state value of any greedy policy {}, mean ± standard error over runs. \
+         Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n\n",
+        exp.optimum,
+        super::report::counted_policies(c),
+        c.significance
+    )
+}
+
+impl Domain for Grid {
+    fn flag(&self) -> Option<&'static str> {
+        None
+    }
+
+    fn section(&self) -> Option<&'static str> {
+        None
+    }
+
+    fn shipped_config(&self) -> (&'static str, &'static str) {
+        ("experiments/figure8.toml", DEFAULT_CONFIG)
+    }
+
+    fn default_output(&self) -> &'static str {
+        "results/figure8"
+    }
+
+    fn check(&self, _: &Config) -> Result<()> {
+        Ok(())
+    }
+
+    fn title(&self) -> &'static str {
+        "# Figure 8 reproduction\n"
+    }
+
+    fn optimum_label(&self) -> &'static str {
+        "optimal"
+    }
+
+    fn load(&self, config: &Config, labels: &[String], texts: &[String]) -> Result<Loaded> {
+        let (primary, auxiliary) = grid_mdps(labels, texts)?;
+        let optimum = OptimalSolution::solve(&primary, Restriction::default(), SolveOptions::default())
+            .solution
+            .average_value();
+        let space = primary.actions().clone();
+        let learners = [
+            config.primary_learner(),
+            config.auxiliary_learner(),
+            config.auxiliary_learner(),
+        ];
+        let protocol = paper_protocol(config, (primary, auxiliary), learners, paper_rtp(config));
+        Ok(Loaded {
+            tasks: Box::new(GridTasks(protocol)),
+            space,
+            optimum,
+        })
+    }
+}
+
+/// The grid world's tasks.
+struct GridTasks(PaperProtocol<FiniteMdp>);
+
+impl DomainTasks for GridTasks {
+    fn execute(
+        &self,
+        plan: &Plan,
+        store: &DirStore<'_>,
+        shard: Option<Shard>,
+        watch: &dyn Watch,
+    ) -> Result<bool, StoreError> {
+        execute_protocol(&self.0, plan, store, shard, watch)
+    }
+
+    fn description(&self, exp: &Experiment) -> String {
+        exact_values_paragraph(exp)
+    }
+
+    /// The paper's claim that the fastest 62% of actions (p > 0.65) are
+    /// never optimal, checked on every map of the experiment.
+    fn checks(&self, exp: &Experiment) -> String {
+        let mut out = String::from(
+            "\n## The paper's claim about fast actions\n\nThe paper says optimal policies use only p <= 0.65. \
+             Exact solutions of this experiment's maps:\n\n| map | largest optimal p | decision states using p > 0.65 |\n|---|---|---|\n",
+        );
+        let maps: Vec<(&str, &FiniteMdp)> = std::iter::once((exp.primary_name.as_str(), &self.0.primary))
+            .chain(exp.aux_names.iter().map(String::as_str).zip(&self.0.auxiliary))
+            .collect();
+        for (name, mdp) in maps {
+            let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
+            let ps: Vec<f64> = mdp
+                .decision_states()
+                .into_iter()
+                .filter_map(|s| mdp.actions().get(optimal.policy[s]).param)
+                .collect();
+            let largest = ps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let fast = ps.iter().filter(|&&p| p > 0.65 + 1e-9).count();
+            let _ = writeln!(out, "| {name} | {largest:.2} | {fast} of {} |", ps.len());
+        }
+        out
+    }
+
+    fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
+        stored_auxiliary_sets(&self.0, aux, false)
+    }
+}
+
+impl Domain for ContinuousStates {
+    fn flag(&self) -> Option<&'static str> {
+        Some("--continuous")
+    }
+
+    fn section(&self) -> Option<&'static str> {
+        Some("continuous")
+    }
+
+    fn shipped_config(&self) -> (&'static str, &'static str) {
+        ("experiments/figure8-continuous.toml", CONTINUOUS_CONFIG)
+    }
+
+    fn quick_overrides(&self) -> &'static [(&'static str, &'static str)] {
+        QUICK_CONTINUOUS
+    }
+
+    fn default_output(&self) -> &'static str {
+        "results/figure8-continuous"
+    }
+
+    fn check(&self, config: &Config) -> Result<()> {
+        let c = continuous_states(config);
+        check_count("continuous.own_episodes", c.own_episodes, MAX_EPISODES)?;
+        check_count("continuous.horizon", c.horizon, MAX_STEPS)?;
+        check_count("continuous.rollouts", c.rollouts, 10_000)?;
+        check_count("continuous.points_per_cell", c.points_per_cell, 100)?;
+        check_count("continuous.regions_per_cell", c.regions_per_cell, 100)?;
+        if config.auxiliary_solver.solver == Solver::Exact {
+            bail!("the continuous experiment has no model: auxiliary_solver.solver must be \"q-learning\"");
+        }
+        config
+            .continuous_world(c)
+            .check()
+            .map_err(|e| anyhow!("continuous: {e}"))?;
+        if c.own_episodes == 0 || c.points_per_cell == 0 || c.rollouts == 0 || c.horizon == 0 {
+            bail!("continuous: own_episodes, points_per_cell, rollouts and horizon must be at least 1");
+        }
+        if c.regions_per_cell == 0 {
+            bail!("continuous: regions_per_cell must be at least 1");
+        }
+        Ok(())
+    }
+
+    fn learns_own_set(&self) -> bool {
+        true
+    }
+
+    fn title(&self) -> &'static str {
+        "# Figure 8 on continuous states\n"
+    }
+
+    fn evaluated(&self) -> &'static str {
+        "by Monte Carlo"
+    }
+
+    fn optimum_label(&self) -> &'static str {
+        "discrete optimum"
+    }
+
+    fn key_inputs(&self) -> &'static str {
+        ", continuous settings"
+    }
+
+    fn load(&self, config: &Config, labels: &[String], texts: &[String]) -> Result<Loaded> {
+        let c = continuous_states(config);
+        let (primary_mdp, _) = grid_mdps(labels, texts)?;
+        let optimal = OptimalSolution::solve(&primary_mdp, Restriction::default(), SolveOptions::default());
+        let world = |label: &String, text: &String| -> Result<ContinuousGridWorld> {
+            let map = Map::parse(text, false).map_err(|e| anyhow!("{label}:{e}"))?;
+            ContinuousGridWorld::new(&map, config.continuous_world(c)).map_err(|e| anyhow!("{label}: {e}"))
+        };
+        let primary_world = world(&labels[0], &texts[0])?;
+        let discretization = Discretization {
+            per_cell: c.points_per_cell,
+        };
+        let regions = RegionRtp {
+            rtp: config.rtp(),
+            regions_per_cell: c.regions_per_cell,
+            ..RegionRtp::paper()
+        };
+        regions.check()?;
+        let auxiliary = labels[1..]
+            .iter()
+            .zip(&texts[1..])
+            .map(|(l, t)| {
+                Ok(ContinuousTask {
+                    world: world(l, t)?,
+                    discretization,
+                    evaluation: Evaluation {
+                        starts: Vec::new(),
+                        monte_carlo: MonteCarlo::default(),
+                    },
+                    regions,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let evaluation = Evaluation::lattice(
+            &primary_world,
+            &discretization,
+            MonteCarlo {
+                rollouts: c.rollouts,
+                horizon: c.horizon,
+                seed: config.seed,
+            },
+        )?;
+        // The continuous task's episodes end on capture, so its values
+        // are over the empty cells: compare with the discrete optimum
+        // over the same cells.
+        let empty = primary_mdp.decision_states();
+        let optimum = empty.iter().map(|&s| optimal.values()[s]).sum::<f64>() / empty.len() as f64;
+        let primary = ContinuousTask {
+            world: primary_world,
+            discretization,
+            evaluation,
+            regions,
+        };
+        let learners = [
+            config.primary_learner(),
+            config.auxiliary_learner(),
+            config.continuous_own_learner(c),
+        ];
+        let rtp = primary.regions.auxiliary();
+        let protocol = paper_protocol(config, (primary, auxiliary), learners, rtp);
+        Ok(Loaded {
+            tasks: Box::new(ContinuousStateTasks(protocol)),
+            space: primary_mdp.actions().clone(),
+            optimum,
+        })
+    }
+}
+
+/// The `[continuous]` section of a continuous-state configuration.
+fn continuous_states(config: &Config) -> &ContinuousConfig {
+    config
+        .continuous
+        .as_ref()
+        .expect("the continuous-state domain has its section")
+}
+
+/// The continuous-state grid world's tasks.
+struct ContinuousStateTasks(PaperProtocol<ContinuousTask>);
+
+impl DomainTasks for ContinuousStateTasks {
+    fn execute(
+        &self,
+        plan: &Plan,
+        store: &DirStore<'_>,
+        shard: Option<Shard>,
+        watch: &dyn Watch,
+    ) -> Result<bool, StoreError> {
+        execute_protocol(&self.0, plan, store, shard, watch)
+    }
+
+    fn evaluation_points(&self) -> usize {
+        self.0.primary.evaluation.starts.len()
+    }
+
+    fn description(&self, exp: &Experiment) -> String {
+        let c = &exp.config;
+        let k = continuous_states(c);
+        format!(
+            "**Continuous states.** The agent is a point (x, y); a move is one cell length with uniform noise \
+             ±{} cells; the primary learner tile-codes (x, y) with {} tilings of width {} cells, crossed with \
+             the tile coding over p; the auxiliary solver and the long run that estimates O ({} episodes) use \
+             {}. RTP's F is a set of fixed-value regions ({} per cell \
+             side) covering a fraction phi of the free area. Greedy policies are evaluated by Monte Carlo: {} \
+             rollouts of {} steps from each of the {} lattice points ({} per cell side), with common random \
+             numbers across action sets. The dashed line is the discrete task's optimal average value over \
+             the empty cells, **{:.4}** (a reference: with noise the continuous optimum differs). Curve values \
+             are the best Monte Carlo estimate of any greedy policy {}, mean ± standard error over \
+             runs. Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n\n",
+            k.noise,
+            c.learner.state_tiling.tilings,
+            c.learner.state_tiling.tile_width,
+            k.own_episodes,
+            super::report::auxiliary_tiling(&c.auxiliary_solver.learner),
+            k.regions_per_cell,
+            k.rollouts,
+            k.horizon,
+            self.evaluation_points(),
+            k.points_per_cell,
+            exp.optimum,
+            super::report::counted_policies(c),
+            c.significance
+        )
+    }
+
+    fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
+        stored_auxiliary_sets(&self.0, aux, true)
+    }
+}
+
+impl Domain for ContinuousActions {
+    fn flag(&self) -> Option<&'static str> {
+        Some("--continuous-actions")
+    }
+
+    fn section(&self) -> Option<&'static str> {
+        Some("continuous_actions")
+    }
+
+    fn shipped_config(&self) -> (&'static str, &'static str) {
+        (
+            "experiments/figure8-continuous-actions.toml",
+            CONTINUOUS_ACTIONS_CONFIG,
+        )
+    }
+
+    fn default_output(&self) -> &'static str {
+        "results/figure8-continuous-actions"
+    }
+
+    fn check(&self, config: &Config) -> Result<()> {
+        let a = continuous_actions(config);
+        if !(a.width.is_finite() && a.width >= 0.0) {
+            bail!(
+                "continuous_actions.width must be a non-negative number, found {}",
+                a.width
+            );
+        }
+        if !matches!(config.learner.coding, ActionCoding::TileCoded { .. }) {
+            bail!("continuous actions need tile coding over p: learner.tile_width must be positive");
+        }
+        Ok(())
+    }
+
+    fn sets_read_primary_learner(&self) -> bool {
+        true
+    }
+
+    fn title(&self) -> &'static str {
+        "# Figure 8 with continuous actions\n"
+    }
+
+    fn optimum_label(&self) -> &'static str {
+        "optimal (continuous p)"
+    }
+
+    fn key_inputs(&self) -> &'static str {
+        ", continuous-action settings, the primary learner's coding over p"
+    }
+
+    fn load(&self, config: &Config, labels: &[String], texts: &[String]) -> Result<Loaded> {
+        // The maps must make grid-world MDPs sharing one action set, as in
+        // the discrete experiment.
+        grid_mdps(labels, texts)?;
+        let world = ContinuousActionWorld::default();
+        let compile = |label: &String, text: &String| -> Result<ContinuousActionTask> {
+            let map = Map::parse(text, false).map_err(|e| anyhow!("{label}:{e}"))?;
+            world.compile(&map).map_err(|e| anyhow!("{label}: {e}"))
+        };
+        let primary = compile(&labels[0], &texts[0])?;
+        let auxiliary = labels[1..]
+            .iter()
+            .zip(&texts[1..])
+            .map(|(l, t)| compile(l, t))
+            .collect::<Result<Vec<_>>>()?;
+        let pieces = Pieces::new((world.p_min, world.p_max), &config.learner.coding)
+            .map_err(|e| anyhow!("learner: {e}"))?;
+        let optimum = ContinuousOptimum::solve(&primary, None, SolveOptions::default())
+            .solution
+            .average_value();
+        let aux_names = aux_names(config);
+        let protocol = ContinuousActionProtocol {
+            primary,
+            auxiliary,
+            sources: aux_names.iter().map(|n| format!("{n}.txt")).collect(),
+            aux_names,
+            learner: config.primary_learner(),
+            solver: config.auxiliary_solver.solver,
+            auxiliary_learner: config.auxiliary_learner(),
+            rtp: paper_rtp(config),
+            width: continuous_actions(config).width,
+            seed: config.seed,
+            checkpoint_every: config.checkpoint_every,
+        };
+        Ok(Loaded {
+            tasks: Box::new(ContinuousActionTasks(Box::new(protocol))),
+            space: pieces.space().clone(),
+            optimum,
+        })
+    }
+}
+
+/// The `[continuous_actions]` section of a continuous-action configuration.
+fn continuous_actions(config: &Config) -> &ContinuousActionsConfig {
+    config
+        .continuous_actions
+        .as_ref()
+        .expect("the continuous-action domain has its section")
+}
+
+/// The continuous-action grid world's tasks.
+struct ContinuousActionTasks(Box<ContinuousActionProtocol>);
+
+impl DomainTasks for ContinuousActionTasks {
+    fn execute(
+        &self,
+        plan: &Plan,
+        store: &DirStore<'_>,
+        shard: Option<Shard>,
+        watch: &dyn Watch,
+    ) -> Result<bool, StoreError> {
+        execute_protocol(self.0.as_ref(), plan, store, shard, watch)
+    }
+
+    fn description(&self, exp: &Experiment) -> String {
+        let c = &exp.config;
+        let a = continuous_actions(c);
+        let piece = match c.learner.coding {
+            ActionCoding::TileCoded { tilings, tile_width } => tile_width / tilings as f64,
+            ActionCoding::Tabular => 0.0,
+        };
+        let mut out = format!(
+            "**Continuous actions.** p is any real number in [0.5, 0.9]. Each action set is, per direction, a \
+             union of p-intervals with a relevance density: F is all of [0.5, 0.9]; O, T and R are built from \
+             the p values the (perturbed) tasks' greedy policies use, each widened to [p - {}, p + {}] \
+             (docs/method.md, section 8). Exact solutions maximise over p in closed form. The learner's tile \
+             coding over p makes Q constant on pieces {} wide; set sizes below count the pieces a set meets \
+             (F: all {}), and each set's intervals are in sets/*.json under \"continuous\". A step executes a \
+             p drawn from the set's density within the chosen piece; the evaluated greedy policy takes the \
+             density's mean in each piece.\n\n",
+            a.width,
+            a.width,
+            piece,
+            exp.space.len()
+        );
+        out.push_str(&exact_values_paragraph(exp));
+        out
+    }
+
+    /// Each map's optimum with p real beside the optimum over the discrete
+    /// grid's 41 values of p (the closed-form solver restricted to them,
+    /// which is the discrete solver), and where the optimal p leaves the
+    /// grid.
+    fn checks(&self, exp: &Experiment) -> String {
+        let protocol = &self.0;
+        let mut out = String::from(
+            "\n## Continuous versus discrete optimum\n\nExact solutions of this experiment's maps (average state \
+             value over all states), with p real and with p on the grid 0.50, 0.51, ..., 0.90:\n\n\
+             | map | discrete | continuous | gain | decision states whose optimal p is off the grid | largest distance to the grid |\n\
+             |---|---|---|---|---|---|\n",
+        );
+        let options = SolveOptions::default();
+        let maps = std::iter::once((exp.primary_name.as_str(), &protocol.primary))
+            .chain(exp.aux_names.iter().map(String::as_str).zip(&protocol.auxiliary));
+        for (name, task) in maps {
+            let continuous = ContinuousOptimum::solve(task, None, options);
+            let grid = ContinuousOptimum::solve(task, Some(&Allowed::discrete_grid()), options);
+            let (c, d) = (continuous.solution.average_value(), grid.solution.average_value());
+            let ps = continuous.optimal_p(task);
+            let off = ps.iter().filter(|&&(_, p)| distance_to_grid(p) > 1e-6).count();
+            let far = ps.iter().map(|&(_, p)| distance_to_grid(p)).fold(0.0, f64::max);
+            let _ = writeln!(
+                out,
+                "| {name} | {d:.6} | {c:.6} | {:.1e} | {off} of {} | {far:.4} |",
+                c - d,
+                ps.len()
+            );
+        }
+        out
+    }
+
+    fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
+        stored_auxiliary_sets(self.0.as_ref(), aux, false)
+    }
+}
