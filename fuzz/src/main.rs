@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 
 use action_transfer::action_set::ActionSet;
 use action_transfer::experiment::Shard;
-use action_transfer::experiment::results::{parse_manifest, parse_run, sha256_hex};
+use action_transfer::experiment::{parse_manifest, parse_run, sha256_hex};
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};

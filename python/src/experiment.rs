@@ -77,7 +77,7 @@ pub fn figure8(
     let request = Start {
         config,
         output: Some(output),
-        continuous,
+        continuous_states: continuous,
         continuous_actions,
         quick,
         set: overrides,

@@ -8,7 +8,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization};
+use action_transfer::continuous_states::{
+    ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization,
+};
 use action_transfer::env::{Environment, FiniteEnv};
 use action_transfer::gridworld::{CellKind, GridLayout, GridWorld, Map};
 use action_transfer::mdp::{ActionSpace as RustSpace, FiniteMdp};

@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::continuous::{
+use action_transfer::continuous_states::{
     ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
     RegionRtp,
 };

@@ -13,9 +13,11 @@
 //! ([`learn`]); the Theorem 1 bound and RTP, model-based and learned inside
 //! the auxiliary run ([`transfer`]); the Figure 8 experiment's plan, runner
 //! and comparisons ([`experiment`]); reading input files, only regular ones
-//! within a size limit ([`files`]). Three domains ship: the paper's grid
-//! world ([`gridworld`]), its continuous-state version ([`continuous`]) and
-//! mountain car ([`mountain_car`]), which has no model.
+//! within a size limit ([`files`]). Four domains ship: the paper's grid
+//! world ([`gridworld`]), its continuous-state version
+//! ([`continuous_states`]), its continuous-action version
+//! ([`continuous_actions`]) and mountain car ([`mountain_car`]), which has
+//! no model.
 //!
 //! Everything is computation in memory except one thing: a Figure 8
 //! results directory ([`experiment::ResultsDir`], the store behind `atx
@@ -42,8 +44,8 @@
 #![warn(missing_docs)]
 
 pub mod action_set;
-pub mod continuous;
 pub mod continuous_actions;
+pub mod continuous_states;
 pub mod domain;
 pub mod env;
 pub mod error;

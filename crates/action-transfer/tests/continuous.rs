@@ -3,7 +3,7 @@
 //! evaluation against the exact solver, and the experiment building blocks.
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::continuous::{
+use action_transfer::continuous_states::{
     ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
     RegionRtp, own_action_set,
 };

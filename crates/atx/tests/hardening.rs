@@ -1218,7 +1218,7 @@ fn tamper(dir: &Path, relative: &str, edit: impl Fn(&str) -> String, listed: boo
     assert_ne!(new, old, "{relative} unchanged");
     fs::write(&path, &new).unwrap();
     if listed {
-        let hash = action_transfer::experiment::results::sha256_hex(new.as_bytes());
+        let hash = action_transfer::experiment::sha256_hex(new.as_bytes());
         let manifest = dir.join("manifest.sha256");
         let mut text = fs::read_to_string(&manifest).unwrap();
         text.push_str(&format!("{hash}  {relative}\n"));

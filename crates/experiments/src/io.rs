@@ -16,7 +16,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use action_transfer::experiment::results;
+use action_transfer::experiment;
 use action_transfer::files;
 use action_transfer::gridworld::GridWorld;
 use action_transfer::problem::Problem;
@@ -89,18 +89,18 @@ pub fn is_stdout(path: &Path) -> bool {
 }
 
 /// The file that writing to `path` replaces: `path` itself, or the end of
-/// its chain of symbolic links (the library's [`results::resolve_target`]).
+/// its chain of symbolic links (the library's [`experiment::resolve_target`]).
 pub fn resolve_target(path: &Path) -> Result<PathBuf> {
-    Ok(results::resolve_target(path)?)
+    Ok(experiment::resolve_target(path)?)
 }
 
 /// Checks, before any work, that `path` can take an output: `-`, or absent
-/// or a regular file after following links ([`results::check_output`]).
+/// or a regular file after following links ([`experiment::check_output`]).
 pub fn check_output(path: &Path) -> Result<()> {
     if is_stdout(path) {
         return Ok(());
     }
-    Ok(results::check_output(path)?)
+    Ok(experiment::check_output(path)?)
 }
 
 /// Writes `contents` to `path`, or to standard output for `-`.
@@ -142,9 +142,9 @@ pub fn write_stdout(bytes: &[u8]) -> Result<()> {
 // ------------------------------------------------------------ writing
 
 /// Writes `contents` to `path` atomically, with the mode rules above
-/// ([`results::write_atomic`]).
+/// ([`experiment::write_atomic`]).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
-    Ok(results::write_atomic(path, contents)?)
+    Ok(experiment::write_atomic(path, contents)?)
 }
 
 /// Files and folders a command created, removed again unless the command

@@ -7,12 +7,15 @@ pub mod claims;
 pub mod compare;
 mod plan;
 mod protocol;
-pub mod results;
+mod results;
 mod runner;
 
 pub use plan::{CurveId, Plan, Shard};
 pub use protocol::PaperProtocol;
-pub use results::{DirStore, ResultsDir, StoreError};
+pub use results::{
+    DirStore, MANIFEST, ResultsDir, SHARD, StoreError, check_output, checkpoint_episodes, parse_manifest,
+    parse_run, resolve_target, sha256_hex, write_atomic,
+};
 pub use runner::{MemoryStore, Protocol, Store, Watch, execute};
 
 use rayon::prelude::*;

@@ -5,9 +5,9 @@
 mod box_regions;
 pub mod diagnostics;
 pub mod quality;
-pub mod rtp;
+mod rtp;
 mod solver;
-pub mod theorem1;
+mod theorem1;
 
 pub use box_regions::BoxRegions;
 pub use rtp::{
@@ -15,4 +15,7 @@ pub use rtp::{
     Rtp, ValueRange, learn_auxiliary, learned_own_set, rtp_exact, rtp_exact_with,
 };
 pub use solver::{ExactSolutions, Solver, Transferred, transferred_sets};
-pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};
+pub use theorem1::{
+    StructureError, TransferLoss, dissimilarity, outcome_value_vectors, restricted_loss, theorem1_bound,
+    transfer_loss,
+};

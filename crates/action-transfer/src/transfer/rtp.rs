@@ -15,7 +15,7 @@
 //!   environment steps. It is written once over [`Task`]: `F` is a
 //!   [`FixedSet`] of the task's observations — fixed-valued states for
 //!   `Discrete` observations ([`FixedStates`]), fixed-valued regions for
-//!   `Box` ones (e.g. [`FixedRegions`](crate::continuous::FixedRegions)).
+//!   `Box` ones (e.g. [`FixedRegions`](crate::continuous_states::FixedRegions)).
 //!
 //! # References
 //! A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via

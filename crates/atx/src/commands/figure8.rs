@@ -69,7 +69,7 @@ pub fn run(args: Args) -> Result<()> {
             let start = Start {
                 config: args.config.clone(),
                 output: args.output.clone(),
-                continuous: args.continuous,
+                continuous_states: args.continuous,
                 continuous_actions: args.continuous_actions,
                 quick: args.quick,
                 set: parse_sets(&args.set)?,

@@ -3,12 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
-use action_transfer::continuous::ContinuousOptions;
+use action_transfer::continuous_states::ContinuousOptions;
 use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Result, anyhow, bail};
 
-use action_transfer::experiment::results::sha256_hex;
+use action_transfer::experiment::sha256_hex;
 
 use crate::overrides;
 use serde::{Deserialize, Serialize};
@@ -44,9 +44,10 @@ pub struct Config {
     pub auxiliary_solver: AuxiliarySolver,
     /// RTP's parameters.
     pub rtp: Rtp,
-    /// Present for the continuous-state version of the experiment.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub continuous: Option<ContinuousConfig>,
+    /// Present for the continuous-state version of the experiment (the
+    /// section `[continuous]`).
+    #[serde(rename = "continuous", default, skip_serializing_if = "Option::is_none")]
+    pub continuous_states: Option<ContinuousStatesConfig>,
     /// Present for the continuous-action version of the experiment.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous_actions: Option<ContinuousActionsConfig>,
@@ -61,7 +62,7 @@ pub struct Config {
 /// `learner.state_tilings` and `learner.state_tile_width`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ContinuousConfig {
+pub struct ContinuousStatesConfig {
     /// Half-width of the uniform noise on a move's length, in cells.
     pub noise: f64,
     /// Episodes of the long run on the primary that estimates O (with the
@@ -238,7 +239,7 @@ impl Config {
     }
 
     /// The continuous world's options.
-    pub fn continuous_world(&self, c: &ContinuousConfig) -> ContinuousOptions {
+    pub fn continuous_world(&self, c: &ContinuousStatesConfig) -> ContinuousOptions {
         ContinuousOptions {
             noise: c.noise,
             ..ContinuousOptions::default()
@@ -247,7 +248,7 @@ impl Config {
 
     /// The learner of the long run on the continuous primary that estimates
     /// O: the auxiliary learner for `continuous.own_episodes`.
-    pub fn continuous_own_learner(&self, c: &ContinuousConfig) -> QLearning {
+    pub fn continuous_own_learner(&self, c: &ContinuousStatesConfig) -> QLearning {
         QLearning {
             episodes: c.own_episodes,
             ..self.auxiliary_learner()
@@ -363,7 +364,7 @@ mod tests {
         let c = Config::parse(CONTINUOUS_CONFIG, &[], "continuous").unwrap();
         assert_eq!(c.learner, QLearning::paper(30_000));
         assert_eq!(c.auxiliary_learner(), QLearning::annealed(200_000));
-        let k = c.continuous.as_ref().unwrap();
+        let k = c.continuous_states.as_ref().unwrap();
         assert_eq!(c.continuous_own_learner(k), QLearning::annealed(200_000));
         // The stored text reads back to the same config.
         assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);

@@ -10,11 +10,11 @@
 use std::fmt::Write as _;
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::continuous::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
 use action_transfer::continuous_actions::{
     Allowed, ContinuousActionProtocol, ContinuousActionTask, ContinuousActionWorld, ContinuousOptimum,
     Pieces, distance_to_grid,
 };
+use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
 use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Protocol, Shard, StoreError, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::{ActionCoding, Evaluation, MonteCarlo, QLearning};
@@ -25,7 +25,7 @@ use anyhow::{Result, anyhow, bail};
 
 use super::Experiment;
 use super::config::{
-    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ContinuousActionsConfig, ContinuousConfig,
+    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ContinuousActionsConfig, ContinuousStatesConfig,
     DEFAULT_CONFIG, QUICK_CONTINUOUS, stem,
 };
 use crate::io::{TaskOptions, parse_problem};
@@ -133,7 +133,7 @@ pub trait DomainTasks: Send + Sync {
 impl Config {
     /// The configuration's domain: the one place that tells them apart.
     pub fn domain(&self) -> &'static dyn Domain {
-        match (&self.continuous, &self.continuous_actions) {
+        match (&self.continuous_states, &self.continuous_actions) {
             (Some(_), _) => &ContinuousStates,
             (None, Some(_)) => &ContinuousActions,
             (None, None) => &Grid,
@@ -144,17 +144,17 @@ impl Config {
 /// Checks the configuration's domain section: at most one, and the rules
 /// of the domain it selects.
 pub fn check(config: &Config) -> Result<()> {
-    if config.continuous.is_some() && config.continuous_actions.is_some() {
+    if config.continuous_states.is_some() && config.continuous_actions.is_some() {
         bail!("a config has [continuous] (continuous states) or [continuous_actions], not both");
     }
     config.domain().check(config)
 }
 
 /// The domain the front doors' flags ask for.
-pub fn by_flags(continuous: bool, continuous_actions: bool) -> &'static dyn Domain {
+pub fn by_flags(continuous_states: bool, continuous_actions: bool) -> &'static dyn Domain {
     if continuous_actions {
         &ContinuousActions
-    } else if continuous {
+    } else if continuous_states {
         &ContinuousStates
     } else {
         &Grid
@@ -490,9 +490,9 @@ impl Domain for ContinuousStates {
 }
 
 /// The `[continuous]` section of a continuous-state configuration.
-fn continuous_states(config: &Config) -> &ContinuousConfig {
+fn continuous_states(config: &Config) -> &ContinuousStatesConfig {
     config
-        .continuous
+        .continuous_states
         .as_ref()
         .expect("the continuous-state domain has its section")
 }

@@ -37,7 +37,7 @@ pub struct Start {
     /// continuous variants).
     pub output: Option<PathBuf>,
     /// The continuous-state version.
-    pub continuous: bool,
+    pub continuous_states: bool,
     /// The continuous-action version.
     pub continuous_actions: bool,
     /// A smoke test of the pipeline.
@@ -93,7 +93,7 @@ impl Experiment {
 
     /// The episodes at which a run is evaluated (its checkpoints).
     pub fn checkpoints(&self) -> Vec<usize> {
-        experiment::results::checkpoint_episodes(self.config.learner.episodes, self.config.checkpoint_every)
+        experiment::checkpoint_episodes(self.config.learner.episodes, self.config.checkpoint_every)
     }
 }
 
@@ -156,7 +156,7 @@ pub fn quick_overrides(domain: &dyn Domain) -> Vec<(String, String)> {
 /// directory; if this created the directory and a later step fails, it is
 /// removed again.
 pub fn start(args: &Start, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
-    let wanted = domain::by_flags(args.continuous, args.continuous_actions);
+    let wanted = domain::by_flags(args.continuous_states, args.continuous_actions);
     let (text, source) = config_text(args.config.as_deref(), wanted)?;
     let mut overrides = if args.quick {
         quick_overrides(wanted)

@@ -126,7 +126,7 @@ pub fn rewrite_paths(config: &Config, names: &(String, Vec<String>)) -> Config {
 mod tests {
     use super::*;
     use crate::figure8::config::DEFAULT_CONFIG;
-    use action_transfer::experiment::results::{parse_manifest, parse_run, sha256_hex};
+    use action_transfer::experiment::{parse_manifest, parse_run, sha256_hex};
 
     /// docs/figure8 holds a run of the shipped configuration: if the
     /// configuration changes, the committed results must be made again.

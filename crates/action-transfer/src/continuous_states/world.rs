@@ -136,7 +136,7 @@ impl ContinuousGridWorld {
     /// The continuous world of `map` under `options`.
     ///
     /// ```
-    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions};
+    /// use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousOptions};
     /// use action_transfer::env::Environment;
     /// use action_transfer::gridworld::Map;
     /// let map = Map::parse("..G\n", false).unwrap();

@@ -36,7 +36,7 @@ impl Discretization {
     /// The points, cell by cell in reading order, row-major within a cell.
     ///
     /// ```
-    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions, Discretization};
+    /// use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousOptions, Discretization};
     /// use action_transfer::gridworld::Map;
     /// let world = ContinuousGridWorld::new(&Map::parse(".#\n.G\n", false).unwrap(),
     ///     ContinuousOptions::default()).unwrap();

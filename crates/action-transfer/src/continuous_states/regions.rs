@@ -82,7 +82,7 @@ impl FixedRegions {
     /// in `range = (v_min, v_max)` (see the module docs).
     ///
     /// ```
-    /// use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions, FixedRegions, RegionDraw};
+    /// use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousOptions, FixedRegions, RegionDraw};
     /// use action_transfer::gridworld::Map;
     /// use rand::SeedableRng;
     /// let world = ContinuousGridWorld::new(&Map::parse(".....\n....G\n", false).unwrap(),

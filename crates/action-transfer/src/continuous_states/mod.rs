@@ -15,7 +15,7 @@
 //!   from the lattice — and as a [`Perturbable`] task for RTP.
 //!
 //! ```
-//! use action_transfer::continuous::{ContinuousGridWorld, ContinuousOptions};
+//! use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousOptions};
 //! use action_transfer::env::Environment;
 //! use action_transfer::gridworld::Map;
 //!
