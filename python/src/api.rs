@@ -126,11 +126,7 @@ pub fn transfer_builtin(
         }
     };
     let rtp = rtp_params(phi, trials, range)?;
-    if range == ValueRange::Observed && solver == Solver::Exact {
-        return Err(PyValueError::new_err(
-            "value_range: \"observed\" needs solver=\"q-learning\" (the exact solver observes no rewards)",
-        ));
-    }
+    solver.check_rtp(&rtp).map_err(param_error)?;
     episodes_checked(episodes)?;
     let learner = QLearning::annealed(episodes);
     learner_checked(&learner)?;

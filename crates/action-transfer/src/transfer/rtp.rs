@@ -31,6 +31,7 @@ use crate::learn::{ActionValues, EveryEpisodes, Experience, Observer, QLearning,
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
+use crate::transfer::Solver;
 use crate::transfer::diagnostics::{Diagnostics, Recorder};
 
 /// Where `v_min` and `v_max` come from.
@@ -316,13 +317,7 @@ pub fn rtp_exact<T: ExactRtp>(
     rng: &mut impl Rng,
 ) -> Result<T::Set, T::Error> {
     rtp.check()?;
-    if rtp.value_range == ValueRange::Observed {
-        return Err(ParamError::new(
-            "value_range",
-            "observed reward ranges need the model-free form; the exact form uses the model's",
-        )
-        .into());
-    }
+    Solver::Exact.check_rtp(rtp)?;
     let range = task.value_range();
     let fixed: Vec<FixedStates> = (0..rtp.trials)
         .map(|_| FixedStates::draw(task.n_states(), rtp.phi, range, rng))

@@ -7,7 +7,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use super::diagnostics::Diagnostics;
-use super::rtp::{AuxiliaryRtp, Perturbable, Rtp, learn_auxiliary, rtp_exact};
+use super::rtp::{AuxiliaryRtp, Perturbable, Rtp, ValueRange, learn_auxiliary, rtp_exact};
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError};
 use crate::learn::QLearning;
@@ -29,6 +29,19 @@ pub enum Solver {
 impl Solver {
     /// The names `FromStr` accepts: `exact`, `q-learning`.
     pub const NAMES: [&'static str; 2] = ["exact", "q-learning"];
+
+    /// Whether this solver can run RTP with `rtp`'s parameters: an observed
+    /// value range needs rewards observed, so the Q-learning solver. Every
+    /// front door asks this one question.
+    pub fn check_rtp(self, rtp: &Rtp) -> Result<(), ParamError> {
+        if self == Solver::Exact && rtp.value_range == ValueRange::Observed {
+            return Err(ParamError::new(
+                "value_range",
+                "\"observed\" needs the q-learning solver (the exact solver observes no rewards)",
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl FromStr for Solver {

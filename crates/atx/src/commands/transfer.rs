@@ -108,9 +108,7 @@ fn run_within(args: Args) -> Result<()> {
         },
     };
     rtp.check()?;
-    if args.value_range == RangeArg::Observed && args.solver == Solver::Exact {
-        bail!("--value-range observed needs --solver q-learning (the exact solver observes no rewards)");
-    }
+    args.solver.check_rtp(&rtp)?;
     let learner =
         action_transfer_experiments::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
     check_output(&args.output)?;

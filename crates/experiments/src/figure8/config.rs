@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use action_transfer::continuous_states::ContinuousOptions;
 use action_transfer::learn::{BestSoFar, QLearning};
-use action_transfer::transfer::{Rtp, ValueRange};
+use action_transfer::transfer::Rtp;
 use anyhow::{Result, anyhow, bail};
 
 use action_transfer::experiment::sha256_hex;
@@ -222,9 +222,10 @@ impl Config {
         }
         self.rtp().check().map_err(|e| overrides::in_section("rtp", e))?;
         super::domain::check(self)?;
-        if self.auxiliary_solver.solver == Solver::Exact && self.rtp.value_range == ValueRange::Observed {
-            bail!("rtp.value_range = \"observed\" needs auxiliary_solver.solver = \"q-learning\"");
-        }
+        self.auxiliary_solver
+            .solver
+            .check_rtp(&self.rtp)
+            .map_err(|e| overrides::in_section("rtp", e))?;
         Ok(())
     }
 
