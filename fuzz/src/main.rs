@@ -267,6 +267,7 @@ fn solve_bounded(problem: &Problem) {
     let options = SolveOptions {
         tolerance: 1e-6,
         max_sweeps: 200,
+        ..SolveOptions::default()
     };
     let optimal = OptimalSolution::solve(mdp, Restriction::default(), options);
     let set = ActionSet::of_policy(mdp, &optimal.policy);

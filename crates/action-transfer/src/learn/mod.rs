@@ -20,5 +20,6 @@ pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, Vi
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{
-    ActionValues, Greedy, MAX_TILINGS, QTable, StateTiles, StateTiling, TileCursor, TiledQ, argmax, max_f32,
+    ActionValues, Copies, Greedy, MAX_TILINGS, QStack, QTable, Separate, StateTiles, StateTiling, TileCursor, TiledQ,
+    argmax, max_f32,
 };

@@ -266,6 +266,13 @@ impl FactoredDynamics {
         scale * (self.reward(c, a) + gamma * expected)
     }
 
+    /// `r(c, ·)` and `t(c, ·, ·)` laid out `[outcome][action]`, as the
+    /// kernels read them.
+    pub(crate) fn class_tables(&self, c: usize) -> (&[f64], &[f64]) {
+        let block = self.n_outcomes * self.n_actions;
+        (self.class_rewards(c), &self.t_by_outcome[c * block..(c + 1) * block])
+    }
+
     fn q_row_slow(&self, s: usize, v: &[f64], gamma: f64, out: &mut [f64]) {
         for (a, q) in out.iter_mut().enumerate() {
             *q = self.q_value(s, a, v, gamma);
@@ -329,6 +336,39 @@ fn q_row_kernel(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], out: &mut [f64]) {
         for (q, &p) in out[..n].iter_mut().zip(column) {
             *q += scaled * p;
         }
+    }
+}
+
+/// `Q(s, a)` as [`q_row_kernel`] writes it for action `a`, bit for bit (the
+/// same operations in the same order).
+#[inline]
+pub(crate) fn q_kernel_value(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], a: usize) -> f64 {
+    let n = r.len();
+    let mut q = r[a];
+    for (o, &scaled) in ovv.iter().enumerate() {
+        q += scaled * t_by_outcome[o * n + a];
+    }
+    q
+}
+
+/// The backed-up value of action `a` as [`max_q_kernel`] computes it before
+/// its max, bit for bit: the unrolled kernel's lanes and its tail add the
+/// outcome terms in different orders, and this follows whichever covers `a`.
+#[inline(always)]
+pub(crate) fn backup_kernel_value(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], scale: &[f64], a: usize) -> f64 {
+    let n = r.len();
+    if ovv.len() != 5 {
+        return scale[a] * (r[a] + ovv.iter().enumerate().map(|(o, &x)| x * t_by_outcome[o * n + a]).sum::<f64>());
+    }
+    if a < n - n % LANES {
+        let mut q = r[a];
+        for (o, &x) in ovv.iter().enumerate() {
+            q += x * t_by_outcome[o * n + a];
+        }
+        q * scale[a]
+    } else {
+        let q = r[a] + (0..5).map(|o| ovv[o] * t_by_outcome[o * n + a]).sum::<f64>();
+        q * scale[a]
     }
 }
 

@@ -16,6 +16,7 @@ mod dynamics;
 
 pub use actions::{Action, ActionSpace};
 pub use dynamics::{FactoredDynamics, MAX_OUTCOMES, SparseDynamics};
+pub(crate) use dynamics::{backup_kernel_value, q_kernel_value};
 
 use crate::error::MdpError;
 

@@ -9,9 +9,77 @@
 //! actions often leave the agent in place: an absorbing goal is exact after
 //! one backup instead of `log(tol) / log(gamma)` sweeps.
 
-use crate::mdp::{Dynamics, FiniteMdp};
+use multiversion::multiversion;
 
-/// Precomputed `1 / (1 - gamma P(s|s,a))` factors.
+use super::shape::{GroupList, Packed, Shape, certified_max};
+use crate::mdp::{Dynamics, FactoredDynamics, FiniteMdp, backup_kernel_value};
+
+/// Actions evaluated at once around a guess.
+const WINDOW: usize = 4;
+
+/// The backed-up values of the contiguous actions `start..start + 4` with
+/// five outcomes, each bit for bit as the kernel computes it
+/// ([`backup_kernel_value`]): the unrolled kernel's arithmetic in four
+/// lanes, and the kernel's tail order for the actions its tail covers.
+#[inline(always)]
+fn backup_window5(r: &[f64], t: &[f64], ovv: &[f64; 5], scale: &[f64], start: usize) -> [f64; WINDOW] {
+    let n = r.len();
+    let mut q: [f64; WINDOW] = r[start..start + WINDOW].try_into().expect("a full window");
+    for (o, &x) in ovv.iter().enumerate() {
+        let column: &[f64; WINDOW] = t[o * n + start..o * n + start + WINDOW]
+            .try_into()
+            .expect("a full window");
+        for j in 0..WINDOW {
+            q[j] += x * column[j];
+        }
+    }
+    let factor: &[f64; WINDOW] = scale[start..start + WINDOW].try_into().expect("a full window");
+    let mut out = [0.0; WINDOW];
+    for j in 0..WINDOW {
+        out[j] = q[j] * factor[j];
+    }
+    let lanes_end = n - n % 8;
+    if start + WINDOW > lanes_end {
+        for (j, x) in out.iter_mut().enumerate().skip(lanes_end.saturating_sub(start)) {
+            *x = backup_kernel_value(r, t, ovv, scale, start + j);
+        }
+    }
+    out
+}
+
+/// The search of every group of a [`Packed`] shape for a state of class
+/// `c` (five outcomes): four actions around the guess at once, certified at
+/// both ends (see `shape`), widened one action at a time where a near tie
+/// needs it.
+#[multiversion(targets("x86_64+avx512f+avx512vl+fma", "x86_64+avx2+fma", "x86_64+avx"))]
+fn searched_max5(packed: &Packed, c: usize, r: &[f64], t: &[f64], ovv: &[f64; 5], w: &[f64; 5], scales: &[f64], e: f64) -> f64 {
+    let margin = 2.0 * e;
+    let mut best = f64::NEG_INFINITY;
+    for (g, &(first, n)) in packed.groups.iter().enumerate() {
+        let (base, coef) = &packed.guess[c][g];
+        let mut x = *base;
+        for o in 0..5 {
+            x += coef[o] * w[o];
+        }
+        // The window [floor(x) - 1, floor(x) + 2] within the group (a
+        // saturating cast: NaN and negatives give 0).
+        let from = ((x.floor() - 1.0) as usize).min(n - WINDOW);
+        let y = backup_window5(r, t, ovv, scales, first + from);
+        let m = y[0].max(y[1]).max(y[2].max(y[3]));
+        let left = from == 0 || m - y[0] > margin;
+        let right = from + WINDOW == n || m - y[WINDOW - 1] > margin;
+        let m = if left && right {
+            m
+        } else {
+            certified_max(n, from + 1, e, |i| backup_kernel_value(r, t, ovv, scales, first + i)).0
+        };
+        best = best.max(m);
+    }
+    best
+}
+
+/// Precomputed `1 / (1 - gamma P(s|s,a))` factors, and the parameter
+/// structure of the backup where the MDP has one (see `shape`).
 pub(crate) struct Backup<'a> {
     mdp: &'a FiniteMdp,
     /// Factored: one scale row per distinct (class, self-outcome mask),
@@ -19,10 +87,37 @@ pub(crate) struct Backup<'a> {
     scales: Vec<f64>,
     /// Factored: which scale row each state uses.
     row_of_state: Vec<usize>,
+    /// Factored: the largest scale of each row.
+    row_max: Vec<f64>,
+    /// The search over each group's parameter, if the backup has that
+    /// shape and the search is enabled.
+    fast: Option<Fast>,
+}
+
+/// What the parameter search needs: the shape and the groups of the allowed
+/// actions.
+struct Fast {
+    shape: Shape,
+    /// `None`: all actions (the full groups); else the allowed actions'
+    /// groups, with their group index.
+    restricted: Option<Vec<(usize, GroupList)>>,
 }
 
 impl<'a> Backup<'a> {
-    pub(crate) fn new(mdp: &'a FiniteMdp) -> Self {
+    /// The backup of `mdp` over `allowed` actions (all if `None`), with the
+    /// parameter search when `search` is on and the MDP has the shape.
+    pub(crate) fn new(mdp: &'a FiniteMdp, allowed: Option<&[usize]>, search: bool) -> Self {
+        let mut backup = Self::scales(mdp);
+        if search && let Dynamics::Factored(f) = mdp.dynamics() {
+            backup.fast = Shape::detect(f, mdp.actions()).map(|shape| Fast {
+                restricted: allowed.map(|a| shape.restrict(a)),
+                shape,
+            });
+        }
+        backup
+    }
+
+    fn scales(mdp: &'a FiniteMdp) -> Self {
         let (n, m, gamma) = (mdp.n_states(), mdp.n_actions(), mdp.gamma());
         match mdp.dynamics() {
             Dynamics::Factored(f) => {
@@ -51,10 +146,13 @@ impl<'a> Backup<'a> {
                         })
                     })
                     .collect();
+                let row_max = scales.chunks(m).map(|row| row.iter().fold(1.0f64, |x, &y| x.max(y))).collect();
                 Self {
                     mdp,
                     scales,
                     row_of_state,
+                    row_max,
+                    fast: None,
                 }
             }
             Dynamics::Sparse(sp) => Self {
@@ -63,6 +161,8 @@ impl<'a> Backup<'a> {
                     .map(|i| 1.0 / (1.0 - gamma * sp.self_probability(i / m, i % m)))
                     .collect(),
                 row_of_state: Vec::new(),
+                row_max: Vec::new(),
+                fast: None,
             },
         }
     }
@@ -72,16 +172,20 @@ impl<'a> Backup<'a> {
         &self.scales[self.row_of_state[s] * m..][..m]
     }
 
-    /// The backed-up value of `s` over `allowed` actions (all if `None`).
-    pub(crate) fn max(&self, s: usize, v: &[f64], allowed: Option<&[usize]>, scratch: &mut [f64]) -> f64 {
+    /// The backed-up value of `s` over `allowed` actions (all if `None`;
+    /// the same set as given to [`new`](Self::new)).
+    pub(crate) fn max(&self, s: usize, v: &[f64], allowed: Option<&[usize]>) -> f64 {
         let gamma = self.mdp.gamma();
         match (self.mdp.dynamics(), allowed) {
+            (Dynamics::Factored(f), _) if self.fast.as_ref().is_some_and(|x| x.shape.has_class(f.class_of(s))) => {
+                self.searched_max(f, s, v)
+            }
             (Dynamics::Factored(f), None) => f.max_backup(s, v, gamma, self.factored_scales(s)),
             (Dynamics::Factored(f), Some(allowed)) => {
-                f.backup_row(s, v, gamma, self.factored_scales(s), scratch);
+                let scales = self.factored_scales(s);
                 allowed
                     .iter()
-                    .map(|&a| scratch[a])
+                    .map(|&a| f.backup(s, a, v, gamma, scales[a]))
                     .fold(f64::NEG_INFINITY, f64::max)
             }
             (Dynamics::Sparse(_), None) => (0..self.mdp.n_actions())
@@ -92,6 +196,60 @@ impl<'a> Backup<'a> {
                 .map(|&a| self.action(s, a, v))
                 .fold(f64::NEG_INFINITY, f64::max),
         }
+    }
+
+    /// [`max`](Self::max) by the search over each group's parameter: the
+    /// same value, from a few actions per group.
+    fn searched_max(&self, f: &FactoredDynamics, s: usize, v: &[f64]) -> f64 {
+        let fast = self.fast.as_ref().expect("checked by the caller");
+        let shape = &fast.shape;
+        let gamma = self.mdp.gamma();
+        let c = f.class_of(s);
+        let n_o = f.n_outcomes();
+        let scales = self.factored_scales(s);
+        let scale_max = self.row_max[self.row_of_state[s]];
+        // Outcome values times gamma: `w` with the self-loops (the guess),
+        // `ovv` without (the backup, as the kernel builds it).
+        let (mut w, mut ovv) = ([0.0f64; 16], [0.0f64; 16]);
+        let mut magnitude = 0.0;
+        for (o, next) in f.successors(s).enumerate() {
+            let x = gamma * v[next];
+            w[o] = x;
+            ovv[o] = if next == s { 0.0 } else { x };
+            magnitude += ovv[o].abs();
+        }
+        let (w, ovv) = (&w[..n_o], &ovv[..n_o]);
+        let e = shape.error_bound(c, magnitude, scale_max);
+        let mut best = f64::NEG_INFINITY;
+        match &fast.restricted {
+            None if let Some(packed) = shape.packed() => {
+                let (r, t) = f.class_tables(c);
+                let ovv: &[f64; 5] = ovv.try_into().expect("five outcomes");
+                let w: &[f64; 5] = w.try_into().expect("five outcomes");
+                best = searched_max5(packed, c, r, t, ovv, w, scales, e);
+            }
+            None => {
+                let (r, t) = f.class_tables(c);
+                for (g, list) in shape.groups().iter().enumerate() {
+                    let start = shape.start(c, g, list, w);
+                    let (m, _, _) = certified_max(list.len(), start, e, |i| {
+                        backup_kernel_value(r, t, ovv, scales, list.actions[i])
+                    });
+                    best = best.max(m);
+                }
+            }
+            Some(lists) => {
+                for (g, list) in lists {
+                    let start = shape.start(c, *g, list, w);
+                    let (m, _, _) = certified_max(list.actions.len(), start, e, |i| {
+                        let a = list.actions[i];
+                        f.backup(s, a, v, gamma, scales[a])
+                    });
+                    best = best.max(m);
+                }
+            }
+        }
+        best
     }
 
     /// The backed-up value of `s` under action `a`.

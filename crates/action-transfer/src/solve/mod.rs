@@ -7,21 +7,66 @@
 //! fixed point and the same optimal actions. It stops when the largest change in a sweep (the
 //! residual) drops below the tolerance; the values are then within
 //! `tolerance * gamma / (1 - gamma)` of `V*`.
+//!
+//! Where the actions come in groups with a real parameter and the backup is
+//! quasi-concave in it (the grid world: outcome probabilities affine in `p`,
+//! reward `-p^2`), the maximum over each group is found by a certified
+//! search from a few actions instead of a scan of all of them (see
+//! `shape`); it returns exactly the values of the full scan, which
+//! [`SolveOptions::full_scan`] forces.
+//!
+//! A solve has a budget: [`SolveOptions::max_sweeps`], optionally a wall
+//! time [`SolveOptions::max_seconds`] and a stop flag
+//! [`SolveOptions::stop`] (e.g. raised by a Ctrl-C handler), checked between
+//! sweeps and every few thousand states within one. [`Solution::check`]
+//! turns a solve that ended on its budget into an error naming it.
 
 mod backup;
+mod shape;
+#[cfg(test)]
+mod tests;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use backup::Backup;
+use shape::{Shape, certified_max, widen_below};
 
 use crate::error::{ParamError, check_positive};
-use crate::mdp::FiniteMdp;
+use crate::mdp::{Dynamics, FactoredDynamics, FiniteMdp, q_kernel_value};
 
 /// Options of [`value_iteration`] and [`evaluate_policy`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct SolveOptions {
     /// Stop when the residual is below this.
     pub tolerance: f64,
     /// Give up after this many sweeps.
     pub max_sweeps: usize,
+    /// Give up after this much wall time, in seconds (`None`: no limit).
+    pub max_seconds: Option<f64>,
+    /// Give up as soon as this flag is set (checked between sweeps and every
+    /// few thousand states within one): the hook for a Ctrl-C handler or
+    /// another thread. `None`: no flag.
+    pub stop: Option<&'static AtomicBool>,
+    /// Scan every action for the maximum even where the search over a
+    /// group's parameter applies (the general path; the results are the
+    /// same, bit for bit).
+    pub full_scan: bool,
+}
+
+impl PartialEq for SolveOptions {
+    fn eq(&self, other: &Self) -> bool {
+        let same_flag = match (self.stop, other.stop) {
+            (None, None) => true,
+            (Some(a), Some(b)) => std::ptr::eq(a, b),
+            _ => false,
+        };
+        self.tolerance == other.tolerance
+            && self.max_sweeps == other.max_sweeps
+            && self.max_seconds == other.max_seconds
+            && self.full_scan == other.full_scan
+            && same_flag
+    }
 }
 
 impl Default for SolveOptions {
@@ -29,6 +74,9 @@ impl Default for SolveOptions {
         Self {
             tolerance: 1e-10,
             max_sweeps: 1_000_000,
+            max_seconds: None,
+            stop: None,
+            full_scan: false,
         }
     }
 }
@@ -48,8 +96,76 @@ impl SolveOptions {
         if self.max_sweeps == 0 {
             return Err(ParamError::new("max_sweeps", "must be at least 1"));
         }
+        if let Some(seconds) = self.max_seconds {
+            check_positive("max_seconds", seconds)?;
+        }
         Ok(())
     }
+
+    fn deadline(&self, start: Instant) -> Option<Instant> {
+        self.max_seconds
+            .and_then(|s| Duration::try_from_secs_f64(s).ok())
+            .and_then(|d| start.checked_add(d))
+    }
+}
+
+/// Why a solve ended before its residual reached the tolerance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stopped {
+    /// It ran [`SolveOptions::max_sweeps`] sweeps.
+    Sweeps,
+    /// It ran out of [`SolveOptions::max_seconds`].
+    Time,
+    /// [`SolveOptions::stop`] was set.
+    Interrupted,
+}
+
+/// A solve that ended on its budget, naming it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// The sweep budget ran out.
+    #[error(
+        "value iteration did not converge in {sweeps} sweeps (the sweep budget, max_sweeps): residual {residual:e}, tolerance {tolerance:e}"
+    )]
+    Sweeps {
+        /// Sweeps run.
+        sweeps: usize,
+        /// The last residual.
+        residual: f64,
+        /// The tolerance asked for.
+        tolerance: f64,
+    },
+    /// The time budget ran out.
+    #[error(
+        "value iteration stopped at its time budget of {seconds} s (max_seconds) after {sweeps} sweeps: residual {residual:e}, tolerance {tolerance:e}"
+    )]
+    Time {
+        /// The budget, in seconds.
+        seconds: f64,
+        /// Sweeps run.
+        sweeps: usize,
+        /// The last residual.
+        residual: f64,
+        /// The tolerance asked for.
+        tolerance: f64,
+    },
+    /// The stop flag was set.
+    #[error("value iteration was interrupted after {sweeps} sweeps")]
+    Interrupted {
+        /// Sweeps run.
+        sweeps: usize,
+    },
+}
+
+/// Where a solve is, after each sweep (see [`value_iteration_with`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Sweeps done.
+    pub sweeps: usize,
+    /// The largest change in the last sweep.
+    pub residual: f64,
+    /// Wall time since the solve began.
+    pub elapsed: Duration,
 }
 
 /// Which actions may be used and which state values are held fixed.
@@ -72,12 +188,35 @@ pub struct Solution {
     pub residual: f64,
     /// Whether the residual dropped below the tolerance.
     pub converged: bool,
+    /// What ended the solve if it did not converge.
+    pub stopped: Option<Stopped>,
 }
 
 impl Solution {
     /// Mean of the values over all states.
     pub fn average_value(&self) -> f64 {
         mean(&self.values)
+    }
+
+    /// `Ok` if the solve converged, else the error naming the budget that
+    /// ended it (`options` as given to the solve).
+    pub fn check(&self, options: &SolveOptions) -> Result<(), SolveError> {
+        let (sweeps, residual, tolerance) = (self.sweeps, self.residual, options.tolerance);
+        match self.stopped {
+            _ if self.converged => Ok(()),
+            Some(Stopped::Interrupted) => Err(SolveError::Interrupted { sweeps }),
+            Some(Stopped::Time) => Err(SolveError::Time {
+                seconds: options.max_seconds.unwrap_or(f64::NAN),
+                sweeps,
+                residual,
+                tolerance,
+            }),
+            Some(Stopped::Sweeps) | None => Err(SolveError::Sweeps {
+                sweeps,
+                residual,
+                tolerance,
+            }),
+        }
     }
 }
 
@@ -103,6 +242,17 @@ pub fn mean(xs: &[f64]) -> f64 {
 /// assert!((sol.values[2] - 10.0).abs() < 1e-8); // the goal: 0.5 / (1 - 0.95)
 /// ```
 pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions) -> Solution {
+    value_iteration_with(mdp, restriction, options, &mut |_| {})
+}
+
+/// [`value_iteration`] calling `progress` after every sweep (for a progress
+/// line; the budget in `options` is what stops a long solve).
+pub fn value_iteration_with(
+    mdp: &FiniteMdp,
+    restriction: Restriction<'_>,
+    options: SolveOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Solution {
     let n = mdp.n_states();
     let mut values = vec![0.0; n];
     if let Some(fixed) = restriction.fixed {
@@ -112,39 +262,88 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
             }
         }
     }
-    let backup = Backup::new(mdp);
-    let mut scratch = vec![0.0; mdp.n_actions()];
-    sweep(values, options, |s, values| {
+    let backup = Backup::new(mdp, restriction.actions, !options.full_scan);
+    sweep_with(values, options, progress, |s, values| {
         let held = restriction.fixed.is_some_and(|f| f[s].is_some());
-        (!held).then(|| backup.max(s, values, restriction.actions, &mut scratch))
+        (!held).then(|| backup.max(s, values, restriction.actions))
     })
 }
 
 /// Gauss-Seidel sweeps: `update(s, values)` gives the new value of `s` (or
 /// `None` to leave it), until the largest change in a sweep is below the
-/// tolerance. Shared with the continuous-action solver.
+/// tolerance or the budget runs out. Shared with the continuous-action
+/// solver.
 pub(crate) fn sweep(
+    values: Vec<f64>,
+    options: SolveOptions,
+    update: impl FnMut(usize, &[f64]) -> Option<f64>,
+) -> Solution {
+    sweep_with(values, options, &mut |_| {}, update)
+}
+
+/// States between checks of the time budget and the stop flag within a
+/// sweep.
+const CHECK_EVERY: usize = 4096;
+
+/// [`sweep`] with a progress call after each sweep.
+pub(crate) fn sweep_with(
     mut values: Vec<f64>,
     options: SolveOptions,
+    progress: &mut dyn FnMut(&Progress),
     mut update: impl FnMut(usize, &[f64]) -> Option<f64>,
 ) -> Solution {
+    let start = Instant::now();
+    let deadline = options.deadline(start);
+    let watched = deadline.is_some() || options.stop.is_some();
+    let ended = || -> Option<Stopped> {
+        if options.stop.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            Some(Stopped::Interrupted)
+        } else if deadline.is_some_and(|d| Instant::now() >= d) {
+            Some(Stopped::Time)
+        } else {
+            None
+        }
+    };
     let mut sweeps = 0;
     let mut residual = f64::INFINITY;
-    while sweeps < options.max_sweeps && residual >= options.tolerance {
-        residual = 0.0;
+    let mut stopped = None;
+    'sweeps: while sweeps < options.max_sweeps && residual >= options.tolerance {
+        if watched && let Some(why) = ended() {
+            stopped = Some(why);
+            break;
+        }
+        let mut change = 0.0f64;
         for s in 0..values.len() {
+            if watched
+                && s % CHECK_EVERY == CHECK_EVERY - 1
+                && let Some(why) = ended()
+            {
+                stopped = Some(why);
+                break 'sweeps;
+            }
             if let Some(v) = update(s, &values) {
-                residual = residual.max((v - values[s]).abs());
+                change = change.max((v - values[s]).abs());
                 values[s] = v;
             }
         }
+        residual = change;
         sweeps += 1;
+        progress(&Progress {
+            sweeps,
+            residual,
+            elapsed: start.elapsed(),
+        });
+    }
+    let converged = residual < options.tolerance;
+    if !converged && stopped.is_none() {
+        stopped = Some(Stopped::Sweeps);
     }
     Solution {
         values,
         sweeps,
-        converged: residual < options.tolerance,
+        converged,
         residual,
+        stopped: stopped.filter(|_| !converged),
     }
 }
 
@@ -176,7 +375,7 @@ pub fn evaluate_policy_with(
             *v = x;
         }
     }
-    let backup = Backup::new(mdp);
+    let backup = Backup::new(mdp, None, false);
     sweep(values, options, |s, values| {
         held(s).is_none().then(|| backup.action(s, policy[s], values))
     })
@@ -199,23 +398,51 @@ pub fn greedy_policy(
     allowed: Option<&[usize]>,
     tie_tolerance: f64,
 ) -> Vec<usize> {
+    greedy_policy_with(mdp, values, allowed, tie_tolerance, true)
+}
+
+/// [`greedy_policy`], with the search over each group's parameter where
+/// the MDP has the shape (`search`) or with a scan of every action.
+fn greedy_policy_with(
+    mdp: &FiniteMdp,
+    values: &[f64],
+    allowed: Option<&[usize]>,
+    tie_tolerance: f64,
+    search: bool,
+) -> Vec<usize> {
     let all: Vec<usize>;
-    let allowed = match allowed {
+    let allowed_list = match allowed {
         Some(a) => a,
         None => {
             all = (0..mdp.n_actions()).collect();
             &all
         }
     };
+    let fast = match mdp.dynamics() {
+        Dynamics::Factored(f) if search => Shape::detect(f, mdp.actions()).map(|shape| {
+            let lists = match allowed {
+                None => shape.groups().iter().cloned().enumerate().collect(),
+                Some(a) => shape.restrict(a),
+            };
+            (f, shape, lists)
+        }),
+        _ => None,
+    };
     let actions = mdp.actions();
     let mut q = vec![0.0; mdp.n_actions()];
     (0..mdp.n_states())
         .map(|s| {
+            if let Some((f, shape, lists)) = &fast
+                && shape.has_class(f.class_of(s))
+                && let Some(a) = searched_greedy(mdp, f, shape, lists, s, values, tie_tolerance)
+            {
+                return a;
+            }
             mdp.q_row(s, values, &mut q);
-            let best = allowed.iter().map(|&a| q[a]).fold(f64::NEG_INFINITY, f64::max);
+            let best = allowed_list.iter().map(|&a| q[a]).fold(f64::NEG_INFINITY, f64::max);
             // (Without a number among the Q values, the first in tie order.)
-            let first = || allowed.iter().min_by_key(|&&a| actions.tie_rank(a));
-            *allowed
+            let first = || allowed_list.iter().min_by_key(|&&a| actions.tie_rank(a));
+            *allowed_list
                 .iter()
                 .filter(|&&a| q[a] >= best - tie_tolerance)
                 .min_by_key(|&&a| actions.tie_rank(a))
@@ -223,6 +450,61 @@ pub fn greedy_policy(
                 .expect("a non-empty action set")
         })
         .collect()
+}
+
+/// The greedy action of `s` by the search over each group's parameter, the
+/// one the scan of every action picks: each group's maximum, then each
+/// group's window widened until every `Q` outside it is certainly below
+/// the tie threshold, and the first in tie order of the tied actions inside.
+/// `None` (scan instead) when the best `Q` is not a finite number.
+fn searched_greedy(
+    mdp: &FiniteMdp,
+    f: &FactoredDynamics,
+    shape: &Shape,
+    lists: &[(usize, shape::GroupList)],
+    s: usize,
+    values: &[f64],
+    tie_tolerance: f64,
+) -> Option<usize> {
+    let gamma = mdp.gamma();
+    let c = f.class_of(s);
+    let n_o = f.n_outcomes();
+    let (r, t) = f.class_tables(c);
+    // As `q_row` builds it: gamma v(eta(s, o)), self-loops included.
+    let mut w = [0.0f64; 16];
+    let mut magnitude = 0.0;
+    for (slot, next) in w.iter_mut().zip(f.successors(s)) {
+        *slot = gamma * values[next];
+        magnitude += slot.abs();
+    }
+    let w = &w[..n_o];
+    let e = shape.error_bound(c, magnitude, 1.0);
+    let q = |a: usize| q_kernel_value(r, t, w, a);
+    let mut windows = [(0.0, 0usize, 0usize); 64];
+    if lists.len() > windows.len() {
+        return None;
+    }
+    let mut best = f64::NEG_INFINITY;
+    for (window, (g, list)) in windows.iter_mut().zip(lists) {
+        let start = shape.start(c, *g, list, w);
+        *window = certified_max(list.actions.len(), start, e, |i| q(list.actions[i]));
+        best = best.max(window.0);
+    }
+    if !best.is_finite() {
+        return None;
+    }
+    let threshold = best - tie_tolerance;
+    let actions = mdp.actions();
+    let mut choice: Option<usize> = None;
+    for (&window, (_, list)) in windows.iter().zip(lists) {
+        let (l, u) = widen_below(list.actions.len(), window, e, threshold, |i| q(list.actions[i]));
+        for &a in &list.actions[l..=u] {
+            if q(a) >= threshold && choice.is_none_or(|b| actions.tie_rank(a) < actions.tie_rank(b)) {
+                choice = Some(a);
+            }
+        }
+    }
+    choice
 }
 
 /// An MDP solved exactly: `V*`, the optimal policy and its statistics.
@@ -238,7 +520,31 @@ impl OptimalSolution {
     /// Solves `mdp` (optionally restricted) and extracts `pi*`.
     pub fn solve(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions) -> Self {
         let solution = value_iteration(mdp, restriction, options);
-        let policy = greedy_policy(mdp, &solution.values, restriction.actions, TIE_TOLERANCE);
+        Self::from_solution(mdp, restriction, options, solution)
+    }
+
+    /// [`solve`](Self::solve) calling `progress` after every sweep, with an
+    /// error naming the budget if the solve ended on it (the policy is then
+    /// not extracted).
+    pub fn try_solve(
+        mdp: &FiniteMdp,
+        restriction: Restriction<'_>,
+        options: SolveOptions,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Self, SolveError> {
+        let solution = value_iteration_with(mdp, restriction, options, progress);
+        solution.check(&options)?;
+        Ok(Self::from_solution(mdp, restriction, options, solution))
+    }
+
+    fn from_solution(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions, solution: Solution) -> Self {
+        let policy = greedy_policy_with(
+            mdp,
+            &solution.values,
+            restriction.actions,
+            TIE_TOLERANCE,
+            !options.full_scan,
+        );
         Self { solution, policy }
     }
 

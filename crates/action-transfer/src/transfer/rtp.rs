@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError, check_range};
-use crate::learn::{ActionValues, EveryEpisodes, Experience, Observer, QLearning, Task};
+use crate::learn::{ActionValues, Copies, EveryEpisodes, Experience, Observer, QLearning, Task};
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
@@ -100,6 +100,19 @@ pub trait FixedSet<O> {
 
     /// The fixed values, for reporting (state or region order).
     fn fixed_values(&self) -> Vec<Option<f64>>;
+
+    /// For a set over the states `0..n` of a `Discrete` observation space:
+    /// the value held at each state (NaN outside `F`). `None` otherwise.
+    fn state_values(&self) -> Option<&[f32]> {
+        None
+    }
+
+    /// For a set with [`state_values`](Self::state_values): the state of
+    /// `observation`.
+    fn state_index(&self, observation: &O) -> Option<usize> {
+        let _ = observation;
+        None
+    }
 }
 
 /// `F` over the states of a `Discrete` observation space: each state in `F`
@@ -155,6 +168,15 @@ impl FixedSet<usize> for FixedStates {
     /// Exactly `v_min + u (v_max - v_min)` in `f64`.
     fn fixed_values(&self) -> Vec<Option<f64>> {
         self.values_f64(self.range)
+    }
+
+    fn state_values(&self) -> Option<&[f32]> {
+        Some(&self.values)
+    }
+
+    #[inline]
+    fn state_index(&self, s: &usize) -> Option<usize> {
+        Some(*s)
     }
 }
 
@@ -257,12 +279,23 @@ pub fn rtp_exact_with(mdp: &FiniteMdp, rtp: &Rtp, fixed: &[FixedStates], options
 ///   `r + gamma v` with `v` the held value if `x'` is in `F_k`, else
 ///   `max_a' Q+_k(x', a')`; optionally clipped to `[v_min, v_max]`.
 #[derive(Debug, Clone)]
-pub struct PerturbedTables<Q, F> {
-    tables: Vec<Q>,
+pub struct PerturbedTables<Q: ActionValues, F> {
+    /// The `k` tables, side by side where the representation allows
+    /// ([`ActionValues::Copies`]).
+    copies: Q::Copies,
     fixed: Vec<F>,
     gamma: f32,
     clip: Option<(f32, f32)>,
     scratch: Vec<f32>,
+    /// Per table, this transition's target, NaN where the table does not
+    /// learn from it (one per lane for tables side by side, NaN in the
+    /// padding lanes).
+    targets: Vec<f32>,
+    /// For tables side by side over states: the held values laid out as
+    /// the tables are, `held[s * lanes + j]` for table `j` (NaN outside
+    /// `F_j`; 0 in the padding lanes, which therefore never learn), so a
+    /// transition's targets are one vector operation.
+    held: Option<Vec<f32>>,
     /// With [`ValueRange::Observed`]: the smallest and largest reward so far.
     observed: Option<Option<(f32, f32)>>,
 }
@@ -278,19 +311,51 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
         clip: Option<(f64, f64)>,
         observe_rewards: bool,
     ) -> Self {
-        Self {
-            tables: vec![table.clone(); fixed.len()],
+        let k = fixed.len();
+        let copies = Q::Copies::new(table, k);
+        let width = copies.lanes().unwrap_or(k).max(k);
+        let mut tables = Self {
+            copies,
             scratch: vec![0.0; table.n_actions()],
+            targets: vec![f32::NAN; width],
+            held: None,
             fixed,
             gamma: gamma as f32,
             clip: clip.map(|(lo, hi)| (lo as f32, hi as f32)),
             observed: observe_rewards.then_some(None),
+        };
+        tables.lay_out_held();
+        tables
+    }
+
+    /// Builds [`held`](Self::held) when the tables are side by side and
+    /// every `F` is over the same states.
+    fn lay_out_held(&mut self) {
+        self.held = None;
+        let Some(lanes) = self.copies.lanes() else {
+            return;
+        };
+        let Some(n) = self.fixed.first().and_then(|f| f.state_values()).map(<[f32]>::len) else {
+            return;
+        };
+        let mut held = vec![0.0f32; n * lanes];
+        for (j, f) in self.fixed.iter().enumerate() {
+            match f.state_values() {
+                Some(values) if values.len() == n => {
+                    for (s, &x) in values.iter().enumerate() {
+                        held[s * lanes + j] = x;
+                    }
+                }
+                _ => return,
+            }
         }
+        self.held = Some(held);
     }
 
     /// The learned perturbed tasks.
     pub fn into_perturbed(self) -> Vec<Perturbed<Q, F>> {
-        self.tables
+        self.copies
+            .into_tables()
             .into_iter()
             .zip(self.fixed)
             .map(|(table, fixed)| Perturbed { fixed, table })
@@ -306,17 +371,71 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
                 for f in &mut self.fixed {
                     f.rescale((f64::from(lo) * scale, f64::from(hi) * scale));
                 }
+                if self.held.is_some() {
+                    self.lay_out_held();
+                }
             }
         }
+    }
+
+    /// [`Observer::transition`] for tables side by side over states: the
+    /// same per-table arithmetic as the general path, for all lanes at once.
+    /// `false` if it does not apply.
+    #[inline]
+    fn transition_side_by_side(&mut self, e: &Experience<'_, Q>) -> bool {
+        let Some(held) = &self.held else {
+            return false;
+        };
+        let first = &self.fixed[0];
+        let (Some(from), Some(next), Some(maxima)) = (
+            first.state_index(e.from),
+            first.state_index(e.next),
+            self.copies.maxima(e.next_at),
+        ) else {
+            return false;
+        };
+        let lanes = maxima.len();
+        let held_from = &held[from * lanes..(from + 1) * lanes];
+        let held_next = &held[next * lanes..(next + 1) * lanes];
+        let (reward, gamma) = (e.reward, self.gamma);
+        let (lo, hi) = self.clip.unwrap_or((f32::NEG_INFINITY, f32::INFINITY));
+        let clip = self.clip.is_some();
+        let targets = &mut self.targets[..lanes];
+        for j in 0..lanes {
+            let next_value = if held_next[j].is_nan() {
+                maxima[j]
+            } else {
+                held_next[j]
+            };
+            let mut target = if e.terminated {
+                reward
+            } else {
+                reward + gamma * next_value
+            };
+            if clip {
+                target = target.clamp(lo, hi);
+            }
+            // Only a table whose `F` leaves out `from` learns.
+            targets[j] = if held_from[j].is_nan() { target } else { f32::NAN };
+        }
+        self.copies.learn(e.from_at, e.local, &self.targets, e.alpha);
+        true
     }
 }
 
 impl<Q: ActionValues, F: FixedSet<Q::Observation>> Observer<Q> for PerturbedTables<Q, F> {
+    /// Every table's target first (each from its own values before this
+    /// transition), then all tables' updates at once.
     #[inline]
     fn transition(&mut self, e: &Experience<'_, Q>) {
         self.track(e.reward);
-        for (table, fixed) in self.tables.iter_mut().zip(&self.fixed) {
+        if self.transition_side_by_side(e) {
+            return;
+        }
+        let copies = &self.copies;
+        for (j, fixed) in self.fixed.iter().enumerate() {
             if fixed.contains(e.from) {
+                self.targets[j] = f32::NAN;
                 continue;
             }
             let mut target = if e.terminated {
@@ -324,7 +443,7 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> Observer<Q> for PerturbedTabl
             } else {
                 let held = fixed.value(e.next);
                 let next_value = if held.is_nan() {
-                    table.max_value(e.next_at, &mut self.scratch)
+                    copies.max_value(j, e.next_at, &mut self.scratch)
                 } else {
                     held
                 };
@@ -333,8 +452,9 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> Observer<Q> for PerturbedTabl
             if let Some((lo, hi)) = self.clip {
                 target = target.clamp(lo, hi);
             }
-            table.learn_value(e.from_at, e.local, target, e.alpha);
+            self.targets[j] = target;
         }
+        self.copies.learn(e.from_at, e.local, &self.targets, e.alpha);
     }
 }
 
@@ -508,5 +628,74 @@ impl<O> FixedSet<O> for NoneFixed {
 
     fn fixed_values(&self) -> Vec<Option<f64>> {
         Vec::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gridworld::{GridWorld, Map};
+
+    /// `F` without its per-state view: the general path.
+    #[derive(Clone)]
+    struct Opaque(FixedStates);
+
+    impl FixedSet<usize> for Opaque {
+        fn value(&self, s: &usize) -> f32 {
+            self.0.value(s)
+        }
+
+        fn rescale(&mut self, range: (f64, f64)) {
+            self.0.rescale(range);
+        }
+
+        fn fixed_values(&self) -> Vec<Option<f64>> {
+            self.0.fixed_values()
+        }
+    }
+
+    fn bits(table: &crate::learn::QTable, s: usize) -> Vec<u32> {
+        table.row(s).iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The side-by-side targets give the tables the general path gives,
+    /// bit for bit: tabular and tile-coded, clipped or not, with the model's
+    /// and the observed value range.
+    #[test]
+    fn side_by_side_targets_equal_the_general_path() {
+        let map = Map::parse("..~..\n.#...\n...#G\n~....\n", false).unwrap();
+        let (mdp, _) = GridWorld::default().compile(&map).unwrap();
+        let full = ActionSet::full(mdp.n_actions());
+        for (params, clip, observed) in [
+            (QLearning::annealed(300), false, false),
+            (QLearning::annealed(300), true, true),
+            (QLearning::paper(300), true, false),
+            (QLearning::paper(300), false, true),
+        ] {
+            let params = params.check().unwrap();
+            let mut rng = Stream::seed_from_u64(9);
+            let range = mdp.value_range();
+            let fixed: Vec<FixedStates> = (0..10)
+                .map(|_| FixedStates::draw(mdp.n_states(), 0.2, range, &mut rng))
+                .collect();
+            let clip = clip.then_some(range);
+            let mut a = mdp.learner(&full, &params).unwrap();
+            let mut b = a.clone();
+            let mut fast = PerturbedTables::new(&a.table, fixed.clone(), mdp.gamma(), clip, observed);
+            assert!(fast.held.is_some());
+            let opaque: Vec<Opaque> = fixed.into_iter().map(Opaque).collect();
+            let mut general = PerturbedTables::new(&b.table, opaque, mdp.gamma(), clip, observed);
+            assert!(general.held.is_none());
+            let (mut env_a, mut env_b) = (mdp.env(), mdp.env());
+            let (mut rng_a, mut rng_b) = (Stream::seed_from_u64(3), Stream::seed_from_u64(3));
+            a.train(&mut env_a, &mut fast, &mut rng_a);
+            b.train(&mut env_b, &mut general, &mut rng_b);
+            for (x, y) in fast.into_perturbed().iter().zip(general.into_perturbed()) {
+                for s in 0..mdp.n_states() {
+                    assert_eq!(bits(&x.table, s), bits(&y.table, s), "state {s}");
+                    assert_eq!(x.table.best(s).to_bits(), y.table.best(s).to_bits());
+                }
+            }
+        }
     }
 }

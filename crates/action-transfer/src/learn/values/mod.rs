@@ -15,11 +15,13 @@
 //!
 //! [`ActionCoding`]: super::ActionCoding
 
+mod copies;
 mod table;
 mod tiled;
 
 use multiversion::multiversion;
 
+pub use copies::{Copies, QStack, Separate};
 pub use table::QTable;
 pub use tiled::{Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ};
 
@@ -31,6 +33,9 @@ pub trait ActionValues: Clone {
     /// Where an observation sits in the representation, with whatever the
     /// learner caches there (e.g. the summed row of a tile-coded table).
     type Cursor;
+    /// How `k` copies of the table learn side by side (RTP's perturbed
+    /// tables): [`QStack`] for a [`QTable`], [`Separate`] tables otherwise.
+    type Copies: Copies<Self>;
 
     /// A cursor (scratch space) for this table.
     fn cursor(&self) -> Self::Cursor;

@@ -2,7 +2,7 @@
 //! per state over the set in use, tile-coded over the action parameter by a
 //! [`Kernel`], with each state's maximum and greedy action cached.
 
-use super::{ActionValues, argmax, max_f32};
+use super::{ActionValues, QStack, argmax, max_f32};
 use crate::learn::coding::{ActionCoding, Kernel};
 use crate::mdp::ActionSpace;
 
@@ -62,6 +62,19 @@ impl QTable {
     #[inline]
     pub fn greedy_local(&self, s: usize) -> usize {
         self.greedy[s] as usize
+    }
+
+    /// The tile kernel over the set in use.
+    pub(super) fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// Replaces every value and cached maximum (the greedy cache is kept):
+    /// a copy learned elsewhere, put back into table form.
+    pub(super) fn set_values(&mut self, q: Vec<f32>, best: Vec<f32>) {
+        assert_eq!((q.len(), best.len()), (self.q.len(), self.best.len()));
+        self.q = q;
+        self.best = best;
     }
 
     /// Greedy policy in global action indices, from the rows themselves;
@@ -148,6 +161,7 @@ impl QTable {
 impl ActionValues for QTable {
     type Observation = usize;
     type Cursor = usize;
+    type Copies = QStack;
 
     fn cursor(&self) -> usize {
         0

@@ -27,7 +27,7 @@ use std::marker::PhantomData;
 
 use multiversion::multiversion;
 
-use super::{ActionValues, argmax, max_f32};
+use super::{ActionValues, Separate, argmax, max_f32};
 use crate::env::BoxSpace;
 use crate::error::{ParamError, check_positive};
 use crate::learn::coding::{ActionCoding, Kernel};
@@ -296,6 +296,7 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
 impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
     type Observation = O;
     type Cursor = TileCursor;
+    type Copies = Separate<Self>;
 
     fn cursor(&self) -> TileCursor {
         TileCursor {
