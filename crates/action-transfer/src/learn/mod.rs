@@ -20,6 +20,7 @@ pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, Vi
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{
-    ActionValues, Copies, Greedy, MAX_TILINGS, QStack, QTable, Separate, StateTiles, StateTiling, TileCursor, TiledQ,
+    ActionValues, Copies, Greedy, HeldTargets, MAX_TILINGS, QStack, QTable, Separate, StateTiles, StateTiling, TileCursor,
+    TiledQ,
     argmax, max_f32,
 };

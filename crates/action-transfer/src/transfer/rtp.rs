@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError, check_range};
-use crate::learn::{ActionValues, Copies, EveryEpisodes, Experience, Observer, QLearning, Task};
+use crate::learn::{ActionValues, Copies, EveryEpisodes, Experience, HeldTargets, Observer, QLearning, Task};
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
@@ -387,39 +387,22 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
             return false;
         };
         let first = &self.fixed[0];
-        let (Some(from), Some(next), Some(maxima)) = (
+        let (Some(from), Some(next), Some(lanes)) = (
             first.state_index(e.from),
             first.state_index(e.next),
-            self.copies.maxima(e.next_at),
+            self.copies.lanes(),
         ) else {
             return false;
         };
-        let lanes = maxima.len();
-        let held_from = &held[from * lanes..(from + 1) * lanes];
-        let held_next = &held[next * lanes..(next + 1) * lanes];
-        let (reward, gamma) = (e.reward, self.gamma);
-        let (lo, hi) = self.clip.unwrap_or((f32::NEG_INFINITY, f32::INFINITY));
-        let clip = self.clip.is_some();
-        let targets = &mut self.targets[..lanes];
-        for j in 0..lanes {
-            let next_value = if held_next[j].is_nan() {
-                maxima[j]
-            } else {
-                held_next[j]
-            };
-            let mut target = if e.terminated {
-                reward
-            } else {
-                reward + gamma * next_value
-            };
-            if clip {
-                target = target.clamp(lo, hi);
-            }
-            // Only a table whose `F` leaves out `from` learns.
-            targets[j] = if held_from[j].is_nan() { target } else { f32::NAN };
-        }
-        self.copies.learn(e.from_at, e.local, &self.targets, e.alpha);
-        true
+        let rule = HeldTargets {
+            reward: e.reward,
+            gamma: self.gamma,
+            terminated: e.terminated,
+            clip: self.clip,
+            held_from: &held[from * lanes..(from + 1) * lanes],
+            held_next: &held[next * lanes..(next + 1) * lanes],
+        };
+        self.copies.learn_held(e.from_at, e.next_at, e.local, &rule, e.alpha)
     }
 }
 

@@ -57,6 +57,84 @@ pub trait Copies<Q: ActionValues>: Clone {
         let _ = at;
         None
     }
+
+    /// For copies kept side by side: one transition from `from` to `next`
+    /// learned by every copy with the targets of `rule` (one vector pass
+    /// for the targets and the updates). `false` (nothing done) where the
+    /// copies do not support it.
+    fn learn_held(&mut self, from: &Q::Cursor, next: &Q::Cursor, local: usize, rule: &HeldTargets<'_>, alpha: f32) -> bool {
+        let _ = (from, next, local, rule, alpha);
+        false
+    }
+}
+
+/// The targets of copies that bootstrap from held values (RTP's perturbed
+/// tables), lane by lane: `reward` if the episode terminated, else
+/// `reward + gamma v` with `v` the held value `held_next[j]` if it is a
+/// number, else the copy's maximum at the next state; clipped to `clip` if
+/// given; and no update at all where `held_from[j]` is a number (the state
+/// left is held). The same arithmetic as a table's own update.
+#[derive(Debug, Clone, Copy)]
+pub struct HeldTargets<'a> {
+    /// The transition's reward.
+    pub reward: f32,
+    /// The discount.
+    pub gamma: f32,
+    /// Whether the episode terminated (no bootstrap).
+    pub terminated: bool,
+    /// Clip targets to `[lo, hi]`.
+    pub clip: Option<(f32, f32)>,
+    /// Per lane, the value held at the state left (NaN: not held).
+    pub held_from: &'a [f32],
+    /// Per lane, the value held at the next state (NaN: not held).
+    pub held_next: &'a [f32],
+}
+
+impl HeldTargets<'_> {
+    /// The targets of lanes `start..start + W` given the copies' maxima at
+    /// the next state; NaN where a copy does not learn. Branch-free, so it
+    /// vectorises.
+    #[inline(always)]
+    fn chunk<const W: usize>(&self, start: usize, best_next: &[f32]) -> [f32; W] {
+        let (from, next, best) = (
+            &self.held_from[start..start + W],
+            &self.held_next[start..start + W],
+            &best_next[start..start + W],
+        );
+        // Without clipping, the bounds are infinite and change nothing.
+        let (lo, hi) = self.clip.unwrap_or((f32::NEG_INFINITY, f32::INFINITY));
+        let mut out = [0.0f32; W];
+        for j in 0..W {
+            let next_value = if next[j].is_nan() { best[j] } else { next[j] };
+            let bootstrapped = self.reward + self.gamma * next_value;
+            let target = if self.terminated { self.reward } else { bootstrapped };
+            // `f32::clamp`'s arithmetic, without its check of the bounds
+            // (which keeps the loop from vectorising).
+            let target = if target < lo { lo } else { target };
+            let target = if target > hi { hi } else { target };
+            out[j] = if from[j].is_nan() { target } else { f32::NAN };
+        }
+        out
+    }
+}
+
+/// Where [`QStack`]'s update takes its targets from.
+#[derive(Clone, Copy)]
+enum Source<'a> {
+    /// One per lane, as given.
+    Given(&'a [f32]),
+    /// Computed by the rule from the copies' maxima at the next state.
+    Held(&'a HeldTargets<'a>, &'a [f32]),
+}
+
+impl Source<'_> {
+    #[inline(always)]
+    fn chunk<const W: usize>(self, start: usize) -> [f32; W] {
+        match self {
+            Source::Given(targets) => load::<W>(targets, start),
+            Source::Held(rule, best_next) => rule.chunk::<W>(start, best_next),
+        }
+    }
 }
 
 /// One table per copy.
@@ -161,6 +239,10 @@ pub struct QStack {
     block_ties: Aligned,
     best: Aligned,
     best_ties: Aligned,
+    /// Whether the CPU has AVX-512F and AVX-512VL.
+    avx512: bool,
+    /// Scratch: the copies' maxima at a transition's next state.
+    best_next: Vec<f32>,
 }
 
 impl QStack {
@@ -202,6 +284,8 @@ impl QStack {
             block_ties,
             best,
             best_ties,
+            avx512: has_avx512(),
+            best_next: vec![0.0; lanes],
         }
     }
 
@@ -236,10 +320,29 @@ impl QStack {
     /// through the tile kernel, keeping the maxima exact. `targets` has one
     /// entry per lane, NaN for the copies that skip this transition and for
     /// the padding lanes.
-    #[inline]
+    #[inline(always)]
     pub fn update(&mut self, s: usize, local: usize, targets: &[f32], alpha: f32) {
+        assert!(targets.len() >= self.lanes, "one target per lane");
+        self.update_from(s, local, Source::Given(targets), alpha);
+    }
+
+    /// The same with the targets of `rule` for a transition from `s` to
+    /// `next` (`rule`'s slices have one entry per lane), computed in the same
+    /// vector pass.
+    #[inline(always)]
+    pub fn update_held(&mut self, s: usize, next: usize, local: usize, rule: &HeldTargets<'_>, alpha: f32) {
+        let lanes = self.lanes;
+        assert!(rule.held_from.len() >= lanes && rule.held_next.len() >= lanes, "a held value per lane");
+        // (A copy: `s` and `next` may be the same state.)
+        self.best_next.copy_from_slice(&self.best.as_slice()[next * lanes..(next + 1) * lanes]);
+        let best_next = std::mem::take(&mut self.best_next);
+        self.update_from(s, local, Source::Held(rule, &best_next), alpha);
+        self.best_next = best_next;
+    }
+
+    #[inline(always)]
+    fn update_from(&mut self, s: usize, local: usize, source: Source<'_>, alpha: f32) {
         let (lanes, n_actions, n_blocks) = (self.lanes, self.n_actions, self.n_blocks);
-        assert!(targets.len() >= lanes, "one target per lane");
         let (neighbours, weights) = self.kernel.row(local);
         let mut state = StateLanes {
             q: &mut self.q.as_mut_slice()[s * n_actions * lanes..(s + 1) * n_actions * lanes],
@@ -252,11 +355,64 @@ impl QStack {
             n_blocks,
             offset: 0,
         };
-        if lanes % WIDE == 0 {
-            update_chunks::<WIDE>(&mut state, local, neighbours, weights, targets, alpha);
-        } else {
-            update_chunks::<NARROW>(&mut state, local, neighbours, weights, targets, alpha);
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: the CPU has AVX-512F and AVX-512VL (checked in `new`).
+            unsafe { update_avx512(&mut state, local, neighbours, weights, source, alpha) };
+            return;
         }
+        update_portable(&mut state, local, neighbours, weights, source, alpha);
+    }
+}
+
+fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`QStack::update`] with AVX-512, where sixteen `f32` lanes are one
+/// register. (`multiversion` skips AVX-512 on CPUs that slow down under it,
+/// like this project's Xeon; measured here, it pays.)
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn update_avx512(
+    state: &mut StateLanes<'_>,
+    local: usize,
+    neighbours: &[u32],
+    weights: &[f32],
+    source: Source<'_>,
+    alpha: f32,
+) {
+    if state.lanes % WIDE == 0 {
+        update_chunks::<WIDE>(state, local, neighbours, weights, source, alpha);
+    } else {
+        update_chunks::<NARROW>(state, local, neighbours, weights, source, alpha);
+    }
+}
+
+/// [`QStack::update`] elsewhere (AVX2 where the CPU has it).
+#[multiversion(targets("x86_64+avx2", "x86_64+avx"))]
+fn update_portable(
+    state: &mut StateLanes<'_>,
+    local: usize,
+    neighbours: &[u32],
+    weights: &[f32],
+    source: Source<'_>,
+    alpha: f32,
+) {
+    if state.lanes % WIDE == 0 {
+        update_chunks::<WIDE>(state, local, neighbours, weights, source, alpha);
+    } else {
+        update_chunks::<NARROW>(state, local, neighbours, weights, source, alpha);
     }
 }
 
@@ -267,11 +423,11 @@ fn update_chunks<const W: usize>(
     local: usize,
     neighbours: &[u32],
     weights: &[f32],
-    targets: &[f32],
+    source: Source<'_>,
     alpha: f32,
 ) {
     for chunk in 0..state.lanes / W {
-        let target = load::<W>(targets, chunk * W);
+        let target = source.chunk::<W>(chunk * W);
         if target.iter().any(|t| !t.is_nan()) {
             state.offset = chunk * W;
             update_lanes::<W>(state, local, neighbours, weights, &target, alpha);
@@ -308,7 +464,9 @@ impl StateLanes<'_> {
 
 #[inline(always)]
 fn load<const W: usize>(xs: &[f32], at: usize) -> [f32; W] {
-    xs[at..at + W].try_into().expect("a full chunk")
+    let mut out = [0.0f32; W];
+    out.copy_from_slice(&xs[at..at + W]);
+    out
 }
 
 #[inline(always)]
@@ -337,7 +495,11 @@ fn remove_tie<const W: usize>(max: &[f32; W], ties: &mut [f32; W], x: &[f32; W])
 
 #[inline(always)]
 fn lane_max<const W: usize>(a: [f32; W], b: &[f32; W]) -> [f32; W] {
-    std::array::from_fn(|j| if b[j] > a[j] { b[j] } else { a[j] })
+    let mut out = a;
+    for j in 0..W {
+        out[j] = if b[j] > a[j] { b[j] } else { a[j] };
+    }
+    out
 }
 
 /// The maximum and tie count of the lane vectors at `xs[at(i)]`, `i < n`:
@@ -359,19 +521,25 @@ fn rescan<const W: usize>(n: usize, at: impl Fn(usize) -> usize, xs: &[f32]) -> 
         i += 1;
     }
     let max = lane_max(lane_max(m0, &m1), &lane_max(m2, &m3));
-    let count = |x: [f32; W]| -> [f32; W] { std::array::from_fn(|j| if x[j] == max[j] { 1.0 } else { 0.0 }) };
-    let add = |a: [f32; W], b: [f32; W]| -> [f32; W] { std::array::from_fn(|j| a[j] + b[j]) };
+    let count = |c: &mut [f32; W], x: [f32; W]| {
+        for j in 0..W {
+            c[j] += if x[j] == max[j] { 1.0 } else { 0.0 };
+        }
+    };
     let (mut c0, mut c1) = ([0.0f32; W], [0.0f32; W]);
     let mut i = 0;
     while i + 2 <= n {
-        c0 = add(c0, count(load(xs, at(i))));
-        c1 = add(c1, count(load(xs, at(i + 1))));
+        count(&mut c0, load(xs, at(i)));
+        count(&mut c1, load(xs, at(i + 1)));
         i += 2;
     }
     if i < n {
-        c0 = add(c0, count(load(xs, at(i))));
+        count(&mut c0, load(xs, at(i)));
     }
-    (max, add(c0, c1))
+    for j in 0..W {
+        c0[j] += c1[j];
+    }
+    (max, c0)
 }
 
 /// Whether a lane has no ties left.
@@ -386,7 +554,7 @@ fn any_zero<const W: usize>(ties: &[f32; W]) -> bool {
 /// entry leaves its block's ties if it held the maximum and joins (or
 /// replaces) them with its new value; a block left without ties is
 /// rescanned, and its change passed on to the row maximum the same way.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2", "x86_64+avx"))]
+#[inline(always)]
 fn update_lanes<const W: usize>(
     at: &mut StateLanes<'_>,
     local: usize,
@@ -396,7 +564,10 @@ fn update_lanes<const W: usize>(
     alpha: f32,
 ) {
     let here = load::<W>(at.q, at.at(local));
-    let step: [f32; W] = std::array::from_fn(|j| alpha * (target[j] - here[j]));
+    let mut step = [0.0f32; W];
+    for j in 0..W {
+        step[j] = alpha * (target[j] - here[j]);
+    }
     let mut best = load::<W>(at.best, at.offset);
     let mut best_ties = load::<W>(at.best_ties, at.offset);
     let mut i = 0;
@@ -411,13 +582,10 @@ fn update_lanes<const W: usize>(
             let entry = at.at(b);
             let old = load::<W>(at.q, entry);
             // A lane that skips this transition (NaN target) keeps its value.
-            let new: [f32; W] = std::array::from_fn(|j| {
-                if target[j].is_nan() {
-                    old[j]
-                } else {
-                    old[j] + step[j] * w
-                }
-            });
+            let mut new = old;
+            for j in 0..W {
+                new[j] = if target[j].is_nan() { old[j] } else { old[j] + step[j] * w };
+            }
             store(at.q, entry, &new);
             remove_tie(&max, &mut ties, &old);
             add_tie(&mut max, &mut ties, &new);
@@ -469,6 +637,12 @@ impl Copies<QTable> for QStack {
     #[inline]
     fn maxima(&self, at: &usize) -> Option<&[f32]> {
         Some(self.bests(*at))
+    }
+
+    #[inline]
+    fn learn_held(&mut self, from: &usize, next: &usize, local: usize, rule: &HeldTargets<'_>, alpha: f32) -> bool {
+        self.update_held(*from, *next, local, rule, alpha);
+        true
     }
 
     fn into_tables(self) -> Vec<QTable> {

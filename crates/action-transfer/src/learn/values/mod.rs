@@ -21,7 +21,7 @@ mod tiled;
 
 use multiversion::multiversion;
 
-pub use copies::{Copies, QStack, Separate};
+pub use copies::{Copies, HeldTargets, QStack, Separate};
 pub use table::QTable;
 pub use tiled::{Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ};
 
