@@ -8,11 +8,17 @@ made robust to a misleading first task by randomized task perturbation.
 * ``transfer(env, method="rtp", ...)`` learns ``env`` and returns the
   transferred ``ActionSet``;
 * ``ActionSubset(env, action_set)`` exposes only the kept actions;
+  ``ActionMask(env, action_set)`` keeps every action and offers the kept
+  ones as a mask (``action_masks()``, ``info["action_mask"]``, optionally a
+  ``Dict`` observation);
 * ``learn(env, action_set, ...)`` runs the paper's Q-learner with
   relevance-weighted exploration and returns its learning curves;
 * ``gymnasium.make("action_transfer/GridWorld-v0", map="primary")`` and
   ``"action_transfer/ContinuousGridWorld-v0"`` are the paper's grid worlds
   (registered on import);
+* ``figure8(output, quick=True)`` and ``sweep(output, grid=...)`` run the
+  paper's experiment into the same results directories as ``atx figure8``
+  and ``atx sweep``;
 * ``DiscretizedActions(env, levels=41)`` turns a one-dimensional ``Box``
   action (Pendulum's torque) into ``Discrete(levels)``.
 
@@ -26,12 +32,14 @@ from __future__ import annotations
 import gymnasium as gym
 
 from ._core import ActionSet, ActionSpace, __version__
-from .api import Curves, action_space_of, learn, transfer
+from .api import Curves, TransferWarning, action_space_of, learn, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
-from .wrappers import ActionSubset, DiscretizedActions
+from .experiment import figure8, sweep
+from .wrappers import ActionMask, ActionSubset, DiscretizedActions
 
 __all__ = [
     "Action",
+    "ActionMask",
     "ActionSet",
     "ActionSpace",
     "ActionSubset",
@@ -39,9 +47,12 @@ __all__ = [
     "Curves",
     "DiscretizedActions",
     "GridWorldEnv",
+    "TransferWarning",
     "__version__",
     "action_space_of",
+    "figure8",
     "learn",
+    "sweep",
     "transfer",
 ]
 

@@ -1,12 +1,16 @@
 """Type stubs of the compiled core (``action_transfer._core``)."""
 
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 __version__: str
 SHIPPED_MAPS: list[str]
 
 def shipped_map(name: str) -> Optional[str]:
     """The text of the shipped map ``name``, or None."""
+
+def read_task_file(path: str) -> str:
+    """The text of a map or JSON MDP file, read as ``atx`` reads one (only a
+    regular file, within the size limit for tasks); ``ValueError`` otherwise."""
 
 class ActionSpace:
     """A domain's action set: per action a label, a group and an optional
@@ -32,7 +36,9 @@ class ActionSet:
     @staticmethod
     def full(space: ActionSpace) -> "ActionSet": ...
     @staticmethod
-    def random_subset(space: ActionSpace, size: int, seed: int) -> "ActionSet": ...
+    def random_subset(space: ActionSpace, size: int, seed: Optional[int] = None) -> "ActionSet":
+        """``size`` actions drawn uniformly (``seed=None``: a seed drawn from
+        the operating system's entropy, recorded as the set's ``seed``)."""
     @staticmethod
     def from_json(text: str, space: ActionSpace) -> "ActionSet":
         """Reads an action-set document as ``atx transfer`` writes it."""
@@ -51,7 +57,14 @@ class ActionSet:
     @property
     def method(self) -> Optional[str]: ...
     @property
+    def seed(self) -> Optional[int]:
+        """The seed recorded in the set's provenance, or None."""
+    @property
     def provenance_json(self) -> str: ...
+    @property
+    def diagnostics(self) -> Optional[dict[str, Any]]:
+        """How the learned auxiliary run that made the set went (episodes,
+        steps, terminated, terminates, curve, warnings), or None."""
     @property
     def space(self) -> ActionSpace: ...
     def __len__(self) -> int: ...
@@ -90,6 +103,7 @@ def transfer_builtin(
     seed: int,
     solver: str = "q-learning",
     value_range: str = "model",
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> ActionSet: ...
 def transfer_callback(
     env: Any,
@@ -109,6 +123,7 @@ def transfer_callback(
     tiles_per_dim: int = 8,
     region_cells: int = 10,
     relevance_samples: int = 1000,
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> ActionSet: ...
 def learn_builtin(
     world: World,
@@ -124,6 +139,8 @@ def learn_builtin(
     tile_width: float = 0.08,
     initial_q: float = 10.0,
     threads: Optional[int] = None,
+    total_timesteps: Optional[int] = None,
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...
 def learn_callback(
     env: Any,
@@ -149,4 +166,25 @@ def learn_callback(
     eval_episodes: int = 10,
     eval_seed: int = 1_000_000,
     eval_horizon: int = 1000,
+    eval_name: str = "eval_env",
+    total_timesteps: Optional[int] = None,
+    hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...
+
+def figure8(
+    output: str,
+    config: Optional[str] = None,
+    quick: bool = False,
+    overrides: Sequence[tuple[str, str]] = ...,
+    continuous: bool = False,
+    continuous_actions: bool = False,
+    shard: Optional[tuple[int, int]] = None,
+) -> Optional[str]: ...
+def sweep(
+    output: str,
+    config: Optional[str] = None,
+    grid: Sequence[str] = ...,
+    overrides: Sequence[tuple[str, str]] = ...,
+    quick: bool = False,
+    shard: Optional[tuple[int, int]] = None,
+) -> Optional[str]: ...

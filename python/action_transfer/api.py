@@ -4,35 +4,19 @@
 from __future__ import annotations
 
 import copy
+import warnings
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _core
+from . import _checks, _core, _feedback
 from .envs import _GridEnvBase
-from .wrappers import _space_of
+from .wrappers import _declared_space
 
 __all__ = ["Curves", "action_space_of", "transfer", "learn"]
-
-
-def _count(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name}: expected an integer, found {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name}: must be at least {minimum}, found {value}")
-    return int(value)
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a number, found {value!r}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise ValueError(f"{name}: must be a finite number, found {value}")
-    return value
 
 
 def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
@@ -49,6 +33,7 @@ def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
 
 
 def _action_count(env: gym.Env) -> int:
+    _checks.env("env", env)
     space = env.action_space
     if not isinstance(space, spaces.Discrete):
         raise ValueError(
@@ -61,14 +46,29 @@ def _action_count(env: gym.Env) -> int:
 
 
 def action_space_of(env: gym.Env) -> _core.ActionSpace:
-    """The structured action space of ``env``: the grid world's ``(d, p)``
-    actions, the levels of ``DiscretizedActions``, or else ``n`` plain
-    actions labelled ``"0"``, ``"1"``, ..."""
-    n = _action_count(env)
-    space = _space_of(env)
-    if space is not None and len(space) == n:
-        return space
-    return _core.ActionSpace.plain(n)
+    """The structured action space of ``env``.
+
+    An environment (or any wrapper of it) declares the structure of its
+    ``Discrete(n)`` actions in an attribute ``action_transfer_space``: an
+    ``ActionSpace`` of ``n`` actions, each with a label, a group and an
+    optional real parameter. The grid worlds, ``DiscretizedActions`` and
+    ``ActionSubset`` declare theirs; any environment can.
+
+    Args:
+        env: A Gymnasium environment with a ``Discrete(n)`` action space
+            starting at 0 (wrappers included).
+
+    Returns:
+        ActionSpace: the ``action_transfer_space`` that ``env`` or one of its
+        wrappers declares (found with ``env.get_wrapper_attr``), if it has
+        ``n`` actions; else ``n`` plain actions labelled ``"0"``, ``"1"``,
+        ...
+
+    Raises:
+        ValueError: ``env`` is not a Gymnasium environment, or its action
+            space is not ``Discrete(n)`` starting at 0.
+    """
+    return _declared_space(env, _action_count(env))
 
 
 def _observations(env: gym.Env) -> dict[str, Any]:
@@ -88,7 +88,7 @@ def transfer(
     phi: float = 0.1,
     trials: int = 10,
     episodes: Optional[int] = None,
-    seed: int = 1,
+    seed: Optional[int] = 1,
     *,
     solver: str = "q-learning",
     gamma: float = 0.99,
@@ -99,59 +99,163 @@ def transfer(
     region_cells: int = 10,
     relevance_samples: int = 1000,
     builtin: Optional[bool] = None,
+    progress_bar: bool = False,
+    callback: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> _core.ActionSet:
-    """Learns ``env`` as the auxiliary task and returns its transferred
-    action set: ``method="regular"`` keeps the learned greedy policy's
-    actions, ``"rtp"`` adds those of ``trials`` randomly perturbed tasks
-    (each holding a fraction ``phi`` of the states at random values) learned
-    inside the same run from the same transitions.
+    """Learns ``env`` as the auxiliary task and returns its transferred action set.
 
-    The auxiliary learner is annealed Q-learning over all actions (step size
-    0.5 -> 0.005, exploration 0.5 -> 0.05 over ``episodes`` episodes).
+    ``method="regular"`` keeps the learned greedy policy's actions; ``"rtp"``
+    adds those of ``trials`` randomly perturbed tasks (each holding a fraction
+    ``phi`` of the states at random values) learned inside the same run from
+    the same transitions. The auxiliary learner is annealed Q-learning over
+    all actions (step size 0.5 -> 0.005, exploration 0.5 -> 0.05 over
+    ``episodes`` episodes).
 
     On a built-in grid world (``gymnasium.make("action_transfer/GridWorld-v0",
     ...)``) everything runs in Rust and gives exactly what ``atx transfer MAP
-    --method M --solver S --phi --trials --episodes --seed`` gives
-    (``episodes`` defaults to its 1,000,000; ``solver="exact"`` solves the
-    discrete world by value iteration); the other keyword arguments are for
-    Python environments and ignored there.
+    --method M --solver S --phi --trials --episodes --seed`` gives; the
+    keyword arguments after ``solver`` are for Python environments and are
+    ignored there. On any other environment (``Discrete`` actions;
+    ``Discrete`` or bounded one-dimensional ``Box`` observations) the Rust
+    learner steps ``env`` through ``env.reset`` / ``env.step``: ``Q`` is a
+    table for ``Discrete`` observations and tile coding over a ``Box``, where
+    RTP holds cells of a grid fixed. Relevance is counted over the
+    observations the run acted in.
 
-    On any other environment (``Discrete`` actions; ``Discrete`` or bounded
-    one-dimensional ``Box`` observations) the Rust learner steps ``env``
-    through ``env.reset`` / ``env.step``: ``Q`` is a table for ``Discrete``
-    observations, tile coding (1 tiling of ``tiles_per_dim`` tiles per
-    dimension) over a ``Box``, where RTP holds cells of a grid of
-    ``region_cells`` per dimension fixed. ``gamma`` is the discount,
-    ``initial_q`` the initial value of every ``Q`` (make it optimistic),
-    ``max_episode_steps`` a step cap per episode besides the environment's
-    own time limit. RTP's fixed values are drawn from ``value_range`` =
-    ``(v_min, v_max)``, or, if None, from the range of rewards observed so
-    far divided by ``1 - gamma``. Relevance is counted over the observations
-    the run acted in (a reservoir of ``relevance_samples`` for a ``Box``).
+    Args:
+        env: The auxiliary task: a Gymnasium environment with a
+            ``Discrete(n)`` action space.
+        method: ``"rtp"`` (default) or ``"regular"``.
+        phi: RTP's probability that a state (or region) is held fixed, in
+            [0, 1]. Default 0.1.
+        trials: RTP's number of perturbed tasks, at least 1. Default 10.
+        episodes: Auxiliary episodes to learn, at least 1. Default: 1,000,000
+            on a built-in world; required for a Python environment.
+        seed: Master seed, an integer from 0 to 2**64 - 1: the same seed
+            gives the same set. None draws one from the operating system's
+            entropy; the seed used is the set's ``seed`` (and ``"seed"`` in
+            its JSON document). Default 1.
+        solver: ``"q-learning"`` (default) or, on the discrete built-in
+            world only, ``"exact"`` (value iteration).
+        gamma: Discount factor for a Python environment. Default 0.99.
+        value_range: ``(v_min, v_max)``, two finite numbers with ``v_min <=
+            v_max``, for RTP's fixed values, or None (default) for the range
+            of rewards observed so far divided by ``1 - gamma``.
+        max_episode_steps: A step cap per episode, besides the environment's
+            own time limit. Default 1000.
+        initial_q: The initial value of every ``Q`` (make it optimistic).
+            Default 0.
+        tiles_per_dim: Tiles per dimension of the one tiling over a ``Box``
+            observation. Default 8.
+        region_cells: Cells per dimension of the grid of regions RTP holds
+            fixed over a ``Box``. Default 10.
+        relevance_samples: Size of the reservoir of observations over which
+            relevance is counted for a ``Box``. Default 1000.
+        builtin: None (default) to run in Rust when ``env`` is a built-in
+            grid world; True to require that; False to step ``env`` through
+            the callback even then.
+        progress_bar: True to draw a progress line on stderr (episodes done
+            of ``episodes``; tqdm's when tqdm is installed), updated about
+            every 0.1 s. It changes no result. Default False.
+        callback: None (default), or a function called as the auxiliary run
+            starts (on a Python environment at its first step; on a built-in
+            world within 50 ms, if the run lasts that long) and then about
+            every 0.1 s, with a dict of ``steps`` (environment steps so far),
+            ``episodes`` (episodes started), ``elapsed`` (seconds) and
+            ``run`` (0). If it returns ``False`` (Stable-Baselines3's
+            convention; None or True go on) the run stops within one episode
+            and ``transfer`` raises ``RuntimeError`` (an auxiliary run cut
+            short has no set to give); an exception it raises propagates.
+            A callback that never returns False changes no result.
 
-    Raises ``ValueError`` naming the argument for bad input, and the
-    environment's own exception (with its traceback) if it raises.
-    ``KeyboardInterrupt`` stops the run.
+    Returns:
+        ActionSet: the transferred actions (indices into ``env``'s action
+        space) with their relevance; ``to_json()`` gives ``atx transfer``'s
+        file.
+
+    Raises:
+        ValueError: a bad argument; the message starts with its name
+            (``phi: must be in [0, 1], found 1.5``), or with ``env`` for
+            something that is not a Gymnasium environment, an unsupported
+            action or observation space, or an observation or reward that
+            ``env`` returned and the learner cannot take (see "Bad
+            observations and rewards" in the Python guide).
+        RuntimeError: the library failed during the run (its message).
+        KeyboardInterrupt: Ctrl-C; the run stops within one episode.
+        Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
+            raised, unchanged, with its traceback.
     """
+    _checks.env("env", env)
     if method not in ("rtp", "regular"):
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
-    phi = _number("phi", phi)
+    phi = _checks.number("phi", phi)
     if not 0.0 <= phi <= 1.0:
         raise ValueError(f"phi: must be in [0, 1], found {phi}")
-    trials = _count("trials", trials)
-    seed = _count("seed", seed, 0)
+    trials = _checks.count("trials", trials)
+    seed = _checks.seed("seed", seed)
     core = _builtin(env, builtin)
     if core is not None:
-        episodes = 1_000_000 if episodes is None else _count("episodes", episodes)
-        return _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver)
+        episodes = 1_000_000 if episodes is None else _checks.count("episodes", episodes)
+        feedback = _feedback.Feedback(progress_bar, callback, episodes, None, 1, "transfer")
+        try:
+            result = _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver, hook=feedback.hook)
+        except BaseException:
+            feedback.close()
+            raise
+        feedback.close(None, episodes)
+        return _warned(result)
     if episodes is None:
         raise ValueError("episodes: required for a Python environment (how many auxiliary episodes to learn)")
-    episodes = _count("episodes", episodes)
+    episodes = _checks.count("episodes", episodes)
+    feedback = _feedback.Feedback(progress_bar, callback, episodes, None, 1, "transfer")
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     space = action_space_of(env)
     if value_range is not None:
-        value_range = (_number("value_range", value_range[0]), _number("value_range", value_range[1]))
+        value_range = _checks.pair("value_range", value_range)
+    try:
+        result = _transfer_callback(env, space, method, phi, trials, episodes, seed, gamma, value_range,
+                                    max_episode_steps, initial_q, tiles_per_dim, region_cells, relevance_samples, feedback)
+    except BaseException:
+        feedback.close()
+        raise
+    feedback.close(None, episodes)
+    return _warned(result)
+
+
+class TransferWarning(UserWarning):
+    """A learned auxiliary solution not to trust: no episode reached a
+    terminal state (in a task that can terminate), or the set keeps nearly
+    every action, or one action per group. The message says which and what
+    to try; ``set.diagnostics["warnings"]`` holds the same messages."""
+
+
+def _warned(result: _core.ActionSet) -> _core.ActionSet:
+    """Issues the run's warnings as :class:`TransferWarning` (attributed to
+    the caller of ``transfer``)."""
+    diagnostics = result.diagnostics
+    for message in (diagnostics or {}).get("warnings", []):
+        warnings.warn(message, TransferWarning, stacklevel=3)
+    return result
+
+
+def _transfer_callback(
+    env: gym.Env,
+    space: _core.ActionSpace,
+    method: str,
+    phi: float,
+    trials: int,
+    episodes: int,
+    seed: int,
+    gamma: Any,
+    value_range: Optional[tuple[float, float]],
+    max_episode_steps: Any,
+    initial_q: Any,
+    tiles_per_dim: Any,
+    region_cells: Any,
+    relevance_samples: Any,
+    feedback: _feedback.Feedback,
+) -> _core.ActionSet:
     return _core.transfer_callback(
         env,
         space,
@@ -160,55 +264,95 @@ def transfer(
         trials,
         episodes,
         seed,
-        _number("gamma", gamma),
+        _checks.number("gamma", gamma),
         value_range=value_range,
-        max_episode_steps=_count("max_episode_steps", max_episode_steps),
-        initial_q=_number("initial_q", initial_q),
-        tiles_per_dim=_count("tiles_per_dim", tiles_per_dim),
-        region_cells=_count("region_cells", region_cells),
-        relevance_samples=_count("relevance_samples", relevance_samples),
+        max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
+        initial_q=_checks.number("initial_q", initial_q),
+        tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
+        region_cells=_checks.count("region_cells", region_cells),
+        relevance_samples=_checks.count("relevance_samples", relevance_samples),
+        hook=feedback.hook,
         **_observations(env),
     )
 
 
 @dataclass
 class Curves:
-    """Learning curves of several runs.
+    """Learning curves of several runs, as ``learn`` returns them.
 
-    ``episodes[j]`` is the ``j``-th checkpoint (0 = before learning);
-    ``values[i, j]`` the score of run ``i``'s greedy policy there (the exact
-    average state value on a built-in discrete world, a Monte Carlo
-    estimate otherwise), ``best[i, j]`` its running maximum (the curve the
-    paper plots); ``mean``, ``std_error`` and the 95% t interval summarise
-    ``best`` over the runs, ``raw_mean`` averages ``values``. ``steps`` is the
-    number of environment steps the learners took, ``set_size`` the number
-    of actions learned with.
+    Two curves summarise the runs: ``best_mean``, the mean over the runs of
+    each run's best-so-far score (the curve the paper plots, with its
+    standard error and 95% interval), and ``value_mean``, the mean of each
+    run's current score (how good the greedy policy is at that checkpoint,
+    not the best one so far). ``mean`` and ``raw_mean`` are their former
+    names, kept as aliases: ``mean`` is ``best_mean``, ``raw_mean`` is
+    ``value_mean``.
+
+    Attributes:
+        episodes: The checkpoints (``int64``, shape ``(k,)``): 0 (before
+            learning), every ``checkpoint_every`` episodes, and the last.
+        values: ``values[i, j]``, the score of run ``i``'s greedy policy at
+            checkpoint ``j`` (shape ``(runs, k)``): the exact average state
+            value on a built-in discrete world, a Monte Carlo estimate
+            otherwise.
+        best: The running maximum of ``values`` over the checkpoints after
+            learning began (the value at episode 0 is the untrained
+            policy's, not carried forward).
+        best_mean: The mean of ``best`` over the runs (shape ``(k,)``): the
+            best-so-far curve the paper plots.
+        std_error: The standard error of ``best_mean``.
+        ci95_lower: The lower end of ``best_mean``'s 95% t interval.
+        ci95_upper: The upper end of ``best_mean``'s 95% t interval.
+        value_mean: The mean of ``values`` over the runs (shape ``(k,)``):
+            the current performance of the greedy policies.
+        steps: The number of environment steps the learners took.
+        set_size: The number of actions learned with.
+        seed: The master seed the runs drew from (the one drawn when
+            ``learn`` was called with ``seed=None``).
+        eval_seed: The seed of the first scoring episode on a Python
+            environment (the one drawn for ``eval_seed=None``); None on a
+            built-in world, whose scores are exact or seeded by ``seed``.
     """
 
     episodes: np.ndarray
     values: np.ndarray
     best: np.ndarray
-    mean: np.ndarray
+    best_mean: np.ndarray
     std_error: np.ndarray
     ci95_lower: np.ndarray
     ci95_upper: np.ndarray
-    raw_mean: np.ndarray
+    value_mean: np.ndarray
     steps: int
     set_size: int
+    seed: int
+    eval_seed: Optional[int] = None
+
+    @property
+    def mean(self) -> np.ndarray:
+        """``best_mean`` under its former name."""
+        return self.best_mean
+
+    @property
+    def raw_mean(self) -> np.ndarray:
+        """``value_mean`` under its former name."""
+        return self.value_mean
 
     @classmethod
-    def _of(cls, d: dict[str, Any]) -> "Curves":
-        arrays = {k: np.asarray(d[k], dtype=np.int64 if k == "episodes" else np.float64) for k in (
-            "episodes", "values", "best", "mean", "std_error", "ci95_lower", "ci95_upper", "raw_mean")}
-        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]))
+    def _of(cls, d: dict[str, Any], seed: int, eval_seed: Optional[int] = None) -> "Curves":
+        names = {"mean": "best_mean", "raw_mean": "value_mean"}
+        arrays = {
+            names.get(k, k): np.asarray(d[k], dtype=np.int64 if k == "episodes" else np.float64)
+            for k in ("episodes", "values", "best", "mean", "std_error", "ci95_lower", "ci95_upper", "raw_mean")
+        }
+        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]), seed=seed, eval_seed=eval_seed)
 
 
 def learn(
     env: gym.Env,
     action_set: Optional[_core.ActionSet] = None,
-    episodes: int = 30_000,
+    episodes: Optional[int] = None,
     runs: int = 1,
-    seed: int = 1,
+    seed: Optional[int] = 1,
     checkpoint_every: int = 100,
     *,
     epsilon: float = 0.1,
@@ -220,56 +364,180 @@ def learn(
     threads: Optional[int] = None,
     eval_env: Optional[gym.Env] = None,
     eval_episodes: int = 10,
-    eval_seed: int = 1_000_000,
+    eval_seed: Optional[int] = 1_000_000,
     eval_horizon: int = 1000,
     gamma: float = 0.99,
     max_episode_steps: int = 1000,
     state_tilings: int = 8,
     tiles_per_dim: int = 8,
     builtin: Optional[bool] = None,
+    total_timesteps: Optional[int] = None,
+    progress_bar: bool = False,
+    callback: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> Curves:
-    """Learns ``env`` ``runs`` times with the paper's Q-learner over
-    ``action_set`` (all actions if None): epsilon-greedy with exploratory
-    actions drawn in proportion to relevance, constant step size ``alpha``,
-    tile coding over the action parameter (``tilings`` of width
-    ``tile_width``; 0 for tabular), ``Q`` initialised to ``initial_q``. The
-    greedy policy is scored before learning, every ``checkpoint_every``
-    episodes and at the end.
+    """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
-    On a built-in grid world this runs in Rust on ``threads`` threads (all
-    cores by default; results do not depend on it) and gives exactly the
-    curves of ``atx learn MAP --actions ... --episodes --runs --seed
-    --checkpoint-every``: run ``i`` draws from the stream ``(seed, label,
-    i)``, and ``atx learn`` labels its streams ``learn/STEM`` after its
-    ``--actions`` argument (``label`` defaults to ``"learn/full"`` for the
-    full set and ``"learn/" + method`` for a set). ``initial_q`` defaults to
-    the paper's 10; episodes are 100 steps.
+    The learner is epsilon-greedy with exploratory actions drawn in
+    proportion to relevance, a constant step size ``alpha``, tile coding over
+    the action parameter and ``Q`` initialised to ``initial_q``. The greedy
+    policy is scored before learning, every ``checkpoint_every`` episodes and
+    at the end.
 
-    On any other environment the runs step ``env`` one after another
-    through the callback (run ``i`` from stream ``(seed, "learn/python",
-    i)``); observations as for ``transfer`` (``state_tilings`` tilings of
-    ``tiles_per_dim`` tiles per dimension over a ``Box``); ``initial_q``
-    defaults to 0. A policy's score is its mean undiscounted return over
-    ``eval_episodes`` greedy episodes on ``eval_env`` (a deep copy of
-    ``env`` by default), episode ``k`` reset with ``seed = eval_seed + k``,
-    at most ``eval_horizon`` steps each.
+    On a built-in grid world this runs in Rust on ``threads`` threads and
+    gives exactly the curves of ``atx learn MAP --actions ... --episodes
+    --runs --seed --checkpoint-every``: run ``i`` draws from the stream
+    ``(seed, label, i)``; episodes are 100 steps. On any other environment
+    the runs step ``env`` one after another through the callback (run ``i``
+    from stream ``(seed, "learn/python", i)``), and a policy's score is its
+    mean undiscounted return over ``eval_episodes`` greedy episodes on
+    ``eval_env``, episode ``k`` reset with ``seed = eval_seed + k``.
+
+    Args:
+        env: The task to learn: a Gymnasium environment with a
+            ``Discrete(n)`` action space.
+        action_set: The actions to learn with (an ``ActionSet`` over
+            ``env``'s actions), or None (default) for all of them.
+        episodes: Episodes per run, at least 1 (at most 10**9). Default:
+            30,000 on a built-in world; on a Python environment, whose
+            episode length is unknown, there is no default: give
+            ``episodes`` or ``total_timesteps``.
+        runs: Independent runs, at least 1. Default 1.
+        seed: Master seed, an integer from 0 to 2**64 - 1, or None for one
+            drawn from the operating system's entropy (``Curves.seed`` is the
+            seed used). Default 1.
+        checkpoint_every: Episodes between scorings of the greedy policy, at
+            least 1. Default 100.
+        epsilon: Exploration probability. Default 0.1.
+        alpha: Step size. Default 0.1.
+        tilings: Tilings over the action parameter. Default 8.
+        tile_width: Tile width over the action parameter; 0 for tabular.
+            Default 0.08.
+        initial_q: Initial ``Q``. Default: 10 (the paper's) on a built-in
+            world, 0 on a Python environment.
+        label: Names the random streams on a built-in world; default
+            ``"learn/full"`` for the full set and ``"learn/" + method`` for a
+            set (``atx learn --actions STEM.json`` uses ``learn/STEM``).
+        threads: Worker threads on a built-in world (at least 1), or None
+            (default) for all cores; results do not depend on it.
+        eval_env: The environment greedy policies are scored on, for a
+            Python environment; default a deep copy of ``env``.
+        eval_episodes: Greedy episodes per score, at least 1. Default 10.
+        eval_seed: Seed of the first scoring episode, an integer from 0 to
+            ``2**64 - 1 - eval_episodes`` (room for the seeds counted up from
+            it), or None for one drawn from the operating system's entropy
+            (``Curves.eval_seed`` is the seed used). Default 1,000,000.
+        eval_horizon: Step cap of a scoring episode, at least 1. Default 1000.
+        gamma: Discount factor for a Python environment. Default 0.99.
+        max_episode_steps: A step cap per learning episode (Python
+            environments), besides the environment's own time limit. Default
+            1000.
+        state_tilings: Tilings over a ``Box`` observation. Default 8.
+        tiles_per_dim: Tiles per dimension of each tiling over a ``Box``.
+            Default 8.
+        builtin: None (default) to run in Rust when ``env`` is a built-in
+            grid world; True to require that; False to use the callback.
+        total_timesteps: A budget in environment steps instead of
+            ``episodes`` (give one, not both), at least 1 and at most
+            10**9, per run: each run ends at the first episode boundary at
+            or after ``total_timesteps`` learning steps (scoring episodes
+            are not counted), so it takes at least ``total_timesteps`` and
+            less than ``total_timesteps`` plus one episode's length (at most
+            ``max_episode_steps``; 100 on a built-in world). Its policy is
+            scored there as well as every ``checkpoint_every`` episodes.
+            Runs end at different episodes: ``Curves.episodes`` holds the
+            checkpoints every run reached. Default None.
+        progress_bar: True to draw a progress line on stderr (steps of
+            ``runs * total_timesteps``, or episodes of ``runs * episodes``;
+            tqdm's when tqdm is installed), updated about every 0.1 s. It
+            changes no result. Default False.
+        callback: None (default), or a function called as the runs start
+            (on a Python environment at the first step; on a built-in world
+            within 50 ms, if the runs last that long) and then about every
+            0.1 s, with a dict of ``steps`` (learning steps so far, all runs),
+            ``episodes`` (learning episodes started, all runs), ``elapsed``
+            (seconds) and ``run`` (the run in progress on a Python
+            environment; on a built-in world, whose runs go in parallel, the
+            number of runs finished). If it returns ``False``
+            (Stable-Baselines3's convention; None or True go on), every run
+            in progress ends at its next episode boundary, its policy is
+            scored, no further run starts, and ``learn`` returns the curves
+            computed so far (at the checkpoints every run reached); an
+            exception it raises propagates. A callback that never returns
+            False changes no result.
+
+    Returns:
+        Curves: the runs' scores and their summary, as numpy arrays.
+
+    Raises:
+        ValueError: a bad argument; the message starts with its name
+            (``runs: must be at least 1, found 0``; ``episodes,
+            total_timesteps`` when both or, on a Python environment,
+            neither is given), or with ``env`` (or
+            ``eval_env``) for something that is not a Gymnasium
+            environment, an unsupported action or observation space, or an
+            observation or reward that it returned and the learner cannot
+            take (see "Bad observations and rewards" in the Python guide).
+        RuntimeError: the library failed during the run (its message).
+        KeyboardInterrupt: Ctrl-C; the run stops within one episode.
+        Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
+            raised, unchanged, with its traceback.
     """
-    episodes = _count("episodes", episodes)
-    runs = _count("runs", runs)
-    seed = _count("seed", seed, 0)
-    checkpoint_every = _count("checkpoint_every", checkpoint_every)
-    epsilon = _number("epsilon", epsilon)
-    alpha = _number("alpha", alpha)
-    tile_width = _number("tile_width", tile_width)
-    tilings = _count("tilings", tilings)
-    if action_set is not None and not isinstance(action_set, _core.ActionSet):
-        raise ValueError(f"action_set: expected an ActionSet or None, found {type(action_set).__name__}")
+    space = action_space_of(env)
     core = _builtin(env, builtin)
+    episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 30_000 if core is not None else None)
+    runs = _checks.count("runs", runs)
+    seed = _checks.seed("seed", seed)
+    checkpoint_every = _checks.count("checkpoint_every", checkpoint_every)
+    epsilon = _checks.number("epsilon", epsilon)
+    alpha = _checks.number("alpha", alpha)
+    tile_width = _checks.number("tile_width", tile_width)
+    tilings = _checks.count("tilings", tilings)
+    if action_set is not None:
+        action_set = _checks.action_set("action_set", action_set, space)
+    feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, runs, "learn")
+    try:
+        curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
+                        tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
+                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, feedback)
+    except BaseException:
+        feedback.close()
+        raise
+    feedback.close(curves.steps, int(curves.episodes[-1]) * runs)
+    return curves
+
+
+def _learn(
+    env: gym.Env,
+    core: Optional[_core.World],
+    space: _core.ActionSpace,
+    action_set: Optional[_core.ActionSet],
+    episodes: int,
+    runs: int,
+    seed: int,
+    checkpoint_every: int,
+    epsilon: float,
+    alpha: float,
+    tilings: int,
+    tile_width: float,
+    initial_q: Optional[float],
+    label: Optional[str],
+    threads: Optional[int],
+    eval_env: Optional[gym.Env],
+    eval_episodes: int,
+    eval_seed: Optional[int],
+    eval_horizon: int,
+    gamma: float,
+    max_episode_steps: int,
+    state_tilings: int,
+    tiles_per_dim: int,
+    total_timesteps: Optional[int],
+    feedback: _feedback.Feedback,
+) -> Curves:
     if core is not None:
         if label is None:
             label = "learn/full" if action_set is None else "learn/" + (action_set.method or "set")
         if threads is not None:
-            threads = _count("threads", threads)
+            threads = _checks.count("threads", threads)
         d = _core.learn_builtin(
             core,
             action_set,
@@ -282,13 +550,20 @@ def learn(
             alpha=alpha,
             tilings=tilings,
             tile_width=tile_width,
-            initial_q=10.0 if initial_q is None else _number("initial_q", initial_q),
+            initial_q=10.0 if initial_q is None else _checks.number("initial_q", initial_q),
             threads=threads,
+            total_timesteps=total_timesteps,
+            hook=feedback.hook,
         )
-        return Curves._of(d)
-    space = action_space_of(env)
+        return Curves._of(d, seed)
+    # The name the evaluation environment goes by in messages.
+    eval_name = "env" if eval_env is None else "eval_env"
     if eval_env is None:
         eval_env = copy.deepcopy(env)
+    else:
+        _checks.env("eval_env", eval_env)
+    eval_episodes = _checks.count("eval_episodes", eval_episodes)
+    eval_seed = _checks.seed("eval_seed", eval_seed, room=eval_episodes)
     d = _core.learn_callback(
         env,
         eval_env,
@@ -298,18 +573,21 @@ def learn(
         runs,
         seed,
         checkpoint_every,
-        _number("gamma", gamma),
+        _checks.number("gamma", gamma),
         epsilon=epsilon,
         alpha=alpha,
         tilings=tilings,
         tile_width=tile_width,
-        initial_q=0.0 if initial_q is None else _number("initial_q", initial_q),
-        max_episode_steps=_count("max_episode_steps", max_episode_steps),
-        state_tilings=_count("state_tilings", state_tilings),
-        tiles_per_dim=_count("tiles_per_dim", tiles_per_dim),
-        eval_episodes=_count("eval_episodes", eval_episodes),
-        eval_seed=_count("eval_seed", eval_seed, 0),
-        eval_horizon=_count("eval_horizon", eval_horizon),
+        initial_q=0.0 if initial_q is None else _checks.number("initial_q", initial_q),
+        max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
+        state_tilings=_checks.count("state_tilings", state_tilings),
+        tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
+        eval_episodes=eval_episodes,
+        eval_seed=eval_seed,
+        eval_horizon=_checks.count("eval_horizon", eval_horizon),
+        eval_name=eval_name,
+        total_timesteps=total_timesteps,
+        hook=feedback.hook,
         **_observations(env),
     )
-    return Curves._of(d)
+    return Curves._of(d, seed, eval_seed)

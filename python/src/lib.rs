@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod api;
+pub mod experiment;
 pub mod foreign;
 pub mod sets;
 pub mod stop;
@@ -34,9 +35,10 @@ pub(crate) fn run_error(e: RunError) -> PyErr {
     }
 }
 
-/// `ValueError` with the library's message.
+/// `ValueError` whose message starts with the argument's name
+/// (`epsilon: must be in [0, 1], found 2`).
 pub(crate) fn param_error(e: ParamError) -> PyErr {
-    PyValueError::new_err(e.to_string())
+    PyValueError::new_err(format!("{}: {}", e.name, e.message))
 }
 
 /// `RuntimeError` with the library's message (`ValueError` for a bad start).
@@ -53,11 +55,23 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<world::World>()?;
     m.add_class::<sets::ActionSpace>()?;
     m.add_class::<sets::ActionSet>()?;
+    // A class with `__eq__` gets all six comparison slots, and the four
+    // orderings would show in `help()` although they raise `TypeError`:
+    // sets and spaces have no order. Without them, `<` still raises.
+    for class in ["ActionSpace", "ActionSet"] {
+        let class = m.getattr(class)?;
+        for name in ["__lt__", "__le__", "__gt__", "__ge__"] {
+            class.delattr(name)?;
+        }
+    }
     m.add_function(wrap_pyfunction!(api::transfer_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::transfer_callback, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
+    m.add_function(wrap_pyfunction!(world::read_task_file, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment::figure8, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment::sweep, m)?)?;
     m.add(
         "SHIPPED_MAPS",
         world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>(),

@@ -13,6 +13,15 @@ use action_transfer::rng::Stream;
 /// The shared action set `A` of a domain: per action a label, a group (the
 /// grid world's direction) and an optional real parameter (the grid world's
 /// `p`), over which the learner generalises.
+///
+/// Args:
+///     groups: The group names.
+///     actions: Per action `(label, group index, parameter or None)`;
+///         labels must be unique.
+///
+/// Raises:
+///     ValueError: no actions, a group index out of range, a repeated label
+///         or a parameter that is not finite.
 #[pyclass(module = "action_transfer._core", frozen, from_py_object)]
 #[derive(Debug, Clone)]
 pub struct ActionSpace {
@@ -131,11 +140,27 @@ impl ActionSpace {
 
 /// A subset of a domain's actions, each with a relevance weight (weights sum
 /// to one), as regular transfer and RTP produce it.
+///
+/// Args:
+///     space: The action space the set is over.
+///     actions: The kept actions, indices into `space`.
+///     relevance: Their weights (non-negative, normalised to sum to one;
+///         weights that already sum to one within 1e-9, such as another
+///         set's `relevance`, are kept exactly), or None (default) for
+///         uniform weights.
+///
+/// Raises:
+///     ValueError: no actions, an action listed twice or outside `space`,
+///         `relevance` of another length than `actions`, or weights that are
+///         negative, not finite or sum to zero.
 #[pyclass(module = "action_transfer._core", frozen, from_py_object)]
 #[derive(Debug, Clone)]
 pub struct ActionSet {
     pub(crate) set: RustSet,
     pub(crate) space: Arc<RustSpace>,
+    /// How the learned auxiliary run that made the set went, as JSON
+    /// (`transfer`'s sets only; not part of the set's value).
+    pub(crate) diagnostics: Option<String>,
 }
 
 impl ActionSet {
@@ -144,14 +169,21 @@ impl ActionSet {
         Self {
             set,
             space: Arc::clone(space),
+            diagnostics: None,
         }
+    }
+
+    /// The same set, carrying `diagnostics` (JSON) of the run that made it.
+    pub(crate) fn with_diagnostics(self, diagnostics: Option<String>) -> Self {
+        Self { diagnostics, ..self }
     }
 }
 
 #[pymethods]
 impl ActionSet {
     /// A set of `actions` (indices into `space`) with `relevance` weights
-    /// (non-negative, normalised to sum to one; uniform if omitted).
+    /// (non-negative, normalised to sum to one unless they already do;
+    /// uniform if omitted).
     #[new]
     #[pyo3(signature = (space, actions, relevance=None))]
     fn py_new(space: ActionSpace, actions: Vec<usize>, relevance: Option<Vec<f64>>) -> PyResult<Self> {
@@ -163,7 +195,7 @@ impl ActionSet {
                 actions.len()
             )));
         }
-        let set = RustSet::new(actions.into_iter().zip(weights).collect(), space.space.len())
+        let set = RustSet::from_relevance(actions.into_iter().zip(weights).collect(), space.space.len())
             .map_err(|e| PyValueError::new_err(format!("actions: {e}")))?;
         Ok(Self::wrap(set, &space.space))
     }
@@ -175,12 +207,27 @@ impl ActionSet {
     }
 
     /// `size` actions of `space` drawn uniformly without replacement
-    /// (stream `seed`), uniform relevance: the paper's random-subset control.
+    /// (stream `seed`, an integer from 0 to 2**64 - 1, or None for one drawn
+    /// from the operating system's entropy; the seed used is the set's
+    /// `seed`), uniform relevance: the paper's random-subset control.
     #[staticmethod]
-    fn random_subset(space: ActionSpace, size: usize, seed: u64) -> PyResult<Self> {
+    #[pyo3(signature = (space, size, seed=None))]
+    fn random_subset(
+        py: Python<'_>,
+        space: ActionSpace,
+        size: usize,
+        seed: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        // The package's one seed check (and its draw for None).
+        let seed: u64 = py
+            .import("action_transfer._checks")?
+            .getattr("seed")?
+            .call1(("seed", seed))?
+            .extract()?;
         let mut rng = Stream::seed_from_u64(seed);
-        let set = RustSet::random_subset(space.space.len(), size, &mut rng)
+        let mut set = RustSet::random_subset(space.space.len(), size, &mut rng)
             .map_err(|e| PyValueError::new_err(format!("size: {e}")))?;
+        set.provenance.insert("seed".into(), seed.into());
         Ok(Self::wrap(set, &space.space))
     }
 
@@ -254,6 +301,17 @@ impl ActionSet {
             .map(str::to_string)
     }
 
+    /// The seed the set was made from (recorded in its provenance by
+    /// `transfer` with the Q-learning solver and by `random_subset`), or
+    /// None.
+    #[getter]
+    fn seed(&self) -> Option<u64> {
+        self.set
+            .provenance
+            .get("seed")
+            .and_then(serde_json::Value::as_u64)
+    }
+
     /// The provenance recorded with the set, as JSON text.
     #[getter]
     fn provenance_json(&self) -> String {
@@ -261,6 +319,21 @@ impl ActionSet {
     }
 
     /// The action space the set is over.
+    /// How the learned auxiliary run that made this set went (a dict:
+    /// `episodes`, `steps`, `terminated` episodes, whether the task
+    /// `terminates` at all, a `curve` of about 100 blocks with
+    /// `episode`, `mean_return`, `mean_steps`, `terminated`, and the
+    /// `warnings` it gives), or None (a set not made by a learned run, or
+    /// read back from JSON or a pickle: the diagnostics describe the run,
+    /// not the set, and are not part of its value).
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        match &self.diagnostics {
+            Some(text) => Ok(Some(py.import("json")?.call_method1("loads", (text.as_str(),))?)),
+            None => Ok(None),
+        }
+    }
+
     #[getter]
     fn space(&self) -> ActionSpace {
         ActionSpace {

@@ -4,15 +4,16 @@
 
 use std::hint::black_box;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::env::FiniteEnv;
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::learn::{QLearning, Task};
 use action_transfer::rng::Stream;
-use action_transfer::transfer::{ActionSet, AuxiliaryRtp, Rtp, learn_auxiliary};
+use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 
-const PRIMARY: &str = include_str!("../../../maps/primary.txt");
+const PRIMARY: &str = include_str!("../maps/primary.txt");
 
 fn bench(c: &mut Criterion) {
     let map = Map::parse(PRIMARY, false).expect("the shipped map");

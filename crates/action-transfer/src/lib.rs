@@ -5,16 +5,22 @@
 //! later tasks with that reduced set — made robust to misleading first tasks
 //! by *randomized task perturbation* (RTP).
 //!
-//! The crate is pure computation, one pipeline for any environment:
-//! environments in Gymnasium's vocabulary ([`env`]); finite MDPs ([`mdp`]),
+//! The crate is one pipeline for any environment:
+//! environments in Gymnasium's vocabulary ([`env`](mod@env)); finite MDPs ([`mdp`]),
 //! the related-task formalism ([`domain`]) and exact solvers ([`solve`]);
 //! action sets and relevance ([`action_set`]); tasks, value representations,
 //! the Q-learner with relevance-weighted exploration and learning curves
 //! ([`learn`]); the Theorem 1 bound and RTP, model-based and learned inside
 //! the auxiliary run ([`transfer`]); the Figure 8 experiment's plan, runner
-//! and comparisons ([`experiment`]). Three domains ship: the paper's grid
+//! and comparisons ([`experiment`]); reading input files, only regular ones
+//! within a size limit ([`files`]). Three domains ship: the paper's grid
 //! world ([`gridworld`]), its continuous-state version ([`continuous`]) and
 //! mountain car ([`mountain_car`]), which has no model.
+//!
+//! Everything is computation in memory except one thing: a Figure 8
+//! results directory ([`experiment::ResultsDir`], the store behind `atx
+//! figure8`), which reads and writes files when a caller opens one. Nothing
+//! else touches the file system, the network or the terminal.
 //!
 //! ```
 //! use action_transfer::gridworld::{GridWorld, Map};
@@ -42,6 +48,7 @@ pub mod domain;
 pub mod env;
 pub mod error;
 pub mod experiment;
+pub mod files;
 pub mod gridworld;
 pub mod learn;
 pub mod mdp;

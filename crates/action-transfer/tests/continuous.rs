@@ -2,6 +2,7 @@
 //! discrete domain, tile coding, RTP's fixed-value regions, Monte Carlo
 //! evaluation against the exact solver, and the experiment building blocks.
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::continuous::{
     ContinuousGridWorld, ContinuousOptions, ContinuousTask, Discretization, FixedRegions, RegionDraw,
     RegionRtp, own_action_set,
@@ -17,7 +18,7 @@ use action_transfer::learn::{
 use action_transfer::rng::Stream;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions, evaluate_policy};
 use action_transfer::transfer::{
-    ActionSet, AuxiliaryResult, FixedSet, Perturbed, PerturbedTables, Rtp, ValueRange, learn_auxiliary,
+    AuxiliaryResult, FixedSet, Perturbed, PerturbedTables, Rtp, ValueRange, learn_auxiliary,
 };
 use rand::{RngExt, SeedableRng};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -27,7 +28,7 @@ const GAMMA: f64 = 0.95;
 // ---------------------------------------------------------------- helpers
 
 fn read_map(name: &str) -> String {
-    let path = format!("{}/../../maps/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/maps/{name}", env!("CARGO_MANIFEST_DIR"));
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"))
 }
 

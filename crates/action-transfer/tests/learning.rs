@@ -10,7 +10,8 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use action_transfer::domain::{Domain, Task};
+use action_transfer::action_set::ActionSet;
+use action_transfer::domain::{Domain, TaskStructure};
 use action_transfer::env::FiniteEnv;
 use action_transfer::experiment::Runs;
 use action_transfer::gridworld::{GridWorld, Map};
@@ -24,8 +25,7 @@ use action_transfer::problem::Problem;
 use action_transfer::rng::{Stream, stream};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::{
-    ActionSet, AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Rtp, ValueRange, learn_auxiliary,
-    rtp_exact,
+    AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Rtp, ValueRange, learn_auxiliary, rtp_exact,
 };
 use rand::{RngExt, SeedableRng};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -33,7 +33,7 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 // ---------------------------------------------------------------- helpers
 
 fn maps_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../maps/"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/maps/"))
 }
 
 fn shipped(name: &str) -> FiniteMdp {
@@ -140,7 +140,7 @@ fn chain_mdp() -> FiniteMdp {
         reward,
         gamma: 0.9,
     };
-    let task = Task {
+    let task = TaskStructure {
         kappa: vec![0, 0, 1, 2],
         eta: vec![0, 1, 0, 1, 2, 0, 2, 3, 1, 3, 0, 3],
     };

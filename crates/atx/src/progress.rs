@@ -3,10 +3,14 @@
 //!
 //! The plain lines come every `ATX_PROGRESS_INTERVAL` seconds (default 5),
 //! and a closing line when a phase that printed any ends.
+//!
+//! Progress never stops a run: a write that fails (stderr closed with its
+//! pipe, terminal or ssh session, or a full disk) is ignored, here and in
+//! indicatif's bars, which ignore their draw errors.
 
 use std::io::IsTerminal;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -17,6 +21,18 @@ const DEFAULT_INTERVAL: f64 = 5.0;
 /// A progress report for one phase of work.
 pub struct Progress {
     inner: Inner,
+    /// The time left as last estimated by the caller, and when: shown
+    /// instead of the report's own rate-based estimate once set.
+    eta: Eta,
+}
+
+/// An estimate of the time left made at an instant (counting down from it).
+type Eta = Arc<Mutex<Option<(Instant, f64)>>>;
+
+/// The seconds left by `eta` now, if it is set.
+fn eta_now(eta: &Eta) -> Option<f64> {
+    let guard = eta.lock().unwrap_or_else(PoisonError::into_inner);
+    guard.map(|(at, seconds)| (seconds - at.elapsed().as_secs_f64()).max(0.0))
 }
 
 enum Inner {
@@ -38,45 +54,47 @@ struct Plain {
 
 impl Plain {
     fn new(total: u64, message: &str) -> Self {
-        let seconds = std::env::var("ATX_PROGRESS_INTERVAL")
-            .ok()
-            .and_then(|v| v.trim().parse::<f64>().ok())
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .unwrap_or(DEFAULT_INTERVAL);
+        let seconds = interval();
         let now = Instant::now();
         Self {
             message: message.to_string(),
             total,
             position: AtomicU64::new(0),
             started: now,
-            interval: Duration::from_secs_f64(seconds.min(1e6)),
+            interval: Duration::from_secs_f64(seconds),
             last: Mutex::new((now, false)),
         }
     }
 
-    fn update(&self, position: u64) {
+    fn update(&self, position: u64, eta: &Eta) {
         self.position.store(position, Ordering::Relaxed);
-        let Ok(mut last) = self.last.try_lock() else {
-            return; // another thread is printing
+        let mut last = match self.last.try_lock() {
+            Ok(last) => last,
+            // A thread that panicked while printing does not stop the others.
+            Err(TryLockError::Poisoned(e)) => e.into_inner(),
+            Err(TryLockError::WouldBlock) => return, // another thread is printing
         };
         if last.0.elapsed() >= self.interval {
             *last = (Instant::now(), true);
-            eprintln!("{}", self.line(position, false));
+            crate::io::stderr_line(&self.line(position, false, eta_now(eta)));
         }
     }
 
-    fn line(&self, position: u64, done: bool) -> String {
+    fn line(&self, position: u64, done: bool, estimate: Option<f64>) -> String {
         let elapsed = self.started.elapsed().as_secs_f64();
         let percent = if self.total == 0 {
             100.0
         } else {
             100.0 * position as f64 / self.total as f64
         };
-        let eta = if done || position == 0 {
-            String::new()
-        } else {
-            let rest = elapsed * (self.total.saturating_sub(position)) as f64 / position as f64;
-            format!(", eta {}", duration(rest))
+        let eta = match estimate {
+            _ if done => String::new(),
+            Some(rest) => format!(", eta {}", duration(rest)),
+            None if position == 0 => String::new(),
+            None => {
+                let rest = elapsed * (self.total.saturating_sub(position)) as f64 / position as f64;
+                format!(", eta {}", duration(rest))
+            }
         };
         let state = if done { " done" } else { "" };
         format!(
@@ -88,11 +106,21 @@ impl Plain {
     }
 
     fn finish(&self) {
-        let printed = self.last.lock().map(|l| l.1).unwrap_or(false);
+        let printed = self.last.lock().unwrap_or_else(PoisonError::into_inner).1;
         if printed {
-            eprintln!("{}", self.line(self.position.load(Ordering::Relaxed), true));
+            crate::io::stderr_line(&self.line(self.position.load(Ordering::Relaxed), true, None));
         }
     }
+}
+
+/// Seconds between plain progress lines: `ATX_PROGRESS_INTERVAL`, or 5.
+pub fn interval() -> f64 {
+    std::env::var("ATX_PROGRESS_INTERVAL")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .unwrap_or(DEFAULT_INTERVAL)
+        .min(1e6)
 }
 
 /// `42 s`, `3 min 05 s`, `1 h 02 min`.
@@ -117,22 +145,28 @@ fn plain_or_bar() -> Option<bool> {
 impl Progress {
     /// A report of `total` steps labelled `message`.
     pub fn new(total: u64, message: &str) -> Self {
-        match plain_or_bar() {
-            None => Self { inner: Inner::Hidden },
-            Some(false) => Self {
-                inner: Inner::Plain(Plain::new(total, message)),
-            },
-            Some(true) => Self {
-                inner: Inner::Bar(Self::bar(total, message, ProgressDrawTarget::stderr())),
-            },
-        }
+        let eta = Eta::default();
+        let inner = match plain_or_bar() {
+            None => Inner::Hidden,
+            Some(false) => Inner::Plain(Plain::new(total, message)),
+            Some(true) => Inner::Bar(Self::bar(total, message, ProgressDrawTarget::stderr(), &eta)),
+        };
+        Self { inner, eta }
     }
 
-    fn bar(total: u64, message: &str, target: ProgressDrawTarget) -> ProgressBar {
+    fn bar(total: u64, message: &str, target: ProgressDrawTarget, eta: &Eta) -> ProgressBar {
         let bar = ProgressBar::with_draw_target(Some(total), target);
+        let eta = eta.clone();
         bar.set_style(
-            ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
+            ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({elapsed}, eta {estimate})")
                 .expect("a valid template")
+                .with_key(
+                    "estimate",
+                    move |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                        let rest = eta_now(&eta).unwrap_or_else(|| state.eta().as_secs_f64());
+                        let _ = write!(w, "{}", duration(rest));
+                    },
+                )
                 .progress_chars("=> "),
         );
         bar.set_message(message.to_string());
@@ -144,9 +178,11 @@ impl Progress {
         match plain_or_bar() {
             Some(true) => {
                 // Hidden until the group draws it, so no stray first frame.
-                let bar = Self::bar(total, message, ProgressDrawTarget::hidden());
+                let eta = Eta::default();
+                let bar = Self::bar(total, message, ProgressDrawTarget::hidden(), &eta);
                 Self {
                     inner: Inner::Bar(group.add(bar)),
+                    eta,
                 }
             }
             _ => Self::new(total, message),
@@ -159,7 +195,7 @@ impl Progress {
             Inner::Bar(bar) => bar.inc(n),
             Inner::Plain(plain) => {
                 let position = plain.position.fetch_add(n, Ordering::Relaxed) + n;
-                plain.update(position);
+                plain.update(position, &self.eta);
             }
             Inner::Hidden => {}
         }
@@ -169,7 +205,7 @@ impl Progress {
     pub fn set(&self, position: u64) {
         match &self.inner {
             Inner::Bar(bar) => bar.set_position(position),
-            Inner::Plain(plain) => plain.update(position),
+            Inner::Plain(plain) => plain.update(position, &self.eta),
             Inner::Hidden => {}
         }
     }
@@ -177,6 +213,17 @@ impl Progress {
     /// Advances by one.
     pub fn inc(&self) {
         self.add(1);
+    }
+
+    /// Shows `seconds` (from now) as the time left, instead of the rate of
+    /// this report's own steps; `None` goes back to that rate.
+    pub fn set_eta(&self, seconds: Option<f64>) {
+        *self.eta.lock().unwrap_or_else(PoisonError::into_inner) = seconds.map(|s| (Instant::now(), s));
+        match &self.inner {
+            Inner::Bar(bar) => bar.tick(),
+            Inner::Plain(plain) => plain.update(plain.position.load(Ordering::Relaxed), &self.eta),
+            Inner::Hidden => {}
+        }
     }
 
     /// Completes the report (a bar stays on screen, full).

@@ -715,6 +715,43 @@ fn progress_lines_quiet_mode_and_no_color() {
     assert!(!plain.stderr.contains(&0x1b), "{}", text(&plain.stderr));
 }
 
+/// figure8's progress: the auxiliary phase's closing line comes when that
+/// phase ends (the transferred curves' runs, which need its sets, report
+/// after it), and the primary runs' time left is an estimate from measured
+/// costs, shown from the first run on.
+#[test]
+fn figure8_progress_closes_each_phase_when_it_ends() {
+    let tmp = TempDir::new().unwrap();
+    let out = display(&tmp.path().join("r"));
+    let args = [
+        "figure8",
+        "--quick",
+        "--set",
+        "runs=4",
+        "--threads",
+        "2",
+        "-o",
+        out.as_str(),
+    ];
+    let run = atx_in(tmp.path(), &args, &[("ATX_PROGRESS_INTERVAL", "0")]);
+    ok(&run);
+    let stderr = text(&run.stderr);
+    let lines: Vec<&str> = stderr.lines().collect();
+    let aux_done = lines
+        .iter()
+        .position(|l| l.starts_with("atx: auxiliary tasks: ") && l.contains(" done,"))
+        .unwrap_or_else(|| panic!("no closing line of the auxiliary phase:\n{stderr}"));
+    let runs_after: Vec<&&str> = lines[aux_done..]
+        .iter()
+        .filter(|l| l.starts_with("atx: primary runs: ") && !l.contains(" done,"))
+        .collect();
+    assert!(
+        !runs_after.is_empty(),
+        "the auxiliary phase closed only with the run:\n{stderr}"
+    );
+    assert!(runs_after.iter().any(|l| l.contains(", eta ")), "{stderr}");
+}
+
 #[test]
 fn json_summaries_on_transfer_learn_figure8_and_merge() {
     let tmp = TempDir::new().unwrap();
@@ -777,16 +814,16 @@ fn json_summaries_on_transfer_learn_figure8_and_merge() {
     );
 }
 
-// ---------------------------------------------------- README
+// ---------------------------------------------------- the docs' examples
 
-/// The JSON MDP example of README.md works as printed.
+/// The JSON MDP example of the CLI guide works as printed.
 #[test]
-fn the_readme_json_mdp_example_solves() {
-    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
-    let section = readme
+fn the_docs_json_mdp_example_solves() {
+    let guide = fs::read_to_string(repo().join("docs/guide/cli.md")).unwrap();
+    let section = guide
         .split("## Your own MDPs")
         .nth(1)
-        .expect("README.md has a section \"Your own MDPs\"");
+        .expect("docs/guide/cli.md has a section \"Your own MDPs\"");
     let example = section
         .split("```json\n")
         .nth(1)
@@ -802,26 +839,637 @@ fn the_readme_json_mdp_example_solves() {
     assert!(doc["average_value"].as_f64().unwrap().is_finite());
 }
 
-/// The library example of README.md is, line for line, part of
-/// `examples/corner_map.rs`, which the build compiles (and CI runs clippy on).
+/// Every Rust block of README.md and of the library guide is, line for
+/// line, part of `examples/corner_map.rs`, which the build compiles (and CI
+/// runs clippy on).
 #[test]
-fn the_readme_library_example_is_the_compiled_example() {
-    let readme = fs::read_to_string(repo().join("README.md")).unwrap();
-    let section = readme.split("## The library").nth(1).expect("a library section");
-    let snippet = section
-        .split("```rust\n")
-        .nth(1)
-        .and_then(|rest| rest.split("```").next())
-        .expect("a ```rust block in it");
+fn the_docs_library_examples_are_the_compiled_example() {
     let example = fs::read_to_string(repo().join("crates/action-transfer/examples/corner_map.rs")).unwrap();
     let lines: Vec<&str> = example.lines().map(str::trim).collect();
-    let mut at = 0;
-    for line in snippet.lines().map(str::trim).filter(|l| !l.is_empty()) {
-        let found = lines[at..].iter().position(|l| *l == line);
-        assert!(
-            found.is_some(),
-            "README line not in the example (in order): {line}"
-        );
-        at += found.unwrap() + 1;
+    for doc in ["README.md", "docs/guide/library.md"] {
+        let text = fs::read_to_string(repo().join(doc)).unwrap();
+        let snippets: Vec<&str> = text
+            .split("```rust\n")
+            .skip(1)
+            .filter_map(|rest| rest.split("```").next())
+            .collect();
+        assert!(!snippets.is_empty(), "{doc} has a ```rust block");
+        for snippet in snippets {
+            let mut at = 0;
+            for line in snippet.lines().map(str::trim).filter(|l| !l.is_empty()) {
+                let found = lines[at..].iter().position(|l| *l == line);
+                assert!(
+                    found.is_some(),
+                    "{doc}: line not in examples/corner_map.rs (in order): {line}"
+                );
+                at += found.unwrap() + 1;
+            }
+        }
     }
+}
+
+// ------------------------------------------- closed logs never stop a run
+
+/// Runs `atx args` in the repository with standard output and standard
+/// error in one pipe (`2>&1 | head -1`), closed after its first line;
+/// returns how it exited.
+fn with_log_closed_after_one_line(args: &[&str]) -> std::process::ExitStatus {
+    use std::io::BufRead;
+    let (reader, writer) = std::io::pipe().unwrap();
+    let mut child = {
+        let mut command = Command::new(binary());
+        command
+            .args(args)
+            .current_dir(repo())
+            .env("ATX_PROGRESS_INTERVAL", "0")
+            .stdout(writer.try_clone().unwrap())
+            .stderr(writer);
+        command.spawn().unwrap()
+        // The command, holding our copies of the write end, is dropped here.
+    };
+    let mut first = String::new();
+    std::io::BufReader::new(reader).read_line(&mut first).unwrap();
+    assert!(!first.is_empty(), "atx printed nothing");
+    // The reader is gone now: every later write fails with a broken pipe.
+    child.wait().unwrap()
+}
+
+#[test]
+fn a_closed_log_pipe_never_stops_a_run() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["-q"]));
+    let dir = tmp.path().join("closed");
+    let d = display(&dir);
+    let mut args = vec!["figure8", "-o", d.as_str()];
+    args.extend_from_slice(TINY);
+    let status = with_log_closed_after_one_line(&args);
+    assert!(status.success(), "{status:?}");
+    assert_eq!(tree(&dir), tree(&reference), "complete, identical results");
+
+    // Status lines on standard output are not what was asked for: a sweep
+    // whose stdout closes after "cell 1/2" still runs every cell.
+    let sweep = display(&tmp.path().join("sweep"));
+    let mut args = vec!["sweep", "-o", sweep.as_str(), "--grid", "rtp.phi=0.1,0.2"];
+    args.extend_from_slice(TINY);
+    let status = with_log_closed_after_one_line(&args);
+    assert!(status.success(), "{status:?}");
+    assert!(
+        Path::new(&sweep).join("SUMMARY.md").is_file(),
+        "the sweep stopped"
+    );
+
+    // An error on a full standard error still exits with the error status.
+    if Path::new("/dev/full").exists() {
+        let full = fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let out = Command::new(binary())
+            .args(["solve", "/nonexistent"])
+            .stderr(full)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{:?}", out.status);
+        assert!(out.stdout.is_empty());
+    }
+}
+
+// ------------------------------------------------- bounded time on input
+
+/// Runs `atx args`, killing it if it has not ended after `limit` seconds: a
+/// guard against a hang (or a quadratic reader) with a wide margin, not a
+/// measurement of speed. Returns its output, or `None` if it was killed.
+fn output_within(args: &[&str], limit: u64) -> Option<Output> {
+    let mut child = Command::new(binary())
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Drain the pipes while waiting, so that a full pipe cannot stall it.
+    let mut stdout = child.stdout.take().unwrap();
+    let mut stderr = child.stderr.take().unwrap();
+    let out = std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        stdout.read_to_end(&mut buf).map(|_| buf)
+    });
+    let err = std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        stderr.read_to_end(&mut buf).map(|_| buf)
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(limit);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let (stdout, stderr) = (out.join().unwrap().unwrap(), err.join().unwrap().unwrap());
+    status.map(|status| Output {
+        status,
+        stdout,
+        stderr,
+    })
+}
+
+/// One state with `m` distinctly labelled actions (each its own group),
+/// all leading back to it; the last action labelled `last`.
+fn many_actions(m: usize, last: &str) -> String {
+    let mut actions: Vec<String> = (0..m - 1).map(|i| format!("{{\"label\":\"a{i}\"}}")).collect();
+    actions.push(format!("{{\"label\":\"{last}\"}}"));
+    format!(
+        "{{\"gamma\":0.9,\"actions\":[{}],\"transitions\":[[{}]],\"rewards\":[[{}]]}}",
+        actions.join(","),
+        vec!["[[0,1.0]]"; m].join(","),
+        vec!["0.0"; m].join(",")
+    )
+}
+
+/// Checking a JSON MDP's actions is linear: 300,000 actions in one state
+/// (well inside the 1e8 state-action limit) take about a second; with the
+/// quadratic check of labels and groups they took over five minutes.
+#[test]
+fn a_json_mdp_with_many_actions_is_read_in_linear_time() {
+    const M: usize = 300_000;
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("wide.json");
+    fs::write(&path, many_actions(M, "last")).unwrap();
+    let p = display(&path);
+    let out = output_within(&["solve", p.as_str()], 120).expect("solved within two minutes");
+    let stdout = ok(&out);
+    assert!(
+        stdout.contains(&format!("1 states (0 decision states), {M} actions")),
+        "{stdout}"
+    );
+    // A duplicate label at the very end is found as quickly, and named.
+    fs::write(&path, many_actions(M, "a0")).unwrap();
+    let out = output_within(&["solve", p.as_str()], 120).expect("refused within two minutes");
+    assert_clean_failure(&out, &[p.as_str(), "\"a0\" appears twice"]);
+}
+
+/// A one-row map is held to the cell limit as it is read, and a map file
+/// over the byte limit is refused before its cells are read (it took 21.7 s
+/// and 3.0 GB when the cells were counted only at the start of each row).
+#[test]
+fn one_row_maps_are_held_to_the_limits() {
+    let tmp = TempDir::new().unwrap();
+    let path = tmp.path().join("row.txt");
+    let p = display(&path);
+    let mut row = String::from("G");
+    row.push_str(&".".repeat(20_000_000));
+    fs::write(&path, &row).unwrap();
+    let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
+    assert_clean_failure(&out, &[p.as_str(), "20000001 bytes", "16 MiB"]);
+    row.truncate(2_000_000);
+    fs::write(&path, &row).unwrap();
+    let out = output_within(&["solve", p.as_str()], 60).expect("refused within a minute");
+    assert_clean_failure(&out, &[&format!("{p}:1:1000001:"), "1000000 cells"]);
+}
+
+// --------------------------------------------- readers read regular files
+
+/// Every reader opens only regular files, saying in one line what it found
+/// instead, and holds files to a size limit before reading them. The FIFO
+/// cases come first: where readers block on them, the hang guard fails the
+/// test before it reaches `/dev/zero`, which such readers would read until
+/// memory ran out.
+#[cfg(unix)]
+#[test]
+fn readers_refuse_fifos_devices_directories_and_huge_files() {
+    let tmp = TempDir::new().unwrap();
+    let fail = |args: &[&str], mentions: &[&str]| {
+        let out = output_within(args, 60).unwrap_or_else(|| panic!("atx {args:?} hung"));
+        assert_clean_failure(&out, mentions)
+    };
+    let fifo = tmp.path().join("fifo");
+    assert!(mkfifo(&fifo), "mkfifo works here");
+    let f = display(&fifo);
+    let zero = tmp.path().join("zero");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let z = display(&zero);
+    let primary = display(&map_path("primary.txt"));
+    let csv = display(&tmp.path().join("c.csv"));
+
+    // A results directory whose files are replaced one at a time.
+    let dir = tmp.path().join("f8");
+    ok(&figure8(&dir, &["-q"]));
+    let d = display(&dir);
+    let resume = ["figure8", "--resume", d.as_str()];
+    let replace = |relative: &str, with: &Path| {
+        let path = dir.join(relative);
+        let saved = tmp.path().join("saved");
+        fs::rename(&path, &saved).unwrap();
+        std::os::unix::fs::symlink(with, &path).unwrap();
+        move || {
+            fs::remove_file(&path).unwrap();
+            fs::rename(&saved, &path).unwrap();
+        }
+    };
+    for relative in [
+        "runs/F/0002.csv",
+        "config.toml",
+        "manifest.sha256",
+        "sets/O.json",
+        "maps/aux_a.txt",
+    ] {
+        let restore = replace(relative, &fifo);
+        fail(&resume, &[relative, "a FIFO, not a regular file"]);
+        restore();
+    }
+    let restore = replace("runs/T-aux_b/0001.csv", &fifo);
+    let m = display(&tmp.path().join("merged"));
+    fail(
+        &["merge", d.as_str(), "-o", m.as_str()],
+        &["runs/T-aux_b/0001.csv", "a FIFO"],
+    );
+    assert!(!Path::new(&m).exists());
+    restore();
+    fail(
+        &["solve", f.as_str()],
+        &[f.as_str(), "a FIFO, not a regular file"],
+    );
+    fail(
+        &["figure8", "--config", f.as_str(), "-o", m.as_str()],
+        &[f.as_str(), "a FIFO"],
+    );
+    fail(
+        &["sweep", "--config", f.as_str(), "-o", m.as_str()],
+        &[f.as_str(), "a FIFO"],
+    );
+    fail(
+        &[
+            "learn",
+            primary.as_str(),
+            "--actions",
+            f.as_str(),
+            "-o",
+            csv.as_str(),
+        ],
+        &[f.as_str(), "a FIFO"],
+    );
+    let config = tmp.path().join("fifo-map.toml");
+    let shipped = fs::read_to_string(repo().join("experiments/figure8.toml")).unwrap();
+    let maps = display(&map_path(""));
+    let with_fifo = shipped
+        .replace("\"../maps/aux_b.txt\"", &format!("{f:?}"))
+        .replace("\"../maps/", &format!("\"{maps}"));
+    assert_ne!(with_fifo, shipped);
+    fs::write(&config, with_fifo).unwrap();
+    fail(
+        &["figure8", "--config", &display(&config), "-o", m.as_str()],
+        &["cannot read map", f.as_str(), "a FIFO"],
+    );
+    assert!(!Path::new(&m).exists());
+
+    // Devices, links to them, directories.
+    fail(
+        &["solve", "/dev/zero"],
+        &["/dev/zero", "a device, not a regular file"],
+    );
+    fail(&["solve", z.as_str()], &[z.as_str(), "a device"]);
+    fail(
+        &["solve", &display(tmp.path())],
+        &["a directory, not a regular file"],
+    );
+    fail(
+        &["figure8", "--config", z.as_str(), "-o", m.as_str()],
+        &[z.as_str(), "a device"],
+    );
+    fail(
+        &["sweep", "--config", "/dev/zero", "-o", m.as_str()],
+        &["/dev/zero", "a device"],
+    );
+    let restore = replace("runs/F/0001.csv", &zero);
+    fail(&resume, &["runs/F/0001.csv", "a device"]);
+    restore();
+    ok(&atx(["figure8", "--resume", d.as_str(), "-q"]));
+
+    // Files over their limit, refused before reading (sparse: no space used).
+    let sparse = |name: &str, bytes: u64| {
+        let path = tmp.path().join(name);
+        fs::File::create(&path).unwrap().set_len(bytes).unwrap();
+        display(&path)
+    };
+    let big_config = sparse("big.toml", (16 << 20) + 1);
+    fail(
+        &["figure8", "--config", big_config.as_str(), "-o", m.as_str()],
+        &[
+            big_config.as_str(),
+            "16777217 bytes, over the limit of 16 MiB for a configuration",
+        ],
+    );
+    let big_task = sparse("big.json", (4 << 30) + 1);
+    fail(
+        &["solve", big_task.as_str()],
+        &[big_task.as_str(), "over the limit of 4 GiB"],
+    );
+    // A run file too large to be one is damage: recomputed.
+    let run = dir.join("runs/R-aux_c/0000.csv");
+    let good = fs::read(&run).unwrap();
+    fs::File::options()
+        .write(true)
+        .open(&run)
+        .unwrap()
+        .set_len((16 << 20) + 1)
+        .unwrap();
+    let out = atx(["figure8", "--resume", d.as_str()]);
+    let stderr = text(&out.stderr);
+    ok(&out);
+    assert!(
+        stderr.contains("recomputing 1 damaged file") && stderr.contains("runs/R-aux_c/0000.csv"),
+        "{stderr}"
+    );
+    assert_eq!(fs::read(&run).unwrap(), good);
+}
+
+// ------------------------------------------- the manifest vouches for all
+
+/// Writes `files` (relative path -> bytes) into a new directory `dir`.
+fn write_tree(dir: &Path, files: &std::collections::BTreeMap<String, Vec<u8>>) {
+    for (relative, bytes) in files {
+        let path = dir.join(relative);
+        fs::create_dir_all(path.parent().unwrap()).unwrap();
+        fs::write(path, bytes).unwrap();
+    }
+}
+
+/// The manifest of `dir` without the line of `relative`.
+fn unlist(dir: &Path, relative: &str) {
+    let path = dir.join("manifest.sha256");
+    let manifest = fs::read_to_string(&path).unwrap();
+    let kept: String = manifest
+        .lines()
+        .filter(|l| !l.ends_with(&format!("  {relative}")))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(kept, manifest, "{relative} was listed");
+    fs::write(path, kept).unwrap();
+}
+
+/// Replaces the file `relative` of `dir` by `edit` of its text and, if
+/// `listed`, updates its manifest line to match (as `sha256sum` would).
+fn tamper(dir: &Path, relative: &str, edit: impl Fn(&str) -> String, listed: bool) {
+    let path = dir.join(relative);
+    let old = fs::read_to_string(&path).unwrap();
+    let new = edit(&old);
+    assert_ne!(new, old, "{relative} unchanged");
+    fs::write(&path, &new).unwrap();
+    if listed {
+        let hash = action_transfer::experiment::results::sha256_hex(new.as_bytes());
+        let manifest = dir.join("manifest.sha256");
+        let mut text = fs::read_to_string(&manifest).unwrap();
+        text.push_str(&format!("{hash}  {relative}\n"));
+        fs::write(manifest, text).unwrap();
+    } else {
+        unlist(dir, relative);
+    }
+}
+
+/// The last value of a run file replaced by `value`.
+fn last_value(value: &'static str) -> impl Fn(&str) -> String {
+    move |text: &str| {
+        let last = text.lines().last().unwrap();
+        let (episode, _) = last.split_once(',').unwrap();
+        text.replace(last, &format!("{episode},{value}"))
+    }
+}
+
+/// Once a results directory has a manifest, resume and merge require it,
+/// and every file they read must be listed in it with its hash: a missing
+/// line is damage, not permission. Run values that are not finite or beyond
+/// the value bound, or runs at the wrong checkpoints, are damage named by
+/// their file (they reached the curves, or a panic, before).
+#[test]
+fn the_manifest_is_required_and_vouches_for_every_file() {
+    let tmp = TempDir::new().unwrap();
+    let reference = tmp.path().join("reference");
+    ok(&figure8(&reference, &["-q"]));
+    let pristine = tree(&reference);
+    let mut fresh_count = 0;
+    let mut fresh = || {
+        fresh_count += 1;
+        let dir = tmp.path().join(format!("case{fresh_count}"));
+        write_tree(&dir, &pristine);
+        dir
+    };
+    let resume = |dir: &Path| atx_in(&repo(), &["figure8", "--resume", &display(dir)], &[]);
+    let merge = |dir: &Path| {
+        let out = tmp.path().join("merged");
+        let result = atx(["merge", display(dir).as_str(), "-o", display(&out).as_str()]);
+        assert!(
+            !out.exists(),
+            "merge wrote {} (it succeeded, or left its output)",
+            display(&out)
+        );
+        result
+    };
+    // Damage that resume recomputes (naming the file and why) and merge refuses.
+    type Edit = Box<dyn Fn(&str) -> String>;
+    // (file, edit, whether its manifest line is updated to match, why)
+    let damage: Vec<(&str, Edit, bool, &str)> = vec![
+        (
+            "runs/F/0000.csv",
+            Box::new(last_value("0.5")),
+            false,
+            "not listed",
+        ),
+        (
+            "runs/O/0001.csv",
+            Box::new(last_value("NaN")),
+            true,
+            "not a finite number",
+        ),
+        (
+            "runs/T-aux_a/0002.csv",
+            Box::new(last_value("1e308")),
+            true,
+            "within +-1e30",
+        ),
+        (
+            "runs/R-aux_b/0000.csv",
+            Box::new(last_value("-inf")),
+            true,
+            "not a finite number",
+        ),
+        (
+            "runs/R-aux_c/0001.csv",
+            Box::new(|t: &str| t.replace("\n100,", "\n101,")),
+            true,
+            "checkpoint 2 is at episode 101, expected 100",
+        ),
+        (
+            "sets/O.json",
+            Box::new(|t: &str| t.replacen("\"relevance\": 0.", "\"relevance\": 0.9", 1)),
+            false,
+            "not listed",
+        ),
+    ];
+    for (relative, edit, listed, why) in &damage {
+        let dir = fresh();
+        tamper(&dir, relative, edit, *listed);
+        assert_clean_failure(&merge(&dir), &[relative, "damaged", why]);
+        let out = resume(&dir);
+        let stderr = text(&out.stderr);
+        ok(&out);
+        assert!(
+            stderr.contains("recomputing 1 damaged file")
+                && stderr.contains(relative)
+                && stderr.contains(why),
+            "{relative}: {stderr}"
+        );
+        assert_eq!(tree(&dir), pristine, "{relative} recomputed");
+    }
+    // Inputs that are not listed are refused, naming them.
+    for relative in ["config.toml", "maps/aux_a.txt"] {
+        let dir = fresh();
+        unlist(&dir, relative);
+        for out in [resume(&dir), merge(&dir)] {
+            assert_clean_failure(&out, &[relative, "not listed in manifest.sha256"]);
+        }
+    }
+    // No manifest: refused, even with the config edited to match a new run.
+    let dir = fresh();
+    fs::remove_file(dir.join("manifest.sha256")).unwrap();
+    let config = dir.join("config.toml");
+    let edited = fs::read_to_string(&config)
+        .unwrap()
+        .replace("phi = 0.1", "phi = 0.3");
+    fs::write(&config, edited).unwrap();
+    for out in [
+        resume(&dir),
+        merge(&dir),
+        figure8(&dir, &["--set", "rtp.phi=0.3"]),
+    ] {
+        assert_clean_failure(&out, &[&display(&dir), "no manifest.sha256"]);
+    }
+    let mut untouched = pristine.clone();
+    untouched.remove("manifest.sha256");
+    untouched.insert("config.toml".into(), fs::read(&config).unwrap());
+    assert_eq!(tree(&dir), untouched, "nothing was recomputed");
+    // A shard's record is an input too.
+    let shard = tmp.path().join("shard");
+    ok(&figure8(&shard, &["-q", "--shard", "0/2"]));
+    unlist(&shard, "shard.json");
+    let out = atx_in(
+        &repo(),
+        &["figure8", "--resume", &display(&shard), "--shard", "0/2"],
+        &[],
+    );
+    assert_clean_failure(&out, &["shard.json", "not listed in manifest.sha256"]);
+}
+
+/// An MDP that value iteration needs hours for: 200 states x 20 actions
+/// with gamma 1 - 1e-9 and a reward on every step (values near 1e9,
+/// approached at rate gamma per sweep).
+fn slow_mdp(dir: &Path) -> String {
+    let n = 200;
+    let actions: Vec<Value> = (0..20)
+        .map(|a| serde_json::json!({"label": format!("a{a}")}))
+        .collect();
+    let transitions: Vec<Value> = (0..n)
+        .map(|s| {
+            let row: Vec<Value> = (0..20)
+                .map(|a| serde_json::json!([[s, 0.5], [(s + 1 + a) % n, 0.5]]))
+                .collect();
+            Value::from(row)
+        })
+        .collect();
+    let rewards: Vec<Vec<f64>> = (0..n)
+        .map(|s| (0..20).map(|a| 1.0 + (s * a % 7) as f64).collect())
+        .collect();
+    let doc = serde_json::json!({
+        "format": "action-transfer-mdp/1",
+        "gamma": 0.999_999_999,
+        "actions": actions,
+        "transitions": transitions,
+        "rewards": rewards,
+    });
+    let path = dir.join("slow.json");
+    fs::write(&path, doc.to_string()).unwrap();
+    display(&path)
+}
+
+/// Value iteration is bounded in sweeps and time: `--max-sweeps` and
+/// `--time-limit` end it with one error line naming the limit, and no
+/// output file, long before it would converge; a long solve shows progress.
+#[test]
+fn value_iteration_is_bounded_in_sweeps_and_time() {
+    let tmp = TempDir::new().unwrap();
+    let mdp = slow_mdp(tmp.path());
+    let out = display(&tmp.path().join("set.json"));
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--max-sweeps", "10"], &["did not converge in 10 sweeps"]),
+        (&["--time-limit", "1"], &["time limit of 1 s"]),
+        (&["--max-sweeps", "0"], &["--max-sweeps", "1 to 1000000"]),
+        (&["--max-sweeps", "2000000"], &["--max-sweeps"]),
+        (&["--time-limit", "-1"], &["--time-limit"]),
+        (&["--time-limit", "nan"], &["--time-limit"]),
+    ];
+    for (limits, mentions) in cases {
+        let mut args = vec!["solve", mdp.as_str(), "--json"];
+        args.extend(*limits);
+        let started = std::time::Instant::now();
+        let output = atx_in(tmp.path(), &args, &[]);
+        // A hang guard, not a speed claim: unbounded, this solve takes hours.
+        assert!(started.elapsed().as_secs() < 60, "{limits:?} was not bounded");
+        assert_clean_failure(&output, mentions);
+        let mut transfer = vec!["transfer", mdp.as_str(), "--solver", "exact", "-o", out.as_str()];
+        transfer.extend(*limits);
+        assert_clean_failure(&atx_in(tmp.path(), &transfer, &[]), mentions);
+        assert!(!Path::new(&out).exists());
+    }
+    // A long solve shows progress; the error closes it.
+    let output = atx_in(
+        tmp.path(),
+        &["solve", mdp.as_str(), "--time-limit", "1"],
+        &[("ATX_PROGRESS_INTERVAL", "0.2")],
+    );
+    let stderr = text(&output.stderr);
+    assert!(stderr.starts_with("atx: value iteration: sweep "), "{stderr}");
+    let last = stderr.trim_end().lines().last().unwrap_or_default();
+    assert!(last.starts_with("error: value iteration stopped"), "{stderr}");
+    assert!(output.stdout.is_empty());
+}
+
+/// A learned auxiliary solution reports how its run went (--json:
+/// episodes, steps, a learning curve) and warns on stderr about a set
+/// that transfers nothing; the set file is written as before.
+#[test]
+fn a_learned_auxiliary_reports_its_run_and_warns_about_a_useless_set() {
+    let tmp = TempDir::new().unwrap();
+    let mdp = slow_mdp(tmp.path());
+    let out = display(&tmp.path().join("set.json"));
+    let args = [
+        "transfer",
+        mdp.as_str(),
+        "--episodes",
+        "200",
+        "-o",
+        out.as_str(),
+        "--json",
+    ];
+    let output = atx_in(tmp.path(), &args, &[]);
+    let doc: Value = serde_json::from_str(&ok(&output)).unwrap();
+    let run = &doc["auxiliary"][0];
+    assert_eq!(run["diagnostics"]["episodes"], 200);
+    assert_eq!(run["diagnostics"]["curve"].as_array().unwrap().len(), 100);
+    // A JSON MDP has no terminal state: no warning about termination.
+    assert_eq!(run["diagnostics"]["terminates"], false);
+    let warnings = run["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0]
+            .as_str()
+            .unwrap()
+            .starts_with("the set keeps 20 of 20 actions")
+    );
+    let stderr = text(&output.stderr);
+    assert!(
+        stderr.contains("atx: warning: ") && stderr.contains("keeps 20 of 20 actions"),
+        "{stderr}"
+    );
+    assert!(Path::new(&out).is_file());
 }

@@ -32,7 +32,8 @@ use super::set::{ContinuousActionSet, Segment, check_width};
 use super::solve::evaluate_policy;
 use super::world::{ContinuousActionTask, PAction};
 use crate::action_set::ActionSet;
-use crate::env::{EnvError, Environment, ObservationSpace, Step};
+use crate::env::{Environment, ObservationSpace, Step};
+use crate::error::EnvError;
 use crate::error::{ParamError, RunError, Valid};
 use crate::gridworld::DIRECTIONS;
 use crate::learn::{ActionCoding, Evaluator, QLearner, QLearning, QTable, Task};
@@ -457,6 +458,11 @@ fn coding_fits(coding: &ActionCoding, pieces: &Pieces) -> bool {
 }
 
 impl Task for ContinuousActionLearning {
+    /// The grid world's goal is absorbing: no episode terminates.
+    fn terminates(&self) -> bool {
+        false
+    }
+
     type Observation = usize;
     type Env = PieceEnv;
     type Q = QTable;

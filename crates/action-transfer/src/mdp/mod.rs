@@ -4,7 +4,7 @@
 //! on. It comes in two internal forms that share one API:
 //!
 //! * **factored** — compiled from a [`Domain`](crate::domain::Domain) and a
-//!   [`Task`](crate::domain::Task) (Sherstov & Stone, Definitions 1-2). The
+//!   [`TaskStructure`](crate::domain::TaskStructure) (Sherstov & Stone, Definitions 1-2). The
 //!   transition and reward functions depend on a state only through its class,
 //!   so `Q(s, ·)` is a `(|A| x |O|)` class table times the state's outcome
 //!   value vector, which keeps value iteration in cache;
@@ -203,26 +203,6 @@ impl FiniteMdp {
             Dynamics::Sparse(sp) => sp.transition_row(s, a).collect(),
         };
         merge_successors(row)
-    }
-
-    /// The same MDP in sparse form (what `atx export` writes).
-    pub fn to_sparse(&self) -> SparseDynamics {
-        match &self.dynamics {
-            Dynamics::Sparse(sp) => sp.clone(),
-            Dynamics::Factored(_) => {
-                let (n, m) = (self.n_states(), self.n_actions());
-                let mut rows = Vec::with_capacity(n * m);
-                let mut rewards = Vec::with_capacity(n * m);
-                for s in 0..n {
-                    for a in 0..m {
-                        rows.push(self.transition_row(s, a));
-                        rewards.push(self.reward(s, a));
-                    }
-                }
-                SparseDynamics::from_rows(n, m, &rows, rewards)
-                    .expect("a valid factored MDP has valid sparse rows")
-            }
-        }
     }
 }
 

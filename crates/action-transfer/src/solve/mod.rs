@@ -12,22 +12,14 @@
 //! quasi-concave in it (the grid world: outcome probabilities affine in `p`,
 //! reward `-p^2`), the maximum over each group is found by a certified
 //! search from a few actions instead of a scan of all of them (see
-//! `shape`); it returns exactly the values of the full scan, which
-//! [`SolveOptions::full_scan`] forces.
-//!
-//! A solve has a budget: [`SolveOptions::max_sweeps`], optionally a wall
-//! time [`SolveOptions::max_seconds`] and a stop flag
-//! [`SolveOptions::stop`] (e.g. raised by a Ctrl-C handler), checked between
-//! sweeps and every few thousand states within one. [`Solution::check`]
-//! turns a solve that ended on its budget into an error naming it.
+//! `shape`); it returns exactly the values and the greedy actions of the
+//! full scan, which [`SolveOptions::full_scan`] forces.
 
 mod backup;
+pub mod budget;
 mod shape;
 #[cfg(test)]
 mod tests;
-
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
 
 use backup::Backup;
 use shape::{Shape, certified_max, widen_below};
@@ -36,37 +28,16 @@ use crate::error::{ParamError, check_positive};
 use crate::mdp::{Dynamics, FactoredDynamics, FiniteMdp, q_kernel_value};
 
 /// Options of [`value_iteration`] and [`evaluate_policy`].
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveOptions {
     /// Stop when the residual is below this.
     pub tolerance: f64,
     /// Give up after this many sweeps.
     pub max_sweeps: usize,
-    /// Give up after this much wall time, in seconds (`None`: no limit).
-    pub max_seconds: Option<f64>,
-    /// Give up as soon as this flag is set (checked between sweeps and every
-    /// few thousand states within one): the hook for a Ctrl-C handler or
-    /// another thread. `None`: no flag.
-    pub stop: Option<&'static AtomicBool>,
     /// Scan every action for the maximum even where the search over a
     /// group's parameter applies (the general path; the results are the
     /// same, bit for bit).
     pub full_scan: bool,
-}
-
-impl PartialEq for SolveOptions {
-    fn eq(&self, other: &Self) -> bool {
-        let same_flag = match (self.stop, other.stop) {
-            (None, None) => true,
-            (Some(a), Some(b)) => std::ptr::eq(a, b),
-            _ => false,
-        };
-        self.tolerance == other.tolerance
-            && self.max_sweeps == other.max_sweeps
-            && self.max_seconds == other.max_seconds
-            && self.full_scan == other.full_scan
-            && same_flag
-    }
 }
 
 impl Default for SolveOptions {
@@ -74,8 +45,6 @@ impl Default for SolveOptions {
         Self {
             tolerance: 1e-10,
             max_sweeps: 1_000_000,
-            max_seconds: None,
-            stop: None,
             full_scan: false,
         }
     }
@@ -96,76 +65,8 @@ impl SolveOptions {
         if self.max_sweeps == 0 {
             return Err(ParamError::new("max_sweeps", "must be at least 1"));
         }
-        if let Some(seconds) = self.max_seconds {
-            check_positive("max_seconds", seconds)?;
-        }
         Ok(())
     }
-
-    fn deadline(&self, start: Instant) -> Option<Instant> {
-        self.max_seconds
-            .and_then(|s| Duration::try_from_secs_f64(s).ok())
-            .and_then(|d| start.checked_add(d))
-    }
-}
-
-/// Why a solve ended before its residual reached the tolerance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stopped {
-    /// It ran [`SolveOptions::max_sweeps`] sweeps.
-    Sweeps,
-    /// It ran out of [`SolveOptions::max_seconds`].
-    Time,
-    /// [`SolveOptions::stop`] was set.
-    Interrupted,
-}
-
-/// A solve that ended on its budget, naming it.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SolveError {
-    /// The sweep budget ran out.
-    #[error(
-        "value iteration did not converge in {sweeps} sweeps (the sweep budget, max_sweeps): residual {residual:e}, tolerance {tolerance:e}"
-    )]
-    Sweeps {
-        /// Sweeps run.
-        sweeps: usize,
-        /// The last residual.
-        residual: f64,
-        /// The tolerance asked for.
-        tolerance: f64,
-    },
-    /// The time budget ran out.
-    #[error(
-        "value iteration stopped at its time budget of {seconds} s (max_seconds) after {sweeps} sweeps: residual {residual:e}, tolerance {tolerance:e}"
-    )]
-    Time {
-        /// The budget, in seconds.
-        seconds: f64,
-        /// Sweeps run.
-        sweeps: usize,
-        /// The last residual.
-        residual: f64,
-        /// The tolerance asked for.
-        tolerance: f64,
-    },
-    /// The stop flag was set.
-    #[error("value iteration was interrupted after {sweeps} sweeps")]
-    Interrupted {
-        /// Sweeps run.
-        sweeps: usize,
-    },
-}
-
-/// Where a solve is, after each sweep (see [`value_iteration_with`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Progress {
-    /// Sweeps done.
-    pub sweeps: usize,
-    /// The largest change in the last sweep.
-    pub residual: f64,
-    /// Wall time since the solve began.
-    pub elapsed: Duration,
 }
 
 /// Which actions may be used and which state values are held fixed.
@@ -188,35 +89,12 @@ pub struct Solution {
     pub residual: f64,
     /// Whether the residual dropped below the tolerance.
     pub converged: bool,
-    /// What ended the solve if it did not converge.
-    pub stopped: Option<Stopped>,
 }
 
 impl Solution {
     /// Mean of the values over all states.
     pub fn average_value(&self) -> f64 {
         mean(&self.values)
-    }
-
-    /// `Ok` if the solve converged, else the error naming the budget that
-    /// ended it (`options` as given to the solve).
-    pub fn check(&self, options: &SolveOptions) -> Result<(), SolveError> {
-        let (sweeps, residual, tolerance) = (self.sweeps, self.residual, options.tolerance);
-        match self.stopped {
-            _ if self.converged => Ok(()),
-            Some(Stopped::Interrupted) => Err(SolveError::Interrupted { sweeps }),
-            Some(Stopped::Time) => Err(SolveError::Time {
-                seconds: options.max_seconds.unwrap_or(f64::NAN),
-                sweeps,
-                residual,
-                tolerance,
-            }),
-            Some(Stopped::Sweeps) | None => Err(SolveError::Sweeps {
-                sweeps,
-                residual,
-                tolerance,
-            }),
-        }
     }
 }
 
@@ -242,17 +120,6 @@ pub fn mean(xs: &[f64]) -> f64 {
 /// assert!((sol.values[2] - 10.0).abs() < 1e-8); // the goal: 0.5 / (1 - 0.95)
 /// ```
 pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions) -> Solution {
-    value_iteration_with(mdp, restriction, options, &mut |_| {})
-}
-
-/// [`value_iteration`] calling `progress` after every sweep (for a progress
-/// line; the budget in `options` is what stops a long solve).
-pub fn value_iteration_with(
-    mdp: &FiniteMdp,
-    restriction: Restriction<'_>,
-    options: SolveOptions,
-    progress: &mut dyn FnMut(&Progress),
-) -> Solution {
     let n = mdp.n_states();
     let mut values = vec![0.0; n];
     if let Some(fixed) = restriction.fixed {
@@ -263,7 +130,7 @@ pub fn value_iteration_with(
         }
     }
     let backup = Backup::new(mdp, restriction.actions, !options.full_scan);
-    sweep_with(values, options, progress, |s, values| {
+    sweep(values, options, |s, values| {
         let held = restriction.fixed.is_some_and(|f| f[s].is_some());
         (!held).then(|| backup.max(s, values, restriction.actions))
     })
@@ -271,79 +138,37 @@ pub fn value_iteration_with(
 
 /// Gauss-Seidel sweeps: `update(s, values)` gives the new value of `s` (or
 /// `None` to leave it), until the largest change in a sweep is below the
-/// tolerance or the budget runs out. Shared with the continuous-action
-/// solver.
+/// tolerance, within the [`budget`] in force. Shared with the
+/// continuous-action solver.
 pub(crate) fn sweep(
-    values: Vec<f64>,
-    options: SolveOptions,
-    update: impl FnMut(usize, &[f64]) -> Option<f64>,
-) -> Solution {
-    sweep_with(values, options, &mut |_| {}, update)
-}
-
-/// States between checks of the time budget and the stop flag within a
-/// sweep.
-const CHECK_EVERY: usize = 4096;
-
-/// [`sweep`] with a progress call after each sweep.
-pub(crate) fn sweep_with(
     mut values: Vec<f64>,
     options: SolveOptions,
-    progress: &mut dyn FnMut(&Progress),
     mut update: impl FnMut(usize, &[f64]) -> Option<f64>,
 ) -> Solution {
-    let start = Instant::now();
-    let deadline = options.deadline(start);
-    let watched = deadline.is_some() || options.stop.is_some();
-    let ended = || -> Option<Stopped> {
-        if options.stop.is_some_and(|f| f.load(Ordering::Relaxed)) {
-            Some(Stopped::Interrupted)
-        } else if deadline.is_some_and(|d| Instant::now() >= d) {
-            Some(Stopped::Time)
-        } else {
-            None
-        }
-    };
     let mut sweeps = 0;
     let mut residual = f64::INFINITY;
-    let mut stopped = None;
-    'sweeps: while sweeps < options.max_sweeps && residual >= options.tolerance {
-        if watched && let Some(why) = ended() {
-            stopped = Some(why);
-            break;
-        }
-        let mut change = 0.0f64;
+    let max_sweeps = budget::max_sweeps(options.max_sweeps);
+    while sweeps < max_sweeps && residual >= options.tolerance {
+        residual = 0.0;
         for s in 0..values.len() {
-            if watched
-                && s % CHECK_EVERY == CHECK_EVERY - 1
-                && let Some(why) = ended()
-            {
-                stopped = Some(why);
-                break 'sweeps;
-            }
             if let Some(v) = update(s, &values) {
-                change = change.max((v - values[s]).abs());
+                residual = residual.max((v - values[s]).abs());
                 values[s] = v;
             }
         }
-        residual = change;
         sweeps += 1;
-        progress(&Progress {
-            sweeps,
-            residual,
-            elapsed: start.elapsed(),
-        });
+        if residual >= options.tolerance {
+            budget::sweep_done(sweeps, residual);
+        }
     }
-    let converged = residual < options.tolerance;
-    if !converged && stopped.is_none() {
-        stopped = Some(Stopped::Sweeps);
+    if sweeps == max_sweeps && residual >= options.tolerance {
+        budget::sweeps_exhausted(max_sweeps, residual);
     }
     Solution {
         values,
         sweeps,
-        converged,
+        converged: residual < options.tolerance,
         residual,
-        stopped: stopped.filter(|_| !converged),
     }
 }
 
@@ -520,24 +345,6 @@ impl OptimalSolution {
     /// Solves `mdp` (optionally restricted) and extracts `pi*`.
     pub fn solve(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions) -> Self {
         let solution = value_iteration(mdp, restriction, options);
-        Self::from_solution(mdp, restriction, options, solution)
-    }
-
-    /// [`solve`](Self::solve) calling `progress` after every sweep, with an
-    /// error naming the budget if the solve ended on it (the policy is then
-    /// not extracted).
-    pub fn try_solve(
-        mdp: &FiniteMdp,
-        restriction: Restriction<'_>,
-        options: SolveOptions,
-        progress: &mut dyn FnMut(&Progress),
-    ) -> Result<Self, SolveError> {
-        let solution = value_iteration_with(mdp, restriction, options, progress);
-        solution.check(&options)?;
-        Ok(Self::from_solution(mdp, restriction, options, solution))
-    }
-
-    fn from_solution(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions, solution: Solution) -> Self {
         let policy = greedy_policy_with(
             mdp,
             &solution.values,

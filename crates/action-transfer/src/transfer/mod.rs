@@ -3,16 +3,16 @@
 //! [`Task`](crate::learn::Task).
 
 mod box_regions;
+pub mod diagnostics;
 pub mod quality;
 pub mod rtp;
 mod solver;
 pub mod theorem1;
 
-pub use crate::action_set::{ActionSet, ActionSetError};
 pub use box_regions::BoxRegions;
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables, Rtp,
     ValueRange, learn_auxiliary, learned_own_set, rtp_exact,
 };
-pub use solver::{ExactSolutions, Solver, transferred_sets};
+pub use solver::{ExactSolutions, Solver, Transferred, transferred_sets};
 pub use theorem1::{TransferLoss, dissimilarity, outcome_value_vectors, theorem1_bound, transfer_loss};

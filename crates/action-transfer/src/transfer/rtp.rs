@@ -31,6 +31,7 @@ use crate::learn::{ActionValues, Copies, EveryEpisodes, Experience, HeldTargets,
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
+use crate::transfer::diagnostics::{Diagnostics, Recorder};
 
 /// Where `v_min` and `v_max` come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -67,16 +68,26 @@ impl Rtp {
         }
     }
 
-    /// Validates phi in `[0, 1]` and `k >= 1`.
+    /// Most perturbed tasks (`trials`): each is a table as large as the
+    /// task's, so a typo must not become an allocation of gigabytes.
+    pub const MAX_TRIALS: usize = 1_000;
+
+    /// Validates phi in `[0, 1]` and `1 <= k <= MAX_TRIALS`.
     pub fn check(&self) -> Result<(), ParamError> {
         self.check_ref()
     }
 
-    /// Validates phi in `[0, 1]` and `k >= 1`.
+    /// Validates phi in `[0, 1]` and `1 <= k <= MAX_TRIALS`.
     fn check_ref(&self) -> Result<(), ParamError> {
         check_range("phi", self.phi, 0.0, 1.0)?;
         if self.trials == 0 {
             return Err(ParamError::new("trials", "must be at least 1"));
+        }
+        if self.trials > Self::MAX_TRIALS {
+            return Err(ParamError::new(
+                "trials",
+                format!("is {}; the limit is {}", self.trials, Self::MAX_TRIALS),
+            ));
         }
         Ok(())
     }
@@ -475,6 +486,9 @@ pub struct AuxiliaryResult<Q, F> {
     pub perturbed: Vec<Perturbed<Q, F>>,
     /// Environment steps taken.
     pub steps: u64,
+    /// How the run went (episodes that terminated, a learning curve), and
+    /// the warnings it gives.
+    pub diagnostics: Diagnostics,
 }
 
 /// A task whose auxiliary solution can carry RTP: it says how `F` is drawn
@@ -557,12 +571,16 @@ pub fn learn_auxiliary<T: Perturbable>(
     let clip = rtp.is_some_and(|r| r.clip_targets).then_some(range);
     let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
     let mut env = task.env();
+    let mut recorder = Recorder::new(params.episodes, task.terminates());
     let mut observer = (
         &mut tables,
-        EveryEpisodes {
-            every: 1000,
-            call: progress,
-        },
+        (
+            EveryEpisodes {
+                every: 1000,
+                call: progress,
+            },
+            &mut recorder,
+        ),
     );
     learner.train(&mut env, &mut observer, rng);
     let points = task.relevance_points();
@@ -582,6 +600,7 @@ pub fn learn_auxiliary<T: Perturbable>(
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
+        diagnostics: recorder.finish(),
         steps: learner.steps_done(),
         table: learner.table,
         perturbed,

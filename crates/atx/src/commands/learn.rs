@@ -2,12 +2,12 @@
 
 use std::path::PathBuf;
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::experiment::{MeanCurve, Runs};
 use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::ActionSet;
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use clap::builder::TypedValueParser as _;
 
 use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
@@ -41,6 +41,7 @@ pub struct Args {
     /// tilings of width 0.08 over p).
     #[arg(long = "set", value_name = "learner.KEY=VALUE")]
     pub set: Vec<String>,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
     /// Worker threads (default: all cores). Results do not depend on it.
@@ -66,21 +67,36 @@ pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
         "full" => Ok(ActionSet::full(mdp.n_actions())),
         "optimal" => Ok(ActionSet::optimal(mdp, SolveOptions::default())),
         path => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {path}"))?;
+            let text =
+                crate::io::read_input_text(std::path::Path::new(path), &action_transfer::files::ACTION_SET)?;
             let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| anyhow!("{path}: {e}"))?;
             ActionSet::from_json(&doc, mdp.actions()).map_err(|e| anyhow!("{path}: {e}"))
         }
     }
 }
 
+/// Runs `atx learn`: learns the task `runs` times with the action set and
+/// writes the mean learning curve.
 pub fn run(args: Args) -> Result<()> {
     if args.runs == 0 {
         return Err(anyhow!("--runs must be at least 1"));
     }
-    crate::limits::check_count("--runs", args.runs, crate::limits::MAX_RUNS)?;
-    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    action_transfer_experiments::limits::check_count(
+        "--runs",
+        args.runs,
+        action_transfer_experiments::limits::MAX_RUNS,
+    )?;
+    action_transfer_experiments::limits::check_count(
+        "--episodes",
+        args.episodes,
+        action_transfer_experiments::limits::MAX_EPISODES,
+    )?;
     if args.checkpoint_every > 0 {
-        crate::limits::check_curve_size(args.runs, args.episodes, args.checkpoint_every)?;
+        action_transfer_experiments::limits::check_curve_size(
+            args.runs,
+            args.episodes,
+            args.checkpoint_every,
+        )?;
     }
     crate::threads::check_threads(args.threads)?;
     check_output(&args.output)?;
@@ -91,7 +107,8 @@ pub fn run(args: Args) -> Result<()> {
     }
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
-    let params = crate::overrides::learner(&QLearning::paper(args.episodes), &args.set)?;
+    let params =
+        action_transfer_experiments::overrides::learner(&QLearning::paper(args.episodes), &args.set)?;
     let mdp = &problem.mdp;
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution

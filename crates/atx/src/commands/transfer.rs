@@ -2,18 +2,20 @@
 
 use std::path::{Path, PathBuf};
 
+use action_transfer::action_set::ActionSet;
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
+use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::quality::{AuxiliaryQuality, SetComparison};
-use action_transfer::transfer::{
-    ActionSet, AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
-};
+use action_transfer::transfer::{AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets};
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use clap::builder::TypedValueParser as _;
 
-use crate::io::{TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output};
+use crate::io::{
+    SolveLimits, TaskOptions, check_output, is_stdout, json_text, load_problem, status, write_output,
+};
 use crate::progress::Progress;
 use crate::render::summary;
 
@@ -59,8 +61,12 @@ pub struct Args {
     /// `learner.KEY=VALUE`: `--set learner.alpha=[0.5,0.01]`. Repeatable.
     #[arg(long = "set", value_name = "learner.KEY=VALUE")]
     pub set: Vec<String>,
+    /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
+    /// Bounds on exact solving.
+    #[command(flatten)]
+    pub limits: SolveLimits,
     /// Where to write the action set (JSON; `-`: standard output).
     #[arg(short, long, value_name = "SET.json")]
     pub output: PathBuf,
@@ -84,7 +90,15 @@ pub enum RangeArg {
     Observed,
 }
 
+/// Runs `atx transfer`: solves or learns the auxiliary tasks and writes the
+/// transferred action set.
 pub fn run(args: Args) -> Result<()> {
+    let limits = args.limits.clone();
+    limits.within(|| run_within(args))
+}
+
+/// [`run`] within the solve limits.
+fn run_within(args: Args) -> Result<()> {
     let rtp = Rtp {
         phi: args.phi,
         trials: args.trials,
@@ -97,17 +111,23 @@ pub fn run(args: Args) -> Result<()> {
     if args.value_range == RangeArg::Observed && args.solver == Solver::Exact {
         bail!("--value-range observed needs --solver q-learning (the exact solver observes no rewards)");
     }
-    let learner = crate::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
+    let learner =
+        action_transfer_experiments::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
     check_output(&args.output)?;
     if args.json && is_stdout(&args.output) {
         bail!("--json and -o - would both write to standard output; give -o a file");
     }
-    crate::limits::check_count("--episodes", args.episodes, crate::limits::MAX_EPISODES)?;
+    action_transfer_experiments::limits::check_count(
+        "--episodes",
+        args.episodes,
+        action_transfer_experiments::limits::MAX_EPISODES,
+    )?;
     if args.compare_exact && args.solver != Solver::QLearning {
         bail!("--compare-exact measures a learned solution: it needs --solver q-learning");
     }
     let mut sets = Vec::new();
     let mut qualities = Vec::new();
+    let mut runs = Vec::new();
     let mut reference: Option<FiniteMdp> = None;
     for path in &args.aux {
         let problem = load_problem(path, &args.task)?;
@@ -116,10 +136,11 @@ pub fn run(args: Args) -> Result<()> {
         {
             bail!("{} does not share the first task's action set", path.display());
         }
-        let (set, quality) = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
+        let (set, quality, diagnostics) = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
         reference.get_or_insert(problem.mdp);
         sets.push(set);
         qualities.extend(quality.map(|q| (crate::io::task_label(path), q)));
+        runs.extend(diagnostics.map(|(d, w)| (crate::io::task_label(path), d, w)));
     }
     let mdp = reference.expect("at least one auxiliary task");
     let mut set = if sets.len() == 1 {
@@ -140,6 +161,14 @@ pub fn run(args: Args) -> Result<()> {
     write_output(&args.output, json_text(&set.to_json(mdp.actions()))?.as_bytes())?;
     if args.json {
         let mut doc = summary_json(&mdp, &set, &args.output);
+        if !runs.is_empty() {
+            doc["auxiliary"] = runs
+                .iter()
+                .map(|(label, d, warnings)| {
+                    serde_json::json!({"auxiliary": label, "diagnostics": d, "warnings": warnings})
+                })
+                .collect();
+        }
         if args.compare_exact {
             doc["compare_exact"] = qualities
                 .iter()
@@ -186,13 +215,21 @@ fn quality_line(label: &str, q: &AuxiliaryQuality) -> String {
     line
 }
 
+/// One auxiliary task's set, its comparison with the exact solution
+/// (`--compare-exact`), and a learned run's diagnostics with their warnings.
+type Transferred = (
+    ActionSet,
+    Option<AuxiliaryQuality>,
+    Option<(Diagnostics, Vec<String>)>,
+);
+
 fn transfer_one(
     mdp: &FiniteMdp,
     path: &Path,
     args: &Args,
     rtp: &Rtp,
     learner: &QLearning,
-) -> Result<(ActionSet, Option<AuxiliaryQuality>)> {
+) -> Result<Transferred> {
     let label = crate::io::task_label(path);
     let mut rng = stream(args.seed, &format!("aux/{label}"), 0);
     let progress = (args.solver == Solver::QLearning)
@@ -206,21 +243,33 @@ fn transfer_one(
             p.set(e as u64);
         }
     };
-    let (regular, rtp_set, quality) = if args.compare_exact {
+    let (regular, rtp_set, quality, diagnostics) = if args.compare_exact {
         let result = learn_auxiliary(mdp, learner, wanted.as_ref(), &mut rng, &mut tick)
             .with_context(|| format!("{}", path.display()))?;
         let quality = AuxiliaryQuality::of(mdp, &result, wanted.as_ref().map(|w| &w.rtp));
-        (result.regular, result.rtp, Some(quality))
+        (
+            result.regular,
+            result.rtp,
+            Some(quality),
+            Some(result.diagnostics),
+        )
     } else {
-        let (regular, rtp_set) =
-            transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut tick)
-                .with_context(|| format!("{}", path.display()))?;
-        (regular, rtp_set, None)
+        let sets = transferred_sets(mdp, args.solver, learner, wanted.as_ref(), &mut rng, &mut tick)
+            .with_context(|| format!("{}", path.display()))?;
+        (sets.regular, sets.rtp, None, sets.diagnostics)
     };
     if let Some(p) = &progress {
         p.finish();
     }
-    Ok((rtp_set.unwrap_or(regular), quality))
+    let set = rtp_set.unwrap_or(regular);
+    let warnings = diagnostics
+        .as_ref()
+        .map(|d| d.warnings(&set, mdp.actions()))
+        .unwrap_or_default();
+    for warning in &warnings {
+        crate::io::stderr_line(&format!("atx: warning: {}: {warning}", path.display()));
+    }
+    Ok((set, quality, diagnostics.map(|d| (d, warnings))))
 }
 
 /// `--json`: size, directions, p range and the actions of a set.

@@ -1,4 +1,4 @@
-//! `atx sweep`: Figure 8 over a grid of configuration values — one complete
+//! Sweeps (`atx sweep`): Figure 8 over a grid of configuration values — one complete
 //! `atx figure8` results directory per cell, auxiliary solutions reused
 //! across cells whose keys do not affect them, and a summary of which of
 //! the paper's claims each cell reproduces.
@@ -15,53 +15,52 @@
 //! DIR/heatmap.png, .svg     claims reproduced per cell
 //! ```
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use action_transfer::experiment::CurveId;
+use action_transfer::experiment::claims::{ExperimentSummary, Verdict};
+use action_transfer::experiment::{CurveId, Shard};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::figure8::config::{Config, ConfigSource};
-use crate::figure8::{self, Experiment};
-use crate::io::{Created, json_text, status, write_atomic};
+use crate::figure8::{self, Experiment, Monitor};
+use crate::io::{Created, json_text, read_input_text, write_atomic};
+use crate::limits::MAX_SWEEP_CELLS;
 use crate::plot::{CountMap, ImageFormat, write_count_map};
+use action_transfer::files;
 
-/// `atx sweep`
-#[derive(Debug, clap::Args)]
-pub struct Args {
+/// What defines a sweep, from a front door's arguments.
+#[derive(Debug, Clone, Default)]
+pub struct Request {
     /// A sweep file (TOML): `config` (the base figure8 config, relative to
     /// the file), `[set]` (keys set in every cell) and `[grid]` (each key's
     /// values). Without it the base is the shipped experiments/figure8.toml
-    /// and the grid comes from --grid alone.
-    #[arg(long, value_name = "FILE")]
+    /// and the grid comes from `grid` alone.
     pub config: Option<PathBuf>,
-    /// A grid axis: `KEY=V1,V2,...` with TOML values (repeatable; adds to the
-    /// file's grid), e.g. `--grid learner.tile_width=0.03,0.05 --grid
-    /// auxiliary_solver.solver='"exact","q-learning"'`.
-    #[arg(long = "grid", value_name = "KEY=V1,V2,...")]
+    /// Grid axes `KEY=V1,V2,...` with TOML values (added to the file's grid).
     pub grid: Vec<String>,
-    /// Set a config key in every cell (repeatable; adds to the file's `[set]`).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Every cell with figure8's --quick settings (applied after --set and
-    /// the file's `[set]`, before the grid): a smoke test.
-    #[arg(long)]
+    /// `KEY=VALUE` set in every cell (added to the file's `[set]`).
+    pub set: Vec<(String, String)>,
+    /// Every cell with figure8's quick settings (applied after the sets,
+    /// before the grid): a smoke test.
     pub quick: bool,
-    /// Run only the cells of shard I of N (cell j belongs to shard j mod N);
-    /// shards may share the sweep directory.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Print a JSON summary instead of text.
-    #[arg(long)]
-    pub json: bool,
-    /// The sweep directory.
-    #[arg(short, long, value_name = "DIR", default_value = "results/sweep")]
-    pub output: PathBuf,
+}
+
+/// What one invocation of [`run`] did.
+#[derive(Debug)]
+pub struct Outcome {
+    /// Number of cells of the sweep.
+    pub cells: usize,
+    /// Which cells are complete now, in cell order.
+    pub complete: Vec<bool>,
+    /// The cells this invocation ran.
+    pub ran: Vec<Ran>,
+    /// The sweep's summary.json, once every cell is complete.
+    pub summary: Option<serde_json::Value>,
+    /// Whether the cells are smoke tests.
+    pub quick: bool,
 }
 
 /// A sweep file as written.
@@ -113,102 +112,50 @@ struct Cell {
 /// Keys that define the experiment's panels rather than a setting of it.
 const FIXED_KEYS: &[&str] = &["primary", "auxiliary", "quick"];
 
-pub fn run(args: Args) -> Result<()> {
-    let shard = figure8::parse_shard(args.shard.as_deref())?;
-    crate::threads::check_threads(args.threads)?;
-    let (stored, source) = read_sweep(&args)?;
+/// Runs the cells of `request` in `dir` that `shard` owns (all, if
+/// `None`) and are not complete yet, then writes the summary if every cell
+/// is complete.
+pub fn run(request: &Request, dir: &Path, shard: Option<Shard>, monitor: &dyn Monitor) -> Result<Outcome> {
+    let (stored, source) = read_sweep(request)?;
     let cells = plan_cells(&stored, &source)?;
     let mut created = Created::new();
-    created.note_if_new(&args.output);
-    open_dir(&args.output, &stored)?;
+    created.note_if_new(dir);
+    open_dir(dir, &stored)?;
     created.keep();
-    let started = Instant::now();
     let mine: Vec<&Cell> = cells
         .iter()
         .filter(|c| shard.is_none_or(|s| c.index % s.count == s.index))
         .collect();
-    let (threads, outcome) = crate::threads::with_threads(args.threads, || {
-        (
-            rayon::current_num_threads(),
-            run_cells(&args.output, &source, &cells, &mine),
-        )
-    })?;
-    let ran = outcome?;
-    let complete: Vec<bool> = cells
-        .iter()
-        .map(|c| is_complete(&cell_dir(&args.output, c)))
-        .collect();
-    let all = complete.iter().all(|&c| c);
-    let summary = if all {
-        Some(write_summary(&args.output, &stored, &cells)?)
+    let ran = run_cells(dir, &source, &cells, &mine, monitor)?;
+    let complete: Vec<bool> = cells.iter().map(|c| is_complete(&cell_dir(dir, c))).collect();
+    let summary = if complete.iter().all(|&c| c) {
+        Some(write_summary(dir, &stored, &cells)?)
     } else {
         None
     };
-    let elapsed = started.elapsed().as_secs_f64();
-    if args.json {
-        let doc = serde_json::json!({
-            "dir": args.output.display().to_string(),
-            "cells": cells.len(),
-            "complete_cells": complete.iter().filter(|&&c| c).count(),
-            "ran": ran.iter().map(|r| serde_json::to_value(r).expect("serialisable")).collect::<Vec<_>>(),
-            "threads": threads,
-            "wall_seconds": elapsed,
-            "summary": summary,
-        });
-        return crate::out!("{}", json_text(&doc)?);
-    }
-    let reused = ran
-        .iter()
-        .filter(|r| r.auxiliary == AuxiliarySource::Reused)
-        .count();
-    let solved = ran
-        .iter()
-        .filter(|r| r.auxiliary == AuxiliarySource::Solved)
-        .count();
-    status(&format!(
-        "ran {} cell{} ({solved} solving their auxiliary tasks, {reused} reusing another cell's)",
-        ran.len(),
-        if ran.len() == 1 { "" } else { "s" }
-    ))?;
-    let dir = args.output.display();
-    match summary {
-        Some(s) => {
-            let counts: Vec<usize> = s["cells"]
-                .as_array()
-                .expect("cells")
-                .iter()
-                .map(|c| c["reproduced"].as_u64().expect("a count") as usize)
-                .collect();
-            crate::outln!(
-                "sweep of {} cells: {}-{} of {} claims reproduced per cell",
-                cells.len(),
-                counts.iter().min().expect("a cell"),
-                counts.iter().max().expect("a cell"),
-                s["claims"]
-            )?;
-            if stored.quick {
-                crate::outln!("note: {}", figure8::QUICK_NOTE)?;
-            }
-            status(&format!(
-                "wrote {dir}/SUMMARY.md, {dir}/summary.json, {dir}/heatmap.png, {dir}/heatmap.svg"
-            ))?;
-        }
-        None => status(&format!(
-            "{} of {} cells complete in {dir}; the summary is written when all are (run again without --shard)",
-            complete.iter().filter(|&&c| c).count(),
-            cells.len()
-        ))?,
-    }
-    let plural = if threads == 1 { "thread" } else { "threads" };
-    status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
+    Ok(Outcome {
+        cells: cells.len(),
+        complete,
+        ran,
+        summary,
+        quick: stored.quick,
+    })
+}
+
+/// Reads and checks a sweep as [`run`] does (the sweep file, `--grid`,
+/// `--set`, `--quick`) and plans its cells, writing nothing; returns the
+/// number of cells. The fuzz harness feeds its parsers through this.
+pub fn plan(request: &Request) -> Result<usize> {
+    let args = request;
+    let (stored, source) = read_sweep(args)?;
+    Ok(plan_cells(&stored, &source)?.len())
 }
 
 /// Reads the sweep file and the command line into what determines the cells.
-fn read_sweep(args: &Args) -> Result<(Stored, ConfigSource)> {
+fn read_sweep(args: &Request) -> Result<(Stored, ConfigSource)> {
     let (file, base_path) = match &args.config {
         Some(path) => {
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let text = read_input_text(path, &files::CONFIG)?;
             let file: SweepFile = crate::overrides::deserialize(
                 text.parse::<toml::Table>()
                     .map_err(|e| anyhow!("{}: {e}", path.display()))?,
@@ -236,7 +183,7 @@ fn read_sweep(args: &Args) -> Result<(Stored, ConfigSource)> {
             });
         }
     }
-    set.extend(crate::overrides::parse_sets(&args.set)?);
+    set.extend(args.set.iter().cloned());
     for item in &args.grid {
         let (key, values) = item
             .split_once('=')
@@ -320,6 +267,14 @@ fn check_axes(axes: &[Axis], set: &[(String, String)]) -> Result<()> {
 /// Every cell's config, checked (so a bad value fails before anything is
 /// written); cells in row-major order, the last axis fastest.
 fn plan_cells(stored: &Stored, source: &ConfigSource) -> Result<Vec<Cell>> {
+    let count = stored
+        .axis
+        .iter()
+        .try_fold(1usize, |n, axis| n.checked_mul(axis.values.len()))
+        .unwrap_or(usize::MAX);
+    if count > MAX_SWEEP_CELLS {
+        bail!("the grid has {count} cells; the limit is {MAX_SWEEP_CELLS}");
+    }
     let mut combos: Vec<Vec<String>> = vec![Vec::new()];
     for axis in &stored.axis {
         combos = combos
@@ -374,11 +329,39 @@ fn plan_cells(stored: &Stored, source: &ConfigSource) -> Result<Vec<Cell>> {
             Ok(Cell {
                 index,
                 values,
-                dir: format!("{index:0width$}-{safe}"),
+                dir: format!("{index:0width$}-{}", &safe[..safe.len().min(MAX_NAME)]),
                 config,
             })
         })
-        .collect()
+        .collect::<Result<Vec<Cell>>>()
+        .and_then(distinct_cells)
+}
+
+/// Most bytes of a cell directory's name after its index: longer names
+/// are cut (the index keeps them apart), so that a long value never makes
+/// a name the file system refuses.
+const MAX_NAME: usize = 120;
+
+/// Refuses two cells with the same configuration: a value listed twice in
+/// two spellings (`0.1` and `0.10`, `1` and `1.0`) computes the same cell
+/// twice.
+fn distinct_cells(cells: Vec<Cell>) -> Result<Vec<Cell>> {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    for cell in &cells {
+        let canonical = serde_json::to_string(&cell.config).expect("a config serialises");
+        if let Some(&first) = seen.get(&canonical) {
+            bail!(
+                "grid cells {} and {} have the same configuration: a value is listed twice \
+                 (as {:?} and {:?})",
+                cells[first].dir,
+                cell.dir,
+                cells[first].values.join(", "),
+                cell.values.join(", ")
+            );
+        }
+        seen.insert(canonical, cell.index);
+    }
+    Ok(cells)
 }
 
 /// Whether any assigned key names a table in the base config.
@@ -407,26 +390,68 @@ fn describe(assignments: &[(String, String)]) -> String {
 }
 
 /// Creates the sweep directory or checks that it holds the same sweep.
+///
+/// Shards started together into a new directory race here, so
+/// `sweep.toml` is published exclusively (a temporary file, then a link
+/// that fails if another process published first; then the two are
+/// compared) and before anything else is created in the directory.
 fn open_dir(dir: &Path, stored: &Stored) -> Result<()> {
     let text = toml::to_string(stored).expect("a sweep serialises");
-    let path = dir.join("sweep.toml");
-    match std::fs::read_to_string(&path) {
-        Ok(existing) if existing == text => Ok(()),
-        Ok(_) => bail!(
-            "{} holds another sweep (its sweep.toml differs); choose another -o or remove it",
-            dir.display()
-        ),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            if dir.exists() && std::fs::read_dir(dir)?.next().is_some() {
-                bail!("{} is not empty and holds no sweep.toml", dir.display());
-            }
-            std::fs::create_dir_all(dir.join("cells"))
-                .with_context(|| format!("cannot create {}", dir.display()))?;
-            write_atomic(&path, text.as_bytes())
+    let path = dir.join(SWEEP_FILE);
+    let same = |existing: String| {
+        if existing == text {
+            Ok(())
+        } else {
+            Err(anyhow!(
+                "{} holds another sweep (its {SWEEP_FILE} differs); choose another -o or remove it",
+                dir.display()
+            ))
         }
-        Err(e) => Err(anyhow!("cannot read {}: {e}", path.display())),
+    };
+    match files::read_text(&path, &files::CONFIG) {
+        Ok(existing) => same(existing)?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            // Anything but another shard's sweep.toml in the making is
+            // someone else's.
+            let foreign = std::fs::read_dir(dir)
+                .with_context(|| format!("cannot read {}", dir.display()))?
+                .filter_map(|entry| entry.ok())
+                .any(|entry| !entry.file_name().to_string_lossy().starts_with(PUBLISHING));
+            if !path.exists() {
+                if foreign {
+                    bail!("{} is not empty and holds no {SWEEP_FILE}", dir.display());
+                }
+                let mut tmp = tempfile::Builder::new()
+                    .prefix(PUBLISHING)
+                    .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+                    .tempfile_in(dir)
+                    .with_context(|| format!("cannot write in {}", dir.display()))?;
+                std::io::Write::write_all(&mut tmp, text.as_bytes())
+                    .and_then(|()| tmp.as_file().sync_all())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                match tmp.persist_noclobber(&path) {
+                    Ok(_) => {}
+                    Err(e) if e.error.kind() == std::io::ErrorKind::AlreadyExists => {}
+                    Err(e) => return Err(anyhow!("cannot write {}: {}", path.display(), e.error)),
+                }
+            }
+            same(
+                files::read_text(&path, &files::CONFIG)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+            )?;
+        }
+        Err(e) => return Err(anyhow!("cannot read {}: {e}", path.display())),
     }
+    let cells = dir.join("cells");
+    std::fs::create_dir_all(&cells).with_context(|| format!("cannot create {}", cells.display()))
 }
+
+/// The file that defines a sweep directory.
+const SWEEP_FILE: &str = "sweep.toml";
+
+/// The name prefix of a `sweep.toml` being published.
+const PUBLISHING: &str = ".sweep.toml.";
 
 fn cell_dir(dir: &Path, cell: &Cell) -> PathBuf {
     dir.join("cells").join(&cell.dir)
@@ -440,7 +465,7 @@ fn is_complete(dir: &Path) -> bool {
 /// Where a cell's auxiliary sets came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
-enum AuxiliarySource {
+pub enum AuxiliarySource {
     /// Solved in this cell.
     Solved,
     /// Copied from another cell with the same auxiliary key.
@@ -451,42 +476,39 @@ enum AuxiliarySource {
 
 /// One cell as this invocation ran it.
 #[derive(Debug, Clone, Serialize)]
-struct Ran {
-    cell: String,
-    wall_seconds: f64,
-    auxiliary: AuxiliarySource,
-}
-
-/// Everything that determines a cell's auxiliary solutions (and, for the
-/// continuous experiment, its learned O): two cells with the same key have
-/// the same T and R sets.
-fn auxiliary_key(config: &Config) -> String {
-    let key = serde_json::json!({
-        "seed": config.seed,
-        "auxiliary": config.auxiliary,
-        "auxiliary_solver": config.auxiliary_solver,
-        "rtp": config.rtp,
-        "continuous": config.continuous,
-        "primary": config.continuous.as_ref().map(|_| &config.primary),
-    });
-    key.to_string()
+pub struct Ran {
+    /// The cell's directory name.
+    pub cell: String,
+    /// Wall time of the cell in this invocation.
+    pub wall_seconds: f64,
+    /// Where its auxiliary sets came from.
+    pub auxiliary: AuxiliarySource,
 }
 
 /// Runs `mine` in order, each with the auxiliary sets of an earlier cell
 /// with the same auxiliary key when there is one on disk.
-fn run_cells(dir: &Path, source: &ConfigSource, cells: &[Cell], mine: &[&Cell]) -> Result<Vec<Ran>> {
+fn run_cells(
+    dir: &Path,
+    source: &ConfigSource,
+    cells: &[Cell],
+    mine: &[&Cell],
+    monitor: &dyn Monitor,
+) -> Result<Vec<Ran>> {
     let mut ran = Vec::new();
     for (n, cell) in mine.iter().enumerate() {
         let out = cell_dir(dir, cell);
         if is_complete(&out) {
             continue;
         }
-        status(&format!("cell {}/{}: {}", n + 1, mine.len(), cell.dir))?;
+        monitor.status(&format!("cell {}/{}: {}", n + 1, mine.len(), cell.dir));
         let started = Instant::now();
         let exp = figure8::open_new(cell.config.clone(), source, &out, None)
             .with_context(|| format!("cell {}", cell.dir))?;
-        let auxiliary = reuse_auxiliary(dir, cells, cell, &exp)?;
-        figure8::run_to_end(&exp, None).with_context(|| format!("cell {}", cell.dir))?;
+        let auxiliary = reuse_auxiliary(dir, cells, cell, &exp, monitor)?;
+        if !figure8::run_to_end(&exp, None, monitor).with_context(|| format!("cell {}", cell.dir))? {
+            // Cancelled: the cell stays resumable, and no later cell starts.
+            break;
+        }
         let record = Ran {
             cell: cell.dir.clone(),
             wall_seconds: started.elapsed().as_secs_f64(),
@@ -501,9 +523,19 @@ fn run_cells(dir: &Path, source: &ConfigSource, cells: &[Cell], mine: &[&Cell]) 
     Ok(ran)
 }
 
-/// Copies the auxiliary sets of another cell with the same key into `exp`'s
-/// directory, if `exp` lacks them and that cell has them all.
-fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) -> Result<AuxiliarySource> {
+/// Copies the auxiliary sets of another cell into `exp`'s directory, if
+/// `exp` lacks them and another cell's directory holds them for the same
+/// [`Config::auxiliary_key`] (computed from that directory's own stored
+/// config and maps, which its manifest vouches for) with every set file
+/// matching its manifest line. A donor that fails a check is passed over
+/// with a note, and the sets are solved here.
+fn reuse_auxiliary(
+    dir: &Path,
+    cells: &[Cell],
+    cell: &Cell,
+    exp: &Experiment,
+    monitor: &dyn Monitor,
+) -> Result<AuxiliarySource> {
     // T and R come from the auxiliary runs; the continuous experiment's O
     // from a long learned run that the auxiliary key also determines.
     let plan = exp.plan();
@@ -521,22 +553,52 @@ fn reuse_auxiliary(dir: &Path, cells: &[Cell], cell: &Cell, exp: &Experiment) ->
     if have(exp.store.dir()) {
         return Ok(AuxiliarySource::OnDisk);
     }
-    let key = auxiliary_key(&cell.config);
-    let donor = cells
+    let key = exp.config.auxiliary_key(&figure8::map_texts(exp)?);
+    for donor in cells
         .iter()
-        .filter(|c| c.index != cell.index && auxiliary_key(&c.config) == key)
+        .filter(|c| c.index != cell.index)
         .map(|c| cell_dir(dir, c))
-        .find(|d| have(d));
-    let Some(donor) = donor else {
-        return Ok(AuxiliarySource::Solved);
-    };
-    for curve in &wanted {
-        let relative = format!("sets/{curve}.json");
-        let bytes = std::fs::read(donor.join(&relative))
-            .with_context(|| format!("cannot read {}", donor.join(&relative).display()))?;
-        exp.store.save_copy(&relative, &bytes)?;
+    {
+        if !have(&donor) {
+            continue;
+        }
+        match donor_sets(&donor, &key, &wanted) {
+            Ok(Some(files)) => {
+                for (relative, bytes) in &files {
+                    exp.store.save_copy(relative, bytes)?;
+                }
+                return Ok(AuxiliarySource::Reused);
+            }
+            Ok(None) => {}
+            Err(e) => monitor.note(&format!(
+                "not reusing the auxiliary sets of {}: {}",
+                donor.display(),
+                crate::io::one_line(&e)
+            )),
+        }
     }
-    Ok(AuxiliarySource::Reused)
+    Ok(AuxiliarySource::Solved)
+}
+
+/// A set file: its path in a results directory and its bytes.
+type SetFile = (String, Vec<u8>);
+
+/// The set files `wanted` of the cell directory `donor`, if its
+/// stored configuration and maps give auxiliary key `key`; an error if a
+/// file does not match its manifest line (edited, damaged or unlisted).
+fn donor_sets(donor: &Path, key: &str, wanted: &[String]) -> Result<Option<Vec<SetFile>>> {
+    let theirs = figure8::resume_experiment(donor)?;
+    if theirs.config.auxiliary_key(&figure8::map_texts(&theirs)?) != key {
+        return Ok(None);
+    }
+    let mut sets = Vec::new();
+    for curve in wanted {
+        let relative = format!("sets/{curve}.json");
+        // The donor's sets as its manifest vouches for them.
+        let bytes = theirs.store.read_listed(&relative, &files::ACTION_SET)?;
+        sets.push((relative, bytes));
+    }
+    Ok(Some(sets))
 }
 
 /// Reads every cell's summary.json and writes SUMMARY.md, summary.json and
@@ -546,33 +608,34 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
     let mut claim_names: Vec<String> = Vec::new();
     for cell in cells {
         let path = cell_dir(dir, cell).join("summary.json");
-        let text =
-            std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        let doc: serde_json::Value =
+        let text = read_input_text(&path, &files::RECORD)?;
+        let doc: ExperimentSummary =
             serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let mut claims = Vec::new();
-        for panel in doc["panels"].as_array().into_iter().flatten() {
-            let map = panel["map"].as_str().unwrap_or("?");
-            for claim in panel["claims"].as_array().into_iter().flatten() {
-                let name = format!("{map}: {}", claim["relation"].as_str().unwrap_or("?"));
+        for panel in &doc.panels {
+            for claim in &panel.claims {
                 claims.push((
-                    name,
-                    claim["verdict"].as_str().unwrap_or("?").to_string(),
-                    claim["holds_from"].as_u64(),
+                    format!("{}: {}", panel.map, claim.relation),
+                    claim.verdict,
+                    claim.holds_from,
                 ));
             }
         }
         if claim_names.is_empty() {
             claim_names = claims.iter().map(|c| c.0.clone()).collect();
         }
-        let timing = std::fs::read_to_string(dir.join("timings").join(format!("{}.json", cell.index)))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+        let timing = files::read_text(
+            &dir.join("timings").join(format!("{}.json", cell.index)),
+            &files::RECORD,
+        )
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
         rows.push((cell, claims, timing));
     }
     let total = claim_names.len();
-    let reproduced =
-        |claims: &[(String, String, Option<u64>)]| claims.iter().filter(|c| c.1 == "reproduced").count();
+    let reproduced = |claims: &[(String, Verdict, Option<usize>)]| {
+        claims.iter().filter(|c| c.1 == Verdict::Reproduced).count()
+    };
 
     // SUMMARY.md
     let mut md = String::from("# Figure 8 sweep\n\n");
@@ -621,7 +684,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         let mut line: Vec<String> = cell.values.clone();
         line.push(format!("{}/{total}", reproduced(claims)));
         for (_, verdict, from) in claims {
-            line.push(onset(verdict, *from));
+            line.push(onset(*verdict, *from));
         }
         let aux = timing
             .as_ref()
@@ -666,6 +729,8 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
         reused.len(),
         if cells[0].config.continuous.is_some() {
             ", continuous settings"
+        } else if cells[0].config.continuous_actions.is_some() {
+            ", continuous-action settings, the primary learner's coding over p"
         } else {
             ""
         }
@@ -705,7 +770,7 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
                     let claims = &rows[i * n_cols + j].1;
                     let latest = claims
                         .iter()
-                        .filter(|c| c.1 == "reproduced")
+                        .filter(|c| c.1 == Verdict::Reproduced)
                         .filter_map(|c| c.2)
                         .max();
                     latest.map_or_else(String::new, |e| format!("latest onset {e}"))
@@ -745,10 +810,10 @@ fn write_summary(dir: &Path, stored: &Stored, cells: &[Cell]) -> Result<serde_js
 }
 
 /// A claim's cell in the table: the episode it holds from, or why not.
-fn onset(verdict: &str, from: Option<u64>) -> String {
+fn onset(verdict: Verdict, from: Option<usize>) -> String {
     match (verdict, from) {
-        ("reproduced", Some(e)) => format!("{e}"),
-        (v, _) if v.starts_with("not testable") => "—".into(),
+        (Verdict::Reproduced, Some(e)) => format!("{e}"),
+        (Verdict::NotTestable, _) => "—".into(),
         (_, Some(e)) => format!("({e})"),
         (_, None) => "never".into(),
     }

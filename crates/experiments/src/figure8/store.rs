@@ -2,28 +2,30 @@
 //! [`ResultsDir`] (layout, manifest, run files, atomic writes), opened for a
 //! configuration here, where the configuration's TOML is known.
 
-use std::fs;
 use std::path::Path;
 
-pub use action_transfer::experiment::results::{MANIFEST, SHARD, parse_manifest, parse_run, sha256_hex};
 use action_transfer::experiment::{ResultsDir, Shard};
+use action_transfer::files;
 use anyhow::{Context, Result, bail};
 
-use super::config::{Config, stem};
+use crate::io::read_input_text;
 
-/// The results directory of an experiment.
-pub type Store = ResultsDir;
+use super::config::{Config, stem};
 
 /// Opens `dir` for `config` (already rewritten to point into
 /// `dir/maps`) and `maps` (stored name, text), creating it if needed. A
 /// directory that holds another configuration, other maps or another
 /// shard is an error and is left untouched.
-pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Option<Shard>) -> Result<Store> {
+pub fn open(
+    dir: &Path,
+    config: &Config,
+    maps: &[(String, String)],
+    shard: Option<Shard>,
+) -> Result<ResultsDir> {
     let config_path = dir.join("config.toml");
     let text = config.to_toml();
     if config_path.exists() {
-        let existing = fs::read_to_string(&config_path)
-            .with_context(|| format!("cannot read {}", config_path.display()))?;
+        let existing = read_input_text(&config_path, &files::CONFIG)?;
         if existing != text {
             let theirs = Config::parse(&existing, &[], &config_path.display().to_string());
             let detail = match theirs {
@@ -37,7 +39,8 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
                 dir.display()
             );
         }
-        let store = Store::at(dir)?;
+        let store = ResultsDir::at(dir)?;
+        store.verify("config.toml", existing.as_bytes())?;
         if let Some(name) = store.differing_map(maps) {
             bail!("{} holds results for a different {name}", dir.display());
         }
@@ -45,17 +48,21 @@ pub fn open(dir: &Path, config: &Config, maps: &[(String, String)], shard: Optio
         store.check_shard(shard)?;
         Ok(store)
     } else {
-        Ok(Store::create(dir, maps, shard, &text)?)
+        Ok(ResultsDir::create(dir, maps, shard, &text)?)
     }
 }
 
 /// An existing results directory (for `--resume` and `merge`): its
 /// config, with the config and maps checked against the manifest.
-pub fn existing(dir: &Path) -> Result<(Store, Config)> {
+pub fn existing(dir: &Path) -> Result<(ResultsDir, Config)> {
     let path = dir.join("config.toml");
-    let text = fs::read_to_string(&path)
-        .with_context(|| format!("{} is not a results directory (no config.toml)", dir.display()))?;
-    let store = Store::at(dir)?;
+    let text = match files::read_text(&path, &files::CONFIG) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            bail!("{} is not a results directory (no config.toml)", dir.display())
+        }
+        read => read.with_context(|| format!("cannot read {}", path.display()))?,
+    };
+    let store = ResultsDir::at(dir)?;
     store.verify("config.toml", text.as_bytes())?;
     let config = Config::parse(&text, &[], &path.display().to_string())?;
     store.verify_inputs(&map_paths(&config))?;
@@ -119,6 +126,7 @@ pub fn rewrite_paths(config: &Config, names: &(String, Vec<String>)) -> Config {
 mod tests {
     use super::*;
     use crate::figure8::config::DEFAULT_CONFIG;
+    use action_transfer::experiment::results::{parse_manifest, parse_run, sha256_hex};
 
     /// docs/figure8 holds a run of the shipped configuration: if the
     /// configuration changes, the committed results must be made again.
@@ -134,7 +142,7 @@ mod tests {
                 "docs/figure8",
             ),
             (
-                include_str!("../../../../experiments/figure8-exact.toml"),
+                include_str!("../../experiments/figure8-exact.toml"),
                 include_str!("../../../../docs/figure8-exact/config.toml"),
                 "docs/figure8-exact",
             ),

@@ -8,6 +8,8 @@ use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::transfer::{Rtp, ValueRange};
 use anyhow::{Result, anyhow, bail};
 
+use action_transfer::experiment::results::sha256_hex;
+
 use crate::overrides;
 use serde::{Deserialize, Serialize};
 
@@ -96,24 +98,23 @@ pub struct AuxiliarySolver {
 
 /// The default configuration, shipped as `experiments/figure8.toml` (this
 /// copy is used when that file cannot be found).
-pub const DEFAULT_CONFIG: &str = include_str!("../../../../experiments/figure8.toml");
+pub const DEFAULT_CONFIG: &str = include_str!("../../experiments/figure8.toml");
 
 /// The continuous-state configuration, shipped as
 /// `experiments/figure8-continuous.toml`.
-pub const CONTINUOUS_CONFIG: &str = include_str!("../../../../experiments/figure8-continuous.toml");
+pub const CONTINUOUS_CONFIG: &str = include_str!("../../experiments/figure8-continuous.toml");
 
 /// The continuous-action configuration, shipped as
 /// `experiments/figure8-continuous-actions.toml`.
-pub const CONTINUOUS_ACTIONS_CONFIG: &str =
-    include_str!("../../../../experiments/figure8-continuous-actions.toml");
+pub const CONTINUOUS_ACTIONS_CONFIG: &str = include_str!("../../experiments/figure8-continuous-actions.toml");
 
 /// The shipped maps, for the built-in configurations: `(file name, text)`.
 pub const BUILTIN_MAPS: &[(&str, &str)] = &[
-    ("primary.txt", include_str!("../../../../maps/primary.txt")),
-    ("aux_a.txt", include_str!("../../../../maps/aux_a.txt")),
-    ("aux_b.txt", include_str!("../../../../maps/aux_b.txt")),
-    ("aux_c.txt", include_str!("../../../../maps/aux_c.txt")),
-    ("aux_d.txt", include_str!("../../../../maps/aux_d.txt")),
+    ("primary.txt", include_str!("../../maps/primary.txt")),
+    ("aux_a.txt", include_str!("../../maps/aux_a.txt")),
+    ("aux_b.txt", include_str!("../../maps/aux_b.txt")),
+    ("aux_c.txt", include_str!("../../maps/aux_c.txt")),
+    ("aux_d.txt", include_str!("../../maps/aux_d.txt")),
 ];
 
 /// Where the configuration came from.
@@ -295,6 +296,55 @@ impl Config {
         self.rtp
     }
 
+    /// What the auxiliary tasks' sets (T, R, and the continuous version's
+    /// learned O) depend on, as the SHA-256 of a canonical text: the whole
+    /// configuration (map paths as stored in a results directory, so
+    /// `maps/NAME.txt`), the SHA-256 of `maps` (their texts, primary first),
+    /// and without the keys that only the primary
+    /// runs and the report read ([`Config::PRIMARY_ONLY`]). A key that is
+    /// added to the configuration is in it unless it is declared there, so
+    /// two configurations that could give different sets never share a key.
+    pub fn auxiliary_key(&self, maps: &[String]) -> String {
+        let mut doc = serde_json::to_value(self).expect("a config serialises");
+        let table = doc.as_object_mut().expect("a config is a table");
+        for key in Self::PRIMARY_ONLY {
+            let (section, field) = key.split_once('.').unwrap_or((key, ""));
+            if field.is_empty() {
+                table.remove(section);
+            } else if let Some(inner) = table.get_mut(section).and_then(|v| v.as_object_mut()) {
+                inner.remove(field);
+            }
+        }
+        // The continuous-action sets are built from the primary learner's
+        // coding over p (its pieces); every other domain's from the
+        // auxiliary solver alone.
+        if self.continuous_actions.is_none() {
+            table.remove("learner");
+        }
+        // Map names stay (they name the random streams); their contents
+        // count, not where they were read from.
+        let hashes: Vec<String> = maps.iter().map(|m| sha256_hex(m.as_bytes())).collect();
+        table.insert("map_sha256".into(), hashes.into());
+        sha256_hex(doc.to_string().as_bytes())
+    }
+
+    /// The keys that only the primary runs and the report read: never part
+    /// of [`Config::auxiliary_key`]. (`learner` is left out too, except
+    /// with continuous actions.)
+    pub const PRIMARY_ONLY: &'static [&'static str] = &[
+        "runs",
+        "checkpoint_every",
+        "significance",
+        "random_subset",
+        "best_so_far",
+        "quick",
+        "learner.episodes",
+        "learner.steps_per_episode",
+        "learner.alpha",
+        "learner.epsilon",
+        "learner.initial_q",
+    ];
+
     /// Map paths resolved against `base` (the config file's folder).
     pub fn map_paths(&self, base: &Path) -> (PathBuf, Vec<PathBuf>) {
         (
@@ -320,8 +370,8 @@ mod tests {
     fn the_shipped_config_is_the_papers() {
         let c = Config::parse(DEFAULT_CONFIG, &[], "default").unwrap();
         assert_eq!((c.runs, c.rtp.phi, c.rtp.trials), (100, 0.1, 10));
-        // The paper's learner, and its auxiliary solver as `atx transfer`
-        // runs it.
+        // The paper's learner, and the shipped auxiliary schedule (alpha
+        // annealed further than `atx transfer`'s default, constant epsilon).
         assert_eq!(c.learner, QLearning::paper(30_000));
         assert_eq!(
             c.auxiliary_solver.learner,
