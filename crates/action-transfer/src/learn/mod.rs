@@ -22,7 +22,6 @@ pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, Vi
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{
-    ActionValues, Copies, Greedy, HeldTargets, MAX_TILINGS, QStack, QTable, Separate, StateTiles, StateTiling, TileCursor,
-    TiledQ,
-    argmax, max_f32,
+    ActionValues, Copies, Greedy, HeldTargets, MAX_TILINGS, QStack, QTable, Separate, StateTiles,
+    StateTiling, TileCursor, TiledQ, argmax, max_f32,
 };

@@ -270,7 +270,10 @@ impl FactoredDynamics {
     /// kernels read them.
     pub(crate) fn class_tables(&self, c: usize) -> (&[f64], &[f64]) {
         let block = self.n_outcomes * self.n_actions;
-        (self.class_rewards(c), &self.t_by_outcome[c * block..(c + 1) * block])
+        (
+            self.class_rewards(c),
+            &self.t_by_outcome[c * block..(c + 1) * block],
+        )
     }
 
     fn q_row_slow(&self, s: usize, v: &[f64], gamma: f64, out: &mut [f64]) {
@@ -355,10 +358,22 @@ pub(crate) fn q_kernel_value(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], a: us
 /// its max, bit for bit: the unrolled kernel's lanes and its tail add the
 /// outcome terms in different orders, and this follows whichever covers `a`.
 #[inline(always)]
-pub(crate) fn backup_kernel_value(r: &[f64], t_by_outcome: &[f64], ovv: &[f64], scale: &[f64], a: usize) -> f64 {
+pub(crate) fn backup_kernel_value(
+    r: &[f64],
+    t_by_outcome: &[f64],
+    ovv: &[f64],
+    scale: &[f64],
+    a: usize,
+) -> f64 {
     let n = r.len();
     if ovv.len() != 5 {
-        return scale[a] * (r[a] + ovv.iter().enumerate().map(|(o, &x)| x * t_by_outcome[o * n + a]).sum::<f64>());
+        return scale[a]
+            * (r[a]
+                + ovv
+                    .iter()
+                    .enumerate()
+                    .map(|(o, &x)| x * t_by_outcome[o * n + a])
+                    .sum::<f64>());
     }
     if a < n - n % LANES {
         let mut q = r[a];

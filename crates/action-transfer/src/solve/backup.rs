@@ -52,7 +52,16 @@ fn backup_window5(r: &[f64], t: &[f64], ovv: &[f64; 5], scale: &[f64], start: us
 /// both ends (see `shape`), widened one action at a time where a near tie
 /// needs it.
 #[multiversion(targets("x86_64+avx512f+avx512vl+fma", "x86_64+avx2+fma", "x86_64+avx"))]
-fn searched_max5(packed: &Packed, c: usize, r: &[f64], t: &[f64], ovv: &[f64; 5], w: &[f64; 5], scales: &[f64], e: f64) -> f64 {
+fn searched_max5(
+    packed: &Packed,
+    c: usize,
+    r: &[f64],
+    t: &[f64],
+    ovv: &[f64; 5],
+    w: &[f64; 5],
+    scales: &[f64],
+    e: f64,
+) -> f64 {
     let margin = 2.0 * e;
     let mut best = f64::NEG_INFINITY;
     for (g, &(first, n)) in packed.groups.iter().enumerate() {
@@ -71,7 +80,10 @@ fn searched_max5(packed: &Packed, c: usize, r: &[f64], t: &[f64], ovv: &[f64; 5]
         let m = if left && right {
             m
         } else {
-            certified_max(n, from + 1, e, |i| backup_kernel_value(r, t, ovv, scales, first + i)).0
+            certified_max(n, from + 1, e, |i| {
+                backup_kernel_value(r, t, ovv, scales, first + i)
+            })
+            .0
         };
         best = best.max(m);
     }
@@ -146,7 +158,10 @@ impl<'a> Backup<'a> {
                         })
                     })
                     .collect();
-                let row_max = scales.chunks(m).map(|row| row.iter().fold(1.0f64, |x, &y| x.max(y))).collect();
+                let row_max = scales
+                    .chunks(m)
+                    .map(|row| row.iter().fold(1.0f64, |x, &y| x.max(y)))
+                    .collect();
                 Self {
                     mdp,
                     scales,
@@ -177,7 +192,12 @@ impl<'a> Backup<'a> {
     pub(crate) fn max(&self, s: usize, v: &[f64], allowed: Option<&[usize]>) -> f64 {
         let gamma = self.mdp.gamma();
         match (self.mdp.dynamics(), allowed) {
-            (Dynamics::Factored(f), _) if self.fast.as_ref().is_some_and(|x| x.shape.has_class(f.class_of(s))) => {
+            (Dynamics::Factored(f), _)
+                if self
+                    .fast
+                    .as_ref()
+                    .is_some_and(|x| x.shape.has_class(f.class_of(s))) =>
+            {
                 self.searched_max(f, s, v)
             }
             (Dynamics::Factored(f), None) => f.max_backup(s, v, gamma, self.factored_scales(s)),

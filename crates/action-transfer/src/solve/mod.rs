@@ -264,7 +264,10 @@ fn greedy_policy_with(
                 return a;
             }
             mdp.q_row(s, values, &mut q);
-            let best = allowed_list.iter().map(|&a| q[a]).fold(f64::NEG_INFINITY, f64::max);
+            let best = allowed_list
+                .iter()
+                .map(|&a| q[a])
+                .fold(f64::NEG_INFINITY, f64::max);
             // (Without a number among the Q values, the first in tie order.)
             let first = || allowed_list.iter().min_by_key(|&&a| actions.tie_rank(a));
             *allowed_list

@@ -69,7 +69,10 @@ impl GroupList {
                 g.nearest[i] as usize
             }
             None if x.is_nan() => self.actions.len() / 2,
-            None => self.params.partition_point(|&q| q < x).min(self.actions.len() - 1),
+            None => self
+                .params
+                .partition_point(|&q| q < x)
+                .min(self.actions.len() - 1),
         }
     }
 
@@ -152,7 +155,8 @@ impl Shape {
         let classes: Vec<Option<Vec<GroupFit>>> = (0..f.n_classes())
             .map(|c| {
                 let alike = (1..actions.len()).all(|a| {
-                    f.reward(c, a) == f.reward(c, 0) && f.outcome_probabilities(c, a) == f.outcome_probabilities(c, 0)
+                    f.reward(c, a) == f.reward(c, 0)
+                        && f.outcome_probabilities(c, a) == f.outcome_probabilities(c, 0)
                 });
                 if alike {
                     return None;
@@ -228,7 +232,9 @@ impl Shape {
             .iter()
             .enumerate()
             .filter_map(|(g, full)| {
-                let positions: Vec<usize> = (0..full.actions.len()).filter(|&i| keep[full.actions[i]]).collect();
+                let positions: Vec<usize> = (0..full.actions.len())
+                    .filter(|&i| keep[full.actions[i]])
+                    .collect();
                 (!positions.is_empty()).then(|| (g, full.sublist(&positions)))
             })
             .collect()
@@ -259,7 +265,10 @@ impl Shape {
 }
 
 fn param(actions: &ActionSpace, a: usize) -> f64 {
-    actions.get(a).param.expect("checked: every action has a parameter")
+    actions
+        .get(a)
+        .param
+        .expect("checked: every action has a parameter")
 }
 
 impl GroupList {
@@ -309,13 +318,12 @@ impl GroupList {
                 .map(|i| {
                     let k = positions.partition_point(|&j| j < i);
                     // The nearer of the positions around `i`.
-                    let nearest = if k == positions.len()
-                        || (k > 0 && i - positions[k - 1] <= positions[k] - i)
-                    {
-                        k - 1
-                    } else {
-                        k
-                    };
+                    let nearest =
+                        if k == positions.len() || (k > 0 && i - positions[k - 1] <= positions[k] - i) {
+                            k - 1
+                        } else {
+                            k
+                        };
                     nearest as u32
                 })
                 .collect(),
@@ -343,7 +351,10 @@ fn fit_group(f: &FactoredDynamics, c: usize, group: &GroupList, deviation: &mut 
     let mut slopes = vec![0.0; n_o];
     if n >= 2 {
         for (o, slope) in slopes.iter_mut().enumerate() {
-            let (t0, t1) = (f.outcome_probabilities(c, first)[o], f.outcome_probabilities(c, last)[o]);
+            let (t0, t1) = (
+                f.outcome_probabilities(c, first)[o],
+                f.outcome_probabilities(c, last)[o],
+            );
             *slope = (t1 - t0) / (p1 - p0);
             for (&a, &p) in group.actions.iter().zip(&group.params) {
                 let line = t0 + (p - p0) * *slope;
@@ -408,7 +419,12 @@ fn fit_group(f: &FactoredDynamics, c: usize, group: &GroupList, deviation: &mut 
 /// until both ends of the window are certified (see the module's text).
 /// Returns the maximum and the window `[l, u]`.
 #[inline(always)]
-pub(crate) fn certified_max(n: usize, start: usize, e: f64, mut eval: impl FnMut(usize) -> f64) -> (f64, usize, usize) {
+pub(crate) fn certified_max(
+    n: usize,
+    start: usize,
+    e: f64,
+    mut eval: impl FnMut(usize) -> f64,
+) -> (f64, usize, usize) {
     let (mut l, mut u) = (start, start);
     let x = eval(start);
     let (mut xl, mut xu, mut m) = (x, x, x);

@@ -45,7 +45,10 @@ fn assert_same(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOpti
         bits(scanned.values()),
         "{what}: values differ"
     );
-    assert_eq!(searched.solution.sweeps, scanned.solution.sweeps, "{what}: sweeps");
+    assert_eq!(
+        searched.solution.sweeps, scanned.solution.sweeps,
+        "{what}: sweeps"
+    );
     assert_eq!(
         searched.solution.residual.to_bits(),
         scanned.solution.residual.to_bits(),
@@ -65,7 +68,10 @@ fn assert_same(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOpti
     for tie in [TIE_TOLERANCE, 0.0, 1e-3] {
         let a = greedy_policy_with(mdp, &early.values, restriction.actions, tie, true);
         let b = greedy_policy_with(mdp, &early.values, restriction.actions, tie, false);
-        assert_eq!(a, b, "{what}: greedy policy of an early iterate, tie tolerance {tie}");
+        assert_eq!(
+            a, b,
+            "{what}: greedy policy of an early iterate, tie tolerance {tie}"
+        );
     }
 }
 
@@ -93,7 +99,12 @@ fn search_equals_the_full_scan_on_every_shipped_map() {
         for gamma in [0.95, 0.5, 0.99] {
             let mdp = compile(&text, GridWorld::with_gamma(gamma));
             let options = SolveOptions::default();
-            assert_same(&mdp, Restriction::default(), options, &format!("{name}, gamma {gamma}"));
+            assert_same(
+                &mdp,
+                Restriction::default(),
+                options,
+                &format!("{name}, gamma {gamma}"),
+            );
             // RTP's perturbed tasks: values held in some states.
             let (lo, hi) = mdp.value_range();
             let fixed: Vec<Option<f64>> = (0..mdp.n_states())
@@ -103,10 +114,17 @@ fn search_equals_the_full_scan_on_every_shipped_map() {
                 actions: None,
                 fixed: Some(&fixed),
             };
-            assert_same(&mdp, held, options, &format!("{name}, gamma {gamma}, held values"));
+            assert_same(
+                &mdp,
+                held,
+                options,
+                &format!("{name}, gamma {gamma}, held values"),
+            );
             // Restricted action sets: a random subset, and one action per
             // direction.
-            let mut subset: Vec<usize> = (0..mdp.n_actions()).filter(|_| rng.random::<f64>() < 0.2).collect();
+            let mut subset: Vec<usize> = (0..mdp.n_actions())
+                .filter(|_| rng.random::<f64>() < 0.2)
+                .collect();
             if subset.is_empty() {
                 subset.push(3);
             }
@@ -114,13 +132,23 @@ fn search_equals_the_full_scan_on_every_shipped_map() {
                 actions: Some(&subset),
                 fixed: None,
             };
-            assert_same(&mdp, restricted, options, &format!("{name}, gamma {gamma}, a subset"));
+            assert_same(
+                &mdp,
+                restricted,
+                options,
+                &format!("{name}, gamma {gamma}, a subset"),
+            );
             let sparse = [5, 41 + 30, 82 + 40, 123];
             let restricted = Restriction {
                 actions: Some(&sparse),
                 fixed: Some(&fixed),
             };
-            assert_same(&mdp, restricted, options, &format!("{name}, gamma {gamma}, four actions"));
+            assert_same(
+                &mdp,
+                restricted,
+                options,
+                &format!("{name}, gamma {gamma}, four actions"),
+            );
         }
     }
 }

@@ -346,7 +346,12 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
         let Some(lanes) = self.copies.lanes() else {
             return;
         };
-        let Some(n) = self.fixed.first().and_then(|f| f.state_values()).map(<[f32]>::len) else {
+        let Some(n) = self
+            .fixed
+            .first()
+            .and_then(|f| f.state_values())
+            .map(<[f32]>::len)
+        else {
             return;
         };
         let mut held = vec![0.0f32; n * lanes];
@@ -413,7 +418,8 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
             held_from: &held[from * lanes..(from + 1) * lanes],
             held_next: &held[next * lanes..(next + 1) * lanes],
         };
-        self.copies.learn_held(e.from_at, e.next_at, e.local, &rule, e.alpha)
+        self.copies
+            .learn_held(e.from_at, e.next_at, e.local, &rule, e.alpha)
     }
 }
 

@@ -62,7 +62,14 @@ pub trait Copies<Q: ActionValues>: Clone {
     /// learned by every copy with the targets of `rule` (one vector pass
     /// for the targets and the updates). `false` (nothing done) where the
     /// copies do not support it.
-    fn learn_held(&mut self, from: &Q::Cursor, next: &Q::Cursor, local: usize, rule: &HeldTargets<'_>, alpha: f32) -> bool {
+    fn learn_held(
+        &mut self,
+        from: &Q::Cursor,
+        next: &Q::Cursor,
+        local: usize,
+        rule: &HeldTargets<'_>,
+        alpha: f32,
+    ) -> bool {
         let _ = (from, next, local, rule, alpha);
         false
     }
@@ -107,7 +114,11 @@ impl HeldTargets<'_> {
         for j in 0..W {
             let next_value = if next[j].is_nan() { best[j] } else { next[j] };
             let bootstrapped = self.reward + self.gamma * next_value;
-            let target = if self.terminated { self.reward } else { bootstrapped };
+            let target = if self.terminated {
+                self.reward
+            } else {
+                bootstrapped
+            };
             // `f32::clamp`'s arithmetic, without its check of the bounds
             // (which keeps the loop from vectorising).
             let target = if target < lo { lo } else { target };
@@ -332,9 +343,13 @@ impl QStack {
     #[inline(always)]
     pub fn update_held(&mut self, s: usize, next: usize, local: usize, rule: &HeldTargets<'_>, alpha: f32) {
         let lanes = self.lanes;
-        assert!(rule.held_from.len() >= lanes && rule.held_next.len() >= lanes, "a held value per lane");
+        assert!(
+            rule.held_from.len() >= lanes && rule.held_next.len() >= lanes,
+            "a held value per lane"
+        );
         // (A copy: `s` and `next` may be the same state.)
-        self.best_next.copy_from_slice(&self.best.as_slice()[next * lanes..(next + 1) * lanes]);
+        self.best_next
+            .copy_from_slice(&self.best.as_slice()[next * lanes..(next + 1) * lanes]);
         let best_next = std::mem::take(&mut self.best_next);
         self.update_from(s, local, Source::Held(rule, &best_next), alpha);
         self.best_next = best_next;
@@ -437,7 +452,9 @@ fn update_chunks<const W: usize>(
 
 /// The maximum of `xs` and how many entries equal it.
 fn ties_max(xs: &[f32]) -> (f32, f32) {
-    let m = xs.iter().fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m });
+    let m = xs
+        .iter()
+        .fold(f32::NEG_INFINITY, |m, &x| if x > m { x } else { m });
     (m, xs.iter().filter(|&&x| x == m).count() as f32)
 }
 
@@ -584,7 +601,11 @@ fn update_lanes<const W: usize>(
             // A lane that skips this transition (NaN target) keeps its value.
             let mut new = old;
             for j in 0..W {
-                new[j] = if target[j].is_nan() { old[j] } else { old[j] + step[j] * w };
+                new[j] = if target[j].is_nan() {
+                    old[j]
+                } else {
+                    old[j] + step[j] * w
+                };
             }
             store(at.q, entry, &new);
             remove_tie(&max, &mut ties, &old);
@@ -640,7 +661,14 @@ impl Copies<QTable> for QStack {
     }
 
     #[inline]
-    fn learn_held(&mut self, from: &usize, next: &usize, local: usize, rule: &HeldTargets<'_>, alpha: f32) -> bool {
+    fn learn_held(
+        &mut self,
+        from: &usize,
+        next: &usize,
+        local: usize,
+        rule: &HeldTargets<'_>,
+        alpha: f32,
+    ) -> bool {
         self.update_held(*from, *next, local, rule, alpha);
         true
     }
@@ -711,7 +739,11 @@ mod tests {
                     let mut targets: Vec<f32> = (0..stack.lanes())
                         .map(|j| {
                             let skip = j >= k || rng.random::<f64>() < 0.1;
-                            if skip { f32::NAN } else { rng.random_range(-12.0f32..11.0) }
+                            if skip {
+                                f32::NAN
+                            } else {
+                                rng.random_range(-12.0f32..11.0)
+                            }
                         })
                         .collect();
                     let alpha = rng.random_range(0.01f32..1.0);
@@ -731,7 +763,11 @@ mod tests {
                 for (j, (a, b)) in tables.iter().zip(separate.into_tables()).enumerate() {
                     for s in 0..n_states {
                         let bits = |row: &[f32]| row.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                        assert_eq!(bits(a.row(s)), bits(b.row(s)), "{coding:?}, k {k}, copy {j}, state {s}");
+                        assert_eq!(
+                            bits(a.row(s)),
+                            bits(b.row(s)),
+                            "{coding:?}, k {k}, copy {j}, state {s}"
+                        );
                         assert_eq!(a.best(s).to_bits(), b.best(s).to_bits());
                         assert_eq!(a.greedy_local(s), b.greedy_local(s));
                     }
