@@ -55,8 +55,7 @@ fn backup_window5(r: &[f64], t: &[f64], ovv: &[f64; 5], scale: &[f64], start: us
 fn searched_max5(
     packed: &Packed,
     c: usize,
-    r: &[f64],
-    t: &[f64],
+    (r, t): (&[f64], &[f64]),
     ovv: &[f64; 5],
     w: &[f64; 5],
     scales: &[f64],
@@ -241,14 +240,14 @@ impl<'a> Backup<'a> {
         let (w, ovv) = (&w[..n_o], &ovv[..n_o]);
         let e = shape.error_bound(c, magnitude, scale_max);
         let mut best = f64::NEG_INFINITY;
-        match &fast.restricted {
-            None if let Some(packed) = shape.packed() => {
+        match (&fast.restricted, shape.packed()) {
+            (None, Some(packed)) => {
                 let (r, t) = f.class_tables(c);
                 let ovv: &[f64; 5] = ovv.try_into().expect("five outcomes");
                 let w: &[f64; 5] = w.try_into().expect("five outcomes");
-                best = searched_max5(packed, c, r, t, ovv, w, scales, e);
+                best = searched_max5(packed, c, (r, t), ovv, w, scales, e);
             }
-            None => {
+            (None, None) => {
                 let (r, t) = f.class_tables(c);
                 for (g, list) in shape.groups().iter().enumerate() {
                     let start = shape.start(c, g, list, w);
@@ -258,7 +257,7 @@ impl<'a> Backup<'a> {
                     best = best.max(m);
                 }
             }
-            Some(lists) => {
+            (Some(lists), _) => {
                 for (g, list) in lists {
                     let start = shape.start(c, *g, list, w);
                     let (m, _, _) = certified_max(list.actions.len(), start, e, |i| {

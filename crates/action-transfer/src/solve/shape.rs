@@ -359,7 +359,7 @@ fn fit_group(f: &FactoredDynamics, c: usize, group: &GroupList, deviation: &mut 
             for (&a, &p) in group.actions.iter().zip(&group.params) {
                 let line = t0 + (p - p0) * *slope;
                 let d = (f.outcome_probabilities(c, a)[o] - line).abs();
-                if !(d <= MAX_LINE_DEVIATION) {
+                if d.is_nan() || d > MAX_LINE_DEVIATION {
                     return None;
                 }
                 *deviation = deviation.max(d);

@@ -407,7 +407,7 @@ unsafe fn update_avx512(
     source: Source<'_>,
     alpha: f32,
 ) {
-    if state.lanes % WIDE == 0 {
+    if state.lanes.is_multiple_of(WIDE) {
         update_chunks::<WIDE>(state, local, neighbours, weights, source, alpha);
     } else {
         update_chunks::<NARROW>(state, local, neighbours, weights, source, alpha);
@@ -424,7 +424,7 @@ fn update_portable(
     source: Source<'_>,
     alpha: f32,
 ) {
-    if state.lanes % WIDE == 0 {
+    if state.lanes.is_multiple_of(WIDE) {
         update_chunks::<WIDE>(state, local, neighbours, weights, source, alpha);
     } else {
         update_chunks::<NARROW>(state, local, neighbours, weights, source, alpha);
