@@ -7,14 +7,25 @@
 //! fixed point and the same optimal actions. It stops when the largest change in a sweep (the
 //! residual) drops below the tolerance; the values are then within
 //! `tolerance * gamma / (1 - gamma)` of `V*`.
+//!
+//! Where the actions come in groups with a real parameter and the backup is
+//! quasi-concave in it (the grid world: outcome probabilities affine in `p`,
+//! reward `-p^2`), the maximum over each group is found by a certified
+//! search from a few actions instead of a scan of all of them (see
+//! `shape`); it returns exactly the values and the greedy actions of the
+//! full scan, which [`SolveOptions::full_scan`] forces.
 
 mod backup;
 pub mod budget;
+mod shape;
+#[cfg(test)]
+mod tests;
 
 use backup::Backup;
+use shape::{Shape, certified_max, widen_below};
 
 use crate::error::{ParamError, check_positive};
-use crate::mdp::FiniteMdp;
+use crate::mdp::{Dynamics, FactoredDynamics, FiniteMdp, q_kernel_value};
 
 /// Options of [`value_iteration`] and [`evaluate_policy`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,6 +34,10 @@ pub struct SolveOptions {
     pub tolerance: f64,
     /// Give up after this many sweeps.
     pub max_sweeps: usize,
+    /// Scan every action for the maximum even where the search over a
+    /// group's parameter applies (the general path; the results are the
+    /// same, bit for bit).
+    pub full_scan: bool,
 }
 
 impl Default for SolveOptions {
@@ -30,6 +45,7 @@ impl Default for SolveOptions {
         Self {
             tolerance: 1e-10,
             max_sweeps: 1_000_000,
+            full_scan: false,
         }
     }
 }
@@ -113,11 +129,10 @@ pub fn value_iteration(mdp: &FiniteMdp, restriction: Restriction<'_>, options: S
             }
         }
     }
-    let backup = Backup::new(mdp);
-    let mut scratch = vec![0.0; mdp.n_actions()];
+    let backup = Backup::new(mdp, restriction.actions, !options.full_scan);
     sweep(values, options, |s, values| {
         let held = restriction.fixed.is_some_and(|f| f[s].is_some());
-        (!held).then(|| backup.max(s, values, restriction.actions, &mut scratch))
+        (!held).then(|| backup.max(s, values, restriction.actions))
     })
 }
 
@@ -185,7 +200,7 @@ pub fn evaluate_policy_with(
             *v = x;
         }
     }
-    let backup = Backup::new(mdp);
+    let backup = Backup::new(mdp, None, false);
     sweep(values, options, |s, values| {
         held(s).is_none().then(|| backup.action(s, policy[s], values))
     })
@@ -208,23 +223,54 @@ pub fn greedy_policy(
     allowed: Option<&[usize]>,
     tie_tolerance: f64,
 ) -> Vec<usize> {
+    greedy_policy_with(mdp, values, allowed, tie_tolerance, true)
+}
+
+/// [`greedy_policy`], with the search over each group's parameter where
+/// the MDP has the shape (`search`) or with a scan of every action.
+fn greedy_policy_with(
+    mdp: &FiniteMdp,
+    values: &[f64],
+    allowed: Option<&[usize]>,
+    tie_tolerance: f64,
+    search: bool,
+) -> Vec<usize> {
     let all: Vec<usize>;
-    let allowed = match allowed {
+    let allowed_list = match allowed {
         Some(a) => a,
         None => {
             all = (0..mdp.n_actions()).collect();
             &all
         }
     };
+    let fast = match mdp.dynamics() {
+        Dynamics::Factored(f) if search => Shape::detect(f, mdp.actions()).map(|shape| {
+            let lists = match allowed {
+                None => shape.groups().iter().cloned().enumerate().collect(),
+                Some(a) => shape.restrict(a),
+            };
+            (f, shape, lists)
+        }),
+        _ => None,
+    };
     let actions = mdp.actions();
     let mut q = vec![0.0; mdp.n_actions()];
     (0..mdp.n_states())
         .map(|s| {
+            if let Some((f, shape, lists)) = &fast
+                && shape.has_class(f.class_of(s))
+                && let Some(a) = searched_greedy(mdp, f, shape, lists, s, values, tie_tolerance)
+            {
+                return a;
+            }
             mdp.q_row(s, values, &mut q);
-            let best = allowed.iter().map(|&a| q[a]).fold(f64::NEG_INFINITY, f64::max);
+            let best = allowed_list
+                .iter()
+                .map(|&a| q[a])
+                .fold(f64::NEG_INFINITY, f64::max);
             // (Without a number among the Q values, the first in tie order.)
-            let first = || allowed.iter().min_by_key(|&&a| actions.tie_rank(a));
-            *allowed
+            let first = || allowed_list.iter().min_by_key(|&&a| actions.tie_rank(a));
+            *allowed_list
                 .iter()
                 .filter(|&&a| q[a] >= best - tie_tolerance)
                 .min_by_key(|&&a| actions.tie_rank(a))
@@ -232,6 +278,61 @@ pub fn greedy_policy(
                 .expect("a non-empty action set")
         })
         .collect()
+}
+
+/// The greedy action of `s` by the search over each group's parameter, the
+/// one the scan of every action picks: each group's maximum, then each
+/// group's window widened until every `Q` outside it is certainly below
+/// the tie threshold, and the first in tie order of the tied actions inside.
+/// `None` (scan instead) when the best `Q` is not a finite number.
+fn searched_greedy(
+    mdp: &FiniteMdp,
+    f: &FactoredDynamics,
+    shape: &Shape,
+    lists: &[(usize, shape::GroupList)],
+    s: usize,
+    values: &[f64],
+    tie_tolerance: f64,
+) -> Option<usize> {
+    let gamma = mdp.gamma();
+    let c = f.class_of(s);
+    let n_o = f.n_outcomes();
+    let (r, t) = f.class_tables(c);
+    // As `q_row` builds it: gamma v(eta(s, o)), self-loops included.
+    let mut w = [0.0f64; 16];
+    let mut magnitude = 0.0;
+    for (slot, next) in w.iter_mut().zip(f.successors(s)) {
+        *slot = gamma * values[next];
+        magnitude += slot.abs();
+    }
+    let w = &w[..n_o];
+    let e = shape.error_bound(c, magnitude, 1.0);
+    let q = |a: usize| q_kernel_value(r, t, w, a);
+    let mut windows = [(0.0, 0usize, 0usize); 64];
+    if lists.len() > windows.len() {
+        return None;
+    }
+    let mut best = f64::NEG_INFINITY;
+    for (window, (g, list)) in windows.iter_mut().zip(lists) {
+        let start = shape.start(c, *g, list, w);
+        *window = certified_max(list.actions.len(), start, e, |i| q(list.actions[i]));
+        best = best.max(window.0);
+    }
+    if !best.is_finite() {
+        return None;
+    }
+    let threshold = best - tie_tolerance;
+    let actions = mdp.actions();
+    let mut choice: Option<usize> = None;
+    for (&window, (_, list)) in windows.iter().zip(lists) {
+        let (l, u) = widen_below(list.actions.len(), window, e, threshold, |i| q(list.actions[i]));
+        for &a in &list.actions[l..=u] {
+            if q(a) >= threshold && choice.is_none_or(|b| actions.tie_rank(a) < actions.tie_rank(b)) {
+                choice = Some(a);
+            }
+        }
+    }
+    choice
 }
 
 /// An MDP solved exactly: `V*`, the optimal policy and its statistics.
@@ -247,7 +348,13 @@ impl OptimalSolution {
     /// Solves `mdp` (optionally restricted) and extracts `pi*`.
     pub fn solve(mdp: &FiniteMdp, restriction: Restriction<'_>, options: SolveOptions) -> Self {
         let solution = value_iteration(mdp, restriction, options);
-        let policy = greedy_policy(mdp, &solution.values, restriction.actions, TIE_TOLERANCE);
+        let policy = greedy_policy_with(
+            mdp,
+            &solution.values,
+            restriction.actions,
+            TIE_TOLERANCE,
+            !options.full_scan,
+        );
         Self { solution, policy }
     }
 
