@@ -24,7 +24,7 @@ use action_transfer::experiment::{CurveId, Shard};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
-use crate::figure8::config::{Config, ConfigSource};
+use crate::figure8::config::{CheckedConfig, Config, ConfigSource};
 use crate::figure8::{self, Experiment, Monitor};
 use crate::io::{Created, json_text, read_input_text, write_atomic};
 use crate::limits::MAX_SWEEP_CELLS;
@@ -106,7 +106,7 @@ struct Cell {
     index: usize,
     values: Vec<String>,
     dir: String,
-    config: Config,
+    config: CheckedConfig,
 }
 
 /// Keys that define the experiment's panels rather than a setting of it.
@@ -306,9 +306,9 @@ fn plan_cells(stored: &Stored, source: &ConfigSource) -> Result<Vec<Cell>> {
                 .zip(values.iter().cloned())
                 .collect();
             overrides.extend(assignments.iter().cloned());
-            let mut config = Config::parse(&stored.base, &overrides, &source.name())
-                .with_context(|| format!("cell {}", describe(&assignments)))?;
-            config.quick = stored.quick;
+            let config = Config::parse(&stored.base, &overrides, &source.name())
+                .with_context(|| format!("cell {}", describe(&assignments)))?
+                .with_quick(stored.quick);
             if table_valued(&stored.base, &assignments) {
                 bail!("a grid key names a table, not a value: sweep its keys one by one");
             }
@@ -349,7 +349,7 @@ const MAX_NAME: usize = 120;
 fn distinct_cells(cells: Vec<Cell>) -> Result<Vec<Cell>> {
     let mut seen: HashMap<String, usize> = HashMap::new();
     for cell in &cells {
-        let canonical = serde_json::to_string(&cell.config).expect("a config serialises");
+        let canonical = serde_json::to_string(&*cell.config).expect("a config serialises");
         if let Some(&first) = seen.get(&canonical) {
             bail!(
                 "grid cells {} and {} have the same configuration: a value is listed twice \

@@ -176,15 +176,53 @@ pub const QUICK: &[(&str, &str)] = &[
 /// `--quick --continuous` adds this.
 pub const QUICK_CONTINUOUS: &[(&str, &str)] = &[("continuous.own_episodes", "50000"), ("runs", "5")];
 
+/// A [`Config`] that passed every check (its limits and cross-field
+/// rules, its domain's rules): the only form an experiment is opened with,
+/// so an unchecked configuration never reaches the tasks (linfa's
+/// `ParamGuard` pattern, as the library's `Valid<QLearning>`). Read it
+/// through `Deref`; change it by [`into_inner`](Self::into_inner) and
+/// [`Config::checked`] again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedConfig(Config);
+
+impl std::ops::Deref for CheckedConfig {
+    type Target = Config;
+
+    fn deref(&self) -> &Config {
+        &self.0
+    }
+}
+
+impl CheckedConfig {
+    /// The configuration itself, to change and check again.
+    pub fn into_inner(self) -> Config {
+        self.0
+    }
+
+    /// Marks the run as `--quick`'s smoke test (or not); a note for the
+    /// report, which no check depends on.
+    pub fn with_quick(mut self, quick: bool) -> Self {
+        self.0.quick = quick;
+        self
+    }
+}
+
 impl Config {
     /// Parses TOML, applies `key=value` overrides (dotted keys, TOML
-    /// values), and validates. Unknown keys are errors.
-    pub fn parse(text: &str, overrides: &[(String, String)], source: &str) -> Result<Self> {
+    /// values), and checks the result. Unknown keys are errors; every
+    /// error is one line naming `source` and the key.
+    pub fn parse(text: &str, overrides: &[(String, String)], source: &str) -> Result<CheckedConfig> {
         let mut table: toml::Table = text.parse().map_err(|e| anyhow!("{source}: {e}"))?;
         overrides::apply(&mut table, overrides)?;
         let config: Config = overrides::deserialize(table, source)?;
-        config.check().map_err(|e| anyhow!("{source}: {e}"))?;
-        Ok(config)
+        config.checked().map_err(|e| anyhow!("{source}: {e}"))
+    }
+
+    /// The configuration checked: its limits, cross-field rules and its
+    /// domain's rules.
+    pub fn checked(self) -> Result<CheckedConfig> {
+        self.check()?;
+        Ok(CheckedConfig(self))
     }
 
     /// The config as TOML text.

@@ -15,7 +15,7 @@ use anyhow::{Context, Result, anyhow, bail};
 
 use crate::io::{Created, read_input_text};
 use action_transfer::files;
-use config::{Config, ConfigSource, QUICK, stem};
+use config::{CheckedConfig, Config, ConfigSource, QUICK, stem};
 use domain::{Domain, DomainTasks, Loaded};
 use store::rewrite_paths;
 
@@ -48,8 +48,8 @@ pub struct Start {
 
 /// The loaded experiment: tasks, config, results directory.
 pub struct Experiment {
-    /// The effective config (paths into the results directory).
-    pub config: Config,
+    /// The effective config (paths into the results directory), checked.
+    pub config: CheckedConfig,
     /// The results directory.
     pub store: ResultsDir,
     /// The primary map's name.
@@ -164,8 +164,7 @@ pub fn start(args: &Start, shard: Option<Shard>) -> Result<(Experiment, ConfigSo
         Vec::new()
     };
     overrides.extend(args.set.iter().cloned());
-    let mut config = Config::parse(&text, &overrides, &source.name())?;
-    config.quick = args.quick;
+    let config = Config::parse(&text, &overrides, &source.name())?.with_quick(args.quick);
     if let (Some(flag), Some(section)) = (wanted.flag(), wanted.section())
         && config.domain().section() != Some(section)
     {
@@ -183,7 +182,7 @@ pub fn start(args: &Start, shard: Option<Shard>) -> Result<(Experiment, ConfigSo
 /// maps; if this created the directory and a later step fails, it is
 /// removed again.
 pub fn open_new(
-    config: Config,
+    config: CheckedConfig,
     source: &ConfigSource,
     output: &Path,
     shard: Option<Shard>,
@@ -204,7 +203,7 @@ pub fn open_new(
     }
     // Load (and so validate) every map before anything is written.
     let names = store::stored_names(&config, &texts);
-    let stored = rewrite_paths(&config, &names);
+    let stored = rewrite_paths(&config, &names)?;
     let labels: Vec<String> = std::iter::once(&primary_path)
         .chain(&aux_paths)
         .map(|p| p.display().to_string())
@@ -304,7 +303,7 @@ pub fn resume(dir: &Path, shard: Option<Shard>) -> Result<Experiment> {
 }
 
 impl Experiment {
-    fn new(config: Config, store: ResultsDir, loaded: Loaded) -> Self {
+    fn new(config: CheckedConfig, store: ResultsDir, loaded: Loaded) -> Self {
         Self {
             primary_name: stem(&config.primary),
             aux_names: aux_stems(&config),

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::io::read_input_text;
 
-use super::config::{Config, stem};
+use super::config::{CheckedConfig, Config, stem};
 
 /// Opens `dir` for `config` (already rewritten to point into
 /// `dir/maps`) and `maps` (stored name, text), creating it if needed. A
@@ -54,7 +54,7 @@ pub fn open(
 
 /// An existing results directory (for `--resume` and `merge`): its
 /// config, with the config and maps checked against the manifest.
-pub fn existing(dir: &Path) -> Result<(ResultsDir, Config)> {
+pub fn existing(dir: &Path) -> Result<(ResultsDir, CheckedConfig)> {
     let path = dir.join("config.toml");
     let text = match files::read_text(&path, &files::CONFIG) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -115,11 +115,11 @@ pub fn stored_names(config: &Config, texts: &[String]) -> (String, Vec<String>) 
 /// The config as stored in a results directory: map paths point into
 /// `maps/`, so the directory is self-contained. `names` from
 /// [`stored_names`].
-pub fn rewrite_paths(config: &Config, names: &(String, Vec<String>)) -> Config {
-    let mut stored = config.clone();
+pub fn rewrite_paths(config: &CheckedConfig, names: &(String, Vec<String>)) -> Result<CheckedConfig> {
+    let mut stored = (**config).clone();
     stored.primary = format!("maps/{}.txt", names.0);
     stored.auxiliary = names.1.iter().map(|n| format!("maps/{n}.txt")).collect();
-    stored
+    stored.checked()
 }
 
 #[cfg(test)]
@@ -149,7 +149,7 @@ mod tests {
         ] {
             let config = Config::parse(text, &[], "shipped").unwrap();
             let texts = vec![String::new(); 1 + config.auxiliary.len()];
-            let shipped = rewrite_paths(&config, &stored_names(&config, &texts));
+            let shipped = rewrite_paths(&config, &stored_names(&config, &texts)).unwrap();
             assert_eq!(
                 committed,
                 shipped.to_toml(),
@@ -165,7 +165,7 @@ mod tests {
         let config =
             Config::parse(crate::figure8::config::CONTINUOUS_ACTIONS_CONFIG, &[], "shipped").unwrap();
         let texts = vec![String::new(); 1 + config.auxiliary.len()];
-        let shipped = rewrite_paths(&config, &stored_names(&config, &texts));
+        let shipped = rewrite_paths(&config, &stored_names(&config, &texts)).unwrap();
         let committed = include_str!("../../../../docs/figure8-continuous-actions/config.toml");
         assert_eq!(
             committed,
