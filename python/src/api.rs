@@ -148,11 +148,7 @@ pub fn transfer_builtin(
             })
         }
         Kind::Continuous { task, .. } => {
-            if solver == Solver::Exact {
-                return Err(PyValueError::new_err(
-                    "solver: the continuous world has no model; use \"q-learning\"",
-                ));
-            }
+            // (The library refuses the exact solver here: this world has no model.)
             let mut task = (**task).clone();
             task.regions.rtp = rtp;
             let wanted = want_rtp.then(|| task.regions.auxiliary());
