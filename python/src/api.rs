@@ -116,15 +116,9 @@ pub fn transfer_builtin(
     let solver: Solver = solver
         .parse()
         .map_err(|e: String| PyValueError::new_err(format!("solver: {e}")))?;
-    let range = match value_range {
-        "model" => ValueRange::Model,
-        "observed" => ValueRange::Observed,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "value_range: expected \"model\" or \"observed\", found {value_range:?}"
-            )));
-        }
-    };
+    let range: ValueRange = value_range
+        .parse()
+        .map_err(|e: String| PyValueError::new_err(format!("value_range: {e}")))?;
     let rtp = rtp_params(phi, trials, range)?;
     solver.check_rtp(&rtp).map_err(param_error)?;
     episodes_checked(episodes)?;

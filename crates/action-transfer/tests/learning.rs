@@ -876,3 +876,16 @@ fn generic_mdps_learn_and_transfer() {
     let learned_rtp = result.rtp.unwrap();
     assert!(regular.actions().iter().all(|&a| learned_rtp.contains(a)));
 }
+
+#[test]
+fn value_ranges_parse_as_the_configuration_spells_them() {
+    for range in [ValueRange::Model, ValueRange::Observed] {
+        let spelled = serde_json::to_value(range).unwrap();
+        assert_eq!(spelled.as_str().unwrap().parse::<ValueRange>(), Ok(range));
+    }
+    let err = "Model".parse::<ValueRange>().unwrap_err();
+    assert!(
+        err.contains("\"model\" or \"observed\"") && err.contains("\"Model\""),
+        "{err}"
+    );
+}

@@ -47,6 +47,19 @@ pub enum ValueRange {
     Observed,
 }
 
+impl std::str::FromStr for ValueRange {
+    type Err = String;
+
+    /// `model` or `observed`, as the configuration spells them.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "model" => Ok(ValueRange::Model),
+            "observed" => Ok(ValueRange::Observed),
+            _ => Err(format!("expected \"model\" or \"observed\", found {s:?}")),
+        }
+    }
+}
+
 /// RTP parameters; [`Rtp::paper`] gives phi = 0.1, k = 10.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
