@@ -71,15 +71,70 @@ def action_space_of(env: gym.Env) -> _core.ActionSpace:
     return _declared_space(env, _action_count(env))
 
 
-def _observations(env: gym.Env) -> dict[str, Any]:
+def _observations(env: gym.Env, tiles_per_dim: Any = None) -> dict[str, Any]:
+    """The observation space as the Rust core takes it (``n_states``, or a
+    ``Box``'s ``low`` and ``high`` with ``tiles_per_dim`` per dimension)."""
     space = env.observation_space
     if isinstance(space, spaces.Discrete):
         if int(space.start) != 0:
             raise ValueError(f"env: a Discrete observation space must start at 0, found {space}")
         return {"n_states": int(space.n)}
     if isinstance(space, spaces.Box) and len(space.shape) == 1:
-        return {"low": [float(v) for v in space.low], "high": [float(v) for v in space.high]}
-    raise ValueError(f"env: the observation space must be Discrete(n) or a one-dimensional Box, found {space}")
+        dim = int(space.shape[0])
+        return {
+            "low": [float(v) for v in space.low],
+            "high": [float(v) for v in space.high],
+            "tiles_per_dim": _tiles("tiles_per_dim", 8 if tiles_per_dim is None else tiles_per_dim, dim),
+        }
+    raise ValueError(
+        f"env: the observation space must be Discrete(n) or a Box, found {space}; flatten a Dict or Tuple "
+        "observation with gymnasium.wrappers.FlattenObservation, and give an image as features "
+        "(e.g. a small Box of numbers computed by a gymnasium.wrappers.TransformObservation)"
+    )
+
+
+def _tiles(name: str, value: Any, dim: int) -> list[int]:
+    """``tiles_per_dim`` as one count per dimension: a number for every
+    dimension, or a list of ``dim`` counts."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        counts = [_checks.count(f"{name}[{i}]", v) for i, v in enumerate(value)]
+        if len(counts) != dim:
+            raise ValueError(f"{name}: {len(counts)} numbers for a Box of {dim} dimensions")
+        return counts
+    return [_checks.count(name, value)] * dim
+
+
+def _observed(env: gym.Env, bounds: Any) -> gym.Env:
+    """``env`` as the learner observes it: with ``bounds = (low, high)``
+    (numbers, or arrays of the observation's shape), observations clipped
+    into ``Box(low, high)``; a ``Box`` of more than one dimension flattened
+    (Gymnasium's ``TransformObservation`` and ``FlattenObservation``)."""
+    space = env.observation_space
+    if bounds is not None:
+        if not isinstance(space, spaces.Box):
+            raise ValueError(f"bounds: only a Box observation space has bounds, found {space}")
+        def bound(x: Any) -> np.ndarray:
+            a = np.asarray(x)
+            if a.dtype.kind not in "fiu":
+                raise TypeError("not numbers")
+            return np.broadcast_to(a.astype(np.float64), space.shape)
+
+        try:
+            if not isinstance(bounds, (tuple, list)):
+                raise TypeError("not a pair")
+            low, high = bounds
+            low, high = bound(low), bound(high)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"bounds: expected (low, high), each a number or an array of shape {space.shape}, found {bounds!r}"
+            ) from None
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
+            raise ValueError(f"bounds: need finite low < high in every dimension, found {bounds!r}")
+        box = spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
+        env = gym.wrappers.TransformObservation(env, lambda o: np.clip(o, box.low, box.high), box)
+    if isinstance(env.observation_space, spaces.Box) and len(env.observation_space.shape) != 1:
+        env = gym.wrappers.FlattenObservation(env)
+    return env
 
 
 def transfer(
@@ -95,9 +150,10 @@ def transfer(
     value_range: Optional[tuple[float, float]] = None,
     max_episode_steps: int = 1000,
     initial_q: float = 0.0,
-    tiles_per_dim: int = 8,
+    tiles_per_dim: Any = 8,
     region_cells: int = 10,
     relevance_samples: int = 1000,
+    bounds: Any = None,
     builtin: Optional[bool] = None,
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
@@ -116,7 +172,8 @@ def transfer(
     --method M --solver S --phi --trials --episodes --seed`` gives; the
     keyword arguments after ``solver`` are for Python environments and are
     ignored there. On any other environment (``Discrete`` actions;
-    ``Discrete`` or bounded one-dimensional ``Box`` observations) the Rust
+    ``Discrete`` or bounded ``Box`` observations, of any shape: a ``Box`` of
+    several dimensions is flattened; ``bounds`` bounds an unbounded one) the Rust
     learner steps ``env`` through ``env.reset`` / ``env.step``: ``Q`` is a
     table for ``Discrete`` observations and tile coding over a ``Box``, where
     RTP holds cells of a grid fixed. Relevance is counted over the
@@ -146,11 +203,18 @@ def transfer(
         initial_q: The initial value of every ``Q`` (make it optimistic).
             Default 0.
         tiles_per_dim: Tiles per dimension of the one tiling over a ``Box``
-            observation. Default 8.
+            observation: one count for every dimension, or a list with one
+            per dimension (of the flattened observation). Default 8.
         region_cells: Cells per dimension of the grid of regions RTP holds
             fixed over a ``Box``. Default 10.
         relevance_samples: Size of the reservoir of observations over which
             relevance is counted for a ``Box``. Default 1000.
+        bounds: None (default), or ``(low, high)`` for a ``Box`` observation
+            space whose own bounds are infinite or too wide (CartPole's
+            velocities): each a number or an array of the observation's
+            shape, finite, ``low < high``. Observations are clipped into
+            ``Box(low, high)`` (Gymnasium's ``TransformObservation``), which
+            the tiles and RTP's regions then cover.
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to step ``env`` through
             the callback even then.
@@ -211,6 +275,7 @@ def transfer(
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     space = action_space_of(env)
+    env = _observed(env, bounds)
     if value_range is not None:
         value_range = _checks.pair("value_range", value_range)
     try:
@@ -268,11 +333,10 @@ def _transfer_callback(
         value_range=value_range,
         max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
         initial_q=_checks.number("initial_q", initial_q),
-        tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
         region_cells=_checks.count("region_cells", region_cells),
         relevance_samples=_checks.count("relevance_samples", relevance_samples),
         hook=feedback.hook,
-        **_observations(env),
+        **_observations(env, tiles_per_dim),
     )
 
 
@@ -369,7 +433,8 @@ def learn(
     gamma: float = 0.99,
     max_episode_steps: int = 1000,
     state_tilings: int = 8,
-    tiles_per_dim: int = 8,
+    tiles_per_dim: Any = 8,
+    bounds: Any = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -432,8 +497,12 @@ def learn(
             environments), besides the environment's own time limit. Default
             1000.
         state_tilings: Tilings over a ``Box`` observation. Default 8.
-        tiles_per_dim: Tiles per dimension of each tiling over a ``Box``.
-            Default 8.
+        tiles_per_dim: Tiles per dimension of each tiling over a ``Box``:
+            one count for every dimension, or a list with one per dimension
+            (of the flattened observation). Default 8.
+        bounds: None (default), or ``(low, high)`` for a ``Box`` whose own
+            bounds are infinite or too wide, as in ``transfer``: observations
+            of ``env`` and ``eval_env`` are clipped into ``Box(low, high)``.
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to use the callback.
         total_timesteps: A budget in environment steps instead of
@@ -498,7 +567,7 @@ def learn(
     try:
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
-                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, feedback)
+                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, feedback)
     except BaseException:
         feedback.close()
         raise
@@ -531,6 +600,7 @@ def _learn(
     state_tilings: int,
     tiles_per_dim: int,
     total_timesteps: Optional[int],
+    bounds: Any,
     feedback: _feedback.Feedback,
 ) -> Curves:
     if core is not None:
@@ -562,6 +632,7 @@ def _learn(
         eval_env = copy.deepcopy(env)
     else:
         _checks.env("eval_env", eval_env)
+    env, eval_env = _observed(env, bounds), _observed(eval_env, bounds)
     eval_episodes = _checks.count("eval_episodes", eval_episodes)
     eval_seed = _checks.seed("eval_seed", eval_seed, room=eval_episodes)
     d = _core.learn_callback(
@@ -581,13 +652,12 @@ def _learn(
         initial_q=0.0 if initial_q is None else _checks.number("initial_q", initial_q),
         max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
         state_tilings=_checks.count("state_tilings", state_tilings),
-        tiles_per_dim=_checks.count("tiles_per_dim", tiles_per_dim),
         eval_episodes=eval_episodes,
         eval_seed=eval_seed,
         eval_horizon=_checks.count("eval_horizon", eval_horizon),
         eval_name=eval_name,
         total_timesteps=total_timesteps,
         hook=feedback.hook,
-        **_observations(env),
+        **_observations(env, tiles_per_dim),
     )
     return Curves._of(d, seed, eval_seed)

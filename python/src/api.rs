@@ -238,7 +238,7 @@ fn obs_space(
             for (i, (l, h)) in low.iter().zip(&high).enumerate() {
                 if !(l.is_finite() && h.is_finite() && l < h) {
                     return Err(PyValueError::new_err(format!(
-                        "observation_space: dimension {i} has bounds [{l}, {h}]; tile coding needs finite bounds with low < high (wrap the environment to clip or rescale it)"
+                        "observation_space: dimension {i} has bounds [{l}, {h}]; tile coding needs finite bounds with low < high (give bounds=(low, high) to clip observations into a finite Box, or wrap the environment to rescale them)"
                     )));
                 }
             }
@@ -255,7 +255,7 @@ fn check_sizes(
     space: &ObservationSpace,
     n_actions: usize,
     tilings: usize,
-    tiles_per_dim: usize,
+    tiles_per_dim: &[usize],
     region_cells: usize,
 ) -> PyResult<()> {
     if let ObservationSpace::Discrete(n) = space
@@ -266,16 +266,23 @@ fn check_sizes(
         )));
     }
     if let ObservationSpace::Box(b) = space {
-        if tiles_per_dim == 0 {
+        if tiles_per_dim.len() != b.dim() {
+            return Err(PyValueError::new_err(format!(
+                "tiles_per_dim: {} numbers for a Box of {} dimensions",
+                tiles_per_dim.len(),
+                b.dim()
+            )));
+        }
+        if tiles_per_dim.contains(&0) {
             return Err(PyValueError::new_err("tiles_per_dim: must be at least 1"));
         }
         if region_cells == 0 {
             return Err(PyValueError::new_err("region_cells: must be at least 1"));
         }
-        let per_tiling = (tiles_per_dim as f64 + 1.0).powi(b.dim() as i32);
+        let per_tiling: f64 = tiles_per_dim.iter().map(|&t| t as f64 + 1.0).product();
         if per_tiling * tilings as f64 * n_actions as f64 > MAX_WEIGHTS as f64 {
             return Err(PyValueError::new_err(format!(
-                "tiles_per_dim: {tiles_per_dim} tiles in each of {} dimensions make more than {MAX_WEIGHTS} weights; use fewer",
+                "tiles_per_dim: {tiles_per_dim:?} tiles over {} dimensions make more than {MAX_WEIGHTS} weights; use fewer",
                 b.dim()
             )));
         }
@@ -294,7 +301,7 @@ fn check_sizes(
 /// with RTP's perturbed tables learned from the same transitions.
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
-    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=8, region_cells=10, relevance_samples=1000,
+    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), region_cells=10, relevance_samples=1000,
     hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn transfer_callback(
@@ -312,7 +319,7 @@ pub fn transfer_callback(
     value_range: Option<(f64, f64)>,
     max_episode_steps: usize,
     initial_q: f64,
-    tiles_per_dim: usize,
+    tiles_per_dim: Vec<usize>,
     region_cells: usize,
     relevance_samples: usize,
     hook: Option<Py<PyAny>>,
@@ -343,7 +350,7 @@ pub fn transfer_callback(
         ..QLearning::annealed(episodes)
     };
     learner_checked(&learner)?;
-    check_sizes(&obs, space.space.len(), 1, tiles_per_dim, region_cells)?;
+    check_sizes(&obs, space.space.len(), 1, &tiles_per_dim, region_cells)?;
     let wanted = want_rtp.then_some(AuxiliaryRtp {
         rtp,
         clip_targets: false,
@@ -404,7 +411,7 @@ struct TaskSpec<'a, 'py> {
     relevance_samples: usize,
     seed: u64,
     eval: Option<EvalSpec>,
-    tiles_per_dim: usize,
+    tiles_per_dim: Vec<usize>,
     region_cells: usize,
     value_range: Option<(f64, f64)>,
 }
@@ -836,7 +843,7 @@ pub fn learn_builtin<'py>(
 #[pyfunction]
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
-    max_episode_steps=1000, state_tilings=8, tiles_per_dim=8, eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
+    max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
     eval_name="eval_env", total_timesteps=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
@@ -860,7 +867,7 @@ pub fn learn_callback<'py>(
     initial_q: f64,
     max_episode_steps: usize,
     state_tilings: usize,
-    tiles_per_dim: usize,
+    tiles_per_dim: Vec<usize>,
     eval_episodes: usize,
     eval_seed: u64,
     eval_horizon: usize,
@@ -893,7 +900,7 @@ pub fn learn_callback<'py>(
     )?;
     let set = set_for(action_set, &space.space)?;
     let obs = obs_space(n_states, low, high)?;
-    check_sizes(&obs, set.len(), state_tilings, tiles_per_dim, 1)?;
+    check_sizes(&obs, set.len(), state_tilings, &tiles_per_dim, 1)?;
     let spec = TaskSpec {
         env,
         obs,

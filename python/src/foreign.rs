@@ -121,8 +121,8 @@ impl Obs for Vec<f64> {
                 };
                 return Err(format!(
                     "is outside the observation space: dimension {i} is {}, {side} bound {} \
-                     (observations are not clipped: clip them in the environment or with \
-                     gymnasium.wrappers.ClipObservation, or declare a Box that holds them)",
+                     (observations are not clipped: give bounds= to clip them into a Box of your \
+                     choosing, clip them in the environment, or declare a Box that holds them)",
                     number(v),
                     number(bound)
                 ));
@@ -519,8 +519,8 @@ pub struct PyTask<O> {
     pub env: PyEnv<O>,
     /// Greedy evaluation, for learning curves.
     pub eval: Option<EvalSpec>,
-    /// Tiles per dimension and tiling over a `Box`.
-    pub tiles_per_dim: usize,
+    /// Tiles per tiling in each dimension of a `Box`.
+    pub tiles_per_dim: Vec<usize>,
     /// Cells per dimension of RTP's regions over a `Box`.
     pub region_cells: usize,
     /// `[v_min, v_max]` if the user gave it.
@@ -628,12 +628,12 @@ impl Task for PyTask<Vec<f64>> {
         self.env.gamma
     }
 
-    /// Tiles `state_tiling.tile_width / tiles_per_dim` of each dimension's
-    /// range wide.
+    /// Tiles `state_tiling.tile_width / tiles_per_dim[i]` of dimension
+    /// `i`'s range wide.
     fn table(&self, set: &ActionSet, params: &QLearning) -> TiledQ<Vec<f64>> {
         let b = box_of(&self.env);
         let units: Vec<f64> = (0..b.dim())
-            .map(|i| (b.high[i] - b.low[i]) / self.tiles_per_dim as f64)
+            .map(|i| (b.high[i] - b.low[i]) / self.tiles_per_dim[i] as f64)
             .collect();
         let tiles = StateTiles::with_units(&params.state_tiling, b, &units);
         TiledQ::with_tiles(
