@@ -122,6 +122,11 @@ impl ContinuousActionProtocol {
         ContinuousActionSet::new((world.p_min, world.p_max), segments)
     }
 
+    /// How many pieces the primary learner's coding has (0 if it has none).
+    fn n_pieces(&self) -> usize {
+        self.pieces().map_or(0, |p| p.space().len())
+    }
+
     /// The pieces' action set.
     fn pieces_set(&self, set: ActionSet) -> ContinuousCurveSet {
         ContinuousCurveSet {
@@ -180,7 +185,7 @@ impl Protocol for ContinuousActionProtocol {
     type Set = ContinuousCurveSet;
 
     fn full_set(&self) -> ContinuousCurveSet {
-        self.pieces_set(ActionSet::full(self.pieces().map_or(0, |p| p.space().len())))
+        self.pieces_set(ActionSet::full(self.n_pieces()))
     }
 
     /// O from the primary's exact optimum.
@@ -249,11 +254,7 @@ impl Protocol for ContinuousActionProtocol {
     /// set (or of the learner's coding).
     fn read_stored(&self, stored: ActionSet) -> Result<ContinuousCurveSet, RunError> {
         let Some(doc) = stored.provenance.get(CONTINUOUS_KEY) else {
-            if stored
-                .actions()
-                .last()
-                .is_some_and(|&a| a >= self.full_set().pieces.len())
-            {
+            if stored.actions().last().is_some_and(|&a| a >= self.n_pieces()) {
                 return Err(ParamError::new(
                     "set",
                     "the stored pieces are not those of the learner's coding",

@@ -173,25 +173,12 @@ fn search_equals_the_full_scan_on_other_parameter_grids() {
     }
 }
 
+/// The random maps the integration tests use.
+#[path = "../../tests/common/mod.rs"]
+mod common;
+
 fn random_map() -> impl Strategy<Value = String> {
-    (3usize..=12, 3usize..=12)
-        .prop_flat_map(|(rows, cols)| {
-            let cell = prop_oneof![6 => Just('.'), 2 => Just('#'), 1 => Just('~')];
-            (
-                Just(rows),
-                Just(cols),
-                proptest::collection::vec(cell, rows * cols),
-                0..rows * cols,
-            )
-        })
-        .prop_map(|(rows, cols, mut cells, goal)| {
-            cells[goal] = 'G';
-            cells
-                .chunks(cols)
-                .take(rows)
-                .map(|row| row.iter().collect::<String>() + "\n")
-                .collect()
-        })
+    common::random_map(12)
 }
 
 proptest! {
