@@ -6,7 +6,10 @@ Knowledge Transfer* (AAAI-05): learn one task, keep only the actions its
 made robust to a misleading first task by randomized task perturbation.
 
 * ``transfer(env, method="rtp", ...)`` learns ``env`` and returns the
-  transferred ``ActionSet``;
+  transferred ``ActionSet``; ``solve_auxiliary(env, ...)`` runs the same
+  learner and returns an ``AuxiliarySolution`` (values, greedy policy and
+  ``predict``, regular and RTP sets, learning curve, diagnostics,
+  ``save``/``load``);
 * ``ActionSubset(env, action_set)`` exposes only the kept actions;
   ``ActionMask(env, action_set)`` keeps every action and offers the kept
   ones as a mask (``action_masks()``, ``info["action_mask"]``, optionally a
@@ -32,9 +35,10 @@ from __future__ import annotations
 import gymnasium as gym
 
 from ._core import ActionSet, ActionSpace, __version__
-from .api import Curves, TransferWarning, action_space_of, learn, transfer
+from .api import Curves, TransferWarning, action_space_of, learn, solve_auxiliary, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
 from .experiment import figure8, sweep
+from .solution import AuxiliarySolution
 from .wrappers import ActionMask, ActionSubset, DiscretizedActions
 
 __all__ = [
@@ -43,6 +47,7 @@ __all__ = [
     "ActionSet",
     "ActionSpace",
     "ActionSubset",
+    "AuxiliarySolution",
     "ContinuousGridWorldEnv",
     "Curves",
     "DiscretizedActions",
@@ -52,6 +57,7 @@ __all__ = [
     "action_space_of",
     "figure8",
     "learn",
+    "solve_auxiliary",
     "sweep",
     "transfer",
 ]

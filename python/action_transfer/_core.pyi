@@ -94,7 +94,34 @@ class World:
     def render_ansi(self) -> str: ...
     def render_rgb(self, px: int) -> tuple[bytes, int, int]: ...
 
-def transfer_builtin(
+class Values:
+    """A learned ``Q`` over the full action set, in the learner's layout."""
+
+    @property
+    def actions(self) -> list[int]: ...
+    def layout(self) -> str:
+        """The layout as JSON (``kind`` ``"table"`` or ``"tiles"``)."""
+    def q_bytes(self) -> bytes:
+        """The values, little-endian float32, row-major."""
+    def row(self, obs: Any) -> list[float]:
+        """``Q(obs, .)`` over the actions in use."""
+    def greedy(self, obs: Any) -> int:
+        """The greedy action at ``obs`` (ties to the lowest)."""
+    @staticmethod
+    def from_parts(layout: str, actions: Sequence[int], q: bytes) -> "Values":
+        """Values from ``layout()``, ``actions`` and ``q_bytes()``, checked."""
+
+class Solution:
+    """An auxiliary task's regular set, RTP's set and learned values."""
+
+    @property
+    def regular(self) -> ActionSet: ...
+    @property
+    def rtp(self) -> Optional[ActionSet]: ...
+    @property
+    def values(self) -> Optional[Values]: ...
+
+def solve_builtin(
     world: World,
     method: str,
     phi: float,
@@ -103,9 +130,10 @@ def transfer_builtin(
     seed: int,
     solver: str = "q-learning",
     value_range: str = "model",
+    total_timesteps: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
-) -> ActionSet: ...
-def transfer_callback(
+) -> Solution: ...
+def solve_callback(
     env: Any,
     space: ActionSpace,
     method: str,
@@ -121,10 +149,12 @@ def transfer_callback(
     max_episode_steps: int = 1000,
     initial_q: float = 0.0,
     tiles_per_dim: list[int] = ...,
+    state_tilings: int = 1,
     region_cells: int = 10,
     relevance_samples: int = 1000,
+    total_timesteps: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
-) -> ActionSet: ...
+) -> Solution: ...
 def learn_builtin(
     world: World,
     action_set: Optional[ActionSet],

@@ -14,9 +14,10 @@ from gymnasium import spaces
 
 from . import _checks, _core, _feedback
 from .envs import _GridEnvBase
+from .solution import AuxiliarySolution
 from .wrappers import _declared_space
 
-__all__ = ["Curves", "action_space_of", "transfer", "learn"]
+__all__ = ["Curves", "action_space_of", "learn", "solve_auxiliary", "transfer"]
 
 
 def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
@@ -151,10 +152,12 @@ def transfer(
     max_episode_steps: int = 1000,
     initial_q: float = 0.0,
     tiles_per_dim: Any = 8,
+    state_tilings: int = 1,
     region_cells: int = 10,
     relevance_samples: int = 1000,
     bounds: Any = None,
     builtin: Optional[bool] = None,
+    total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> _core.ActionSet:
@@ -165,19 +168,22 @@ def transfer(
     ``phi`` of the states at random values) learned inside the same run from
     the same transitions. The auxiliary learner is annealed Q-learning over
     all actions (step size 0.5 -> 0.005, exploration 0.5 -> 0.05 over
-    ``episodes`` episodes).
+    ``episodes`` episodes, or over ``total_timesteps`` steps).
+    :func:`solve_auxiliary` runs the same learner and returns everything it
+    learned (values, greedy policy, both sets, its learning curve); this is
+    the one-call form that returns the set.
 
     On a built-in grid world (``gymnasium.make("action_transfer/GridWorld-v0",
     ...)``) everything runs in Rust and gives exactly what ``atx transfer MAP
     --method M --solver S --phi --trials --episodes --seed`` gives; the
-    keyword arguments after ``solver`` are for Python environments and are
-    ignored there. On any other environment (``Discrete`` actions;
-    ``Discrete`` or bounded ``Box`` observations, of any shape: a ``Box`` of
-    several dimensions is flattened; ``bounds`` bounds an unbounded one) the Rust
-    learner steps ``env`` through ``env.reset`` / ``env.step``: ``Q`` is a
-    table for ``Discrete`` observations and tile coding over a ``Box``, where
-    RTP holds cells of a grid fixed. Relevance is counted over the
-    observations the run acted in.
+    keyword arguments from ``gamma`` to ``bounds`` are for Python
+    environments and are ignored there. On any other environment
+    (``Discrete`` actions; ``Discrete`` or bounded ``Box`` observations, of
+    any shape: a ``Box`` of several dimensions is flattened; ``bounds``
+    bounds an unbounded one) the Rust learner steps ``env`` through
+    ``env.reset`` / ``env.step``: ``Q`` is a table for ``Discrete``
+    observations and tile coding over a ``Box``, where RTP holds cells of a
+    grid fixed. Relevance is counted over the observations the run acted in.
 
     Args:
         env: The auxiliary task: a Gymnasium environment with a
@@ -187,7 +193,9 @@ def transfer(
             [0, 1]. Default 0.1.
         trials: RTP's number of perturbed tasks, at least 1. Default 10.
         episodes: Auxiliary episodes to learn, at least 1. Default: 1,000,000
-            on a built-in world; required for a Python environment.
+            on a built-in world; on a Python environment, whose episode
+            length is unknown, there is no default: give ``episodes`` or
+            ``total_timesteps``.
         seed: Master seed, an integer from 0 to 2**64 - 1: the same seed
             gives the same set. None draws one from the operating system's
             entropy; the seed used is the set's ``seed`` (and ``"seed"`` in
@@ -202,9 +210,14 @@ def transfer(
             own time limit. Default 1000.
         initial_q: The initial value of every ``Q`` (make it optimistic).
             Default 0.
-        tiles_per_dim: Tiles per dimension of the one tiling over a ``Box``
+        tiles_per_dim: Tiles per dimension of each tiling over a ``Box``
             observation: one count for every dimension, or a list with one
             per dimension (of the flattened observation). Default 8.
+        state_tilings: Offset tilings over a ``Box`` observation, 1 to 64.
+            Default 1: one tiling is an averager, under which Q-learning and
+            RTP's off-policy perturbed tables provably stay within the range
+            of their targets; with several, they can diverge (see
+            "Observations" in the Python guide).
         region_cells: Cells per dimension of the grid of regions RTP holds
             fixed over a ``Box``. Default 10.
         relevance_samples: Size of the reservoir of observations over which
@@ -218,9 +231,16 @@ def transfer(
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to step ``env`` through
             the callback even then.
-        progress_bar: True to draw a progress line on stderr (episodes done
-            of ``episodes``; tqdm's when tqdm is installed), updated about
-            every 0.1 s. It changes no result. Default False.
+        total_timesteps: A budget in environment steps instead of
+            ``episodes`` (give one, not both), 1 to 10**9: the run ends at
+            the first episode boundary at or after it, and the annealed step
+            size and exploration run over the steps (an episode that starts
+            after ``s`` steps uses the values at ``s / total_timesteps`` of
+            the way). The sets' provenance records it with the episodes the
+            run took. Default None.
+        progress_bar: True to draw a progress line on stderr (episodes, or
+            steps with ``total_timesteps``; tqdm's when tqdm is installed),
+            updated about every 0.1 s. It changes no result. Default False.
         callback: None (default), or a function called as the auxiliary run
             starts (on a Python environment at its first step; on a built-in
             world within 50 ms, if the run lasts that long) and then about
@@ -235,7 +255,9 @@ def transfer(
     Returns:
         ActionSet: the transferred actions (indices into ``env``'s action
         space) with their relevance; ``to_json()`` gives ``atx transfer``'s
-        file.
+        file. A learned set carries ``diagnostics`` (the run's curve, steps,
+        coverage and warnings), and its warnings are issued as
+        :class:`TransferWarning`.
 
     Raises:
         ValueError: a bad argument; the message starts with its name
@@ -249,95 +271,221 @@ def transfer(
         Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
             raised, unchanged, with its traceback.
     """
-    _checks.env("env", env)
     if method not in ("rtp", "regular"):
+        _checks.env("env", env)
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
+    solution, _ = _solve(env, method, phi, trials, episodes, seed, solver, gamma, value_range, max_episode_steps,
+                         initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, builtin,
+                         total_timesteps, progress_bar, callback, "transfer")
+    result = solution.rtp if method == "rtp" else solution.regular
+    return _warned(result, stacklevel=3)
+
+
+def _solve(
+    env: gym.Env,
+    method: str,
+    phi: Any,
+    trials: Any,
+    episodes: Any,
+    seed: Any,
+    solver: str,
+    gamma: Any,
+    value_range: Any,
+    max_episode_steps: Any,
+    initial_q: Any,
+    tiles_per_dim: Any,
+    state_tilings: Any,
+    region_cells: Any,
+    relevance_samples: Any,
+    bounds: Any,
+    builtin: Optional[bool],
+    total_timesteps: Any,
+    progress_bar: bool,
+    callback: Any,
+    caller: str,
+) -> tuple[_core.Solution, dict[str, Any]]:
+    """The auxiliary run behind ``transfer`` and ``solve_auxiliary``: the
+    core's solution, and how observations reach the learner (``kind``,
+    ``shape`` and, with ``bounds``, the clipping box)."""
+    _checks.env("env", env)
     phi = _checks.number("phi", phi)
     if not 0.0 <= phi <= 1.0:
         raise ValueError(f"phi: must be in [0, 1], found {phi}")
     trials = _checks.count("trials", trials)
     seed = _checks.seed("seed", seed)
     core = _builtin(env, builtin)
+    episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 1_000_000 if core is not None else None)
+    feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, 1, caller)
     if core is not None:
-        episodes = 1_000_000 if episodes is None else _checks.count("episodes", episodes)
-        feedback = _feedback.Feedback(progress_bar, callback, episodes, None, 1, "transfer")
+        observed = _observation_form(env.observation_space, None)
         try:
-            result = _core.transfer_builtin(core, method, phi, trials, episodes, seed, solver=solver, hook=feedback.hook)
+            result = _core.solve_builtin(core, method, phi, trials, episodes, seed, solver=solver,
+                                         total_timesteps=total_timesteps, hook=feedback.hook)
         except BaseException:
             feedback.close()
             raise
-        feedback.close(None, episodes)
-        return _warned(result)
-    if episodes is None:
-        raise ValueError("episodes: required for a Python environment (how many auxiliary episodes to learn)")
-    episodes = _checks.count("episodes", episodes)
-    feedback = _feedback.Feedback(progress_bar, callback, episodes, None, 1, "transfer")
+        feedback.close(*_totals(result))
+        return result, observed
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     space = action_space_of(env)
+    form_space = env.observation_space
     env = _observed(env, bounds)
+    observed = _observation_form(form_space, bounds)
     if value_range is not None:
         value_range = _checks.pair("value_range", value_range)
     try:
-        result = _transfer_callback(env, space, method, phi, trials, episodes, seed, gamma, value_range,
-                                    max_episode_steps, initial_q, tiles_per_dim, region_cells, relevance_samples, feedback)
+        result = _core.solve_callback(
+            env,
+            space,
+            method,
+            phi,
+            trials,
+            episodes,
+            seed,
+            _checks.number("gamma", gamma),
+            value_range=value_range,
+            max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
+            initial_q=_checks.number("initial_q", initial_q),
+            state_tilings=_checks.count("state_tilings", state_tilings),
+            region_cells=_checks.count("region_cells", region_cells),
+            relevance_samples=_checks.count("relevance_samples", relevance_samples),
+            total_timesteps=total_timesteps,
+            hook=feedback.hook,
+            **_observations(env, tiles_per_dim),
+        )
     except BaseException:
         feedback.close()
         raise
-    feedback.close(None, episodes)
-    return _warned(result)
+    feedback.close(*_totals(result))
+    return result, observed
+
+
+def _totals(solution: _core.Solution) -> tuple[Optional[int], Optional[int]]:
+    """The steps and episodes a learned run took (None for an exact solution)."""
+    diagnostics = solution.regular.diagnostics or {}
+    return diagnostics.get("steps"), diagnostics.get("episodes")
+
+
+def _observation_form(space: spaces.Space, bounds: Any) -> dict[str, Any]:
+    """How an observation of ``space`` reaches the learner: a state index, or
+    the numbers of a ``Box`` flattened and, with ``bounds``, clipped (the
+    same as :func:`_observed` does to the environment)."""
+    if isinstance(space, spaces.Discrete):
+        return {"kind": "discrete", "start": int(space.start), "n": int(space.n)}
+    if not isinstance(space, spaces.Box):
+        return {"kind": "other"}
+    form: dict[str, Any] = {"kind": "box", "shape": [int(d) for d in space.shape]}
+    if bounds is not None:
+        low, high = bounds
+        form["clip"] = [np.broadcast_to(np.asarray(b, dtype=np.float64), space.shape).reshape(-1).tolist()
+                        for b in (low, high)]
+    return form
+
+
+def solve_auxiliary(
+    env: gym.Env,
+    phi: float = 0.1,
+    trials: int = 10,
+    episodes: Optional[int] = None,
+    seed: Optional[int] = 1,
+    *,
+    rtp: bool = True,
+    gamma: float = 0.99,
+    value_range: Optional[tuple[float, float]] = None,
+    max_episode_steps: int = 1000,
+    initial_q: float = 0.0,
+    tiles_per_dim: Any = 8,
+    state_tilings: int = 1,
+    region_cells: int = 10,
+    relevance_samples: int = 1000,
+    bounds: Any = None,
+    builtin: Optional[bool] = None,
+    total_timesteps: Optional[int] = None,
+    progress_bar: bool = False,
+    callback: Optional[Callable[[dict[str, Any]], Any]] = None,
+) -> AuxiliarySolution:
+    """Learns ``env`` as the auxiliary task and returns everything it learned.
+
+    The run is exactly ``transfer``'s with the same arguments (``rtp=True``
+    is ``method="rtp"``, ``rtp=False`` is ``method="regular"``): the same
+    learner, random streams and sets, so ``solve_auxiliary(env,
+    ...).set == transfer(env, ...)``. What comes back besides the set is the
+    learned ``Q`` (``.q``, ``.q_values(obs)``), its greedy policy
+    (``.greedy(obs)``, and ``.predict(obs)`` in Stable-Baselines3's
+    convention), both sets (``.regular``, and ``.rtp``, whose perturbed
+    tables learn from the same transitions), the learning curve
+    (``.curve``) and the diagnostics with their warnings; ``.save(path)``
+    and ``AuxiliarySolution.load(path)`` keep it.
+
+    Args:
+        env: The auxiliary task: a Gymnasium environment with a
+            ``Discrete(n)`` action space.
+        phi: RTP's probability that a state (or region) is held fixed, in
+            [0, 1]. Default 0.1.
+        trials: RTP's number of perturbed tasks, at least 1. Default 10.
+        episodes: Auxiliary episodes, as in ``transfer``.
+        seed: Master seed, as in ``transfer``. Default 1.
+        rtp: True (default) to learn RTP's ``trials`` perturbed tables in the
+            same run and give RTP's set as well as the regular one; False
+            for the regular set alone (a faster run).
+        gamma: Discount factor for a Python environment. Default 0.99.
+        value_range: RTP's ``(v_min, v_max)``, as in ``transfer``.
+        max_episode_steps: A step cap per episode. Default 1000.
+        initial_q: The initial value of every ``Q``. Default 0.
+        tiles_per_dim: Tiles per dimension over a ``Box``, as in
+            ``transfer``. Default 8.
+        state_tilings: Offset tilings over a ``Box``, as in ``transfer``.
+            Default 1.
+        region_cells: Cells per dimension of RTP's regions over a ``Box``.
+            Default 10.
+        relevance_samples: Observations relevance is counted over, for a
+            ``Box``. Default 1000.
+        bounds: ``(low, high)`` to clip a ``Box`` observation into, as in
+            ``transfer``; the solution's ``greedy``, ``q_values`` and
+            ``predict`` clip the same way.
+        builtin: As in ``transfer``.
+        total_timesteps: A budget in steps instead of ``episodes``, as in
+            ``transfer``.
+        progress_bar: As in ``transfer``.
+        callback: As in ``transfer``.
+
+    Returns:
+        AuxiliarySolution: the values, greedy policy, sets, curve and
+        diagnostics. Its warnings are also issued as :class:`TransferWarning`.
+
+    Raises:
+        ValueError, RuntimeError, KeyboardInterrupt, Exception: as
+        ``transfer``.
+    """
+    if not isinstance(rtp, (bool, np.bool_)):
+        raise ValueError(f"rtp: expected True or False, found {rtp!r}")
+    method = "rtp" if rtp else "regular"
+    solution, observed = _solve(env, method, phi, trials, episodes, seed, "q-learning", gamma, value_range,
+                                max_episode_steps, initial_q, tiles_per_dim, state_tilings, region_cells,
+                                relevance_samples, bounds, builtin, total_timesteps, progress_bar, callback,
+                                "solve_auxiliary")
+    chosen = _warned(solution.rtp if rtp else solution.regular, stacklevel=3)
+    return AuxiliarySolution(solution.values, solution.regular, solution.rtp, chosen.diagnostics or {}, observed)
 
 
 class TransferWarning(UserWarning):
     """A learned auxiliary solution not to trust: no episode reached a
-    terminal state (in a task that can terminate), or the set keeps nearly
-    every action, or one action per group. The message says which and what
-    to try; ``set.diagnostics["warnings"]`` holds the same messages."""
+    terminal state (in a task that can terminate); actions kept only because
+    they were greedy where they were never tried (their initial values made
+    them so); many of the states the set is taken over visited fewer times
+    than there are actions; the set keeps nearly every action, or one action
+    per group. The message says which and what to try;
+    ``set.diagnostics["warnings"]`` holds the same messages."""
 
 
-def _warned(result: _core.ActionSet) -> _core.ActionSet:
+def _warned(result: _core.ActionSet, stacklevel: int) -> _core.ActionSet:
     """Issues the run's warnings as :class:`TransferWarning` (attributed to
-    the caller of ``transfer``)."""
+    the caller ``stacklevel - 1`` frames up)."""
     diagnostics = result.diagnostics
     for message in (diagnostics or {}).get("warnings", []):
-        warnings.warn(message, TransferWarning, stacklevel=3)
+        warnings.warn(message, TransferWarning, stacklevel=stacklevel)
     return result
-
-
-def _transfer_callback(
-    env: gym.Env,
-    space: _core.ActionSpace,
-    method: str,
-    phi: float,
-    trials: int,
-    episodes: int,
-    seed: int,
-    gamma: Any,
-    value_range: Optional[tuple[float, float]],
-    max_episode_steps: Any,
-    initial_q: Any,
-    tiles_per_dim: Any,
-    region_cells: Any,
-    relevance_samples: Any,
-    feedback: _feedback.Feedback,
-) -> _core.ActionSet:
-    return _core.transfer_callback(
-        env,
-        space,
-        method,
-        phi,
-        trials,
-        episodes,
-        seed,
-        _checks.number("gamma", gamma),
-        value_range=value_range,
-        max_episode_steps=_checks.count("max_episode_steps", max_episode_steps),
-        initial_q=_checks.number("initial_q", initial_q),
-        region_cells=_checks.count("region_cells", region_cells),
-        relevance_samples=_checks.count("relevance_samples", relevance_samples),
-        hook=feedback.hook,
-        **_observations(env, tiles_per_dim),
-    )
 
 
 @dataclass

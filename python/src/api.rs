@@ -27,13 +27,14 @@ use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
 use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::{
-    AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
+    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
 };
 
 use action_transfer_experiments::{limits, overrides};
 
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask};
 use crate::sets::{ActionSet, ActionSpace};
+use crate::solution::{IntoValues, Solution, Values};
 use crate::stop::{Feedback, StopEnv, StopEval, Stoppable, interruptible_with};
 use crate::world::{Kind, World};
 use crate::{param_error, run_error};
@@ -96,11 +97,13 @@ fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, 
 
 /// Transfer from a built-in world, exactly as `atx transfer MAP --method M
 /// --solver S --phi --trials --episodes --seed` computes it (the stream
-/// `aux/NAME`, the annealed auxiliary solver), with no Python call inside.
+/// `aux/NAME`, the annealed auxiliary solver), with no Python call inside:
+/// the regular set, RTP's when `method` is `"rtp"`, and (learned solutions
+/// only) the values and the run's diagnostics.
 #[pyfunction]
-#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model", hook=None))]
+#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model", total_timesteps=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
-pub fn transfer_builtin(
+pub fn solve_builtin(
     py: Python<'_>,
     world: &World,
     method: &str,
@@ -110,8 +113,9 @@ pub fn transfer_builtin(
     seed: u64,
     solver: &str,
     value_range: &str,
+    total_timesteps: Option<usize>,
     hook: Option<Py<PyAny>>,
-) -> PyResult<ActionSet> {
+) -> PyResult<Solution> {
     let want_rtp = method_rtp(method)?;
     let solver: Solver = solver
         .parse()
@@ -121,9 +125,7 @@ pub fn transfer_builtin(
         .map_err(|e: String| PyValueError::new_err(format!("value_range: {e}")))?;
     let rtp = rtp_params(phi, trials, range)?;
     solver.check_rtp(&rtp).map_err(param_error)?;
-    episodes_checked(episodes)?;
-    let learner = QLearning::annealed(episodes);
-    learner_checked(&learner)?;
+    let learner = auxiliary_learner(episodes, total_timesteps, |l| l)?;
     let wanted = want_rtp.then_some(AuxiliaryRtp {
         rtp,
         clip_targets: false,
@@ -152,10 +154,27 @@ pub fn transfer_builtin(
             })
         }
     };
-    let (regular, rtp_set, diagnostics) = halted_transfer(&feedback, result)?.map_err(run_error)?;
-    let mut set = rtp_set.unwrap_or(regular);
-    provenance(&mut set, &world.name, solver, episodes, seed);
-    Ok(ActionSet::wrap(set, world.action_space_arc()).with_diagnostics(diagnostics))
+    let mut solved = halted_transfer(&feedback, result)?.map_err(run_error)?;
+    solved.describe(&world.name, solver, &learner, seed);
+    Ok(solved.into_solution(world.action_space_arc()))
+}
+
+/// The annealed auxiliary learner for `episodes` episodes or, given,
+/// `total_timesteps` steps, adjusted by `adjust`, with the command line's
+/// checks.
+fn auxiliary_learner(
+    episodes: usize,
+    total_timesteps: Option<usize>,
+    adjust: impl FnOnce(QLearning) -> QLearning,
+) -> PyResult<QLearning> {
+    let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
+    episodes_checked(episodes)?;
+    let learner = adjust(QLearning {
+        total_steps,
+        ..QLearning::annealed(episodes)
+    });
+    learner_checked(&learner)?;
+    Ok(learner)
 }
 
 /// The library's `transferred_sets`, with a stoppable environment for the
@@ -168,7 +187,10 @@ fn sets_of<T: ExactSolutions>(
     learner: &QLearning,
     rtp: Option<&AuxiliaryRtp>,
     rng: &mut action_transfer::rng::Stream,
-) -> Result<Transferred, RunError> {
+) -> Result<Solved, RunError>
+where
+    T::Q: IntoValues,
+{
     match solver {
         // Value iteration checks the flag after every sweep.
         Solver::Exact => {
@@ -179,7 +201,12 @@ fn sets_of<T: ExactSolutions>(
             match budget::within(&budget, || {
                 transferred_sets(task, solver, learner, rtp, rng, &mut |_| {})
             }) {
-                Ok(sets) => sets.map(|t| (t.regular, t.rtp, None)),
+                Ok(sets) => sets.map(|t| Solved {
+                    regular: t.regular,
+                    rtp: t.rtp,
+                    episodes: None,
+                    learned: None,
+                }),
                 Err(cut) if cut.cut == budget::Cut::Stopped => crate::stop::bail(),
                 Err(cut) => Err(RunError::Param(ParamError::new("solver", cut.to_string()))),
             }
@@ -192,15 +219,65 @@ fn sets_of<T: ExactSolutions>(
                 rng,
                 &mut |_| {},
             )?;
-            let set = solved.rtp.as_ref().unwrap_or(&solved.regular);
-            let diagnostics = diagnostics_json(&solved.diagnostics, set, task.action_space());
-            Ok((solved.regular, solved.rtp, Some(diagnostics)))
+            Ok(Solved::learned(solved, task.action_space()))
         }
     }
 }
 
-/// The regular set, RTP's, and a learned run's diagnostics (JSON).
-type Transferred = (RustSet, Option<RustSet>, Option<String>);
+/// An auxiliary task's sets and, when learned, its values and the run's
+/// diagnostics (JSON) with the warnings about each set.
+struct Solved {
+    regular: RustSet,
+    rtp: Option<RustSet>,
+    /// Episodes a learned run took.
+    episodes: Option<usize>,
+    /// The values, and the diagnostics with the regular set's and RTP's
+    /// warnings.
+    learned: Option<(Values, String, Option<String>)>,
+}
+
+impl Solved {
+    /// A learned run's sets, values and diagnostics.
+    fn learned<Q: IntoValues, F>(solved: AuxiliaryResult<Q, F>, space: &RustSpace) -> Self {
+        let regular = diagnostics_json(&solved.diagnostics, &solved.regular, space);
+        let rtp = solved
+            .rtp
+            .as_ref()
+            .map(|set| diagnostics_json(&solved.diagnostics, set, space));
+        Solved {
+            learned: Some((solved.table.values(), regular, rtp)),
+            episodes: Some(solved.diagnostics.episodes),
+            regular: solved.regular,
+            rtp: solved.rtp,
+        }
+    }
+
+    /// Records where the sets come from in their provenance (a step budget
+    /// with the episodes it took).
+    fn describe(&mut self, source: &str, solver: Solver, learner: &QLearning, seed: u64) {
+        let episodes = self.episodes.unwrap_or(learner.episodes);
+        for set in std::iter::once(&mut self.regular).chain(self.rtp.as_mut()) {
+            provenance(set, source, solver, episodes, seed);
+            if let (Solver::QLearning, Some(t)) = (solver, learner.total_steps) {
+                set.provenance.insert("total_timesteps".into(), t.into());
+            }
+        }
+    }
+
+    fn into_solution(self, space: &Arc<RustSpace>) -> Solution {
+        let (values, regular_doc, rtp_doc) = match self.learned {
+            Some((values, regular, rtp)) => (Some(values), Some(regular), rtp),
+            None => (None, None, None),
+        };
+        Solution {
+            regular: ActionSet::wrap(self.regular, space).with_diagnostics(regular_doc),
+            rtp: self
+                .rtp
+                .map(|set| ActionSet::wrap(set, space).with_diagnostics(rtp_doc)),
+            values,
+        }
+    }
+}
 
 /// The outcome of a transfer run that a callback may have stopped: a
 /// callback's exception first, then the halt (the auxiliary run cannot end
@@ -296,15 +373,16 @@ fn check_sizes(
     Ok(())
 }
 
-/// Transfer from a Python environment stepped through the callback: the
-/// auxiliary task learned by annealed Q-learning over the full action set,
-/// with RTP's perturbed tables learned from the same transitions.
+/// An auxiliary Python environment stepped through the callback, learned
+/// by annealed Q-learning over the full action set, with RTP's perturbed
+/// tables learned from the same transitions: its sets, values and
+/// diagnostics.
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
-    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), region_cells=10, relevance_samples=1000,
-    hook=None))]
+    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), state_tilings=1, region_cells=10,
+    relevance_samples=1000, total_timesteps=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
-pub fn transfer_callback(
+pub fn solve_callback(
     env: &Bound<'_, PyAny>,
     space: ActionSpace,
     method: &str,
@@ -320,10 +398,12 @@ pub fn transfer_callback(
     max_episode_steps: usize,
     initial_q: f64,
     tiles_per_dim: Vec<usize>,
+    state_tilings: usize,
     region_cells: usize,
     relevance_samples: usize,
+    total_timesteps: Option<usize>,
     hook: Option<Py<PyAny>>,
-) -> PyResult<ActionSet> {
+) -> PyResult<Solution> {
     let want_rtp = method_rtp(method)?;
     let range_kind = if value_range.is_some() {
         ValueRange::Model
@@ -331,7 +411,6 @@ pub fn transfer_callback(
         ValueRange::Observed
     };
     let rtp = rtp_params(phi, trials, range_kind)?;
-    episodes_checked(episodes)?;
     check_gamma(gamma)?;
     if let Some((lo, hi)) = value_range
         && !(lo.is_finite() && hi.is_finite() && lo <= hi)
@@ -344,13 +423,22 @@ pub fn transfer_callback(
         return Err(PyValueError::new_err("relevance_samples: must be at least 1"));
     }
     let obs = obs_space(n_states, low, high)?;
-    let learner = QLearning {
+    let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
         steps_per_episode: max_episode_steps,
         initial_q,
-        ..QLearning::annealed(episodes)
-    };
-    learner_checked(&learner)?;
-    check_sizes(&obs, space.space.len(), 1, &tiles_per_dim, region_cells)?;
+        state_tiling: StateTiling {
+            tilings: state_tilings,
+            ..l.state_tiling
+        },
+        ..l
+    })?;
+    check_sizes(
+        &obs,
+        space.space.len(),
+        state_tilings,
+        &tiles_per_dim,
+        region_cells,
+    )?;
     let wanted = want_rtp.then_some(AuxiliaryRtp {
         rtp,
         clip_targets: false,
@@ -368,7 +456,7 @@ pub fn transfer_callback(
         value_range,
     };
     let feedback = Feedback::new(hook, true, true);
-    let (mut set, diagnostics) = if spec.discrete() {
+    let mut solved = if spec.discrete() {
         transfer_foreign(
             &foreign_task::<usize>(spec)?,
             &learner,
@@ -385,11 +473,11 @@ pub fn transfer_callback(
             &feedback,
         )?
     };
-    provenance(&mut set, "python", Solver::QLearning, episodes, seed);
-    if value_range.is_none() && want_rtp {
+    solved.describe("python", Solver::QLearning, &learner, seed);
+    if let (None, Some(set)) = (value_range, solved.rtp.as_mut()) {
         set.provenance.insert("value_range".into(), "observed".into());
     }
-    Ok(ActionSet::wrap(set, &space.space).with_diagnostics(diagnostics))
+    Ok(solved.into_solution(&space.space))
 }
 
 fn check_gamma(gamma: f64) -> PyResult<()> {
@@ -446,9 +534,10 @@ fn transfer_foreign<O: Obs>(
     rtp: Option<&AuxiliaryRtp>,
     seed: u64,
     feedback: &Feedback,
-) -> PyResult<(RustSet, Option<String>)>
+) -> PyResult<Solved>
 where
     PyTask<O>: action_transfer::transfer::Perturbable<Observation = O>,
+    <PyTask<O> as Task>::Q: IntoValues,
 {
     task.record(true);
     let mut rng = stream(seed, "aux/python", 0);
@@ -474,9 +563,7 @@ where
         solved.ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("the run was cancelled")),
     )?
     .map_err(run_error)?;
-    let set = solved.rtp.unwrap_or(solved.regular);
-    let diagnostics = diagnostics_json(&solved.diagnostics, &set, task.action_space());
-    Ok((set, Some(diagnostics)))
+    Ok(Solved::learned(solved, task.action_space()))
 }
 
 /// A learned auxiliary run's diagnostics and the warnings they give about

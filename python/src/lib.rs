@@ -17,6 +17,7 @@ pub mod api;
 pub mod experiment;
 pub mod foreign;
 pub mod sets;
+pub mod solution;
 pub mod stop;
 pub mod world;
 
@@ -64,8 +65,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
             class.delattr(name)?;
         }
     }
-    m.add_function(wrap_pyfunction!(api::transfer_builtin, m)?)?;
-    m.add_function(wrap_pyfunction!(api::transfer_callback, m)?)?;
+    m.add_class::<solution::Values>()?;
+    m.add_class::<solution::Solution>()?;
+    m.add_function(wrap_pyfunction!(api::solve_builtin, m)?)?;
+    m.add_function(wrap_pyfunction!(api::solve_callback, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;

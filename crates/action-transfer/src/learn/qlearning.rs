@@ -66,6 +66,13 @@ pub struct QLearning {
     ///
     /// [`QTable`]: super::QTable
     pub alpha_by_visits: Option<VisitAlpha>,
+    /// A budget in environment steps: with `Some(t)`, [`QLearner::train`]
+    /// ends at the first episode boundary at or after `t` steps (or after
+    /// `episodes` episodes, if that comes first), and the schedules run
+    /// over the steps: an episode that starts after `s` steps uses the
+    /// value at fraction `s / t` of the way from start to end. Not a key
+    /// of configuration files (`None` there).
+    pub total_steps: Option<u64>,
 }
 
 /// Step sizes by visit count, `c / n^omega` for the `n`-th update of a
@@ -162,6 +169,7 @@ impl From<Keys> for QLearning {
                 tile_width: k.state_tile_width,
             },
             alpha_by_visits: k.alpha_by_visits.map(|[c, omega]| VisitAlpha { c, omega }),
+            total_steps: None,
         }
     }
 }
@@ -205,6 +213,7 @@ impl QLearning {
             coding: ActionCoding::default(),
             state_tiling: StateTiling::default(),
             alpha_by_visits: None,
+            total_steps: None,
         }
     }
 
@@ -261,6 +270,9 @@ impl QLearning {
     pub fn check_ref(&self) -> Result<(), ParamError> {
         if self.episodes == 0 {
             return Err(ParamError::new("episodes", "must be at least 1"));
+        }
+        if self.total_steps == Some(0) {
+            return Err(ParamError::new("total_steps", "must be at least 1"));
         }
         if self.steps_per_episode == 0 {
             return Err(ParamError::new("steps_per_episode", "must be at least 1"));
@@ -463,7 +475,7 @@ where
         E: Environment<Observation = Q::Observation> + ?Sized,
         O: Observer<Q>,
     {
-        while self.episode < self.params.episodes {
+        while self.episode < self.params.episodes && self.params.total_steps.is_none_or(|t| self.steps < t) {
             self.run_episode(env, observer, rng);
         }
     }
@@ -477,8 +489,17 @@ where
         O: Observer<Q>,
     {
         let p = &self.params;
-        let episode_alpha = p.alpha.at(self.episode, p.episodes) as f32;
-        let epsilon = p.epsilon.at(self.episode, p.episodes) as f32;
+        let (episode_alpha, epsilon) = match p.total_steps {
+            None => (
+                p.alpha.at(self.episode, p.episodes),
+                p.epsilon.at(self.episode, p.episodes),
+            ),
+            Some(t) => {
+                let fraction = (self.steps as f64 / t as f64).min(1.0);
+                (p.alpha.at_fraction(fraction), p.epsilon.at_fraction(fraction))
+            }
+        };
+        let (episode_alpha, epsilon) = (episode_alpha as f32, epsilon as f32);
         let table = &mut self.table;
         let [cur, next] = &mut self.cursors;
         let (mut cur, mut next) = (cur, next);
@@ -569,6 +590,42 @@ mod tests {
             let error = learner.check_ref().unwrap_err().to_string();
             assert!(error.contains("alpha_by_visits"), "{bad}: {error}");
         }
+    }
+
+    #[test]
+    fn a_step_budget_ends_at_an_episode_boundary_and_anneals_over_steps() {
+        use crate::action_set::ActionSet;
+        use crate::env::{Environment, FiniteEnv};
+        use crate::gridworld::{GridWorld, Map};
+        use crate::learn::QTable;
+
+        let (mdp, _) = GridWorld::default()
+            .compile(&Map::parse("...\n..G\n", false).unwrap())
+            .unwrap();
+        let mut env = FiniteEnv::new(&mdp);
+        let set = ActionSet::full(164);
+        // 100-step episodes: a budget of 1,050 steps takes 11 episodes
+        // (the 11th starts at 1,000 < 1,050), though 50 are allowed.
+        let params = QLearning {
+            total_steps: Some(1050),
+            ..QLearning::annealed(50)
+        }
+        .check()
+        .unwrap();
+        let table = QTable::new(env.action_space(), 6, set.actions(), &params.coding, params.initial_q);
+        let mut learner = QLearner::new(table, &set, env.discount(), &params).unwrap();
+        let mut rng = crate::rng::stream(1, "test", 0);
+        learner.train(&mut env, &mut (), &mut rng);
+        assert_eq!((learner.episodes_done(), learner.steps_done()), (11, 1100));
+        // The schedule's ends are the fractions' ends.
+        let alpha = params.alpha;
+        assert_eq!(alpha.at_fraction(0.0), alpha.at(0, 50));
+        assert!((alpha.at_fraction(1.0) - alpha.at(49, 50)).abs() < 1e-15);
+        let zero = QLearning {
+            total_steps: Some(0),
+            ..QLearning::annealed(50)
+        };
+        assert_eq!(zero.check().unwrap_err().name, "total_steps");
     }
 
     #[test]

@@ -59,15 +59,18 @@ impl From<Schedule> for Spelling {
 impl Schedule {
     /// The value in episode `e` of `episodes`.
     pub fn at(&self, e: usize, episodes: usize) -> f64 {
+        if episodes <= 1 {
+            return self.at_fraction(0.0);
+        }
+        self.at_fraction(e as f64 / (episodes - 1) as f64)
+    }
+
+    /// The value at `fraction` (in `[0, 1]`) of the way from the start to
+    /// the end.
+    pub fn at_fraction(&self, fraction: f64) -> f64 {
         match *self {
             Schedule::Constant(x) => x,
-            Schedule::Annealed { start, end } => {
-                if episodes <= 1 {
-                    return start;
-                }
-                let fraction = e as f64 / (episodes - 1) as f64;
-                start * (end / start).powf(fraction)
-            }
+            Schedule::Annealed { start, end } => start * (end / start).powf(fraction),
         }
     }
 

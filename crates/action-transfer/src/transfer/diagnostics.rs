@@ -8,7 +8,7 @@ use std::collections::BTreeSet;
 use serde::Serialize;
 
 use crate::action_set::ActionSet;
-use crate::learn::{ActionValues, Experience, Observer};
+use crate::learn::{ActionValues, Experience, Observer, QLearning, argmax};
 use crate::mdp::ActionSpace;
 
 /// A block of consecutive auxiliary episodes.
@@ -39,6 +39,64 @@ pub struct Diagnostics {
     pub terminates: bool,
     /// The learning curve: about 100 blocks of episodes.
     pub curve: Vec<Block>,
+    /// How well the learned table's greedy policy is backed by experience
+    /// at the observations the set was taken over.
+    pub coverage: Coverage,
+}
+
+/// Whether the experience of an auxiliary run backs its greedy policy,
+/// counted over the observations the regular set is taken over (the task's
+/// relevance points). An action is *tried* at an observation when the
+/// learner took it in the same cell (a table's state, the tile of a tile
+/// coding's first tiling).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Coverage {
+    /// Observations the set was taken over.
+    pub points: usize,
+    /// Of them, those whose greedy action was never tried there: its value
+    /// is still the initial one, which made it greedy.
+    pub untried_greedy: usize,
+    /// Of them, those whose cell was visited fewer times than there are
+    /// actions, too rarely to have tried each action once.
+    pub rarely_visited: usize,
+    /// The actions (indices into the action space) of the regular set that
+    /// are greedy only at observations where they were never tried.
+    pub untried_only: Vec<usize>,
+}
+
+impl Coverage {
+    /// The coverage of `table`'s greedy policy at `points`, given how often
+    /// each local action was taken in each cell (`tried[cell * k + local]`).
+    fn of<Q: ActionValues>(table: &Q, points: &[Q::Observation], tried: &[u32]) -> Self {
+        let k = table.n_actions();
+        let mut at = table.cursor();
+        // Per local action: greedy somewhere it was tried, greedy somewhere untried.
+        let mut backed = vec![(false, false); k];
+        let mut coverage = Coverage {
+            points: points.len(),
+            ..Coverage::default()
+        };
+        for point in points {
+            table.locate(point, &mut at);
+            let greedy = argmax(&table.q_values(point, &mut at)).1;
+            let cell = &tried[Q::cell(&at) * k..][..k];
+            let visits: u64 = cell.iter().map(|&n| u64::from(n)).sum();
+            if visits < k as u64 {
+                coverage.rarely_visited += 1;
+            }
+            if cell[greedy] == 0 {
+                coverage.untried_greedy += 1;
+                backed[greedy].1 = true;
+            } else {
+                backed[greedy].0 = true;
+            }
+        }
+        coverage.untried_only = (0..k)
+            .filter(|&a| backed[a] == (false, true))
+            .map(|a| table.global(a))
+            .collect();
+        coverage
+    }
 }
 
 /// Blocks in a curve.
@@ -46,6 +104,10 @@ const BLOCKS: usize = 100;
 
 /// The fraction of the action space above which a set transfers little.
 const NEARLY_ALL: f64 = 0.9;
+
+/// The fraction of the observations the set is taken over that may be
+/// visited too rarely before it is worth a warning.
+const RARELY_VISITED: f64 = 0.1;
 
 impl Diagnostics {
     /// Warnings about the run and the set it gave (`set` over `space`): no
@@ -76,6 +138,31 @@ impl Diagnostics {
                 100.0 * set.len() as f64 / n as f64
             ));
         }
+        let c = &self.coverage;
+        let percent = |n: usize| 100.0 * n as f64 / c.points.max(1) as f64;
+        if !c.untried_only.is_empty() {
+            out.push(format!(
+                "{} action(s) of the regular set ({}) are greedy only in states where they were never tried \
+                 ({} of the {} states the set is taken over, {:.0}%): the initial values no experience \
+                 corrected made them greedy, so the set keeps them for no reason; give more episodes or a \
+                 lower initial value",
+                c.untried_only.len(),
+                listed(&c.untried_only, space),
+                c.untried_greedy,
+                c.points,
+                percent(c.untried_greedy)
+            ));
+        }
+        if c.points > 0 && c.rarely_visited as f64 >= RARELY_VISITED * c.points as f64 {
+            out.push(format!(
+                "{} of the {} states the set is taken over ({:.0}%) were visited fewer times than there are \
+                 actions ({n}), too rarely for their greedy action to mean anything; give more episodes, or \
+                 coarser tiles over the observations",
+                c.rarely_visited,
+                c.points,
+                percent(c.rarely_visited)
+            ));
+        }
         // (Distinct groups: an action space need not keep a group's
         // actions together.)
         let groups: BTreeSet<usize> = set.actions().iter().map(|&a| space.get(a).group).collect();
@@ -92,6 +179,19 @@ impl Diagnostics {
     }
 }
 
+/// Up to five actions by label, then how many more.
+fn listed(actions: &[usize], space: &ActionSpace) -> String {
+    let mut names: Vec<String> = actions
+        .iter()
+        .take(5)
+        .map(|&a| space.get(a).label.clone())
+        .collect();
+    if actions.len() > 5 {
+        names.push(format!("and {} more", actions.len() - 5));
+    }
+    names.join(", ")
+}
+
 /// Records [`Diagnostics`] as a learner runs (an [`Observer`]).
 #[derive(Debug)]
 pub(crate) struct Recorder {
@@ -100,16 +200,27 @@ pub(crate) struct Recorder {
     episode: (f64, u64, bool),
     /// The current block: sums of returns and steps, terminated count, episodes.
     sums: (f64, f64, usize, usize),
+    /// With a step budget: steps per block (blocks end at the first episode
+    /// boundary at or after each multiple).
+    step_block: Option<u64>,
+    /// Times each local action was taken in each cell (`[cell][action]`).
+    tried: Vec<u32>,
+    /// Actions in use.
+    k: usize,
     pub(crate) diagnostics: Diagnostics,
 }
 
 impl Recorder {
-    /// A recorder for a run of `episodes` episodes.
-    pub(crate) fn new(episodes: usize, terminates: bool) -> Self {
+    /// A recorder for a run of a learner of `table` with `params`: blocks
+    /// of a hundredth of its episodes, or of its step budget.
+    pub(crate) fn new<Q: ActionValues>(params: &QLearning, terminates: bool, table: &Q) -> Self {
         Self {
-            block: episodes.div_ceil(BLOCKS).max(1),
+            block: params.episodes.div_ceil(BLOCKS).max(1),
+            step_block: params.total_steps.map(|t| t.div_ceil(BLOCKS as u64).max(1)),
             episode: (0.0, 0, false),
             sums: (0.0, 0.0, 0, 0),
+            tried: vec![0; table.cells() * table.n_actions()],
+            k: table.n_actions(),
             diagnostics: Diagnostics {
                 terminates,
                 ..Diagnostics::default()
@@ -117,9 +228,11 @@ impl Recorder {
         }
     }
 
-    /// The diagnostics, with a last partial block closed.
-    pub(crate) fn finish(mut self) -> Diagnostics {
+    /// The diagnostics, with a last partial block closed and the coverage
+    /// of `table`'s greedy policy at `points`.
+    pub(crate) fn finish<Q: ActionValues>(mut self, table: &Q, points: &[Q::Observation]) -> Diagnostics {
         self.close_block();
+        self.diagnostics.coverage = Coverage::of(table, points, &self.tried);
         self.diagnostics
     }
 
@@ -140,6 +253,8 @@ impl Recorder {
 impl<Q: ActionValues> Observer<Q> for Recorder {
     #[inline]
     fn transition(&mut self, experience: &Experience<'_, Q>) {
+        let n = &mut self.tried[Q::cell(experience.from_at) * self.k + experience.local];
+        *n = n.saturating_add(1);
         self.episode.0 += f64::from(experience.reward);
         self.episode.1 += 1;
         self.episode.2 |= experience.terminated;
@@ -155,7 +270,11 @@ impl<Q: ActionValues> Observer<Q> for Recorder {
         self.sums.1 += steps as f64;
         self.sums.2 += usize::from(terminated);
         self.sums.3 += 1;
-        if self.sums.3 == self.block {
+        let full = match self.step_block {
+            None => self.sums.3 == self.block,
+            Some(b) => d.steps >= b * (d.curve.len() as u64 + 1),
+        };
+        if full {
             self.close_block();
         }
     }
@@ -178,6 +297,7 @@ mod tests {
                 mean_steps: 10.0,
                 terminated: last,
             }],
+            coverage: Coverage::default(),
         }
     }
 
@@ -195,6 +315,43 @@ mod tests {
         let space = GridWorld::default().action_space();
         let set = ActionSet::new((0..20).map(|a| (a * 8, 1.0)).collect(), space.len()).unwrap();
         assert!(log(100, 100, 1.0).warnings(&set, &space).is_empty());
+    }
+
+    #[test]
+    fn coverage_counts_greedy_actions_never_tried() {
+        use crate::learn::{ActionCoding, QTable};
+        let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
+        let mut table = QTable::new(&space, 2, &[0, 1, 2], &ActionCoding::Tabular, 0.0);
+        // State 0: action 1 tried (5 times) and now greedy. State 1: never
+        // visited, so its greedy action 0 (the first of three zeros) was
+        // never tried there.
+        table.update(0, 1, 1.0, 0.5);
+        let tried = [0, 5, 0, 0, 0, 0];
+        let c = Coverage::of(&table, &[0, 1], &tried);
+        assert_eq!(
+            c,
+            Coverage {
+                points: 2,
+                untried_greedy: 1,
+                rarely_visited: 1,
+                untried_only: vec![0],
+            }
+        );
+        // Action 0 tried once in state 1: backed, but rarely visited.
+        let once = Coverage::of(&table, &[0, 1], &[0, 5, 0, 1, 0, 0]);
+        assert_eq!((once.untried_greedy, once.rarely_visited), (0, 1));
+        assert!(once.untried_only.is_empty());
+        let tried_there = Coverage::of(&table, &[0, 1], &[0, 5, 0, 4, 0, 0]);
+        assert_eq!((tried_there.untried_greedy, tried_there.rarely_visited), (0, 0));
+        assert!(tried_there.untried_only.is_empty());
+        let d = Diagnostics {
+            coverage: c,
+            ..log(100, 100, 1.0)
+        };
+        let set = ActionSet::new(vec![(0, 1.0), (1, 1.0)], 3).unwrap();
+        let w = d.warnings(&set, &space);
+        assert!(w[0].starts_with("1 action(s) of the regular set (a) are greedy only"), "{w:?}");
+        assert!(w[1].starts_with("1 of the 2 states the set is taken over (50%)"), "{w:?}");
     }
 
     #[test]

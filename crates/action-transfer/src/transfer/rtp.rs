@@ -676,7 +676,7 @@ pub fn learn_auxiliary<T: Perturbable>(
     let clip = rtp.is_some_and(|r| r.clip_targets).then_some(range);
     let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
     let mut env = task.env();
-    let mut recorder = Recorder::new(params.episodes, task.terminates());
+    let mut recorder = Recorder::new(&params, task.terminates(), &learner.table);
     let mut observer = (
         &mut tables,
         (
@@ -705,7 +705,7 @@ pub fn learn_auxiliary<T: Perturbable>(
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
-        diagnostics: recorder.finish(),
+        diagnostics: recorder.finish(&learner.table, &points),
         steps: learner.steps_done(),
         table: learner.table,
         perturbed,

@@ -97,6 +97,14 @@ pub trait ActionValues: Clone {
         0
     }
 
+    /// How many cells the representation divides the observations into,
+    /// for counting which actions were tried where: a table's states, the
+    /// tiles of a tile coding's first tiling.
+    fn cells(&self) -> usize;
+
+    /// The cell `at` sits in, in `0..cells()`.
+    fn cell(at: &Self::Cursor) -> usize;
+
     /// The greedy global action at `observation`, from the table itself;
     /// ties go to the lowest action index.
     fn greedy_action(&self, observation: &Self::Observation, at: &mut Self::Cursor) -> usize {

@@ -216,6 +216,15 @@ impl ActionValues for QTable {
         *at * self.actions.len() + local
     }
 
+    fn cells(&self) -> usize {
+        self.n_states
+    }
+
+    #[inline]
+    fn cell(at: &usize) -> usize {
+        *at
+    }
+
     fn q_values(&self, observation: &usize, _at: &mut usize) -> Vec<f32> {
         self.row(*observation).to_vec()
     }

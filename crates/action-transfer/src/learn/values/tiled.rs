@@ -81,6 +81,8 @@ pub struct StateTiles {
     /// `[t][r]` with displacement `d = 2i + 1`.
     dims: Vec<Dimension>,
     per_tiling: u32,
+    /// What the tiles were compiled from: the tiling, the box and the units.
+    recipe: (StateTiling, BoxSpace, Vec<f64>),
 }
 
 #[derive(Debug, Clone)]
@@ -89,6 +91,8 @@ struct Dimension {
     low: f64,
     q_max: u32,
     stride: u32,
+    /// Tiles along this dimension in one tiling.
+    count: u32,
     carry: Vec<u32>,
 }
 
@@ -119,6 +123,7 @@ impl StateTiles {
                     low: space.low[i],
                     q_max,
                     stride,
+                    count,
                     carry,
                 };
                 stride *= count;
@@ -129,12 +134,26 @@ impl StateTiles {
             tilings: n,
             dims,
             per_tiling: stride,
+            recipe: (*tiling, space.clone(), units.to_vec()),
         }
+    }
+
+    /// What these tiles were compiled from: `StateTiles::with_units(tiling,
+    /// space, units)` gives them again.
+    pub fn recipe(&self) -> (&StateTiling, &BoxSpace, &[f64]) {
+        (&self.recipe.0, &self.recipe.1, &self.recipe.2)
     }
 
     /// Number of tilings.
     pub fn tilings(&self) -> usize {
         self.tilings
+    }
+
+    /// Tiles along each dimension in one tiling. A tile's index within its
+    /// tiling is `sum_i c_i * prod_{j < i} counts[j]` for its coordinates
+    /// `c_i` (the first dimension varies fastest).
+    pub fn counts(&self) -> Vec<usize> {
+        self.dims.iter().map(|d| d.count as usize).collect()
     }
 
     /// Number of tiles over all tilings.
@@ -235,6 +254,12 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
     /// The actions in use (global indices).
     pub fn actions(&self) -> &[u32] {
         &self.actions
+    }
+
+    /// The weights `W[tile][local action]`, row-major: `Q(x, a)` is the
+    /// sum of `W[tile_t(x)][a]` over the tilings `t`, in tiling order.
+    pub fn weights(&self) -> &[f32] {
+        &self.weights
     }
 
     /// The state tilings.
@@ -378,6 +403,16 @@ impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
     #[inline]
     fn learn_value(&mut self, from: &TileCursor, local: usize, target: f32, alpha: f32) {
         self.step_towards(from, local, target, alpha);
+    }
+
+    /// The tiles of the first tiling.
+    fn cells(&self) -> usize {
+        self.tiles.per_tiling as usize
+    }
+
+    #[inline]
+    fn cell(at: &TileCursor) -> usize {
+        at.tiles[0] as usize
     }
 
     fn q_values(&self, observation: &O, at: &mut TileCursor) -> Vec<f32> {

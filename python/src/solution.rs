@@ -1,0 +1,296 @@
+//! What solving an auxiliary task by Q-learning gives back to Python: the
+//! learned values with their greedy policy ([`Values`]), and the regular and
+//! RTP sets with the run's diagnostics ([`Solution`]).
+//!
+//! The values are kept in the learner's own layout, so that `row` and
+//! `greedy` compute exactly what the learner computed (the same sums in the
+//! same order, ties to the lowest action), and they survive a round trip
+//! through `layout()` and `q_bytes()` bit for bit.
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+use serde::{Deserialize, Serialize};
+
+use action_transfer::env::BoxSpace;
+use action_transfer::learn::{ActionValues, MAX_TILINGS, QTable, StateTiles, StateTiling, TiledQ, argmax};
+
+use crate::sets::ActionSet;
+
+/// Largest number of values a loaded solution may hold (as many as a
+/// Python task may learn).
+pub(crate) const MAX_VALUES: usize = 100_000_000;
+
+/// How the values are laid out: one row per state, or one row per tile of
+/// a tile coding over a `Box` (`StateTiles::with_units(tiling, box,
+/// units)`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum Layout {
+    /// `q[s][a]` over `n_states` states.
+    Table {
+        /// Number of states.
+        n_states: usize,
+    },
+    /// `q[tile][a]`, `Q(x, a)` the sum over the tilings of `x`'s tiles.
+    Tiles {
+        /// Number of offset tilings.
+        tilings: usize,
+        /// Tile side in `units`.
+        tile_width: f64,
+        /// The box's lower corner.
+        low: Vec<f64>,
+        /// The box's upper corner.
+        high: Vec<f64>,
+        /// The unit of each dimension.
+        units: Vec<f64>,
+    },
+}
+
+/// A learned `Q` over the full action set, in the learner's layout.
+#[pyclass(module = "action_transfer._core", frozen)]
+#[derive(Debug, Clone)]
+pub struct Values {
+    layout: Layout,
+    /// The compiled tiles of a `Tiles` layout.
+    tiles: Option<StateTiles>,
+    /// The actions in use (indices into the action space), one per column.
+    actions: Vec<usize>,
+    /// Row-major: `q[row * k + column]`.
+    q: Vec<f32>,
+}
+
+/// A value representation that can be read into [`Values`].
+pub(crate) trait IntoValues {
+    /// The values, laid out as the representation holds them.
+    fn values(&self) -> Values;
+}
+
+impl IntoValues for QTable {
+    fn values(&self) -> Values {
+        let k = self.n_actions();
+        Values {
+            layout: Layout::Table {
+                n_states: self.n_states(),
+            },
+            tiles: None,
+            actions: (0..k).map(|a| self.global(a)).collect(),
+            q: (0..self.n_states())
+                .flat_map(|s| self.row(s).iter().copied())
+                .collect(),
+        }
+    }
+}
+
+impl<O: AsRef<[f64]>> IntoValues for TiledQ<O> {
+    fn values(&self) -> Values {
+        let (tiling, space, units) = self.tiles().recipe();
+        Values {
+            layout: Layout::Tiles {
+                tilings: tiling.tilings,
+                tile_width: tiling.tile_width,
+                low: space.low.clone(),
+                high: space.high.clone(),
+                units: units.to_vec(),
+            },
+            tiles: Some(self.tiles().clone()),
+            actions: self.actions().iter().map(|&a| a as usize).collect(),
+            q: self.weights().to_vec(),
+        }
+    }
+}
+
+impl Values {
+    fn k(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// `Q(obs, ·)` over the actions in use.
+    fn row_of(&self, obs: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
+        let k = self.k();
+        match (&self.layout, &self.tiles) {
+            (Layout::Table { n_states }, _) => {
+                let s: usize = obs.extract().map_err(|_| {
+                    PyValueError::new_err(format!("obs: expected a state in 0..{n_states}, found {obs}"))
+                })?;
+                if s >= *n_states {
+                    return Err(PyValueError::new_err(format!(
+                        "obs: expected a state in 0..{n_states}, found {s}"
+                    )));
+                }
+                Ok(self.q[s * k..(s + 1) * k].to_vec())
+            }
+            (Layout::Tiles { low, .. }, Some(tiles)) => {
+                let x: Vec<f64> = obs.extract().map_err(|_| {
+                    PyValueError::new_err(format!("obs: expected {} numbers, found {obs}", low.len()))
+                })?;
+                if x.len() != low.len() || !x.iter().all(|v| v.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "obs: expected {} finite numbers, found {x:?}",
+                        low.len()
+                    )));
+                }
+                let mut at = [0u32; MAX_TILINGS];
+                tiles.indices(&x, &mut at);
+                // Summed tiling by tiling, as the learner sums them.
+                let first = at[0] as usize * k;
+                let mut row = self.q[first..first + k].to_vec();
+                for &t in &at[1..tiles.tilings()] {
+                    for (r, w) in row.iter_mut().zip(&self.q[t as usize * k..(t as usize + 1) * k]) {
+                        *r += *w;
+                    }
+                }
+                Ok(row)
+            }
+            (Layout::Tiles { .. }, None) => unreachable!("a tile layout is compiled when it is made"),
+        }
+    }
+}
+
+/// A finite box with positive units, as a tile layout needs.
+fn checked_box(low: &[f64], high: &[f64], units: &[f64]) -> Result<BoxSpace, String> {
+    if low.is_empty() || low.len() != high.len() || low.len() != units.len() {
+        return Err("a tile layout needs as many low, high and units as dimensions, at least one".into());
+    }
+    for i in 0..low.len() {
+        if !(low[i].is_finite() && high[i].is_finite() && low[i] < high[i]) {
+            return Err(format!("dimension {i} has bounds [{}, {}]", low[i], high[i]));
+        }
+        if !(units[i].is_finite() && units[i] > 0.0) {
+            return Err(format!("dimension {i} has unit {}", units[i]));
+        }
+    }
+    Ok(BoxSpace {
+        low: low.to_vec(),
+        high: high.to_vec(),
+    })
+}
+
+#[pymethods]
+impl Values {
+    /// The layout as JSON: `{"kind": "table", "n_states": n}` or `{"kind":
+    /// "tiles", "tilings", "tile_width", "low", "high", "units"}`, with
+    /// `"counts"` (tiles along each dimension of one tiling) for tiles.
+    fn layout(&self) -> String {
+        let mut doc = serde_json::to_value(&self.layout).expect("a layout serialises");
+        if let Some(tiles) = &self.tiles {
+            doc["counts"] = tiles.counts().into();
+        }
+        doc.to_string()
+    }
+
+    /// The actions in use (indices into the action space), one per column.
+    #[getter]
+    fn actions(&self) -> Vec<usize> {
+        self.actions.clone()
+    }
+
+    /// The values as little-endian `float32` bytes, row-major (rows are
+    /// states, or tiles: tiling-major, then the last dimension down to the
+    /// first).
+    fn q_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let bytes: Vec<u8> = self.q.iter().flat_map(|v| v.to_le_bytes()).collect();
+        PyBytes::new(py, &bytes)
+    }
+
+    /// `Q(obs, ·)` over the actions in use: `obs` a state index, or the
+    /// numbers of a (flattened, clipped) `Box` observation.
+    fn row(&self, obs: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
+        self.row_of(obs)
+    }
+
+    /// The greedy action at `obs` (an index into the action space; ties go
+    /// to the lowest).
+    fn greedy(&self, obs: &Bound<'_, PyAny>) -> PyResult<usize> {
+        Ok(self.actions[argmax(&self.row_of(obs)?).1])
+    }
+
+    /// Values from their parts, as `layout()`, `actions` and `q_bytes()`
+    /// give them; every size and number is checked.
+    #[staticmethod]
+    fn from_parts(layout: &str, actions: Vec<usize>, q: &[u8]) -> PyResult<Values> {
+        let bad = |m: String| PyValueError::new_err(m);
+        let mut doc: serde_json::Value =
+            serde_json::from_str(layout).map_err(|e| bad(format!("layout: {e}")))?;
+        if let Some(o) = doc.as_object_mut() {
+            o.remove("counts");
+        }
+        let layout: Layout = serde_json::from_value(doc).map_err(|e| bad(format!("layout: {e}")))?;
+        let k = actions.len();
+        if k == 0 {
+            return Err(bad("actions: a solution has at least one action".into()));
+        }
+        let tiles = match &layout {
+            Layout::Table { .. } => None,
+            Layout::Tiles {
+                tilings,
+                tile_width,
+                low,
+                high,
+                units,
+            } => {
+                let tiling = StateTiling {
+                    tilings: *tilings,
+                    tile_width: *tile_width,
+                };
+                tiling
+                    .check()
+                    .map_err(|e| bad(format!("layout: {}: {}", e.name, e.message)))?;
+                let space = checked_box(low, high, units).map_err(|e| bad(format!("layout: {e}")))?;
+                // Tiles along dimension i, as `StateTiles` counts them.
+                let n = *tilings as f64;
+                let per_tiling: f64 = (0..low.len())
+                    .map(|i| {
+                        let quanta = ((high[i] - low[i]) * n / (tile_width * units[i])).ceil();
+                        ((quanta + (2 * i + 1) as f64 * (n - 1.0)) / n).floor() + 1.0
+                    })
+                    .product();
+                if per_tiling * *tilings as f64 * k as f64 > MAX_VALUES as f64 {
+                    return Err(bad(format!("layout: more than {MAX_VALUES} values")));
+                }
+                Some(StateTiles::with_units(&tiling, &space, units))
+            }
+        };
+        let rows = match (&layout, &tiles) {
+            (Layout::Table { n_states }, _) => *n_states,
+            (_, Some(t)) => t.n_tiles(),
+            (_, None) => unreachable!("compiled above"),
+        };
+        if rows as f64 * k as f64 > MAX_VALUES as f64 || q.len() != rows * k * 4 {
+            return Err(bad(format!(
+                "q: expected {rows} x {k} float32 values ({} bytes), found {} bytes",
+                rows * k * 4,
+                q.len()
+            )));
+        }
+        let q: Vec<f32> = q
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        if !q.iter().all(|v| v.is_finite()) {
+            return Err(bad("q: values must be finite".into()));
+        }
+        Ok(Values {
+            layout,
+            tiles,
+            actions,
+            q,
+        })
+    }
+}
+
+/// An auxiliary task solved by Q-learning: its regular set, RTP's set when
+/// RTP ran in the same run, the learned values, and how the run went.
+#[pyclass(module = "action_transfer._core", frozen)]
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The learned greedy policy's set.
+    #[pyo3(get)]
+    pub regular: ActionSet,
+    /// RTP's set, if RTP ran.
+    #[pyo3(get)]
+    pub rtp: Option<ActionSet>,
+    /// The learned values (None for an exact solution).
+    #[pyo3(get)]
+    pub values: Option<Values>,
+}
