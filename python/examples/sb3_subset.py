@@ -35,29 +35,7 @@ from sb3_contrib.common.wrappers import ActionMasker
 from stable_baselines3 import DQN
 
 import action_transfer as at
-
-
-def policy_value(model, env: gym.Env, masks=None, episodes: int = 200, seed: int = 10_000) -> tuple[float, float]:
-    """Monte Carlo estimate of the deterministic policy's average state value:
-    the mean discounted return (gamma 0.95, 100 steps) over `episodes`
-    episodes from the environment's uniform random starts, and its standard
-    error."""
-    returns = []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        total, discount, done = 0.0, 1.0, False
-        while not done:
-            if masks is None:
-                action, _ = model.predict(obs, deterministic=True)
-            else:
-                action, _ = model.predict(obs, deterministic=True, action_masks=masks)
-            obs, reward, terminated, truncated, _ = env.step(int(action))
-            total += discount * reward
-            discount *= 0.95
-            done = terminated or truncated
-        returns.append(total)
-    r = np.asarray(returns)
-    return float(r.mean()), float(r.std(ddof=1) / np.sqrt(len(r)))
+from scoring import policy_value
 
 
 def main() -> None:
