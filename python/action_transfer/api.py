@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _checks, _core, _feedback
+from . import _checks, _core, _feedback, _vector
 from .envs import _GridEnvBase
 from .solution import AuxiliarySolution
 from .wrappers import _declared_space
@@ -73,9 +73,14 @@ def action_space_of(env: gym.Env) -> _core.ActionSpace:
 
 
 def _observations(env: gym.Env, tiles_per_dim: Any = None) -> dict[str, Any]:
-    """The observation space as the Rust core takes it (``n_states``, or a
+    """The observation space of ``env`` as the Rust core takes it (see
+    :func:`_observations_of`)."""
+    return _observations_of(env.observation_space, tiles_per_dim)
+
+
+def _observations_of(space: spaces.Space, tiles_per_dim: Any = None) -> dict[str, Any]:
+    """``space`` as the Rust core takes it (``n_states``, or a one-dimensional
     ``Box``'s ``low`` and ``high`` with ``tiles_per_dim`` per dimension)."""
-    space = env.observation_space
     if isinstance(space, spaces.Discrete):
         if int(space.start) != 0:
             raise ValueError(f"env: a Discrete observation space must start at 0, found {space}")
@@ -105,33 +110,40 @@ def _tiles(name: str, value: Any, dim: int) -> list[int]:
     return [_checks.count(name, value)] * dim
 
 
-def _observed(env: gym.Env, bounds: Any) -> gym.Env:
-    """``env`` as the learner observes it: with ``bounds = (low, high)``
-    (numbers, or arrays of the observation's shape), observations clipped
-    into ``Box(low, high)``; a ``Box`` of more than one dimension flattened
-    (Gymnasium's ``TransformObservation`` and ``FlattenObservation``)."""
-    space = env.observation_space
-    if bounds is not None:
-        if not isinstance(space, spaces.Box):
-            raise ValueError(f"bounds: only a Box observation space has bounds, found {space}")
-        def bound(x: Any) -> np.ndarray:
-            a = np.asarray(x)
-            if a.dtype.kind not in "fiu":
-                raise TypeError("not numbers")
-            return np.broadcast_to(a.astype(np.float64), space.shape)
+def _clip_box(space: spaces.Space, bounds: Any) -> spaces.Box:
+    """``bounds = (low, high)`` (numbers, or arrays of the observation's
+    shape) checked against ``space``, as the ``Box`` observations are
+    clipped into."""
+    if not isinstance(space, spaces.Box):
+        raise ValueError(f"bounds: only a Box observation space has bounds, found {space}")
 
-        try:
-            if not isinstance(bounds, (tuple, list)):
-                raise TypeError("not a pair")
-            low, high = bounds
-            low, high = bound(low), bound(high)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"bounds: expected (low, high), each a number or an array of shape {space.shape}, found {bounds!r}"
-            ) from None
-        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
-            raise ValueError(f"bounds: need finite low < high in every dimension, found {bounds!r}")
-        box = spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
+    def bound(x: Any) -> np.ndarray:
+        a = np.asarray(x)
+        if a.dtype.kind not in "fiu":
+            raise TypeError("not numbers")
+        return np.broadcast_to(a.astype(np.float64), space.shape)
+
+    try:
+        if not isinstance(bounds, (tuple, list)):
+            raise TypeError("not a pair")
+        low, high = bounds
+        low, high = bound(low), bound(high)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"bounds: expected (low, high), each a number or an array of shape {space.shape}, found {bounds!r}"
+        ) from None
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
+        raise ValueError(f"bounds: need finite low < high in every dimension, found {bounds!r}")
+    return spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
+
+
+def _observed(env: gym.Env, bounds: Any) -> gym.Env:
+    """``env`` as the learner observes it: with ``bounds = (low, high)``,
+    observations clipped into ``Box(low, high)`` (:func:`_clip_box`); a
+    ``Box`` of more than one dimension flattened (Gymnasium's
+    ``TransformObservation`` and ``FlattenObservation``)."""
+    if bounds is not None:
+        box = _clip_box(env.observation_space, bounds)
         env = gym.wrappers.TransformObservation(env, lambda o: np.clip(o, box.low, box.high), box)
     if isinstance(env.observation_space, spaces.Box) and len(env.observation_space.shape) != 1:
         env = gym.wrappers.FlattenObservation(env)
@@ -307,13 +319,17 @@ def _solve(
     """The auxiliary run behind ``transfer`` and ``solve_auxiliary``: the
     core's solution, and how observations reach the learner (``kind``,
     ``shape`` and, with ``bounds``, the clipping box)."""
-    _checks.env("env", env)
+    vector = _vector.is_vector(env)
+    if not vector:
+        _checks.env("env", env)
     phi = _checks.number("phi", phi)
     if not 0.0 <= phi <= 1.0:
         raise ValueError(f"phi: must be in [0, 1], found {phi}")
     trials = _checks.count("trials", trials)
     seed = _checks.seed("seed", seed)
-    core = _builtin(env, builtin)
+    if vector and builtin:
+        raise ValueError("builtin: a vector environment is stepped through the callback")
+    core = None if vector else _builtin(env, builtin)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 1_000_000 if core is not None else None)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, 1, caller)
     if core is not None:
@@ -328,15 +344,26 @@ def _solve(
         return result, observed
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
-    space = action_space_of(env)
-    form_space = env.observation_space
-    env = _observed(env, bounds)
-    observed = _observation_form(form_space, bounds)
+    if vector:
+        space = _vector.action_space_of(env)
+        form_space = env.single_observation_space
+        observed = _observation_form(form_space, _bounds(form_space, bounds))
+        _observations_of(form_space, tiles_per_dim)  # refuses a space the learner cannot take
+        clip = None if "clip" not in observed else (np.asarray(observed["clip"][0]), np.asarray(observed["clip"][1]))
+        target: Any = _vector.Feed(env, clip)
+        flat = _flat_space(form_space, clip)
+        copies: Optional[int] = target.n
+    else:
+        space = action_space_of(env)
+        form_space = env.observation_space
+        env = _observed(env, bounds)
+        observed = _observation_form(form_space, bounds)
+        target, flat, copies = env, env.observation_space, None
     if value_range is not None:
         value_range = _checks.pair("value_range", value_range)
     try:
         result = _core.solve_callback(
-            env,
+            target,
             space,
             method,
             phi,
@@ -351,14 +378,34 @@ def _solve(
             region_cells=_checks.count("region_cells", region_cells),
             relevance_samples=_checks.count("relevance_samples", relevance_samples),
             total_timesteps=total_timesteps,
+            copies=copies,
             hook=feedback.hook,
-            **_observations(env, tiles_per_dim),
+            **_observations_of(flat, tiles_per_dim),
         )
     except BaseException:
         feedback.close()
         raise
     feedback.close(*_totals(result))
     return result, observed
+
+
+def _bounds(space: spaces.Space, bounds: Any) -> Any:
+    """``bounds`` checked against ``space`` as :func:`_observed` checks
+    them, as numpy arrays of the space's shape (None stays None)."""
+    if bounds is None:
+        return None
+    box = _clip_box(space, bounds)
+    return box.low, box.high
+
+
+def _flat_space(space: spaces.Space, clip: Optional[tuple[np.ndarray, np.ndarray]]) -> spaces.Space:
+    """``space`` as the learner sees it: a ``Box`` flattened, and bounded by
+    ``clip`` when given."""
+    if not isinstance(space, spaces.Box):
+        return space
+    if clip is not None:
+        return spaces.Box(clip[0].astype(np.float64), clip[1].astype(np.float64), dtype=np.float64)
+    return spaces.Box(space.low.reshape(-1), space.high.reshape(-1), dtype=space.dtype)
 
 
 def _totals(solution: _core.Solution) -> tuple[Optional[int], Optional[int]]:
@@ -699,6 +746,11 @@ def learn(
         Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
             raised, unchanged, with its traceback.
     """
+    if _vector.is_vector(env):
+        raise ValueError(
+            "env: learn steps one environment (give a single gymnasium.Env); vector environments are "
+            "taken by transfer and solve_auxiliary"
+        )
     space = action_space_of(env)
     core = _builtin(env, builtin)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 30_000 if core is not None else None)

@@ -7,8 +7,12 @@
    learner through the callback, against a plain Python + numpy tile-coded
    Q-learner on the same wrapped environment, and the environment alone
    (random actions) for the share of time spent inside it.
+3. ``vector``: CartPole-v1's auxiliary run (``solve_auxiliary`` with a step
+   budget) on one environment and on an 8-copy ``gymnasium.make_vec``
+   vector environment, each against the environment alone stepped with
+   random actions, and the cost of ``progress_bar=True`` and a callback.
 
-    python python/benchmarks/bench.py [gridworld] [pendulum]
+    python python/benchmarks/bench.py [gridworld] [pendulum] [vector]
 """
 
 from __future__ import annotations
@@ -167,9 +171,52 @@ def pendulum(episodes: int = 300, repeat: int = 3) -> None:
               f"inside the environment {100 * env.inside / wall:4.1f}%")
 
 
+def vector(repeat: int = 3, steps: int = 200_000, copies: int = 8) -> None:
+    import warnings
+
+    warnings.simplefilter("ignore", at.TransferWarning)
+    bounds = ([-2.4, -3.0, -0.21, -3.5], [2.4, 3.0, 0.21, 3.5])
+    print(f"CartPole-v1, {steps:,} auxiliary steps (RTP, 10 perturbed tables, 6 tiles per dimension), one core")
+
+    def alone(env, vectorised: bool) -> tuple[float, float]:
+        rng = np.random.default_rng(0)
+        env.reset(seed=0)
+        c0, t0 = cpu_self(), time.perf_counter()
+        if vectorised:
+            for _ in range(steps // copies):
+                env.step(rng.integers(2, size=copies))
+        else:
+            for _ in range(steps):
+                _, _, term, trunc, _ = env.step(int(rng.integers(2)))
+                if term or trunc:
+                    env.reset()
+        return time.perf_counter() - t0, cpu_self() - c0
+
+    def solve(env, **kw) -> tuple[float, float, int]:
+        c0, t0 = cpu_self(), time.perf_counter()
+        sol = at.solve_auxiliary(env, total_timesteps=steps, seed=1, bounds=bounds, tiles_per_dim=6, **kw)
+        return time.perf_counter() - t0, cpu_self() - c0, sol.diagnostics["steps"]
+
+    for _ in range(repeat):
+        for name, make, vectorised in (
+            ("single", lambda: gym.make("CartPole-v1"), False),
+            (f"{copies} copies", lambda: gym.make_vec("CartPole-v1", num_envs=copies), True),
+        ):
+            wall, cpu = alone(make(), vectorised)
+            print(f"  {name:9s} environment alone (random actions): {wall:6.2f} s wall, {cpu:6.2f} s CPU, "
+                  f"{steps / wall:8.0f} steps/s")
+            for label, kw in (("", {}), (" + progress_bar", {"progress_bar": True}),
+                              (" + callback", {"callback": lambda stats: True})):
+                wall, cpu, n = solve(make(), **kw)
+                print(f"  {name:9s} solve_auxiliary{label:16s}: {wall:6.2f} s wall, {cpu:6.2f} s CPU, "
+                      f"{n / wall:8.0f} steps/s", flush=True)
+
+
 if __name__ == "__main__":
-    which = sys.argv[1:] or ["gridworld", "pendulum"]
+    which = sys.argv[1:] or ["gridworld", "pendulum", "vector"]
     if "gridworld" in which:
         gridworld()
     if "pendulum" in which:
         pendulum()
+    if "vector" in which:
+        vector()

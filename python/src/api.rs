@@ -27,12 +27,13 @@ use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
 use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::{
-    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
+    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary,
+    learn_auxiliary_vector, transferred_sets,
 };
 
 use action_transfer_experiments::{limits, overrides};
 
-use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask};
+use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv};
 use crate::sets::{ActionSet, ActionSpace};
 use crate::solution::{IntoValues, Solution, Values};
 use crate::stop::{Feedback, StopEnv, StopEval, Stoppable, interruptible_with};
@@ -380,7 +381,7 @@ fn check_sizes(
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
     value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), state_tilings=1, region_cells=10,
-    relevance_samples=1000, total_timesteps=None, hook=None))]
+    relevance_samples=1000, total_timesteps=None, copies=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_callback(
     env: &Bound<'_, PyAny>,
@@ -402,6 +403,7 @@ pub fn solve_callback(
     region_cells: usize,
     relevance_samples: usize,
     total_timesteps: Option<usize>,
+    copies: Option<usize>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Solution> {
     let want_rtp = method_rtp(method)?;
@@ -456,6 +458,11 @@ pub fn solve_callback(
         value_range,
     };
     let feedback = Feedback::new(hook, true, true);
+    if copies == Some(0) {
+        return Err(PyValueError::new_err(
+            "env: a vector environment needs at least one copy",
+        ));
+    }
     let mut solved = if spec.discrete() {
         transfer_foreign(
             &foreign_task::<usize>(spec)?,
@@ -463,6 +470,7 @@ pub fn solve_callback(
             wanted.as_ref(),
             seed,
             &feedback,
+            copies.map(|n| (env, n)),
         )?
     } else {
         transfer_foreign(
@@ -471,6 +479,7 @@ pub fn solve_callback(
             wanted.as_ref(),
             seed,
             &feedback,
+            copies.map(|n| (env, n)),
         )?
     };
     solved.describe("python", Solver::QLearning, &learner, seed);
@@ -534,6 +543,7 @@ fn transfer_foreign<O: Obs>(
     rtp: Option<&AuxiliaryRtp>,
     seed: u64,
     feedback: &Feedback,
+    vector: Option<(&Bound<'_, PyAny>, usize)>,
 ) -> PyResult<Solved>
 where
     PyTask<O>: action_transfer::transfer::Perturbable<Observation = O>,
@@ -541,18 +551,24 @@ where
 {
     task.record(true);
     let mut rng = stream(seed, "aux/python", 0);
-    let solved = if feedback.active() {
-        // The flag only a callback raises: Ctrl-C reaches the environment
-        // itself, at its next reset.
-        let stop = AtomicBool::new(false);
-        let stoppable = Stoppable {
-            task,
-            stop: &stop,
-            feedback: Some(feedback),
-        };
-        crate::stop::catch(|| learn_auxiliary(&stoppable, learner, rtp, &mut rng, &mut |_| {}))
-    } else {
-        crate::stop::catch(|| learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {}))
+    // The flag only a callback raises: Ctrl-C reaches the environment
+    // itself, at its next reset (or batch).
+    let stop = AtomicBool::new(false);
+    let solved = match (vector, feedback.active()) {
+        (Some((feed, copies)), _) => {
+            let fb = feedback.active().then_some(feedback);
+            let mut env = StopEnv::new(PyVecEnv::new(feed, copies, &task.env), &stop, fb, 0);
+            crate::stop::catch(|| learn_auxiliary_vector(task, &mut env, learner, rtp, &mut rng, &mut |_| {}))
+        }
+        (None, true) => {
+            let stoppable = Stoppable {
+                task,
+                stop: &stop,
+                feedback: Some(feedback),
+            };
+            crate::stop::catch(|| learn_auxiliary(&stoppable, learner, rtp, &mut rng, &mut |_| {}))
+        }
+        (None, false) => crate::stop::catch(|| learn_auxiliary(task, learner, rtp, &mut rng, &mut |_| {})),
     };
     task.record(false);
     if let Some(e) = task.env.take_error() {

@@ -34,7 +34,7 @@ use pyo3::types::{PyDict, PyTuple};
 use rand::{RngExt, SeedableRng};
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::env::{BoxSpace, Environment, ObservationSpace, Step};
+use action_transfer::env::{BoxSpace, Environment, ObservationSpace, Step, VectorEnvironment, VectorStep};
 use action_transfer::error::EnvError;
 use action_transfer::error::{ParamError, RunError};
 use action_transfer::learn::{ActionValues, Evaluator, QLearning, QTable, StateTiles, Task, TiledQ};
@@ -687,4 +687,191 @@ impl Perturbable for PyTask<Vec<f64>> {
 /// A fresh stream for `seed` (re-exported for the entry points).
 pub fn seeded(seed: u64) -> Stream {
     Stream::seed_from_u64(seed)
+}
+
+/// A Python vector environment as a [`VectorEnvironment`]: the package's
+/// `Feed` over a Gymnasium `VectorEnv`, one Python call per batch. Every
+/// observation and reward is checked as a single environment's are, and
+/// shares its error slot and its record of visits with the task's
+/// environment.
+#[derive(Debug)]
+pub struct PyVecEnv<O> {
+    feed: Py<PyAny>,
+    copies: usize,
+    space: ObservationSpace,
+    actions: Arc<ActionSpace>,
+    gamma: f64,
+    seeded: bool,
+    current: Vec<O>,
+    /// Batches stepped so far, for messages.
+    batch: u64,
+    shared: Arc<Mutex<Shared<O>>>,
+}
+
+impl<O: Obs> PyVecEnv<O> {
+    /// `feed` (with `copies` copies), sharing `task`'s error slot and visits.
+    pub fn new(feed: &Bound<'_, PyAny>, copies: usize, task: &PyEnv<O>) -> Self {
+        Self {
+            feed: feed.clone().unbind(),
+            copies,
+            space: task.space.clone(),
+            actions: Arc::clone(&task.actions),
+            gamma: task.gamma,
+            seeded: false,
+            current: Vec::new(),
+            batch: 0,
+            shared: Arc::clone(&task.shared),
+        }
+    }
+
+    fn bad(&self, what: &str, copy: usize, problem: &str) -> PyErr {
+        let call = if self.batch == 0 {
+            "env.reset()".to_string()
+        } else {
+            format!("env.step() of batch {}", self.batch)
+        };
+        pyo3::exceptions::PyValueError::new_err(format!(
+            "env: the {what} of copy {copy} from {call} {problem}"
+        ))
+    }
+
+    fn observations(&self, list: &Bound<'_, PyAny>, optional: bool) -> PyResult<Vec<Option<O>>> {
+        let items: Vec<Bound<'_, PyAny>> = list.extract()?;
+        if items.len() != self.copies {
+            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "env: {} observations for {} copies",
+                items.len(),
+                self.copies
+            )));
+        }
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                if optional && o.is_none() {
+                    return Ok(None);
+                }
+                O::extract(o, &self.space)
+                    .map(Some)
+                    .map_err(|e| self.bad("observation", i, &e))
+            })
+            .collect()
+    }
+
+    fn checked_reward(&self, copy: usize, reward: f64) -> PyResult<f64> {
+        if !reward.is_finite() {
+            return Err(self.bad("reward", copy, &format!("is {reward}, not finite")));
+        }
+        if reward.abs() / (1.0 - self.gamma) > MAX_VALUE_BOUND {
+            return Err(self.bad(
+                "reward",
+                copy,
+                &format!(
+                    "is {}: with gamma {} it bounds the values beyond the limit of {} (scale the rewards down)",
+                    number(reward),
+                    self.gamma,
+                    number(MAX_VALUE_BOUND)
+                ),
+            ));
+        }
+        Ok(reward)
+    }
+
+    /// Runs `call` with the GIL, checking for Ctrl-C first; an error
+    /// poisons the environment and cancels the run.
+    fn attached<R>(&mut self, call: impl FnOnce(&mut Self, Python<'_>) -> PyResult<R>) -> R {
+        if self.shared.lock().expect("not poisoned").error.is_some() {
+            crate::stop::bail();
+        }
+        match Python::attach(|py| py.check_signals().and_then(|()| call(self, py))) {
+            Ok(r) => r,
+            Err(e) => {
+                self.shared.lock().expect("not poisoned").poison(e);
+                crate::stop::bail();
+            }
+        }
+    }
+}
+
+impl<O: Obs> VectorEnvironment for PyVecEnv<O> {
+    type Observation = O;
+
+    fn copies(&self) -> usize {
+        self.copies
+    }
+
+    fn observation_space(&self) -> &ObservationSpace {
+        &self.space
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.actions
+    }
+
+    fn discount(&self) -> f64 {
+        self.gamma
+    }
+
+    fn reset(&mut self, rng: &mut Stream) -> Vec<O> {
+        let seed = (!self.seeded).then(|| u64::from(rng.random::<u32>()));
+        self.seeded = true;
+        self.attached(|env, py| {
+            let out = env.feed.bind(py).call_method1("reset", (seed,))?;
+            let first: Vec<O> = env.observations(&out, false)?.into_iter().flatten().collect();
+            env.current = first.clone();
+            Ok(first)
+        })
+    }
+
+    fn step(&mut self, actions: &[usize], _rng: &mut Stream) -> Vec<VectorStep<O>> {
+        {
+            let mut shared = self.shared.lock().expect("not poisoned");
+            if shared.record {
+                for o in &self.current {
+                    O::record(&mut shared.visited, o);
+                }
+            }
+        }
+        self.batch += 1;
+        self.attached(|env, py| {
+            let out = env.feed.bind(py).call_method1("step", (actions.to_vec(),))?;
+            let out = out.cast::<PyTuple>().map_err(|_| {
+                pyo3::exceptions::PyTypeError::new_err("the vector feed's step must return a tuple")
+            })?;
+            let nexts = env.observations(&out.get_item(0)?, false)?;
+            let rewards: Vec<f64> = out.get_item(1)?.extract()?;
+            let terminated: Vec<bool> = out.get_item(2)?.extract()?;
+            let truncated: Vec<bool> = out.get_item(3)?.extract()?;
+            let restarts = env.observations(&out.get_item(4)?, true)?;
+            let mut steps = Vec::with_capacity(env.copies);
+            for (i, (next, restart)) in nexts.into_iter().zip(restarts).enumerate() {
+                let observation = next.expect("every copy has a next observation");
+                steps.push(VectorStep {
+                    step: Step {
+                        observation: observation.clone(),
+                        reward: env.checked_reward(i, rewards[i])?,
+                        terminated: terminated[i],
+                        truncated: truncated[i],
+                        info: (),
+                    },
+                    restart: restart.clone(),
+                });
+                env.current[i] = restart.unwrap_or(observation);
+            }
+            Ok(steps)
+        })
+    }
+
+    fn restart(&mut self, which: &[bool], _rng: &mut Stream) -> Vec<Option<O>> {
+        self.attached(|env, py| {
+            let out = env.feed.bind(py).call_method1("restart", (which.to_vec(),))?;
+            let first = env.observations(&out, true)?;
+            for (i, o) in first.iter().enumerate() {
+                if let Some(o) = o {
+                    env.current[i] = o.clone();
+                }
+            }
+            Ok(first)
+        })
+    }
 }

@@ -25,7 +25,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::env::{Environment, ObservationSpace, Step};
+use action_transfer::env::{Environment, ObservationSpace, Step, VectorEnvironment, VectorStep};
 use action_transfer::error::EnvError;
 use action_transfer::error::ParamError;
 use action_transfer::error::Valid;
@@ -316,6 +316,63 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
             }
         }
         self.env.step(action, rng)
+    }
+}
+
+impl<E: VectorEnvironment> VectorEnvironment for StopEnv<'_, E> {
+    type Observation = E::Observation;
+
+    fn copies(&self) -> usize {
+        self.env.copies()
+    }
+
+    fn observation_space(&self) -> &ObservationSpace {
+        self.env.observation_space()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.env.action_space()
+    }
+
+    fn discount(&self) -> f64 {
+        self.env.discount()
+    }
+
+    fn reset(&mut self, rng: &mut Stream) -> Vec<Self::Observation> {
+        let first = self.env.reset(rng);
+        self.count_episodes(first.len());
+        first
+    }
+
+    /// Counts the batch's steps (and the episodes its copies started by
+    /// themselves), reports, and cancels the run once `stop` is set.
+    fn step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<Self::Observation>> {
+        if self.stop.load(Ordering::Relaxed) {
+            bail();
+        }
+        let steps = self.env.step(actions, rng);
+        self.count_episodes(steps.iter().filter(|s| s.restart.is_some()).count());
+        if let Some(f) = self.feedback {
+            self.pending += steps.len() as u64;
+            self.flush(f);
+            if f.inline && f.active() {
+                f.report_inline(self.run, self.stop);
+            }
+        }
+        steps
+    }
+
+    fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<Self::Observation>> {
+        self.count_episodes(which.iter().filter(|&&w| w).count());
+        self.env.restart(which, rng)
+    }
+}
+
+impl<E> StopEnv<'_, E> {
+    fn count_episodes(&self, started: usize) {
+        if let Some(f) = self.feedback {
+            f.episodes.fetch_add(started as u64, Ordering::Relaxed);
+        }
     }
 }
 

@@ -162,6 +162,54 @@ pub trait Environment {
     fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info>;
 }
 
+/// Several copies of a task stepped together, as Gymnasium's `VectorEnv`
+/// steps them: one action for each copy, then one step of every copy. A
+/// learner takes their transitions in copy order
+/// ([`QLearner::train_vector`](crate::learn::QLearner::train_vector)).
+///
+/// A copy whose episode ended (terminated, or truncated by a time limit)
+/// either started its next episode by itself (Gymnasium's same-step
+/// autoreset: the step's [`VectorStep::restart`] is that episode's first
+/// observation) or waits to be restarted with
+/// [`restart`](Self::restart), as does a copy whose episode the learner
+/// ends at its own step limit.
+pub trait VectorEnvironment {
+    /// What the agent observes in one copy.
+    type Observation: Clone;
+
+    /// Number of copies.
+    fn copies(&self) -> usize;
+
+    /// Where one copy's observations live.
+    fn observation_space(&self) -> &ObservationSpace;
+
+    /// One copy's action set.
+    fn action_space(&self) -> &ActionSpace;
+
+    /// The discount factor of the task.
+    fn discount(&self) -> f64;
+
+    /// Starts an episode in every copy; their first observations.
+    fn reset(&mut self, rng: &mut Stream) -> Vec<Self::Observation>;
+
+    /// Takes `actions[i]` in copy `i`, for every copy.
+    fn step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<Self::Observation>>;
+
+    /// Starts a new episode in each copy `i` with `which[i]`; their first
+    /// observations (`None` for the copies left alone).
+    fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<Self::Observation>>;
+}
+
+/// One copy's step in a [`VectorEnvironment`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct VectorStep<O> {
+    /// The transition.
+    pub step: Step<O>,
+    /// When the episode ended and the copy started its next one by itself,
+    /// that episode's first observation.
+    pub restart: Option<O>,
+}
+
 impl<E: Environment + ?Sized> Environment for Box<E> {
     type Observation = E::Observation;
     type Info = E::Info;

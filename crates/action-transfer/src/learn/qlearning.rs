@@ -16,7 +16,7 @@ use super::coding::ActionCoding;
 use super::schedule::Schedule;
 use super::values::{ActionValues, StateTiling};
 use crate::action_set::ActionSet;
-use crate::env::Environment;
+use crate::env::{Environment, VectorEnvironment, VectorStep};
 use crate::error::{ParamError, Valid, check_range};
 use crate::rng::Stream;
 
@@ -310,6 +310,9 @@ pub struct Experience<'a, Q: ActionValues> {
     pub terminated: bool,
     /// The step size of this update (the episode's, or by visit count).
     pub alpha: f32,
+    /// Which copy of a [`VectorEnvironment`] the transition came from (0
+    /// for a single environment).
+    pub copy: usize,
 }
 
 /// Something that watches a learner: every transition (after `Q` is
@@ -325,6 +328,15 @@ pub trait Observer<Q: ActionValues> {
     #[inline]
     fn episode_done(&mut self, episodes: usize, table: &Q) {
         let _ = (episodes, table);
+    }
+
+    /// After an episode of copy `copy` of a [`VectorEnvironment`] (its
+    /// transitions carry [`Experience::copy`]); by default an
+    /// [`episode_done`](Self::episode_done).
+    #[inline]
+    fn copy_done(&mut self, copy: usize, episodes: usize, table: &Q) {
+        let _ = copy;
+        self.episode_done(episodes, table);
     }
 }
 
@@ -344,6 +356,12 @@ impl<Q: ActionValues, A: Observer<Q>, B: Observer<Q>> Observer<Q> for (A, B) {
         self.0.episode_done(episodes, table);
         self.1.episode_done(episodes, table);
     }
+
+    #[inline]
+    fn copy_done(&mut self, copy: usize, episodes: usize, table: &Q) {
+        self.0.copy_done(copy, episodes, table);
+        self.1.copy_done(copy, episodes, table);
+    }
 }
 
 /// An observer borrowed.
@@ -356,6 +374,11 @@ impl<Q: ActionValues, O: Observer<Q> + ?Sized> Observer<Q> for &mut O {
     #[inline]
     fn episode_done(&mut self, episodes: usize, table: &Q) {
         (**self).episode_done(episodes, table);
+    }
+
+    #[inline]
+    fn copy_done(&mut self, copy: usize, episodes: usize, table: &Q) {
+        (**self).copy_done(copy, episodes, table);
     }
 }
 
@@ -475,7 +498,7 @@ where
         E: Environment<Observation = Q::Observation> + ?Sized,
         O: Observer<Q>,
     {
-        while self.episode < self.params.episodes && self.params.total_steps.is_none_or(|t| self.steps < t) {
+        while !self.budget_spent() {
             self.run_episode(env, observer, rng);
         }
     }
@@ -488,18 +511,8 @@ where
         E: Environment<Observation = Q::Observation> + ?Sized,
         O: Observer<Q>,
     {
+        let (episode_alpha, epsilon) = self.schedule();
         let p = &self.params;
-        let (episode_alpha, epsilon) = match p.total_steps {
-            None => (
-                p.alpha.at(self.episode, p.episodes),
-                p.epsilon.at(self.episode, p.episodes),
-            ),
-            Some(t) => {
-                let fraction = (self.steps as f64 / t as f64).min(1.0);
-                (p.alpha.at_fraction(fraction), p.epsilon.at_fraction(fraction))
-            }
-        };
-        let (episode_alpha, epsilon) = (episode_alpha as f32, epsilon as f32);
         let table = &mut self.table;
         let [cur, next] = &mut self.cursors;
         let (mut cur, mut next) = (cur, next);
@@ -545,6 +558,7 @@ where
                 next_at: next,
                 terminated: step.terminated,
                 alpha,
+                copy: 0,
             });
             if step.terminated || step.truncated {
                 break;
@@ -556,6 +570,123 @@ where
         self.episode += 1;
         observer.episode_done(self.episode, &self.table);
         taken
+    }
+
+    /// The step size and exploration rate of the episode that starts now
+    /// (by episodes done, or by steps done with a step budget).
+    fn schedule(&self) -> (f32, f32) {
+        let p = &self.params;
+        let (alpha, epsilon) = match p.total_steps {
+            None => (
+                p.alpha.at(self.episode, p.episodes),
+                p.epsilon.at(self.episode, p.episodes),
+            ),
+            Some(t) => {
+                let fraction = (self.steps as f64 / t as f64).min(1.0);
+                (p.alpha.at_fraction(fraction), p.epsilon.at_fraction(fraction))
+            }
+        };
+        (alpha as f32, epsilon as f32)
+    }
+
+    /// Whether the budget (`episodes`, and `total_steps` if set) is spent.
+    fn budget_spent(&self) -> bool {
+        self.episode >= self.params.episodes || self.params.total_steps.is_some_and(|t| self.steps >= t)
+    }
+
+    /// Trains on the copies of a vector environment in batches until the
+    /// budget is spent: each batch picks every copy's action from the
+    /// current `Q` (in copy order, one random draw or two each, as
+    /// [`run_episode`](Self::run_episode) does), steps all copies, then
+    /// learns their transitions in copy order. The step size and
+    /// exploration are the schedule's at the batch's start. A copy's
+    /// episode ends when it terminates, is truncated, or has taken
+    /// `steps_per_episode` steps. The budget is checked between batches:
+    /// the last batch may end up to `copies - 1` episodes beyond
+    /// `episodes`, or `copies - 1` steps beyond `total_steps`, and the
+    /// copies' episodes still in flight then stay unfinished (uncounted).
+    ///
+    /// With one copy this is the same learner as [`train`](Self::train)
+    /// but for the order of the random draws of the environment and the
+    /// agent.
+    pub fn train_vector<E, O>(&mut self, env: &mut E, observer: &mut O, rng: &mut Stream)
+    where
+        E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
+        O: Observer<Q>,
+    {
+        let n = env.copies();
+        let mut observations = env.reset(rng);
+        assert_eq!(observations.len(), n, "one observation per copy");
+        let mut at: Vec<Q::Cursor> = (0..n).map(|_| self.table.cursor()).collect();
+        let mut next = self.table.cursor();
+        let (mut locals, mut actions) = (vec![0; n], vec![0; n]);
+        let (mut taken, mut waiting) = (vec![0usize; n], vec![false; n]);
+        while !self.budget_spent() {
+            let (episode_alpha, epsilon) = self.schedule();
+            for i in 0..n {
+                // Every cursor afresh: the last batch's updates moved `Q`.
+                self.table.locate(&observations[i], &mut at[i]);
+                locals[i] = if rng.random::<f32>() < epsilon {
+                    self.explore.sample(rng)
+                } else {
+                    self.table.greedy(&at[i])
+                };
+                actions[i] = self.table.global(locals[i]);
+            }
+            let steps = env.step(&actions, rng);
+            assert_eq!(steps.len(), n, "one step per copy");
+            for (i, VectorStep { step, restart }) in steps.into_iter().enumerate() {
+                let local = locals[i];
+                let reward = step.reward as f32;
+                let alpha = match &self.params.alpha_by_visits {
+                    None => episode_alpha,
+                    Some(v) => {
+                        let count = &mut self.visits[self.table.visit_slot(&at[i], local)];
+                        *count = count.saturating_add(1);
+                        (v.at(*count) as f32).max(episode_alpha)
+                    }
+                };
+                let target = if step.terminated {
+                    reward
+                } else {
+                    self.table.locate(&step.observation, &mut next);
+                    reward + self.gamma * self.table.best(&next)
+                };
+                self.table.learn(&at[i], local, target, alpha, None);
+                observer.transition(&Experience {
+                    from: &observations[i],
+                    from_at: &at[i],
+                    local,
+                    reward,
+                    next: &step.observation,
+                    next_at: &next,
+                    terminated: step.terminated,
+                    alpha,
+                    copy: i,
+                });
+                self.steps += 1;
+                taken[i] += 1;
+                if step.terminated || step.truncated || taken[i] >= self.params.steps_per_episode {
+                    taken[i] = 0;
+                    self.episode += 1;
+                    observer.copy_done(i, self.episode, &self.table);
+                    match restart.filter(|_| step.terminated || step.truncated) {
+                        Some(first) => observations[i] = first,
+                        None => waiting[i] = true,
+                    }
+                } else {
+                    observations[i] = step.observation;
+                }
+            }
+            if waiting.contains(&true) {
+                for (i, first) in env.restart(&waiting, rng).into_iter().enumerate() {
+                    if waiting[i] {
+                        observations[i] = first.expect("a restarted copy has a first observation");
+                        waiting[i] = false;
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -612,7 +743,13 @@ mod tests {
         }
         .check()
         .unwrap();
-        let table = QTable::new(env.action_space(), 6, set.actions(), &params.coding, params.initial_q);
+        let table = QTable::new(
+            env.action_space(),
+            6,
+            set.actions(),
+            &params.coding,
+            params.initial_q,
+        );
         let mut learner = QLearner::new(table, &set, env.discount(), &params).unwrap();
         let mut rng = crate::rng::stream(1, "test", 0);
         learner.train(&mut env, &mut (), &mut rng);
@@ -626,6 +763,102 @@ mod tests {
             ..QLearning::annealed(50)
         };
         assert_eq!(zero.check().unwrap_err().name, "total_steps");
+    }
+
+    /// Copies of a finite environment as a vector environment that never
+    /// restarts a copy by itself.
+    struct Copies(Vec<crate::env::FiniteEnv>);
+
+    impl VectorEnvironment for Copies {
+        type Observation = usize;
+
+        fn copies(&self) -> usize {
+            self.0.len()
+        }
+
+        fn observation_space(&self) -> &crate::env::ObservationSpace {
+            self.0[0].observation_space()
+        }
+
+        fn action_space(&self) -> &crate::mdp::ActionSpace {
+            self.0[0].action_space()
+        }
+
+        fn discount(&self) -> f64 {
+            self.0[0].discount()
+        }
+
+        fn reset(&mut self, rng: &mut Stream) -> Vec<usize> {
+            self.0.iter_mut().map(|e| e.reset(rng).0).collect()
+        }
+
+        fn step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<usize>> {
+            self.0
+                .iter_mut()
+                .zip(actions)
+                .map(|(e, &a)| VectorStep {
+                    step: e.step(a, rng),
+                    restart: None,
+                })
+                .collect()
+        }
+
+        fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<usize>> {
+            self.0
+                .iter_mut()
+                .zip(which)
+                .map(|(e, &w)| w.then(|| e.reset(rng).0))
+                .collect()
+        }
+    }
+
+    #[test]
+    fn a_vector_environment_is_learned_in_batches_within_the_budget() {
+        use crate::env::FiniteEnv;
+        use crate::gridworld::{GridWorld, Map};
+        use crate::learn::QTable;
+
+        let (mdp, _) = GridWorld::default()
+            .compile(&Map::parse("...\n..G\n", false).unwrap())
+            .unwrap();
+        let set = ActionSet::full(164);
+        for (copies, budget) in [(1, None), (4, None), (3, Some(1234))] {
+            let mut env = Copies((0..copies).map(|_| FiniteEnv::new(&mdp)).collect());
+            let params = QLearning {
+                total_steps: budget,
+                ..QLearning::annealed(40)
+            }
+            .check()
+            .unwrap();
+            let table = QTable::new(
+                env.action_space(),
+                6,
+                set.actions(),
+                &params.coding,
+                params.initial_q,
+            );
+            let mut learner = QLearner::new(table, &set, env.discount(), &params).unwrap();
+            let mut rng = crate::rng::stream(1, "test", 0);
+            learner.train_vector(&mut env, &mut (), &mut rng);
+            // 100-step episodes end together in every copy: the last batch
+            // ends `copies` episodes at once.
+            let episodes = learner.episodes_done();
+            match budget {
+                None => {
+                    assert!((40..40 + copies).contains(&episodes), "{episodes}");
+                    assert_eq!(learner.steps_done(), 100 * episodes as u64);
+                }
+                // A step budget ends at a batch, the copies' episodes in
+                // flight unfinished.
+                Some(t) => {
+                    assert!((t..t + copies as u64).contains(&learner.steps_done()));
+                    assert_eq!(episodes, 3 * (learner.steps_done() / 300) as usize);
+                }
+            }
+            // Every copy's transitions were learned: each state was left
+            // by some action whose value moved from the initial 0.
+            assert!((0..6).all(|s| learner.table.row(s).iter().any(|&q| q != 0.0)));
+        }
     }
 
     #[test]

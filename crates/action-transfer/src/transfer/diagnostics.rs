@@ -196,8 +196,9 @@ fn listed(actions: &[usize], space: &ActionSpace) -> String {
 #[derive(Debug)]
 pub(crate) struct Recorder {
     block: usize,
-    /// The current episode: return, steps, whether it terminated.
-    episode: (f64, u64, bool),
+    /// The current episode of each copy of the environment: return, steps,
+    /// whether it terminated.
+    episode: Vec<(f64, u64, bool)>,
     /// The current block: sums of returns and steps, terminated count, episodes.
     sums: (f64, f64, usize, usize),
     /// With a step budget: steps per block (blocks end at the first episode
@@ -217,7 +218,7 @@ impl Recorder {
         Self {
             block: params.episodes.div_ceil(BLOCKS).max(1),
             step_block: params.total_steps.map(|t| t.div_ceil(BLOCKS as u64).max(1)),
-            episode: (0.0, 0, false),
+            episode: vec![(0.0, 0, false)],
             sums: (0.0, 0.0, 0, 0),
             tried: vec![0; table.cells() * table.n_actions()],
             k: table.n_actions(),
@@ -255,13 +256,24 @@ impl<Q: ActionValues> Observer<Q> for Recorder {
     fn transition(&mut self, experience: &Experience<'_, Q>) {
         let n = &mut self.tried[Q::cell(experience.from_at) * self.k + experience.local];
         *n = n.saturating_add(1);
-        self.episode.0 += f64::from(experience.reward);
-        self.episode.1 += 1;
-        self.episode.2 |= experience.terminated;
+        if experience.copy >= self.episode.len() {
+            self.episode.resize(experience.copy + 1, (0.0, 0, false));
+        }
+        let episode = &mut self.episode[experience.copy];
+        episode.0 += f64::from(experience.reward);
+        episode.1 += 1;
+        episode.2 |= experience.terminated;
     }
 
-    fn episode_done(&mut self, _episodes: usize, _table: &Q) {
-        let (ret, steps, terminated) = std::mem::replace(&mut self.episode, (0.0, 0, false));
+    fn episode_done(&mut self, episodes: usize, table: &Q) {
+        self.copy_done(0, episodes, table);
+    }
+
+    fn copy_done(&mut self, copy: usize, _episodes: usize, _table: &Q) {
+        if copy >= self.episode.len() {
+            self.episode.resize(copy + 1, (0.0, 0, false));
+        }
+        let (ret, steps, terminated) = std::mem::replace(&mut self.episode[copy], (0.0, 0, false));
         let d = &mut self.diagnostics;
         d.episodes += 1;
         d.steps += steps;
@@ -350,8 +362,14 @@ mod tests {
         };
         let set = ActionSet::new(vec![(0, 1.0), (1, 1.0)], 3).unwrap();
         let w = d.warnings(&set, &space);
-        assert!(w[0].starts_with("1 action(s) of the regular set (a) are greedy only"), "{w:?}");
-        assert!(w[1].starts_with("1 of the 2 states the set is taken over (50%)"), "{w:?}");
+        assert!(
+            w[0].starts_with("1 action(s) of the regular set (a) are greedy only"),
+            "{w:?}"
+        );
+        assert!(
+            w[1].starts_with("1 of the 2 states the set is taken over (50%)"),
+            "{w:?}"
+        );
     }
 
     #[test]

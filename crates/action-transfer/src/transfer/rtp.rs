@@ -26,6 +26,7 @@ use rand::{Rng, RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::action_set::ActionSet;
+use crate::env::VectorEnvironment;
 use crate::error::{ParamError, RunError, check_range};
 use crate::learn::{ActionValues, Copies, EveryEpisodes, Experience, HeldTargets, Observer, QLearning, Task};
 use crate::mdp::FiniteMdp;
@@ -647,6 +648,33 @@ pub fn learn_auxiliary<T: Perturbable>(
     rng: &mut Stream,
     progress: &mut dyn FnMut(usize),
 ) -> Result<AuxiliaryResult<T::Q, T::Fixed>, RunError> {
+    auxiliary(task, None, params, rtp, rng, progress)
+}
+
+/// The same solution learned on the copies of a vector environment of the
+/// task (`env`, standing in for [`Task::env`]) in batches
+/// ([`QLearner::train_vector`](crate::learn::QLearner::train_vector)):
+/// every transition of every copy feeds the learner, RTP's perturbed
+/// tables and the diagnostics, as one environment's would.
+pub fn learn_auxiliary_vector<T: Perturbable>(
+    task: &T,
+    env: &mut dyn VectorEnvironment<Observation = T::Observation>,
+    params: &QLearning,
+    rtp: Option<&AuxiliaryRtp>,
+    rng: &mut Stream,
+    progress: &mut dyn FnMut(usize),
+) -> Result<AuxiliaryResult<T::Q, T::Fixed>, RunError> {
+    auxiliary(task, Some(env), params, rtp, rng, progress)
+}
+
+fn auxiliary<T: Perturbable>(
+    task: &T,
+    vector: Option<&mut dyn VectorEnvironment<Observation = T::Observation>>,
+    params: &QLearning,
+    rtp: Option<&AuxiliaryRtp>,
+    rng: &mut Stream,
+    progress: &mut dyn FnMut(usize),
+) -> Result<AuxiliaryResult<T::Q, T::Fixed>, RunError> {
     if let Some(r) = rtp {
         task.check_rtp(r)?;
     }
@@ -675,7 +703,6 @@ pub fn learn_auxiliary<T: Perturbable>(
     };
     let clip = rtp.is_some_and(|r| r.clip_targets).then_some(range);
     let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
-    let mut env = task.env();
     let mut recorder = Recorder::new(&params, task.terminates(), &learner.table);
     let mut observer = (
         &mut tables,
@@ -687,7 +714,10 @@ pub fn learn_auxiliary<T: Perturbable>(
             &mut recorder,
         ),
     );
-    learner.train(&mut env, &mut observer, rng);
+    match vector {
+        None => learner.train(&mut task.env(), &mut observer, rng),
+        Some(env) => learner.train_vector(env, &mut observer, rng),
+    }
     let points = task.relevance_points();
     let regular = trial_set(&learner.table, &NoneFixed, &points, n_actions)
         .unwrap_or_else(|| ActionSet::full(n_actions))
@@ -702,10 +732,13 @@ pub fn learn_auxiliary<T: Perturbable>(
         task.describe_rtp(&mut set);
         set
     });
+    let mut diagnostics = recorder.finish(&learner.table, &points);
+    // Every step, with those of a vector environment's unfinished episodes.
+    diagnostics.steps = learner.steps_done();
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
-        diagnostics: recorder.finish(&learner.table, &points),
+        diagnostics,
         steps: learner.steps_done(),
         table: learner.table,
         perturbed,
