@@ -21,9 +21,11 @@ def is_vector(env: Any) -> bool:
 
 
 def action_space_of(env: gym.vector.VectorEnv) -> _core.ActionSpace:
-    """The structured space of one copy's actions: the one its copies
-    declare (``action_transfer_space``) if they declare one of the right
-    length, else plain actions."""
+    """The structured space of one copy's actions: the one the first copy
+    of a ``SyncVectorEnv`` declares (``action_transfer_space``) if it has
+    the right length, else plain actions. (An ``AsyncVectorEnv``'s copies
+    live in other processes, and asking them for an attribute they lack
+    closes it, so its actions are plain.)"""
     space = env.single_action_space
     if not isinstance(space, spaces.Discrete) or int(space.start) != 0:
         raise ValueError(
@@ -31,12 +33,6 @@ def action_space_of(env: gym.vector.VectorEnv) -> _core.ActionSpace:
             "(wrap a one-dimensional Box with action_transfer.DiscretizedActions before vectorising)"
         )
     n = int(space.n)
-    try:
-        declared = env.get_attr("action_transfer_space")[0]
-    except Exception:  # noqa: BLE001 - no copy declares one
-        declared = None
-    if isinstance(declared, _core.ActionSpace) and len(declared) == n:
-        return declared
     first = getattr(env, "envs", [None])[0]
     if first is not None:
         found = _space_of(first)

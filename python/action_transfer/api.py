@@ -199,7 +199,9 @@ def transfer(
 
     Args:
         env: The auxiliary task: a Gymnasium environment with a
-            ``Discrete(n)`` action space.
+            ``Discrete(n)`` action space, or a Gymnasium vector environment
+            of such copies (stepped in batches; see "Vector environments"
+            in the Python guide).
         method: ``"rtp"`` (default) or ``"regular"``.
         phi: RTP's probability that a state (or region) is held fixed, in
             [0, 1]. Default 0.1.
@@ -467,7 +469,7 @@ def solve_auxiliary(
 
     Args:
         env: The auxiliary task: a Gymnasium environment with a
-            ``Discrete(n)`` action space.
+            ``Discrete(n)`` action space, or a vector environment of them.
         phi: RTP's probability that a state (or region) is held fixed, in
             [0, 1]. Default 0.1.
         trials: RTP's number of perturbed tasks, at least 1. Default 10.
@@ -654,7 +656,10 @@ def learn(
 
     Args:
         env: The task to learn: a Gymnasium environment with a
-            ``Discrete(n)`` action space.
+            ``Discrete(n)`` action space, or a vector environment of them
+            (stepped in batches; checkpoints scored at the first batch past
+            them; ``eval_env`` defaults to a copy of a ``SyncVectorEnv``'s
+            first copy).
         action_set: The actions to learn with (an ``ActionSet`` over
             ``env``'s actions), or None (default) for all of them.
         episodes: Episodes per run, at least 1 (at most 10**9). Default:
@@ -746,13 +751,11 @@ def learn(
         Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
             raised, unchanged, with its traceback.
     """
-    if _vector.is_vector(env):
-        raise ValueError(
-            "env: learn steps one environment (give a single gymnasium.Env); vector environments are "
-            "taken by transfer and solve_auxiliary"
-        )
-    space = action_space_of(env)
-    core = _builtin(env, builtin)
+    vector = _vector.is_vector(env)
+    if vector and builtin:
+        raise ValueError("builtin: a vector environment is stepped through the callback")
+    space = _vector.action_space_of(env) if vector else action_space_of(env)
+    core = None if vector else _builtin(env, builtin)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 30_000 if core is not None else None)
     runs = _checks.count("runs", runs)
     seed = _checks.seed("seed", seed)
@@ -828,15 +831,28 @@ def _learn(
         return Curves._of(d, seed)
     # The name the evaluation environment goes by in messages.
     eval_name = "env" if eval_env is None else "eval_env"
-    if eval_env is None:
-        eval_env = copy.deepcopy(env)
-    else:
+    copies: Optional[int] = None
+    if _vector.is_vector(env):
+        if eval_env is None:
+            if not hasattr(env, "envs"):
+                raise ValueError("eval_env: give one (a single environment) to score an AsyncVectorEnv's policies on")
+            eval_env = copy.deepcopy(env.envs[0])
+        observed = _observation_form(env.single_observation_space, _bounds(env.single_observation_space, bounds))
+        clip = None if "clip" not in observed else (np.asarray(observed["clip"][0]), np.asarray(observed["clip"][1]))
+        feed = _vector.Feed(env, clip)
+        flat, copies = _flat_space(env.single_observation_space, clip), feed.n
+    if eval_env is not None:
         _checks.env("eval_env", eval_env)
-    env, eval_env = _observed(env, bounds), _observed(eval_env, bounds)
+    eval_env = _observed(eval_env if eval_env is not None else copy.deepcopy(env), bounds)
+    if copies is None:
+        env = _observed(env, bounds)
+        target, flat = env, env.observation_space
+    else:
+        target = feed
     eval_episodes = _checks.count("eval_episodes", eval_episodes)
     eval_seed = _checks.seed("eval_seed", eval_seed, room=eval_episodes)
     d = _core.learn_callback(
-        env,
+        target,
         eval_env,
         space,
         action_set,
@@ -857,7 +873,8 @@ def _learn(
         eval_horizon=_checks.count("eval_horizon", eval_horizon),
         eval_name=eval_name,
         total_timesteps=total_timesteps,
+        copies=copies,
         hook=feedback.hook,
-        **_observations(env, tiles_per_dim),
+        **_observations_of(flat, tiles_per_dim),
     )
     return Curves._of(d, seed, eval_seed)

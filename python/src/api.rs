@@ -21,7 +21,7 @@ use action_transfer::error::{ParamError, RunError};
 use action_transfer::experiment::MeanCurve;
 use action_transfer::learn::{
     ActionCoding, ActionValues, BestSoFar, Evaluator, LearningCurve, QLearner, QLearning, Schedule,
-    StateTiling, Task, record_curve_until,
+    StateTiling, Task, record_curve_until, record_curve_vector_until,
 };
 use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
@@ -947,7 +947,7 @@ pub fn learn_builtin<'py>(
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
-    eval_name="eval_env", total_timesteps=None, hook=None))]
+    eval_name="eval_env", total_timesteps=None, copies=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -976,6 +976,7 @@ pub fn learn_callback<'py>(
     eval_horizon: usize,
     eval_name: &str,
     total_timesteps: Option<usize>,
+    copies: Option<usize>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
@@ -1033,6 +1034,7 @@ pub fn learn_callback<'py>(
             seed,
             total_steps,
             &feedback,
+            copies.map(|n| (env, n)),
         )?
     } else {
         foreign_runs(
@@ -1044,6 +1046,7 @@ pub fn learn_callback<'py>(
             seed,
             total_steps,
             &feedback,
+            copies.map(|n| (env, n)),
         )?
     };
     curves_dict(py, &curves, steps, set.len())
@@ -1059,10 +1062,16 @@ fn foreign_runs<O: Obs>(
     seed: u64,
     total_steps: Option<u64>,
     feedback: &Feedback,
+    vector: Option<(&Bound<'_, PyAny>, usize)>,
 ) -> PyResult<(Vec<LearningCurve>, u64)>
 where
     PyTask<O>: Task<Observation = O>,
 {
+    if vector.is_some_and(|(_, n)| n == 0) {
+        return Err(PyValueError::new_err(
+            "env: a vector environment needs at least one copy",
+        ));
+    }
     let params = params.clone().check().map_err(param_error)?;
     let mut curves = Vec::with_capacity(runs);
     let mut steps = 0;
@@ -1076,17 +1085,34 @@ where
         let mut rng = stream(seed, "learn/python", i as u64);
         let result = crate::stop::catch(|| {
             let mut learner = task.learner(set, &params)?;
-            let mut env = StopEnv::new(task.env(), &stop, Some(feedback), i as u64);
             let mut evaluator = task.evaluator()?;
-            let curve = budgeted_curve(
-                &mut env,
-                &mut learner,
-                checkpoint_every,
-                &mut evaluator,
-                total_steps,
-                Some(feedback),
-                &mut rng,
-            )?;
+            let curve = match vector {
+                None => budgeted_curve(
+                    &mut StopEnv::new(task.env(), &stop, Some(feedback), i as u64),
+                    &mut learner,
+                    checkpoint_every,
+                    &mut evaluator,
+                    total_steps,
+                    Some(feedback),
+                    &mut rng,
+                )?,
+                Some((feed, copies)) => record_curve_vector_until(
+                    &mut StopEnv::new(
+                        PyVecEnv::new(feed, copies, &task.env),
+                        &stop,
+                        Some(feedback),
+                        i as u64,
+                    ),
+                    &mut learner,
+                    checkpoint_every,
+                    &mut evaluator,
+                    &mut (),
+                    &mut rng,
+                    &mut |learner| {
+                        total_steps.is_some_and(|t| learner.steps_done() >= t) || feedback.is_halted()
+                    },
+                )?,
+            };
             Ok::<_, RunError>((curve, learner.steps_done()))
         });
         if let Some(e) = task.env.take_error().or_else(|| feedback.take_error()) {

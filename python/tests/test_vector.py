@@ -1,5 +1,5 @@
-"""Vector environments in ``transfer`` and ``solve_auxiliary``: stepped in
-batches, autoreset handled in each of Gymnasium's modes."""
+"""Vector environments in ``transfer``, ``solve_auxiliary`` and ``learn``:
+stepped in batches, autoreset handled in each of Gymnasium's modes."""
 
 import gymnasium as gym
 import numpy as np
@@ -71,6 +71,29 @@ def test_a_copy_that_fails_or_escapes_its_space_is_named():
         at.transfer(SyncVectorEnv([lambda: gym.wrappers.TimeLimit(Escaping(), 50)] * 2), episodes=10)
 
 
-def test_learn_names_what_takes_a_vector_environment():
-    with pytest.raises(ValueError, match="^env: learn steps one environment"):
-        at.learn(corridors(2), episodes=10)
+def test_learn_on_a_vector_environment_scores_at_the_checkpoints():
+    s = at.ActionSet(at.ActionSpace.plain(8), [0, 1, 2])
+    kw = dict(episodes=200, runs=2, checkpoint_every=50, initial_q=1.0, eval_episodes=2, seed=3)
+    curves = at.learn(corridors(4), s, **kw)
+    # Episodes end several to a batch; each checkpoint is scored at the
+    # first batch past it and recorded at its own count.
+    assert curves.episodes.tolist() == [0, 50, 100, 150, 200]
+    assert curves.best[:, -1] == pytest.approx([0.6, 0.6])  # 4 steps of -0.1 and +1
+    again = at.learn(corridors(4), s, **kw)
+    assert np.array_equal(again.values, curves.values)
+    budget = at.learn(corridors(4), s, total_timesteps=1000, runs=1, checkpoint_every=50, eval_episodes=1)
+    assert 1000 <= budget.steps < 1004
+
+
+def test_an_async_vector_environment_needs_an_evaluation_environment():
+    vec = gym.vector.AsyncVectorEnv([lambda: gym.wrappers.TimeLimit(Corridor(), 50)] * 2)
+    try:
+        with pytest.raises(ValueError, match="^eval_env: give one"):
+            at.learn(vec, episodes=10)
+        curves = at.learn(vec, episodes=20, checkpoint_every=10, eval_env=gym.wrappers.TimeLimit(Corridor(), 50),
+                          eval_episodes=1)
+        assert curves.episodes.tolist() == [0, 10, 20]
+        sol = at.solve_auxiliary(vec, episodes=300, seed=1, rtp=False)
+        assert sol.diagnostics["episodes"] >= 300
+    finally:
+        vec.close()

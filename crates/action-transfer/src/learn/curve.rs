@@ -21,7 +21,7 @@ use super::qlearning::{Observer, QLearner, QLearning};
 use super::task::Task;
 use super::values::{ActionValues, QTable};
 use crate::action_set::ActionSet;
-use crate::env::Environment;
+use crate::env::{Environment, VectorEnvironment};
 use crate::error::EnvError;
 use crate::error::{ParamError, RunError};
 use crate::mdp::FiniteMdp;
@@ -211,6 +211,69 @@ where
         let end = ended(learner);
         if e.is_multiple_of(checkpoint_every) || e == episodes || end {
             record(learner, &mut curve)?;
+        }
+        if end {
+            break;
+        }
+    }
+    Ok(curve)
+}
+
+/// [`record_curve_until`] on the copies of a vector environment, learned
+/// batch by batch ([`QLearner::run_batch`]). Several episodes end in one
+/// batch, so a checkpoint is scored at the first batch by whose end that
+/// many episodes have ended, and recorded at its own episode count (a
+/// multiple of `checkpoint_every`; when one batch passes several, the
+/// largest). The run ends at the batch that reaches `params.episodes`
+/// (recorded as `params.episodes`) or at which `ended(learner)` holds
+/// (recorded at the episodes actually done).
+pub fn record_curve_vector_until<E, Q, V, O>(
+    env: &mut E,
+    learner: &mut QLearner<Q>,
+    checkpoint_every: usize,
+    evaluator: &mut V,
+    observer: &mut O,
+    rng: &mut Stream,
+    ended: &mut dyn FnMut(&QLearner<Q>) -> bool,
+) -> Result<LearningCurve, RunError>
+where
+    E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
+    Q: ActionValues,
+    Q::Cursor: Clone,
+    V: Evaluator<Q>,
+    O: Observer<Q>,
+{
+    if checkpoint_every == 0 {
+        return Err(ParamError::new("checkpoint_every", "must be at least 1").into());
+    }
+    let episodes = learner.params().episodes;
+    let mut curve = LearningCurve {
+        episodes: vec![0],
+        values: vec![evaluator.evaluate(&learner.table)?],
+    };
+    let mut run = learner.start_vector(env, rng);
+    let mut due = checkpoint_every;
+    while learner.episodes_done() < episodes {
+        learner.run_batch(&mut run, env, observer, rng);
+        let e = learner.episodes_done();
+        let end = ended(learner);
+        let at = if e >= episodes {
+            Some(episodes)
+        } else if end {
+            Some(e)
+        } else {
+            (e >= due).then(|| e - e % checkpoint_every)
+        };
+        if let Some(at) = at {
+            let value = evaluator.evaluate(&learner.table)?;
+            if curve.episodes.last() == Some(&at) {
+                // Stopped in a batch that ended no episode: the newer score.
+                *curve.values.last_mut().expect("recorded") = value;
+            } else {
+                curve.episodes.push(at);
+                curve.values.push(value);
+            }
+            due = at - at % checkpoint_every + checkpoint_every;
         }
         if end {
             break;

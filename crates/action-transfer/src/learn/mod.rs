@@ -14,11 +14,12 @@ mod values;
 pub use coding::{ActionCoding, Kernel};
 pub use curve::{
     BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve, record_curve_until,
+    record_curve_vector_until,
 };
 pub use evaluate::{
     Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
 };
-pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, VisitAlpha};
+pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, VectorRun, VisitAlpha};
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{

@@ -614,80 +614,120 @@ where
         E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
         O: Observer<Q>,
     {
-        let n = env.copies();
-        let mut observations = env.reset(rng);
-        assert_eq!(observations.len(), n, "one observation per copy");
-        let mut at: Vec<Q::Cursor> = (0..n).map(|_| self.table.cursor()).collect();
-        let mut next = self.table.cursor();
-        let (mut locals, mut actions) = (vec![0; n], vec![0; n]);
-        let (mut taken, mut waiting) = (vec![0usize; n], vec![false; n]);
+        let mut run = self.start_vector(env, rng);
         while !self.budget_spent() {
-            let (episode_alpha, epsilon) = self.schedule();
-            for i in 0..n {
-                // Every cursor afresh: the last batch's updates moved `Q`.
-                self.table.locate(&observations[i], &mut at[i]);
-                locals[i] = if rng.random::<f32>() < epsilon {
-                    self.explore.sample(rng)
-                } else {
-                    self.table.greedy(&at[i])
-                };
-                actions[i] = self.table.global(locals[i]);
-            }
-            let steps = env.step(&actions, rng);
-            assert_eq!(steps.len(), n, "one step per copy");
-            for (i, VectorStep { step, restart }) in steps.into_iter().enumerate() {
-                let local = locals[i];
-                let reward = step.reward as f32;
-                let alpha = match &self.params.alpha_by_visits {
-                    None => episode_alpha,
-                    Some(v) => {
-                        let count = &mut self.visits[self.table.visit_slot(&at[i], local)];
-                        *count = count.saturating_add(1);
-                        (v.at(*count) as f32).max(episode_alpha)
-                    }
-                };
-                let target = if step.terminated {
-                    reward
-                } else {
-                    self.table.locate(&step.observation, &mut next);
-                    reward + self.gamma * self.table.best(&next)
-                };
-                self.table.learn(&at[i], local, target, alpha, None);
-                observer.transition(&Experience {
-                    from: &observations[i],
-                    from_at: &at[i],
-                    local,
-                    reward,
-                    next: &step.observation,
-                    next_at: &next,
-                    terminated: step.terminated,
-                    alpha,
-                    copy: i,
-                });
-                self.steps += 1;
-                taken[i] += 1;
-                if step.terminated || step.truncated || taken[i] >= self.params.steps_per_episode {
-                    taken[i] = 0;
-                    self.episode += 1;
-                    observer.copy_done(i, self.episode, &self.table);
-                    match restart.filter(|_| step.terminated || step.truncated) {
-                        Some(first) => observations[i] = first,
-                        None => waiting[i] = true,
-                    }
-                } else {
-                    observations[i] = step.observation;
+            self.run_batch(&mut run, env, observer, rng);
+        }
+    }
+
+    /// Resets every copy of `env`: the start of a run that
+    /// [`run_batch`](Self::run_batch) continues batch by batch (as
+    /// [`train_vector`](Self::train_vector) does, for a caller that scores
+    /// the policy between batches).
+    pub fn start_vector<E>(&self, env: &mut E, rng: &mut Stream) -> VectorRun<Q>
+    where
+        E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
+    {
+        let n = env.copies();
+        let observations = env.reset(rng);
+        assert_eq!(observations.len(), n, "one observation per copy");
+        VectorRun {
+            observations,
+            at: (0..n).map(|_| self.table.cursor()).collect(),
+            next: self.table.cursor(),
+            locals: vec![0; n],
+            actions: vec![0; n],
+            taken: vec![0; n],
+            waiting: vec![false; n],
+        }
+    }
+
+    /// One batch of a vector run (see [`train_vector`](Self::train_vector)).
+    pub fn run_batch<E, O>(&mut self, run: &mut VectorRun<Q>, env: &mut E, observer: &mut O, rng: &mut Stream)
+    where
+        E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
+        O: Observer<Q>,
+    {
+        let n = run.observations.len();
+        let (episode_alpha, epsilon) = self.schedule();
+        for i in 0..n {
+            // Every cursor afresh: the last batch's updates moved `Q`.
+            self.table.locate(&run.observations[i], &mut run.at[i]);
+            run.locals[i] = if rng.random::<f32>() < epsilon {
+                self.explore.sample(rng)
+            } else {
+                self.table.greedy(&run.at[i])
+            };
+            run.actions[i] = self.table.global(run.locals[i]);
+        }
+        let steps = env.step(&run.actions, rng);
+        assert_eq!(steps.len(), n, "one step per copy");
+        for (i, VectorStep { step, restart }) in steps.into_iter().enumerate() {
+            let local = run.locals[i];
+            let reward = step.reward as f32;
+            let alpha = match &self.params.alpha_by_visits {
+                None => episode_alpha,
+                Some(v) => {
+                    let count = &mut self.visits[self.table.visit_slot(&run.at[i], local)];
+                    *count = count.saturating_add(1);
+                    (v.at(*count) as f32).max(episode_alpha)
                 }
+            };
+            let target = if step.terminated {
+                reward
+            } else {
+                self.table.locate(&step.observation, &mut run.next);
+                reward + self.gamma * self.table.best(&run.next)
+            };
+            self.table.learn(&run.at[i], local, target, alpha, None);
+            observer.transition(&Experience {
+                from: &run.observations[i],
+                from_at: &run.at[i],
+                local,
+                reward,
+                next: &step.observation,
+                next_at: &run.next,
+                terminated: step.terminated,
+                alpha,
+                copy: i,
+            });
+            self.steps += 1;
+            run.taken[i] += 1;
+            if step.terminated || step.truncated || run.taken[i] >= self.params.steps_per_episode {
+                run.taken[i] = 0;
+                self.episode += 1;
+                observer.copy_done(i, self.episode, &self.table);
+                match restart.filter(|_| step.terminated || step.truncated) {
+                    Some(first) => run.observations[i] = first,
+                    None => run.waiting[i] = true,
+                }
+            } else {
+                run.observations[i] = step.observation;
             }
-            if waiting.contains(&true) {
-                for (i, first) in env.restart(&waiting, rng).into_iter().enumerate() {
-                    if waiting[i] {
-                        observations[i] = first.expect("a restarted copy has a first observation");
-                        waiting[i] = false;
-                    }
+        }
+        if run.waiting.contains(&true) {
+            for (i, first) in env.restart(&run.waiting, rng).into_iter().enumerate() {
+                if run.waiting[i] {
+                    run.observations[i] = first.expect("a restarted copy has a first observation");
+                    run.waiting[i] = false;
                 }
             }
         }
     }
+}
+
+/// The copies of a vector environment between two batches of
+/// [`QLearner::run_batch`]: where each copy is, and how far into its
+/// episode.
+#[derive(Debug)]
+pub struct VectorRun<Q: ActionValues> {
+    observations: Vec<Q::Observation>,
+    at: Vec<Q::Cursor>,
+    next: Q::Cursor,
+    locals: Vec<usize>,
+    actions: Vec<usize>,
+    taken: Vec<usize>,
+    waiting: Vec<bool>,
 }
 
 #[cfg(test)]
