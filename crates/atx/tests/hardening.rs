@@ -1459,13 +1459,26 @@ fn a_learned_auxiliary_reports_its_run_and_warns_about_a_useless_set() {
     // A JSON MDP has no terminal state: no warning about termination.
     assert_eq!(run["diagnostics"]["terminates"], false);
     let warnings = run["warnings"].as_array().unwrap();
-    assert_eq!(warnings.len(), 1, "{warnings:?}");
     assert!(
         warnings[0]
             .as_str()
             .unwrap()
-            .starts_with("the set keeps 20 of 20 actions")
+            .starts_with("the set keeps 20 of 20 actions"),
+        "{warnings:?}"
     );
+    // 200 episodes of a 200-state task: some states were left before every
+    // one of the 20 actions was tried there, and the coverage says how many.
+    let coverage = &run["diagnostics"]["coverage"];
+    assert_eq!(coverage["points"], 200);
+    let rarely = coverage["rarely_visited"].as_u64().unwrap();
+    assert_eq!(warnings.len(), if rarely >= 20 { 2 } else { 1 }, "{warnings:?}");
+    if rarely >= 20 {
+        let expected = format!("{rarely} of the 200 states the set is taken over");
+        assert!(
+            warnings[1].as_str().unwrap().starts_with(&expected),
+            "{warnings:?}"
+        );
+    }
     let stderr = text(&output.stderr);
     assert!(
         stderr.contains("atx: warning: ") && stderr.contains("keeps 20 of 20 actions"),
