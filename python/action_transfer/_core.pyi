@@ -153,6 +153,7 @@ def solve_callback(
     region_cells: int = 10,
     relevance_samples: int = 1000,
     total_timesteps: Optional[int] = None,
+    copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
 def learn_builtin(
@@ -198,6 +199,7 @@ def learn_callback(
     eval_horizon: int = 1000,
     eval_name: str = "eval_env",
     total_timesteps: Optional[int] = None,
+    copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...
 
