@@ -528,20 +528,20 @@ where
             let step = env.step(table.global(local), rng);
             taken += 1;
             let reward = step.reward as f32;
-            let alpha = match &p.alpha_by_visits {
-                None => episode_alpha,
-                Some(v) => {
-                    let n = &mut self.visits[table.visit_slot(cur, local)];
-                    *n = n.saturating_add(1);
-                    (v.at(*n) as f32).max(episode_alpha)
-                }
-            };
-            let target = if step.terminated {
-                reward
-            } else {
-                table.locate(&step.observation, next);
-                reward + self.gamma * table.best(next)
-            };
+            let alpha = visit_alpha(
+                p.alpha_by_visits.as_ref(),
+                &mut self.visits,
+                episode_alpha,
+                || table.visit_slot(cur, local),
+            );
+            let target = td_target(
+                table,
+                self.gamma,
+                reward,
+                step.terminated,
+                &step.observation,
+                next,
+            );
             table.learn(
                 cur,
                 local,
@@ -665,20 +665,20 @@ where
         for (i, VectorStep { step, restart }) in steps.into_iter().enumerate() {
             let local = run.locals[i];
             let reward = step.reward as f32;
-            let alpha = match &self.params.alpha_by_visits {
-                None => episode_alpha,
-                Some(v) => {
-                    let count = &mut self.visits[self.table.visit_slot(&run.at[i], local)];
-                    *count = count.saturating_add(1);
-                    (v.at(*count) as f32).max(episode_alpha)
-                }
-            };
-            let target = if step.terminated {
-                reward
-            } else {
-                self.table.locate(&step.observation, &mut run.next);
-                reward + self.gamma * self.table.best(&run.next)
-            };
+            let alpha = visit_alpha(
+                self.params.alpha_by_visits.as_ref(),
+                &mut self.visits,
+                episode_alpha,
+                || self.table.visit_slot(&run.at[i], local),
+            );
+            let target = td_target(
+                &self.table,
+                self.gamma,
+                reward,
+                step.terminated,
+                &step.observation,
+                &mut run.next,
+            );
             self.table.learn(&run.at[i], local, target, alpha, None);
             observer.transition(&Experience {
                 from: &run.observations[i],
@@ -713,6 +713,46 @@ where
                 }
             }
         }
+    }
+}
+
+/// The step size of one update: the episode's, or with step sizes by visit
+/// count, the count's for the pair at `slot()` (counted here), floored at
+/// the episode's.
+#[inline]
+fn visit_alpha(
+    by_visits: Option<&VisitAlpha>,
+    visits: &mut [u32],
+    episode_alpha: f32,
+    slot: impl FnOnce() -> usize,
+) -> f32 {
+    match by_visits {
+        None => episode_alpha,
+        Some(v) => {
+            let n = &mut visits[slot()];
+            *n = n.saturating_add(1);
+            (v.at(*n) as f32).max(episode_alpha)
+        }
+    }
+}
+
+/// Q-learning's target for a transition: the reward alone when it
+/// terminated, else the reward plus `gamma` times the greedy value at
+/// `next` (where `at` is placed).
+#[inline]
+fn td_target<Q: ActionValues>(
+    table: &Q,
+    gamma: f32,
+    reward: f32,
+    terminated: bool,
+    next: &Q::Observation,
+    at: &mut Q::Cursor,
+) -> f32 {
+    if terminated {
+        reward
+    } else {
+        table.locate(next, at);
+        reward + gamma * table.best(at)
     }
 }
 
