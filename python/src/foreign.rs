@@ -152,6 +152,29 @@ impl Obs for Vec<f64> {
     }
 }
 
+/// What is wrong with a reward for the learner, completing "the reward
+/// ...": not a number, not finite, or beyond the library's value bound
+/// [`MAX_VALUE_BOUND`] over `1 - gamma` (the bound a JSON MDP's rewards
+/// must keep); None for a reward it can take.
+fn reward_problem(reward: f64, gamma: f64) -> Option<String> {
+    if reward.is_nan() {
+        return Some("is NaN, not a number".into());
+    }
+    if reward.is_infinite() {
+        return Some(format!("is {reward}, not finite"));
+    }
+    let bound = reward.abs() / (1.0 - gamma);
+    (bound > MAX_VALUE_BOUND).then(|| {
+        format!(
+            "is {}: with gamma {gamma} it bounds the values by |reward| / (1 - gamma) = {}, over the limit of {} \
+             (scale the rewards down)",
+            number(reward),
+            number(bound),
+            number(MAX_VALUE_BOUND)
+        )
+    })
+}
+
 /// The observations a run acted in: marks per state (`Discrete`) or a
 /// reservoir sample (`Box`).
 #[derive(Debug)]
@@ -331,27 +354,10 @@ impl<O: Obs> PyEnv<O> {
     /// A reward the learner can take: finite, and within the value bound
     /// over `1 - gamma`, as a JSON MDP's rewards must be.
     fn reward_checked(&self, reward: f64) -> PyResult<f64> {
-        if reward.is_nan() {
-            return Err(self.bad("reward", "is NaN, not a number"));
+        match reward_problem(reward, self.gamma) {
+            Some(problem) => Err(self.bad("reward", &problem)),
+            None => Ok(reward),
         }
-        if reward.is_infinite() {
-            return Err(self.bad("reward", &format!("is {reward}, not finite")));
-        }
-        let bound = reward.abs() / (1.0 - self.gamma);
-        if bound > MAX_VALUE_BOUND {
-            return Err(self.bad(
-                "reward",
-                &format!(
-                    "is {}: with gamma {} it bounds the values by |reward| / (1 - gamma) = {}, over the limit of {} \
-                     (scale the rewards down)",
-                    number(reward),
-                    self.gamma,
-                    number(bound),
-                    number(MAX_VALUE_BOUND)
-                ),
-            ));
-        }
-        Ok(reward)
     }
 
     fn call_step(&mut self, action: usize) -> PyResult<(O, f64, bool, bool)> {
@@ -759,22 +765,10 @@ impl<O: Obs> PyVecEnv<O> {
     }
 
     fn checked_reward(&self, copy: usize, reward: f64) -> PyResult<f64> {
-        if !reward.is_finite() {
-            return Err(self.bad("reward", copy, &format!("is {reward}, not finite")));
+        match reward_problem(reward, self.gamma) {
+            Some(problem) => Err(self.bad("reward", copy, &problem)),
+            None => Ok(reward),
         }
-        if reward.abs() / (1.0 - self.gamma) > MAX_VALUE_BOUND {
-            return Err(self.bad(
-                "reward",
-                copy,
-                &format!(
-                    "is {}: with gamma {} it bounds the values beyond the limit of {} (scale the rewards down)",
-                    number(reward),
-                    self.gamma,
-                    number(MAX_VALUE_BOUND)
-                ),
-            ));
-        }
-        Ok(reward)
     }
 
     /// Runs `call` with the GIL, checking for Ctrl-C first; an error
