@@ -348,12 +348,7 @@ def _solve(
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     if vector:
         space = _vector.action_space_of(env)
-        form_space = env.single_observation_space
-        observed = _observation_form(form_space, _bounds(form_space, bounds))
-        _observations_of(form_space, tiles_per_dim)  # refuses a space the learner cannot take
-        clip = None if "clip" not in observed else (np.asarray(observed["clip"][0]), np.asarray(observed["clip"][1]))
-        target: Any = _vector.Feed(env, clip)
-        flat = _flat_space(form_space, clip)
+        target, flat, observed = _vector_feed(env, bounds)
         copies: Optional[int] = target.n
     else:
         space = action_space_of(env)
@@ -398,6 +393,17 @@ def _bounds(space: spaces.Space, bounds: Any) -> Any:
         return None
     box = _clip_box(space, bounds)
     return box.low, box.high
+
+
+def _vector_feed(env: gym.vector.VectorEnv, bounds: Any) -> tuple[_vector.Feed, spaces.Space, dict[str, Any]]:
+    """A vector environment as the core steps it: its feed (observations
+    flattened and, with ``bounds``, clipped), one copy's observation space
+    as the learner then sees it, and the observation form (as
+    :func:`_observation_form` gives it)."""
+    space = env.single_observation_space
+    observed = _observation_form(space, _bounds(space, bounds))
+    clip = None if "clip" not in observed else (np.asarray(observed["clip"][0]), np.asarray(observed["clip"][1]))
+    return _vector.Feed(env, clip), _flat_space(space, clip), observed
 
 
 def _flat_space(space: spaces.Space, clip: Optional[tuple[np.ndarray, np.ndarray]]) -> spaces.Space:
@@ -837,10 +843,8 @@ def _learn(
             if not hasattr(env, "envs"):
                 raise ValueError("eval_env: give one (a single environment) to score an AsyncVectorEnv's policies on")
             eval_env = copy.deepcopy(env.envs[0])
-        observed = _observation_form(env.single_observation_space, _bounds(env.single_observation_space, bounds))
-        clip = None if "clip" not in observed else (np.asarray(observed["clip"][0]), np.asarray(observed["clip"][1]))
-        feed = _vector.Feed(env, clip)
-        flat, copies = _flat_space(env.single_observation_space, clip), feed.n
+        feed, flat, _ = _vector_feed(env, bounds)
+        copies = feed.n
     if eval_env is not None:
         _checks.env("eval_env", eval_env)
     eval_env = _observed(eval_env if eval_env is not None else copy.deepcopy(env), bounds)

@@ -97,3 +97,13 @@ def test_an_async_vector_environment_needs_an_evaluation_environment():
         assert sol.diagnostics["episodes"] >= 300
     finally:
         vec.close()
+
+
+def test_copies_with_a_box_of_several_dimensions_are_flattened():
+    def line(shape):
+        return lambda: gym.wrappers.ReshapeObservation(gym.wrappers.TimeLimit(Line(dim=2), 100), shape)
+
+    flat = at.solve_auxiliary(SyncVectorEnv([line((2,))] * 2), episodes=200, seed=1, tiles_per_dim=4)
+    shaped = at.solve_auxiliary(SyncVectorEnv([line((1, 2))] * 2), episodes=200, seed=1, tiles_per_dim=4)
+    assert shaped.rtp == flat.rtp and np.array_equal(shaped.q, flat.q)
+    assert shaped.greedy(np.array([[0.2, 0.7]])) == flat.greedy(np.array([0.2, 0.7]))
