@@ -72,12 +72,6 @@ def action_space_of(env: gym.Env) -> _core.ActionSpace:
     return _declared_space(env, _action_count(env))
 
 
-def _observations(env: gym.Env, tiles_per_dim: Any = None) -> dict[str, Any]:
-    """The observation space of ``env`` as the Rust core takes it (see
-    :func:`_observations_of`)."""
-    return _observations_of(env.observation_space, tiles_per_dim)
-
-
 def _observations_of(space: spaces.Space, tiles_per_dim: Any = None) -> dict[str, Any]:
     """``space`` as the Rust core takes it (``n_states``, or a one-dimensional
     ``Box``'s ``low`` and ``high`` with ``tiles_per_dim`` per dimension)."""
