@@ -72,6 +72,9 @@ pub enum ObservationSpace {
     Discrete(usize),
     /// `Box`: the observation is a point of the box.
     Box(BoxSpace),
+    /// Features: the observation is the indices of its active features
+    /// (a user's own coding of what the environment observes).
+    Features(crate::learn::ActiveFeatures),
 }
 
 impl ObservationSpace {
@@ -79,7 +82,7 @@ impl ObservationSpace {
     pub fn as_box(&self) -> Option<&BoxSpace> {
         match self {
             ObservationSpace::Box(b) => Some(b),
-            ObservationSpace::Discrete(_) => None,
+            ObservationSpace::Discrete(_) | ObservationSpace::Features(_) => None,
         }
     }
 
@@ -87,7 +90,7 @@ impl ObservationSpace {
     pub fn n(&self) -> Option<usize> {
         match self {
             ObservationSpace::Discrete(n) => Some(*n),
-            ObservationSpace::Box(_) => None,
+            ObservationSpace::Box(_) | ObservationSpace::Features(_) => None,
         }
     }
 }

@@ -11,8 +11,9 @@ mod theorem1;
 
 pub use box_regions::BoxRegions;
 pub use rtp::{
-    AuxiliaryResult, AuxiliaryRtp, ExactRtp, FixedSet, FixedStates, Perturbable, Perturbed, PerturbedTables,
-    Rtp, ValueRange, learn_auxiliary, learn_auxiliary_vector, learned_own_set, rtp_exact, rtp_exact_with,
+    AuxiliaryResult, AuxiliaryRtp, ExactRtp, FixedFeatures, FixedSet, FixedStates, Perturbable, Perturbed,
+    PerturbedTables, Rtp, ValueRange, learn_auxiliary, learn_auxiliary_vector, learned_own_set, rtp_exact,
+    rtp_exact_with,
 };
 pub use solver::{ExactSolutions, Solver, Transferred, transferred_sets};
 pub use theorem1::{

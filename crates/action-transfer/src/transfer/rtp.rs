@@ -206,6 +206,49 @@ impl FixedSet<usize> for FixedStates {
     }
 }
 
+/// `F` over feature observations (the active indices of
+/// [`ActiveFeatures`](crate::learn::ActiveFeatures)): an observation is in
+/// `F` when its first active feature is, each of the `n` features in `F`
+/// with probability `phi` (drawn as [`FixedStates`] draws states). With
+/// tiles3's indices the first feature is the tile of the first tiling, so
+/// `F` is a set of that tiling's tiles, as [`BoxRegions`](super::BoxRegions)
+/// is a set of cells of a grid.
+///
+/// ```
+/// use action_transfer::transfer::{FixedFeatures, FixedSet};
+/// let mut rng = action_transfer::rng::stream(1, "doc", 0);
+/// let f = FixedFeatures::draw(4, 1.0, (-1.0, 0.0), &mut rng);
+/// // Every feature is in `F`, so every observation is, by its first one.
+/// assert!(f.contains(&vec![3u32, 0]));
+/// let none = FixedFeatures::draw(4, 0.0, (-1.0, 0.0), &mut rng);
+/// assert!(!none.contains(&vec![3u32, 0]));
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct FixedFeatures(FixedStates);
+
+impl FixedFeatures {
+    /// Draws `F` over `n` features (see [`FixedStates::draw`]).
+    pub fn draw(n: usize, phi: f64, range: (f64, f64), rng: &mut impl Rng) -> Self {
+        Self(FixedStates::draw(n, phi, range, rng))
+    }
+}
+
+impl<O: AsRef<[u32]>> FixedSet<O> for FixedFeatures {
+    #[inline]
+    fn value(&self, observation: &O) -> f32 {
+        self.0.value(&(observation.as_ref()[0] as usize))
+    }
+
+    fn rescale(&mut self, range: (f64, f64)) {
+        self.0.rescale(range);
+    }
+
+    /// Per feature, in feature order.
+    fn fixed_values(&self) -> Vec<Option<f64>> {
+        self.0.fixed_values()
+    }
+}
+
 /// The action set of a perturbed task's greedy policy over the `points`
 /// outside `F`, or `None` if every point is in `F`.
 fn trial_set<Q: ActionValues, F: FixedSet<Q::Observation>>(

@@ -23,7 +23,7 @@ use multiversion::multiversion;
 
 pub use copies::{Copies, HeldTargets, QStack, Separate};
 pub use table::QTable;
-pub use tiled::{Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ};
+pub use tiled::{ActiveFeatures, Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ, Tiler};
 
 /// `Q(s, ·)` over an action set, as the learner and RTP's perturbed tables
 /// read and update it.

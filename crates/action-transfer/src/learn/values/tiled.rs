@@ -178,19 +178,153 @@ impl StateTiles {
     }
 }
 
-/// A tile-coded `Q(x, a)` over a `Box` observation `O` (anything that
-/// reads as `&[f64]`, e.g. `[f64; 2]`) and an action set.
+/// How a tile-coded table finds the tiles an observation activates: a
+/// fixed number of them ([`tilings`](Self::tilings)), each a row of the
+/// table. [`StateTiles`] computes them from a point of a box (tiles3);
+/// [`ActiveFeatures`] takes them as the observation itself (a user's own
+/// features).
+pub trait Tiler<O>: Clone + std::fmt::Debug {
+    /// Tiles active at every observation (at most [`MAX_TILINGS`]).
+    fn tilings(&self) -> usize;
+
+    /// Rows of the table: tiles over all tilings.
+    fn n_tiles(&self) -> usize;
+
+    /// The values the first active tile ranges over (`0..first_tiles()`):
+    /// the cells that count which actions were tried where.
+    fn first_tiles(&self) -> usize;
+
+    /// The active tiles of `observation`, written into `out[..tilings()]`.
+    fn tiles_of(&self, observation: &O, out: &mut [u32]);
+
+    /// The number of pairs `(i, j)` with `a[i] == b[j]`: how many times a
+    /// step on the tiles `a` moves the row of the tiles `b`.
+    fn shared(&self, a: &[u32], b: &[u32]) -> usize;
+}
+
+impl<O: AsRef<[f64]>> Tiler<O> for StateTiles {
+    fn tilings(&self) -> usize {
+        self.tilings
+    }
+
+    fn n_tiles(&self) -> usize {
+        StateTiles::n_tiles(self)
+    }
+
+    fn first_tiles(&self) -> usize {
+        self.per_tiling as usize
+    }
+
+    #[inline]
+    fn tiles_of(&self, observation: &O, out: &mut [u32]) {
+        self.indices(observation.as_ref(), out);
+    }
+
+    /// Tiling `t`'s tiles are `t * per_tiling..(t + 1) * per_tiling`, so
+    /// tiles can only be equal in the same tiling.
+    #[inline]
+    fn shared(&self, a: &[u32], b: &[u32]) -> usize {
+        a.iter().zip(b).filter(|(x, y)| x == y).count()
+    }
+}
+
+/// Features given as the observation itself: `active` indices in
+/// `0..n`, the rows of a table of `n` features (e.g. a user's own tile
+/// coding, or the indices of a hashed one). An index may repeat: its row
+/// then counts as often as it appears, a feature of value 2, and a step
+/// moves `Q(x, a)` by more than `alpha * delta` (by `alpha * delta *
+/// sum_f c_f^2 / active` for counts `c_f`).
+///
+/// ```
+/// use action_transfer::learn::{ActionCoding, ActionValues, ActiveFeatures, TiledQ};
+/// use action_transfer::mdp::ActionSpace;
+/// let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
+/// let features = ActiveFeatures::new(10, 2).unwrap();
+/// let q: TiledQ<Vec<u32>, ActiveFeatures> =
+///     TiledQ::with_tiles(&space, &[0, 1, 2], &ActionCoding::Tabular, features, 4.0);
+/// // Each of the 2 active rows holds 4 / 2: Q sums them.
+/// assert_eq!(q.q_values(&vec![3, 7], &mut q.cursor()), vec![4.0; 3]);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActiveFeatures {
+    n: usize,
+    active: usize,
+}
+
+impl ActiveFeatures {
+    /// `active` indices out of `n` features: `n` at least 1 and below
+    /// `2^32`, `active` 1 to [`MAX_TILINGS`].
+    pub fn new(n: usize, active: usize) -> Result<Self, ParamError> {
+        if n == 0 || n > u32::MAX as usize {
+            return Err(ParamError::new(
+                "n_features",
+                format!("must be 1 to {}, found {n}", u32::MAX),
+            ));
+        }
+        if active == 0 || active > MAX_TILINGS {
+            return Err(ParamError::new(
+                "active_features",
+                format!("must be 1 to {MAX_TILINGS}, found {active}"),
+            ));
+        }
+        Ok(Self { n, active })
+    }
+
+    /// Number of features (rows of the table).
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Features active at every observation.
+    pub fn active(&self) -> usize {
+        self.active
+    }
+}
+
+impl<O: AsRef<[u32]>> Tiler<O> for ActiveFeatures {
+    fn tilings(&self) -> usize {
+        self.active
+    }
+
+    fn n_tiles(&self) -> usize {
+        self.n
+    }
+
+    fn first_tiles(&self) -> usize {
+        self.n
+    }
+
+    /// Copies the observation's indices (which must be `active` indices
+    /// below `n`: a table indexed past its end panics).
+    #[inline]
+    fn tiles_of(&self, observation: &O, out: &mut [u32]) {
+        let indices = observation.as_ref();
+        debug_assert!(indices.len() == self.active && indices.iter().all(|&i| (i as usize) < self.n));
+        out[..self.active].copy_from_slice(&indices[..self.active]);
+    }
+
+    #[inline]
+    fn shared(&self, a: &[u32], b: &[u32]) -> usize {
+        a.iter().map(|x| b.iter().filter(|y| x == *y).count()).sum()
+    }
+}
+
+/// A tile-coded `Q(x, a)` over an observation `O` and an action set: by
+/// default tiles3 over a `Box` observation (`O` anything that reads as
+/// `&[f64]`, e.g. `[f64; 2]`), or over any [`Tiler`] `T` of `O` (e.g.
+/// [`ActiveFeatures`]).
 #[derive(Debug)]
-pub struct TiledQ<O = [f64; 2]> {
+pub struct TiledQ<O = [f64; 2], T = StateTiles> {
     actions: Vec<u32>,
     kernel: Kernel,
-    tiles: StateTiles,
+    tiles: T,
     /// `W[tile][local action]`.
     weights: Vec<f32>,
     observation: PhantomData<fn(&O)>,
 }
 
-impl<O> Clone for TiledQ<O> {
+impl<O, T: Clone> Clone for TiledQ<O, T> {
     fn clone(&self) -> Self {
         Self {
             actions: self.actions.clone(),
@@ -232,13 +366,16 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
     ) -> Self {
         Self::with_tiles(space, actions, coding, StateTiles::new(tiling, states), initial_q)
     }
+}
 
-    /// The same over explicit state tiles (e.g. [`StateTiles::with_units`]).
+impl<O, T: Tiler<O>> TiledQ<O, T> {
+    /// The same over explicit tiles (e.g. [`StateTiles::with_units`], or
+    /// [`ActiveFeatures`]).
     pub fn with_tiles(
         space: &ActionSpace,
         actions: &[usize],
         coding: &ActionCoding,
-        tiles: StateTiles,
+        tiles: T,
         initial_q: f64,
     ) -> Self {
         let k = actions.len();
@@ -262,8 +399,8 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
         &self.weights
     }
 
-    /// The state tilings.
-    pub fn tiles(&self) -> &StateTiles {
+    /// The tiles (the state tilings, or the features).
+    pub fn tiles(&self) -> &T {
         &self.tiles
     }
 
@@ -302,7 +439,7 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
     }
 
     /// A greedy-policy evaluator with its own scratch space.
-    pub fn greedy(&self) -> Greedy<'_, O> {
+    pub fn greedy(&self) -> Greedy<'_, O, T> {
         Greedy {
             table: self,
             at: self.cursor(),
@@ -319,7 +456,7 @@ impl<O: AsRef<[f64]>> TiledQ<O> {
     }
 }
 
-impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
+impl<O, T: Tiler<O>> ActionValues for TiledQ<O, T> {
     type Observation = O;
     type Cursor = TileCursor;
     type Copies = Separate<Self>;
@@ -345,7 +482,7 @@ impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
 
     #[inline]
     fn locate(&self, observation: &O, at: &mut TileCursor) {
-        self.tiles.indices(observation.as_ref(), &mut at.tiles);
+        self.tiles.tiles_of(observation, &mut at.tiles);
         sum_rows(&self.weights, self.actions.len(), &at.tiles[..at.n], &mut at.row);
         (at.best, at.greedy) = argmax(&at.row);
     }
@@ -375,12 +512,7 @@ impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
     ) {
         let delta = self.step_towards(from, local, target, alpha);
         if let Some(next) = next {
-            let shared = from
-                .tiles()
-                .iter()
-                .zip(next.tiles())
-                .filter(|(a, b)| a == b)
-                .count();
+            let shared = self.tiles.shared(from.tiles(), next.tiles());
             if shared > 0 {
                 self.kernel.apply(&mut next.row, local, delta * shared as f32);
                 (next.best, next.greedy) = argmax(&next.row);
@@ -405,9 +537,10 @@ impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
         self.step_towards(from, local, target, alpha);
     }
 
-    /// The tiles of the first tiling.
+    /// The values of the first active tile (the tiles of the first
+    /// tiling).
     fn cells(&self) -> usize {
-        self.tiles.per_tiling as usize
+        self.tiles.first_tiles()
     }
 
     #[inline]
@@ -430,12 +563,12 @@ impl<O: AsRef<[f64]>> ActionValues for TiledQ<O> {
 /// use, ties to the lowest action index. Reuses its scratch, so calls do not
 /// allocate.
 #[derive(Debug, Clone)]
-pub struct Greedy<'a, O> {
-    table: &'a TiledQ<O>,
+pub struct Greedy<'a, O, T = StateTiles> {
+    table: &'a TiledQ<O, T>,
     at: TileCursor,
 }
 
-impl<O: AsRef<[f64]>> Greedy<'_, O> {
+impl<O, T: Tiler<O>> Greedy<'_, O, T> {
     /// `(global action, max_a Q(x, a))` at `point`.
     #[inline]
     pub fn action_value(&mut self, point: &O) -> (usize, f32) {
@@ -461,5 +594,92 @@ fn sum_rows(weights: &[f32], k: usize, tiles: &[u32], out: &mut [f32]) {
         for (o, w) in out.iter_mut().zip(row) {
             *o += *w;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn space() -> ActionSpace {
+        ActionSpace::plain((0..5).map(|i| i.to_string()).collect())
+    }
+
+    /// A table over features that are tiles3's own indices learns exactly
+    /// what the tile-coded table learns: the same weights, bit for bit.
+    #[test]
+    fn features_given_as_tiles3_indices_learn_as_tiles3() {
+        let tiling = StateTiling {
+            tilings: 4,
+            tile_width: 0.5,
+        };
+        let states = BoxSpace {
+            low: vec![0.0, -1.0],
+            high: vec![2.0, 1.0],
+        };
+        let tiles = StateTiles::new(&tiling, &states);
+        let features = ActiveFeatures::new(tiles.n_tiles(), tiles.tilings()).unwrap();
+        let coding = ActionCoding::Tabular;
+        let actions = [0, 1, 2, 3, 4];
+        let mut boxed: TiledQ<Vec<f64>> = TiledQ::new(&space(), &actions, &coding, &tiling, &states, 1.0);
+        let mut featured: TiledQ<Vec<u32>, ActiveFeatures> =
+            TiledQ::with_tiles(&space(), &actions, &coding, features, 1.0);
+        let index = |x: &[f64]| {
+            let mut out = [0u32; MAX_TILINGS];
+            tiles.indices(x, &mut out);
+            out[..tiles.tilings()].to_vec()
+        };
+        let (mut a, mut b) = (boxed.cursor(), featured.cursor());
+        let (mut a2, mut b2) = (boxed.cursor(), featured.cursor());
+        for i in 0..200 {
+            let x = vec![(i as f64 * 0.37) % 2.0, ((i as f64 * 0.91) % 2.0) - 1.0];
+            let y = vec![(x[0] + 0.1).min(2.0), (x[1] - 0.05).max(-1.0)];
+            boxed.locate(&x, &mut a);
+            featured.locate(&index(&x), &mut b);
+            boxed.locate(&y, &mut a2);
+            featured.locate(&index(&y), &mut b2);
+            let local = i % 5;
+            let target = (i as f32).sin();
+            boxed.learn(&a, local, target, 0.3, Some(&mut a2));
+            featured.learn(&b, local, target, 0.3, Some(&mut b2));
+            assert_eq!((a2.best, a2.greedy), (b2.best, b2.greedy));
+        }
+        assert_eq!(boxed.weights(), featured.weights());
+    }
+
+    /// A step corrects the cached row of the next observation for every
+    /// feature the two share, wherever it sits and however often it repeats.
+    #[test]
+    fn the_next_row_is_corrected_for_shared_features_in_any_position() {
+        let features = ActiveFeatures::new(6, 3).unwrap();
+        let mut q: TiledQ<Vec<u32>, ActiveFeatures> =
+            TiledQ::with_tiles(&space(), &[0, 1, 2, 3, 4], &ActionCoding::Tabular, features, 0.0);
+        let (from, next) = (vec![1, 2, 2], vec![2, 5, 1]);
+        let (mut at, mut after) = (q.cursor(), q.cursor());
+        q.locate(&from, &mut at);
+        q.locate(&next, &mut after);
+        q.learn(&at, 3, 9.0, 1.0, Some(&mut after));
+        // Each active weight moved by 9 / 3; `next` holds feature 2 (twice
+        // in `from`) and feature 1 (once): 3 * (2 + 1).
+        assert_eq!(q.q_row(&next), vec![0.0, 0.0, 0.0, 9.0, 0.0]);
+        assert_eq!(after.row, q.q_row(&next));
+        assert_eq!((after.best, after.greedy), (9.0, 3));
+        // Feature 2 is active twice in `from` (a feature of value 2), so
+        // `Q(from, 3)` moves by 3 * (1 + 2 * 2), not by the target's 9.
+        assert_eq!(q.q_row(&from)[3], 15.0);
+    }
+
+    #[test]
+    fn active_features_refuse_empty_and_oversized_codings() {
+        assert_eq!(ActiveFeatures::new(0, 1).unwrap_err().name, "n_features");
+        assert_eq!(ActiveFeatures::new(10, 0).unwrap_err().name, "active_features");
+        assert_eq!(
+            ActiveFeatures::new(10, MAX_TILINGS + 1).unwrap_err().name,
+            "active_features"
+        );
+        assert_eq!(
+            ActiveFeatures::new(10, MAX_TILINGS).unwrap().active(),
+            MAX_TILINGS
+        );
     }
 }
