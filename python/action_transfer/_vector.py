@@ -1,11 +1,11 @@
 """A Gymnasium ``VectorEnv`` as the compiled core steps it: in batches, one
-Python call per batch, observations flattened (and clipped with
-``bounds``), and Gymnasium's autoreset modes turned into transitions and
-restarts."""
+Python call per batch, observations clipped with ``bounds`` and then
+flattened (or turned into feature indices by a ``features`` hook), and
+Gymnasium's autoreset modes turned into transitions and restarts."""
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -53,16 +53,33 @@ class Feed:
     first, and the transition's is ``info["final_obs"]``.
     """
 
-    def __init__(self, env: gym.vector.VectorEnv, clip: Optional[tuple[np.ndarray, np.ndarray]]) -> None:
+    def __init__(
+        self,
+        env: gym.vector.VectorEnv,
+        clip: Optional[tuple[np.ndarray, np.ndarray]],
+        features: Optional[Callable[[Any], Any]] = None,
+    ) -> None:
         self.env = env
         self.n = int(env.num_envs)
+        self.features = features
+        self.shape = env.single_observation_space.shape
         self.discrete = isinstance(env.single_observation_space, spaces.Discrete)
         self.start = int(env.single_observation_space.start) if self.discrete else 0
         self.clip = clip
         mode = env.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
         self.same_step = str(getattr(mode, "value", mode)) == gym.vector.AutoresetMode.SAME_STEP.value
 
+    def _hooked(self, observation: Any) -> Any:
+        """One copy's observation through the feature hook, clipped first
+        (in its own shape and dtype, as a single environment's is)."""
+        if self.clip is not None:
+            a = np.asarray(observation)
+            observation = np.clip(a, self.clip[0].reshape(self.shape), self.clip[1].reshape(self.shape)).astype(a.dtype)
+        return self.features(observation)
+
     def _batch(self, observations: Any) -> list:
+        if self.features is not None:
+            return [self._hooked(o) for o in gym.vector.utils.iterate(self.env.observation_space, observations)]
         a = np.asarray(observations)
         if self.discrete:
             return (a.reshape(self.n) - self.start).tolist()
@@ -72,6 +89,8 @@ class Feed:
         return a.tolist()
 
     def _one(self, observation: Any) -> Any:
+        if self.features is not None:
+            return self._hooked(observation)
         a = np.asarray(observation)
         if self.discrete:
             return int(a) - self.start

@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 import warnings
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import Any, Callable, NamedTuple, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -72,9 +72,48 @@ def action_space_of(env: gym.Env) -> _core.ActionSpace:
     return _declared_space(env, _action_count(env))
 
 
-def _observations_of(space: spaces.Space, tiles_per_dim: Any = None) -> dict[str, Any]:
-    """``space`` as the Rust core takes it (``n_states``, or a one-dimensional
-    ``Box``'s ``low`` and ``high`` with ``tiles_per_dim`` per dimension)."""
+class _Features(NamedTuple):
+    """A feature hook, checked: ``hook(observation)`` gives ``active``
+    feature indices in ``range(n)``."""
+
+    hook: Callable[[Any], Any]
+    n: int
+    active: int
+
+
+def _features(value: Any, tiles_per_dim: Any, state_tilings: Any, defaults: tuple[Any, int]) -> Optional[_Features]:
+    """``features = (f, n, k)`` checked (None stays None). The tile coding's
+    settings have no effect beside a hook, so one that is not at its
+    default (``defaults``: ``tiles_per_dim``'s, ``state_tilings``') is an
+    error rather than silently ignored."""
+    if value is None:
+        return None
+    try:
+        hook, n, active = value
+    except (TypeError, ValueError):
+        raise ValueError(
+            "features: expected (f, n, k): a function from an observation to k feature indices in range(n), "
+            f"the number of features n and the number of active ones k; found {value!r}"
+        ) from None
+    if not callable(hook):
+        raise ValueError(f"features: the first item must be a function of an observation, found {hook!r}")
+    n, active = _checks.count("features: n", n), _checks.count("features: k", active)
+    for name, given, default in (("tiles_per_dim", tiles_per_dim, defaults[0]), ("state_tilings", state_tilings, defaults[1])):
+        if not (isinstance(given, (int, np.integer)) and not isinstance(given, bool) and given == default):
+            raise ValueError(
+                f"{name}: has no effect with features= (the hook's indices replace the tile coding); "
+                f"leave it at its default {default}, found {given!r}"
+            )
+    return _Features(hook, n, active)
+
+
+def _observations_of(space: spaces.Space, tiles_per_dim: Any = None,
+                     features: Optional[_Features] = None) -> dict[str, Any]:
+    """``space`` as the Rust core takes it (``n_states``, a one-dimensional
+    ``Box``'s ``low`` and ``high`` with ``tiles_per_dim`` per dimension, or
+    ``features = (n, k)`` when a hook computes the observations)."""
+    if features is not None:
+        return {"features": (features.n, features.active)}
     if isinstance(space, spaces.Discrete):
         if int(space.start) != 0:
             raise ValueError(f"env: a Discrete observation space must start at 0, found {space}")
@@ -89,7 +128,8 @@ def _observations_of(space: spaces.Space, tiles_per_dim: Any = None) -> dict[str
     raise ValueError(
         f"env: the observation space must be Discrete(n) or a Box, found {space}; flatten a Dict or Tuple "
         "observation with gymnasium.wrappers.FlattenObservation, and give an image as features "
-        "(e.g. a small Box of numbers computed by a gymnasium.wrappers.TransformObservation)"
+        "(e.g. a small Box of numbers computed by a gymnasium.wrappers.TransformObservation), or "
+        "give features=(f, n, k), a function from an observation to k active feature indices"
     )
 
 
@@ -131,14 +171,18 @@ def _clip_box(space: spaces.Space, bounds: Any) -> spaces.Box:
     return spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
 
 
-def _observed(env: gym.Env, bounds: Any) -> gym.Env:
+def _observed(env: gym.Env, bounds: Any, features: Optional[_Features] = None) -> gym.Env:
     """``env`` as the learner observes it: with ``bounds = (low, high)``,
-    observations clipped into ``Box(low, high)`` (:func:`_clip_box`); a
-    ``Box`` of more than one dimension flattened (Gymnasium's
+    observations clipped into ``Box(low, high)`` (:func:`_clip_box`); then
+    either turned into feature indices by the hook of ``features``, or, for
+    a ``Box`` of more than one dimension, flattened (Gymnasium's
     ``TransformObservation`` and ``FlattenObservation``)."""
     if bounds is not None:
         box = _clip_box(env.observation_space, bounds)
         env = gym.wrappers.TransformObservation(env, lambda o: np.clip(o, box.low, box.high), box)
+    if features is not None:
+        indices = spaces.MultiDiscrete(np.full(features.active, features.n))
+        return gym.wrappers.TransformObservation(env, features.hook, indices)
     if isinstance(env.observation_space, spaces.Box) and len(env.observation_space.shape) != 1:
         env = gym.wrappers.FlattenObservation(env)
     return env
@@ -162,6 +206,7 @@ def transfer(
     region_cells: int = 10,
     relevance_samples: int = 1000,
     bounds: Any = None,
+    features: Optional[tuple[Callable[[Any], Any], int, int]] = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -236,6 +281,20 @@ def transfer(
             shape, finite, ``low < high``. Observations are clipped into
             ``Box(low, high)`` (Gymnasium's ``TransformObservation``), which
             the tiles and RTP's regions then cover.
+        features: None (default), or ``(f, n, k)``: the learner's own
+            features, for observations tile coding does not suit (a
+            ``Dict``, an image, a state you already code yourself). ``f(obs)``
+            takes an observation as ``env`` gives it (clipped with
+            ``bounds``) and returns ``k`` feature indices in ``range(n)``,
+            1 <= k <= 64 (a list or an integer array; an index may repeat).
+            ``Q(obs, a)`` is the sum of ``k`` learned weights, one per index,
+            as tiles3's ``k`` tilings give it, so Sutton's ``tiles3``
+            indices fit as they are. RTP holds fixed the observations whose
+            first index is in its fixed set: make the first index name a
+            region of the state space (tiles3's first tiling does). Give
+            ``tiles_per_dim`` and ``state_tilings`` at their defaults: they
+            have no effect here. See "Your own features" in the Python
+            guide.
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to step ``env`` through
             the callback even then.
@@ -282,9 +341,10 @@ def transfer(
     if method not in ("rtp", "regular"):
         _checks.env("env", env)
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
+    hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
     solution, _ = _solve(env, method, phi, trials, episodes, seed, solver, gamma, value_range, max_episode_steps,
-                         initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, builtin,
-                         total_timesteps, progress_bar, callback, "transfer")
+                         initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, hook,
+                         builtin, total_timesteps, progress_bar, callback, "transfer")
     result = solution.rtp if method == "rtp" else solution.regular
     return _warned(result, stacklevel=3)
 
@@ -306,6 +366,7 @@ def _solve(
     region_cells: Any,
     relevance_samples: Any,
     bounds: Any,
+    features: Optional[_Features],
     builtin: Optional[bool],
     total_timesteps: Any,
     progress_bar: bool,
@@ -323,13 +384,11 @@ def _solve(
         raise ValueError(f"phi: must be in [0, 1], found {phi}")
     trials = _checks.count("trials", trials)
     seed = _checks.seed("seed", seed)
-    if vector and builtin:
-        raise ValueError("builtin: a vector environment is stepped through the callback")
-    core = None if vector else _builtin(env, builtin)
+    core = _core_of(env, vector, features, builtin)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 1_000_000 if core is not None else None)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, 1, caller)
     if core is not None:
-        observed = _observation_form(env.observation_space, None)
+        observed = _observation_form(env.observation_space, None, None)
         try:
             result = _core.solve_builtin(core, method, phi, trials, episodes, seed, solver=solver,
                                          total_timesteps=total_timesteps, hook=feedback.hook)
@@ -342,13 +401,13 @@ def _solve(
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     if vector:
         space = _vector.action_space_of(env)
-        target, flat, observed = _vector_feed(env, bounds)
+        target, flat, observed = _vector_feed(env, bounds, features)
         copies: Optional[int] = target.n
     else:
         space = action_space_of(env)
         form_space = env.observation_space
-        env = _observed(env, bounds)
-        observed = _observation_form(form_space, bounds)
+        env = _observed(env, bounds, features)
+        observed = _observation_form(form_space, bounds, features)
         target, flat, copies = env, env.observation_space, None
     if value_range is not None:
         value_range = _checks.pair("value_range", value_range)
@@ -371,13 +430,24 @@ def _solve(
             total_timesteps=total_timesteps,
             copies=copies,
             hook=feedback.hook,
-            **_observations_of(flat, tiles_per_dim),
+            **_observations_of(flat, tiles_per_dim, features),
         )
     except BaseException:
         feedback.close()
         raise
     feedback.close(*_totals(result))
     return result, observed
+
+
+def _core_of(env: Any, vector: bool, features: Optional[_Features], builtin: Optional[bool]) -> Optional[_core.World]:
+    """The built-in world that runs ``env`` in Rust, or None for the
+    callback path (a vector environment, or a feature hook, always takes
+    it)."""
+    if vector and builtin:
+        raise ValueError("builtin: a vector environment is stepped through the callback")
+    if features is not None and builtin:
+        raise ValueError("builtin: a feature hook is called on the callback path; a built-in world has its own coding")
+    return None if vector or features is not None else _builtin(env, builtin)
 
 
 def _bounds(space: spaces.Space, bounds: Any) -> Any:
@@ -389,15 +459,19 @@ def _bounds(space: spaces.Space, bounds: Any) -> Any:
     return box.low, box.high
 
 
-def _vector_feed(env: gym.vector.VectorEnv, bounds: Any) -> tuple[_vector.Feed, spaces.Space, dict[str, Any]]:
+def _vector_feed(
+    env: gym.vector.VectorEnv, bounds: Any, features: Optional[_Features] = None
+) -> tuple[_vector.Feed, spaces.Space, dict[str, Any]]:
     """A vector environment as the core steps it: its feed (observations
-    flattened and, with ``bounds``, clipped), one copy's observation space
-    as the learner then sees it, and the observation form (as
-    :func:`_observation_form` gives it)."""
+    clipped with ``bounds``, then flattened or given to the feature hook),
+    one copy's observation space as the learner then sees it, and the
+    observation form (as :func:`_observation_form` gives it)."""
     space = env.single_observation_space
-    observed = _observation_form(space, _bounds(space, bounds))
-    clip = None if "clip" not in observed else (np.asarray(observed["clip"][0]), np.asarray(observed["clip"][1]))
-    return _vector.Feed(env, clip), _flat_space(space, clip), observed
+    observed = _observation_form(space, _bounds(space, bounds), features)
+    form = observed.get("input", observed)
+    clip = None if "clip" not in form else (np.asarray(form["clip"][0]), np.asarray(form["clip"][1]))
+    hook = None if features is None else features.hook
+    return _vector.Feed(env, clip, hook), _flat_space(space, clip), observed
 
 
 def _flat_space(space: spaces.Space, clip: Optional[tuple[np.ndarray, np.ndarray]]) -> spaces.Space:
@@ -416,10 +490,15 @@ def _totals(solution: _core.Solution) -> tuple[Optional[int], Optional[int]]:
     return diagnostics.get("steps"), diagnostics.get("episodes")
 
 
-def _observation_form(space: spaces.Space, bounds: Any) -> dict[str, Any]:
-    """How an observation of ``space`` reaches the learner: a state index, or
+def _observation_form(space: spaces.Space, bounds: Any, features: Optional[_Features]) -> dict[str, Any]:
+    """How an observation of ``space`` reaches the learner: a state index,
     the numbers of a ``Box`` flattened and, with ``bounds``, clipped (the
-    same as :func:`_observed` does to the environment)."""
+    same as :func:`_observed` does to the environment), or with a hook its
+    feature indices, ``{"kind": "features", "n_features", "active",
+    "input"}`` (``input`` the form of what the hook is given)."""
+    if features is not None:
+        return {"kind": "features", "n_features": features.n, "active": features.active,
+                "input": _observation_form(space, bounds, None)}
     if isinstance(space, spaces.Discrete):
         return {"kind": "discrete", "start": int(space.start), "n": int(space.n)}
     if not isinstance(space, spaces.Box):
@@ -449,6 +528,7 @@ def solve_auxiliary(
     region_cells: int = 10,
     relevance_samples: int = 1000,
     bounds: Any = None,
+    features: Optional[tuple[Callable[[Any], Any], int, int]] = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -493,6 +573,10 @@ def solve_auxiliary(
         bounds: ``(low, high)`` to clip a ``Box`` observation into, as in
             ``transfer``; the solution's ``greedy``, ``q_values`` and
             ``predict`` clip the same way.
+        features: ``(f, n, k)``, the learner's own features, as in
+            ``transfer``; the solution's ``greedy``, ``q_values`` and
+            ``predict`` call ``f`` on the observations they are given, and
+            ``q`` has one row per feature.
         builtin: As in ``transfer``.
         total_timesteps: A budget in steps instead of ``episodes``, as in
             ``transfer``.
@@ -510,12 +594,14 @@ def solve_auxiliary(
     if not isinstance(rtp, (bool, np.bool_)):
         raise ValueError(f"rtp: expected True or False, found {rtp!r}")
     method = "rtp" if rtp else "regular"
+    hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
     solution, observed = _solve(env, method, phi, trials, episodes, seed, "q-learning", gamma, value_range,
                                 max_episode_steps, initial_q, tiles_per_dim, state_tilings, region_cells,
-                                relevance_samples, bounds, builtin, total_timesteps, progress_bar, callback,
+                                relevance_samples, bounds, hook, builtin, total_timesteps, progress_bar, callback,
                                 "solve_auxiliary")
     chosen = _warned(solution.rtp if rtp else solution.regular, stacklevel=3)
-    return AuxiliarySolution(solution.values, solution.regular, solution.rtp, chosen.diagnostics or {}, observed)
+    return AuxiliarySolution(solution.values, solution.regular, solution.rtp, chosen.diagnostics or {}, observed,
+                             features=None if hook is None else hook.hook)
 
 
 class TransferWarning(UserWarning):
@@ -632,6 +718,7 @@ def learn(
     state_tilings: int = 8,
     tiles_per_dim: Any = 8,
     bounds: Any = None,
+    features: Optional[tuple[Callable[[Any], Any], int, int]] = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -703,6 +790,12 @@ def learn(
         bounds: None (default), or ``(low, high)`` for a ``Box`` whose own
             bounds are infinite or too wide, as in ``transfer``: observations
             of ``env`` and ``eval_env`` are clipped into ``Box(low, high)``.
+        features: None (default), or ``(f, n, k)``, the learner's own
+            features, as in ``transfer``: ``f`` turns every observation of
+            ``env`` and ``eval_env`` into ``k`` indices in ``range(n)``, and
+            ``Q(obs, a)`` is the sum of their weights (crossed with the
+            coding over the action parameter, as tiles are). Leave
+            ``state_tilings`` and ``tiles_per_dim`` at their defaults.
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to use the callback.
         total_timesteps: A budget in environment steps instead of
@@ -752,10 +845,9 @@ def learn(
             raised, unchanged, with its traceback.
     """
     vector = _vector.is_vector(env)
-    if vector and builtin:
-        raise ValueError("builtin: a vector environment is stepped through the callback")
+    hook = _features(features, tiles_per_dim, state_tilings, (8, 8))
     space = _vector.action_space_of(env) if vector else action_space_of(env)
-    core = None if vector else _builtin(env, builtin)
+    core = _core_of(env, vector, hook, builtin)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 30_000 if core is not None else None)
     runs = _checks.count("runs", runs)
     seed = _checks.seed("seed", seed)
@@ -770,7 +862,7 @@ def learn(
     try:
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
-                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, feedback)
+                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook, feedback)
     except BaseException:
         feedback.close()
         raise
@@ -804,6 +896,7 @@ def _learn(
     tiles_per_dim: int,
     total_timesteps: Optional[int],
     bounds: Any,
+    features: Optional[_Features],
     feedback: _feedback.Feedback,
 ) -> Curves:
     if core is not None:
@@ -837,13 +930,13 @@ def _learn(
             if not hasattr(env, "envs"):
                 raise ValueError("eval_env: give one (a single environment) to score an AsyncVectorEnv's policies on")
             eval_env = copy.deepcopy(env.envs[0])
-        feed, flat, _ = _vector_feed(env, bounds)
+        feed, flat, _ = _vector_feed(env, bounds, features)
         copies = feed.n
     if eval_env is not None:
         _checks.env("eval_env", eval_env)
-    eval_env = _observed(eval_env if eval_env is not None else copy.deepcopy(env), bounds)
+    eval_env = _observed(eval_env if eval_env is not None else copy.deepcopy(env), bounds, features)
     if copies is None:
-        env = _observed(env, bounds)
+        env = _observed(env, bounds, features)
         target, flat = env, env.observation_space
     else:
         target = feed
@@ -873,6 +966,6 @@ def _learn(
         total_timesteps=total_timesteps,
         copies=copies,
         hook=feedback.hook,
-        **_observations_of(flat, tiles_per_dim),
+        **_observations_of(flat, tiles_per_dim, features),
     )
     return Curves._of(d, seed, eval_seed)

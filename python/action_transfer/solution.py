@@ -7,7 +7,7 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
@@ -39,12 +39,16 @@ class AuxiliarySolution:
         actions: The action each column of :attr:`q` belongs to (indices
             into the environment's action space; all of them, in order).
         layout: How :attr:`q` is laid out: ``{"kind": "table", "n_states"}``,
-            or ``{"kind": "tiles", "tilings", "tile_width", "low", "high",
-            "units", "counts"}`` for tile coding over a ``Box``.
+            ``{"kind": "tiles", "tilings", "tile_width", "low", "high",
+            "units", "counts"}`` for tile coding over a ``Box``, or
+            ``{"kind": "features", "n_features", "active"}`` for a feature
+            hook.
         observation: How an observation reaches the values: ``{"kind":
-            "discrete", ...}`` or ``{"kind": "box", "shape", "clip"?}``
+            "discrete", ...}``, ``{"kind": "box", "shape", "clip"?}``
             (flattened, and clipped into ``clip = [low, high]`` when
-            ``bounds`` was given).
+            ``bounds`` was given), or ``{"kind": "features", "n_features",
+            "active", "input"}`` (the hook's indices; ``input`` is the form
+            of what the hook is given).
 
     Args:
         values: The learned values (the compiled core's ``Values``).
@@ -52,6 +56,8 @@ class AuxiliarySolution:
         rtp: RTP's set, or None.
         diagnostics: The run's diagnostics, with the warnings about the set.
         observation: How an observation reaches the values (as above).
+        features: The feature hook ``f`` of ``features=(f, n, k)`` when the
+            values are over features (else None).
 
     :func:`solve_auxiliary` and :meth:`load` make solutions; the
     constructor is not meant to be called otherwise.
@@ -64,8 +70,10 @@ class AuxiliarySolution:
         rtp: Optional[_core.ActionSet],
         diagnostics: dict[str, Any],
         observation: dict[str, Any],
+        features: Optional[Callable[[Any], Any]] = None,
     ) -> None:
         self._values = values
+        self._features = features
         self.regular = regular
         self.rtp = rtp
         self.diagnostics = diagnostics
@@ -91,12 +99,16 @@ class AuxiliarySolution:
         representation: ``(n_states, n_actions)`` for a table, ``(tilings,
         counts[0], ..., counts[d-1], n_actions)`` for tile coding over a
         ``Box`` of ``d`` dimensions, where ``Q(x, a)`` is the sum over the
-        tilings ``t`` of ``q[t, tile_t(x)..., a]``. Column ``j`` is action
-        ``actions[j]``."""
+        tilings ``t`` of ``q[t, tile_t(x)..., a]``, and ``(n_features,
+        n_actions)`` for a feature hook, where ``Q(x, a)`` is the sum of
+        ``q[i, a]`` over the indices ``i`` the hook gives for ``x``. Column
+        ``j`` is action ``actions[j]``."""
         flat = np.frombuffer(self._values.q_bytes(), dtype="<f4")
         k = len(self.actions)
         if self.layout["kind"] == "table":
             q = flat.reshape(self.layout["n_states"], k)
+        elif self.layout["kind"] == "features":
+            q = flat.reshape(self.layout["n_features"], k)
         else:
             counts = self.layout["counts"]
             d = len(counts)
@@ -123,6 +135,19 @@ class AuxiliarySolution:
     def _point(self, obs: Any) -> Any:
         """``obs`` as the values read it."""
         form = self.observation
+        if form["kind"] == "features":
+            if self._features is None:
+                raise ValueError(
+                    "features: these values are over the features of a hook, which a saved file cannot hold; "
+                    "give it again: AuxiliarySolution.load(path, features=f)"
+                )
+            inner = form["input"]
+            if "clip" in inner:
+                a = np.asarray(obs)
+                low, high = (np.asarray(b).reshape(inner["shape"]) for b in inner["clip"])
+                obs = np.clip(a, low, high).astype(a.dtype)
+            indices = self._features(obs)
+            return indices.tolist() if hasattr(indices, "tolist") else indices
         if form["kind"] == "discrete":
             try:
                 return int(obs) - form.get("start", 0)
@@ -157,10 +182,13 @@ class AuxiliarySolution:
         return int(self._values.greedy(self._point(obs)))
 
     def _batched(self, obs: Any) -> bool:
+        form = self.observation.get("input", self.observation)
+        if form["kind"] not in ("discrete", "box"):
+            return False
         a = np.asarray(obs)
-        if self.observation["kind"] == "discrete":
+        if form["kind"] == "discrete":
             return a.ndim == 1
-        return a.ndim == len(self.observation.get("shape", [0])) + 1
+        return a.ndim == len(form.get("shape", [0])) + 1
 
     def predict(
         self,
@@ -217,12 +245,18 @@ class AuxiliarySolution:
             raise
 
     @classmethod
-    def load(cls, path: Union[str, os.PathLike]) -> "AuxiliarySolution":
+    def load(
+        cls, path: Union[str, os.PathLike], features: Optional[Callable[[Any], Any]] = None
+    ) -> "AuxiliarySolution":
         """Reads a solution written by :meth:`save`. Its greedy policy,
         values, sets and diagnostics equal the saved ones exactly.
 
         Args:
             path: A file written by :meth:`save`.
+            features: For values over a feature hook, the hook ``f`` again
+                (a file holds no code); without it ``q`` and the sets load,
+                and ``greedy``, ``q_values`` and ``predict`` raise
+                ``ValueError`` saying so. Ignored otherwise.
 
         Raises:
             ValueError: the file is not a saved solution, or is damaged (the
@@ -247,7 +281,9 @@ class AuxiliarySolution:
             values = _core.Values.from_parts(meta["layout"], meta["actions"], q.tobytes())
             regular = _core.ActionSet.from_json(meta["regular"], space)
             rtp = None if meta["rtp"] is None else _core.ActionSet.from_json(meta["rtp"], space)
-            return cls(values, regular, rtp, meta["diagnostics"], meta["observation"])
+            observation = meta["observation"]
+            hook = features if observation.get("kind") == "features" else None
+            return cls(values, regular, rtp, meta["diagnostics"], observation, features=hook)
         except (KeyError, TypeError, IndexError, ValueError) as e:
             raise ValueError(f"{path}: damaged auxiliary solution ({e})") from None
 

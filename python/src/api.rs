@@ -20,8 +20,8 @@ use action_transfer::env::{BoxSpace, ObservationSpace};
 use action_transfer::error::{ParamError, RunError};
 use action_transfer::experiment::MeanCurve;
 use action_transfer::learn::{
-    ActionCoding, ActionValues, BestSoFar, Evaluator, LearningCurve, QLearner, QLearning, Schedule,
-    StateTiling, Task, record_curve_until, record_curve_vector_until,
+    ActionCoding, ActionValues, ActiveFeatures, BestSoFar, Evaluator, LearningCurve, QLearner, QLearning,
+    Schedule, StateTiling, Task, record_curve_until, record_curve_vector_until,
 };
 use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
@@ -296,18 +296,42 @@ fn halted_transfer<R>(feedback: &Feedback, result: PyResult<R>) -> PyResult<R> {
     result
 }
 
-/// The observation space of a foreign environment.
+/// Evaluates `$body` with `$task` the foreign task that `$spec` sets up,
+/// over the observation type its space reads: a state index (`Discrete`),
+/// a point (`Box`), or active feature indices (features).
+macro_rules! with_foreign_task {
+    ($spec:expr, |$task:ident| $body:expr) => {
+        match $spec.obs {
+            ObservationSpace::Discrete(_) => {
+                let $task = &foreign_task::<usize>($spec)?;
+                $body
+            }
+            ObservationSpace::Box(_) => {
+                let $task = &foreign_task::<Vec<f64>>($spec)?;
+                $body
+            }
+            ObservationSpace::Features(_) => {
+                let $task = &foreign_task::<Vec<u32>>($spec)?;
+                $body
+            }
+        }
+    };
+}
+
+/// The observation space of a foreign environment: `Discrete(n_states)`,
+/// a `Box(low, high)`, or `features = (n, active)`.
 fn obs_space(
     n_states: Option<usize>,
     low: Option<Vec<f64>>,
     high: Option<Vec<f64>>,
+    features: Option<(usize, usize)>,
 ) -> PyResult<ObservationSpace> {
-    match (n_states, low, high) {
-        (Some(0), _, _) => Err(PyValueError::new_err(
+    match (n_states, low, high, features) {
+        (Some(0), _, _, _) => Err(PyValueError::new_err(
             "observation_space: Discrete(0) has no state",
         )),
-        (Some(n), None, None) => Ok(ObservationSpace::Discrete(n)),
-        (None, Some(low), Some(high)) => {
+        (Some(n), None, None, None) => Ok(ObservationSpace::Discrete(n)),
+        (None, Some(low), Some(high), None) => {
             if low.is_empty() || low.len() != high.len() {
                 return Err(PyValueError::new_err(
                     "observation_space: a Box needs as many lower as upper bounds, at least one",
@@ -322,8 +346,11 @@ fn obs_space(
             }
             Ok(ObservationSpace::Box(BoxSpace { low, high }))
         }
+        (None, None, None, Some((n, active))) => ActiveFeatures::new(n, active)
+            .map(ObservationSpace::Features)
+            .map_err(|e| PyValueError::new_err(format!("features: {}: {}", e.name, e.message))),
         _ => Err(PyValueError::new_err(
-            "observation_space: expected Discrete(n) or a 1-D Box",
+            "observation_space: expected Discrete(n), a 1-D Box, or features",
         )),
     }
 }
@@ -341,6 +368,14 @@ fn check_sizes(
     {
         return Err(PyValueError::new_err(format!(
             "env: Discrete({n}) observations with {n_actions} actions make a table of more than {MAX_WEIGHTS} values"
+        )));
+    }
+    if let ObservationSpace::Features(f) = space
+        && (f.n() as f64) * (n_actions as f64) > MAX_WEIGHTS as f64
+    {
+        return Err(PyValueError::new_err(format!(
+            "features: {} features with {n_actions} actions make a table of more than {MAX_WEIGHTS} values",
+            f.n()
         )));
     }
     if let ObservationSpace::Box(b) = space {
@@ -380,7 +415,7 @@ fn check_sizes(
 /// diagnostics.
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
-    value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), state_tilings=1, region_cells=10,
+    features=None, value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), state_tilings=1, region_cells=10,
     relevance_samples=1000, total_timesteps=None, copies=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_callback(
@@ -395,6 +430,7 @@ pub fn solve_callback(
     n_states: Option<usize>,
     low: Option<Vec<f64>>,
     high: Option<Vec<f64>>,
+    features: Option<(usize, usize)>,
     value_range: Option<(f64, f64)>,
     max_episode_steps: usize,
     initial_q: f64,
@@ -424,7 +460,7 @@ pub fn solve_callback(
     if relevance_samples == 0 {
         return Err(PyValueError::new_err("relevance_samples: must be at least 1"));
     }
-    let obs = obs_space(n_states, low, high)?;
+    let obs = obs_space(n_states, low, high, features)?;
     let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
         steps_per_episode: max_episode_steps,
         initial_q,
@@ -463,25 +499,14 @@ pub fn solve_callback(
             "env: a vector environment needs at least one copy",
         ));
     }
-    let mut solved = if spec.discrete() {
-        transfer_foreign(
-            &foreign_task::<usize>(spec)?,
-            &learner,
-            wanted.as_ref(),
-            seed,
-            &feedback,
-            copies.map(|n| (env, n)),
-        )?
-    } else {
-        transfer_foreign(
-            &foreign_task::<Vec<f64>>(spec)?,
-            &learner,
-            wanted.as_ref(),
-            seed,
-            &feedback,
-            copies.map(|n| (env, n)),
-        )?
-    };
+    let mut solved = with_foreign_task!(spec, |task| transfer_foreign(
+        task,
+        &learner,
+        wanted.as_ref(),
+        seed,
+        &feedback,
+        copies.map(|n| (env, n)),
+    )?);
     solved.describe("python", Solver::QLearning, &learner, seed);
     if let (None, Some(set)) = (value_range, solved.rtp.as_mut()) {
         set.provenance.insert("value_range".into(), "observed".into());
@@ -511,13 +536,6 @@ struct TaskSpec<'a, 'py> {
     tiles_per_dim: Vec<usize>,
     region_cells: usize,
     value_range: Option<(f64, f64)>,
-}
-
-impl TaskSpec<'_, '_> {
-    /// Whether the observations are `Discrete` (else `Box`).
-    fn discrete(&self) -> bool {
-        matches!(self.obs, ObservationSpace::Discrete(_))
-    }
 }
 
 fn foreign_task<O: Obs>(spec: TaskSpec<'_, '_>) -> PyResult<PyTask<O>> {
@@ -945,7 +963,7 @@ pub fn learn_builtin<'py>(
 /// "learn/python", i)`), greedy policies scored on `eval_env`.
 #[pyfunction]
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
-    n_states=None, low=None, high=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
+    n_states=None, low=None, high=None, features=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
     eval_name="eval_env", total_timesteps=None, copies=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
@@ -963,6 +981,7 @@ pub fn learn_callback<'py>(
     n_states: Option<usize>,
     low: Option<Vec<f64>>,
     high: Option<Vec<f64>>,
+    features: Option<(usize, usize)>,
     epsilon: f64,
     alpha: f64,
     tilings: usize,
@@ -1003,7 +1022,7 @@ pub fn learn_callback<'py>(
         state_tilings,
     )?;
     let set = set_for(action_set, &space.space)?;
-    let obs = obs_space(n_states, low, high)?;
+    let obs = obs_space(n_states, low, high, features)?;
     check_sizes(&obs, set.len(), state_tilings, &tiles_per_dim, 1)?;
     let spec = TaskSpec {
         env,
@@ -1024,31 +1043,17 @@ pub fn learn_callback<'py>(
         value_range: None,
     };
     let feedback = Feedback::new(hook, true, false);
-    let (curves, steps) = if spec.discrete() {
-        foreign_runs(
-            &foreign_task::<usize>(spec)?,
-            &set,
-            &params,
-            runs,
-            checkpoint_every,
-            seed,
-            total_steps,
-            &feedback,
-            copies.map(|n| (env, n)),
-        )?
-    } else {
-        foreign_runs(
-            &foreign_task::<Vec<f64>>(spec)?,
-            &set,
-            &params,
-            runs,
-            checkpoint_every,
-            seed,
-            total_steps,
-            &feedback,
-            copies.map(|n| (env, n)),
-        )?
-    };
+    let (curves, steps) = with_foreign_task!(spec, |task| foreign_runs(
+        task,
+        &set,
+        &params,
+        runs,
+        checkpoint_every,
+        seed,
+        total_steps,
+        &feedback,
+        copies.map(|n| (env, n)),
+    )?);
     curves_dict(py, &curves, steps, set.len())
 }
 

@@ -2,9 +2,12 @@
 //! [`Task`]: the Rust learner steps it through `env.reset` / `env.step`.
 //!
 //! * **Observations**: `Discrete(n)` (an index; `Q` is a [`QTable`], RTP's
-//!   `F` fixed states) or a bounded `Box` (a point; `Q` is a [`TiledQ`],
+//!   `F` fixed states), a bounded `Box` (a point; `Q` is a [`TiledQ`],
 //!   tiles3 over the box with `tiles_per_dim` tiles per dimension and
-//!   tiling, and `F` cells of a grid over the box, [`BoxRegions`]).
+//!   tiling, and `F` cells of a grid over the box, [`BoxRegions`]), or
+//!   features (the `k` active indices in `0..n` that the user's hook
+//!   computed in Python; `Q` a [`TiledQ`] over [`ActiveFeatures`], `F` a
+//!   set of features held by an observation's first, [`FixedFeatures`]).
 //! * **Seeding**: the first `reset` of a run passes `seed=` drawn from the
 //!   run's stream (Gymnasium seeds its `np_random` there), later ones none;
 //!   a run is reproducible from its seed when the environment is.
@@ -37,13 +40,18 @@ use action_transfer::action_set::ActionSet;
 use action_transfer::env::{BoxSpace, Environment, ObservationSpace, Step, VectorEnvironment, VectorStep};
 use action_transfer::error::EnvError;
 use action_transfer::error::{ParamError, RunError};
-use action_transfer::learn::{ActionValues, Evaluator, QLearning, QTable, StateTiles, Task, TiledQ};
+use action_transfer::learn::{
+    ActionValues, ActiveFeatures, Evaluator, QLearning, QTable, StateTiles, Task, TiledQ,
+};
 use action_transfer::mdp::{ActionSpace, MAX_VALUE_BOUND};
 use action_transfer::rng::Stream;
-use action_transfer::transfer::{BoxRegions, FixedStates, Perturbable};
+use action_transfer::transfer::{BoxRegions, FixedFeatures, FixedStates, Perturbable};
 
 /// An observation read from Python.
 pub trait Obs: Clone + Send + Sync + 'static {
+    /// The argument a bad observation is blamed on, when it is not the
+    /// environment itself (`features`: the hook computed it).
+    const ARGUMENT: Option<&'static str> = None;
     /// Reads one observation, or says what is wrong with it (completing
     /// "the observation ...": "is 7, not in Discrete(6)").
     fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String>;
@@ -136,15 +144,56 @@ impl Obs for Vec<f64> {
     }
 
     fn record(visited: &mut Visited<Self>, x: &Self) {
-        visited.seen += 1;
-        if visited.samples.len() < visited.cap {
-            visited.samples.push(x.clone());
-        } else {
-            let j = visited.rng.random_range(0..visited.seen);
-            if (j as usize) < visited.cap {
-                visited.samples[j as usize] = x.clone();
-            }
+        visited.sample(x);
+    }
+
+    fn points(visited: &Visited<Self>) -> Vec<Self> {
+        visited.samples.clone()
+    }
+}
+
+/// The active feature indices a `features` hook computed from an
+/// observation: exactly `active` of them, each below `n`.
+impl Obs for Vec<u32> {
+    const ARGUMENT: Option<&'static str> = Some("features");
+
+    fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String> {
+        let ObservationSpace::Features(f) = space else {
+            unreachable!("features are read over a feature space")
+        };
+        let (n, k) = (f.n(), f.active());
+        let list = match obj.hasattr("tolist") {
+            Ok(true) => obj.call_method0("tolist").ok(),
+            _ => Some(obj.clone()),
+        };
+        let unreadable = || format!("gives features {obj}, not a list of {k} indices in 0..{n}");
+        let indices: Vec<i64> = list.and_then(|l| l.extract().ok()).ok_or_else(unreadable)?;
+        if indices.len() != k {
+            return Err(format!(
+                "gives {} feature indices, not the {k} the features were declared with",
+                indices.len()
+            ));
         }
+        indices
+            .iter()
+            .map(|&i| {
+                u32::try_from(i)
+                    .ok()
+                    .filter(|&u| (u as usize) < n)
+                    .ok_or_else(|| format!("gives feature index {i}, outside 0..{n}"))
+            })
+            .collect()
+    }
+
+    fn placeholder(space: &ObservationSpace) -> Self {
+        match space {
+            ObservationSpace::Features(f) => vec![0; f.active()],
+            _ => unreachable!("features are read over a feature space"),
+        }
+    }
+
+    fn record(visited: &mut Visited<Self>, x: &Self) {
+        visited.sample(x);
     }
 
     fn points(visited: &Visited<Self>) -> Vec<Self> {
@@ -176,7 +225,7 @@ fn reward_problem(reward: f64, gamma: f64) -> Option<String> {
 }
 
 /// The observations a run acted in: marks per state (`Discrete`) or a
-/// reservoir sample (`Box`).
+/// reservoir sample (`Box`, features).
 #[derive(Debug)]
 pub struct Visited<O> {
     marks: Vec<bool>,
@@ -184,6 +233,22 @@ pub struct Visited<O> {
     seen: u64,
     cap: usize,
     rng: Stream,
+}
+
+impl<O: Clone> Visited<O> {
+    /// Offers `x` to the reservoir: after `seen` offers, each is held with
+    /// probability `cap / seen`.
+    fn sample(&mut self, x: &O) {
+        self.seen += 1;
+        if self.samples.len() < self.cap {
+            self.samples.push(x.clone());
+        } else {
+            let j = self.rng.random_range(0..self.seen);
+            if (j as usize) < self.cap {
+                self.samples[j as usize] = x.clone();
+            }
+        }
+    }
 }
 
 /// What the environment copies share: the first error, and the visits.
@@ -344,11 +409,10 @@ impl<O: Obs> PyEnv<O> {
     /// `ValueError`: `env: the observation from env.step() at step 7 of
     /// episode 3 has NaN in dimension 0`.
     fn bad(&self, what: &str, problem: &str) -> PyErr {
-        pyo3::exceptions::PyValueError::new_err(format!(
-            "{}: the {what} from {} {problem}",
-            self.name,
-            self.at()
-        ))
+        let name = O::ARGUMENT
+            .filter(|_| what == "observation")
+            .unwrap_or(&self.name);
+        pyo3::exceptions::PyValueError::new_err(format!("{name}: the {what} from {} {problem}", self.at()))
     }
 
     /// A reward the learner can take: finite, and within the value bound
@@ -660,6 +724,65 @@ impl Task for PyTask<Vec<f64>> {
     }
 }
 
+/// Observations turned into active features by the user's hook: `Q` a
+/// [`TiledQ`] over [`ActiveFeatures`], RTP's `F` a set of features held by
+/// an observation's first ([`FixedFeatures`]).
+impl Task for PyTask<Vec<u32>> {
+    type Observation = Vec<u32>;
+    type Env = PyEnv<Vec<u32>>;
+    type Q = TiledQ<Vec<u32>, ActiveFeatures>;
+    type Evaluator<'a> = PyEvaluator<Vec<u32>>;
+
+    fn env(&self) -> PyEnv<Vec<u32>> {
+        self.env.clone()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.env.actions
+    }
+
+    fn discount(&self) -> f64 {
+        self.env.gamma
+    }
+
+    fn table(&self, set: &ActionSet, params: &QLearning) -> TiledQ<Vec<u32>, ActiveFeatures> {
+        TiledQ::with_tiles(
+            &self.env.actions,
+            set.actions(),
+            &params.coding,
+            features_of(&self.env),
+            params.initial_q,
+        )
+    }
+
+    fn evaluator(&self) -> Result<PyEvaluator<Vec<u32>>, RunError> {
+        self.py_evaluator()
+    }
+
+    fn relevance_points(&self) -> Vec<Vec<u32>> {
+        self.relevance()
+    }
+}
+
+fn features_of<O>(env: &PyEnv<O>) -> ActiveFeatures {
+    match &env.space {
+        ObservationSpace::Features(f) => *f,
+        _ => unreachable!("a feature task has a feature space"),
+    }
+}
+
+impl Perturbable for PyTask<Vec<u32>> {
+    type Fixed = FixedFeatures;
+
+    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<FixedFeatures, ParamError> {
+        Ok(FixedFeatures::draw(features_of(&self.env).n(), phi, range, rng))
+    }
+
+    fn value_range(&self) -> Option<(f64, f64)> {
+        self.value_range
+    }
+}
+
 impl Perturbable for PyTask<usize> {
     type Fixed = FixedStates;
 
@@ -736,8 +859,9 @@ impl<O: Obs> PyVecEnv<O> {
         } else {
             format!("env.step() of batch {}", self.batch)
         };
+        let name = O::ARGUMENT.filter(|_| what == "observation").unwrap_or("env");
         pyo3::exceptions::PyValueError::new_err(format!(
-            "env: the {what} of copy {copy} from {call} {problem}"
+            "{name}: the {what} of copy {copy} from {call} {problem}"
         ))
     }
 

@@ -13,7 +13,9 @@ use pyo3::types::PyBytes;
 use serde::{Deserialize, Serialize};
 
 use action_transfer::env::BoxSpace;
-use action_transfer::learn::{ActionValues, MAX_TILINGS, QTable, StateTiles, StateTiling, TiledQ, argmax};
+use action_transfer::learn::{
+    ActionValues, ActiveFeatures, MAX_TILINGS, QTable, StateTiles, StateTiling, TiledQ, argmax,
+};
 
 use crate::sets::ActionSet;
 
@@ -44,6 +46,14 @@ enum Layout {
         high: Vec<f64>,
         /// The unit of each dimension.
         units: Vec<f64>,
+    },
+    /// `q[feature][a]`, `Q(x, a)` the sum over the `active` features that
+    /// the user's hook gives for `x`.
+    Features {
+        /// Number of features.
+        n_features: usize,
+        /// Features active at every observation.
+        active: usize,
     },
 }
 
@@ -100,6 +110,33 @@ impl<O: AsRef<[f64]>> IntoValues for TiledQ<O> {
     }
 }
 
+impl IntoValues for TiledQ<Vec<u32>, ActiveFeatures> {
+    fn values(&self) -> Values {
+        Values {
+            layout: Layout::Features {
+                n_features: self.tiles().n(),
+                active: self.tiles().active(),
+            },
+            tiles: None,
+            actions: self.actions().iter().map(|&a| a as usize).collect(),
+            q: self.weights().to_vec(),
+        }
+    }
+}
+
+/// `out = sum_t q[tiles[t]]`, tile by tile in order, as the learner sums
+/// a tile-coded row.
+fn summed_rows(q: &[f32], k: usize, tiles: &[u32]) -> Vec<f32> {
+    let first = tiles[0] as usize * k;
+    let mut row = q[first..first + k].to_vec();
+    for &t in &tiles[1..] {
+        for (r, w) in row.iter_mut().zip(&q[t as usize * k..(t as usize + 1) * k]) {
+            *r += *w;
+        }
+    }
+    row
+}
+
 impl Values {
     fn k(&self) -> usize {
         self.actions.len()
@@ -132,15 +169,23 @@ impl Values {
                 }
                 let mut at = [0u32; MAX_TILINGS];
                 tiles.indices(&x, &mut at);
-                // Summed tiling by tiling, as the learner sums them.
-                let first = at[0] as usize * k;
-                let mut row = self.q[first..first + k].to_vec();
-                for &t in &at[1..tiles.tilings()] {
-                    for (r, w) in row.iter_mut().zip(&self.q[t as usize * k..(t as usize + 1) * k]) {
-                        *r += *w;
-                    }
+                Ok(summed_rows(&self.q, k, &at[..tiles.tilings()]))
+            }
+            (Layout::Features { n_features, active }, _) => {
+                let bad = || {
+                    PyValueError::new_err(format!(
+                        "features: the hook gives {obs} for this observation, not {active} feature indices in 0..{n_features}"
+                    ))
+                };
+                let indices: Vec<i64> = obs.extract().map_err(|_| bad())?;
+                let indices: Option<Vec<u32>> = indices
+                    .iter()
+                    .map(|&i| u32::try_from(i).ok().filter(|&u| (u as usize) < *n_features))
+                    .collect();
+                match indices {
+                    Some(at) if at.len() == *active => Ok(summed_rows(&self.q, k, &at)),
+                    _ => Err(bad()),
                 }
-                Ok(row)
             }
             (Layout::Tiles { .. }, None) => unreachable!("a tile layout is compiled when it is made"),
         }
@@ -168,9 +213,10 @@ fn checked_box(low: &[f64], high: &[f64], units: &[f64]) -> Result<BoxSpace, Str
 
 #[pymethods]
 impl Values {
-    /// The layout as JSON: `{"kind": "table", "n_states": n}` or `{"kind":
-    /// "tiles", "tilings", "tile_width", "low", "high", "units"}`, with
-    /// `"counts"` (tiles along each dimension of one tiling) for tiles.
+    /// The layout as JSON: `{"kind": "table", "n_states": n}`, `{"kind":
+    /// "tiles", "tilings", "tile_width", "low", "high", "units"}` with
+    /// `"counts"` (tiles along each dimension of one tiling), or `{"kind":
+    /// "features", "n_features", "active"}`.
     fn layout(&self) -> String {
         let mut doc = serde_json::to_value(&self.layout).expect("a layout serialises");
         if let Some(tiles) = &self.tiles {
@@ -186,15 +232,16 @@ impl Values {
     }
 
     /// The values as little-endian `float32` bytes, row-major (rows are
-    /// states, or tiles: tiling-major, then the last dimension down to the
-    /// first).
+    /// states, features, or tiles: tiling-major, then the last dimension
+    /// down to the first).
     fn q_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
         let bytes: Vec<u8> = self.q.iter().flat_map(|v| v.to_le_bytes()).collect();
         PyBytes::new(py, &bytes)
     }
 
-    /// `Q(obs, ·)` over the actions in use: `obs` a state index, or the
-    /// numbers of a (flattened, clipped) `Box` observation.
+    /// `Q(obs, ·)` over the actions in use: `obs` a state index, the
+    /// numbers of a (flattened, clipped) `Box` observation, or the active
+    /// feature indices the hook gives for an observation.
     fn row(&self, obs: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
         self.row_of(obs)
     }
@@ -222,6 +269,11 @@ impl Values {
         }
         let tiles = match &layout {
             Layout::Table { .. } => None,
+            Layout::Features { n_features, active } => {
+                ActiveFeatures::new(*n_features, *active)
+                    .map_err(|e| bad(format!("layout: {}: {}", e.name, e.message)))?;
+                None
+            }
             Layout::Tiles {
                 tilings,
                 tile_width,
@@ -253,6 +305,7 @@ impl Values {
         };
         let rows = match (&layout, &tiles) {
             (Layout::Table { n_states }, _) => *n_states,
+            (Layout::Features { n_features, .. }, _) => *n_features,
             (_, Some(t)) => t.n_tiles(),
             (_, None) => unreachable!("compiled above"),
         };
