@@ -131,6 +131,7 @@ def solve_builtin(
     solver: str = "q-learning",
     value_range: str = "model",
     total_timesteps: Optional[int] = None,
+    polynomial_degree: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
 def solve_callback(
@@ -154,6 +155,7 @@ def solve_callback(
     region_cells: int = 10,
     relevance_samples: int = 1000,
     total_timesteps: Optional[int] = None,
+    polynomial_degree: Optional[int] = None,
     copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
@@ -172,6 +174,7 @@ def learn_builtin(
     initial_q: float = 10.0,
     threads: Optional[int] = None,
     total_timesteps: Optional[int] = None,
+    polynomial_degree: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...
 def learn_callback(
@@ -201,6 +204,7 @@ def learn_callback(
     eval_horizon: int = 1000,
     eval_name: str = "eval_env",
     total_timesteps: Optional[int] = None,
+    polynomial_degree: Optional[int] = None,
     copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> dict[str, Any]: ...

@@ -207,6 +207,7 @@ def transfer(
     relevance_samples: int = 1000,
     bounds: Any = None,
     features: Optional[tuple[Callable[[Any], Any], int, int]] = None,
+    polynomial_degree: Optional[int] = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -295,6 +296,12 @@ def transfer(
             ``tiles_per_dim`` and ``state_tilings`` at their defaults: they
             have no effect here. See "Your own features" in the Python
             guide.
+        polynomial_degree: None (default: the auxiliary learner is tabular
+            over the actions), or 1 to 8: ``Q`` over each group of actions
+            sharing a parameter is a polynomial of this degree in the
+            parameter (``atx transfer --set learner.polynomial_degree=D``);
+            needs actions with a parameter (a structured action space). See
+            "Polynomial coding" in the Python guide.
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to step ``env`` through
             the callback even then.
@@ -344,7 +351,7 @@ def transfer(
     hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
     solution, _ = _solve(env, method, phi, trials, episodes, seed, solver, gamma, value_range, max_episode_steps,
                          initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, hook,
-                         builtin, total_timesteps, progress_bar, callback, "transfer")
+                         polynomial_degree, builtin, total_timesteps, progress_bar, callback, "transfer")
     result = solution.rtp if method == "rtp" else solution.regular
     return _warned(result, stacklevel=3)
 
@@ -367,6 +374,7 @@ def _solve(
     relevance_samples: Any,
     bounds: Any,
     features: Optional[_Features],
+    polynomial_degree: Any,
     builtin: Optional[bool],
     total_timesteps: Any,
     progress_bar: bool,
@@ -384,6 +392,8 @@ def _solve(
         raise ValueError(f"phi: must be in [0, 1], found {phi}")
     trials = _checks.count("trials", trials)
     seed = _checks.seed("seed", seed)
+    if polynomial_degree is not None:
+        polynomial_degree = _checks.count("polynomial_degree", polynomial_degree)
     core = _core_of(env, vector, features, builtin)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 1_000_000 if core is not None else None)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, 1, caller)
@@ -391,7 +401,8 @@ def _solve(
         observed = _observation_form(env.observation_space, None, None)
         try:
             result = _core.solve_builtin(core, method, phi, trials, episodes, seed, solver=solver,
-                                         total_timesteps=total_timesteps, hook=feedback.hook)
+                                         total_timesteps=total_timesteps, polynomial_degree=polynomial_degree,
+                                         hook=feedback.hook)
         except BaseException:
             feedback.close()
             raise
@@ -428,6 +439,7 @@ def _solve(
             region_cells=_checks.count("region_cells", region_cells),
             relevance_samples=_checks.count("relevance_samples", relevance_samples),
             total_timesteps=total_timesteps,
+            polynomial_degree=polynomial_degree,
             copies=copies,
             hook=feedback.hook,
             **_observations_of(flat, tiles_per_dim, features),
@@ -529,6 +541,7 @@ def solve_auxiliary(
     relevance_samples: int = 1000,
     bounds: Any = None,
     features: Optional[tuple[Callable[[Any], Any], int, int]] = None,
+    polynomial_degree: Optional[int] = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -577,6 +590,8 @@ def solve_auxiliary(
             ``transfer``; the solution's ``greedy``, ``q_values`` and
             ``predict`` call ``f`` on the observations they are given, and
             ``q`` has one row per feature.
+        polynomial_degree: The auxiliary learner's polynomial coding over
+            the action parameter, as in ``transfer``.
         builtin: As in ``transfer``.
         total_timesteps: A budget in steps instead of ``episodes``, as in
             ``transfer``.
@@ -597,8 +612,8 @@ def solve_auxiliary(
     hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
     solution, observed = _solve(env, method, phi, trials, episodes, seed, "q-learning", gamma, value_range,
                                 max_episode_steps, initial_q, tiles_per_dim, state_tilings, region_cells,
-                                relevance_samples, bounds, hook, builtin, total_timesteps, progress_bar, callback,
-                                "solve_auxiliary")
+                                relevance_samples, bounds, hook, polynomial_degree, builtin, total_timesteps,
+                                progress_bar, callback, "solve_auxiliary")
     chosen = _warned(solution.rtp if rtp else solution.regular, stacklevel=3)
     return AuxiliarySolution(solution.values, solution.regular, solution.rtp, chosen.diagnostics or {}, observed,
                              features=None if hook is None else hook.hook)
@@ -719,6 +734,7 @@ def learn(
     tiles_per_dim: Any = 8,
     bounds: Any = None,
     features: Optional[tuple[Callable[[Any], Any], int, int]] = None,
+    polynomial_degree: Optional[int] = None,
     builtin: Optional[bool] = None,
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
@@ -796,6 +812,11 @@ def learn(
             ``Q(obs, a)`` is the sum of their weights (crossed with the
             coding over the action parameter, as tiles are). Leave
             ``state_tilings`` and ``tiles_per_dim`` at their defaults.
+        polynomial_degree: None (default: ``tilings`` and ``tile_width``
+            code the action parameter), or 1 to 8: ``Q`` over each group of
+            actions sharing a parameter is a polynomial of this degree in the
+            parameter, and ``tilings`` and ``tile_width`` have no effect
+            (``atx learn --set learner.polynomial_degree=D``).
         builtin: None (default) to run in Rust when ``env`` is a built-in
             grid world; True to require that; False to use the callback.
         total_timesteps: A budget in environment steps instead of
@@ -856,13 +877,16 @@ def learn(
     alpha = _checks.number("alpha", alpha)
     tile_width = _checks.number("tile_width", tile_width)
     tilings = _checks.count("tilings", tilings)
+    if polynomial_degree is not None:
+        polynomial_degree = _checks.count("polynomial_degree", polynomial_degree)
     if action_set is not None:
         action_set = _checks.action_set("action_set", action_set, space)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, runs, "learn")
     try:
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
-                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook, feedback)
+                        max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook,
+                        polynomial_degree, feedback)
     except BaseException:
         feedback.close()
         raise
@@ -897,6 +921,7 @@ def _learn(
     total_timesteps: Optional[int],
     bounds: Any,
     features: Optional[_Features],
+    polynomial_degree: Optional[int],
     feedback: _feedback.Feedback,
 ) -> Curves:
     if core is not None:
@@ -919,6 +944,7 @@ def _learn(
             initial_q=10.0 if initial_q is None else _checks.number("initial_q", initial_q),
             threads=threads,
             total_timesteps=total_timesteps,
+            polynomial_degree=polynomial_degree,
             hook=feedback.hook,
         )
         return Curves._of(d, seed)
@@ -964,6 +990,7 @@ def _learn(
         eval_horizon=_checks.count("eval_horizon", eval_horizon),
         eval_name=eval_name,
         total_timesteps=total_timesteps,
+        polynomial_degree=polynomial_degree,
         copies=copies,
         hook=feedback.hook,
         **_observations_of(flat, tiles_per_dim, features),

@@ -102,7 +102,8 @@ fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, 
 /// the regular set, RTP's when `method` is `"rtp"`, and (learned solutions
 /// only) the values and the run's diagnostics.
 #[pyfunction]
-#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model", total_timesteps=None, hook=None))]
+#[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model", total_timesteps=None,
+    polynomial_degree=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_builtin(
     py: Python<'_>,
@@ -115,6 +116,7 @@ pub fn solve_builtin(
     solver: &str,
     value_range: &str,
     total_timesteps: Option<usize>,
+    polynomial_degree: Option<usize>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Solution> {
     let want_rtp = method_rtp(method)?;
@@ -126,7 +128,10 @@ pub fn solve_builtin(
         .map_err(|e: String| PyValueError::new_err(format!("value_range: {e}")))?;
     let rtp = rtp_params(phi, trials, range)?;
     solver.check_rtp(&rtp).map_err(param_error)?;
-    let learner = auxiliary_learner(episodes, total_timesteps, |l| l)?;
+    let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
+        coding: auxiliary_coding(polynomial_degree, l.coding),
+        ..l
+    })?;
     let wanted = want_rtp.then_some(AuxiliaryRtp {
         rtp,
         clip_targets: false,
@@ -176,6 +181,12 @@ fn auxiliary_learner(
     });
     learner_checked(&learner)?;
     Ok(learner)
+}
+
+/// The auxiliary learner's coding over the action parameter: a polynomial
+/// of `polynomial_degree` when given, else `default` (tabular).
+fn auxiliary_coding(polynomial_degree: Option<usize>, default: ActionCoding) -> ActionCoding {
+    polynomial_degree.map_or(default, |degree| ActionCoding::Polynomial { degree })
 }
 
 /// The library's `transferred_sets`, with a stoppable environment for the
@@ -416,7 +427,7 @@ fn check_sizes(
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
     features=None, value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), state_tilings=1, region_cells=10,
-    relevance_samples=1000, total_timesteps=None, copies=None, hook=None))]
+    relevance_samples=1000, total_timesteps=None, polynomial_degree=None, copies=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_callback(
     env: &Bound<'_, PyAny>,
@@ -439,6 +450,7 @@ pub fn solve_callback(
     region_cells: usize,
     relevance_samples: usize,
     total_timesteps: Option<usize>,
+    polynomial_degree: Option<usize>,
     copies: Option<usize>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Solution> {
@@ -464,6 +476,7 @@ pub fn solve_callback(
     let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
         steps_per_episode: max_episode_steps,
         initial_q,
+        coding: auxiliary_coding(polynomial_degree, l.coding),
         state_tiling: StateTiling {
             tilings: state_tilings,
             ..l.state_tiling
@@ -622,6 +635,7 @@ fn primary_learner(
     alpha: f64,
     tilings: usize,
     tile_width: f64,
+    polynomial_degree: Option<usize>,
     initial_q: f64,
     steps_per_episode: usize,
     state_tilings: usize,
@@ -630,7 +644,7 @@ fn primary_learner(
     let params = QLearning {
         alpha: Schedule::Constant(alpha),
         epsilon: Schedule::Constant(epsilon),
-        coding: ActionCoding::from_tiles(tilings, tile_width),
+        coding: ActionCoding::from_keys(polynomial_degree, tilings, tile_width),
         initial_q,
         steps_per_episode,
         state_tiling: StateTiling {
@@ -903,7 +917,8 @@ fn budget_name(total_timesteps: Option<usize>) -> &'static str {
 /// `learn/STEM` of its `--actions` argument: `learn/full` for the full set).
 #[pyfunction]
 #[pyo3(signature = (world, action_set, episodes, runs, seed, checkpoint_every, label,
-    epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None, total_timesteps=None, hook=None))]
+    epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None, total_timesteps=None,
+    polynomial_degree=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_builtin<'py>(
     py: Python<'py>,
@@ -921,11 +936,22 @@ pub fn learn_builtin<'py>(
     initial_q: f64,
     threads: Option<usize>,
     total_timesteps: Option<usize>,
+    polynomial_degree: Option<usize>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
     check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
-    let params = primary_learner(episodes, epsilon, alpha, tilings, tile_width, initial_q, 100, 8)?;
+    let params = primary_learner(
+        episodes,
+        epsilon,
+        alpha,
+        tilings,
+        tile_width,
+        polynomial_degree,
+        initial_q,
+        100,
+        8,
+    )?;
     let set = set_for(action_set, world.action_space_arc())?;
     let (curves, steps) = match &world.kind {
         Kind::Discrete { mdp, .. } => builtin_runs(
@@ -965,7 +991,7 @@ pub fn learn_builtin<'py>(
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, features=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
-    eval_name="eval_env", total_timesteps=None, copies=None, hook=None))]
+    eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -995,6 +1021,7 @@ pub fn learn_callback<'py>(
     eval_horizon: usize,
     eval_name: &str,
     total_timesteps: Option<usize>,
+    polynomial_degree: Option<usize>,
     copies: Option<usize>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -1017,6 +1044,7 @@ pub fn learn_callback<'py>(
         alpha,
         tilings,
         tile_width,
+        polynomial_degree,
         initial_q,
         max_episode_steps,
         state_tilings,

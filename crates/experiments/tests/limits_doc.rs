@@ -31,6 +31,10 @@ fn every_setting_limit_has_its_row() {
         ("steps of one episode", grouped(limits::MAX_STEPS)),
         ("tilings over the action parameter", grouped(limits::MAX_TILINGS)),
         (
+            "degree of a polynomial coding over the action parameter",
+            grouped(action_transfer::learn::MAX_DEGREE),
+        ),
+        (
             "tilings over the state",
             grouped(action_transfer::learn::MAX_TILINGS),
         ),

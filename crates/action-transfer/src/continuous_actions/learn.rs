@@ -64,7 +64,7 @@ impl Pieces {
         let ActionCoding::TileCoded { tilings, tile_width } = *coding else {
             return Err(ParamError::new(
                 "coding",
-                "continuous p needs tile coding over p (a tabular coding has no pieces)",
+                "continuous p needs tile coding over p (a tabular or polynomial coding has no pieces)",
             )
             .into());
         };
@@ -454,6 +454,7 @@ fn coding_fits(coding: &ActionCoding, pieces: &Pieces) -> bool {
         ActionCoding::TileCoded { tilings, tile_width } => {
             (tile_width / tilings as f64 - pieces.width).abs() <= 1e-12 * pieces.width
         }
+        ActionCoding::Polynomial { .. } => false,
     }
 }
 

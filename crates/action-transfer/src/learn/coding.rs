@@ -1,5 +1,5 @@
-//! Tile coding over the action parameter, as a sparse kernel over the
-//! action set in use.
+//! Generalisation over the action parameter (tile coding, or polynomials
+//! in it), as a kernel over the action set in use.
 //!
 //! For each `(state, group)` the value of an action with parameter `p` is a
 //! sum of one weight from each of `n` offset tilings over `p` (Sutton &
@@ -13,11 +13,33 @@
 //! this kernel, which is exactly the tile-coded learner (the tests check it
 //! against an explicit weight vector). Initialising every weight to
 //! `q0 / n` gives `Q = q0` for every action.
+//!
+//! **Polynomial coding** writes `Q(s, group, p)` as a polynomial of degree
+//! `d` in `x`, the parameter mapped from the group's range in the action
+//! space onto `[-1, 1]`, over the Legendre polynomials `phi(x) = (P_0(x),
+//! ..., P_d(x))` (well conditioned on `[-1, 1]`, unlike powers of `x`). An
+//! update of action `a` is normalised least mean squares, `w += alpha delta
+//! phi(x_a) / |phi(x_a)|^2`: `Q(s, a)` moves by `alpha delta` exactly as a
+//! tabular entry would, and every other action `b` of the group by `alpha
+//! delta K(a, b)` with `K(a, b) = phi(x_a) . phi(x_b) / |phi(x_a)|^2`. That
+//! is a kernel like tile coding's, dense within a group, so the same
+//! learners keep `Q(s, ·)` over the set in use and never store `w`; a row
+//! that starts constant stays a polynomial of degree `d` over each group.
+//! Where every outcome probability is affine in `p` and the reward is
+//! quadratic (the grid world's `-p^2`), `Q*(s, group, ·)` is itself a
+//! quadratic, which degree 2 represents exactly: every sample of a
+//! direction then informs all of its parameters. The idea is NAF's
+//! quadratic advantage (Gu et al., "Continuous Deep Q-Learning with
+//! Model-based Acceleration", ICML 2016), with exact features instead of a
+//! network.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ParamError, check_positive};
 use crate::mdp::ActionSpace;
+
+/// Largest degree of a polynomial coding.
+pub const MAX_DEGREE: usize = 8;
 
 /// How `Q(s, ·)` generalises across actions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -32,6 +54,13 @@ pub enum ActionCoding {
         tilings: usize,
         /// Tile width in parameter units.
         tile_width: f64,
+    },
+    /// A polynomial of degree `degree` in the parameter over each group
+    /// (see the module docs); an action without a parameter is its own
+    /// group, tabular.
+    Polynomial {
+        /// The degree, 1 to [`MAX_DEGREE`].
+        degree: usize,
     },
 }
 
@@ -57,22 +86,70 @@ impl ActionCoding {
         }
     }
 
+    /// The coding the configuration keys spell: a polynomial of
+    /// `polynomial_degree` when given (the tile keys then have no effect),
+    /// else [`from_tiles`](Self::from_tiles).
+    pub fn from_keys(polynomial_degree: Option<usize>, tilings: usize, tile_width: f64) -> Self {
+        match polynomial_degree {
+            Some(degree) => ActionCoding::Polynomial { degree },
+            None => Self::from_tiles(tilings, tile_width),
+        }
+    }
+
     /// Validates the parameters.
     pub fn check(&self) -> Result<(), ParamError> {
-        if let ActionCoding::TileCoded { tilings, tile_width } = *self {
-            if tilings == 0 {
-                return Err(ParamError::new("tilings", "must be at least 1"));
+        match *self {
+            ActionCoding::Tabular => {}
+            ActionCoding::TileCoded { tilings, tile_width } => {
+                if tilings == 0 {
+                    return Err(ParamError::new("tilings", "must be at least 1"));
+                }
+                check_positive("tile_width", tile_width)?;
             }
-            check_positive("tile_width", tile_width)?;
+            ActionCoding::Polynomial { degree } => {
+                if !(1..=MAX_DEGREE).contains(&degree) {
+                    return Err(ParamError::new(
+                        "polynomial_degree",
+                        format!("must be 1 to {MAX_DEGREE}, found {degree}"),
+                    ));
+                }
+            }
         }
         Ok(())
+    }
+
+    /// Refuses a coding that cannot generalise over `space`: a polynomial
+    /// coding needs actions with a parameter.
+    pub fn check_space(&self, space: &ActionSpace) -> Result<(), ParamError> {
+        if matches!(self, ActionCoding::Polynomial { .. }) && space.iter().all(|a| a.param.is_none()) {
+            return Err(ParamError::new(
+                "polynomial_degree",
+                "a polynomial coding is over the actions' parameter, and no action of this space has one",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The Legendre features `phi(x_a)` of every action under a polynomial
+    /// coding (`None` for an action without a parameter, and for every
+    /// action under another coding), `x_a` its parameter mapped from its
+    /// group's range onto `[-1, 1]` (0 for a group of one parameter).
+    /// `Q(s, a) = w(s, group) . phi(x_a)`.
+    pub fn features(&self, space: &ActionSpace) -> Vec<Option<Vec<f64>>> {
+        let ActionCoding::Polynomial { degree } = *self else {
+            return vec![None; space.len()];
+        };
+        coordinates(space)
+            .into_iter()
+            .map(|x| x.map(|x| legendre(x, degree)))
+            .collect()
     }
 
     /// The tile of each tiling for every action (`None` for an action with
     /// no parameter, or under tabular coding), `tilings` entries per action.
     fn tiles(&self, space: &ActionSpace) -> (usize, Vec<Option<Vec<i64>>>) {
         match *self {
-            ActionCoding::Tabular => (1, vec![None; space.len()]),
+            ActionCoding::Tabular | ActionCoding::Polynomial { .. } => (1, vec![None; space.len()]),
             ActionCoding::TileCoded { tilings, tile_width } => {
                 let mut lowest = vec![f64::INFINITY; space.groups().len()];
                 for a in space.iter() {
@@ -100,8 +177,48 @@ impl ActionCoding {
     }
 }
 
+/// Every action's parameter mapped from its group's range in `space`
+/// onto `[-1, 1]` (0 for a group of one parameter; `None` without a
+/// parameter).
+pub fn coordinates(space: &ActionSpace) -> Vec<Option<f64>> {
+    let mut range = vec![(f64::INFINITY, f64::NEG_INFINITY); space.groups().len()];
+    for a in space.iter() {
+        if let Some(p) = a.param {
+            let r = &mut range[a.group];
+            *r = (r.0.min(p), r.1.max(p));
+        }
+    }
+    space
+        .iter()
+        .map(|a| {
+            a.param.map(|p| {
+                let (lo, hi) = range[a.group];
+                if hi > lo {
+                    2.0 * (p - lo) / (hi - lo) - 1.0
+                } else {
+                    0.0
+                }
+            })
+        })
+        .collect()
+}
+
+/// `(P_0(x), ..., P_degree(x))`, the Legendre polynomials at `x` (Bonnet's
+/// recursion `(k + 1) P_{k+1} = (2k + 1) x P_k - k P_{k-1}`).
+pub fn legendre(x: f64, degree: usize) -> Vec<f64> {
+    let mut p = vec![1.0; degree + 1];
+    if degree >= 1 {
+        p[1] = x;
+    }
+    for k in 1..degree {
+        p[k + 1] = ((2 * k + 1) as f64 * x * p[k] - k as f64 * p[k - 1]) / (k + 1) as f64;
+    }
+    p
+}
+
 /// The generalisation kernel over a set of actions: row `a` lists each
-/// local action `b` (index into the set) with weight `shared(a, b) / n`.
+/// local action `b` (index into the set) with its weight, `shared(a, b) /
+/// n` under tile coding, `K(a, b)` under polynomial coding (module docs).
 #[derive(Debug, Clone)]
 pub struct Kernel {
     start: Vec<u32>,
@@ -112,6 +229,9 @@ pub struct Kernel {
 impl Kernel {
     /// The kernel of `coding` restricted to `actions` (global indices).
     pub fn new(coding: &ActionCoding, space: &ActionSpace, actions: &[usize]) -> Self {
+        if let ActionCoding::Polynomial { .. } = coding {
+            return Self::polynomial(&coding.features(space), space, actions);
+        }
         let (n, tiles) = coding.tiles(space);
         let mut start = vec![0u32];
         let mut neighbour = Vec::new();
@@ -131,6 +251,39 @@ impl Kernel {
                 if shared > 0 {
                     neighbour.push(j as u32);
                     weight.push(shared as f32 / n as f32);
+                }
+            }
+            start.push(neighbour.len() as u32);
+        }
+        Self {
+            start,
+            neighbour,
+            weight,
+        }
+    }
+
+    /// `K(a, b) = phi_a . phi_b / |phi_a|^2` within a group, exactly 1 on
+    /// the diagonal.
+    fn polynomial(features: &[Option<Vec<f64>>], space: &ActionSpace, actions: &[usize]) -> Self {
+        let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(x, y)| x * y).sum::<f64>();
+        let mut start = vec![0u32];
+        let mut neighbour = Vec::new();
+        let mut weight = Vec::new();
+        for &a in actions {
+            for (j, &b) in actions.iter().enumerate() {
+                let w = if a == b {
+                    1.0
+                } else {
+                    match (&features[a], &features[b]) {
+                        (Some(fa), Some(fb)) if space.get(a).group == space.get(b).group => {
+                            dot(fa, fb) / dot(fa, fa)
+                        }
+                        _ => 0.0,
+                    }
+                };
+                if w != 0.0 {
+                    neighbour.push(j as u32);
+                    weight.push(w as f32);
                 }
             }
             start.push(neighbour.len() as u32);
@@ -167,4 +320,195 @@ impl Kernel {
             q[b as usize] += step * w;
         }
     }
+}
+
+/// A polynomial on `[-1, 1]` in the Legendre basis, `f(x) = w . phi(x)`:
+/// what a polynomial coding holds for one state and group, read back from
+/// a learned row with [`fit`](Self::fit), and its greedy parameter over a
+/// continuous range ([`argmax_in`](Self::argmax_in)).
+///
+/// ```
+/// use action_transfer::learn::Polynomial;
+/// // -(x - 0.3)^2 sampled at five points: degree 2 fits it exactly.
+/// let points: Vec<(f64, f64)> = [-1.0, -0.5, 0.0, 0.5, 1.0].iter().map(|&x| (x, -(x - 0.3f64).powi(2))).collect();
+/// let f = Polynomial::fit(&points, 2).unwrap();
+/// let (x, v) = f.argmax_in(-1.0, 1.0);
+/// assert!((x - 0.3).abs() < 1e-12 && v.abs() < 1e-12);
+/// assert!((f.value(1.0) + 0.49).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polynomial {
+    /// The Legendre coefficients `w_0, ..., w_d`.
+    pub coefficients: Vec<f64>,
+}
+
+impl Polynomial {
+    /// The least-squares polynomial of degree `degree` through `points` `(x,
+    /// y)` (`x` in `[-1, 1]`): for reading the polynomial a learned row holds
+    /// over a group (its actions' [`coordinates`] and values), exact when the
+    /// row is one. Solved by Gaussian elimination with partial pivoting on the
+    /// normal equations (well conditioned in the Legendre basis); with fewer
+    /// distinct `x` than `degree + 1` the fit is not unique and `None` is
+    /// returned.
+    pub fn fit(points: &[(f64, f64)], degree: usize) -> Option<Self> {
+        let m = degree + 1;
+        // The augmented normal equations [A | b], A = sum phi phi^T, b = sum y phi.
+        let mut a = vec![vec![0.0; m + 1]; m];
+        for &(x, y) in points {
+            let phi = legendre(x, degree);
+            for i in 0..m {
+                for j in 0..m {
+                    a[i][j] += phi[i] * phi[j];
+                }
+                a[i][m] += y * phi[i];
+            }
+        }
+        let scale = a
+            .iter()
+            .map(|r| r[..m].iter().fold(0.0f64, |s, v| s.max(v.abs())))
+            .fold(0.0, f64::max);
+        for col in 0..m {
+            let pivot = (col..m).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+            if a[pivot][col].abs() <= scale * 1e-12 {
+                return None;
+            }
+            a.swap(col, pivot);
+            let pivot_row = a[col].clone();
+            for (row, r) in a.iter_mut().enumerate() {
+                if row != col {
+                    let f = r[col] / pivot_row[col];
+                    for (x, p) in r[col..].iter_mut().zip(&pivot_row[col..]) {
+                        *x -= f * p;
+                    }
+                }
+            }
+        }
+        Some(Self {
+            coefficients: (0..m).map(|i| a[i][m] / a[i][i]).collect(),
+        })
+    }
+
+    /// `f(x) = w . phi(x)`.
+    pub fn value(&self, x: f64) -> f64 {
+        let w = &self.coefficients;
+        legendre(x, w.len() - 1).iter().zip(w).map(|(p, c)| p * c).sum()
+    }
+
+    /// The maximiser of `f` over the interval `[lo, hi]` (within `[-1, 1]`)
+    /// and its value: the greedy parameter over a continuous range. Exact up
+    /// to rounding: the candidates are the ends and the critical points, found
+    /// by isolating the real roots of each derivative between those of the
+    /// next (the roots of `f'` separate the roots of `f`) and bisecting each
+    /// sign change to the last bit. Ties go to the lowest `x`.
+    pub fn argmax_in(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let monomial = to_monomial(&self.coefficients);
+        let derivative: Vec<f64> = monomial
+            .iter()
+            .enumerate()
+            .skip(1)
+            .map(|(k, c)| k as f64 * c)
+            .collect();
+        let mut best = (lo, self.value(lo));
+        let candidates = roots_in(&derivative, lo, hi).into_iter().chain([hi]);
+        for x in candidates {
+            let v = self.value(x);
+            if v > best.1 {
+                best = (x, v);
+            }
+        }
+        best
+    }
+}
+
+/// Monomial coefficients `c` (`sum c_k x^k`) of Legendre coefficients `w`.
+fn to_monomial(w: &[f64]) -> Vec<f64> {
+    let n = w.len();
+    let mut out = vec![0.0; n];
+    // P_{k-1}, P_k as monomial coefficient vectors.
+    let (mut prev, mut cur) = (vec![0.0; n], vec![0.0; n]);
+    for (k, &wk) in w.iter().enumerate() {
+        let next = match k {
+            0 => {
+                let mut p = vec![0.0; n];
+                p[0] = 1.0;
+                p
+            }
+            1 => {
+                let mut p = vec![0.0; n];
+                p[1] = 1.0;
+                p
+            }
+            _ => {
+                let j = (k - 1) as f64;
+                let mut p = vec![0.0; n];
+                for i in 0..n {
+                    let shifted = if i > 0 { cur[i - 1] } else { 0.0 };
+                    p[i] = ((2.0 * j + 1.0) * shifted - j * prev[i]) / (j + 1.0);
+                }
+                p
+            }
+        };
+        for (o, p) in out.iter_mut().zip(&next) {
+            *o += wk * p;
+        }
+        prev = std::mem::replace(&mut cur, next);
+    }
+    out
+}
+
+/// The real roots in `[lo, hi]` of the polynomial with monomial
+/// coefficients `c`, in ascending order.
+fn roots_in(c: &[f64], lo: f64, hi: f64) -> Vec<f64> {
+    let mut c = c.to_vec();
+    while c.last() == Some(&0.0) {
+        c.pop();
+    }
+    let value = |x: f64| c.iter().rev().fold(0.0, |acc, &k| acc * x + k);
+    match c.len() {
+        0 | 1 => return Vec::new(),
+        2 => {
+            let x = -c[0] / c[1];
+            return if (lo..=hi).contains(&x) {
+                vec![x]
+            } else {
+                Vec::new()
+            };
+        }
+        _ => {}
+    }
+    let derivative: Vec<f64> = c.iter().enumerate().skip(1).map(|(k, v)| k as f64 * v).collect();
+    let mut ends = vec![lo];
+    ends.extend(roots_in(&derivative, lo, hi));
+    ends.push(hi);
+    let mut roots = Vec::new();
+    for pair in ends.windows(2) {
+        let (mut a, mut b) = (pair[0], pair[1]);
+        let (fa, fb) = (value(a), value(b));
+        if fa == 0.0 {
+            roots.push(a);
+            continue;
+        }
+        if fa.signum() == fb.signum() {
+            continue;
+        }
+        // f is monotone between consecutive critical points: bisect.
+        let up = fa < 0.0;
+        loop {
+            let m = 0.5 * (a + b);
+            if m <= a || m >= b {
+                break;
+            }
+            if (value(m) < 0.0) == up {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        roots.push(a);
+    }
+    if value(hi) == 0.0 && roots.last() != Some(&hi) {
+        roots.push(hi);
+    }
+    roots.dedup();
+    roots
 }

@@ -11,7 +11,7 @@ mod schedule;
 mod task;
 mod values;
 
-pub use coding::{ActionCoding, Kernel};
+pub use coding::{ActionCoding, Kernel, MAX_DEGREE, Polynomial, coordinates, legendre};
 pub use curve::{
     BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve, record_curve_until,
     record_curve_vector_until,

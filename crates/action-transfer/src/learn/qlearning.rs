@@ -25,7 +25,11 @@ use crate::rng::Stream;
 /// This is also the one way configs spell a learner (the `[learner]`
 /// section of `atx figure8`'s TOML, `atx learn --set learner.KEY=VALUE`):
 /// flat keys, a schedule as a number or `[start, end]`, the coding over the
-/// action parameter as `tilings` and `tile_width` (width 0: tabular), and
+/// action parameter as `tilings` and `tile_width` (width 0: tabular) or as
+/// `polynomial_degree = d` (a polynomial in `p` of degree `d`; `tilings` and
+/// `tile_width` may then be absent, and have no effect if present, so that
+/// `--set learner.polynomial_degree=2` switches a tile-coded config; a
+/// polynomial learner is written with `polynomial_degree` alone), and
 /// the state tiling of `Box` observations as `state_tilings` and
 /// `state_tile_width` (optional; written only when they differ from the
 /// default), and step sizes by visit count as `alpha_by_visits = [c,
@@ -42,7 +46,7 @@ use crate::rng::Stream;
 /// assert_eq!(toml::to_string(&learner).unwrap().lines().count(), 7);
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(from = "Keys", into = "Keys")]
+#[serde(try_from = "Keys", into = "Keys")]
 pub struct QLearning {
     /// Number of episodes.
     pub episodes: usize,
@@ -123,8 +127,12 @@ struct Keys {
     alpha: Schedule,
     epsilon: Schedule,
     initial_q: f64,
-    tilings: usize,
-    tile_width: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tilings: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tile_width: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    polynomial_degree: Option<usize>,
     #[serde(
         default = "default_state_tilings",
         skip_serializing_if = "is_default_state_tilings"
@@ -155,30 +163,40 @@ fn is_default_state_tile_width(w: &f64) -> bool {
     *w == default_state_tile_width()
 }
 
-impl From<Keys> for QLearning {
-    fn from(k: Keys) -> Self {
-        Self {
+impl TryFrom<Keys> for QLearning {
+    type Error = String;
+
+    fn try_from(k: Keys) -> Result<Self, String> {
+        let coding = match (k.polynomial_degree, k.tilings, k.tile_width) {
+            (None, None, _) => return Err("missing field `tilings`".into()),
+            (None, _, None) => return Err("missing field `tile_width`".into()),
+            (degree, tilings, tile_width) => {
+                ActionCoding::from_keys(degree, tilings.unwrap_or(1), tile_width.unwrap_or(0.0))
+            }
+        };
+        Ok(Self {
             episodes: k.episodes,
             steps_per_episode: k.steps_per_episode,
             alpha: k.alpha,
             epsilon: k.epsilon,
             initial_q: k.initial_q,
-            coding: ActionCoding::from_tiles(k.tilings, k.tile_width),
+            coding,
             state_tiling: StateTiling {
                 tilings: k.state_tilings,
                 tile_width: k.state_tile_width,
             },
             alpha_by_visits: k.alpha_by_visits.map(|[c, omega]| VisitAlpha { c, omega }),
             total_steps: None,
-        }
+        })
     }
 }
 
 impl From<QLearning> for Keys {
     fn from(q: QLearning) -> Self {
-        let (tilings, tile_width) = match q.coding {
-            ActionCoding::Tabular => (1, 0.0),
-            ActionCoding::TileCoded { tilings, tile_width } => (tilings, tile_width),
+        let (tilings, tile_width, polynomial_degree) = match q.coding {
+            ActionCoding::Tabular => (Some(1), Some(0.0), None),
+            ActionCoding::TileCoded { tilings, tile_width } => (Some(tilings), Some(tile_width), None),
+            ActionCoding::Polynomial { degree } => (None, None, Some(degree)),
         };
         Self {
             episodes: q.episodes,
@@ -188,6 +206,7 @@ impl From<QLearning> for Keys {
             initial_q: q.initial_q,
             tilings,
             tile_width,
+            polynomial_degree,
             state_tilings: q.state_tiling.tilings,
             state_tile_width: q.state_tiling.tile_width,
             alpha_by_visits: q.alpha_by_visits.map(|v| [v.c, v.omega]),
@@ -198,8 +217,12 @@ impl From<QLearning> for Keys {
 impl QLearning {
     /// The config keys that may be absent (they take their defaults), and
     /// are written only when they differ from them.
-    pub const OPTIONAL_KEYS: &'static [&'static str] =
-        &["state_tilings", "state_tile_width", "alpha_by_visits"];
+    pub const OPTIONAL_KEYS: &'static [&'static str] = &[
+        "state_tilings",
+        "state_tile_width",
+        "alpha_by_visits",
+        "polynomial_degree",
+    ];
 
     /// The paper's primary-task learner: epsilon = 0.1, alpha = 0.1,
     /// `Q` initialised to 10, 100-step episodes, tile coding over `p`.

@@ -64,6 +64,7 @@ pub trait Task: Sync {
         {
             return Err(ParamError::new("set", "names an action the environment lacks"));
         }
+        params.coding.check_space(self.action_space())?;
         QLearner::new(self.table(set, params), set, self.discount(), params)
     }
 }

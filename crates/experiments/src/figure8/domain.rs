@@ -669,7 +669,7 @@ impl DomainTasks for ContinuousActionTasks {
         let a = continuous_actions(c);
         let piece = match c.learner.coding {
             ActionCoding::TileCoded { tilings, tile_width } => tile_width / tilings as f64,
-            ActionCoding::Tabular => 0.0,
+            ActionCoding::Tabular | ActionCoding::Polynomial { .. } => 0.0,
         };
         let mut out = format!(
             "**Continuous actions.** p is any real number in [0.5, 0.9]. Each action set is, per direction, a \

@@ -188,6 +188,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
             ActionCoding::TileCoded { tilings, tile_width } => {
                 format!("{tilings} tilings of width {tile_width} over p")
             }
+            ActionCoding::Polynomial { degree } => format!("a polynomial of degree {degree} in p"),
         },
         match c.auxiliary_solver.solver {
             Solver::Exact => "value iteration".to_string(),
@@ -195,6 +196,9 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
                 ActionCoding::Tabular => "tabular Q-learning".to_string(),
                 ActionCoding::TileCoded { tilings, tile_width } => {
                     format!("Q-learning with {tilings} tilings of width {tile_width} over p")
+                }
+                ActionCoding::Polynomial { degree } => {
+                    format!("Q-learning with a polynomial of degree {degree} in p")
                 }
             },
         },
@@ -361,6 +365,7 @@ pub(super) fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> S
         ActionCoding::TileCoded { tilings, tile_width } => {
             format!("{tilings} tilings of width {tile_width} over p")
         }
+        ActionCoding::Polynomial { degree } => format!("a polynomial of degree {degree} in p"),
     };
     format!("{state}, {action}")
 }
