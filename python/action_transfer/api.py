@@ -270,8 +270,9 @@ def transfer(
         state_tilings: Offset tilings over a ``Box`` observation, 1 to 64.
             Default 1: one tiling is an averager, under which Q-learning and
             RTP's off-policy perturbed tables provably stay within the range
-            of their targets; with several, they can diverge (see
-            "Observations" in the Python guide).
+            of their targets; with several, RTP clips the perturbed tables'
+            targets into ``[v_min, v_max]``, which they could otherwise
+            leave (see "Observations" in the Python guide).
         region_cells: Cells per dimension of the grid of regions RTP holds
             fixed over a ``Box``. Default 10.
         relevance_samples: Size of the reservoir of observations over which

@@ -248,3 +248,40 @@ fn learners_take_the_polynomial_coding() {
     }
     assert!(learner.table.best(0).is_finite());
 }
+
+/// RTP's perturbed tables learn off-policy; under a coding that generalises
+/// over p their targets are clipped into `[v_min, v_max]`, so they cannot
+/// run away.
+#[test]
+fn perturbed_tables_of_a_generalising_coding_stay_in_the_value_range() {
+    use action_transfer::transfer::{AuxiliaryRtp, Rtp, learn_auxiliary};
+    let mdp = shipped("aux_a.txt");
+    let params = QLearning {
+        coding: ActionCoding::Polynomial { degree: 2 },
+        ..QLearning::annealed(20_000)
+    };
+    let rtp = AuxiliaryRtp {
+        rtp: Rtp::paper(),
+        clip_targets: false,
+    };
+    let mut rng = action_transfer::rng::stream(1, "aux/aux_a", 0);
+    let result = learn_auxiliary(&mdp, &params, Some(&rtp), &mut rng, &mut |_| {}).unwrap();
+    assert!(!result.table.is_averager());
+    let (lo, hi) = mdp.value_range();
+    let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in &result.perturbed {
+        for s in 0..mdp.n_states() {
+            let best = p.table.best(s) as f64;
+            (low, high) = (low.min(best), high.max(best));
+        }
+    }
+    // Clipped targets still generalise past the range while the step size
+    // is large (a quadratic through values at most 10 can peak above 10):
+    // 14.4 here after 20,000 episodes, 10.0 after 1,000,000. Unclipped they
+    // ran away: 51.5 after 20,000 episodes, 438 after 100,000.
+    let span = hi - lo;
+    assert!(
+        high <= hi + 0.5 * span && low >= lo - 0.5 * span,
+        "max Q+ over [{low}, {high}], far outside [{lo}, {hi}]"
+    );
+}

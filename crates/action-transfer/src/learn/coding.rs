@@ -300,6 +300,12 @@ impl Kernel {
         self.start.len() - 1
     }
 
+    /// Whether an update moves its own action alone (by exactly the step):
+    /// no generalisation over the set in use.
+    pub fn is_identity(&self) -> bool {
+        (0..self.len()).all(|a| self.row(a) == (&[a as u32][..], &[1.0f32][..]))
+    }
+
     /// Whether the kernel is over no actions.
     pub fn is_empty(&self) -> bool {
         self.len() == 0

@@ -530,6 +530,9 @@ impl<Q: ActionValues, F: FixedSet<Q::Observation>> PerturbedTables<Q, F> {
                 for f in &mut self.fixed {
                     f.rescale((f64::from(lo) * scale, f64::from(hi) * scale));
                 }
+                if let Some(clip) = &mut self.clip {
+                    *clip = ((f64::from(lo) * scale) as f32, (f64::from(hi) * scale) as f32);
+                }
                 if self.held.is_some() {
                     self.lay_out_held();
                 }
@@ -617,7 +620,10 @@ pub struct Perturbed<Q, F> {
 pub struct AuxiliaryRtp {
     /// phi, k and where `[v_min, v_max]` comes from.
     pub rtp: Rtp,
-    /// Clip the perturbed tables' targets to `[v_min, v_max]`.
+    /// Clip the perturbed tables' targets to `[v_min, v_max]` (the range
+    /// observed so far, with an observed value range). They are clipped
+    /// anyway when the learner's representation is not an averager
+    /// ([`ActionValues::is_averager`](crate::learn::ActionValues::is_averager)).
     pub clip_targets: bool,
 }
 
@@ -744,7 +750,11 @@ fn auxiliary<T: Perturbable>(
             .collect::<Result<Vec<_>, _>>()?,
         None => Vec::new(),
     };
-    let clip = rtp.is_some_and(|r| r.clip_targets).then_some(range);
+    // An averager stays in range by itself; anything else may diverge off
+    // policy, so its perturbed targets are clipped.
+    let clip = rtp
+        .is_some_and(|r| r.clip_targets || !learner.table.is_averager())
+        .then_some(range);
     let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
     let mut recorder = Recorder::new(&params, task.terminates(), &learner.table);
     let mut observer = (

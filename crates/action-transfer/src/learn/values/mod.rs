@@ -97,6 +97,14 @@ pub trait ActionValues: Clone {
         0
     }
 
+    /// Whether every `Q(s, a)` is a convex combination of its targets and
+    /// its initial value (a table, or one tiling, with no generalisation
+    /// over actions): Q-learning then stays within the range of its
+    /// targets, on- or off-policy. RTP clips the perturbed tables' targets
+    /// into `[v_min, v_max]` for any other representation, where
+    /// off-policy learning can diverge.
+    fn is_averager(&self) -> bool;
+
     /// How many cells the representation divides the observations into,
     /// for counting which actions were tried where: a table's states, the
     /// tiles of a tile coding's first tiling.

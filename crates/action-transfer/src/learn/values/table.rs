@@ -216,6 +216,10 @@ impl ActionValues for QTable {
         *at * self.actions.len() + local
     }
 
+    fn is_averager(&self) -> bool {
+        self.kernel.is_identity()
+    }
+
     fn cells(&self) -> usize {
         self.n_states
     }

@@ -537,6 +537,10 @@ impl<O, T: Tiler<O>> ActionValues for TiledQ<O, T> {
         self.step_towards(from, local, target, alpha);
     }
 
+    fn is_averager(&self) -> bool {
+        self.tiles.tilings() == 1 && self.kernel.is_identity()
+    }
+
     /// The values of the first active tile (the tiles of the first
     /// tiling).
     fn cells(&self) -> usize {
