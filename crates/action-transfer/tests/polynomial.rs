@@ -128,40 +128,47 @@ fn the_kernel_is_normalised_lms_on_explicit_weights() {
 }
 
 /// A learned row stays a polynomial over each group, and its greedy
-/// action is the best of that polynomial over the set's parameters.
+/// action is the best of that polynomial over the set's parameters; the
+/// cached maximum and greedy action stay exact.
 #[test]
 fn a_polynomial_table_stays_a_polynomial_and_acts_on_its_maximum() {
     let space = space();
-    let coding = ActionCoding::Polynomial { degree: 2 };
-    let set: Vec<usize> = (0..space.len()).step_by(2).collect();
-    let mut table = QTable::new(&space, 1, &set, &coding, 1.0);
-    let mut at = table.cursor();
-    let mut rng = action_transfer::rng::stream(7, "polynomial", 0);
-    for _ in 0..500 {
-        table.locate(&0, &mut at);
-        let local = rng.random_range(0..set.len());
-        let target = rng.random_range(-3.0f32..3.0);
-        table.learn(&at.clone(), local, target, 0.3, Some(&mut at));
-    }
-    let row = table.q_values(&0, &mut at);
-    let x = coordinates(&space);
-    for g in 0..2 {
-        let points: Vec<(f64, f64)> = (0..set.len())
-            .filter(|&j| space.get(set[j]).group == g)
-            .map(|j| (x[set[j]].unwrap(), row[j] as f64))
-            .collect();
-        let f = Polynomial::fit(&points, 2).unwrap();
-        for &(x, q) in &points {
-            assert!(
-                (f.value(x) - q).abs() < 1e-4,
-                "group {g}: {q} off the quadratic by {}",
-                f.value(x) - q
+    for degree in [2, 4, 8] {
+        let coding = ActionCoding::Polynomial { degree };
+        let set: Vec<usize> = (0..space.len()).collect();
+        let mut table = QTable::new(&space, 1, &set, &coding, 1.0);
+        let mut at = table.cursor();
+        let mut rng = action_transfer::rng::stream(7, "polynomial", 0);
+        for _ in 0..2000 {
+            table.locate(&0, &mut at);
+            let local = rng.random_range(0..set.len());
+            let target = rng.random_range(-3.0f32..3.0);
+            table.learn(&at.clone(), local, target, 0.3, Some(&mut at));
+            let row = table.q_values(&0, &mut at.clone());
+            let (m, i) = action_transfer::learn::argmax(&row);
+            assert_eq!(
+                (ActionValues::best(&table, &0), ActionValues::greedy(&table, &0)),
+                (m, i),
+                "degree {degree}"
             );
         }
+        let row = table.q_values(&0, &mut at);
+        let x = coordinates(&space);
+        for g in 0..2 {
+            let points: Vec<(f64, f64)> = (0..set.len())
+                .filter(|&j| space.get(set[j]).group == g)
+                .map(|j| (x[set[j]].unwrap(), row[j] as f64))
+                .collect();
+            let f = Polynomial::fit(&points, degree.min(8)).unwrap();
+            for &(x, q) in &points {
+                assert!(
+                    (f.value(x) - q).abs() < 1e-3,
+                    "degree {degree}, group {g}: {q} off by {}",
+                    f.value(x) - q
+                );
+            }
+        }
     }
-    let greedy = table.greedy_action(&0, &mut at);
-    let best = (0..set.len()).map(|j| row[j]).fold(f32::NEG_INFINITY, f32::max);
-    assert_eq!(row[set.iter().position(|&a| a == greedy).unwrap()], best);
 }
 
 /// The continuous greedy parameter is the maximum over the interval: no

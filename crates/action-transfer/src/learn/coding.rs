@@ -24,7 +24,13 @@
 //! delta K(a, b)` with `K(a, b) = phi(x_a) . phi(x_b) / |phi(x_a)|^2`. That
 //! is a kernel like tile coding's, dense within a group, so the same
 //! learners keep `Q(s, ·)` over the set in use and never store `w`; a row
-//! that starts constant stays a polynomial of degree `d` over each group.
+//! that starts constant stays a polynomial of degree `d` over each group
+//! (in exact arithmetic: in `f32` the rows drift out of the polynomials by
+//! rounding, about 1e-5 after 100 episodes of the grid world and 0.1 after
+//! a million). The unnormalised Legendre kernel `sum_k P_k(x) P_k(y)` is
+//! nonnegative on `[-1, 1]` for every degree up to [`MAX_DEGREE`] (checked
+//! on a grid of 2,001 points), so an update moves every entry it touches
+//! the same way, as under tile coding; the tables do not rely on it.
 //! Where every outcome probability is affine in `p` and the reward is
 //! quadratic (the grid world's `-p^2`), `Q*(s, group, ·)` is itself a
 //! quadratic, which degree 2 represents exactly: every sample of a
@@ -224,6 +230,9 @@ pub struct Kernel {
     start: Vec<u32>,
     neighbour: Vec<u32>,
     weight: Vec<f32>,
+    /// Whether every weight is at least 0 (tile coding): then an update
+    /// moves every entry it touches the same way.
+    nonnegative: bool,
 }
 
 impl Kernel {
@@ -257,6 +266,7 @@ impl Kernel {
         }
         Self {
             start,
+            nonnegative: weight.iter().all(|&w| w >= 0.0),
             neighbour,
             weight,
         }
@@ -290,6 +300,7 @@ impl Kernel {
         }
         Self {
             start,
+            nonnegative: weight.iter().all(|&w| w >= 0.0),
             neighbour,
             weight,
         }
@@ -298,6 +309,12 @@ impl Kernel {
     /// Number of actions.
     pub fn len(&self) -> usize {
         self.start.len() - 1
+    }
+
+    /// Whether every weight is at least 0, so that an update moves every
+    /// entry it touches in the direction of the step.
+    pub fn is_nonnegative(&self) -> bool {
+        self.nonnegative
     }
 
     /// Whether an update moves its own action alone (by exactly the step):
@@ -517,4 +534,29 @@ fn roots_in(c: &[f64], lo: f64, hi: f64) -> Vec<f64> {
     }
     roots.dedup();
     roots
+}
+
+#[cfg(test)]
+impl Kernel {
+    /// A kernel from dense rows `rows[a][b]` (for tests of weights of both
+    /// signs, which no shipped coding has).
+    pub(crate) fn from_dense(rows: &[Vec<f32>]) -> Self {
+        let mut start = vec![0u32];
+        let (mut neighbour, mut weight) = (Vec::new(), Vec::new());
+        for row in rows {
+            for (b, &w) in row.iter().enumerate() {
+                if w != 0.0 {
+                    neighbour.push(b as u32);
+                    weight.push(w);
+                }
+            }
+            start.push(neighbour.len() as u32);
+        }
+        Self {
+            start,
+            nonnegative: weight.iter().all(|&w| w >= 0.0),
+            neighbour,
+            weight,
+        }
+    }
 }

@@ -713,6 +713,8 @@ mod tests {
                 tilings: 3,
                 tile_width: 0.2,
             },
+            // Weights of both signs: touched entries rise and fall together.
+            ActionCoding::Polynomial { degree: 2 },
         ];
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
         for coding in codings {

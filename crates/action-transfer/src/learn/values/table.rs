@@ -99,7 +99,28 @@ impl QTable {
         let step = alpha * (target - row[local]);
         let (best, greedy) = (self.best[s], self.greedy[s] as usize);
         let (neighbours, weights) = self.kernel.row(local);
-        if step >= 0.0 {
+        if !self.kernel.is_nonnegative() {
+            // Touched entries move both ways: the max is the old one (if its
+            // entry was not touched) or a touched entry, and a rescan is due
+            // when the greedy entry was touched.
+            let (mut top, mut first, mut hit) = (f32::NEG_INFINITY, usize::MAX, false);
+            for (&b, &w) in neighbours.iter().zip(weights) {
+                let x = &mut row[b as usize];
+                *x += step * w;
+                hit |= b as usize == greedy;
+                if *x > top {
+                    (top, first) = (*x, b as usize);
+                }
+            }
+            if hit {
+                let (m, i) = argmax(row);
+                self.best[s] = m;
+                self.greedy[s] = i as u32;
+            } else if top > best || (top == best && first < greedy) {
+                self.best[s] = top;
+                self.greedy[s] = first as u32;
+            }
+        } else if step >= 0.0 {
             // Every touched entry rose (or stayed): the max is the old one or
             // a touched entry, and the first maximiser the earlier of the two.
             let (mut top, mut first) = (f32::NEG_INFINITY, usize::MAX);
@@ -235,5 +256,51 @@ impl ActionValues for QTable {
 
     fn greedy_action(&self, observation: &usize, _at: &mut usize) -> usize {
         self.global(argmax(self.row(*observation)).1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::learn::ActionCoding;
+
+    /// Under a kernel with weights of both signs an update moves entries
+    /// both ways; the cached maximum and greedy action stay exact.
+    #[test]
+    fn the_cached_maximum_stays_exact_under_weights_of_both_signs() {
+        let n = 6;
+        let space = ActionSpace::plain((0..n).map(|i| i.to_string()).collect());
+        let actions: Vec<usize> = (0..n).collect();
+        let mut table = QTable::new(&space, 1, &actions, &ActionCoding::Tabular, 0.0);
+        let rows: Vec<Vec<f32>> = (0..n)
+            .map(|a| {
+                (0..n)
+                    .map(|b| {
+                        if a == b {
+                            1.0
+                        } else if (a + b) % 2 == 0 {
+                            0.4
+                        } else {
+                            -0.3
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        table.kernel = Kernel::from_dense(&rows);
+        assert!(!table.kernel.is_nonnegative());
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+        for step in 0..5000 {
+            let local = if rng.random::<f64>() < 0.5 {
+                table.greedy[0] as usize
+            } else {
+                rng.random_range(0..n)
+            };
+            table.update(0, local, rng.random_range(-5.0f32..5.0), 0.5);
+            let (m, i) = argmax(table.row(0));
+            assert_eq!((table.best[0], table.greedy[0] as usize), (m, i), "step {step}");
+        }
     }
 }
