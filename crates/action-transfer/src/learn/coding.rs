@@ -242,33 +242,42 @@ impl Kernel {
             return Self::polynomial(&coding.features(space), space, actions);
         }
         let (n, tiles) = coding.tiles(space);
-        let mut start = vec![0u32];
-        let mut neighbour = Vec::new();
-        let mut weight = Vec::new();
-        for &a in actions {
-            for (j, &b) in actions.iter().enumerate() {
-                let shared = if a == b {
-                    n
-                } else {
-                    match (&tiles[a], &tiles[b]) {
-                        (Some(ta), Some(tb)) if space.get(a).group == space.get(b).group => {
-                            ta.iter().zip(tb).filter(|(x, y)| x == y).count()
-                        }
-                        _ => 0,
+        Self::build(actions.len(), |i, j| {
+            let (a, b) = (actions[i], actions[j]);
+            let shared = if a == b {
+                n
+            } else {
+                match (&tiles[a], &tiles[b]) {
+                    (Some(ta), Some(tb)) if space.get(a).group == space.get(b).group => {
+                        ta.iter().zip(tb).filter(|(x, y)| x == y).count()
                     }
-                };
-                if shared > 0 {
+                    _ => 0,
+                }
+            };
+            shared as f32 / n as f32
+        })
+    }
+
+    /// The kernel whose row `i` holds `weight(i, j)` for every local `j`
+    /// where it is not 0.
+    fn build(n: usize, weight: impl Fn(usize, usize) -> f32) -> Self {
+        let mut start = vec![0u32];
+        let (mut neighbour, mut weights) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                let w = weight(i, j);
+                if w != 0.0 {
                     neighbour.push(j as u32);
-                    weight.push(shared as f32 / n as f32);
+                    weights.push(w);
                 }
             }
             start.push(neighbour.len() as u32);
         }
         Self {
             start,
-            nonnegative: weight.iter().all(|&w| w >= 0.0),
+            nonnegative: weights.iter().all(|&w| w >= 0.0),
             neighbour,
-            weight,
+            weight: weights,
         }
     }
 
@@ -276,34 +285,18 @@ impl Kernel {
     /// the diagonal.
     fn polynomial(features: &[Option<Vec<f64>>], space: &ActionSpace, actions: &[usize]) -> Self {
         let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(x, y)| x * y).sum::<f64>();
-        let mut start = vec![0u32];
-        let mut neighbour = Vec::new();
-        let mut weight = Vec::new();
-        for &a in actions {
-            for (j, &b) in actions.iter().enumerate() {
-                let w = if a == b {
-                    1.0
-                } else {
-                    match (&features[a], &features[b]) {
-                        (Some(fa), Some(fb)) if space.get(a).group == space.get(b).group => {
-                            dot(fa, fb) / dot(fa, fa)
-                        }
-                        _ => 0.0,
-                    }
-                };
-                if w != 0.0 {
-                    neighbour.push(j as u32);
-                    weight.push(w as f32);
-                }
+        Self::build(actions.len(), |i, j| {
+            let (a, b) = (actions[i], actions[j]);
+            if a == b {
+                return 1.0;
             }
-            start.push(neighbour.len() as u32);
-        }
-        Self {
-            start,
-            nonnegative: weight.iter().all(|&w| w >= 0.0),
-            neighbour,
-            weight,
-        }
+            match (&features[a], &features[b]) {
+                (Some(fa), Some(fb)) if space.get(a).group == space.get(b).group => {
+                    (dot(fa, fb) / dot(fa, fa)) as f32
+                }
+                _ => 0.0,
+            }
+        })
     }
 
     /// Number of actions.
@@ -541,22 +534,6 @@ impl Kernel {
     /// A kernel from dense rows `rows[a][b]` (for tests of weights of both
     /// signs, which no shipped coding has).
     pub(crate) fn from_dense(rows: &[Vec<f32>]) -> Self {
-        let mut start = vec![0u32];
-        let (mut neighbour, mut weight) = (Vec::new(), Vec::new());
-        for row in rows {
-            for (b, &w) in row.iter().enumerate() {
-                if w != 0.0 {
-                    neighbour.push(b as u32);
-                    weight.push(w);
-                }
-            }
-            start.push(neighbour.len() as u32);
-        }
-        Self {
-            start,
-            nonnegative: weight.iter().all(|&w| w >= 0.0),
-            neighbour,
-            weight,
-        }
+        Self::build(rows.len(), |i, j| rows[i][j])
     }
 }
