@@ -190,33 +190,9 @@ where
     V: Evaluator<Q>,
     O: Observer<Q>,
 {
-    if checkpoint_every == 0 {
-        return Err(ParamError::new("checkpoint_every", "must be at least 1").into());
-    }
-    let episodes = learner.params().episodes;
-    let mut curve = LearningCurve {
-        episodes: Vec::new(),
-        values: Vec::new(),
-    };
-    let mut record = |learner: &QLearner<Q>, curve: &mut LearningCurve| -> Result<(), EnvError> {
-        let value = evaluator.evaluate(&learner.table)?;
-        curve.episodes.push(learner.episodes_done());
-        curve.values.push(value);
-        Ok(())
-    };
-    record(learner, &mut curve)?;
-    while learner.episodes_done() < episodes {
+    checkpoints(learner, checkpoint_every, evaluator, ended, |learner| {
         learner.run_episode(env, observer, rng);
-        let e = learner.episodes_done();
-        let end = ended(learner);
-        if e.is_multiple_of(checkpoint_every) || e == episodes || end {
-            record(learner, &mut curve)?;
-        }
-        if end {
-            break;
-        }
-    }
-    Ok(curve)
+    })
 }
 
 /// [`record_curve_until`] on the copies of a vector environment, learned
@@ -243,6 +219,34 @@ where
     V: Evaluator<Q>,
     O: Observer<Q>,
 {
+    let mut run = None;
+    checkpoints(learner, checkpoint_every, evaluator, ended, |learner| {
+        let run = run.get_or_insert_with(|| learner.start_vector(env, rng));
+        learner.run_batch(run, env, observer, rng)
+    })
+}
+
+/// The checkpoints of a run that `advance` takes forward (an episode, or a
+/// batch of a vector environment's copies), until `params.episodes`
+/// episodes have ended or `ended(learner)` holds: the score before
+/// learning, then one at the first advance by whose end a multiple of
+/// `checkpoint_every` episodes have ended (recorded at that multiple; when
+/// one advance passes several, the largest), and one at the end (recorded
+/// at `params.episodes`, or at the episodes done when `ended` stopped it).
+/// With one episode per advance this is every multiple and the last
+/// episode.
+fn checkpoints<Q, V>(
+    learner: &mut QLearner<Q>,
+    checkpoint_every: usize,
+    evaluator: &mut V,
+    ended: &mut dyn FnMut(&QLearner<Q>) -> bool,
+    mut advance: impl FnMut(&mut QLearner<Q>),
+) -> Result<LearningCurve, RunError>
+where
+    Q: ActionValues,
+    Q::Cursor: Clone,
+    V: Evaluator<Q>,
+{
     if checkpoint_every == 0 {
         return Err(ParamError::new("checkpoint_every", "must be at least 1").into());
     }
@@ -251,10 +255,9 @@ where
         episodes: vec![0],
         values: vec![evaluator.evaluate(&learner.table)?],
     };
-    let mut run = learner.start_vector(env, rng);
     let mut due = checkpoint_every;
     while learner.episodes_done() < episodes {
-        learner.run_batch(&mut run, env, observer, rng);
+        advance(learner);
         let e = learner.episodes_done();
         let end = ended(learner);
         let at = if e >= episodes {
