@@ -293,8 +293,8 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
         }
         if let Some(f) = self.feedback {
             self.flush(f);
-            f.episodes.fetch_add(1, Ordering::Relaxed);
         }
+        self.count_episodes(1);
         self.env.reset(rng)
     }
 

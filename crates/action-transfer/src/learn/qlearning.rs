@@ -829,9 +829,9 @@ mod tests {
     #[test]
     fn a_step_budget_ends_at_an_episode_boundary_and_anneals_over_steps() {
         use crate::action_set::ActionSet;
-        use crate::env::{Environment, FiniteEnv};
+        use crate::env::FiniteEnv;
         use crate::gridworld::{GridWorld, Map};
-        use crate::learn::QTable;
+        use crate::learn::Task;
 
         let (mdp, _) = GridWorld::default()
             .compile(&Map::parse("...\n..G\n", false).unwrap())
@@ -846,14 +846,7 @@ mod tests {
         }
         .check()
         .unwrap();
-        let table = QTable::new(
-            env.action_space(),
-            6,
-            set.actions(),
-            &params.coding,
-            params.initial_q,
-        );
-        let mut learner = QLearner::new(table, &set, env.discount(), &params).unwrap();
+        let mut learner = mdp.learner(&set, &params).unwrap();
         let mut rng = crate::rng::stream(1, "test", 0);
         learner.train(&mut env, &mut (), &mut rng);
         assert_eq!((learner.episodes_done(), learner.steps_done()), (11, 1100));
@@ -919,7 +912,7 @@ mod tests {
     fn a_vector_environment_is_learned_in_batches_within_the_budget() {
         use crate::env::FiniteEnv;
         use crate::gridworld::{GridWorld, Map};
-        use crate::learn::QTable;
+        use crate::learn::Task;
 
         let (mdp, _) = GridWorld::default()
             .compile(&Map::parse("...\n..G\n", false).unwrap())
@@ -933,14 +926,7 @@ mod tests {
             }
             .check()
             .unwrap();
-            let table = QTable::new(
-                env.action_space(),
-                6,
-                set.actions(),
-                &params.coding,
-                params.initial_q,
-            );
-            let mut learner = QLearner::new(table, &set, env.discount(), &params).unwrap();
+            let mut learner = mdp.learner(&set, &params).unwrap();
             let mut rng = crate::rng::stream(1, "test", 0);
             learner.train_vector(&mut env, &mut (), &mut rng);
             // 100-step episodes end together in every copy: the last batch
