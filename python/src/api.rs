@@ -33,7 +33,7 @@ use action_transfer::transfer::{
 
 use action_transfer_experiments::{limits, overrides};
 
-use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv};
+use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv, Representation};
 use crate::sets::{ActionSet, ActionSpace};
 use crate::solution::{IntoValues, Solution, Values};
 use crate::stop::{Feedback, StopEnv, StopEval, Stoppable, interruptible_with};
@@ -568,7 +568,7 @@ fn foreign_task<O: Obs>(spec: TaskSpec<'_, '_>) -> PyResult<PyTask<O>> {
     })
 }
 
-fn transfer_foreign<O: Obs>(
+fn transfer_foreign<O: Representation>(
     task: &PyTask<O>,
     learner: &QLearning,
     rtp: Option<&AuxiliaryRtp>,
@@ -577,8 +577,7 @@ fn transfer_foreign<O: Obs>(
     vector: Option<(&Bound<'_, PyAny>, usize)>,
 ) -> PyResult<Solved>
 where
-    PyTask<O>: action_transfer::transfer::Perturbable<Observation = O>,
-    <PyTask<O> as Task>::Q: IntoValues,
+    O::Q: IntoValues,
 {
     task.record(true);
     let mut rng = stream(seed, "aux/python", 0);
@@ -1086,7 +1085,7 @@ pub fn learn_callback<'py>(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn foreign_runs<O: Obs>(
+fn foreign_runs<O: Representation>(
     task: &PyTask<O>,
     set: &RustSet,
     params: &QLearning,
@@ -1096,10 +1095,7 @@ fn foreign_runs<O: Obs>(
     total_steps: Option<u64>,
     feedback: &Feedback,
     vector: Option<(&Bound<'_, PyAny>, usize)>,
-) -> PyResult<(Vec<LearningCurve>, u64)>
-where
-    PyTask<O>: Task<Observation = O>,
-{
+) -> PyResult<(Vec<LearningCurve>, u64)> {
     if vector.is_some_and(|(_, n)| n == 0) {
         return Err(PyValueError::new_err(
             "env: a vector environment needs at least one copy",

@@ -45,7 +45,7 @@ use action_transfer::learn::{
 };
 use action_transfer::mdp::{ActionSpace, MAX_VALUE_BOUND};
 use action_transfer::rng::Stream;
-use action_transfer::transfer::{BoxRegions, FixedFeatures, FixedStates, Perturbable};
+use action_transfer::transfer::{BoxRegions, FixedFeatures, FixedSet, FixedStates, Perturbable};
 
 /// An observation read from Python.
 pub trait Obs: Clone + Send + Sync + 'static {
@@ -642,128 +642,6 @@ fn box_of<O>(env: &PyEnv<O>) -> &BoxSpace {
     env.space.as_box().expect("a box")
 }
 
-impl Task for PyTask<usize> {
-    type Observation = usize;
-    type Env = PyEnv<usize>;
-    type Q = QTable;
-    type Evaluator<'a> = PyEvaluator<usize>;
-
-    fn env(&self) -> PyEnv<usize> {
-        self.env.clone()
-    }
-
-    fn action_space(&self) -> &ActionSpace {
-        &self.env.actions
-    }
-
-    fn discount(&self) -> f64 {
-        self.env.gamma
-    }
-
-    fn table(&self, set: &ActionSet, params: &QLearning) -> QTable {
-        let n = self.env.space.n().expect("discrete");
-        QTable::new(
-            &self.env.actions,
-            n,
-            set.actions(),
-            &params.coding,
-            params.initial_q,
-        )
-    }
-
-    fn evaluator(&self) -> Result<PyEvaluator<usize>, RunError> {
-        self.py_evaluator()
-    }
-
-    fn relevance_points(&self) -> Vec<usize> {
-        self.relevance()
-    }
-}
-
-impl Task for PyTask<Vec<f64>> {
-    type Observation = Vec<f64>;
-    type Env = PyEnv<Vec<f64>>;
-    type Q = TiledQ<Vec<f64>>;
-    type Evaluator<'a> = PyEvaluator<Vec<f64>>;
-
-    fn env(&self) -> PyEnv<Vec<f64>> {
-        self.env.clone()
-    }
-
-    fn action_space(&self) -> &ActionSpace {
-        &self.env.actions
-    }
-
-    fn discount(&self) -> f64 {
-        self.env.gamma
-    }
-
-    /// Tiles `state_tiling.tile_width / tiles_per_dim[i]` of dimension
-    /// `i`'s range wide.
-    fn table(&self, set: &ActionSet, params: &QLearning) -> TiledQ<Vec<f64>> {
-        let b = box_of(&self.env);
-        let units: Vec<f64> = (0..b.dim())
-            .map(|i| (b.high[i] - b.low[i]) / self.tiles_per_dim[i] as f64)
-            .collect();
-        let tiles = StateTiles::with_units(&params.state_tiling, b, &units);
-        TiledQ::with_tiles(
-            &self.env.actions,
-            set.actions(),
-            &params.coding,
-            tiles,
-            params.initial_q,
-        )
-    }
-
-    fn evaluator(&self) -> Result<PyEvaluator<Vec<f64>>, RunError> {
-        self.py_evaluator()
-    }
-
-    fn relevance_points(&self) -> Vec<Vec<f64>> {
-        self.relevance()
-    }
-}
-
-/// Observations turned into active features by the user's hook: `Q` a
-/// [`TiledQ`] over [`ActiveFeatures`], RTP's `F` a set of features held by
-/// an observation's first ([`FixedFeatures`]).
-impl Task for PyTask<Vec<u32>> {
-    type Observation = Vec<u32>;
-    type Env = PyEnv<Vec<u32>>;
-    type Q = TiledQ<Vec<u32>, ActiveFeatures>;
-    type Evaluator<'a> = PyEvaluator<Vec<u32>>;
-
-    fn env(&self) -> PyEnv<Vec<u32>> {
-        self.env.clone()
-    }
-
-    fn action_space(&self) -> &ActionSpace {
-        &self.env.actions
-    }
-
-    fn discount(&self) -> f64 {
-        self.env.gamma
-    }
-
-    fn table(&self, set: &ActionSet, params: &QLearning) -> TiledQ<Vec<u32>, ActiveFeatures> {
-        TiledQ::with_tiles(
-            &self.env.actions,
-            set.actions(),
-            &params.coding,
-            features_of(&self.env),
-            params.initial_q,
-        )
-    }
-
-    fn evaluator(&self) -> Result<PyEvaluator<Vec<u32>>, RunError> {
-        self.py_evaluator()
-    }
-
-    fn relevance_points(&self) -> Vec<Vec<u32>> {
-        self.relevance()
-    }
-}
-
 fn features_of<O>(env: &PyEnv<O>) -> ActiveFeatures {
     match &env.space {
         ObservationSpace::Features(f) => *f,
@@ -771,41 +649,153 @@ fn features_of<O>(env: &PyEnv<O>) -> ActiveFeatures {
     }
 }
 
-impl Perturbable for PyTask<Vec<u32>> {
-    type Fixed = FixedFeatures;
+/// What a foreign task of observations `Self` learns with: its `Q` and
+/// RTP's `F` (see the module docs).
+pub trait Representation: Obs {
+    /// How `Q` is represented.
+    type Q: ActionValues<Observation = Self, Cursor: Clone>;
+    /// RTP's `F` over these observations.
+    type Fixed: FixedSet<Self> + Clone;
 
-    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<FixedFeatures, ParamError> {
-        Ok(FixedFeatures::draw(features_of(&self.env).n(), phi, range, rng))
-    }
+    /// `Q = params.initial_q` over `set`.
+    fn table(task: &PyTask<Self>, set: &ActionSet, params: &QLearning) -> Self::Q;
 
-    fn value_range(&self) -> Option<(f64, f64)> {
-        self.value_range
-    }
+    /// One `F` with fraction `phi` and values in `range`.
+    fn draw_fixed(
+        task: &PyTask<Self>,
+        phi: f64,
+        range: (f64, f64),
+        rng: &mut Stream,
+    ) -> Result<Self::Fixed, ParamError>;
 }
 
-impl Perturbable for PyTask<usize> {
+/// A state index: `Q` a [`QTable`], `F` fixed states.
+impl Representation for usize {
+    type Q = QTable;
     type Fixed = FixedStates;
 
-    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<FixedStates, ParamError> {
+    fn table(task: &PyTask<Self>, set: &ActionSet, params: &QLearning) -> QTable {
+        let n = task.env.space.n().expect("discrete");
+        QTable::new(
+            &task.env.actions,
+            n,
+            set.actions(),
+            &params.coding,
+            params.initial_q,
+        )
+    }
+
+    fn draw_fixed(
+        task: &PyTask<Self>,
+        phi: f64,
+        range: (f64, f64),
+        rng: &mut Stream,
+    ) -> Result<FixedStates, ParamError> {
         Ok(FixedStates::draw(
-            self.env.space.n().expect("discrete"),
+            task.env.space.n().expect("discrete"),
             phi,
             range,
             rng,
         ))
     }
+}
 
-    fn value_range(&self) -> Option<(f64, f64)> {
-        self.value_range
+/// A point of a `Box`: `Q` a [`TiledQ`] with tiles `state_tiling.tile_width
+/// / tiles_per_dim[i]` of dimension `i`'s range wide, `F` cells of a grid
+/// over the box ([`BoxRegions`]).
+impl Representation for Vec<f64> {
+    type Q = TiledQ<Vec<f64>>;
+    type Fixed = BoxRegions;
+
+    fn table(task: &PyTask<Self>, set: &ActionSet, params: &QLearning) -> TiledQ<Vec<f64>> {
+        let b = box_of(&task.env);
+        let units: Vec<f64> = (0..b.dim())
+            .map(|i| (b.high[i] - b.low[i]) / task.tiles_per_dim[i] as f64)
+            .collect();
+        let tiles = StateTiles::with_units(&params.state_tiling, b, &units);
+        TiledQ::with_tiles(
+            &task.env.actions,
+            set.actions(),
+            &params.coding,
+            tiles,
+            params.initial_q,
+        )
+    }
+
+    fn draw_fixed(
+        task: &PyTask<Self>,
+        phi: f64,
+        range: (f64, f64),
+        rng: &mut Stream,
+    ) -> Result<BoxRegions, ParamError> {
+        let b = box_of(&task.env);
+        BoxRegions::draw(b, &vec![task.region_cells; b.dim()], phi, range, rng)
     }
 }
 
-impl Perturbable for PyTask<Vec<f64>> {
-    type Fixed = BoxRegions;
+/// Observations turned into active features by the user's hook: `Q` a
+/// [`TiledQ`] over [`ActiveFeatures`], RTP's `F` a set of features held by
+/// an observation's first ([`FixedFeatures`]).
+impl Representation for Vec<u32> {
+    type Q = TiledQ<Vec<u32>, ActiveFeatures>;
+    type Fixed = FixedFeatures;
 
-    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<BoxRegions, ParamError> {
-        let b = box_of(&self.env);
-        BoxRegions::draw(b, &vec![self.region_cells; b.dim()], phi, range, rng)
+    fn table(task: &PyTask<Self>, set: &ActionSet, params: &QLearning) -> Self::Q {
+        TiledQ::with_tiles(
+            &task.env.actions,
+            set.actions(),
+            &params.coding,
+            features_of(&task.env),
+            params.initial_q,
+        )
+    }
+
+    fn draw_fixed(
+        task: &PyTask<Self>,
+        phi: f64,
+        range: (f64, f64),
+        rng: &mut Stream,
+    ) -> Result<FixedFeatures, ParamError> {
+        Ok(FixedFeatures::draw(features_of(&task.env).n(), phi, range, rng))
+    }
+}
+
+impl<O: Representation> Task for PyTask<O> {
+    type Observation = O;
+    type Env = PyEnv<O>;
+    type Q = O::Q;
+    type Evaluator<'a> = PyEvaluator<O>;
+
+    fn env(&self) -> PyEnv<O> {
+        self.env.clone()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.env.actions
+    }
+
+    fn discount(&self) -> f64 {
+        self.env.gamma
+    }
+
+    fn table(&self, set: &ActionSet, params: &QLearning) -> O::Q {
+        O::table(self, set, params)
+    }
+
+    fn evaluator(&self) -> Result<PyEvaluator<O>, RunError> {
+        self.py_evaluator()
+    }
+
+    fn relevance_points(&self) -> Vec<O> {
+        self.relevance()
+    }
+}
+
+impl<O: Representation> Perturbable for PyTask<O> {
+    type Fixed = O::Fixed;
+
+    fn draw_fixed(&self, phi: f64, range: (f64, f64), rng: &mut Stream) -> Result<O::Fixed, ParamError> {
+        O::draw_fixed(self, phi, range, rng)
     }
 
     fn value_range(&self) -> Option<(f64, f64)> {
