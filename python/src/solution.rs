@@ -12,11 +12,12 @@ use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use serde::{Deserialize, Serialize};
 
-use action_transfer::env::BoxSpace;
+use action_transfer::env::{BoxSpace, ObservationSpace};
 use action_transfer::learn::{
     ActionValues, ActiveFeatures, MAX_TILINGS, QTable, StateTiles, StateTiling, TiledQ, argmax,
 };
 
+use crate::foreign::Obs;
 use crate::sets::ActionSet;
 
 /// Largest number of values a loaded solution may hold (as many as a
@@ -172,20 +173,12 @@ impl Values {
                 Ok(summed_rows(&self.q, k, &at[..tiles.tilings()]))
             }
             (Layout::Features { n_features, active }, _) => {
-                let bad = || {
-                    PyValueError::new_err(format!(
-                        "features: the hook gives {obs} for this observation, not {active} feature indices in 0..{n_features}"
-                    ))
-                };
-                let indices: Vec<i64> = obs.extract().map_err(|_| bad())?;
-                let indices: Option<Vec<u32>> = indices
-                    .iter()
-                    .map(|&i| u32::try_from(i).ok().filter(|&u| (u as usize) < *n_features))
-                    .collect();
-                match indices {
-                    Some(at) if at.len() == *active => Ok(summed_rows(&self.q, k, &at)),
-                    _ => Err(bad()),
-                }
+                // The learner's own check of a hook's output.
+                let features = ActiveFeatures::new(*n_features, *active).expect("checked when made");
+                let at = <Vec<u32> as Obs>::extract(obs, &ObservationSpace::Features(features)).map_err(
+                    |problem| PyValueError::new_err(format!("features: the observation {problem}")),
+                )?;
+                Ok(summed_rows(&self.q, k, &at))
             }
             (Layout::Tiles { .. }, None) => unreachable!("a tile layout is compiled when it is made"),
         }

@@ -129,6 +129,10 @@ def test_a_saved_solution_over_features_needs_its_hook_again(tmp_path):
     assert [back.greedy(x) for x in points] == [sol.greedy(x) for x in points]
     action, _ = back.predict(points)
     assert action.tolist() == [sol.greedy(x) for x in points]
+    # A hook that returns an index out of range is refused as the learner refuses it.
+    wrong = at.AuxiliarySolution.load(tmp_path / "s.npz", features=lambda x: [0, 999])
+    with pytest.raises(ValueError, match="^features: the observation gives feature index 999, outside 0..22"):
+        wrong.greedy(np.array([0.5]))
 
 
 def test_a_vector_environment_feeds_each_copy_through_the_hook():
