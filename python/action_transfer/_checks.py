@@ -43,6 +43,24 @@ def number(name: str, value: Any) -> float:
     return value
 
 
+def readmit(name: str, value: Any) -> Optional[dict[str, float]]:
+    """Re-admission: False or None for none, True for the library's defaults,
+    or a mapping of its keys to numbers (the library names an unknown key and
+    checks the ranges, with the command line's messages)."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return {}
+    if not hasattr(value, "items"):
+        raise ValueError(f"{name}: expected True, False or a dict of share, margin and initial_q, found {value!r}")
+    out = {}
+    for key, v in value.items():
+        if not isinstance(key, str):
+            raise ValueError(f"{name}: keys must be strings, found {key!r}")
+        out[key] = number(f"{name}.{key}", v)
+    return out
+
+
 def seed(name: str, value: Any, room: int = 0) -> int:
     """A seed: an integer from 0 to ``2**64 - 1 - room`` (``room`` leaves space
     for the seeds counted up from it), or None for one drawn from the

@@ -132,6 +132,7 @@ def solve_builtin(
     value_range: str = "model",
     total_timesteps: Optional[int] = None,
     polynomial_degree: Optional[int] = None,
+    readmit: Optional[dict[str, float]] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
 def solve_callback(
@@ -157,6 +158,7 @@ def solve_callback(
     total_timesteps: Optional[int] = None,
     polynomial_degree: Optional[int] = None,
     copies: Optional[int] = None,
+    readmit: Optional[dict[str, float]] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
 def learn_builtin(

@@ -740,6 +740,7 @@ def learn(
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
+    readmit: Any = False,
 ) -> Curves:
     """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
@@ -848,6 +849,17 @@ def learn(
             computed so far (at the checkpoints every run reached); an
             exception it raises propagates. A callback that never returns
             False changes no result.
+        readmit: False (default) to keep to ``action_set``; True, or a dict
+            with any of ``share``, ``margin`` and ``initial_q``, to let the
+            actions it excludes back in (``atx learn --readmit``; the Python
+            guide, "Re-admitting excluded actions"): a share ``share``
+            (default 0.1) of the exploratory steps tries an excluded action,
+            excluded actions start at the pessimistic ``initial_q`` and one
+            is taken where its learned value beats every kept action's.
+            ``initial_q`` defaults to the smallest value of a built-in
+            world's rewards (-10); a Python environment has no reward model,
+            so give it there, below the learner's ``initial_q``. Needs an
+            ``action_set`` that excludes actions.
 
     Returns:
         Curves: the runs' scores and their summary, as numpy arrays.
@@ -882,12 +894,13 @@ def learn(
         polynomial_degree = _checks.count("polynomial_degree", polynomial_degree)
     if action_set is not None:
         action_set = _checks.action_set("action_set", action_set, space)
+    readmit = _checks.readmit("readmit", readmit)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, runs, "learn")
     try:
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
                         max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook,
-                        polynomial_degree, feedback)
+                        polynomial_degree, readmit, feedback)
     except BaseException:
         feedback.close()
         raise
@@ -923,6 +936,7 @@ def _learn(
     bounds: Any,
     features: Optional[_Features],
     polynomial_degree: Optional[int],
+    readmit: Optional[dict[str, Any]],
     feedback: _feedback.Feedback,
 ) -> Curves:
     if core is not None:
@@ -946,6 +960,7 @@ def _learn(
             threads=threads,
             total_timesteps=total_timesteps,
             polynomial_degree=polynomial_degree,
+            readmit=readmit,
             hook=feedback.hook,
         )
         return Curves._of(d, seed)
@@ -993,6 +1008,7 @@ def _learn(
         total_timesteps=total_timesteps,
         polynomial_degree=polynomial_degree,
         copies=copies,
+        readmit=readmit,
         hook=feedback.hook,
         **_observations_of(flat, tiles_per_dim, features),
     )

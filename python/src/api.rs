@@ -27,8 +27,8 @@ use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
 use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::{
-    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Rtp, Solver, ValueRange, learn_auxiliary,
-    learn_auxiliary_vector, transferred_sets,
+    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Perturbable, Readmission, Rtp, Solver, ValueRange,
+    learn_auxiliary, learn_auxiliary_vector, transferred_sets,
 };
 
 use action_transfer_experiments::{limits, overrides};
@@ -327,6 +327,51 @@ macro_rules! with_foreign_task {
             }
         }
     };
+}
+
+/// Evaluates `$body` with `$learner` a learner of `$task` over `$set`: the
+/// plain one, or with `$readmit` the one that re-admits the actions the set
+/// excludes (their types differ, so `$body` is compiled for each).
+macro_rules! with_learner {
+    ($task:expr, $set:expr, $params:expr, $readmit:expr, |$learner:ident| $body:expr) => {
+        match $readmit {
+            None => {
+                let mut $learner = $task.learner($set, $params)?;
+                $body
+            }
+            Some(r) => {
+                let mut $learner = action_transfer::transfer::readmitting_learner($task, $set, $params, r)?;
+                $body
+            }
+        }
+    };
+}
+
+/// Re-admission as the Python keyword `readmit` gives it: `None`, or a
+/// dict of the [`Readmission`] keys to change from the library's defaults,
+/// checked (`readmit.share: must be in (0, 1], found 0`).
+fn readmission(readmit: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Readmission>> {
+    let Some(d) = readmit else { return Ok(None) };
+    let mut r = Readmission::default();
+    for (k, v) in d.iter() {
+        let key: String = k.extract()?;
+        let number = |v: &Bound<'_, PyAny>| -> PyResult<f64> {
+            v.extract::<f64>()
+                .map_err(|_| PyValueError::new_err(format!("readmit.{key}: must be a number, found {v}")))
+        };
+        match key.as_str() {
+            "share" => r.share = number(&v)?,
+            "margin" => r.margin = number(&v)?,
+            "initial_q" => r.initial_q = Some(number(&v)?),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "readmit: unknown key {key:?}, expected share, margin or initial_q"
+                )));
+            }
+        }
+    }
+    r.check().map_err(param_error)?;
+    Ok(Some(r))
 }
 
 /// The observation space of a foreign environment: `Discrete(n_states)`,
@@ -787,10 +832,11 @@ fn check_runs(runs: usize, episodes: usize, checkpoint_every: usize, budget: &st
 /// One run of a built-in task, as `atx learn`'s run `i` (stream
 /// `(seed, label, i)`), stoppable.
 #[allow(clippy::too_many_arguments)]
-fn builtin_run<T: Task>(
+fn builtin_run<T: Perturbable>(
     task: &T,
     set: &RustSet,
     params: &QLearning,
+    readmit: Option<&Readmission>,
     checkpoint_every: usize,
     seed: u64,
     label: &str,
@@ -801,33 +847,36 @@ fn builtin_run<T: Task>(
 ) -> Result<(LearningCurve, u64), RunError> {
     let mut rng = stream(seed, label, i as u64);
     let params = params.clone().check()?;
-    let mut learner = task.learner(set, &params)?;
     let mut env = StopEnv::new(task.env(), stop, feedback, i as u64);
     let mut evaluator = StopEval {
         inner: task.evaluator()?,
         stop,
     };
-    let curve = budgeted_curve(
-        &mut env,
-        &mut learner,
-        checkpoint_every,
-        &mut evaluator,
-        total_steps,
-        feedback,
-        &mut rng,
-    )?;
+    let (curve, steps) = with_learner!(task, set, &params, readmit, |learner| {
+        let curve = budgeted_curve(
+            &mut env,
+            &mut learner,
+            checkpoint_every,
+            &mut evaluator,
+            total_steps,
+            feedback,
+            &mut rng,
+        )?;
+        (curve, learner.steps_done())
+    });
     if let Some(f) = feedback {
         f.runs_done.fetch_add(1, Ordering::Relaxed);
     }
-    Ok((curve, learner.steps_done()))
+    Ok((curve, steps))
 }
 
 #[allow(clippy::too_many_arguments)]
-fn builtin_runs<T: Task>(
+fn builtin_runs<T: Perturbable>(
     py: Python<'_>,
     task: &T,
     set: &RustSet,
     params: &QLearning,
+    readmit: Option<&Readmission>,
     runs: usize,
     checkpoint_every: usize,
     seed: u64,
@@ -864,6 +913,7 @@ fn builtin_runs<T: Task>(
                         task,
                         set,
                         params,
+                        readmit,
                         checkpoint_every,
                         seed,
                         label,
@@ -917,7 +967,7 @@ fn budget_name(total_timesteps: Option<usize>) -> &'static str {
 #[pyfunction]
 #[pyo3(signature = (world, action_set, episodes, runs, seed, checkpoint_every, label,
     epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None, total_timesteps=None,
-    polynomial_degree=None, hook=None))]
+    polynomial_degree=None, readmit=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_builtin<'py>(
     py: Python<'py>,
@@ -936,10 +986,12 @@ pub fn learn_builtin<'py>(
     threads: Option<usize>,
     total_timesteps: Option<usize>,
     polynomial_degree: Option<usize>,
+    readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
     check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
+    let readmit = readmission(readmit)?;
     let params = primary_learner(
         episodes,
         epsilon,
@@ -958,6 +1010,7 @@ pub fn learn_builtin<'py>(
             &**mdp,
             &set,
             &params,
+            readmit.as_ref(),
             runs,
             checkpoint_every,
             seed,
@@ -971,6 +1024,7 @@ pub fn learn_builtin<'py>(
             &**task,
             &set,
             &params,
+            readmit.as_ref(),
             runs,
             checkpoint_every,
             seed,
@@ -990,7 +1044,7 @@ pub fn learn_builtin<'py>(
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, features=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
-    eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, hook=None))]
+    eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, readmit=None, hook=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -1022,11 +1076,13 @@ pub fn learn_callback<'py>(
     total_timesteps: Option<usize>,
     polynomial_degree: Option<usize>,
     copies: Option<usize>,
+    readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
     check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
     check_gamma(gamma)?;
+    let readmit = readmission(readmit)?;
     if eval_episodes == 0 {
         return Err(PyValueError::new_err(
             "eval_episodes: must be at least 1, found 0",
@@ -1074,6 +1130,7 @@ pub fn learn_callback<'py>(
         task,
         &set,
         &params,
+        readmit.as_ref(),
         runs,
         checkpoint_every,
         seed,
@@ -1089,6 +1146,7 @@ fn foreign_runs<O: Representation>(
     task: &PyTask<O>,
     set: &RustSet,
     params: &QLearning,
+    readmit: Option<&Readmission>,
     runs: usize,
     checkpoint_every: usize,
     seed: u64,
@@ -1113,36 +1171,38 @@ fn foreign_runs<O: Representation>(
         }
         let mut rng = stream(seed, "learn/python", i as u64);
         let result = crate::stop::catch(|| {
-            let mut learner = task.learner(set, &params)?;
             let mut evaluator = task.evaluator()?;
-            let curve = match vector {
-                None => budgeted_curve(
-                    &mut StopEnv::new(task.env(), &stop, Some(feedback), i as u64),
-                    &mut learner,
-                    checkpoint_every,
-                    &mut evaluator,
-                    total_steps,
-                    Some(feedback),
-                    &mut rng,
-                )?,
-                Some((feed, copies)) => record_curve_vector_until(
-                    &mut StopEnv::new(
-                        PyVecEnv::new(feed, copies, &task.env),
-                        &stop,
+            let run = with_learner!(task, set, &params, readmit, |learner| {
+                let curve = match vector {
+                    None => budgeted_curve(
+                        &mut StopEnv::new(task.env(), &stop, Some(feedback), i as u64),
+                        &mut learner,
+                        checkpoint_every,
+                        &mut evaluator,
+                        total_steps,
                         Some(feedback),
-                        i as u64,
-                    ),
-                    &mut learner,
-                    checkpoint_every,
-                    &mut evaluator,
-                    &mut (),
-                    &mut rng,
-                    &mut |learner| {
-                        total_steps.is_some_and(|t| learner.steps_done() >= t) || feedback.is_halted()
-                    },
-                )?,
-            };
-            Ok::<_, RunError>((curve, learner.steps_done()))
+                        &mut rng,
+                    )?,
+                    Some((feed, copies)) => record_curve_vector_until(
+                        &mut StopEnv::new(
+                            PyVecEnv::new(feed, copies, &task.env),
+                            &stop,
+                            Some(feedback),
+                            i as u64,
+                        ),
+                        &mut learner,
+                        checkpoint_every,
+                        &mut evaluator,
+                        &mut (),
+                        &mut rng,
+                        &mut |learner| {
+                            total_steps.is_some_and(|t| learner.steps_done() >= t) || feedback.is_halted()
+                        },
+                    )?,
+                };
+                (curve, learner.steps_done())
+            });
+            Ok::<_, RunError>(run)
         });
         if let Some(e) = task.env.take_error().or_else(|| feedback.take_error()) {
             return Err(e);

@@ -107,6 +107,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             checkpoint_every: CHECKPOINT,
             seed: SEED,
             label: &label,
+            readmit: None,
         };
         let mean = MeanCurve::of(&batch.run(0..runs, &|_, _| {})?, BestSoFar::Learned);
         let last = mean.best.last().expect("a checkpoint");

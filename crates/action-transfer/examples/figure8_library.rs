@@ -39,10 +39,12 @@ fn main() -> Result<(), Box<dyn Error>> {
         },
         seed: 1,
         checkpoint_every: 100,
+        readmit: Default::default(),
     };
     let plan = Plan {
         aux_names: aux_names.clone(),
         random_subset: false,
+        readmit: false,
         runs: 10,
     };
     let store = MemoryStore::new();

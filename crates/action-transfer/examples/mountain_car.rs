@@ -81,6 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             checkpoint_every: 50,
             seed: 1,
             label: name,
+            readmit: None,
         }
         .run(0..8, &|_, _| {})?;
         let at = |i: usize| {

@@ -594,10 +594,12 @@ fn experiment(solver: Solver) -> (ContinuousActionProtocol, Plan) {
         width: 0.01,
         seed: 3,
         checkpoint_every: 20,
+        readmit: Default::default(),
     };
     let plan = Plan {
         aux_names,
         random_subset: true,
+        readmit: true,
         runs: 3,
     };
     (protocol, plan)
@@ -614,7 +616,7 @@ fn the_continuous_action_protocol_runs_through_the_experiment_runner() {
             let stored = store.set(curve).unwrap();
             // Every transferred set is stored with its continuous set, and
             // reads back as the same typed set.
-            if matches!(curve, CurveId::Own | CurveId::Regular(_) | CurveId::Rtp(_)) {
+            if !matches!(curve, CurveId::Full | CurveId::RandomSubset(_)) {
                 assert!(stored.provenance.contains_key(CONTINUOUS_KEY), "{curve:?}");
             }
             let set = protocol.read_stored(stored.clone()).unwrap();

@@ -33,6 +33,7 @@ fn protocol(solver: Solver) -> PaperProtocol<FiniteMdp> {
         },
         seed: 3,
         checkpoint_every: 20,
+        readmit: Default::default(),
     }
 }
 
@@ -40,6 +41,7 @@ fn plan(random_subset: bool) -> Plan {
     Plan {
         aux_names: vec!["corner".into(), "west".into()],
         random_subset,
+        readmit: false,
         runs: 3,
     }
 }

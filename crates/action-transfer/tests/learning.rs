@@ -703,6 +703,7 @@ fn runs_do_not_depend_on_the_thread_count() {
         checkpoint_every: 25,
         seed,
         label: "test/F",
+        readmit: None,
     };
     let in_pool = |threads: usize, seed: u64| -> Vec<LearningCurve> {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -790,6 +791,7 @@ fn learning_with_the_optimal_set_approaches_the_optimum() {
         checkpoint_every: 500,
         seed: 1,
         label: "test/O",
+        readmit: None,
     };
     let curves = runs.run(0..4, &|_, _| {}).unwrap();
     for (i, curve) in curves.iter().enumerate() {

@@ -369,3 +369,57 @@ fn the_continuous_action_experiment_resumes_shards_and_merges() {
     let both = atx(&["figure8", "--continuous", "--continuous-actions"]);
     assert!(!both.status.success());
 }
+
+#[test]
+fn readmission_adds_its_curves_and_changes_no_other_result() {
+    let tmp = TempDir::new().unwrap();
+    let (plain, plus) = (tmp.path().join("plain"), tmp.path().join("plus"));
+    ok(&figure8(&plain, &[]));
+    ok(&figure8(&plus, &["--set", "readmit=true"]));
+    let (a, b) = (results(&plain), results(&plus));
+    // Every run, set and mean curve of the plain experiment is unchanged.
+    for (name, bytes) in &a {
+        if name.starts_with("runs/") || name.starts_with("sets/") || name.starts_with("curves/") {
+            assert_eq!(b.get(name), Some(bytes), "{name} changed");
+        }
+    }
+    for id in ["T+-aux_a", "R+-aux_a", "T+-aux_d", "R+-aux_d"] {
+        assert!(b.contains_key(&format!("curves/{id}.csv")), "curve {id} missing");
+        assert!(
+            b.contains_key(&format!("runs/{id}/0002.csv")),
+            "runs of {id} missing"
+        );
+        // The set a re-admitting curve starts from is its plain curve's.
+        let own = id.replace('+', "");
+        assert_eq!(
+            b[&format!("sets/{id}.json")],
+            b[&format!("sets/{own}.json")],
+            "{id}"
+        );
+    }
+    assert_ne!(b["curves/T+-aux_a.csv"], b["curves/T-aux_a.csv"]);
+    let report = String::from_utf8(b["REPORT.md"].clone()).unwrap();
+    assert!(report.contains("## Re-admission"), "{report}");
+    assert!(report.contains("| aux_a | T+ | T+ "), "{report}");
+    assert!(report.contains("T+ (T's set)"), "{report}");
+    // The stored configuration records the readmission's values.
+    let config = String::from_utf8(b["config.toml"].clone()).unwrap();
+    assert!(
+        config.contains("[readmit]") && config.contains("share = 0.1"),
+        "{config}"
+    );
+    // An option key turns it on; bad values are one error naming the key.
+    fails_cleanly(
+        &figure8(&tmp.path().join("bad"), &["--set", "readmit.share=0"]),
+        "readmit.share",
+    );
+    fails_cleanly(
+        &figure8(&tmp.path().join("bad"), &["--set", "readmit.shar=0.2"]),
+        "unknown field `shar`",
+    );
+    fails_cleanly(
+        &figure8(&tmp.path().join("bad"), &["--set", "readmit.initial_q=10"]),
+        "readmit.initial_q",
+    );
+    assert!(!tmp.path().join("bad").exists());
+}

@@ -454,3 +454,58 @@ fn a_negative_phi_after_a_space_names_phi() {
     ]);
     assert_clean_failure(&output, &["phi", "-0.1"]);
 }
+
+#[test]
+fn readmit_learns_past_a_set_and_refuses_the_full_one() {
+    let dir = TempDir::new().unwrap();
+    let primary = map_path("primary.txt");
+    let set = dir.path().join("south.json");
+    let south: Vec<serde_json::Value> = (41..82)
+        .map(|a| serde_json::json!({ "index": a, "relevance": 1.0 / 41.0 }))
+        .collect();
+    std::fs::write(&set, serde_json::json!({ "actions": south }).to_string()).unwrap();
+    let set = display(&set);
+    let run = |extra: &[&str], name: &str| {
+        let out = dir.path().join(name);
+        let out_s = display(&out);
+        let mut args = vec![
+            "learn",
+            primary.as_str(),
+            "--actions",
+            set.as_str(),
+            "--episodes",
+            "300",
+            "--runs",
+            "2",
+            "--checkpoint-every",
+            "100",
+            "-o",
+            out_s.as_str(),
+        ];
+        args.extend(extra);
+        run_ok(args);
+        std::fs::read_to_string(&out).unwrap()
+    };
+    let plain = run(&[], "plain.csv");
+    let readmitting = run(&["--readmit"], "plus.csv");
+    assert_ne!(plain, readmitting);
+    // The defaults spelt out, and a key alone (which turns it on), agree.
+    let spelt = run(
+        &["--set", "readmit.share=0.1", "--set", "readmit.margin=0.15"],
+        "spelt.csv",
+    );
+    assert_eq!(readmitting, spelt);
+    let out = atx([
+        "learn",
+        primary.as_str(),
+        "--readmit",
+        "--episodes",
+        "10",
+        "--runs",
+        "1",
+        "-o",
+        display(&dir.path().join("full.csv")).as_str(),
+    ]);
+    assert_clean_failure(&out, &["readmit", "full action set"]);
+    assert!(!dir.path().join("full.csv").exists());
+}

@@ -6,6 +6,7 @@
 
 use action_transfer::error::ParamError;
 use action_transfer::learn::QLearning;
+use action_transfer::transfer::Readmission;
 use anyhow::{Context, Result, anyhow, bail};
 use serde::de::DeserializeOwned;
 
@@ -82,10 +83,40 @@ pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
 /// `default` with `--set learner.KEY=VALUE` overrides applied (the keys of
 /// `atx figure8`'s `[learner]` section), checked.
 pub fn learner(default: &QLearning, sets: &[String]) -> Result<QLearning> {
+    Ok(learner_table(default, sets, None)?.0)
+}
+
+/// [`learner`] for a learner that may re-admit excluded actions (`atx
+/// learn`): `readmit` says whether it does (`--readmit`), and `--set
+/// readmit.KEY=VALUE` sets the [`Readmission`]'s keys (and so turns it on).
+/// Returns the learner and the checked readmission.
+pub fn learner_readmitting(
+    default: &QLearning,
+    sets: &[String],
+    readmit: bool,
+) -> Result<(QLearning, Option<Readmission>)> {
+    let (learner, readmit) = learner_table(default, sets, Some(readmit))?;
+    if let Some(r) = &readmit {
+        r.check()
+            .and_then(|()| r.check_start(learner.initial_q))
+            .map_err(|e| anyhow!("{}: {}", e.name, e.message))?;
+    }
+    Ok((learner, readmit))
+}
+
+/// The learner (and, if `readmit` is `Some`, the readmission switch) with
+/// `sets` applied, the learner checked.
+fn learner_table(
+    default: &QLearning,
+    sets: &[String],
+    readmit: Option<bool>,
+) -> Result<(QLearning, Option<Readmission>)> {
     #[derive(serde::Deserialize)]
     #[serde(deny_unknown_fields)]
     struct Section {
         learner: QLearning,
+        #[serde(default, with = "action_transfer::transfer::readmit_key")]
+        readmit: Option<Readmission>,
     }
     let sets = parse_sets(sets)?;
     if sets.iter().any(|(k, _)| k == "learner.episodes") {
@@ -96,11 +127,18 @@ pub fn learner(default: &QLearning, sets: &[String]) -> Result<QLearning> {
         "learner".into(),
         toml::Value::try_from(default).expect("a learner serialises"),
     );
+    if let Some(on) = readmit {
+        table.insert("readmit".into(), toml::Value::Boolean(on));
+    }
     apply(&mut table, &sets)?;
-    let learner = deserialize::<Section>(table, "--set")?.learner;
-    check_learner("learner", &learner)?;
-    Ok(learner)
+    let section = deserialize::<Section>(table, "--set")?;
+    check_learner("learner", &section.learner)?;
+    Ok((section.learner, section.readmit))
 }
+
+/// The switches that also take a table of options: `readmit = true`, or
+/// `readmit.share = 0.2` (which turns it on).
+const OPTION_TABLES: &[&str] = &["readmit"];
 
 /// Sets `a.b.c = value` in a TOML table; the key must already exist (so a
 /// typo is an error, not a silently ignored setting), or be one of a
@@ -113,13 +151,24 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     };
     let mut parts = key.split('.').peekable();
     let mut current = table;
+    // Below a table of options whose keys are all optional, any key goes
+    // (the type's `deny_unknown_fields` still refuses a misspelt one).
+    let mut open = false;
     while let Some(part) = parts.next() {
         if parts.peek().is_none() {
-            if !current.contains_key(part) && !QLearning::OPTIONAL_KEYS.contains(&part) {
+            if !open && !current.contains_key(part) && !QLearning::OPTIONAL_KEYS.contains(&part) {
                 bail!("unknown key {key:?}");
             }
             current.insert(part.to_string(), parsed);
             return Ok(());
+        }
+        // A switch spelt `true`/`false` that also takes a table of options
+        // (`readmit`): a dotted key below it turns it into that table.
+        if OPTION_TABLES.contains(&part) && current.contains_key(part) {
+            open = true;
+            if let Some(toml::Value::Boolean(_)) = current.get(part) {
+                current.insert(part.to_string(), toml::Value::Table(toml::Table::new()));
+            }
         }
         current = current
             .get_mut(part)

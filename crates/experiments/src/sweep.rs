@@ -546,7 +546,11 @@ fn reuse_auxiliary(
         .filter(|c| match c {
             CurveId::Regular(_) | CurveId::Rtp(_) => true,
             CurveId::Own => exp.domain().learns_own_set(),
-            CurveId::Full | CurveId::RandomSubset(_) => false,
+            // Drawn, or copies of T's and R's, in the cell itself.
+            CurveId::Full
+            | CurveId::RandomSubset(_)
+            | CurveId::RegularReadmitting(_)
+            | CurveId::RtpReadmitting(_) => false,
         })
         .map(|c| c.name(&plan.aux_names))
         .collect();

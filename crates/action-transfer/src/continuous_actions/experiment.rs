@@ -20,7 +20,7 @@ use crate::experiment::{CurveId, Protocol};
 use crate::learn::{LearningCurve, QLearning, learning_curve};
 use crate::rng::stream;
 use crate::solve::SolveOptions;
-use crate::transfer::{AuxiliaryRtp, Solver, learn_auxiliary, rtp_exact};
+use crate::transfer::{AuxiliaryRtp, Readmission, Solver, learn_auxiliary, readmitting_curve, rtp_exact};
 
 /// The field of a stored piece set's JSON that holds its continuous set.
 pub const CONTINUOUS_KEY: &str = "continuous";
@@ -65,6 +65,8 @@ pub struct ContinuousActionProtocol {
     pub seed: u64,
     /// Episodes between evaluations of a run's greedy policy.
     pub checkpoint_every: usize,
+    /// How the re-admitting curves (T+, R+) re-admit excluded actions.
+    pub readmit: Readmission,
 }
 
 fn run_error(e: ContinuousActionError) -> RunError {
@@ -228,6 +230,16 @@ impl Protocol for ContinuousActionProtocol {
             .map_err(run_error)?;
         let label = format!("primary/{}", curve.name(&self.aux_names));
         let mut rng = stream(self.seed, &label, run as u64);
+        if curve.readmits() {
+            return readmitting_curve(
+                &learning,
+                &set.pieces,
+                &self.learner,
+                &self.readmit,
+                self.checkpoint_every,
+                &mut rng,
+            );
+        }
         learning_curve(
             &learning,
             &set.pieces,

@@ -36,7 +36,7 @@ use crate::env::{Environment, ObservationSpace, Step};
 use crate::error::EnvError;
 use crate::error::{ParamError, RunError, Valid};
 use crate::gridworld::DIRECTIONS;
-use crate::learn::{ActionCoding, Evaluator, QLearner, QLearning, QTable, Task};
+use crate::learn::{ActionCoding, Evaluator, QLearner, QLearning, QTable, Readmit, Task};
 use crate::mdp::{Action, ActionSpace};
 use crate::rng::Stream;
 use crate::solve::{SolveOptions, mean};
@@ -322,10 +322,13 @@ impl Environment for PieceEnv {
 }
 
 /// Exact evaluation of a piece table's greedy policy (each piece's
-/// [`PieceSet::greedy_action`]) on the continuous-action model.
+/// [`PieceSet::greedy_action`]; a piece the set lacks, which a
+/// re-admitting learner may take, executes its midpoint, as in
+/// [`PieceEnv`]) on the continuous-action model.
 #[derive(Debug, Clone)]
 pub struct PieceEvaluator {
     task: Arc<ContinuousActionTask>,
+    pieces: Arc<Pieces>,
     set: Arc<PieceSet>,
     last: Option<(Vec<usize>, f64)>,
 }
@@ -333,26 +336,49 @@ pub struct PieceEvaluator {
 impl PieceEvaluator {
     /// The greedy policy of a table, as continuous actions.
     pub fn policy(&self, table: &QTable) -> Vec<PAction> {
-        table
-            .greedy_policy()
-            .into_iter()
-            .map(|a| self.set.greedy_action(a).expect("the table is over the set"))
+        self.actions(&table.greedy_policy())
+    }
+
+    /// Pieces, one per state, as continuous actions.
+    fn actions(&self, pieces: &[usize]) -> Vec<PAction> {
+        pieces
+            .iter()
+            .map(|&a| {
+                self.set.greedy_action(a).unwrap_or_else(|| {
+                    let (direction, lo, hi) = self.pieces.piece(a);
+                    PAction {
+                        direction,
+                        p: (lo + hi) / 2.0,
+                    }
+                })
+            })
             .collect()
+    }
+
+    /// The average value of the policy that takes `pieces` (one per state),
+    /// remembered for the next call.
+    fn score(&mut self, pieces: Vec<usize>) -> f64 {
+        if let Some((last, value)) = &self.last
+            && *last == pieces
+        {
+            return *value;
+        }
+        let policy = self.actions(&pieces);
+        let value = mean(&evaluate_policy(&self.task, &policy, SolveOptions::with_tolerance(1e-9)).values);
+        self.last = Some((pieces, value));
+        value
     }
 }
 
 impl Evaluator<QTable> for PieceEvaluator {
     fn evaluate(&mut self, table: &QTable) -> Result<f64, EnvError> {
-        let pieces = table.greedy_policy();
-        if let Some((last, value)) = &self.last
-            && *last == pieces
-        {
-            return Ok(*value);
-        }
-        let policy = self.policy(table);
-        let value = mean(&evaluate_policy(&self.task, &policy, SolveOptions::with_tolerance(1e-9)).values);
-        self.last = Some((pieces, value));
-        Ok(value)
+        Ok(self.score(table.greedy_policy()))
+    }
+}
+
+impl Evaluator<Readmit<QTable>> for PieceEvaluator {
+    fn evaluate(&mut self, table: &Readmit<QTable>) -> Result<f64, EnvError> {
+        Ok(self.score(table.greedy_policy(self.task.n_states())))
     }
 }
 
@@ -500,6 +526,7 @@ impl Task for ContinuousActionLearning {
     fn evaluator(&self) -> Result<PieceEvaluator, RunError> {
         Ok(PieceEvaluator {
             task: Arc::clone(&self.task),
+            pieces: Arc::clone(&self.pieces),
             set: Arc::clone(&self.set),
             last: None,
         })

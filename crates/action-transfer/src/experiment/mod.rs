@@ -22,9 +22,10 @@ use rayon::prelude::*;
 
 use crate::action_set::ActionSet;
 use crate::error::RunError;
-use crate::learn::{BestSoFar, LearningCurve, QLearning, Task, learning_curve};
+use crate::learn::{BestSoFar, LearningCurve, QLearning, learning_curve};
 use crate::rng::stream;
 use crate::stats::Summary;
+use crate::transfer::{Perturbable, Readmission, readmitting_curve};
 
 /// A batch of independent learning runs of one action set on one task.
 #[derive(Debug)]
@@ -41,9 +42,11 @@ pub struct Runs<'a, T: ?Sized> {
     pub seed: u64,
     /// Names the runs' random streams (e.g. `"aux_a/R"`).
     pub label: &'a str,
+    /// Re-admission of the actions `set` excludes, if any.
+    pub readmit: Option<&'a Readmission>,
 }
 
-impl<T: Task + ?Sized> Runs<'_, T> {
+impl<T: Perturbable + ?Sized> Runs<'_, T> {
     /// Runs `indices` in parallel; run `i` draws from
     /// `stream(seed, label, i)`, so the result does not depend on the thread
     /// count. `done` is called as each run finishes (in any order). Curves
@@ -67,7 +70,17 @@ impl<T: Task + ?Sized> Runs<'_, T> {
     /// Run `i` alone.
     pub fn one(&self, i: usize) -> Result<LearningCurve, RunError> {
         let mut rng = stream(self.seed, self.label, i as u64);
-        learning_curve(self.task, self.set, self.params, self.checkpoint_every, &mut rng)
+        match self.readmit {
+            Some(r) => readmitting_curve(
+                self.task,
+                self.set,
+                self.params,
+                r,
+                self.checkpoint_every,
+                &mut rng,
+            ),
+            None => learning_curve(self.task, self.set, self.params, self.checkpoint_every, &mut rng),
+        }
     }
 }
 

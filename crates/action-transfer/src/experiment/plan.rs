@@ -16,11 +16,18 @@ pub enum CurveId {
     Rtp(usize),
     /// **X**: a random subset of RTP's size, for auxiliary task `i`.
     RandomSubset(usize),
+    /// **T+**: regular transfer from auxiliary task `i`, learned with
+    /// re-admission of the excluded actions.
+    RegularReadmitting(usize),
+    /// **R+**: RTP transfer from auxiliary task `i`, learned with
+    /// re-admission of the excluded actions.
+    RtpReadmitting(usize),
 }
 
 impl CurveId {
     /// The name used in files and reports: `F`, `O`, `T-aux_a`, `R-aux_a`,
-    /// `X-aux_a` (the auxiliary task's name after the dash).
+    /// `X-aux_a`, `T+-aux_a`, `R+-aux_a` (the auxiliary task's name after
+    /// the dash).
     pub fn name(&self, aux_names: &[String]) -> String {
         match *self {
             CurveId::Full => "F".into(),
@@ -28,6 +35,8 @@ impl CurveId {
             CurveId::Regular(i) => format!("T-{}", aux_names[i]),
             CurveId::Rtp(i) => format!("R-{}", aux_names[i]),
             CurveId::RandomSubset(i) => format!("X-{}", aux_names[i]),
+            CurveId::RegularReadmitting(i) => format!("T+-{}", aux_names[i]),
+            CurveId::RtpReadmitting(i) => format!("R+-{}", aux_names[i]),
         }
     }
 
@@ -35,7 +44,26 @@ impl CurveId {
     pub fn auxiliary(&self) -> Option<usize> {
         match *self {
             CurveId::Full | CurveId::Own => None,
-            CurveId::Regular(i) | CurveId::Rtp(i) | CurveId::RandomSubset(i) => Some(i),
+            CurveId::Regular(i)
+            | CurveId::Rtp(i)
+            | CurveId::RandomSubset(i)
+            | CurveId::RegularReadmitting(i)
+            | CurveId::RtpReadmitting(i) => Some(i),
+        }
+    }
+
+    /// Whether the curve learns with re-admission of excluded actions.
+    pub fn readmits(&self) -> bool {
+        matches!(self, CurveId::RegularReadmitting(_) | CurveId::RtpReadmitting(_))
+    }
+
+    /// The curve whose set this one learns with: T for T+, R for R+,
+    /// itself otherwise.
+    pub fn set_of(&self) -> CurveId {
+        match *self {
+            CurveId::RegularReadmitting(i) => CurveId::Regular(i),
+            CurveId::RtpReadmitting(i) => CurveId::Rtp(i),
+            other => other,
         }
     }
 }
@@ -47,19 +75,25 @@ pub struct Plan {
     pub aux_names: Vec<String>,
     /// Whether each auxiliary task also gets a random-subset curve.
     pub random_subset: bool,
+    /// Whether each auxiliary task also gets re-admitting curves (T+, R+).
+    pub readmit: bool,
     /// Runs per curve.
     pub runs: usize,
 }
 
 impl Plan {
-    /// Every curve, in job order: F, O, then per auxiliary task T, R (and X).
+    /// Every curve, in job order: F, O, then per auxiliary task T, R (and
+    /// X, and T+, R+).
     ///
     /// ```
     /// use action_transfer::experiment::{CurveId, Plan};
-    /// let plan = Plan { aux_names: vec!["a".into(), "b".into()], random_subset: false, runs: 3 };
+    /// let plan = Plan { aux_names: vec!["a".into(), "b".into()], random_subset: false, readmit: false, runs: 3 };
     /// let names: Vec<String> = plan.curves().iter().map(|c| c.name(&plan.aux_names)).collect();
     /// assert_eq!(names, ["F", "O", "T-a", "R-a", "T-b", "R-b"]);
     /// assert_eq!(plan.job(CurveId::Rtp(1), 2), 5 * 3 + 2);
+    /// let plan = Plan { readmit: true, ..plan };
+    /// assert_eq!(plan.curves().len(), 10);
+    /// assert_eq!(plan.curve("R+-b"), Some(CurveId::RtpReadmitting(1)));
     /// ```
     pub fn curves(&self) -> Vec<CurveId> {
         let mut ids = vec![CurveId::Full, CurveId::Own];
@@ -68,6 +102,10 @@ impl Plan {
             ids.push(CurveId::Rtp(i));
             if self.random_subset {
                 ids.push(CurveId::RandomSubset(i));
+            }
+            if self.readmit {
+                ids.push(CurveId::RegularReadmitting(i));
+                ids.push(CurveId::RtpReadmitting(i));
             }
         }
         ids

@@ -12,7 +12,10 @@ use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError};
 use crate::learn::{LearningCurve, QLearning, learning_curve};
 use crate::rng::stream;
-use crate::transfer::{AuxiliaryRtp, ExactSolutions, Solver, Transferred, learned_own_set, transferred_sets};
+use crate::transfer::{
+    AuxiliaryRtp, ExactSolutions, Readmission, Solver, Transferred, learned_own_set, readmitting_curve,
+    transferred_sets,
+};
 
 /// The Figure 8 experiment's protocol on a primary task and its auxiliary
 /// tasks (all sharing one action set).
@@ -45,6 +48,8 @@ pub struct PaperProtocol<T> {
     pub seed: u64,
     /// Episodes between evaluations of a run's greedy policy.
     pub checkpoint_every: usize,
+    /// How the re-admitting curves (T+, R+) re-admit excluded actions.
+    pub readmit: Readmission,
 }
 
 impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
@@ -97,6 +102,16 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
     fn primary_run(&self, curve: CurveId, set: &ActionSet, run: usize) -> Result<LearningCurve, RunError> {
         let label = format!("primary/{}", curve.name(&self.aux_names));
         let mut rng = stream(self.seed, &label, run as u64);
+        if curve.readmits() {
+            return readmitting_curve(
+                &self.primary,
+                set,
+                &self.learner,
+                &self.readmit,
+                self.checkpoint_every,
+                &mut rng,
+            );
+        }
         learning_curve(&self.primary, set, &self.learner, self.checkpoint_every, &mut rng)
     }
 

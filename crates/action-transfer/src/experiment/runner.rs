@@ -299,6 +299,17 @@ fn stored_sets<P: Protocol, S: Store>(
         store.save_set(CurveId::RandomSubset(aux), &protocol.to_stored(&subset))?;
         sets.push((CurveId::RandomSubset(aux), subset));
     }
+    if plan.readmit {
+        // The re-admitting curves learn with T's and R's sets, stored under
+        // their own names too, so that every curve has its set on disk.
+        for (curve, set) in [
+            (CurveId::RegularReadmitting(aux), &regular),
+            (CurveId::RtpReadmitting(aux), &rtp),
+        ] {
+            store.save_set(curve, &protocol.to_stored(set))?;
+            sets.push((curve, set.clone()));
+        }
+    }
     sets.push((CurveId::Regular(aux), regular));
     sets.push((CurveId::Rtp(aux), rtp));
     Ok(sets)

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::evaluate::Evaluator;
 use super::qlearning::{Observer, QLearner, QLearning};
 use super::task::Task;
-use super::values::{ActionValues, QTable};
+use super::values::{ActionValues, QTable, Readmit};
 use crate::action_set::ActionSet;
 use crate::env::{Environment, VectorEnvironment};
 use crate::error::EnvError;
@@ -139,6 +139,12 @@ impl<'a> PolicyEvaluator<'a> {
 impl Evaluator<QTable> for PolicyEvaluator<'_> {
     fn evaluate(&mut self, table: &QTable) -> Result<f64, EnvError> {
         Ok(self.average_value(&table.greedy_policy()))
+    }
+}
+
+impl Evaluator<Readmit<QTable>> for PolicyEvaluator<'_> {
+    fn evaluate(&mut self, table: &Readmit<QTable>) -> Result<f64, EnvError> {
+        Ok(self.average_value(&table.greedy_policy(self.mdp.n_states())))
     }
 }
 

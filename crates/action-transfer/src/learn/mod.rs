@@ -23,6 +23,6 @@ pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, Ve
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{
-    ActionValues, ActiveFeatures, Copies, Greedy, HeldTargets, MAX_TILINGS, QStack, QTable, Separate,
-    StateTiles, StateTiling, TileCursor, TiledQ, Tiler, argmax, max_f32,
+    ActionValues, ActiveFeatures, Copies, Greedy, HeldTargets, MAX_TILINGS, QStack, QTable, Readmit,
+    Separate, StateTiles, StateTiling, TileCursor, TiledQ, Tiler, argmax, max_f32,
 };

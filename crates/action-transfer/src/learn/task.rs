@@ -9,7 +9,7 @@
 use super::curve::PolicyEvaluator;
 use super::evaluate::Evaluator;
 use super::qlearning::{QLearner, QLearning};
-use super::values::{ActionValues, QTable};
+use super::values::{ActionValues, QTable, Readmit};
 use crate::action_set::ActionSet;
 use crate::env::{Environment, FiniteEnv};
 use crate::error::{ParamError, RunError, Valid};
@@ -23,8 +23,9 @@ pub trait Task: Sync {
     type Env: Environment<Observation = Self::Observation> + Clone;
     /// How `Q` is represented.
     type Q: ActionValues<Observation = Self::Observation, Cursor: Clone>;
-    /// How greedy policies are scored.
-    type Evaluator<'a>: Evaluator<Self::Q>
+    /// How greedy policies are scored, of the task's own tables and of
+    /// re-admitting ones.
+    type Evaluator<'a>: Evaluator<Self::Q> + Evaluator<Readmit<Self::Q>>
     where
         Self: 'a;
 

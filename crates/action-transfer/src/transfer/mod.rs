@@ -5,11 +5,15 @@
 mod box_regions;
 pub mod diagnostics;
 pub mod quality;
+mod readmit;
 mod rtp;
 mod solver;
 mod theorem1;
 
 pub use box_regions::BoxRegions;
+pub use readmit::{
+    Readmission, readmit_key, readmitting_curve, readmitting_exploration, readmitting_learner,
+};
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, ExactRtp, FixedFeatures, FixedSet, FixedStates, Perturbable, Perturbed,
     PerturbedTables, Rtp, ValueRange, learn_auxiliary, learn_auxiliary_vector, learned_own_set, rtp_exact,

@@ -39,8 +39,16 @@ pub struct Args {
     /// learner.tile_width=0` (tabular over p). Repeatable. Defaults: the
     /// paper's learner (epsilon 0.1, alpha 0.1, Q0 10, 100-step episodes, 8
     /// tilings of width 0.08 over p).
+    /// `--set readmit.share=0.2` (or `readmit.margin`, `readmit.initial_q`)
+    /// sets a key of re-admission and turns it on.
     #[arg(long = "set", value_name = "learner.KEY=VALUE")]
     pub set: Vec<String>,
+    /// Let the actions the set excludes back in while learning (docs/method.md,
+    /// "Re-admitting excluded actions"): a share of the exploratory steps
+    /// tries them, and one is taken where its learned value beats the kept
+    /// actions'. Needs a set that excludes actions (not `full`).
+    #[arg(long)]
+    pub readmit: bool,
     /// Options for reading map files (gamma, unreachable cells).
     #[command(flatten)]
     pub task: TaskOptions,
@@ -107,8 +115,11 @@ pub fn run(args: Args) -> Result<()> {
     }
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
-    let params =
-        action_transfer_experiments::overrides::learner(&QLearning::paper(args.episodes), &args.set)?;
+    let (params, readmit) = action_transfer_experiments::overrides::learner_readmitting(
+        &QLearning::paper(args.episodes),
+        &args.set,
+        args.readmit,
+    )?;
     let mdp = &problem.mdp;
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution
@@ -126,6 +137,7 @@ pub fn run(args: Args) -> Result<()> {
         checkpoint_every: args.checkpoint_every,
         seed: args.seed,
         label: &label,
+        readmit: readmit.as_ref(),
     };
     let progress = Progress::new(args.runs as u64, "learning runs");
     let curves =
@@ -135,7 +147,7 @@ pub fn run(args: Args) -> Result<()> {
     write_output(&args.output, crate::io::curve_csv(&mean)?.as_bytes())?;
     let last = mean.best.last().expect("a checkpoint");
     if args.json {
-        let summary = serde_json::json!({
+        let mut summary = serde_json::json!({
             "runs": args.runs,
             "episodes": args.episodes,
             "actions": args.actions,
@@ -145,6 +157,9 @@ pub fn run(args: Args) -> Result<()> {
             "optimum": optimum,
             "output": args.output.display().to_string(),
         });
+        if let Some(r) = &readmit {
+            summary["readmit"] = serde_json::to_value(r)?;
+        }
         crate::out!("{}", json_text(&summary)?)?;
     } else if !is_stdout(&args.output) && !crate::io::quiet() {
         crate::outln!(

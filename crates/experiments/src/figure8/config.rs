@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use action_transfer::continuous_states::ContinuousOptions;
 use action_transfer::learn::{BestSoFar, QLearning};
-use action_transfer::transfer::Rtp;
+use action_transfer::transfer::{Readmission, Rtp};
 use anyhow::{Result, anyhow, bail};
 
 use action_transfer::experiment::sha256_hex;
@@ -29,6 +29,15 @@ pub struct Config {
     pub significance: f64,
     /// Also learn with random subsets of the RTP set's size.
     pub random_subset: bool,
+    /// Also learn T and R with re-admission of the excluded actions (the
+    /// curves `T+-aux` and `R+-aux`): `readmit = true` for the defaults, or
+    /// `readmit = { share = S, margin = M, initial_q = Q }`.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "action_transfer::transfer::readmit_key"
+    )]
+    pub readmit: Option<Readmission>,
     /// Which greedy policies the best-so-far curves count: `"learned"`
     /// (from the first checkpoint after learning begins) or
     /// `"including-untrained"` (also the policy at episode 0).
@@ -259,6 +268,10 @@ impl Config {
             bail!("auxiliary maps must have distinct file names");
         }
         self.rtp().check().map_err(|e| overrides::in_section("rtp", e))?;
+        if let Some(r) = &self.readmit {
+            r.check()?;
+            r.check_start(self.learner.initial_q)?;
+        }
         super::domain::check(self)?;
         self.auxiliary_solver
             .solver
@@ -339,6 +352,7 @@ impl Config {
         "checkpoint_every",
         "significance",
         "random_subset",
+        "readmit",
         "best_so_far",
         "quick",
         "learner.episodes",
@@ -393,6 +407,7 @@ mod tests {
         let plan = action_transfer::experiment::Plan {
             aux_names: c.auxiliary.iter().map(|p| stem(p)).collect(),
             random_subset: c.random_subset,
+            readmit: c.readmit.is_some(),
             runs: c.runs,
         };
         assert_eq!(plan.curves().len(), 10);

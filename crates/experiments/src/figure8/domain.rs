@@ -210,6 +210,7 @@ fn paper_protocol<T>(
         rtp,
         seed: config.seed,
         checkpoint_every: config.checkpoint_every,
+        readmit: config.readmit.unwrap_or_default(),
     }
 }
 
@@ -633,6 +634,7 @@ impl Domain for ContinuousActions {
             width: continuous_actions(config).width,
             seed: config.seed,
             checkpoint_every: config.checkpoint_every,
+            readmit: config.readmit.unwrap_or_default(),
         };
         Ok(Loaded {
             tasks: Box::new(ContinuousActionTasks(Box::new(protocol))),

@@ -71,6 +71,7 @@ impl Experiment {
         Plan {
             aux_names: self.aux_names.clone(),
             random_subset: self.config.random_subset,
+            readmit: self.config.readmit.is_some(),
             runs: self.config.runs,
         }
     }

@@ -27,6 +27,8 @@ fn legend(kind: &str, learned_own: bool) -> &'static str {
         "O" => "O (optimal)",
         "T" => "T (regular transfer)",
         "R" => "R (RTP)",
+        "T+" => "T+ (regular, re-admitting)",
+        "R+" => "R+ (RTP, re-admitting)",
         _ => "random subset",
     }
 }
@@ -38,6 +40,10 @@ fn panel_curves(exp: &Experiment, aux: &str) -> Vec<(&'static str, String)> {
     curves.push(("R", format!("R-{aux}")));
     if exp.config.random_subset {
         curves.push(("X", format!("X-{aux}")));
+    }
+    if exp.config.readmit.is_some() {
+        curves.push(("T+", format!("T+-{aux}")));
+        curves.push(("R+", format!("R+-{aux}")));
     }
     curves
 }
@@ -226,19 +232,32 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
 
     // Action-set sizes and final values, one row per panel.
     let random = |name: &'static str| c.random_subset.then_some(name);
+    let readmit = |names: [&'static str; 2]| c.readmit.is_some().then_some(names).into_iter().flatten();
     out.push_str("## Action-set sizes\n\n");
     let columns = ["auxiliary map", "F", "O", "T (regular)", "R (RTP)"];
     table(
         &mut out,
         exp,
-        columns.into_iter().chain(random("random subset")),
+        columns
+            .into_iter()
+            .chain(random("random subset"))
+            .chain(readmit(["T+ (T's set)", "R+ (R's set)"])),
         |id| loaded.sizes.get(id).copied().unwrap_or(0).to_string(),
     );
     let _ = writeln!(out, "\n## Values at episode {}\n", episodes[last]);
     let columns = ["auxiliary map", "F", "O", "T", "R"];
-    table(&mut out, exp, columns.into_iter().chain(random("random")), |id| {
-        fmt_summary(&loaded.means[id].best[last])
-    });
+    table(
+        &mut out,
+        exp,
+        columns
+            .into_iter()
+            .chain(random("random"))
+            .chain(readmit(["T+", "R+"])),
+        |id| fmt_summary(&loaded.means[id].best[last]),
+    );
+    if let Some(r) = &c.readmit {
+        readmission_section(&mut out, exp, loaded, r);
+    }
 
     // Claims.
     let mut panels = Vec::new();
@@ -344,6 +363,71 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
         runs: c.runs,
     };
     (out, summary)
+}
+
+/// The re-admitting curves against F and their own set's curve: at the
+/// last checkpoint whether T+ and R+ are below F, and early on how much of
+/// T's and R's lead over F they keep.
+fn readmission_section(
+    out: &mut String,
+    exp: &Experiment,
+    loaded: &Loaded,
+    r: &action_transfer::transfer::Readmission,
+) {
+    let c = &exp.config;
+    let episodes = &loaded.means["F"].episodes;
+    let last = episodes.len() - 1;
+    let _ = writeln!(
+        out,
+        "\n## Re-admission\n\nT+ and R+ learn with T's and R's sets and re-admit the excluded actions \
+         (docs/method.md, \"Re-admitting excluded actions\"): a share {} of the exploratory steps tries an \
+         excluded action, excluded actions start at {} and their first samples count a margin of {} of the \
+         spread of the starting values below their targets, shrinking as 1/sqrt(n).\n",
+        r.share,
+        r.initial_q
+            .map_or("the smallest value of the task's reward model".to_string(), |q| q
+                .to_string()),
+        r.margin,
+    );
+    let early: Vec<usize> = [1_000, 5_000]
+        .into_iter()
+        .filter_map(|e| episodes.iter().position(|&x| x == e))
+        .collect();
+    out.push_str("| map | curve | vs F at the end |");
+    for &k in &early {
+        let _ = write!(out, " lead over F kept at {} |", episodes[k]);
+    }
+    out.push_str("\n|---|---|---|");
+    out.push_str(&"---|".repeat(early.len()));
+    out.push('\n');
+    let f = &loaded.means["F"];
+    for aux in &exp.aux_names {
+        for kind in ["T", "R"] {
+            let (plain, plus) = (
+                &loaded.means[&format!("{kind}-{aux}")],
+                &loaded.means[&format!("{kind}+-{aux}")],
+            );
+            let (end, test) = relation(&plus.best[last], &f.best[last], c.significance);
+            let _ = write!(
+                out,
+                "| {aux} | {kind}+ | {kind}+ {} F ({} vs {}, p = {:.2e}) |",
+                end.symbol(),
+                fmt_summary(&plus.best[last]),
+                fmt_summary(&f.best[last]),
+                test.p_value
+            );
+            for &k in &early {
+                let lead = plain.best[k].mean - f.best[k].mean;
+                let kept = plus.best[k].mean - f.best[k].mean;
+                let text = match relation(&plain.best[k], &f.best[k], c.significance).0 {
+                    Relation::Above => format!("{:.0}% ({kept:.3} of {lead:.3})", 100.0 * kept / lead),
+                    other => format!("no lead to keep ({kind} {} F)", other.symbol()),
+                };
+                let _ = write!(out, " {text} |");
+            }
+            out.push('\n');
+        }
+    }
 }
 
 /// A schedule as the report writes it: `0.1`, or `0.5 -> 0.005`.

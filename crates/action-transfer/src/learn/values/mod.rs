@@ -6,7 +6,10 @@
 //! * [`TiledQ`]: tile coding over a `Box` observation (Sutton's `tiles3`),
 //!   crossed with the same coding over the action parameter.
 //!
-//! Both implement [`ActionValues`], the one interface the generic
+//! * [`Readmit`]: two tables of one representation acting as one, the
+//!   transferred set's and the excluded actions' (re-admission).
+//!
+//! All implement [`ActionValues`], the one interface the generic
 //! [`QLearner`](super::QLearner) and RTP's perturbed tables use. A
 //! [`ActionValues::Cursor`] is where an observation sits in the
 //! representation (a state index; the active tiles and their summed row),
@@ -16,12 +19,14 @@
 //! [`ActionCoding`]: super::ActionCoding
 
 mod copies;
+mod readmit;
 mod table;
 mod tiled;
 
 use multiversion::multiversion;
 
 pub use copies::{Copies, HeldTargets, QStack, Separate};
+pub use readmit::Readmit;
 pub use table::QTable;
 pub use tiled::{ActiveFeatures, Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ, Tiler};
 
