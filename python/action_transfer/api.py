@@ -857,7 +857,7 @@ def learn(
             excluded actions start at the pessimistic ``initial_q`` and one
             is taken where its learned value beats every kept action's.
             ``initial_q`` defaults to the smallest value of a built-in
-            world's rewards (-10); a Python environment has no reward model,
+            world's rewards (-16.2); a Python environment has no reward model,
             so give it there, below the learner's ``initial_q``. Needs an
             ``action_set`` that excludes actions.
 

@@ -48,7 +48,7 @@ pub struct Readmission {
     /// The excluded actions' initial value: pessimistic, so that none is
     /// taken greedily before its own samples lift it above the kept
     /// actions. `None`: the smallest value of the task's reward model
-    /// (`r_min / (1 - gamma)`; -10 for the paper's grid world); a task
+    /// (`r_min / (1 - gamma)`; -16.2 for the paper's grid world); a task
     /// without a model needs it given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_q: Option<f64>,

@@ -37,8 +37,8 @@ pub struct Panel {
     pub curves: Vec<Curve>,
 }
 
-/// A curve's colour, the same in every panel: by the word "random" or else
-/// by the name's first letter.
+/// A curve's colour, the same in every panel: by the word "random", by a
+/// re-admitting curve's `T+` or `R+`, or else by the name's first letter.
 pub(super) fn curve_colour(name: &str) -> RGBColor {
     const BLUE_: RGBColor = RGBColor(31, 119, 180);
     const ORANGE_: RGBColor = RGBColor(255, 127, 14);
@@ -56,6 +56,12 @@ pub(super) fn curve_colour(name: &str) -> RGBColor {
     let first_word = name.split(|c: char| !c.is_alphanumeric()).next().unwrap_or("");
     if first_word.eq_ignore_ascii_case("random") {
         return PURPLE_;
+    }
+    if name.starts_with("T+") {
+        return OTHERS[0];
+    }
+    if name.starts_with("R+") {
+        return OTHERS[1];
     }
     match name.chars().next().map(|c| c.to_ascii_uppercase()) {
         Some('F') => BLUE_,
