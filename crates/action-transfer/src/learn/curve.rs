@@ -317,14 +317,24 @@ pub fn learning_curve<T: Task + ?Sized>(
 ) -> Result<LearningCurve, RunError> {
     let params = params.clone().check()?;
     let mut learner = task.learner(set, &params)?;
+    task_curve(task, &mut learner, checkpoint_every, rng)
+}
+
+/// [`record_curve`] of `learner` on a fresh environment of `task`, scored by
+/// the task's evaluator: the curve of a learner built from `task` (its own,
+/// or a re-admitting one).
+pub fn task_curve<T, Q>(
+    task: &T,
+    learner: &mut QLearner<Q>,
+    checkpoint_every: usize,
+    rng: &mut Stream,
+) -> Result<LearningCurve, RunError>
+where
+    T: Task + ?Sized,
+    Q: ActionValues<Observation = T::Observation, Cursor: Clone>,
+    for<'a> T::Evaluator<'a>: Evaluator<Q>,
+{
     let mut env = task.env();
     let mut evaluator = task.evaluator()?;
-    record_curve(
-        &mut env,
-        &mut learner,
-        checkpoint_every,
-        &mut evaluator,
-        &mut (),
-        rng,
-    )
+    record_curve(&mut env, learner, checkpoint_every, &mut evaluator, &mut (), rng)
 }

@@ -14,7 +14,7 @@ mod values;
 pub use coding::{ActionCoding, Kernel, MAX_DEGREE, Polynomial, coordinates, legendre};
 pub use curve::{
     BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve, record_curve_until,
-    record_curve_vector_until,
+    record_curve_vector_until, task_curve,
 };
 pub use evaluate::{
     Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,

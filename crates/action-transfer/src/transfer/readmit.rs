@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::rtp::Perturbable;
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError, Valid};
-use crate::learn::{LearningCurve, QLearner, QLearning, Readmit, record_curve};
+use crate::learn::{LearningCurve, QLearner, QLearning, Readmit, task_curve};
 use crate::rng::Stream;
 
 /// How a learner with a transferred set re-admits the actions the set
@@ -182,7 +182,7 @@ pub fn readmitting_exploration(
 /// value.
 ///
 /// # Errors
-/// A bad `readmit`; `set` the full set; whatever [`Task::learner`]
+/// A bad `readmit`; `set` the full set; whatever [`Task::learner`](crate::learn::Task::learner)
 /// refuses.
 pub fn readmitting_learner<T: Perturbable + ?Sized>(
     task: &T,
@@ -235,16 +235,7 @@ pub fn readmitting_curve<T: Perturbable + ?Sized>(
 ) -> Result<LearningCurve, RunError> {
     let params = params.clone().check()?;
     let mut learner = readmitting_learner(task, set, &params, readmit)?;
-    let mut env = task.env();
-    let mut evaluator = task.evaluator()?;
-    record_curve(
-        &mut env,
-        &mut learner,
-        checkpoint_every,
-        &mut evaluator,
-        &mut (),
-        rng,
-    )
+    task_curve(task, &mut learner, checkpoint_every, rng)
 }
 
 /// How configurations spell an optional [`Readmission`]: absent or `false`
