@@ -27,7 +27,7 @@ use action_transfer::mdp::ActionSpace as RustSpace;
 use action_transfer::rng::stream;
 use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::{
-    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Perturbable, Readmission, Rtp, Solver, ValueRange,
+    AuxiliaryResult, AuxiliaryRtp, ExactSolutions, Method, Perturbable, Readmission, Rtp, Solver, ValueRange,
     learn_auxiliary, learn_auxiliary_vector, transferred_sets,
 };
 
@@ -43,14 +43,12 @@ use crate::{param_error, run_error};
 /// Largest `Q` table a foreign `Box` task may allocate (weights).
 const MAX_WEIGHTS: usize = 100_000_000;
 
+/// Whether `method` (the library's spelling of a [`Method`]) asks for RTP.
 fn method_rtp(method: &str) -> PyResult<bool> {
-    match method {
-        "rtp" => Ok(true),
-        "regular" => Ok(false),
-        _ => Err(PyValueError::new_err(format!(
-            "method: expected \"regular\" or \"rtp\", found {method:?}"
-        ))),
-    }
+    let method: Method = method
+        .parse()
+        .map_err(|e| PyValueError::new_err(format!("method: {e}")))?;
+    Ok(method == Method::Rtp)
 }
 
 fn rtp_params(phi: f64, trials: usize, value_range: ValueRange) -> PyResult<Rtp> {

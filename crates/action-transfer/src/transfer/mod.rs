@@ -19,7 +19,7 @@ pub use rtp::{
     PerturbedTables, Rtp, ValueRange, learn_auxiliary, learn_auxiliary_vector, learned_own_set, rtp_exact,
     rtp_exact_with,
 };
-pub use solver::{ExactSolutions, Solver, Transferred, transferred_sets};
+pub use solver::{ExactSolutions, Method, Solver, Transferred, transferred_sets};
 pub use theorem1::{
     StructureError, TransferLoss, dissimilarity, outcome_value_vectors, restricted_loss, theorem1_bound,
     transfer_loss,

@@ -48,6 +48,11 @@ pub enum ValueRange {
     Observed,
 }
 
+impl ValueRange {
+    /// The names `FromStr` accepts: `model`, `observed`.
+    pub const NAMES: [&'static str; 2] = ["model", "observed"];
+}
+
 impl std::str::FromStr for ValueRange {
     type Err = String;
 

@@ -65,6 +65,50 @@ impl fmt::Display for Solver {
     }
 }
 
+/// Which set transfer keeps from an auxiliary task: its own optimal set
+/// (regular transfer) or RTP's.
+///
+/// ```
+/// use action_transfer::transfer::Method;
+/// assert_eq!("rtp".parse::<Method>(), Ok(Method::Rtp));
+/// assert_eq!(Method::Regular.to_string(), "regular");
+/// assert!("RTP".parse::<Method>().unwrap_err().contains("expected \"regular\" or \"rtp\""));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The auxiliary task's optimal action set.
+    Regular,
+    /// Randomized task perturbation.
+    Rtp,
+}
+
+impl Method {
+    /// The names `FromStr` accepts: `regular`, `rtp`.
+    pub const NAMES: [&'static str; 2] = ["regular", "rtp"];
+}
+
+impl FromStr for Method {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "regular" => Ok(Method::Regular),
+            "rtp" => Ok(Method::Rtp),
+            _ => Err(format!("expected \"regular\" or \"rtp\", found {s:?}")),
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Method::Regular => "regular",
+            Method::Rtp => "rtp",
+        })
+    }
+}
+
 /// What a task can solve exactly, when it has a model (a finite MDP); a
 /// task without one keeps the defaults (`None`).
 pub trait ExactSolutions: Perturbable {

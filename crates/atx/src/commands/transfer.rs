@@ -8,9 +8,10 @@ use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
 use action_transfer::transfer::diagnostics::Diagnostics;
 use action_transfer::transfer::quality::{AuxiliaryQuality, SetComparison};
-use action_transfer::transfer::{AuxiliaryRtp, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets};
+use action_transfer::transfer::{
+    AuxiliaryRtp, Method, Rtp, Solver, ValueRange, learn_auxiliary, transferred_sets,
+};
 use anyhow::{Context, Result, bail};
-use clap::ValueEnum;
 use clap::builder::TypedValueParser as _;
 
 use crate::io::{
@@ -19,15 +20,6 @@ use crate::io::{
 use crate::progress::Progress;
 use crate::render::summary;
 
-/// Transfer method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Method {
-    /// The auxiliary task's optimal action set.
-    Regular,
-    /// Randomized task perturbation.
-    Rtp,
-}
-
 /// `atx transfer AUX... -o SET.json`
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -35,8 +27,8 @@ pub struct Args {
     /// sets with relevances averaged.
     #[arg(required = true)]
     pub aux: Vec<PathBuf>,
-    /// Regular transfer or RTP.
-    #[arg(long, value_enum, default_value_t = Method::Rtp)]
+    /// Regular transfer (the auxiliary task's optimal set) or RTP.
+    #[arg(long, default_value = "rtp", value_parser = clap::builder::PossibleValuesParser::new(Method::NAMES).map(|s| s.parse::<Method>().expect("a listed name")))]
     pub method: Method,
     /// Solve the auxiliary tasks exactly or by Q-learning.
     #[arg(long, default_value = "q-learning", value_parser = clap::builder::PossibleValuesParser::new(Solver::NAMES).map(|s| s.parse::<Solver>().expect("a listed name")))]
@@ -48,8 +40,8 @@ pub struct Args {
     #[arg(long, default_value_t = 10)]
     pub trials: usize,
     /// RTP: take [v_min, v_max] from the model's rewards or from observed rewards.
-    #[arg(long, value_enum, default_value_t = RangeArg::Model)]
-    pub value_range: RangeArg,
+    #[arg(long, default_value = "model", value_parser = clap::builder::PossibleValuesParser::new(ValueRange::NAMES).map(|s| s.parse::<ValueRange>().expect("a listed name")))]
+    pub value_range: ValueRange,
     /// Q-learning episodes per auxiliary task (annealed alpha 0.5->0.005, epsilon 0.5->0.05).
     #[arg(long, default_value_t = 1_000_000)]
     pub episodes: usize,
@@ -81,15 +73,6 @@ pub struct Args {
     pub json: bool,
 }
 
-/// `--value-range` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum RangeArg {
-    /// From the model's reward table.
-    Model,
-    /// From the rewards observed while learning (q-learning only).
-    Observed,
-}
-
 /// Runs `atx transfer`: solves or learns the auxiliary tasks and writes the
 /// transferred action set.
 pub fn run(args: Args) -> Result<()> {
@@ -102,10 +85,7 @@ fn run_within(args: Args) -> Result<()> {
     let rtp = Rtp {
         phi: args.phi,
         trials: args.trials,
-        value_range: match args.value_range {
-            RangeArg::Model => ValueRange::Model,
-            RangeArg::Observed => ValueRange::Observed,
-        },
+        value_range: args.value_range,
     };
     rtp.check()?;
     args.solver.check_rtp(&rtp)?;
