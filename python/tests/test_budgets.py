@@ -178,5 +178,7 @@ def test_feedback_changes_no_result_and_the_bar_writes_to_stderr(capfd):
         quiet()
         fed = at.transfer(env, episodes=episodes, seed=4, progress_bar=True, callback=go_on)
         assert fed == plain and fed.to_json() == plain.to_json()
-        err = capfd.readouterr().err
-        assert "transfer" in err and f"{episodes}/{episodes} episodes" in err.replace(",", "")
+        err = capfd.readouterr().err.replace(",", "")
+        # The plain line says "2000/2000 episodes"; tqdm's, when installed,
+        # "2000/2000 [00:01<00:00, 1500episodes/s]".
+        assert "transfer" in err and f"{episodes}/{episodes}" in err and "episodes" in err
