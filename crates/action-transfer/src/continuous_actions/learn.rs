@@ -124,6 +124,16 @@ impl Pieces {
         (d, end(k), end(k + 1))
     }
 
+    /// The action a piece outside a set executes: its direction at the
+    /// midpoint of its interval.
+    pub fn midpoint(&self, a: usize) -> PAction {
+        let (direction, lo, hi) = self.piece(a);
+        PAction {
+            direction,
+            p: (lo + hi) / 2.0,
+        }
+    }
+
     /// The piece that holds `(d, p)`.
     pub fn of(&self, action: PAction) -> usize {
         let k = ((action.p - self.p_min) / self.width + 1e-9).floor().max(0.0) as usize;
@@ -263,13 +273,7 @@ impl PieceEnv {
                     p: density.draw(rng),
                 }
             }
-            _ => {
-                let (direction, lo, hi) = self.pieces.piece(a);
-                PAction {
-                    direction,
-                    p: (lo + hi) / 2.0,
-                }
-            }
+            _ => self.pieces.midpoint(a),
         }
     }
 }
@@ -344,13 +348,9 @@ impl PieceEvaluator {
         pieces
             .iter()
             .map(|&a| {
-                self.set.greedy_action(a).unwrap_or_else(|| {
-                    let (direction, lo, hi) = self.pieces.piece(a);
-                    PAction {
-                        direction,
-                        p: (lo + hi) / 2.0,
-                    }
-                })
+                self.set
+                    .greedy_action(a)
+                    .unwrap_or_else(|| self.pieces.midpoint(a))
             })
             .collect()
     }
