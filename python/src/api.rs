@@ -346,28 +346,23 @@ macro_rules! with_learner {
 }
 
 /// Re-admission as the Python keyword `readmit` gives it: `None`, or a
-/// dict of the [`Readmission`] keys to change from the library's defaults,
-/// checked (`readmit.share: must be in (0, 1], found 0`).
+/// dict of [`Readmission`]'s keys (numbers) to change from its defaults,
+/// read by its own deserialiser and checked (`readmit.share: must be in
+/// (0, 1], found 0`).
 fn readmission(readmit: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Readmission>> {
     let Some(d) = readmit else { return Ok(None) };
-    let mut r = Readmission::default();
+    let mut keys = serde_json::Map::new();
     for (k, v) in d.iter() {
         let key: String = k.extract()?;
-        let number = |v: &Bound<'_, PyAny>| -> PyResult<f64> {
-            v.extract::<f64>()
-                .map_err(|_| PyValueError::new_err(format!("readmit.{key}: must be a number, found {v}")))
-        };
-        match key.as_str() {
-            "share" => r.share = number(&v)?,
-            "margin" => r.margin = number(&v)?,
-            "initial_q" => r.initial_q = Some(number(&v)?),
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "readmit: unknown key {key:?}, expected share, margin or initial_q"
-                )));
-            }
-        }
+        let value: f64 = v
+            .extract()
+            .map_err(|_| PyValueError::new_err(format!("readmit.{key}: must be a number, found {v}")))?;
+        keys.insert(key, value.into());
     }
+    // The library's own reading of the keys: its names, defaults and the
+    // message for an unknown one (the command line's words).
+    let r: Readmission =
+        serde_json::from_value(keys.into()).map_err(|e| PyValueError::new_err(format!("readmit: {e}")))?;
     r.check().map_err(param_error)?;
     Ok(Some(r))
 }

@@ -56,7 +56,7 @@ def test_a_python_env_learns_the_action_its_set_lacks():
 @pytest.mark.parametrize("readmit, message", [
     ({"share": 0}, r"^readmit.share: must be in \(0, 1\], found 0"),
     ({"margin": 2}, r"^readmit.margin: must be in \[0, 1\], found 2"),
-    ({"shar": 0.1}, r'^readmit: unknown key "shar", expected share, margin or initial_q'),
+    ({"shar": 0.1}, r'^readmit: unknown field `shar`, expected one of `share`, `margin`, `initial_q`$'),
     ({"share": "x"}, r"^readmit.share: expected a number"),
     ("yes", r"^readmit: expected True, False or a dict"),
     ({"initial_q": 20.0}, r"^readmit.initial_q: must be below the learner's initial_q 10"),
