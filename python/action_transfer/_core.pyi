@@ -228,3 +228,25 @@ def sweep(
     quick: bool = False,
     shard: Optional[tuple[int, int]] = None,
 ) -> Optional[str]: ...
+def environments_config(
+    primary: str,
+    auxiliary: Sequence[str],
+    config: Optional[str] = None,
+    quick: bool = False,
+    overrides: Sequence[tuple[str, str]] = ...,
+) -> str: ...
+def figure8_environments(
+    output: str,
+    envs: Sequence[Any],
+    names: Sequence[str],
+    eval_env: Any,
+    space: ActionSpace,
+    descriptions: Sequence[str],
+    config: Optional[str] = None,
+    quick: bool = False,
+    overrides: Sequence[tuple[str, str]] = ...,
+    shard: Optional[tuple[int, int]] = None,
+    n_states: Optional[int] = None,
+    low: Optional[Sequence[float]] = None,
+    high: Optional[Sequence[float]] = None,
+) -> Optional[str]: ...

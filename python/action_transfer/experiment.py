@@ -7,16 +7,26 @@ and ``runs/`` byte for byte from either front door. A directory can be
 continued by calling again with the same arguments (or with ``atx figure8
 --resume DIR``), and configuration keys are the TOML config's, spelt with
 dots (``{"rtp.phi": 0.2, "learner.episodes": 5000}``).
+
+``figure8(output, primary=env, auxiliary={"name": env, ...})`` runs the
+same experiment on Gymnasium environments instead of the paper's maps (the
+configuration ``experiments/figure8-gymnasium.toml``): the same runner,
+results directory and report, with greedy policies scored by their return.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
 from typing import Any, Mapping, Optional, Sequence, Union
 
-from . import _core
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _checks, _core
 
 __all__ = ["figure8", "sweep"]
 
@@ -76,6 +86,150 @@ def _shard(shard: Optional[Sequence[int]]) -> Optional[tuple[int, int]]:
         raise ValueError(f"shard: expected (i, n) with 0 <= i < n, found {shard!r}") from None
 
 
+def _named_envs(auxiliary: Any) -> list[tuple[str, gym.Env]]:
+    """``auxiliary`` as (name, environment) pairs: a dict's keys, or
+    ``aux_1``, ``aux_2``, ... for a list."""
+    if isinstance(auxiliary, Mapping):
+        pairs = list(auxiliary.items())
+    elif isinstance(auxiliary, Sequence) and not isinstance(auxiliary, (str, bytes)):
+        pairs = [(f"aux_{i + 1}", env) for i, env in enumerate(auxiliary)]
+    else:
+        raise ValueError(
+            f"auxiliary: expected a dict of names to Gymnasium environments (or a list of them), found {auxiliary!r}"
+        )
+    if not pairs:
+        raise ValueError("auxiliary: give at least one auxiliary environment")
+    for name, env in pairs:
+        if not isinstance(name, str):
+            raise ValueError(f"auxiliary: names are strings, found {name!r}")
+        _checks.env(f"auxiliary[{name!r}]", env)
+    return pairs
+
+
+def _scalar(value: Any) -> bool:
+    return isinstance(value, (bool, int, float, str, np.integer, np.floating))
+
+
+def _describe(env: gym.Env) -> str:
+    """The text that identifies an environment as a task of ``figure8``.
+
+    It is stored in the results directory (``maps/NAME.txt``), so that a
+    directory is continued only with the same tasks, and printed at the end
+    of its ``REPORT.md``. It holds the class of the unwrapped environment,
+    its registration (``env.spec``: id, keyword arguments, time limit) if it
+    has one, its observation and action spaces, and the public attributes
+    of the unwrapped environment that are numbers, strings or booleans
+    (``power``, ``length``, ``masspole``: what a task changed after
+    ``gymnasium.make``).
+
+    Args:
+        env: A Gymnasium environment.
+
+    Returns:
+        str: The description, one ``key: value`` per line.
+    """
+    _checks.env("env", env)
+    base = env.unwrapped
+    lines = [f"class: {type(base).__module__}.{type(base).__qualname__}"]
+    spec = env.spec
+    if spec is not None:
+        lines.append(f"id: {spec.id}")
+        lines.append(f"kwargs: {dict(sorted(spec.kwargs.items()))!r}")
+        lines.append(f"max_episode_steps: {spec.max_episode_steps}")
+    lines.append(f"observation_space: {env.observation_space}")
+    lines.append(f"action_space: {env.action_space}")
+    for key in sorted(vars(base)):
+        value = vars(base)[key]
+        if not key.startswith("_") and key != "render_mode" and _scalar(value):
+            lines.append(f"{key}: {value!r}")
+    return "\n".join(lines) + "\n"
+
+
+def _bounds_of(section: dict[str, Any], space: spaces.Space) -> Any:
+    """``gymnasium.bounds`` as ``(low, high)`` arrays of the observation's
+    shape (one pair for every dimension, or one per dimension)."""
+    pairs = section.get("bounds")
+    if pairs is None:
+        return None
+    if not isinstance(space, spaces.Box):
+        raise ValueError(f"gymnasium.bounds: only a Box observation space has bounds, found {space}")
+    low = np.array([p[0] for p in pairs], dtype=np.float64)
+    high = np.array([p[1] for p in pairs], dtype=np.float64)
+    size = int(np.prod(space.shape))
+    if low.size == 1:
+        return float(low[0]), float(high[0])
+    if low.size != size:
+        raise ValueError(
+            f"gymnasium.bounds: {low.size} pairs for an observation of {size} numbers "
+            "(give one pair for all, or one per number)"
+        )
+    return low.reshape(space.shape), high.reshape(space.shape)
+
+
+def _on_environments(
+    output: PathLike,
+    primary: Any,
+    auxiliary: Any,
+    eval_env: Optional[gym.Env],
+    config: Optional[PathLike],
+    quick: bool,
+    overrides: list[tuple[str, str]],
+    shard: Optional[tuple[int, int]],
+) -> Optional[str]:
+    from .api import _observations_of, _observed, action_space_of
+
+    primary = _checks.env("primary", primary)
+    named = _named_envs(auxiliary)
+    names = [name for name, _ in named]
+    config_path = _path("config", config)
+    section = json.loads(
+        _core.environments_config("primary", names, config=config_path, quick=bool(quick), overrides=overrides)
+    )["gymnasium"]
+    space = action_space_of(primary)
+    for name, env in named:
+        theirs = action_space_of(env)
+        if theirs != space:
+            raise ValueError(
+                f"auxiliary[{name!r}]: its actions ({len(theirs)}: {theirs!r}) are not the primary's "
+                f"({len(space)}: {space!r}); every task shares one action space"
+            )
+        if env.observation_space != primary.observation_space:
+            raise ValueError(
+                f"auxiliary[{name!r}]: its observation space {env.observation_space} is not the primary's "
+                f"{primary.observation_space}"
+            )
+    if eval_env is None:
+        eval_env = copy.deepcopy(primary)
+    else:
+        _checks.env("eval_env", eval_env)
+    bounds = _bounds_of(section, primary.observation_space)
+    box = primary.observation_space
+    if bounds is None and isinstance(box, spaces.Box) and not (np.all(np.isfinite(box.low)) and
+                                                            np.all(np.isfinite(box.high))):
+        raise ValueError(
+            f"gymnasium.bounds: the primary's observation space {box} is unbounded; tile coding needs finite "
+            "bounds: give them, e.g. overrides={'gymnasium.bounds': [[low, high], ...]} (one pair for all "
+            "numbers of the observation, or one per number)"
+        )
+    descriptions = [_describe(primary)] + [_describe(env) for _, env in named]
+    envs = [_observed(primary, bounds)] + [_observed(env, bounds) for _, env in named]
+    form = _observations_of(envs[0].observation_space)
+    form.pop("tiles_per_dim", None)
+    return _core.figure8_environments(
+        _path("output", output),
+        envs,
+        ["primary"] + names,
+        _observed(eval_env, bounds),
+        space,
+        descriptions,
+        config=config_path,
+        quick=bool(quick),
+        overrides=overrides,
+        shard=shard,
+        **form,
+    )
+
+
 def figure8(
     output: PathLike,
     config: Optional[PathLike] = None,
@@ -84,8 +238,23 @@ def figure8(
     continuous: bool = False,
     continuous_actions: bool = False,
     shard: Optional[Sequence[int]] = None,
+    *,
+    primary: Optional[gym.Env] = None,
+    auxiliary: Any = None,
+    eval_env: Optional[gym.Env] = None,
 ) -> Optional[dict]:
     """Runs (or continues) the Figure 8 experiment into the directory ``output``.
+
+    With ``primary`` and ``auxiliary``, the tasks are Gymnasium environments
+    instead of the paper's maps (the Python guide, "Figure 8 on your own
+    environments"): the same protocol (F, O, and per auxiliary environment T
+    and R, a random subset of R's size X, and with ``readmit`` T+ and R+),
+    runner, results directory and report, with the configuration
+    ``experiments/figure8-gymnasium.toml`` (its ``[gymnasium]`` section says
+    how the environments are scored). The environments are stepped one job
+    at a time on the calling thread's interpreter; each run resets its
+    environment with a seed drawn from its own stream, so a run is
+    reproducible when the environments are.
 
     Args:
         output: The results directory (created, or continued if it holds the
@@ -102,6 +271,16 @@ def figure8(
         continuous_actions: The continuous-action version (not both).
         shard: ``(i, n)``: compute only shard ``i`` of ``n`` (combine the
             shards with ``atx merge``).
+        primary: The primary task, a Gymnasium environment with a
+            ``Discrete(n)`` action space (its ``action_transfer_space``
+            gives the actions' structure) and ``Discrete`` or ``Box``
+            observations (``gymnasium.bounds`` clips an unbounded ``Box``).
+        auxiliary: The auxiliary tasks: a dict of names (letters, digits,
+            ``_``, ``-``; they name the curves, ``T-NAME``) to environments
+            with the primary's actions and observation space, or a list of
+            them (named ``aux_1``, ``aux_2``, ...).
+        eval_env: The environment the primary's greedy policies are scored
+            on; default a deep copy of ``primary``.
 
     Returns:
         The directory's ``summary.json`` as a dict (the paper's claims with
@@ -116,6 +295,19 @@ def figure8(
         KeyboardInterrupt: On Ctrl-C, once the jobs in flight have finished;
             what was stored is kept, and the same call continues.
     """
+    if primary is not None or auxiliary is not None:
+        if primary is None or auxiliary is None:
+            raise ValueError("primary: give both primary and auxiliary environments, or neither")
+        if continuous or continuous_actions:
+            raise ValueError(
+                "continuous: the grid-world variants take no environments; leave continuous and "
+                "continuous_actions False with primary and auxiliary"
+            )
+        text = _on_environments(output, primary, auxiliary, eval_env, config, quick, _overrides(overrides),
+                                _shard(shard))
+        return None if text is None else json.loads(text)
+    if eval_env is not None:
+        raise ValueError("eval_env: only figure8 on environments (primary=, auxiliary=) scores on one")
     text = _core.figure8(
         _path("output", output),
         config=_path("config", config),

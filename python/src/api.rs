@@ -369,7 +369,7 @@ fn readmission(readmit: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Readmissi
 
 /// The observation space of a foreign environment: `Discrete(n_states)`,
 /// a `Box(low, high)`, or `features = (n, active)`.
-fn obs_space(
+pub(crate) fn obs_space(
     n_states: Option<usize>,
     low: Option<Vec<f64>>,
     high: Option<Vec<f64>>,
@@ -405,7 +405,7 @@ fn obs_space(
 }
 
 /// Checks the size of a foreign task's tables.
-fn check_sizes(
+pub(crate) fn check_sizes(
     space: &ObservationSpace,
     n_actions: usize,
     tilings: usize,
@@ -576,20 +576,20 @@ fn check_gamma(gamma: f64) -> PyResult<()> {
 
 #[allow(clippy::too_many_arguments)]
 /// How a foreign task is set up, whatever its observation type.
-struct TaskSpec<'a, 'py> {
-    env: &'a Bound<'py, PyAny>,
-    obs: ObservationSpace,
-    space: &'a ActionSpace,
-    gamma: f64,
-    relevance_samples: usize,
-    seed: u64,
-    eval: Option<EvalSpec>,
-    tiles_per_dim: Vec<usize>,
-    region_cells: usize,
-    value_range: Option<(f64, f64)>,
+pub(crate) struct TaskSpec<'a, 'py> {
+    pub env: &'a Bound<'py, PyAny>,
+    pub obs: ObservationSpace,
+    pub space: &'a ActionSpace,
+    pub gamma: f64,
+    pub relevance_samples: usize,
+    pub seed: u64,
+    pub eval: Option<EvalSpec>,
+    pub tiles_per_dim: Vec<usize>,
+    pub region_cells: usize,
+    pub value_range: Option<(f64, f64)>,
 }
 
-fn foreign_task<O: Obs>(spec: TaskSpec<'_, '_>) -> PyResult<PyTask<O>> {
+pub(crate) fn foreign_task<O: Obs>(spec: TaskSpec<'_, '_>) -> PyResult<PyTask<O>> {
     Ok(PyTask {
         env: PyEnv::new(
             spec.env,

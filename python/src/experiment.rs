@@ -27,7 +27,7 @@ fn runtime_error(e: anyhow::Error) -> PyErr {
 
 /// Stops the runner between jobs once Ctrl-C has been pressed; what is
 /// stored stays stored, so the same call continues the experiment.
-struct Stop<'a>(&'a AtomicBool);
+pub(crate) struct Stop<'a>(pub(crate) &'a AtomicBool);
 
 impl Watch for Stop<'_> {
     fn cancelled(&self) -> bool {
@@ -41,7 +41,7 @@ impl Monitor for Stop<'_> {
     }
 }
 
-fn shard_of(shard: Option<(usize, usize)>) -> PyResult<Option<Shard>> {
+pub(crate) fn shard_of(shard: Option<(usize, usize)>) -> PyResult<Option<Shard>> {
     shard
         .map(|(index, count)| {
             Shard::parse(&format!("{index}/{count}")).map_err(|_| {

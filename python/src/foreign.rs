@@ -45,7 +45,9 @@ use action_transfer::learn::{
 };
 use action_transfer::mdp::{ActionSpace, MAX_VALUE_BOUND};
 use action_transfer::rng::Stream;
-use action_transfer::transfer::{BoxRegions, FixedFeatures, FixedSet, FixedStates, Perturbable};
+use action_transfer::transfer::{
+    BoxRegions, ExactSolutions, FixedFeatures, FixedSet, FixedStates, Perturbable,
+};
 
 /// An observation read from Python.
 pub trait Obs: Clone + Send + Sync + 'static {
@@ -351,6 +353,11 @@ impl<O: Obs> PyEnv<O> {
         })
     }
 
+    /// The same environment, named `name` in messages (`auxiliary["weak"]`).
+    pub fn named(self, name: String) -> Self {
+        Self { name, ..self }
+    }
+
     /// The same environment as the evaluator's, named `name` in messages.
     fn for_scoring(self, name: String) -> Self {
         Self {
@@ -365,7 +372,9 @@ impl<O: Obs> PyEnv<O> {
         self.shared.lock().expect("not poisoned").error.take()
     }
 
-    fn poisoned(&self) -> bool {
+    /// Whether an exception of the environment (or Ctrl-C) has cancelled
+    /// its runs.
+    pub fn poisoned(&self) -> bool {
         self.shared.lock().expect("not poisoned").error.is_some()
     }
 
@@ -802,6 +811,9 @@ impl<O: Representation> Perturbable for PyTask<O> {
         self.value_range
     }
 }
+
+/// A Python environment has no model: its sets are learned.
+impl<O: Representation> ExactSolutions for PyTask<O> {}
 
 /// A fresh stream for `seed` (re-exported for the entry points).
 pub fn seeded(seed: u64) -> Stream {

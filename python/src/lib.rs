@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod api;
+pub mod environments;
 pub mod experiment;
 pub mod foreign;
 pub mod sets;
@@ -75,6 +76,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(world::read_task_file, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::figure8, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(environments::figure8_environments, m)?)?;
+    m.add_function(wrap_pyfunction!(environments::environments_config, m)?)?;
     m.add(
         "SHIPPED_MAPS",
         world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>(),

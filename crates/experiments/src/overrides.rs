@@ -4,6 +4,7 @@
 //! keys as the config's `[learner]` section (the library's
 //! [`QLearning`], spelt once).
 
+use crate::figure8::config::GymnasiumConfig;
 use action_transfer::error::ParamError;
 use action_transfer::learn::QLearning;
 use action_transfer::transfer::Readmission;
@@ -142,8 +143,8 @@ const OPTION_TABLES: &[&str] = &["readmit"];
 
 /// Sets `a.b.c = value` in a TOML table; the key must already exist (so a
 /// typo is an error, not a silently ignored setting), or be one of a
-/// learner's optional keys (absent when at their default; the learner's
-/// `deny_unknown_fields` still refuses them elsewhere).
+/// learner's or the `[gymnasium]` section's optional keys (absent when at
+/// their default; `deny_unknown_fields` still refuses them elsewhere).
 fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let parsed: toml::Value = match format!("x = {value}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("x").expect("the key just parsed"),
@@ -156,7 +157,9 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let mut open = false;
     while let Some(part) = parts.next() {
         if parts.peek().is_none() {
-            if !open && !current.contains_key(part) && !QLearning::OPTIONAL_KEYS.contains(&part) {
+            let optional =
+                QLearning::OPTIONAL_KEYS.contains(&part) || GymnasiumConfig::OPTIONAL_KEYS.contains(&part);
+            if !open && !current.contains_key(part) && !optional {
                 bail!("unknown key {key:?}");
             }
             current.insert(part.to_string(), parsed);

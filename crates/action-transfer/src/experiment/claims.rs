@@ -167,8 +167,10 @@ pub struct PanelSummary {
 pub struct ExperimentSummary {
     /// The last checkpoint's episode.
     pub episodes: usize,
-    /// The primary's optimal average value (the top of the plot).
-    pub optimum: f64,
+    /// The primary's optimal average value (the top of the plot), where
+    /// it is known (not for environments without a model).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimum: Option<f64>,
     /// One panel per auxiliary map.
     pub panels: Vec<PanelSummary>,
     /// Runs per curve.

@@ -60,6 +60,11 @@ pub struct Config {
     /// Present for the continuous-action version of the experiment.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous_actions: Option<ContinuousActionsConfig>,
+    /// Present for the experiment on Python (Gymnasium) environments: the
+    /// tasks are the environments Python's `figure8` is given, named by
+    /// `primary` and `auxiliary`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gymnasium: Option<GymnasiumConfig>,
     /// Set by `--quick`: the report says that the run is a smoke test of the
     /// pipeline, not a reproduction.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -93,6 +98,44 @@ pub struct ContinuousStatesConfig {
 pub struct ContinuousActionsConfig {
     /// Each `p` a greedy policy uses is widened to `[p - width, p + width]`.
     pub width: f64,
+}
+
+/// How the tasks of the experiment on Python (Gymnasium) environments are
+/// learned and scored; the learners' episode lengths are their
+/// `steps_per_episode` (besides the environment's own time limit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GymnasiumConfig {
+    /// The discount factor of every task.
+    pub gamma: f64,
+    /// Episodes of the long run on the primary that estimates O (with the
+    /// auxiliary learner).
+    pub own_episodes: usize,
+    /// Greedy episodes per score of a policy.
+    pub eval_episodes: usize,
+    /// Step cap of a scoring episode.
+    pub eval_horizon: usize,
+    /// Seed of the first scoring episode (episode `k` is reset with
+    /// `eval_seed + k`, the same for every curve).
+    pub eval_seed: u64,
+    /// Tiles per tiling in each dimension of a `Box` observation: one count
+    /// for every dimension, or one per dimension.
+    pub tiles_per_dim: Vec<usize>,
+    /// Cells per dimension of RTP's fixed regions over a `Box`.
+    pub region_cells: usize,
+    /// Observations an auxiliary run keeps (a uniform sample) to count
+    /// relevance over a `Box`.
+    pub relevance_samples: usize,
+    /// `[low, high]` per dimension to clip `Box` observations into (for an
+    /// unbounded or too wide `Box`), or absent for the space's own bounds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<Vec<[f64; 2]>>,
+}
+
+impl GymnasiumConfig {
+    /// The keys that may be absent (and so may be set by an override that
+    /// finds no key to replace).
+    pub const OPTIONAL_KEYS: &'static [&'static str] = &["bounds"];
 }
 
 /// How the auxiliary tasks are solved.
@@ -181,6 +224,21 @@ pub const QUICK: &[(&str, &str)] = &[
     ("learner.episodes", "5000"),
     ("auxiliary_solver.learner.episodes", "50000"),
 ];
+
+/// `--quick` on Python environments adds this (their episodes are longer
+/// and slower than the grid world's).
+pub const QUICK_GYMNASIUM: &[(&str, &str)] = &[
+    ("runs", "3"),
+    ("learner.episodes", "20"),
+    ("checkpoint_every", "10"),
+    ("auxiliary_solver.learner.episodes", "50"),
+    ("gymnasium.own_episodes", "50"),
+    ("gymnasium.eval_episodes", "2"),
+];
+
+/// The configuration of the experiment on Python environments, shipped as
+/// `experiments/figure8-gymnasium.toml`.
+pub const GYMNASIUM_CONFIG: &str = include_str!("../../experiments/figure8-gymnasium.toml");
 
 /// `--quick --continuous` adds this.
 pub const QUICK_CONTINUOUS: &[(&str, &str)] = &[("continuous.own_episodes", "50000"), ("runs", "5")];
@@ -295,6 +353,15 @@ impl Config {
         ContinuousOptions {
             noise: c.noise,
             ..ContinuousOptions::default()
+        }
+    }
+
+    /// The learner of the long run on a Python primary that estimates O:
+    /// the auxiliary learner for `gymnasium.own_episodes`.
+    pub fn gymnasium_own_learner(&self, g: &GymnasiumConfig) -> QLearning {
+        QLearning {
+            episodes: g.own_episodes,
+            ..self.auxiliary_learner()
         }
     }
 
@@ -444,6 +511,67 @@ mod tests {
             "{CONTINUOUS_ACTIONS_CONFIG}\n[continuous]\nnoise = 0.05\nown_episodes = 10\npoints_per_cell = 1\nrollouts = 2\nhorizon = 10\nregions_per_cell = 1\n"
         );
         assert!(Config::parse(&both, &[], "both").is_err());
+    }
+
+    #[test]
+    fn the_gymnasium_config_is_the_python_learners_and_runs_only_from_python() {
+        let c = Config::parse(GYMNASIUM_CONFIG, &[], "gymnasium").unwrap();
+        assert_eq!(c.domain().section(), Some("gymnasium"));
+        assert!(c.domain().given_tasks() && !c.domain().judges_paper_claims());
+        // action_transfer.transfer's annealed learner, for its episodes.
+        assert_eq!(
+            c.auxiliary_learner(),
+            QLearning {
+                steps_per_episode: 1000,
+                initial_q: 0.0,
+                ..QLearning::annealed(2000)
+            }
+        );
+        let g = c.gymnasium.as_ref().unwrap();
+        assert_eq!(c.gymnasium_own_learner(g).episodes, g.own_episodes);
+        assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
+        // The command line has no environments to run it with, and says so
+        // before it reads anything.
+        let start = crate::figure8::Start {
+            config: Some(std::path::PathBuf::from("experiments/figure8-gymnasium.toml")),
+            output: Some(std::env::temp_dir().join("atx-gymnasium-never-created")),
+            ..Default::default()
+        };
+        let err = crate::figure8::start(&start, None).err().expect("refused");
+        assert!(format!("{err:#}").contains("action_transfer.figure8("), "{err:#}");
+        assert!(!start.output.unwrap().exists());
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        for (key, value, expected) in [
+            ("gymnasium.gamma", "1.0", "gymnasium.gamma must be in [0, 1)"),
+            (
+                "gymnasium.own_episodes",
+                "0",
+                "gymnasium.own_episodes must be at least 1",
+            ),
+            (
+                "gymnasium.bounds",
+                "[[1.0, 0.0]]",
+                "gymnasium.bounds: dimension 0 has [1, 0]",
+            ),
+            (
+                "rtp.value_range",
+                "\"model\"",
+                "rtp.value_range must be \"observed\"",
+            ),
+            ("readmit", "true", "readmit.initial_q"),
+            ("primary", "\"a b\"", "task name \"a b\""),
+        ] {
+            let err = Config::parse(GYMNASIUM_CONFIG, &o(key, value), "g").unwrap_err();
+            assert!(format!("{err:#}").contains(expected), "{key}={value}: {err:#}");
+        }
+        let both = format!("{GYMNASIUM_CONFIG}\n[continuous_actions]\nwidth = 0.1\n");
+        let err = Config::parse(&both, &[], "both").unwrap_err();
+        assert!(format!("{err:#}").contains("at most one of"), "{err:#}");
+        let clipped = Config::parse(GYMNASIUM_CONFIG, &o("gymnasium.bounds", "[[-1.0, 1.0]]"), "g").unwrap();
+        assert_eq!(
+            clipped.gymnasium.as_ref().unwrap().bounds,
+            Some(vec![[-1.0, 1.0]])
+        );
     }
 
     #[test]

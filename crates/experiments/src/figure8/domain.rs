@@ -20,16 +20,16 @@ use action_transfer::gridworld::Map;
 use action_transfer::learn::{ActionCoding, Evaluation, MonteCarlo, QLearning};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::{AuxiliaryRtp, Solver};
+use action_transfer::transfer::{AuxiliaryRtp, Solver, ValueRange};
 use anyhow::{Result, anyhow, bail};
 
 use super::Experiment;
 use super::config::{
     CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ContinuousActionsConfig, ContinuousStatesConfig,
-    DEFAULT_CONFIG, QUICK_CONTINUOUS, stem,
+    DEFAULT_CONFIG, GYMNASIUM_CONFIG, GymnasiumConfig, QUICK_CONTINUOUS, QUICK_GYMNASIUM, stem,
 };
 use crate::io::{TaskOptions, parse_problem};
-use crate::limits::{MAX_EPISODES, MAX_STEPS, check_count};
+use crate::limits::{MAX_EPISODES, MAX_EVALUATION_EPISODES, MAX_STEPS, check_count};
 
 /// What a configuration's domain section means.
 pub trait Domain: Sync {
@@ -71,6 +71,27 @@ pub trait Domain: Sync {
     /// REPORT.md's title.
     fn title(&self) -> &'static str;
 
+    /// What REPORT.md calls a task (`map`).
+    fn task_noun(&self) -> &'static str {
+        "map"
+    }
+
+    /// The front door REPORT.md says computed it.
+    fn front_door(&self) -> &'static str {
+        "`atx figure8`"
+    }
+
+    /// What a quick run's REPORT.md says at its top.
+    fn quick_report_note(&self) -> &'static str {
+        super::QUICK_REPORT_NOTE
+    }
+
+    /// Whether the paper's claims about its maps are judged (the grid-world
+    /// domains, on auxiliary maps named as the paper's).
+    fn judges_paper_claims(&self) -> bool {
+        true
+    }
+
     /// How greedy policies are evaluated, in REPORT.md's words.
     fn evaluated(&self) -> &'static str {
         "exactly"
@@ -85,6 +106,13 @@ pub trait Domain: Sync {
         ""
     }
 
+    /// Whether the front door builds the tasks itself (Python
+    /// environments, through [`super::open_given`]): there are no maps to
+    /// read, and [`load`](Self::load) only says how to run it.
+    fn given_tasks(&self) -> bool {
+        false
+    }
+
     /// Loads the tasks from the maps' `texts` (primary first; `labels`
     /// name them in errors).
     fn load(&self, config: &Config, labels: &[String], texts: &[String]) -> Result<Loaded>;
@@ -96,8 +124,8 @@ pub struct Loaded {
     pub tasks: Box<dyn DomainTasks>,
     /// The shared action space.
     pub space: ActionSpace,
-    /// The line at the top of the plot.
-    pub optimum: f64,
+    /// The line at the top of the plot, if an optimum is known.
+    pub optimum: Option<f64>,
 }
 
 /// A domain's loaded tasks with their protocol.
@@ -133,10 +161,11 @@ pub trait DomainTasks: Send + Sync {
 impl Config {
     /// The configuration's domain: the one place that tells them apart.
     pub fn domain(&self) -> &'static dyn Domain {
-        match (&self.continuous_states, &self.continuous_actions) {
-            (Some(_), _) => &ContinuousStates,
-            (None, Some(_)) => &ContinuousActions,
-            (None, None) => &Grid,
+        match (&self.continuous_states, &self.continuous_actions, &self.gymnasium) {
+            (Some(_), _, _) => &ContinuousStates,
+            (None, Some(_), _) => &ContinuousActions,
+            (None, None, Some(_)) => &Gymnasium,
+            (None, None, None) => &Grid,
         }
     }
 }
@@ -144,8 +173,15 @@ impl Config {
 /// Checks the configuration's domain section: at most one, and the rules
 /// of the domain it selects.
 pub fn check(config: &Config) -> Result<()> {
-    if config.continuous_states.is_some() && config.continuous_actions.is_some() {
-        bail!("a config has [continuous] (continuous states) or [continuous_actions], not both");
+    let sections = [
+        config.continuous_states.is_some(),
+        config.continuous_actions.is_some(),
+        config.gymnasium.is_some(),
+    ];
+    if sections.iter().filter(|&&s| s).count() > 1 {
+        bail!(
+            "a config has at most one of [continuous] (continuous states), [continuous_actions] and [gymnasium]"
+        );
     }
     config.domain().check(config)
 }
@@ -169,6 +205,10 @@ pub struct ContinuousStates;
 
 /// The continuous-action grid world.
 pub struct ContinuousActions;
+
+/// Python (Gymnasium) environments: the tasks come from the Python front
+/// door ([`super::open_given`]), so this domain cannot load them itself.
+pub struct Gymnasium;
 
 /// The grid-world MDPs of `texts`, checked to share one action space.
 fn grid_mdps(labels: &[String], texts: &[String]) -> Result<(FiniteMdp, Vec<FiniteMdp>)> {
@@ -238,8 +278,13 @@ fn execute_protocol<P: Protocol>(
     experiment::execute(plan, protocol, store, shard, watch)
 }
 
-/// T and R of `aux` (and O, if `with_own`) as stored.
-fn stored_auxiliary_sets<P: Protocol>(protocol: &P, aux: usize, with_own: bool) -> Result<Vec<ActionSet>> {
+/// T and R of `aux` (and O, if `with_own`) as stored: what a domain's
+/// [`DomainTasks::auxiliary_sets`] gives.
+pub fn stored_auxiliary_sets<P: Protocol>(
+    protocol: &P,
+    aux: usize,
+    with_own: bool,
+) -> Result<Vec<ActionSet>> {
     let (t, r) = protocol.transfer(aux, &mut |_| {})?;
     let mut sets = vec![t, r];
     if with_own {
@@ -256,7 +301,7 @@ fn exact_values_paragraph(exp: &Experiment) -> String {
         "The optimal policy's average state value (the top of the plot) is **{:.4}**. Curve values are the \
          best average state value of any greedy policy {}, mean ± standard error over runs. \
          Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n\n",
-        exp.optimum,
+        exp.optimum.expect("an exactly evaluated domain has an optimum"),
         super::report::counted_policies(c),
         c.significance
     )
@@ -306,7 +351,7 @@ impl Domain for Grid {
         Ok(Loaded {
             tasks: Box::new(GridTasks(protocol)),
             space,
-            optimum,
+            optimum: Some(optimum),
         })
     }
 }
@@ -485,7 +530,7 @@ impl Domain for ContinuousStates {
         Ok(Loaded {
             tasks: Box::new(ContinuousStateTasks(protocol)),
             space: primary_mdp.actions().clone(),
-            optimum,
+            optimum: Some(optimum),
         })
     }
 }
@@ -540,7 +585,8 @@ impl DomainTasks for ContinuousStateTasks {
             k.horizon,
             self.evaluation_points(),
             k.points_per_cell,
-            exp.optimum,
+            exp.optimum
+                .expect("the continuous-state domain has a reference optimum"),
             super::report::counted_policies(c),
             c.significance
         )
@@ -639,7 +685,7 @@ impl Domain for ContinuousActions {
         Ok(Loaded {
             tasks: Box::new(ContinuousActionTasks(Box::new(protocol))),
             space: pieces.space().clone(),
-            optimum,
+            optimum: Some(optimum),
         })
     }
 }
@@ -726,4 +772,222 @@ impl DomainTasks for ContinuousActionTasks {
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
         stored_auxiliary_sets(self.0.as_ref(), aux, false)
     }
+}
+
+impl Domain for Gymnasium {
+    fn flag(&self) -> Option<&'static str> {
+        None
+    }
+
+    fn section(&self) -> Option<&'static str> {
+        Some("gymnasium")
+    }
+
+    fn shipped_config(&self) -> (&'static str, &'static str) {
+        ("experiments/figure8-gymnasium.toml", GYMNASIUM_CONFIG)
+    }
+
+    fn quick_overrides(&self) -> &'static [(&'static str, &'static str)] {
+        QUICK_GYMNASIUM
+    }
+
+    fn default_output(&self) -> &'static str {
+        "results/figure8-gymnasium"
+    }
+
+    fn check(&self, config: &Config) -> Result<()> {
+        let g = gymnasium(config);
+        if !(0.0..1.0).contains(&g.gamma) {
+            bail!("gymnasium.gamma must be in [0, 1), found {}", g.gamma);
+        }
+        check_count("gymnasium.own_episodes", g.own_episodes, MAX_EPISODES)?;
+        check_count(
+            "gymnasium.eval_episodes",
+            g.eval_episodes,
+            MAX_EVALUATION_EPISODES,
+        )?;
+        check_count("gymnasium.eval_horizon", g.eval_horizon, MAX_STEPS)?;
+        check_count("gymnasium.region_cells", g.region_cells, 10_000)?;
+        check_count("gymnasium.relevance_samples", g.relevance_samples, 10_000_000)?;
+        for (key, value) in [
+            ("gymnasium.own_episodes", g.own_episodes),
+            ("gymnasium.eval_episodes", g.eval_episodes),
+            ("gymnasium.eval_horizon", g.eval_horizon),
+            ("gymnasium.region_cells", g.region_cells),
+            ("gymnasium.relevance_samples", g.relevance_samples),
+        ] {
+            if value == 0 {
+                bail!("{key} must be at least 1");
+            }
+        }
+        if g.eval_seed.checked_add(g.eval_episodes as u64).is_none() {
+            bail!(
+                "gymnasium.eval_seed leaves no room for {} scoring episodes' seeds below 2**64",
+                g.eval_episodes
+            );
+        }
+        if g.tiles_per_dim.is_empty() || g.tiles_per_dim.contains(&0) {
+            bail!("gymnasium.tiles_per_dim must list one or more counts, each at least 1");
+        }
+        if let Some(bounds) = &g.bounds {
+            if bounds.is_empty() {
+                bail!("gymnasium.bounds must give [low, high] for at least one dimension");
+            }
+            for (i, [low, high]) in bounds.iter().enumerate() {
+                if !(low.is_finite() && high.is_finite() && low < high) {
+                    bail!(
+                        "gymnasium.bounds: dimension {i} has [{low}, {high}]; give finite bounds with low < high"
+                    );
+                }
+            }
+        }
+        if config.auxiliary_solver.solver == Solver::Exact {
+            bail!("Python environments have no model: auxiliary_solver.solver must be \"q-learning\"");
+        }
+        if config.rtp.value_range != ValueRange::Observed {
+            bail!("Python environments have no reward table: rtp.value_range must be \"observed\"");
+        }
+        if let Some(r) = &config.readmit
+            && r.initial_q.is_none()
+        {
+            bail!(
+                "readmit.initial_q: a Python environment has no reward model to start excluded actions from; give \
+                 readmit.initial_q, below learner.initial_q"
+            );
+        }
+        // As given (`weak`) or as stored (`maps/weak.txt`).
+        for name in std::iter::once(&config.primary).chain(&config.auxiliary) {
+            task_name(&stem(name))?;
+        }
+        Ok(())
+    }
+
+    fn learns_own_set(&self) -> bool {
+        true
+    }
+
+    fn given_tasks(&self) -> bool {
+        true
+    }
+
+    fn title(&self) -> &'static str {
+        "# Figure 8 on Gymnasium environments\n"
+    }
+
+    fn task_noun(&self) -> &'static str {
+        "environment"
+    }
+
+    fn front_door(&self) -> &'static str {
+        "`action_transfer.figure8`"
+    }
+
+    fn judges_paper_claims(&self) -> bool {
+        false
+    }
+
+    fn quick_report_note(&self) -> &'static str {
+        "This is a `quick=True` run: a smoke test of the pipeline, not a measurement. With so few runs and \
+         episodes the sets and curves are far from converged; `action_transfer.figure8` without quick runs the \
+         experiment"
+    }
+
+    fn evaluated(&self) -> &'static str {
+        "by its mean return over scoring episodes"
+    }
+
+    fn optimum_label(&self) -> &'static str {
+        "optimal"
+    }
+
+    fn key_inputs(&self) -> &'static str {
+        ", Gymnasium settings"
+    }
+
+    fn load(&self, _: &Config, _: &[String], _: &[String]) -> Result<Loaded> {
+        bail!(
+            "this experiment's tasks are Python environments: run or continue it from Python with \
+             action_transfer.figure8(OUTPUT, primary=ENV, auxiliary={{NAME: ENV, ...}})"
+        )
+    }
+}
+
+/// The `[gymnasium]` section of a configuration on Python environments.
+pub fn gymnasium(config: &Config) -> &GymnasiumConfig {
+    config
+        .gymnasium
+        .as_ref()
+        .expect("the Gymnasium domain has its section")
+}
+
+/// Checks a task's name (a curve's and a file's name): letters, digits,
+/// `_` and `-`, at most 64 of them, not starting with `-`.
+pub fn task_name(name: &str) -> Result<()> {
+    let ok = !name.is_empty()
+        && name.len() <= 64
+        && !name.starts_with('-')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if !ok {
+        bail!(
+            "task name {name:?}: a Python environment's name must be 1 to 64 letters, digits, `_` or `-` \
+             (it names curves and files)"
+        );
+    }
+    Ok(())
+}
+
+/// The paper's protocol on Python environments `primary` and `auxiliary`
+/// (named by `config`, as stored): the primary and auxiliary learners of the
+/// configuration, O from a run of the auxiliary learner on the primary
+/// for `gymnasium.own_episodes`, RTP's targets not clipped.
+pub fn gymnasium_protocol<T>(config: &Config, primary: T, auxiliary: Vec<T>) -> PaperProtocol<T> {
+    let learners = [
+        config.primary_learner(),
+        config.auxiliary_learner(),
+        config.gymnasium_own_learner(gymnasium(config)),
+    ];
+    paper_protocol(config, (primary, auxiliary), learners, paper_rtp(config))
+}
+
+/// REPORT.md's paragraph on Python environments and how curves are valued.
+pub fn gymnasium_description(exp: &Experiment) -> String {
+    let c = &exp.config;
+    let g = gymnasium(c);
+    format!(
+        "**Gymnasium environments.** The tasks are Python environments, stepped through `reset` and `step` \
+         (their descriptions are at the end of this report); every task's discount is {}. O is regular \
+         transfer from a run of the auxiliary learner on the primary itself ({} episodes). A greedy policy's \
+         score is its mean undiscounted return over {} episodes of at most {} steps on a copy of the primary, \
+         episode k reset with seed {} + k for every curve (common random numbers). No optimum is known, so \
+         the plot has no optimum line. Curve values are the best score of any greedy policy {}, mean ± \
+         standard error over runs. Orderings use Welch's two-sided t-test at level {} at every checkpoint.\n\n",
+        g.gamma,
+        g.own_episodes,
+        g.eval_episodes,
+        g.eval_horizon,
+        g.eval_seed,
+        super::report::counted_policies(c),
+        c.significance
+    )
+}
+
+/// REPORT.md's closing section on Python environments: each task's stored
+/// description.
+pub fn gymnasium_checks(exp: &Experiment) -> String {
+    let mut out =
+        String::from("\n## The environments\n\nAs described when the experiment started (`maps/`):\n");
+    let names = std::iter::once(&exp.primary_name).chain(&exp.aux_names);
+    match super::map_texts(exp) {
+        Ok(texts) => {
+            for (name, text) in names.zip(texts) {
+                let _ = write!(out, "\n**{name}**\n\n```text\n{}\n```\n", text.trim_end());
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(out, "\n(cannot read them: {e})");
+        }
+    }
+    out
 }

@@ -61,8 +61,9 @@ pub struct Experiment {
     /// The shared action space.
     pub space: ActionSpace,
     /// The line at the top of the plot: the primary's exact optimal average
-    /// value (continuous: the discrete task's, over the empty cells).
-    pub optimum: f64,
+    /// value (continuous: the discrete task's, over the empty cells), if
+    /// known.
+    pub optimum: Option<f64>,
 }
 
 impl Experiment {
@@ -194,6 +195,10 @@ pub fn open_new(
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
         ConfigSource::Builtin(_) => PathBuf::from("experiments"),
     };
+    if config.domain().given_tasks() {
+        // Says how to run it (a front door that builds the tasks).
+        config.domain().load(&config, &[], &[])?;
+    }
     let (primary_path, aux_paths) = config.map_paths(&base);
     let mut texts = Vec::new();
     for (path, relative) in std::iter::once(&primary_path)
@@ -202,14 +207,51 @@ pub fn open_new(
     {
         texts.push(read_map(path, relative, source)?);
     }
-    // Load (and so validate) every map before anything is written.
-    let names = store::stored_names(&config, &texts);
-    let stored = rewrite_paths(&config, &names)?;
     let labels: Vec<String> = std::iter::once(&primary_path)
         .chain(&aux_paths)
         .map(|p| p.display().to_string())
         .collect();
-    let loaded = stored.domain().load(&stored, &labels, &texts)?;
+    open_with(config, output, shard, texts, &|stored, texts| {
+        stored.domain().load(stored, &labels, texts)
+    })
+}
+
+/// Opens (creates or continues) `output` for a checked `config` whose tasks
+/// the front door builds itself: Python's `figure8` on Gymnasium
+/// environments. `descriptions` (primary first) describe the tasks and are
+/// stored as their `maps/NAME.txt`, so a directory continues only with the
+/// same tasks; `load` builds them, given the configuration as stored. If
+/// this created the directory and a later step fails, it is removed again.
+pub fn open_given(
+    config: CheckedConfig,
+    output: &Path,
+    shard: Option<Shard>,
+    descriptions: Vec<String>,
+    load: &dyn Fn(&CheckedConfig) -> Result<Loaded>,
+) -> Result<Experiment> {
+    if descriptions.len() != 1 + config.auxiliary.len() {
+        bail!(
+            "{} task descriptions for {} tasks",
+            descriptions.len(),
+            1 + config.auxiliary.len()
+        );
+    }
+    open_with(config, output, shard, descriptions, &|stored, _| load(stored))
+}
+
+/// What [`open_new`] and [`open_given`] share: the stored configuration,
+/// the tasks loaded (and so validated) before anything is written, then
+/// the directory.
+fn open_with(
+    config: CheckedConfig,
+    output: &Path,
+    shard: Option<Shard>,
+    texts: Vec<String>,
+    load: &dyn Fn(&CheckedConfig, &[String]) -> Result<Loaded>,
+) -> Result<Experiment> {
+    let names = store::stored_names(&config, &texts);
+    let stored = rewrite_paths(&config, &names)?;
+    let loaded = load(&stored, &texts)?;
     let maps: Vec<(String, String)> = std::iter::once(&names.0)
         .chain(&names.1)
         .map(|n| format!("{n}.txt"))

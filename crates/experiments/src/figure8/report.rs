@@ -90,7 +90,11 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
         .aux_names
         .iter()
         .map(|aux| Panel {
-            title: format!("auxiliary map {}", aux.strip_prefix("aux_").unwrap_or(aux)),
+            title: format!(
+                "auxiliary {} {}",
+                exp.domain().task_noun(),
+                aux.strip_prefix("aux_").unwrap_or(aux)
+            ),
             optimum: exp.optimum,
             optimum_label: exp.domain().optimum_label().into(),
             curves: panel_curves(exp, aux)
@@ -173,14 +177,21 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
     let title = exp.domain().title();
     let _ = writeln!(out, "{title}");
     if c.quick {
-        let _ = writeln!(out, "**{}.**\n", super::QUICK_REPORT_NOTE);
+        let _ = writeln!(out, "**{}.**\n", exp.domain().quick_report_note());
     }
     let evaluated = exp.domain().evaluated();
     let _ = writeln!(
         out,
-        "Computed by `atx figure8` from the runs in this directory. Primary map `{}`; {} runs per curve; \
+        "Computed by {} from the runs in this directory. Primary {} `{}`; {} runs per curve; \
          {} episodes of {} steps; greedy policy evaluated {evaluated} every {} episodes; seed {}.",
-        exp.primary_name, c.runs, c.learner.episodes, c.learner.steps_per_episode, c.checkpoint_every, c.seed
+        exp.domain().front_door(),
+        exp.domain().task_noun(),
+        exp.primary_name,
+        c.runs,
+        c.learner.episodes,
+        c.learner.steps_per_episode,
+        c.checkpoint_every,
+        c.seed
     );
     let _ = writeln!(
         out,
@@ -234,7 +245,8 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
     let random = |name: &'static str| c.random_subset.then_some(name);
     let readmit = |names: [&'static str; 2]| c.readmit.is_some().then_some(names).into_iter().flatten();
     out.push_str("## Action-set sizes\n\n");
-    let columns = ["auxiliary map", "F", "O", "T (regular)", "R (RTP)"];
+    let first = format!("auxiliary {}", exp.domain().task_noun());
+    let columns = [first.as_str(), "F", "O", "T (regular)", "R (RTP)"];
     table(
         &mut out,
         exp,
@@ -245,7 +257,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
         |id| loaded.sizes.get(id).copied().unwrap_or(0).to_string(),
     );
     let _ = writeln!(out, "\n## Values at episode {}\n", episodes[last]);
-    let columns = ["auxiliary map", "F", "O", "T", "R"];
+    let columns = [first.as_str(), "F", "O", "T", "R"];
     table(
         &mut out,
         exp,
@@ -261,16 +273,20 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
 
     // Claims.
     let mut panels = Vec::new();
-    out.push_str("\n## The paper's claims\n\n");
-    out.push_str(
-        "A claim `A < B from E` is reproduced when A is significantly below B at every checkpoint from episode E \
-         to the end of the run. \"Holds from\" is the earliest checkpoint from which it holds to the end here.\n\n",
-    );
-    out.push_str("| map | paper | relation | holds from (here) | at the paper's episode | verdict |\n");
-    out.push_str("|---|---|---|---|---|---|\n");
+    let judged = exp.domain().judges_paper_claims();
+    if judged {
+        out.push_str("\n## The paper's claims\n\n");
+        out.push_str(
+            "A claim `A < B from E` is reproduced when A is significantly below B at every checkpoint from episode \
+             E to the end of the run. \"Holds from\" is the earliest checkpoint from which it holds to the end \
+             here.\n\n",
+        );
+        out.push_str("| map | paper | relation | holds from (here) | at the paper's episode | verdict |\n");
+        out.push_str("|---|---|---|---|---|---|\n");
+    }
     for aux in &exp.aux_names {
         let mut claims = Vec::new();
-        if let Some((caption, paper)) = paper_claims(aux) {
+        if let Some((caption, paper)) = paper_claims(aux).filter(|_| judged) {
             for claim in paper {
                 let id = |kind: &str| {
                     if kind == "F" || kind == "O" {
@@ -393,7 +409,7 @@ fn readmission_section(
         .into_iter()
         .filter_map(|e| episodes.iter().position(|&x| x == e))
         .collect();
-    out.push_str("| map | curve | vs F at the end |");
+    let _ = write!(out, "| {} | curve | vs F at the end |", exp.domain().task_noun());
     for &k in &early {
         let _ = write!(out, " lead over F kept at {} |", episodes[k]);
     }

@@ -29,9 +29,11 @@ pub struct Curve {
 pub struct Panel {
     /// Caption above the panel.
     pub title: String,
-    /// The optimal average state value, drawn as a dashed line.
-    pub optimum: f64,
-    /// The dashed line's legend entry (e.g. "optimal").
+    /// The optimal average state value, drawn as a dashed line, or `None`
+    /// where no optimum is known (no line is drawn).
+    pub optimum: Option<f64>,
+    /// The dashed line's legend entry (e.g. "optimal"); unused without an
+    /// optimum.
     pub optimum_label: String,
     /// The learning curves.
     pub curves: Vec<Curve>,
@@ -102,7 +104,7 @@ impl<'a> PanelsFigure<'a> {
             if panel.curves.is_empty() {
                 bail!("panel \"{t}\" has no curves");
             }
-            if !panel.optimum.is_finite() {
+            if panel.optimum.is_some_and(|o| !o.is_finite()) {
                 bail!("panel \"{t}\" has a non-finite optimum");
             }
             for c in &panel.curves {
@@ -150,11 +152,13 @@ impl Figure for PanelsFigure<'_> {
     }
 }
 
-/// The data ranges of a panel: x over all episodes, y over the optimum and
-/// all bands, with a small margin.
+/// The data ranges of a panel: x over all episodes, y over the optimum (if
+/// any) and all bands, with a small margin.
 pub(super) fn panel_ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     let mut x = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut y = (panel.optimum, panel.optimum);
+    let mut y = panel
+        .optimum
+        .map_or((f64::INFINITY, f64::NEG_INFINITY), |o| (o, o));
     for c in &panel.curves {
         for &e in &c.episodes {
             x = (x.0.min(e), x.1.max(e));
@@ -183,7 +187,7 @@ pub(super) fn panel_ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
 /// `ZOOM_TOP` of the main range itself.
 pub(super) fn zoom_range(panel: &Panel, (y0, y1): (f64, f64)) -> (f64, f64) {
     let top = y1 - ZOOM_TOP * (y1 - y0);
-    let mut hi = panel.optimum;
+    let mut hi = panel.optimum.unwrap_or(f64::NEG_INFINITY);
     let mut lo = f64::INFINITY;
     for c in &panel.curves {
         for &v in c.upper.iter().chain(&c.mean) {
@@ -198,7 +202,7 @@ pub(super) fn zoom_range(panel: &Panel, (y0, y1): (f64, f64)) -> (f64, f64) {
     if !lo.is_finite() {
         return (top, y1);
     }
-    let lo = lo.min(panel.optimum);
+    let lo = panel.optimum.map_or(lo, |o| lo.min(o));
     let span = hi - lo;
     if span <= 1e-9 * hi.abs().max(lo.abs()).max(1.0) {
         return (top, y1);
@@ -352,8 +356,10 @@ pub(super) fn legend_position(
     let mut best: Option<(usize, SeriesLabelPosition)> = None;
     for (pos, (xa, xb), (ya, yb)) in candidates {
         let mut score = 0;
-        let opt = fy(panel.optimum);
-        if opt >= ya && opt <= yb {
+        if let Some(opt) = panel.optimum.map(fy)
+            && opt >= ya
+            && opt <= yb
+        {
             score += 2 * (samples + 1);
         }
         for k in 0..=samples {
@@ -476,21 +482,23 @@ fn draw_chart<DB: DrawingBackend>(
                 .map_err(de)?;
         }
     }
-    let dashed = BLACK.stroke_width(2);
-    chart
-        .draw_series(DashedLineSeries::new(
-            vec![(x0, panel.optimum), (x1, panel.optimum)],
-            10,
-            6,
-            dashed,
-        ))
-        .map_err(de)?
-        .label(panel.optimum_label.as_str())
-        .legend(move |(x, y)| {
-            EmptyElement::at((x, y))
-                + PathElement::new(vec![(0, 0), (8, 0)], dashed)
-                + PathElement::new(vec![(13, 0), (21, 0)], dashed)
-        });
+    if let Some(optimum) = panel.optimum {
+        let dashed = BLACK.stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x0, optimum), (x1, optimum)],
+                10,
+                6,
+                dashed,
+            ))
+            .map_err(de)?
+            .label(panel.optimum_label.as_str())
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (8, 0)], dashed)
+                    + PathElement::new(vec![(13, 0), (21, 0)], dashed)
+            });
+    }
     for c in &panel.curves {
         let colour = curve_colour(&c.name);
         let points: Vec<(f64, f64)> = c.episodes.iter().zip(&c.mean).map(|(&x, &y)| (x, y)).collect();
@@ -516,11 +524,14 @@ fn draw_chart<DB: DrawingBackend>(
     }
 
     // Where the legend hides least.
-    let mut text_w = text_size(&panel.optimum_label, LEGEND_FONT)?.0;
+    let mut text_w = match panel.optimum {
+        Some(_) => text_size(&panel.optimum_label, LEGEND_FONT)?.0,
+        None => 0,
+    };
     for c in &panel.curves {
         text_w = text_w.max(text_size(&c.name, LEGEND_FONT)?.0);
     }
-    let entries = panel.curves.len() + 1;
+    let entries = panel.curves.len() + usize::from(panel.optimum.is_some());
     let legend_w = f64::from(text_w) + 30.0 + 2.0 * f64::from(LEGEND_MARGIN);
     let legend_h = entries as f64 * LEGEND_FONT * 1.25 + 2.0 * f64::from(LEGEND_MARGIN);
     let (pw, ph) = chart.plotting_area().dim_in_pixel();

@@ -55,7 +55,7 @@ fn panels(k: usize) -> Vec<Panel> {
     (0..k)
         .map(|i| Panel {
             title: format!("Panel {i}"),
-            optimum: 1.2,
+            optimum: Some(1.2),
             optimum_label: "optimal".into(),
             curves: vec![
                 curve("F (full)", 200, 1.5),
@@ -216,7 +216,7 @@ fn panels_reject_bad_input() {
     assert!(write_panels(&[], &path, ImageFormat::Svg).is_err());
     let empty = Panel {
         title: "empty".into(),
-        optimum: 1.0,
+        optimum: Some(1.0),
         optimum_label: "optimal".into(),
         curves: vec![],
     };
@@ -225,7 +225,7 @@ fn panels_reject_bad_input() {
     ragged.upper.pop();
     let ragged = Panel {
         title: "ragged".into(),
-        optimum: 1.0,
+        optimum: Some(1.0),
         optimum_label: "optimal".into(),
         curves: vec![ragged],
     };
@@ -386,7 +386,7 @@ fn render_samples() {
         };
         four.push(Panel {
             title: title.to_string(),
-            optimum: 1.4,
+            optimum: Some(1.4),
             optimum_label: "optimal".into(),
             curves: vec![
                 mk("F (full)", 0.0006, 1.9, 0.08),
@@ -425,7 +425,7 @@ fn helpers() {
     );
     // Falling curves end in the lower right, so the legend moves away.
     let mut falling = panels(1).remove(0);
-    falling.optimum = -falling.optimum;
+    falling.optimum = falling.optimum.map(|o| -o);
     for c in &mut falling.curves {
         for v in c.mean.iter_mut().chain(&mut c.lower).chain(&mut c.upper) {
             *v = -*v;
@@ -451,7 +451,8 @@ fn the_zoom_frames_the_top_of_the_range() {
     let ranges = panel_ranges(&p);
     let (lo, hi) = zoom_range(&p, ranges.1);
     assert!(lo > ranges.1.0 && hi <= ranges.1.1, "inside the main range");
-    assert!(hi >= p.optimum && lo <= p.optimum, "the optimum is in the zoom");
+    let o = p.optimum.unwrap();
+    assert!(hi >= o && lo <= o, "the optimum is in the zoom");
     let (y0, y1) = ranges.1;
     let top = y1 - 0.3 * (y1 - y0);
     for (c, &end) in p.curves.iter().zip(&ends) {
@@ -465,7 +466,7 @@ fn the_zoom_frames_the_top_of_the_range() {
 
     // No curve near the top: the top 30% of the main range.
     let mut low = panels(1).remove(0);
-    low.optimum = 10.0;
+    low.optimum = Some(10.0);
     let ranges = panel_ranges(&low);
     let (lo, hi) = zoom_range(&low, ranges.1);
     let (y0, y1) = ranges.1;
