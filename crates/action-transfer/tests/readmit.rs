@@ -255,3 +255,23 @@ fn readmitting_curves_join_an_experiment_and_change_no_other_curve() {
         assert_ne!(b.runs(plus), b.runs(own));
     }
 }
+
+/// An experiment's T+ over a set that excludes nothing (an auxiliary task
+/// that kept every action) is the plain learner's curve, not an error; over
+/// a set that excludes actions it is the re-admitting learner's.
+#[test]
+fn an_experiments_readmitting_curve_over_the_full_set_learns_plainly() {
+    use action_transfer::transfer::experiment_readmitting_curve;
+    let (mdp, west, _, _) = east_task();
+    let params = QLearning::paper(600);
+    let full = ActionSet::full(mdp.actions().len());
+    let r = Readmission::default();
+    let rng = || action_transfer::rng::stream(4, "test/T+", 0);
+    assert!(readmitting_curve(&mdp, &full, &params, &r, 200, &mut rng()).is_err());
+    let plain = learning_curve(&mdp, &full, &params, 200, &mut rng()).unwrap();
+    let curve = experiment_readmitting_curve(&mdp, &full, &params, &r, 200, &mut rng()).unwrap();
+    assert_eq!(curve.values, plain.values);
+    let readmitting = readmitting_curve(&mdp, &west, &params, &r, 200, &mut rng()).unwrap();
+    let curve = experiment_readmitting_curve(&mdp, &west, &params, &r, 200, &mut rng()).unwrap();
+    assert_eq!(curve.values, readmitting.values);
+}

@@ -20,7 +20,9 @@ use crate::experiment::{CurveId, Protocol};
 use crate::learn::{LearningCurve, QLearning, learning_curve};
 use crate::rng::stream;
 use crate::solve::SolveOptions;
-use crate::transfer::{AuxiliaryRtp, Readmission, Solver, learn_auxiliary, readmitting_curve, rtp_exact};
+use crate::transfer::{
+    AuxiliaryRtp, Readmission, Solver, experiment_readmitting_curve, learn_auxiliary, rtp_exact,
+};
 
 /// The field of a stored piece set's JSON that holds its continuous set.
 pub const CONTINUOUS_KEY: &str = "continuous";
@@ -231,7 +233,7 @@ impl Protocol for ContinuousActionProtocol {
         let label = format!("primary/{}", curve.name(&self.aux_names));
         let mut rng = stream(self.seed, &label, run as u64);
         if curve.readmits() {
-            return readmitting_curve(
+            return experiment_readmitting_curve(
                 &learning,
                 &set.pieces,
                 &self.learner,

@@ -13,8 +13,8 @@ use crate::error::{ParamError, RunError};
 use crate::learn::{LearningCurve, QLearning, learning_curve};
 use crate::rng::stream;
 use crate::transfer::{
-    AuxiliaryRtp, ExactSolutions, Readmission, Solver, Transferred, learned_own_set, readmitting_curve,
-    transferred_sets,
+    AuxiliaryRtp, ExactSolutions, Readmission, Solver, Transferred, experiment_readmitting_curve,
+    learned_own_set, transferred_sets,
 };
 
 /// The Figure 8 experiment's protocol on a primary task and its auxiliary
@@ -103,7 +103,7 @@ impl<T: ExactSolutions> Protocol for PaperProtocol<T> {
         let label = format!("primary/{}", curve.name(&self.aux_names));
         let mut rng = stream(self.seed, &label, run as u64);
         if curve.readmits() {
-            return readmitting_curve(
+            return experiment_readmitting_curve(
                 &self.primary,
                 set,
                 &self.learner,

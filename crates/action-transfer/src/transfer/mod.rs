@@ -12,7 +12,8 @@ mod theorem1;
 
 pub use box_regions::BoxRegions;
 pub use readmit::{
-    Readmission, readmit_key, readmitting_curve, readmitting_exploration, readmitting_learner,
+    Readmission, experiment_readmitting_curve, readmit_key, readmitting_curve, readmitting_exploration,
+    readmitting_learner,
 };
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, ExactRtp, FixedFeatures, FixedSet, FixedStates, Perturbable, Perturbed,

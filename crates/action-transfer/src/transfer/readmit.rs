@@ -238,6 +238,27 @@ pub fn readmitting_curve<T: Perturbable + ?Sized>(
     task_curve(task, &mut learner, checkpoint_every, rng)
 }
 
+/// An experiment's re-admitting curve (T+, R+) over `set`: as
+/// [`readmitting_curve`] when `set` excludes an action of the task's, and
+/// as the plain [`learning_curve`](crate::learn::learning_curve) when it
+/// excludes none (an auxiliary task whose transferred set kept every
+/// action): there is nothing to re-admit, so the curve is the plain
+/// learner's on the curve's own stream, not an error that stops the
+/// experiment.
+pub fn experiment_readmitting_curve<T: Perturbable + ?Sized>(
+    task: &T,
+    set: &ActionSet,
+    params: &QLearning,
+    readmit: &Readmission,
+    checkpoint_every: usize,
+    rng: &mut Stream,
+) -> Result<LearningCurve, RunError> {
+    if set.len() >= task.action_space().len() {
+        return crate::learn::learning_curve(task, set, params, checkpoint_every, rng);
+    }
+    readmitting_curve(task, set, params, readmit, checkpoint_every, rng)
+}
+
 /// How configurations spell an optional [`Readmission`]: absent or `false`
 /// (none), `true` (the defaults) or a table of its keys. Written back as the
 /// table, so that a stored configuration records every value. For serde's
