@@ -565,6 +565,7 @@ impl ResultsDir {
             output: Some(work.clone()),
             continuous: false,
             continuous_actions: false,
+            mountain_car: false,
             resume: None,
             quick: false,
             set: vec![

@@ -219,6 +219,7 @@ def figure8(
     continuous: bool = False,
     continuous_actions: bool = False,
     shard: Optional[tuple[int, int]] = None,
+    mountain_car: bool = False,
 ) -> Optional[str]: ...
 def sweep(
     output: str,

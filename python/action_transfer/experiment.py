@@ -239,6 +239,7 @@ def figure8(
     continuous_actions: bool = False,
     shard: Optional[Sequence[int]] = None,
     *,
+    mountain_car: bool = False,
     primary: Optional[gym.Env] = None,
     auxiliary: Any = None,
     eval_env: Optional[gym.Env] = None,
@@ -268,7 +269,10 @@ def figure8(
         overrides: Config keys to set, e.g. ``{"rtp.phi": 0.2}``, applied
             after ``quick``'s.
         continuous: The continuous-state version of the experiment.
-        continuous_actions: The continuous-action version (not both).
+        continuous_actions: The continuous-action version.
+        mountain_car: The mountain-car version (``atx figure8
+            --mountain-car``: cars differing in their engine's power); at
+            most one of the three.
         shard: ``(i, n)``: compute only shard ``i`` of ``n`` (combine the
             shards with ``atx merge``).
         primary: The primary task, a Gymnasium environment with a
@@ -298,7 +302,7 @@ def figure8(
     if primary is not None or auxiliary is not None:
         if primary is None or auxiliary is None:
             raise ValueError("primary: give both primary and auxiliary environments, or neither")
-        if continuous or continuous_actions:
+        if continuous or continuous_actions or mountain_car:
             raise ValueError(
                 "continuous: the grid-world variants take no environments; leave continuous and "
                 "continuous_actions False with primary and auxiliary"
@@ -316,6 +320,7 @@ def figure8(
         continuous=bool(continuous),
         continuous_actions=bool(continuous_actions),
         shard=_shard(shard),
+        mountain_car=bool(mountain_car),
     )
     return None if text is None else json.loads(text)
 

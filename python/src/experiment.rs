@@ -56,7 +56,7 @@ pub(crate) fn shard_of(shard: Option<(usize, usize)>) -> PyResult<Option<Shard>>
 /// Runs (or continues) Figure 8 into `output`; returns the directory's
 /// summary.json text when the experiment is complete, else `None`.
 #[pyfunction]
-#[pyo3(signature = (output, config=None, quick=false, overrides=Vec::new(), continuous=false, continuous_actions=false, shard=None))]
+#[pyo3(signature = (output, config=None, quick=false, overrides=Vec::new(), continuous=false, continuous_actions=false, shard=None, mountain_car=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn figure8(
     py: Python<'_>,
@@ -67,10 +67,16 @@ pub fn figure8(
     continuous: bool,
     continuous_actions: bool,
     shard: Option<(usize, usize)>,
+    mountain_car: bool,
 ) -> PyResult<Option<String>> {
-    if continuous && continuous_actions {
+    if [continuous, continuous_actions, mountain_car]
+        .iter()
+        .filter(|&&f| f)
+        .count()
+        > 1
+    {
         return Err(PyValueError::new_err(
-            "continuous_actions: give continuous (states) or continuous_actions, not both",
+            "continuous_actions: give at most one of continuous (states), continuous_actions and mountain_car",
         ));
     }
     let shard = shard_of(shard)?;
@@ -79,6 +85,7 @@ pub fn figure8(
         output: Some(output),
         continuous_states: continuous,
         continuous_actions,
+        mountain_car,
         quick,
         set: overrides,
     };

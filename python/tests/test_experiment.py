@@ -45,6 +45,21 @@ def test_figure8_writes_what_atx_figure8_writes(tmp_path, atx):
     assert at.figure8(mine, quick=True, overrides=SMALL) == summary
 
 
+def test_mountain_car_from_python_is_atx_figure8_mountain_car(tmp_path, atx):
+    small = {"runs": 2, "learner.episodes": 40, "checkpoint_every": 20, "auxiliary_solver.learner.episodes": 200,
+             "mountain_car.own_episodes": 200, "mountain_car.starts": 3, "mountain_car.horizon": 300}
+    mine = tmp_path / "python"
+    summary = at.figure8(mine, mountain_car=True, overrides=small)
+    theirs = tmp_path / "atx"
+    subprocess.run([str(atx), "-q", "figure8", "--mountain-car", *_sets(small), "-o", str(theirs)], cwd=REPO,
+                   check=True, capture_output=True)
+    for folder in ["curves", "sets", "runs", "maps"]:
+        assert _files(mine, folder) == _files(theirs, folder), folder
+    assert (mine / "REPORT.md").read_bytes() == (theirs / "REPORT.md").read_bytes()
+    assert [p["map"] for p in summary["panels"]] == ["strong", "weak"]
+    assert all(p["claims"] == [] for p in summary["panels"])
+
+
 def test_a_sweep_from_python_is_the_sweep_from_atx(tmp_path, atx):
     grid = {"rtp.phi": [0.1, 0.2]}
     mine = tmp_path / "python"
@@ -106,6 +121,8 @@ def test_bad_python_arguments_name_the_argument(tmp_path):
         at.figure8(tmp_path / "x", shard=(3, 2))
     with pytest.raises(ValueError, match="^continuous_actions"):
         at.figure8(tmp_path / "x", continuous=True, continuous_actions=True)
+    with pytest.raises(ValueError, match="^continuous_actions: give at most one"):
+        at.figure8(tmp_path / "x", continuous_actions=True, mountain_car=True)
     with pytest.raises(ValueError, match="^grid"):
         at.sweep(tmp_path / "x", grid={"rtp.phi": 0.1})
 

@@ -423,3 +423,72 @@ fn readmission_adds_its_curves_and_changes_no_other_result() {
     );
     assert!(!tmp.path().join("bad").exists());
 }
+
+/// Mountain car: the cars are defined by the configuration (their options
+/// stored as maps/NAME.txt), O is learned, and an interrupted run resumes
+/// to identical results, with one thread or two.
+#[test]
+fn the_mountain_car_experiment_runs_resumes_and_checks_its_cars() {
+    let tmp = TempDir::new().unwrap();
+    let small = [
+        "--mountain-car",
+        "--set",
+        "runs=2",
+        "--set",
+        "learner.episodes=40",
+        "--set",
+        "checkpoint_every=20",
+        "--set",
+        "auxiliary_solver.learner.episodes=300",
+        "--set",
+        "mountain_car.own_episodes=300",
+        "--set",
+        "mountain_car.starts=3",
+        "--set",
+        "mountain_car.horizon=300",
+    ];
+    let run = |dir: &Path, threads: &str, extra: &[&str]| {
+        let out = dir.display().to_string();
+        let mut args = vec!["-q", "figure8", "--threads", threads, "-o", out.as_str()];
+        args.extend_from_slice(&small);
+        args.extend_from_slice(extra);
+        atx(&args)
+    };
+    let a = tmp.path().join("a");
+    ok(&run(&a, "1", &[]));
+    let maps: Vec<String> = ["book", "strong", "weak"]
+        .iter()
+        .map(|n| fs::read_to_string(a.join(format!("maps/{n}.txt"))).unwrap())
+        .collect();
+    assert!(
+        maps[1].contains("power = 0.0015") && maps[2].contains("power = 0.0008"),
+        "{maps:?}"
+    );
+    let report = fs::read_to_string(a.join("REPORT.md")).unwrap();
+    assert!(report.starts_with("# Figure 8 on mountain car"), "{report}");
+    assert!(!report.contains("The paper's claims"));
+    for curve in [
+        "F", "O", "T-strong", "R-strong", "X-strong", "T-weak", "R-weak", "X-weak",
+    ] {
+        assert!(a.join(format!("curves/{curve}.csv")).exists(), "{curve}");
+    }
+    let b = tmp.path().join("b");
+    ok(&run(&b, "2", &[]));
+    assert_eq!(results(&a), results(&b));
+    resume_without(
+        &b,
+        &["runs/T-weak/0001.csv", "sets/R-strong.json", "curves/F.csv"],
+    );
+    assert_eq!(results(&a), results(&b));
+    // A car's power is checked, and named.
+    let c = tmp.path().join("c");
+    fails_cleanly(
+        &run(&c, "1", &["--set", "mountain_car.power.weak=0.5"]),
+        "mountain_car.power.weak",
+    );
+    fails_cleanly(
+        &run(&c, "1", &["--set", "auxiliary=[\"strong\", \"fast\"]"]),
+        "mountain_car.power.fast",
+    );
+    assert!(!c.exists());
+}

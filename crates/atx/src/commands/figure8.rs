@@ -26,8 +26,8 @@ pub struct Args {
     /// binary; else a built-in copy of it).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Results directory (default results/figure8, results/figure8-continuous
-    /// or results/figure8-continuous-actions).
+    /// Results directory (default results/figure8, results/figure8-continuous,
+    /// results/figure8-continuous-actions or results/figure8-mountain-car).
     #[arg(short, long, value_name = "DIR")]
     pub output: Option<PathBuf>,
     /// The continuous-state version (default config experiments/figure8-continuous.toml).
@@ -37,6 +37,10 @@ pub struct Args {
     /// experiments/figure8-continuous-actions.toml).
     #[arg(long, conflicts_with_all = ["resume", "continuous"])]
     pub continuous_actions: bool,
+    /// Mountain car: cars differing in their engine's power, 41 throttle
+    /// levels (default config experiments/figure8-mountain-car.toml).
+    #[arg(long, conflicts_with_all = ["resume", "continuous", "continuous_actions"])]
+    pub mountain_car: bool,
     /// Continue the experiment in DIR with the configuration stored there.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "quick", "set", "output"])]
     pub resume: Option<PathBuf>,
@@ -71,6 +75,7 @@ pub fn run(args: Args) -> Result<()> {
                 output: args.output.clone(),
                 continuous_states: args.continuous,
                 continuous_actions: args.continuous_actions,
+                mountain_car: args.mountain_car,
                 quick: args.quick,
                 set: parse_sets(&args.set)?,
             };

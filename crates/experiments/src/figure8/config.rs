@@ -65,6 +65,11 @@ pub struct Config {
     /// `primary` and `auxiliary`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gymnasium: Option<GymnasiumConfig>,
+    /// Present for the experiment on mountain car: the tasks are cars
+    /// named by `primary` and `auxiliary`, differing in their engine's
+    /// power.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mountain_car: Option<MountainCarConfig>,
     /// Set by `--quick`: the report says that the run is a smoke test of the
     /// pipeline, not a reproduction.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -130,6 +135,39 @@ pub struct GymnasiumConfig {
     /// unbounded or too wide `Box`), or absent for the space's own bounds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bounds: Option<Vec<[f64; 2]>>,
+}
+
+/// The experiment on mountain car (Sutton and Barto's, with `levels`
+/// throttle levels): every task is the same car but for its engine's power,
+/// `power.NAME`; greedy policies are evaluated by Monte Carlo from `starts`
+/// positions evenly spaced over [-0.6, -0.4] at rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountainCarConfig {
+    /// Throttle levels evenly spaced over [-1, 1].
+    pub levels: usize,
+    /// The goal's position.
+    pub goal: f64,
+    /// Extra cost per step of `throttle_cost * a^2`.
+    pub throttle_cost: f64,
+    /// Discount factor.
+    pub gamma: f64,
+    /// Episodes of the long run on the primary that estimates O (with the
+    /// auxiliary learner).
+    pub own_episodes: usize,
+    /// Evaluation start positions.
+    pub starts: usize,
+    /// Monte Carlo rollouts per start.
+    pub rollouts: usize,
+    /// Rollout horizon (steps).
+    pub horizon: usize,
+    /// Points per dimension of the lattice over which relevance is counted.
+    pub relevance_lattice: usize,
+    /// Cells per dimension of RTP's grid of fixed regions.
+    pub region_cells: usize,
+    /// Each task's engine power, by name (`primary` and every
+    /// `auxiliary` name one).
+    pub power: std::collections::BTreeMap<String, f64>,
 }
 
 impl GymnasiumConfig {
@@ -239,6 +277,19 @@ pub const QUICK_GYMNASIUM: &[(&str, &str)] = &[
 /// The configuration of the experiment on Python environments, shipped as
 /// `experiments/figure8-gymnasium.toml`.
 pub const GYMNASIUM_CONFIG: &str = include_str!("../../experiments/figure8-gymnasium.toml");
+
+/// `--quick --mountain-car` adds this.
+pub const QUICK_MOUNTAIN_CAR: &[(&str, &str)] = &[
+    ("runs", "5"),
+    ("learner.episodes", "100"),
+    ("checkpoint_every", "20"),
+    ("auxiliary_solver.learner.episodes", "2000"),
+    ("mountain_car.own_episodes", "2000"),
+];
+
+/// The mountain-car configuration, shipped as
+/// `experiments/figure8-mountain-car.toml`.
+pub const MOUNTAIN_CAR_CONFIG: &str = include_str!("../../experiments/figure8-mountain-car.toml");
 
 /// `--quick --continuous` adds this.
 pub const QUICK_CONTINUOUS: &[(&str, &str)] = &[("continuous.own_episodes", "50000"), ("runs", "5")];
@@ -572,6 +623,49 @@ mod tests {
             clipped.gymnasium.as_ref().unwrap().bounds,
             Some(vec![[-1.0, 1.0]])
         );
+    }
+
+    #[test]
+    fn the_mountain_car_config_names_a_power_for_every_car() {
+        let c = Config::parse(MOUNTAIN_CAR_CONFIG, &[], "mountain car").unwrap();
+        assert_eq!(c.domain().section(), Some("mountain_car"));
+        let m = c.mountain_car.as_ref().unwrap();
+        assert_eq!((m.power["book"], m.levels), (0.001, 41));
+        assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
+        let texts = c.domain().task_texts(&c).unwrap();
+        assert_eq!(texts.len(), 3);
+        assert!(texts[1].contains("power = 0.0015"), "{}", texts[1]);
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        for (key, value, expected) in [
+            (
+                "mountain_car.power.weak",
+                "0",
+                "mountain_car.power.weak: must be in (0, 0.01]",
+            ),
+            (
+                "mountain_car.levels",
+                "1",
+                "mountain_car.levels: must be 2 to 10001",
+            ),
+            (
+                "mountain_car.starts",
+                "0",
+                "mountain_car.starts must be at least 1",
+            ),
+            (
+                "primary",
+                "\"fast\"",
+                "mountain_car.power.fast: the task fast has no power",
+            ),
+            (
+                "auxiliary_solver.solver",
+                "\"exact\"",
+                "mountain car has no model",
+            ),
+        ] {
+            let err = Config::parse(MOUNTAIN_CAR_CONFIG, &o(key, value), "mc").unwrap_err();
+            assert!(format!("{err:#}").contains(expected), "{key}={value}: {err:#}");
+        }
     }
 
     #[test]

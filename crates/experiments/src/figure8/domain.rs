@@ -17,8 +17,10 @@ use action_transfer::continuous_actions::{
 use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
 use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Protocol, Shard, StoreError, Watch};
 use action_transfer::gridworld::Map;
+use action_transfer::learn::Task as _;
 use action_transfer::learn::{ActionCoding, Evaluation, MonteCarlo, QLearning};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
+use action_transfer::mountain_car::{MountainCar, MountainCarOptions, MountainCarTask};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::{AuxiliaryRtp, Solver, ValueRange};
 use anyhow::{Result, anyhow, bail};
@@ -26,7 +28,8 @@ use anyhow::{Result, anyhow, bail};
 use super::Experiment;
 use super::config::{
     CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ContinuousActionsConfig, ContinuousStatesConfig,
-    DEFAULT_CONFIG, GYMNASIUM_CONFIG, GymnasiumConfig, QUICK_CONTINUOUS, QUICK_GYMNASIUM, stem,
+    DEFAULT_CONFIG, GYMNASIUM_CONFIG, GymnasiumConfig, MOUNTAIN_CAR_CONFIG, MountainCarConfig,
+    QUICK_CONTINUOUS, QUICK_GYMNASIUM, QUICK_MOUNTAIN_CAR, stem,
 };
 use crate::io::{TaskOptions, parse_problem};
 use crate::limits::{MAX_EPISODES, MAX_EVALUATION_EPISODES, MAX_STEPS, check_count};
@@ -106,6 +109,15 @@ pub trait Domain: Sync {
         ""
     }
 
+    /// The tasks' texts (primary first) when the configuration itself
+    /// defines them, with no map files to read (mountain car's cars): they
+    /// are stored as `maps/NAME.txt` and [`load`](Self::load) reads them
+    /// back.
+    fn task_texts(&self, config: &Config) -> Option<Vec<String>> {
+        let _ = config;
+        None
+    }
+
     /// Whether the front door builds the tasks itself (Python
     /// environments, through [`super::open_given`]): there are no maps to
     /// read, and [`load`](Self::load) only says how to run it.
@@ -161,11 +173,16 @@ pub trait DomainTasks: Send + Sync {
 impl Config {
     /// The configuration's domain: the one place that tells them apart.
     pub fn domain(&self) -> &'static dyn Domain {
-        match (&self.continuous_states, &self.continuous_actions, &self.gymnasium) {
-            (Some(_), _, _) => &ContinuousStates,
-            (None, Some(_), _) => &ContinuousActions,
-            (None, None, Some(_)) => &Gymnasium,
-            (None, None, None) => &Grid,
+        if self.continuous_states.is_some() {
+            &ContinuousStates
+        } else if self.continuous_actions.is_some() {
+            &ContinuousActions
+        } else if self.gymnasium.is_some() {
+            &Gymnasium
+        } else if self.mountain_car.is_some() {
+            &MountainCars
+        } else {
+            &Grid
         }
     }
 }
@@ -177,18 +194,26 @@ pub fn check(config: &Config) -> Result<()> {
         config.continuous_states.is_some(),
         config.continuous_actions.is_some(),
         config.gymnasium.is_some(),
+        config.mountain_car.is_some(),
     ];
     if sections.iter().filter(|&&s| s).count() > 1 {
         bail!(
-            "a config has at most one of [continuous] (continuous states), [continuous_actions] and [gymnasium]"
+            "a config has at most one of [continuous] (continuous states), [continuous_actions], [gymnasium] \
+             and [mountain_car]"
         );
     }
     config.domain().check(config)
 }
 
 /// The domain the front doors' flags ask for.
-pub fn by_flags(continuous_states: bool, continuous_actions: bool) -> &'static dyn Domain {
-    if continuous_actions {
+pub fn by_flags(
+    continuous_states: bool,
+    continuous_actions: bool,
+    mountain_car: bool,
+) -> &'static dyn Domain {
+    if mountain_car {
+        &MountainCars
+    } else if continuous_actions {
         &ContinuousActions
     } else if continuous_states {
         &ContinuousStates
@@ -205,6 +230,9 @@ pub struct ContinuousStates;
 
 /// The continuous-action grid world.
 pub struct ContinuousActions;
+
+/// Mountain car: cars that differ in their engine's power.
+pub struct MountainCars;
 
 /// Python (Gymnasium) environments: the tasks come from the Python front
 /// door ([`super::open_given`]), so this domain cannot load them itself.
@@ -990,4 +1018,230 @@ pub fn gymnasium_checks(exp: &Experiment) -> String {
         }
     }
     out
+}
+
+impl Domain for MountainCars {
+    fn flag(&self) -> Option<&'static str> {
+        Some("--mountain-car")
+    }
+
+    fn section(&self) -> Option<&'static str> {
+        Some("mountain_car")
+    }
+
+    fn shipped_config(&self) -> (&'static str, &'static str) {
+        ("experiments/figure8-mountain-car.toml", MOUNTAIN_CAR_CONFIG)
+    }
+
+    fn quick_overrides(&self) -> &'static [(&'static str, &'static str)] {
+        QUICK_MOUNTAIN_CAR
+    }
+
+    fn default_output(&self) -> &'static str {
+        "results/figure8-mountain-car"
+    }
+
+    fn check(&self, config: &Config) -> Result<()> {
+        let m = mountain_car(config);
+        for (key, value, limit) in [
+            ("mountain_car.own_episodes", m.own_episodes, MAX_EPISODES),
+            ("mountain_car.starts", m.starts, 10_000),
+            ("mountain_car.rollouts", m.rollouts, 10_000),
+            ("mountain_car.horizon", m.horizon, MAX_STEPS),
+            ("mountain_car.relevance_lattice", m.relevance_lattice, 1_000),
+            ("mountain_car.region_cells", m.region_cells, 1_000),
+        ] {
+            check_count(key, value, limit)?;
+            if value == 0 {
+                bail!("{key} must be at least 1");
+            }
+        }
+        if config.auxiliary_solver.solver == Solver::Exact {
+            bail!("mountain car has no model: auxiliary_solver.solver must be \"q-learning\"");
+        }
+        for name in std::iter::once(&config.primary).chain(&config.auxiliary) {
+            let name = stem(name);
+            task_name(&name)?;
+            let power = *m
+                .power
+                .get(&name)
+                .ok_or_else(|| anyhow!("mountain_car.power.{name}: the task {name} has no power"))?;
+            car_options(m, power).check().map_err(|e| {
+                anyhow!(
+                    "mountain_car.{}: {}",
+                    if e.name == "power" {
+                        format!("power.{name}")
+                    } else {
+                        e.name.to_string()
+                    },
+                    e.message
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    fn learns_own_set(&self) -> bool {
+        true
+    }
+
+    fn title(&self) -> &'static str {
+        "# Figure 8 on mountain car\n"
+    }
+
+    fn evaluated(&self) -> &'static str {
+        "by Monte Carlo"
+    }
+
+    fn optimum_label(&self) -> &'static str {
+        "optimal"
+    }
+
+    fn task_noun(&self) -> &'static str {
+        "car"
+    }
+
+    fn judges_paper_claims(&self) -> bool {
+        false
+    }
+
+    fn key_inputs(&self) -> &'static str {
+        ", mountain-car settings"
+    }
+
+    /// Each car's options as TOML.
+    fn task_texts(&self, config: &Config) -> Option<Vec<String>> {
+        let m = mountain_car(config);
+        let names = std::iter::once(&config.primary).chain(&config.auxiliary);
+        Some(
+            names
+                .map(|name| {
+                    let power = m.power.get(&stem(name)).copied().unwrap_or(f64::NAN);
+                    toml::to_string(&car_options(m, power)).expect("options serialise")
+                })
+                .collect(),
+        )
+    }
+
+    fn load(&self, config: &Config, labels: &[String], texts: &[String]) -> Result<Loaded> {
+        let m = mountain_car(config);
+        let car = |label: &String, text: &String| -> Result<MountainCarTask> {
+            let options: MountainCarOptions = toml::from_str(text).map_err(|e| anyhow!("{label}: {e}"))?;
+            let car = MountainCar::new(options).map_err(|e| anyhow!("{label}: {}: {}", e.name, e.message))?;
+            let mut task = MountainCarTask::new(car);
+            task.evaluation.starts = (0..m.starts)
+                .map(|i| [-0.6 + 0.2 * i as f64 / (m.starts.max(2) - 1) as f64, 0.0])
+                .collect();
+            task.evaluation.monte_carlo = MonteCarlo {
+                rollouts: m.rollouts,
+                horizon: m.horizon,
+                seed: config.seed,
+            };
+            task.relevance_lattice = m.relevance_lattice;
+            task.region_cells = m.region_cells;
+            Ok(task)
+        };
+        let primary = car(&labels[0], &texts[0])?;
+        let auxiliary = labels[1..]
+            .iter()
+            .zip(&texts[1..])
+            .map(|(l, t)| car(l, t))
+            .collect::<Result<Vec<_>>>()?;
+        let space = primary.action_space().clone();
+        let learners = [
+            config.primary_learner(),
+            config.auxiliary_learner(),
+            QLearning {
+                episodes: m.own_episodes,
+                ..config.auxiliary_learner()
+            },
+        ];
+        let protocol = paper_protocol(config, (primary, auxiliary), learners, paper_rtp(config));
+        Ok(Loaded {
+            tasks: Box::new(MountainCarTasks(protocol)),
+            space,
+            optimum: None,
+        })
+    }
+}
+
+/// The `[mountain_car]` section of a mountain-car configuration.
+fn mountain_car(config: &Config) -> &MountainCarConfig {
+    config
+        .mountain_car
+        .as_ref()
+        .expect("the mountain-car domain has its section")
+}
+
+/// The options of the car with engine `power`.
+fn car_options(m: &MountainCarConfig, power: f64) -> MountainCarOptions {
+    MountainCarOptions {
+        power,
+        goal: m.goal,
+        levels: m.levels,
+        throttle_cost: m.throttle_cost,
+        gamma: m.gamma,
+    }
+}
+
+/// The mountain-car tasks.
+struct MountainCarTasks(PaperProtocol<MountainCarTask>);
+
+impl DomainTasks for MountainCarTasks {
+    fn execute(
+        &self,
+        plan: &Plan,
+        store: &DirStore<'_>,
+        shard: Option<Shard>,
+        watch: &dyn Watch,
+    ) -> Result<bool, StoreError> {
+        execute_protocol(&self.0, plan, store, shard, watch)
+    }
+
+    fn evaluation_points(&self) -> usize {
+        self.0.primary.evaluation.starts.len()
+    }
+
+    fn description(&self, exp: &Experiment) -> String {
+        let c = &exp.config;
+        let m = mountain_car(c);
+        let powers: Vec<String> = std::iter::once(&exp.primary_name)
+            .chain(&exp.aux_names)
+            .map(|n| format!("{n} {}", m.power[n]))
+            .collect();
+        format!(
+            "**Mountain car.** Sutton and Barto's car (example 10.1) with the throttle in {} levels over [-1, 1], \
+             reward -1 per step{}, discount {}; the cars differ in their engine's power ({}). The primary \
+             learner tile-codes (x, v) with {} tilings of 8 x 8 tiles, crossed with the tile coding over the \
+             throttle; the auxiliary solver and the long run that estimates O ({} episodes) use {}. RTP's F is \
+             a set of cells of a {} x {} grid over (x, v) held at fixed values. Greedy policies are evaluated \
+             by Monte Carlo: {} rollouts of at most {} steps from each of {} starts at rest, x from -0.6 to \
+             -0.4, with common random numbers across action sets. No optimum is known, so the plot has no \
+             optimum line. Curve values are the best Monte Carlo estimate of any greedy policy {}, mean ± \
+             standard error over runs. Orderings use Welch's two-sided t-test at level {} at every \
+             checkpoint.\n\n",
+            m.levels,
+            if m.throttle_cost > 0.0 {
+                format!(" less {} a^2", m.throttle_cost)
+            } else {
+                String::new()
+            },
+            m.gamma,
+            powers.join(", "),
+            c.learner.state_tiling.tilings,
+            m.own_episodes,
+            super::report::auxiliary_tiling(&c.auxiliary_solver.learner),
+            m.region_cells,
+            m.region_cells,
+            m.rollouts,
+            m.horizon,
+            self.evaluation_points(),
+            super::report::counted_policies(c),
+            c.significance
+        )
+    }
+
+    fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
+        stored_auxiliary_sets(&self.0, aux, true)
+    }
 }

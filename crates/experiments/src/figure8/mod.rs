@@ -40,6 +40,8 @@ pub struct Start {
     pub continuous_states: bool,
     /// The continuous-action version.
     pub continuous_actions: bool,
+    /// The mountain-car version.
+    pub mountain_car: bool,
     /// A smoke test of the pipeline.
     pub quick: bool,
     /// `KEY=VALUE` overrides, applied after `quick`'s.
@@ -158,7 +160,7 @@ pub fn quick_overrides(domain: &dyn Domain) -> Vec<(String, String)> {
 /// directory; if this created the directory and a later step fails, it is
 /// removed again.
 pub fn start(args: &Start, shard: Option<Shard>) -> Result<(Experiment, ConfigSource)> {
-    let wanted = domain::by_flags(args.continuous_states, args.continuous_actions);
+    let wanted = domain::by_flags(args.continuous_states, args.continuous_actions, args.mountain_car);
     let (text, source) = config_text(args.config.as_deref(), wanted)?;
     let mut overrides = if args.quick {
         quick_overrides(wanted)
@@ -198,6 +200,15 @@ pub fn open_new(
     if config.domain().given_tasks() {
         // Says how to run it (a front door that builds the tasks).
         config.domain().load(&config, &[], &[])?;
+    }
+    if let Some(texts) = config.domain().task_texts(&config) {
+        let labels: Vec<String> = std::iter::once(&config.primary)
+            .chain(&config.auxiliary)
+            .map(|name| format!("{} task {}", source.name(), stem(name)))
+            .collect();
+        return open_with(config, output, shard, texts, &|stored, texts| {
+            stored.domain().load(stored, &labels, texts)
+        });
     }
     let (primary_path, aux_paths) = config.map_paths(&base);
     let mut texts = Vec::new();

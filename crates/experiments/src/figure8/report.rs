@@ -134,6 +134,16 @@ pub fn summary_line(exp: &Experiment) -> Result<String> {
         .panels
         .iter()
         .map(|panel| {
+            if panel.claims.is_empty() {
+                // No claims of the paper's here: how T and R end against F.
+                let ends: Vec<String> = panel
+                    .pairs
+                    .iter()
+                    .filter(|p| p.a == "F" && (p.b == "T" || p.b == "R"))
+                    .map(|p| format!("F {} {}", p.end.symbol(), p.b))
+                    .collect();
+                return format!("{}: {} at the end", panel.map, ends.join(", "));
+            }
             let held = panel
                 .claims
                 .iter()

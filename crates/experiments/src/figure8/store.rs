@@ -146,6 +146,11 @@ mod tests {
                 include_str!("../../../../docs/figure8-exact/config.toml"),
                 "docs/figure8-exact",
             ),
+            (
+                include_str!("../../experiments/figure8-mountain-car.toml"),
+                include_str!("../../../../docs/figure8-mountain-car/config.toml"),
+                "docs/figure8-mountain-car",
+            ),
         ] {
             let config = Config::parse(text, &[], "shipped").unwrap();
             let texts = vec![String::new(); 1 + config.auxiliary.len()];
