@@ -828,26 +828,17 @@ impl Domain for Gymnasium {
         if !(0.0..1.0).contains(&g.gamma) {
             bail!("gymnasium.gamma must be in [0, 1), found {}", g.gamma);
         }
-        check_count("gymnasium.own_episodes", g.own_episodes, MAX_EPISODES)?;
-        check_count(
-            "gymnasium.eval_episodes",
-            g.eval_episodes,
-            MAX_EVALUATION_EPISODES,
-        )?;
-        check_count("gymnasium.eval_horizon", g.eval_horizon, MAX_STEPS)?;
-        check_count("gymnasium.region_cells", g.region_cells, 10_000)?;
-        check_count("gymnasium.relevance_samples", g.relevance_samples, 10_000_000)?;
-        for (key, value) in [
-            ("gymnasium.own_episodes", g.own_episodes),
-            ("gymnasium.eval_episodes", g.eval_episodes),
-            ("gymnasium.eval_horizon", g.eval_horizon),
-            ("gymnasium.region_cells", g.region_cells),
-            ("gymnasium.relevance_samples", g.relevance_samples),
-        ] {
-            if value == 0 {
-                bail!("{key} must be at least 1");
-            }
-        }
+        check_counts(&[
+            ("gymnasium.own_episodes", g.own_episodes, MAX_EPISODES),
+            (
+                "gymnasium.eval_episodes",
+                g.eval_episodes,
+                MAX_EVALUATION_EPISODES,
+            ),
+            ("gymnasium.eval_horizon", g.eval_horizon, MAX_STEPS),
+            ("gymnasium.region_cells", g.region_cells, 10_000),
+            ("gymnasium.relevance_samples", g.relevance_samples, 10_000_000),
+        ])?;
         if g.eval_seed.checked_add(g.eval_episodes as u64).is_none() {
             bail!(
                 "gymnasium.eval_seed leaves no room for {} scoring episodes' seeds below 2**64",
@@ -938,6 +929,18 @@ impl Domain for Gymnasium {
              action_transfer.figure8(OUTPUT, primary=ENV, auxiliary={{NAME: ENV, ...}})"
         )
     }
+}
+
+/// Checks counts `(key, value, limit)`: each at least 1 and within its
+/// limit.
+fn check_counts(counts: &[(&str, usize, usize)]) -> Result<()> {
+    for &(key, value, limit) in counts {
+        check_count(key, value, limit)?;
+        if value == 0 {
+            bail!("{key} must be at least 1");
+        }
+    }
+    Ok(())
 }
 
 /// The `[gymnasium]` section of a configuration on Python environments.
@@ -1043,19 +1046,14 @@ impl Domain for MountainCars {
 
     fn check(&self, config: &Config) -> Result<()> {
         let m = mountain_car(config);
-        for (key, value, limit) in [
+        check_counts(&[
             ("mountain_car.own_episodes", m.own_episodes, MAX_EPISODES),
             ("mountain_car.starts", m.starts, 10_000),
             ("mountain_car.rollouts", m.rollouts, 10_000),
             ("mountain_car.horizon", m.horizon, MAX_STEPS),
             ("mountain_car.relevance_lattice", m.relevance_lattice, 1_000),
             ("mountain_car.region_cells", m.region_cells, 1_000),
-        ] {
-            check_count(key, value, limit)?;
-            if value == 0 {
-                bail!("{key} must be at least 1");
-            }
-        }
+        ])?;
         if config.auxiliary_solver.solver == Solver::Exact {
             bail!("mountain car has no model: auxiliary_solver.solver must be \"q-learning\"");
         }
