@@ -74,6 +74,17 @@ pub trait Domain: Sync {
     /// REPORT.md's title.
     fn title(&self) -> &'static str;
 
+    /// What REPORT.md calls the actions' parameter (`p`).
+    fn parameter(&self) -> &'static str {
+        "p"
+    }
+
+    /// What REPORT.md calls a whole state tile and the unit of a tile's
+    /// width: `("whole cells", "cells")`.
+    fn state_units(&self) -> (&'static str, &'static str) {
+        ("whole cells", "cells")
+    }
+
     /// What REPORT.md calls a task (`map`).
     fn task_noun(&self) -> &'static str {
         "map"
@@ -607,7 +618,7 @@ impl DomainTasks for ContinuousStateTasks {
             c.learner.state_tiling.tilings,
             c.learner.state_tiling.tile_width,
             k.own_episodes,
-            super::report::auxiliary_tiling(&c.auxiliary_solver.learner),
+            super::report::auxiliary_tiling(&c.auxiliary_solver.learner, exp.domain()),
             k.regions_per_cell,
             k.rollouts,
             k.horizon,
@@ -897,6 +908,14 @@ impl Domain for Gymnasium {
         "environment"
     }
 
+    fn parameter(&self) -> &'static str {
+        "the action parameter"
+    }
+
+    fn state_units(&self) -> (&'static str, &'static str) {
+        ("tiles_per_dim tiles", "tiles")
+    }
+
     fn front_door(&self) -> &'static str {
         "`action_transfer.figure8`"
     }
@@ -1099,6 +1118,14 @@ impl Domain for MountainCars {
         "car"
     }
 
+    fn parameter(&self) -> &'static str {
+        "the throttle"
+    }
+
+    fn state_units(&self) -> (&'static str, &'static str) {
+        ("8 x 8 tiles", "eighths of each range")
+    }
+
     fn judges_paper_claims(&self) -> bool {
         false
     }
@@ -1228,7 +1255,7 @@ impl DomainTasks for MountainCarTasks {
             powers.join(", "),
             c.learner.state_tiling.tilings,
             m.own_episodes,
-            super::report::auxiliary_tiling(&c.auxiliary_solver.learner),
+            super::report::auxiliary_tiling(&c.auxiliary_solver.learner, exp.domain()),
             m.region_cells,
             m.region_cells,
             m.rollouts,

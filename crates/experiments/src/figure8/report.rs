@@ -203,6 +203,7 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
         c.checkpoint_every,
         c.seed
     );
+    let p = exp.domain().parameter();
     let _ = writeln!(
         out,
         "Learner: epsilon {}, alpha {}, Q initialised to {}, {}. Auxiliary tasks solved by {}{}; \
@@ -213,19 +214,19 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
         match c.learner.coding {
             ActionCoding::Tabular => "tabular".to_string(),
             ActionCoding::TileCoded { tilings, tile_width } => {
-                format!("{tilings} tilings of width {tile_width} over p")
+                format!("{tilings} tilings of width {tile_width} over {p}")
             }
-            ActionCoding::Polynomial { degree } => format!("a polynomial of degree {degree} in p"),
+            ActionCoding::Polynomial { degree } => format!("a polynomial of degree {degree} in {p}"),
         },
         match c.auxiliary_solver.solver {
             Solver::Exact => "value iteration".to_string(),
             Solver::QLearning => match c.auxiliary_solver.learner.coding {
                 ActionCoding::Tabular => "tabular Q-learning".to_string(),
                 ActionCoding::TileCoded { tilings, tile_width } => {
-                    format!("Q-learning with {tilings} tilings of width {tile_width} over p")
+                    format!("Q-learning with {tilings} tilings of width {tile_width} over {p}")
                 }
                 ActionCoding::Polynomial { degree } => {
-                    format!("Q-learning with a polynomial of degree {degree} in p")
+                    format!("Q-learning with a polynomial of degree {degree} in {p}")
                 }
             },
         },
@@ -464,18 +465,24 @@ fn schedule(s: &Schedule) -> String {
     }
 }
 
-/// The continuous auxiliary learner's representation, in words.
-pub(super) fn auxiliary_tiling(learner: &action_transfer::learn::QLearning) -> String {
+/// The auxiliary learner's representation over continuous states, in the
+/// words of `domain` (its action parameter and its unit of state).
+pub(super) fn auxiliary_tiling(
+    learner: &action_transfer::learn::QLearning,
+    domain: &dyn super::domain::Domain,
+) -> String {
+    let (p, (one, units)) = (domain.parameter(), domain.state_units());
     let state = match learner.state_tiling {
-        t if t.tilings == 1 && t.tile_width == 1.0 => "one tiling of whole cells".to_string(),
-        t => format!("{} tilings of width {} cells", t.tilings, t.tile_width),
+        t if t.tilings == 1 && t.tile_width == 1.0 => format!("one tiling of {one}"),
+        t if t.tilings == 1 => format!("one tiling of width {} {units}", t.tile_width),
+        t => format!("{} tilings of width {} {units}", t.tilings, t.tile_width),
     };
     let action = match learner.coding {
-        ActionCoding::Tabular => "tabular over p".to_string(),
+        ActionCoding::Tabular => format!("tabular over {p}"),
         ActionCoding::TileCoded { tilings, tile_width } => {
-            format!("{tilings} tilings of width {tile_width} over p")
+            format!("{tilings} tilings of width {tile_width} over {p}")
         }
-        ActionCoding::Polynomial { degree } => format!("a polynomial of degree {degree} in p"),
+        ActionCoding::Polynomial { degree } => format!("a polynomial of degree {degree} in {p}"),
     };
     format!("{state}, {action}")
 }
