@@ -198,3 +198,15 @@ def test_box_observations_are_tile_coded_within_the_given_bounds(tmp_path):
     assert [p["map"] for p in summary["panels"]] == ["long"]
     assert "length: 1.0" in (out / "maps" / "long.txt").read_text()
     assert "bounds = [[-4.8, 4.8]" in (out / "config.toml").read_text()
+
+
+def test_the_study_script_runs(tmp_path, repo):
+    import sys
+
+    out = tmp_path / "cartpole"
+    done = subprocess.run([sys.executable, str(repo / "python/examples/rtp_study.py"), "cartpole", "--quick",
+                           "--out", str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    sizes = json.loads((out / "summary.json").read_text())
+    assert [p["map"] for p in sizes["panels"]] == ["long", "heavy"]
+    assert (out / "sets" / "R+-heavy.json").exists()
