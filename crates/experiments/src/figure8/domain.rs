@@ -114,6 +114,11 @@ pub trait Domain: Sync {
     /// The plot's label of the optimum line.
     fn optimum_label(&self) -> &'static str;
 
+    /// The plot's label of the curves' values.
+    fn value_label(&self) -> &'static str {
+        "average state value"
+    }
+
     /// What the sweep's summary lists as the auxiliary key's inputs beyond
     /// the common ones (`", continuous settings"`).
     fn key_inputs(&self) -> &'static str {
@@ -910,6 +915,10 @@ impl Domain for Gymnasium {
 
     fn parameter(&self) -> &'static str {
         "the action parameter"
+    }
+
+    fn value_label(&self) -> &'static str {
+        "mean return of scoring episodes"
     }
 
     fn state_units(&self) -> (&'static str, &'static str) {

@@ -97,6 +97,7 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
             ),
             optimum: exp.optimum,
             optimum_label: exp.domain().optimum_label().into(),
+            value_label: exp.domain().value_label().into(),
             curves: panel_curves(exp, aux)
                 .into_iter()
                 .map(|(kind, id)| {

@@ -35,6 +35,9 @@ pub struct Panel {
     /// The dashed line's legend entry (e.g. "optimal"); unused without an
     /// optimum.
     pub optimum_label: String,
+    /// What the curves' values are, the y axis's label (e.g. "average
+    /// state value").
+    pub value_label: String,
     /// The learning curves.
     pub curves: Vec<Curve>,
 }
@@ -438,7 +441,7 @@ fn draw_chart<DB: DrawingBackend>(
     let y_format = |v: &f64| format!("{v:.y_decimals$}");
     let mut mesh = chart.configure_mesh();
     mesh.y_desc(if main {
-        "average state value"
+        panel.value_label.as_str()
     } else {
         "zoom: top of the range"
     })

@@ -57,6 +57,7 @@ fn panels(k: usize) -> Vec<Panel> {
             title: format!("Panel {i}"),
             optimum: Some(1.2),
             optimum_label: "optimal".into(),
+            value_label: "average state value".into(),
             curves: vec![
                 curve("F (full)", 200, 1.5),
                 curve("O (optimal)", 200, 2.1),
@@ -218,6 +219,7 @@ fn panels_reject_bad_input() {
         title: "empty".into(),
         optimum: Some(1.0),
         optimum_label: "optimal".into(),
+        value_label: "average state value".into(),
         curves: vec![],
     };
     assert!(write_panels(&[empty], &path, ImageFormat::Svg).is_err());
@@ -227,6 +229,7 @@ fn panels_reject_bad_input() {
         title: "ragged".into(),
         optimum: Some(1.0),
         optimum_label: "optimal".into(),
+        value_label: "average state value".into(),
         curves: vec![ragged],
     };
     let err = write_panels(&[ragged], &path, ImageFormat::Png).unwrap_err();
@@ -388,6 +391,7 @@ fn render_samples() {
             title: title.to_string(),
             optimum: Some(1.4),
             optimum_label: "optimal".into(),
+            value_label: "average state value".into(),
             curves: vec![
                 mk("F (full)", 0.0006, 1.9, 0.08),
                 mk("O (optimal)", 0.004, 2.0, 0.05),
