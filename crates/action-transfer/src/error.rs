@@ -18,8 +18,8 @@ pub enum MdpError {
     /// [`crate::mdp::MAX_VALUE_BOUND`] (the message says which).
     #[error("{0}")]
     Reward(String),
-    /// A size beyond one of the limits (see [`crate::mdp::MAX_STATE_ACTIONS`]
-    /// and [`crate::gridworld::MAX_CELLS`]).
+    /// A size beyond one of the limits (see `crate::mdp::MAX_STATE_ACTIONS`
+    /// and `crate::gridworld::MAX_CELLS`).
     #[error("{0}")]
     Limit(String),
 }

@@ -28,14 +28,14 @@ pub struct Limit {
     pub bytes: u64,
 }
 
-/// A map file: [`crate::gridworld::MAX_MAP_BYTES`] (16 MiB; a map at the
+/// A map file: `crate::gridworld::MAX_MAP_BYTES` (16 MiB; a map at the
 /// cell limit takes at most about 3 MB).
 pub const MAP: Limit = Limit {
     what: "a map",
     bytes: crate::gridworld::MAX_MAP_BYTES as u64,
 };
 /// A task file, a map or a JSON MDP: 4 GiB, room for a JSON MDP at the
-/// limit of 10^8 state-action pairs ([`crate::mdp::MAX_STATE_ACTIONS`]),
+/// limit of 10^8 state-action pairs (`crate::mdp::MAX_STATE_ACTIONS`),
 /// which takes at least about 18 bytes per pair. A map read as a task is
 /// still held to [`MAP`]'s limit when it is parsed.
 pub const TASK: Limit = Limit {
@@ -57,13 +57,13 @@ pub const ACTION_SET: Limit = Limit {
 };
 /// A run file (`runs/<curve>/<i>.csv`): 16 MiB. A run has at most 100,001
 /// checkpoints of at most about 40 bytes each.
-pub const RUN: Limit = Limit {
+pub(crate) const RUN: Limit = Limit {
     what: "a run file",
     bytes: 16 << 20,
 };
 /// A results directory's `manifest.sha256`: 256 MiB, a line of about 100
 /// bytes for each of more than two million files.
-pub const MANIFEST: Limit = Limit {
+pub(crate) const MANIFEST: Limit = Limit {
     what: "a manifest",
     bytes: 256 << 20,
 };
@@ -74,9 +74,6 @@ pub const RECORD: Limit = Limit {
     bytes: 16 << 20,
 };
 
-/// Every limit above, for the table in `docs/limits.md`.
-pub const LIMITS: [Limit; 7] = [MAP, TASK, CONFIG, ACTION_SET, RUN, MANIFEST, RECORD];
-
 impl Limit {
     /// The limit in binary units: `16 MiB`, `4 GiB`.
     pub fn human(&self) -> String {
@@ -86,7 +83,7 @@ impl Limit {
 
 /// `bytes` in binary units (`16 MiB`), exactly when it is a whole number
 /// of them, else in bytes.
-pub fn human_bytes(bytes: u64) -> String {
+pub(crate) fn human_bytes(bytes: u64) -> String {
     for (unit, shift) in [("GiB", 30), ("MiB", 20), ("KiB", 10)] {
         if bytes >= 1 << shift && bytes.is_multiple_of(1 << shift) {
             return format!("{} {unit}", bytes >> shift);
@@ -226,6 +223,9 @@ mod tests {
         assert_eq!(human_bytes(1536), "1536 bytes");
         assert_eq!(human_bytes(2048), "2 KiB");
     }
+
+    /// Every limit above, for the table in `docs/limits.md`.
+    const LIMITS: [Limit; 7] = [MAP, TASK, CONFIG, ACTION_SET, RUN, MANIFEST, RECORD];
 
     /// docs/limits.md has a row for every file limit, with its value.
     #[test]

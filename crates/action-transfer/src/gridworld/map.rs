@@ -12,11 +12,11 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Most cells of a map or grid (rows x columns).
-pub const MAX_CELLS: usize = 1_000_000;
+pub(crate) const MAX_CELLS: usize = 1_000_000;
 /// Most bytes of map text (16 MiB). A map at the cell limit takes at most
 /// about 3 MB (a byte per cell, and `\r\n` after each of up to a million
 /// rows).
-pub const MAX_MAP_BYTES: usize = 16 << 20;
+pub(crate) const MAX_MAP_BYTES: usize = 16 << 20;
 
 /// What a map cell holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -105,13 +105,13 @@ pub enum MapError {
         /// The next one.
         second: Position,
     },
-    /// More than [`MAX_CELLS`] cells.
+    /// More than `MAX_CELLS` cells.
     #[error("{at}: the map has more than {MAX_CELLS} cells (the limit)")]
     TooLarge {
         /// The first cell beyond the limit.
         at: Position,
     },
-    /// Text longer than [`MAX_MAP_BYTES`].
+    /// Text longer than `MAX_MAP_BYTES`.
     #[error("the map is {bytes} bytes; the limit is {MAX_MAP_BYTES} bytes (16 MiB)")]
     TooManyBytes {
         /// The text's length.

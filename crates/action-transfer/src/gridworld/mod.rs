@@ -13,33 +13,34 @@
 
 mod map;
 
-pub use map::{CellKind, MAX_CELLS, MAX_MAP_BYTES, Map, MapError, Position};
+pub use map::{CellKind, Map, MapError, Position};
+pub(crate) use map::{MAX_CELLS, MAX_MAP_BYTES};
 
 use crate::domain::{Domain, TaskStructure};
 use crate::error::{MdpError, check_range};
 use crate::mdp::{Action, ActionSpace, FiniteMdp};
 
 /// Direction names in group order; the tie rule prefers them in this order.
-pub const DIRECTIONS: [&str; 4] = ["N", "S", "E", "W"];
+pub(crate) const DIRECTIONS: [&str; 4] = ["N", "S", "E", "W"];
 /// Outcome names in outcome order.
-pub const OUTCOMES: [&str; 5] = ["NORTH", "SOUTH", "EAST", "WEST", "STAY"];
+pub(crate) const OUTCOMES: [&str; 5] = ["NORTH", "SOUTH", "EAST", "WEST", "STAY"];
 /// Class names in class order.
-pub const CLASSES: [&str; 3] = ["empty", "goal", "quicksand"];
+pub(crate) const CLASSES: [&str; 3] = ["empty", "goal", "quicksand"];
 /// `(row, col)` steps of N, S, E, W (row 0 is north).
 pub(crate) const DIRECTION_STEPS: [(isize, isize); 4] = [(-1, 0), (1, 0), (0, 1), (0, -1)];
-/// Outcome index of STAY (after N, S, E, W) in [`OUTCOMES`].
+/// Outcome index of STAY (after N, S, E, W) in `OUTCOMES`.
 pub const STAY: usize = 4;
 /// The two directions perpendicular to each of N, S, E, W.
-pub const LATERAL: [[usize; 2]; 4] = [[2, 3], [2, 3], [0, 1], [0, 1]];
+pub(crate) const LATERAL: [[usize; 2]; 4] = [[2, 3], [2, 3], [0, 1], [0, 1]];
 /// The direction opposite each of N, S, E, W.
-pub const OPPOSITE: [usize; 4] = [1, 0, 3, 2];
+pub(crate) const OPPOSITE: [usize; 4] = [1, 0, 3, 2];
 
 /// The domain's physics: outcome probabilities `[N, S, E, W, STAY]` of
 /// moving in `direction` with parameter `p` from an empty cell: `p` for the
 /// direction, `(p - 0.5) / 8` for each perpendicular one, `(9 - 10 p) / 8`
 /// for STAY, 0 for the opposite one. Every grid world of the library (the
 /// discrete one, continuous states, continuous `p`) moves by this.
-pub fn outcome_probabilities(direction: usize, p: f64) -> [f64; 5] {
+pub(crate) fn outcome_probabilities(direction: usize, p: f64) -> [f64; 5] {
     let mut row = [0.0; 5];
     row[direction] = p;
     for side in LATERAL[direction] {
@@ -236,7 +237,11 @@ impl GridLayout {
     /// Builds a layout from per-state cells (JSON import). Cells not listed
     /// are walls; `kinds` gives each listed cell's kind.
     /// At most [`MAX_CELLS`] cells.
-    pub fn from_cells(rows: usize, cols: usize, states: &[(usize, usize, CellKind)]) -> Result<Self, String> {
+    pub(crate) fn from_cells(
+        rows: usize,
+        cols: usize,
+        states: &[(usize, usize, CellKind)],
+    ) -> Result<Self, String> {
         if rows.checked_mul(cols).is_none_or(|n| n > MAX_CELLS) {
             return Err(format!(
                 "a {rows} x {cols} grid is too large: the limit is {MAX_CELLS} cells"

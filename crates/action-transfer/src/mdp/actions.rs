@@ -95,7 +95,7 @@ impl ActionSpace {
     }
 
     /// Position of `a` in the tie-breaking order (0 = preferred).
-    pub fn tie_rank(&self, a: usize) -> usize {
+    pub(crate) fn tie_rank(&self, a: usize) -> usize {
         self.tie_rank[a]
     }
 

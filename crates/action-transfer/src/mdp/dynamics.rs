@@ -6,7 +6,7 @@ use super::PROBABILITY_TOLERANCE;
 use crate::error::MdpError;
 
 /// Most outcomes of a domain (an outcome set is a bit mask of 32 bits).
-pub const MAX_OUTCOMES: usize = 32;
+pub(crate) const MAX_OUTCOMES: usize = 32;
 
 /// Transition and reward functions of a task in a domain (Definitions 1-2):
 /// `P(s'|s,a) = sum_o t(kappa(s), a, o) [eta(s, o) = s']`,
@@ -134,12 +134,12 @@ impl FactoredDynamics {
     }
 
     /// `|O|`.
-    pub fn n_outcomes(&self) -> usize {
+    pub(crate) fn n_outcomes(&self) -> usize {
         self.n_outcomes
     }
 
     /// `|C|`.
-    pub fn n_classes(&self) -> usize {
+    pub(crate) fn n_classes(&self) -> usize {
         self.class_names.len()
     }
 
@@ -149,12 +149,12 @@ impl FactoredDynamics {
     }
 
     /// Class names, in class-index order.
-    pub fn class_names(&self) -> &[String] {
+    pub(crate) fn class_names(&self) -> &[String] {
         &self.class_names
     }
 
     /// Outcome names, in outcome-index order.
-    pub fn outcome_names(&self) -> &[String] {
+    pub(crate) fn outcome_names(&self) -> &[String] {
         &self.outcome_names
     }
 
@@ -181,7 +181,7 @@ impl FactoredDynamics {
     }
 
     /// `r(c, ·)` over actions.
-    pub fn class_rewards(&self, c: usize) -> &[f64] {
+    pub(crate) fn class_rewards(&self, c: usize) -> &[f64] {
         &self.r[c * self.n_actions..(c + 1) * self.n_actions]
     }
 
@@ -191,7 +191,7 @@ impl FactoredDynamics {
 
     /// The outcome value vector of `s` under `v` (Sherstov & Stone,
     /// "Action Transfer: A Suboptimality Bound"): `[v(eta(s, o)) for o in O]`.
-    pub fn outcome_value_vector(&self, s: usize, v: &[f64]) -> Vec<f64> {
+    pub(crate) fn outcome_value_vector(&self, s: usize, v: &[f64]) -> Vec<f64> {
         self.successors(s).map(|next| v[next]).collect()
     }
 
@@ -216,7 +216,7 @@ impl FactoredDynamics {
     }
 
     /// Bit `o` is set when outcome `o` leaves `s` where it is.
-    pub fn self_outcomes(&self, s: usize) -> u32 {
+    pub(crate) fn self_outcomes(&self, s: usize) -> u32 {
         self.successors(s)
             .enumerate()
             .filter(|&(_, next)| next == s)
@@ -457,7 +457,7 @@ pub struct SparseDynamics {
 
 impl SparseDynamics {
     /// Validates rows (one per `(s, a)`, state-major) and rewards.
-    pub fn from_rows(
+    pub(crate) fn from_rows(
         n_states: usize,
         n_actions: usize,
         rows: &[Vec<(usize, f64)>],
@@ -555,7 +555,7 @@ impl SparseDynamics {
     }
 
     /// `P(s|s, a)`.
-    pub fn self_probability(&self, s: usize, a: usize) -> f64 {
+    pub(crate) fn self_probability(&self, s: usize, a: usize) -> f64 {
         self.transition_row(s, a)
             .filter(|&(x, _)| x == s)
             .map(|(_, p)| p)

@@ -15,17 +15,17 @@ mod actions;
 mod dynamics;
 
 pub use actions::{Action, ActionSpace};
-pub use dynamics::{FactoredDynamics, MAX_OUTCOMES, SparseDynamics};
+pub use dynamics::{FactoredDynamics, SparseDynamics};
 pub(crate) use dynamics::{backup_kernel_value, q_kernel_value};
 
 use crate::error::MdpError;
 
 /// Probability rows must sum to one within this tolerance.
-pub const PROBABILITY_TOLERANCE: f64 = 1e-9;
+pub(crate) const PROBABILITY_TOLERANCE: f64 = 1e-9;
 
 /// Most state-action pairs of an MDP (`|S| x |A|`): a learner's Q table
 /// over all of them stays below half a gigabyte.
-pub const MAX_STATE_ACTIONS: usize = 100_000_000;
+pub(crate) const MAX_STATE_ACTIONS: usize = 100_000_000;
 
 /// Largest allowed value bound `max |R| / (1 - gamma)`: values, returns and
 /// their sums stay finite in `f64`, and in the learners' `f32` tables.
@@ -165,7 +165,7 @@ impl FiniteMdp {
     }
 
     /// Smallest and largest one-step reward over all `(s, a)`.
-    pub fn reward_range(&self) -> (f64, f64) {
+    pub(crate) fn reward_range(&self) -> (f64, f64) {
         match &self.dynamics {
             Dynamics::Factored(f) => f.reward_range(),
             Dynamics::Sparse(sp) => sp.reward_range(),
