@@ -27,7 +27,7 @@ pub struct ActionSet {
 /// read back from its own document would differ from the set written).
 /// Far above the rounding of a sum of normalised weights (about `n * 1e-16`
 /// for `n` actions), far below any meaningful difference in relevance.
-pub const RELEVANCE_TOLERANCE: f64 = 1e-9;
+pub(crate) const RELEVANCE_TOLERANCE: f64 = 1e-9;
 
 /// An action set that cannot be built or loaded.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -58,7 +58,7 @@ impl ActionSet {
 
     /// Builds a set from `(action, relevance)` pairs, as [`new`](Self::new)
     /// does, except that weights already summing to one within
-    /// [`RELEVANCE_TOLERANCE`] are kept exactly as given: the set of another
+    /// `RELEVANCE_TOLERANCE` are kept exactly as given: the set of another
     /// set's actions and relevance is that set.
     pub fn from_relevance(weighted: Vec<(usize, f64)>, n_actions: usize) -> Result<Self, ActionSetError> {
         Self::build(weighted, n_actions, true)
@@ -126,7 +126,7 @@ impl ActionSet {
     }
 
     /// The set of the actions chosen, weighted by how often each is chosen.
-    pub fn from_counts(choices: impl IntoIterator<Item = usize>, n_actions: usize) -> Self {
+    pub(crate) fn from_counts(choices: impl IntoIterator<Item = usize>, n_actions: usize) -> Self {
         let mut counts = vec![0.0; n_actions];
         for a in choices {
             counts[a] += 1.0;
@@ -136,7 +136,7 @@ impl ActionSet {
 
     /// The set of actions with positive weight in a dense weight vector.
     /// Panics if no weight is positive.
-    pub fn from_weights(weights: &[f64]) -> Self {
+    pub(crate) fn from_weights(weights: &[f64]) -> Self {
         let pairs = weights
             .iter()
             .enumerate()
@@ -230,7 +230,7 @@ impl ActionSet {
     /// Reads the JSON document against an action space. Each entry is found
     /// by `label`, else by `direction` and `p`, else by `index`; an entry
     /// that names an action the space lacks is an error. Relevance that sums
-    /// to one (within [`RELEVANCE_TOLERANCE`]) is kept as written, so a set
+    /// to one (within `RELEVANCE_TOLERANCE`) is kept as written, so a set
     /// read back from the document [`to_json`](Self::to_json) wrote is equal
     /// to the set written; other weights are normalised.
     pub fn from_json(doc: &serde_json::Value, space: &ActionSpace) -> Result<Self, ActionSetError> {

@@ -12,9 +12,7 @@ use crate::rng::Stream;
 
 /// One environment step: the next state for a uniform draw `u` in `[0, 1)`,
 /// and the reward.
-pub trait StepModel: Sync {
-    /// Number of states.
-    fn n_states(&self) -> usize;
+pub(crate) trait StepModel: Sync {
     /// `(s', r)` for action `a` (a global action index) in `s`.
     fn step(&self, s: usize, a: usize, u: f32) -> (usize, f32);
 }
@@ -22,7 +20,7 @@ pub trait StepModel: Sync {
 /// Sampler for a factored MDP: per `(class, action)` a cumulative outcome
 /// table (a few compares per step, all in L1).
 #[derive(Debug, Clone)]
-pub struct FactoredSampler {
+pub(crate) struct FactoredSampler {
     n_actions: usize,
     n_outcomes: usize,
     class_of: Vec<u32>,
@@ -33,8 +31,7 @@ pub struct FactoredSampler {
 
 /// Sampler for a sparse MDP: per `(s, a)` a cumulative row.
 #[derive(Debug, Clone)]
-pub struct SparseSampler {
-    n_states: usize,
+pub(crate) struct SparseSampler {
     n_actions: usize,
     start: Vec<u32>,
     next: Vec<u32>,
@@ -44,7 +41,7 @@ pub struct SparseSampler {
 
 /// Either sampler.
 #[derive(Debug, Clone)]
-pub enum Sampler {
+pub(crate) enum Sampler {
     /// For MDPs compiled from a domain and task.
     Factored(FactoredSampler),
     /// For explicit MDPs.
@@ -108,7 +105,6 @@ impl Sampler {
                     }
                 }
                 Sampler::Sparse(SparseSampler {
-                    n_states: n,
                     n_actions: m,
                     start,
                     next,
@@ -121,13 +117,6 @@ impl Sampler {
 }
 
 impl StepModel for Sampler {
-    fn n_states(&self) -> usize {
-        match self {
-            Sampler::Factored(m) => m.n_states(),
-            Sampler::Sparse(m) => m.n_states(),
-        }
-    }
-
     #[inline]
     fn step(&self, s: usize, a: usize, u: f32) -> (usize, f32) {
         match self {
@@ -138,10 +127,6 @@ impl StepModel for Sampler {
 }
 
 impl StepModel for FactoredSampler {
-    fn n_states(&self) -> usize {
-        self.class_of.len()
-    }
-
     #[inline]
     fn step(&self, s: usize, a: usize, u: f32) -> (usize, f32) {
         let row = self.class_of[s] as usize * self.n_actions + a;
@@ -152,10 +137,6 @@ impl StepModel for FactoredSampler {
 }
 
 impl StepModel for SparseSampler {
-    fn n_states(&self) -> usize {
-        self.n_states
-    }
-
     #[inline]
     fn step(&self, s: usize, a: usize, u: f32) -> (usize, f32) {
         let i = s * self.n_actions + a;

@@ -30,7 +30,7 @@
 mod finite;
 
 use crate::error::EnvError;
-pub use finite::{FactoredSampler, FiniteEnv, Sampler, SparseSampler, StepModel};
+pub use finite::FiniteEnv;
 
 use crate::mdp::ActionSpace;
 use crate::rng::Stream;
@@ -57,11 +57,6 @@ impl BoxSpace {
             && x.iter()
                 .zip(self.low.iter().zip(&self.high))
                 .all(|(&v, (&lo, &hi))| lo <= v && v < hi)
-    }
-
-    /// The box's volume (area in two dimensions).
-    pub fn volume(&self) -> f64 {
-        self.low.iter().zip(&self.high).map(|(lo, hi)| hi - lo).product()
     }
 }
 
