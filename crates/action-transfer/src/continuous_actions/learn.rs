@@ -126,7 +126,7 @@ impl Pieces {
 
     /// The action a piece outside a set executes: its direction at the
     /// midpoint of its interval.
-    pub fn midpoint(&self, a: usize) -> PAction {
+    pub(crate) fn midpoint(&self, a: usize) -> PAction {
         let (direction, lo, hi) = self.piece(a);
         PAction {
             direction,
@@ -170,7 +170,7 @@ impl PieceDensity {
 /// discrete [`ActionSet`] of the pieces it meets (relevance = mass) and the
 /// density within each.
 #[derive(Debug, Clone)]
-pub struct PieceSet {
+pub(crate) struct PieceSet {
     set: ActionSet,
     densities: Vec<PieceDensity>,
     local_of: Vec<u32>,
@@ -326,7 +326,7 @@ impl Environment for PieceEnv {
 }
 
 /// Exact evaluation of a piece table's greedy policy (each piece's
-/// [`PieceSet::greedy_action`]; a piece the set lacks, which a
+/// `PieceSet::greedy_action`; a piece the set lacks, which a
 /// re-admitting learner may take, executes its midpoint, as in
 /// [`PieceEnv`]) on the continuous-action model.
 #[derive(Debug, Clone)]
@@ -429,11 +429,6 @@ impl ContinuousActionLearning {
         &self.pieces
     }
 
-    /// The set over the pieces.
-    pub fn piece_set(&self) -> &PieceSet {
-        &self.set
-    }
-
     /// The continuous-action task.
     pub fn task(&self) -> &ContinuousActionTask {
         &self.task
@@ -442,7 +437,7 @@ impl ContinuousActionLearning {
     /// The continuous set of a learned set of pieces (what
     /// [`learn_auxiliary`](crate::transfer::learn_auxiliary) returns for
     /// this task: the pieces its greedy policies use, with their relevance):
-    /// each piece's greedy `p` ([`PieceSet::greedy_action`]) widened to
+    /// each piece's greedy `p` (`PieceSet::greedy_action`) widened to
     /// `[p - width, p + width]`, carrying the piece's relevance.
     pub fn continuous_set(
         &self,

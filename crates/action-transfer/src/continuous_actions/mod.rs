@@ -27,14 +27,14 @@ mod transfer;
 mod world;
 
 pub use experiment::{CONTINUOUS_KEY, ContinuousActionProtocol};
-pub use learn::{ContinuousActionLearning, MAX_PIECES, PieceEnv, PieceEvaluator, PieceSet, Pieces};
+pub use learn::{ContinuousActionLearning, MAX_PIECES, PieceEnv, PieceEvaluator, Pieces};
 pub use set::{ContinuousActionSet, Segment};
 
 pub use solve::{
     Allowed, ContinuousOptimum, distance_to_grid, evaluate_policy, greedy_policy, value_iteration,
 };
 pub use transfer::{SetOptions, optimal_set, regular_transfer, restricted_optimum, union, value_range};
-pub use world::{ContinuousActionTask, ContinuousActionWorld, PAction, outcome_probabilities};
+pub use world::{ContinuousActionTask, ContinuousActionWorld, PAction};
 
 use thiserror::Error;
 

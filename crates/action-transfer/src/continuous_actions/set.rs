@@ -144,7 +144,7 @@ impl ContinuousActionSet {
     /// The set of a policy's actions at `states` (each with mass
     /// `1 / |states|`), each widened to `[p - width, p + width]` cut to the
     /// world's range.
-    pub fn of_policy_at(
+    pub(crate) fn of_policy_at(
         task: &ContinuousActionTask,
         policy: &[PAction],
         states: &[usize],

@@ -14,7 +14,7 @@ pub(crate) use crate::gridworld::{LATERAL, STAY, outcome_line};
 /// `p`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PAction {
-    /// Direction index into [`crate::gridworld::DIRECTIONS`].
+    /// Direction index into `crate::gridworld::DIRECTIONS`.
     pub direction: usize,
     /// The action parameter.
     pub p: f64,
@@ -101,7 +101,7 @@ impl ContinuousActionWorld {
 
 /// Outcome probabilities `[N, S, E, W, STAY]` of action `(d, p)` in an empty
 /// cell: the grid world's ([`crate::gridworld::outcome_probabilities`]).
-pub fn outcome_probabilities(action: PAction) -> [f64; 5] {
+pub(crate) fn outcome_probabilities(action: PAction) -> [f64; 5] {
     crate::gridworld::outcome_probabilities(action.direction, action.p)
 }
 

@@ -3,12 +3,12 @@
 //!
 //! This module holds only what is specific to the domain; learning,
 //! transfer and evaluation are the library's generic ones:
-//! * [`world`]: [`ContinuousGridWorld`], the grid world with the agent at a
+//! * `world`: [`ContinuousGridWorld`], the grid world with the agent at a
 //!   real point `(x, y)` of the same [`Map`], the same actions, outcome
 //!   probabilities and rewards, and absorbing values folded into the reward
 //!   of the capturing step so values match the discrete task's;
-//! * [`regions`]: RTP's `F` as fixed-value squares of empty space;
-//! * [`discretization`]: the lattice over which relevance is counted and
+//! * `regions`: RTP's `F` as fixed-value squares of empty space;
+//! * `discretization`: the lattice over which relevance is counted and
 //!   policies are evaluated;
 //! * [`ContinuousTask`]: the world as a [`Task`] — tile coding over `(x, y)`
 //!   crossed with the coding over `p` ([`TiledQ`]), Monte Carlo evaluation
@@ -38,9 +38,9 @@
 //! A. A. Sherstov and P. Stone, "Improving Action Selection in MDP's via
 //! Knowledge Transfer", Proc. AAAI-05, "Extensions to Continuous Domains".
 
-pub mod discretization;
-pub mod regions;
-pub mod world;
+mod discretization;
+mod regions;
+mod world;
 
 use serde::{Deserialize, Serialize};
 

@@ -190,7 +190,7 @@ impl FixedRegions {
 
     /// The fixed value at `point` as `f32`, NaN outside `F`.
     #[inline]
-    pub fn raw_value(&self, [x, y]: [f64; 2]) -> f32 {
+    pub(crate) fn raw_value(&self, [x, y]: [f64; 2]) -> f32 {
         let m = self.per_cell as f64;
         let (col, row) = ((x * m).floor(), (y * m).floor());
         if col < 0.0 || row < 0.0 || col >= self.width as f64 || row >= self.height as f64 {

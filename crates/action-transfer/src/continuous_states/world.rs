@@ -242,7 +242,7 @@ impl ContinuousGridWorld {
     }
 
     /// The area of empty space (one per empty cell).
-    pub fn empty_area(&self) -> f64 {
+    pub(crate) fn empty_area(&self) -> f64 {
         self.empty_cells.len() as f64
     }
 
