@@ -84,7 +84,7 @@ impl Default for ActionCoding {
 impl ActionCoding {
     /// `tilings` tilings of width `tile_width`, or tabular when the width
     /// is 0 (how the CLI and configs spell it).
-    pub fn from_tiles(tilings: usize, tile_width: f64) -> Self {
+    pub(crate) fn from_tiles(tilings: usize, tile_width: f64) -> Self {
         if tile_width == 0.0 {
             ActionCoding::Tabular
         } else {
@@ -94,7 +94,7 @@ impl ActionCoding {
 
     /// The coding the configuration keys spell: a polynomial of
     /// `polynomial_degree` when given (the tile keys then have no effect),
-    /// else [`from_tiles`](Self::from_tiles).
+    /// else `from_tiles`.
     pub fn from_keys(polynomial_degree: Option<usize>, tilings: usize, tile_width: f64) -> Self {
         match polynomial_degree {
             Some(degree) => ActionCoding::Polynomial { degree },
@@ -306,13 +306,13 @@ impl Kernel {
 
     /// Whether every weight is at least 0, so that an update moves every
     /// entry it touches in the direction of the step.
-    pub fn is_nonnegative(&self) -> bool {
+    pub(crate) fn is_nonnegative(&self) -> bool {
         self.nonnegative
     }
 
     /// Whether an update moves its own action alone (by exactly the step):
     /// no generalisation over the set in use.
-    pub fn is_identity(&self) -> bool {
+    pub(crate) fn is_identity(&self) -> bool {
         (0..self.len()).all(|a| self.row(a) == (&[a as u32][..], &[1.0f32][..]))
     }
 

@@ -202,7 +202,7 @@ where
 }
 
 /// [`record_curve_until`] on the copies of a vector environment, learned
-/// batch by batch ([`QLearner::run_batch`]). Several episodes end in one
+/// batch by batch (`QLearner::run_batch`). Several episodes end in one
 /// batch, so a checkpoint is scored at the first batch by whose end that
 /// many episodes have ended, and recorded at its own episode count (a
 /// multiple of `checkpoint_every`; when one batch passes several, the
@@ -323,7 +323,7 @@ pub fn learning_curve<T: Task + ?Sized>(
 /// [`record_curve`] of `learner` on a fresh environment of `task`, scored by
 /// the task's evaluator: the curve of a learner built from `task` (its own,
 /// or a re-admitting one).
-pub fn task_curve<T, Q>(
+pub(crate) fn task_curve<T, Q>(
     task: &T,
     learner: &mut QLearner<Q>,
     checkpoint_every: usize,

@@ -12,17 +12,19 @@ mod task;
 mod values;
 
 pub use coding::{ActionCoding, Kernel, MAX_DEGREE, Polynomial, coordinates, legendre};
+pub(crate) use curve::task_curve;
 pub use curve::{
     BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve, record_curve_until,
-    record_curve_vector_until, task_curve,
+    record_curve_vector_until,
 };
 pub use evaluate::{
     Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
 };
-pub use qlearning::{EveryEpisodes, Experience, Observer, QLearner, QLearning, VectorRun, VisitAlpha};
+pub(crate) use qlearning::EveryEpisodes;
+pub use qlearning::{Experience, Observer, QLearner, QLearning, VisitAlpha};
 pub use schedule::Schedule;
 pub use task::Task;
 pub use values::{
     ActionValues, ActiveFeatures, Copies, Greedy, HeldTargets, MAX_TILINGS, QStack, QTable, Readmit,
-    Separate, StateTiles, StateTiling, TileCursor, TiledQ, Tiler, argmax, max_f32,
+    Separate, StateTiles, StateTiling, TileCursor, TiledQ, Tiler, argmax,
 };

@@ -407,7 +407,7 @@ impl<Q: ActionValues, O: Observer<Q> + ?Sized> Observer<Q> for &mut O {
 
 /// Calls a function with the episodes done every `every` episodes (progress).
 #[derive(Debug)]
-pub struct EveryEpisodes<F> {
+pub(crate) struct EveryEpisodes<F> {
     /// Episodes between calls.
     pub every: usize,
     /// Called with the number of episodes done.
@@ -647,7 +647,7 @@ where
     /// [`run_batch`](Self::run_batch) continues batch by batch (as
     /// [`train_vector`](Self::train_vector) does, for a caller that scores
     /// the policy between batches).
-    pub fn start_vector<E>(&self, env: &mut E, rng: &mut Stream) -> VectorRun<Q>
+    pub(crate) fn start_vector<E>(&self, env: &mut E, rng: &mut Stream) -> VectorRun<Q>
     where
         E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
     {
@@ -666,8 +666,13 @@ where
     }
 
     /// One batch of a vector run (see [`train_vector`](Self::train_vector)).
-    pub fn run_batch<E, O>(&mut self, run: &mut VectorRun<Q>, env: &mut E, observer: &mut O, rng: &mut Stream)
-    where
+    pub(crate) fn run_batch<E, O>(
+        &mut self,
+        run: &mut VectorRun<Q>,
+        env: &mut E,
+        observer: &mut O,
+        rng: &mut Stream,
+    ) where
         E: VectorEnvironment<Observation = Q::Observation> + ?Sized,
         O: Observer<Q>,
     {
@@ -783,7 +788,7 @@ fn td_target<Q: ActionValues>(
 /// [`QLearner::run_batch`]: where each copy is, and how far into its
 /// episode.
 #[derive(Debug)]
-pub struct VectorRun<Q: ActionValues> {
+pub(crate) struct VectorRun<Q: ActionValues> {
     observations: Vec<Q::Observation>,
     at: Vec<Q::Cursor>,
     next: Q::Cursor,

@@ -67,7 +67,7 @@ impl Schedule {
 
     /// The value at `fraction` (in `[0, 1]`) of the way from the start to
     /// the end.
-    pub fn at_fraction(&self, fraction: f64) -> f64 {
+    pub(crate) fn at_fraction(&self, fraction: f64) -> f64 {
         match *self {
             Schedule::Constant(x) => x,
             Schedule::Annealed { start, end } => start * (end / start).powf(fraction),

@@ -314,7 +314,7 @@ impl QStack {
 
     /// `max_a Q_j(s, a)` of every copy (and the padding lanes).
     #[inline]
-    pub fn bests(&self, s: usize) -> &[f32] {
+    pub(crate) fn bests(&self, s: usize) -> &[f32] {
         &self.best.as_slice()[s * self.lanes..(s + 1) * self.lanes]
     }
 
@@ -341,7 +341,14 @@ impl QStack {
     /// `next` (`rule`'s slices have one entry per lane), computed in the same
     /// vector pass.
     #[inline(always)]
-    pub fn update_held(&mut self, s: usize, next: usize, local: usize, rule: &HeldTargets<'_>, alpha: f32) {
+    pub(crate) fn update_held(
+        &mut self,
+        s: usize,
+        next: usize,
+        local: usize,
+        rule: &HeldTargets<'_>,
+        alpha: f32,
+    ) {
         let lanes = self.lanes;
         assert!(
             rule.held_from.len() >= lanes && rule.held_next.len() >= lanes,

@@ -166,7 +166,7 @@ fn first_equal(row: &[f32], x: f32) -> usize {
 /// exact, so every path gives the same value (up to the sign of a zero,
 /// which no comparison or sum here can see).
 #[inline]
-pub fn max_f32(row: &[f32]) -> f32 {
+pub(crate) fn max_f32(row: &[f32]) -> f32 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU supports AVX-512F (checked just above).

@@ -157,7 +157,7 @@ impl QTable {
     /// never acted on, like RTP's perturbed ones). The row is rescanned only
     /// when an entry that held the max decreased and nothing overtook it.
     #[inline]
-    pub fn update_value(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
+    pub(crate) fn update_value(&mut self, s: usize, local: usize, target: f32, alpha: f32) {
         let k = self.actions.len();
         let row = &mut self.q[s * k..(s + 1) * k];
         let step = alpha * (target - row[local]);

@@ -406,11 +406,11 @@ impl<O, T: Tiler<O>> TiledQ<O, T> {
 
     /// `Q(x, ·)` over the set in use for `x` with tile indices `tiles`.
     #[inline]
-    pub fn row_into(&self, tiles: &[u32], out: &mut [f32]) {
+    pub(crate) fn row_into(&self, tiles: &[u32], out: &mut [f32]) {
         sum_rows(&self.weights, self.actions.len(), tiles, out);
     }
 
-    /// `Q(x, local)` alone (summed in the same order as [`row_into`](Self::row_into)).
+    /// `Q(x, local)` alone (summed in the same order as `row_into`).
     #[inline]
     pub fn value(&self, tiles: &[u32], local: usize) -> f32 {
         let k = self.actions.len();
@@ -575,7 +575,7 @@ pub struct Greedy<'a, O, T = StateTiles> {
 impl<O, T: Tiler<O>> Greedy<'_, O, T> {
     /// `(global action, max_a Q(x, a))` at `point`.
     #[inline]
-    pub fn action_value(&mut self, point: &O) -> (usize, f32) {
+    pub(crate) fn action_value(&mut self, point: &O) -> (usize, f32) {
         self.table.locate(point, &mut self.at);
         (self.table.global(self.at.greedy), self.at.best)
     }
