@@ -28,7 +28,7 @@ use crate::error::MdpError;
 use crate::mdp::{Action, ActionSpace, Dynamics, FactoredDynamics, FiniteMdp, SparseDynamics};
 
 /// The `format` tag written by [`MdpDocument::from_mdp`].
-pub const FORMAT: &str = "action-transfer-mdp/1";
+pub(crate) const FORMAT: &str = "action-transfer-mdp/1";
 
 /// The serialised form of a finite MDP.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -124,7 +124,7 @@ pub struct StructureDoc {
 impl MdpDocument {
     /// Serialises an MDP (always with explicit transitions; with the
     /// structure too when it has one).
-    pub fn from_mdp(mdp: &FiniteMdp) -> Self {
+    pub(crate) fn from_mdp(mdp: &FiniteMdp) -> Self {
         let space = mdp.actions();
         let actions = space
             .iter()
@@ -164,7 +164,7 @@ impl MdpDocument {
     }
 
     /// Builds and validates the MDP.
-    pub fn to_mdp(&self) -> Result<FiniteMdp, MdpError> {
+    pub(crate) fn to_mdp(&self) -> Result<FiniteMdp, MdpError> {
         if let Some(f) = &self.format
             && f != FORMAT
         {

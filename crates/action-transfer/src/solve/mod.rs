@@ -186,7 +186,7 @@ pub fn evaluate_policy(
 
 /// [`evaluate_policy`] with `fixed` values held (RTP's perturbed tasks):
 /// a state with a held value keeps it, whatever the policy does there.
-pub fn evaluate_policy_with(
+pub(crate) fn evaluate_policy_with(
     mdp: &FiniteMdp,
     policy: &[usize],
     fixed: Option<&[Option<f64>]>,

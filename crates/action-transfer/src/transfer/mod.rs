@@ -14,13 +14,10 @@ pub use box_regions::BoxRegions;
 pub use readmit::{
     Readmission, readmit_key, readmitting_curve, readmitting_exploration, readmitting_learner,
 };
+pub(crate) use rtp::learned_own_set;
 pub use rtp::{
     AuxiliaryResult, AuxiliaryRtp, ExactRtp, FixedFeatures, FixedSet, FixedStates, Perturbable, Perturbed,
-    PerturbedTables, Rtp, ValueRange, learn_auxiliary, learn_auxiliary_vector, learned_own_set, rtp_exact,
-    rtp_exact_with,
+    PerturbedTables, Rtp, ValueRange, learn_auxiliary, learn_auxiliary_vector, rtp_exact,
 };
 pub use solver::{ExactSolutions, Method, Solver, Transferred, transferred_sets};
-pub use theorem1::{
-    StructureError, TransferLoss, dissimilarity, outcome_value_vectors, restricted_loss, theorem1_bound,
-    transfer_loss,
-};
+pub use theorem1::{StructureError, TransferLoss, dissimilarity, theorem1_bound, transfer_loss};

@@ -66,11 +66,11 @@ impl Default for Readmission {
 
 impl Readmission {
     /// The default share of exploratory steps spent on excluded actions.
-    pub const DEFAULT_SHARE: f64 = 0.1;
+    pub(crate) const DEFAULT_SHARE: f64 = 0.1;
 
     /// The default margin of a first sample, as a fraction of the spread of
     /// the starting values.
-    pub const DEFAULT_MARGIN: f64 = 0.15;
+    pub(crate) const DEFAULT_MARGIN: f64 = 0.15;
 
     fn default_share() -> f64 {
         Self::DEFAULT_SHARE
@@ -125,7 +125,7 @@ impl Readmission {
     ///
     /// # Errors
     /// Neither is there, or it is not below `optimistic`.
-    pub fn initial_value<T: Perturbable + ?Sized>(
+    pub(crate) fn initial_value<T: Perturbable + ?Sized>(
         &self,
         task: &T,
         optimistic: f64,

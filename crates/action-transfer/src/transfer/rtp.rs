@@ -176,7 +176,7 @@ impl FixedStates {
     }
 
     /// Per state, the value held if it is in `F`.
-    pub fn values_f64(&self, (lo, hi): (f64, f64)) -> Vec<Option<f64>> {
+    pub(crate) fn values_f64(&self, (lo, hi): (f64, f64)) -> Vec<Option<f64>> {
         self.u.iter().map(|u| u.map(|u| lo + u * (hi - lo))).collect()
     }
 }
@@ -411,7 +411,7 @@ pub fn rtp_exact<T: ExactRtp>(
 
 /// RTP by exact solution with given perturbations: one perturbed task per
 /// `F` in `fixed` (its held values as drawn), as [`rtp_exact`].
-pub fn rtp_exact_with<T: ExactRtp>(
+pub(crate) fn rtp_exact_with<T: ExactRtp>(
     task: &T,
     rtp: &Rtp,
     fixed: &[FixedStates],
@@ -805,7 +805,7 @@ fn auxiliary<T: Perturbable>(
 
 /// **O** for a task without a model: its own action set, estimated by
 /// regular transfer from a long Q-learning run on the task itself.
-pub fn learned_own_set<T: Perturbable>(
+pub(crate) fn learned_own_set<T: Perturbable>(
     task: &T,
     params: &QLearning,
     rng: &mut Stream,

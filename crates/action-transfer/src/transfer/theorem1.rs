@@ -20,7 +20,10 @@ pub struct StructureError(pub String);
 /// of class `c`. Indifferent states (every action equivalent, like the
 /// absorbing goal) are left out: every action is optimal there, so they add
 /// nothing to the action set and the bound's Lemma 1 holds trivially.
-pub fn outcome_value_vectors(mdp: &FiniteMdp, values: &[f64]) -> Result<Vec<Vec<Vec<f64>>>, StructureError> {
+pub(crate) fn outcome_value_vectors(
+    mdp: &FiniteMdp,
+    values: &[f64],
+) -> Result<Vec<Vec<Vec<f64>>>, StructureError> {
     let f = mdp.factored().ok_or_else(|| {
         StructureError(
             "dissimilarity needs classes and outcomes; this MDP has explicit transitions only".into(),
@@ -123,7 +126,7 @@ pub fn transfer_loss(
 }
 
 /// Mean and max over states of `V*(s) - V_restricted(s)`.
-pub fn restricted_loss(
+pub(crate) fn restricted_loss(
     mdp: &FiniteMdp,
     optimal_values: &[f64],
     actions: &[usize],
