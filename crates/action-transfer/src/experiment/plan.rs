@@ -53,18 +53,8 @@ impl CurveId {
     }
 
     /// Whether the curve learns with re-admission of excluded actions.
-    pub fn readmits(&self) -> bool {
+    pub(crate) fn readmits(&self) -> bool {
         matches!(self, CurveId::RegularReadmitting(_) | CurveId::RtpReadmitting(_))
-    }
-
-    /// The curve whose set this one learns with: T for T+, R for R+,
-    /// itself otherwise.
-    pub fn set_of(&self) -> CurveId {
-        match *self {
-            CurveId::RegularReadmitting(i) => CurveId::Regular(i),
-            CurveId::RtpReadmitting(i) => CurveId::Rtp(i),
-            other => other,
-        }
     }
 }
 

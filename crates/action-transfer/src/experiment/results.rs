@@ -146,9 +146,9 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 }
 
 /// The manifest's file name.
-pub const MANIFEST: &str = "manifest.sha256";
+pub(crate) const MANIFEST: &str = "manifest.sha256";
 /// The shard record's file name.
-pub const SHARD: &str = "shard.json";
+pub(crate) const SHARD: &str = "shard.json";
 
 /// A results directory.
 #[derive(Debug)]
@@ -537,7 +537,7 @@ impl ResultsDir {
     }
 
     /// Writes an action set.
-    pub fn save_set(&self, curve: &str, set: &ActionSet, space: &ActionSpace) -> Result<()> {
+    pub(crate) fn save_set(&self, curve: &str, set: &ActionSet, space: &ActionSpace) -> Result<()> {
         self.write(
             &format!("sets/{curve}.json"),
             json_text(&set.to_json(space)).as_bytes(),
