@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 /// Work done and its measured cost, as an experiment reports it.
 #[derive(Debug, Clone)]
-pub struct Estimate {
+pub(crate) struct Estimate {
     threads: usize,
     /// Episodes each pending auxiliary task needs.
     episodes: u64,
@@ -29,7 +29,7 @@ pub struct Estimate {
 impl Estimate {
     /// `auxiliary` tasks of `episodes` each and `runs` primary runs, on
     /// `threads` worker threads.
-    pub fn new(threads: usize, auxiliary: usize, episodes: u64, runs: u64) -> Self {
+    pub(crate) fn new(threads: usize, auxiliary: usize, episodes: u64, runs: u64) -> Self {
         Self {
             threads: threads.max(1),
             episodes,
@@ -40,31 +40,31 @@ impl Estimate {
     }
 
     /// Auxiliary task `task` did `episodes` more in `seconds`.
-    pub fn auxiliary_episodes(&mut self, task: usize, episodes: u64, seconds: f64) {
+    pub(crate) fn auxiliary_episodes(&mut self, task: usize, episodes: u64, seconds: f64) {
         let entry = self.auxiliary.entry(task).or_insert((0, 0.0, false));
         entry.0 += episodes;
         entry.1 += seconds;
     }
 
     /// Auxiliary task `task` is solved.
-    pub fn auxiliary_solved(&mut self, task: usize) {
+    pub(crate) fn auxiliary_solved(&mut self, task: usize) {
         self.auxiliary.entry(task).or_insert((0, 0.0, false)).2 = true;
     }
 
     /// Whether every auxiliary task is solved.
-    pub fn auxiliary_done(&self) -> bool {
+    pub(crate) fn auxiliary_done(&self) -> bool {
         self.auxiliary.values().filter(|t| t.2).count() >= self.pending
     }
 
     /// One more primary run, which took `seconds`.
-    pub fn run_done(&mut self, seconds: f64) {
+    pub(crate) fn run_done(&mut self, seconds: f64) {
         self.runs.1 += 1;
         self.runs.2 += seconds;
     }
 
     /// Seconds of wall time left, or `None` before there is a measurement
     /// of each kind of work still to do.
-    pub fn remaining(&self) -> Option<f64> {
+    pub(crate) fn remaining(&self) -> Option<f64> {
         // Seconds per episode: each task's own once it has run, else the
         // mean over the tasks that have.
         let measured: Vec<f64> = self

@@ -1,6 +1,7 @@
 //! Output paths, standard output and error text of the command line.
 //!
-//! Every file `atx` writes goes through [`write_atomic`] (or [`write_output`]
+//! Every file `atx` writes goes through
+//! [`write_atomic`](action_transfer_experiments::io::write_atomic) (or [`write_output`]
 //! for a `-o` that may be `-`; `-` means standard output), with the rules of
 //! [`action_transfer_experiments::io`].
 
@@ -8,9 +9,10 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-pub use action_transfer_experiments::io::{
-    ClosedPipe, Created, TaskOptions as TaskFile, check_output, curve_csv, is_stdout, json_text, one_line,
-    parse_problem, read_input_text, resolve_target, write_atomic, write_output, write_stdout,
+pub use action_transfer_experiments::io::{ClosedPipe, one_line, write_stdout};
+pub(crate) use action_transfer_experiments::io::{
+    Created, TaskOptions as TaskFile, check_output, curve_csv, is_stdout, json_text, read_input_text,
+    resolve_target, write_output,
 };
 use anyhow::{Result, bail};
 
@@ -42,7 +44,7 @@ pub struct SolveLimits {
 impl SolveLimits {
     /// Runs `work` within these limits, with a progress line every few
     /// seconds of a long solve (not with `-q`).
-    pub fn within<R>(&self, work: impl FnOnce() -> Result<R>) -> Result<R> {
+    pub(crate) fn within<R>(&self, work: impl FnOnce() -> Result<R>) -> Result<R> {
         use action_transfer::solve::SolveOptions;
         use action_transfer::solve::budget::{self, Budget};
         use action_transfer_experiments::limits::MAX_SOLVE_SECONDS;
@@ -83,7 +85,7 @@ impl SolveLimits {
 }
 
 /// Reads a map file or a JSON MDP file; errors name the file.
-pub fn load_problem(path: &Path, options: &TaskOptions) -> Result<action_transfer::problem::Problem> {
+pub(crate) fn load_problem(path: &Path, options: &TaskOptions) -> Result<action_transfer::problem::Problem> {
     action_transfer_experiments::io::load_problem(
         path,
         &TaskFile {
@@ -120,7 +122,7 @@ pub fn set_quiet(quiet: bool) {
 }
 
 /// Whether `-q` was given.
-pub fn quiet() -> bool {
+pub(crate) fn quiet() -> bool {
     QUIET.load(Ordering::Relaxed)
 }
 
@@ -129,7 +131,7 @@ pub fn quiet() -> bool {
 /// write (a closed pipe, a full disk) is ignored: the command goes on and
 /// writes its results. This never returns an error; the `Result` lets call
 /// sites treat it like the writes of requested output ([`write_stdout`]).
-pub fn status(line: &str) -> Result<()> {
+pub(crate) fn status(line: &str) -> Result<()> {
     if !quiet() {
         let mut out = std::io::stdout().lock();
         let _ = out
@@ -148,7 +150,7 @@ pub fn stderr_line(line: &str) {
 
 /// The stream label of an auxiliary task: its file stem, so that results do
 /// not depend on how the path is spelled.
-pub fn task_label(path: &Path) -> String {
+pub(crate) fn task_label(path: &Path) -> String {
     path.file_stem().map_or_else(
         || path.display().to_string(),
         |s| s.to_string_lossy().into_owned(),

@@ -4,8 +4,8 @@
 //! and reports errors.
 
 pub mod commands;
-pub mod estimate;
+pub(crate) mod estimate;
 pub mod io;
-pub mod progress;
-pub mod render;
-pub mod threads;
+pub(crate) mod progress;
+pub(crate) mod render;
+pub(crate) mod threads;

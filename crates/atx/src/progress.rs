@@ -19,7 +19,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 const DEFAULT_INTERVAL: f64 = 5.0;
 
 /// A progress report for one phase of work.
-pub struct Progress {
+pub(crate) struct Progress {
     inner: Inner,
     /// The time left as last estimated by the caller, and when: shown
     /// instead of the report's own rate-based estimate once set.
@@ -114,7 +114,7 @@ impl Plain {
 }
 
 /// Seconds between plain progress lines: `ATX_PROGRESS_INTERVAL`, or 5.
-pub fn interval() -> f64 {
+pub(crate) fn interval() -> f64 {
     std::env::var("ATX_PROGRESS_INTERVAL")
         .ok()
         .and_then(|v| v.trim().parse::<f64>().ok())
@@ -144,7 +144,7 @@ fn plain_or_bar() -> Option<bool> {
 
 impl Progress {
     /// A report of `total` steps labelled `message`.
-    pub fn new(total: u64, message: &str) -> Self {
+    pub(crate) fn new(total: u64, message: &str) -> Self {
         let eta = Eta::default();
         let inner = match plain_or_bar() {
             None => Inner::Hidden,
@@ -174,7 +174,7 @@ impl Progress {
     }
 
     /// A report shown with others in `group` (a bar on a terminal).
-    pub fn in_group(group: &MultiProgress, total: u64, message: &str) -> Self {
+    pub(crate) fn in_group(group: &MultiProgress, total: u64, message: &str) -> Self {
         match plain_or_bar() {
             Some(true) => {
                 // Hidden until the group draws it, so no stray first frame.
@@ -190,7 +190,7 @@ impl Progress {
     }
 
     /// Advances by `n`.
-    pub fn add(&self, n: u64) {
+    pub(crate) fn add(&self, n: u64) {
         match &self.inner {
             Inner::Bar(bar) => bar.inc(n),
             Inner::Plain(plain) => {
@@ -202,7 +202,7 @@ impl Progress {
     }
 
     /// Sets the position.
-    pub fn set(&self, position: u64) {
+    pub(crate) fn set(&self, position: u64) {
         match &self.inner {
             Inner::Bar(bar) => bar.set_position(position),
             Inner::Plain(plain) => plain.update(position, &self.eta),
@@ -211,13 +211,13 @@ impl Progress {
     }
 
     /// Advances by one.
-    pub fn inc(&self) {
+    pub(crate) fn inc(&self) {
         self.add(1);
     }
 
     /// Shows `seconds` (from now) as the time left, instead of the rate of
     /// this report's own steps; `None` goes back to that rate.
-    pub fn set_eta(&self, seconds: Option<f64>) {
+    pub(crate) fn set_eta(&self, seconds: Option<f64>) {
         *self.eta.lock().unwrap_or_else(PoisonError::into_inner) = seconds.map(|s| (Instant::now(), s));
         match &self.inner {
             Inner::Bar(bar) => bar.tick(),
@@ -227,7 +227,7 @@ impl Progress {
     }
 
     /// Completes the report (a bar stays on screen, full).
-    pub fn finish(&self) {
+    pub(crate) fn finish(&self) {
         match &self.inner {
             Inner::Bar(bar) => bar.finish(),
             Inner::Plain(plain) => plain.finish(),

@@ -8,7 +8,7 @@ use action_transfer::gridworld::{CellKind, GridLayout};
 use action_transfer::mdp::FiniteMdp;
 
 /// One line per map row; each cell is five characters wide.
-pub fn policy_text(layout: &GridLayout, actions: &[Option<(usize, f64)>]) -> String {
+pub(crate) fn policy_text(layout: &GridLayout, actions: &[Option<(usize, f64)>]) -> String {
     const ARROWS: [char; 4] = ['↑', '↓', '→', '←'];
     let mut out = String::new();
     for row in 0..layout.rows() {
@@ -33,7 +33,7 @@ pub fn policy_text(layout: &GridLayout, actions: &[Option<(usize, f64)>]) -> Str
 }
 
 /// The set grouped by direction: `N  0.50 (12.1%)  0.55 (3.2%)`.
-pub fn action_set_text(mdp: &FiniteMdp, set: &ActionSet, title: &str) -> String {
+pub(crate) fn action_set_text(mdp: &FiniteMdp, set: &ActionSet, title: &str) -> String {
     let space = mdp.actions();
     let mut out = String::new();
     let _ = writeln!(out, "{title}: {} of {} actions", set.len(), mdp.n_actions());
@@ -56,7 +56,7 @@ pub fn action_set_text(mdp: &FiniteMdp, set: &ActionSet, title: &str) -> String 
 }
 
 /// Size, directions and p range of a set, then the set by direction.
-pub fn summary(mdp: &FiniteMdp, set: &ActionSet) -> String {
+pub(crate) fn summary(mdp: &FiniteMdp, set: &ActionSet) -> String {
     let space = mdp.actions();
     let params: Vec<f64> = set.actions().iter().filter_map(|&a| space.get(a).param).collect();
     let mut groups: Vec<&str> = set.actions().iter().map(|&a| space.group_name(a)).collect();

@@ -3,7 +3,7 @@
 use anyhow::{Result, anyhow};
 
 /// Checks `--threads` (at least 1, at most [`MAX_THREADS`](action_transfer_experiments::limits::MAX_THREADS)).
-pub fn check_threads(threads: Option<usize>) -> Result<()> {
+pub(crate) fn check_threads(threads: Option<usize>) -> Result<()> {
     match threads {
         Some(0) => Err(anyhow!("--threads must be at least 1")),
         Some(n) => action_transfer_experiments::limits::check_count(
@@ -16,7 +16,7 @@ pub fn check_threads(threads: Option<usize>) -> Result<()> {
 }
 
 /// Runs `f` on a pool of `threads` workers (all cores if `None`).
-pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+pub(crate) fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
     check_threads(threads)?;
     match threads {
         None => Ok(f()),

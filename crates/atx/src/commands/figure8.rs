@@ -130,7 +130,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// Progress bars of the runner (also used by `atx sweep`, per cell).
-pub struct Bars {
+pub(crate) struct Bars {
     group: MultiProgress,
     auxiliary: Mutex<Option<Progress>>,
     runs: Mutex<Option<Progress>>,

@@ -69,7 +69,7 @@ pub struct Args {
 }
 
 /// Resolves `full`, `optimal` or a set file against a task.
-pub fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
+pub(crate) fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet> {
     let mdp = &problem.mdp;
     match spec {
         "full" => Ok(ActionSet::full(mdp.n_actions())),

@@ -113,7 +113,7 @@ fn run_within(args: Args) -> Result<()> {
 }
 
 /// The action to draw per state: `None` where the choice does not matter.
-pub fn shown_actions(problem: &Problem, policy: &[usize]) -> Vec<Option<(usize, f64)>> {
+pub(crate) fn shown_actions(problem: &Problem, policy: &[usize]) -> Vec<Option<(usize, f64)>> {
     let mdp = &problem.mdp;
     (0..mdp.n_states())
         .map(|s| {
