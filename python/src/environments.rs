@@ -7,8 +7,9 @@
 //! same code as every other front door's; this module only turns Python
 //! objects into tasks. The environments are stepped one job at a time (they
 //! are Python objects, and a job's results do not depend on the schedule),
-//! with the interpreter released so that Ctrl-C and the environments' own
-//! exceptions reach the caller (see [`crate::foreign`]).
+//! on a worker thread, while the calling thread checks for Ctrl-C (then no
+//! further job starts, and the jobs in flight finish); an environment's own
+//! exception stops the run and reaches the caller (see [`crate::foreign`]).
 
 use std::cell::OnceCell;
 use std::path::PathBuf;
@@ -33,6 +34,7 @@ use crate::api::{TaskSpec, check_sizes, foreign_task, obs_space};
 use crate::experiment::{Stop, shard_of};
 use crate::foreign::{EvalSpec, PyTask, Representation};
 use crate::sets::ActionSpace;
+use crate::stop::interruptible;
 
 /// The checked configuration of an experiment on environments named
 /// `primary` and `auxiliary`: `config` (default: the shipped
@@ -162,13 +164,14 @@ pub fn figure8_environments(
     let experiment = figure8::open_given(config, &output, shard, descriptions, &load)
         .map_err(|e| PyValueError::new_err(one_line(&e)))?;
     let stop = std::sync::atomic::AtomicBool::new(false);
-    let outcome = py.detach(|| crate::stop::catch(|| run_to_end(&experiment, shard, &Stop(&stop))));
+    // The runner works on a thread of its own while this one, holding the
+    // interpreter between waits, checks for Ctrl-C: then no further job
+    // starts, and the jobs in flight finish.
+    let outcome = interruptible(py, &stop, || run_to_end(&experiment, shard, &Stop(&stop)));
     if let Some(e) = raised.get().and_then(|raised| raised()) {
         return Err(e);
     }
-    let complete = outcome
-        .ok_or_else(|| PyRuntimeError::new_err("the experiment was cancelled"))?
-        .map_err(|e| PyRuntimeError::new_err(one_line(&e)))?;
+    let complete = outcome?.map_err(|e| PyRuntimeError::new_err(one_line(&e)))?;
     if !complete {
         return Ok(None);
     }

@@ -210,3 +210,43 @@ def test_the_study_script_runs(tmp_path, repo):
     sizes = json.loads((out / "summary.json").read_text())
     assert [p["map"] for p in sizes["panels"]] == ["long", "heavy"]
     assert (out / "sets" / "R+-heavy.json").exists()
+
+
+INTERRUPTIBLE = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)
+sys.path.insert(0, {tests!r})
+import gymnasium as gym, action_transfer as at
+from test_callback import Corridor
+env = lambda: gym.wrappers.TimeLimit(Corridor(), 50)
+at.figure8(sys.argv[1], primary=env(), auxiliary={{"a": env()}},
+           overrides={{"runs": 8, "learner.episodes": 500, "checkpoint_every": 100,
+                      "auxiliary_solver.learner.episodes": 3000, "gymnasium.own_episodes": 3000}})
+"""
+
+
+def test_ctrl_c_stops_the_runner_and_the_same_call_continues(tmp_path, repo):
+    import signal
+    import sys
+    import time
+
+    script = tmp_path / "run.py"
+    script.write_text(INTERRUPTIBLE.format(tests=str(repo / "python" / "tests")))
+    out = tmp_path / "out"
+    run = subprocess.Popen([sys.executable, str(script), str(out)], stderr=subprocess.PIPE, text=True)
+    while not (out / "sets" / "O.json").exists() and run.poll() is None:
+        time.sleep(0.05)
+    run.send_signal(signal.SIGINT)
+    _, stderr = run.communicate(timeout=120)
+    assert run.returncode != 0 and "KeyboardInterrupt" in stderr, stderr
+    assert not (out / "summary.json").exists()
+    # The same call continues the directory to the results of a run never
+    # interrupted.
+    subprocess.run([sys.executable, str(script), str(out)], check=True)
+    whole = tmp_path / "whole"
+    subprocess.run([sys.executable, str(script), str(whole)], check=True)
+    for sub in ("curves", "sets", "runs"):
+        names = sorted(str(p.relative_to(out)) for p in (out / sub).rglob("*.*"))
+        assert names == sorted(str(p.relative_to(whole)) for p in (whole / sub).rglob("*.*"))
+        for name in names:
+            assert (out / name).read_bytes() == (whole / name).read_bytes(), name
