@@ -407,20 +407,12 @@ impl Config {
         }
     }
 
-    /// The learner of the long run on a Python primary that estimates O:
-    /// the auxiliary learner for `gymnasium.own_episodes`.
-    pub fn gymnasium_own_learner(&self, g: &GymnasiumConfig) -> QLearning {
+    /// The learner of the long run on a primary without a model that
+    /// estimates O: the auxiliary learner for `episodes` (a domain's
+    /// `own_episodes`).
+    pub fn own_learner(&self, episodes: usize) -> QLearning {
         QLearning {
-            episodes: g.own_episodes,
-            ..self.auxiliary_learner()
-        }
-    }
-
-    /// The learner of the long run on the continuous primary that estimates
-    /// O: the auxiliary learner for `continuous.own_episodes`.
-    pub fn continuous_own_learner(&self, c: &ContinuousStatesConfig) -> QLearning {
-        QLearning {
-            episodes: c.own_episodes,
+            episodes,
             ..self.auxiliary_learner()
         }
     }
@@ -537,7 +529,7 @@ mod tests {
         assert_eq!(c.learner, QLearning::paper(30_000));
         assert_eq!(c.auxiliary_learner(), QLearning::annealed(200_000));
         let k = c.continuous_states.as_ref().unwrap();
-        assert_eq!(c.continuous_own_learner(k), QLearning::annealed(200_000));
+        assert_eq!(c.own_learner(k.own_episodes), QLearning::annealed(200_000));
         // The stored text reads back to the same config.
         assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
     }
@@ -579,7 +571,7 @@ mod tests {
             }
         );
         let g = c.gymnasium.as_ref().unwrap();
-        assert_eq!(c.gymnasium_own_learner(g).episodes, g.own_episodes);
+        assert_eq!(c.own_learner(g.own_episodes).episodes, g.own_episodes);
         assert_eq!(Config::parse(&c.to_toml(), &[], "stored").unwrap(), c);
         // The command line has no environments to run it with, and says so
         // before it reads anything.

@@ -567,7 +567,7 @@ impl Domain for ContinuousStates {
         let learners = [
             config.primary_learner(),
             config.auxiliary_learner(),
-            config.continuous_own_learner(c),
+            config.own_learner(c.own_episodes),
         ];
         let rtp = primary.regions.auxiliary();
         let protocol = paper_protocol(config, (primary, auxiliary), learners, rtp);
@@ -1005,7 +1005,7 @@ pub fn gymnasium_protocol<T>(config: &Config, primary: T, auxiliary: Vec<T>) -> 
     let learners = [
         config.primary_learner(),
         config.auxiliary_learner(),
-        config.gymnasium_own_learner(gymnasium(config)),
+        config.own_learner(gymnasium(config).own_episodes),
     ];
     paper_protocol(config, (primary, auxiliary), learners, paper_rtp(config))
 }
@@ -1185,10 +1185,7 @@ impl Domain for MountainCars {
         let learners = [
             config.primary_learner(),
             config.auxiliary_learner(),
-            QLearning {
-                episodes: m.own_episodes,
-                ..config.auxiliary_learner()
-            },
+            config.own_learner(m.own_episodes),
         ];
         let protocol = paper_protocol(config, (primary, auxiliary), learners, paper_rtp(config));
         Ok(Loaded {
