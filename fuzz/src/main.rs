@@ -34,13 +34,14 @@ use std::time::{Duration, Instant};
 
 use action_transfer::action_set::ActionSet;
 use action_transfer::experiment::Shard;
+use action_transfer::experiment::config::Config;
+use action_transfer::experiment::overrides::parse_sets;
 use action_transfer::experiment::{parse_manifest, parse_run, sha256_hex};
 use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer_experiments::figure8::config::{Config, DEFAULT_CONFIG};
 use action_transfer_experiments::figure8::resume_experiment;
-use action_transfer_experiments::overrides::parse_sets;
+use action_transfer_experiments::figure8::shipped::DEFAULT_CONFIG;
 use action_transfer_experiments::sweep;
 use anyhow::{Context, Result};
 use clap::Parser;

@@ -31,7 +31,7 @@ use action_transfer::transfer::{
     learn_auxiliary, learn_auxiliary_vector, transferred_sets,
 };
 
-use action_transfer_experiments::{limits, overrides};
+use action_transfer::experiment::{limits, overrides};
 
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv, Representation};
 use crate::sets::{ActionSet, ActionSpace};

@@ -17,12 +17,12 @@ use std::path::PathBuf;
 use action_transfer::action_set::ActionSet;
 use action_transfer::env::ObservationSpace;
 use action_transfer::error::RunError;
+use action_transfer::experiment::config::{CheckedConfig, Config, check_task_name};
 use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Protocol, Shard, StoreError, Watch};
 use action_transfer::learn::LearningCurve;
-use action_transfer_experiments::figure8::config::{CheckedConfig, Config};
 use action_transfer_experiments::figure8::domain::{
-    self, DomainTasks, Gymnasium, Loaded, gymnasium, gymnasium_checks, gymnasium_description,
-    gymnasium_protocol, stored_auxiliary_sets,
+    DomainTasks, Gymnasium, Loaded, gymnasium, gymnasium_checks, gymnasium_description, gymnasium_protocol,
+    stored_auxiliary_sets,
 };
 use action_transfer_experiments::figure8::{self, Experiment, config_text, quick_overrides, run_to_end};
 use action_transfer_experiments::io::one_line;
@@ -55,7 +55,7 @@ fn configuration(
     };
     all.extend(overrides);
     for name in std::iter::once(primary).chain(auxiliary.iter().map(String::as_str)) {
-        domain::task_name(name)?;
+        check_task_name(name)?;
     }
     // Checked names need no escaping as TOML strings.
     let quoted: Vec<String> = auxiliary.iter().map(|n| format!("\"{n}\"")).collect();

@@ -120,3 +120,29 @@ pub enum EnvError {
     #[error("{0}")]
     Failed(String),
 }
+
+/// A configuration of the experiment (a TOML file, its `--set` overrides,
+/// or the keyword arguments of the Python package) that cannot be used:
+/// one line naming the key (`rtp.phi`, `learner.episodes`) and the
+/// problem, the same from every front door.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("{0}")]
+pub struct ConfigError(String);
+
+impl ConfigError {
+    /// The error whose whole message is `message`.
+    pub fn new(message: impl Into<String>) -> Self {
+        Self(message.into())
+    }
+
+    /// The same error with `context` before it (`override rtp.phi=2: ...`).
+    pub fn context(self, context: impl std::fmt::Display) -> Self {
+        Self(format!("{context}: {}", self.0))
+    }
+}
+
+impl From<ParamError> for ConfigError {
+    fn from(e: ParamError) -> Self {
+        Self(e.to_string())
+    }
+}

@@ -45,9 +45,9 @@ impl SolveLimits {
     /// Runs `work` within these limits, with a progress line every few
     /// seconds of a long solve (not with `-q`).
     pub(crate) fn within<R>(&self, work: impl FnOnce() -> Result<R>) -> Result<R> {
+        use action_transfer::experiment::limits::MAX_SOLVE_SECONDS;
         use action_transfer::solve::SolveOptions;
         use action_transfer::solve::budget::{self, Budget};
-        use action_transfer_experiments::limits::MAX_SOLVE_SECONDS;
         let default_sweeps = SolveOptions::default().max_sweeps;
         if let Some(n) = self.max_sweeps
             && (n == 0 || n > default_sweeps)

@@ -2,15 +2,15 @@
 
 use anyhow::{Result, anyhow};
 
-/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](action_transfer_experiments::limits::MAX_THREADS)).
+/// Checks `--threads` (at least 1, at most [`MAX_THREADS`](action_transfer::experiment::limits::MAX_THREADS)).
 pub(crate) fn check_threads(threads: Option<usize>) -> Result<()> {
     match threads {
         Some(0) => Err(anyhow!("--threads must be at least 1")),
-        Some(n) => action_transfer_experiments::limits::check_count(
+        Some(n) => Ok(action_transfer::experiment::limits::check_count(
             "--threads",
             n,
-            action_transfer_experiments::limits::MAX_THREADS,
-        ),
+            action_transfer::experiment::limits::MAX_THREADS,
+        )?),
         None => Ok(()),
     }
 }

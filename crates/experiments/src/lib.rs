@@ -1,8 +1,8 @@
 //! # action-transfer-experiments
 //!
-//! The Figure 8 experiment of [`action_transfer`] as files: a TOML
-//! configuration with `KEY=VALUE` overrides ([`figure8::config`],
-//! [`overrides`]), a resumable, shardable results directory
+//! The Figure 8 experiment of [`action_transfer`] as files: the
+//! library's configuration ([`action_transfer::experiment::config`]) in
+//! its shipped files ([`figure8::shipped`]), a resumable, shardable results directory
 //! ([`figure8`]: runs, sets, manifest, merge), the report and plots written
 //! from it ([`figure8::report`], [`plot`]), and sweeps over a grid of
 //! configurations ([`sweep`]). The `atx` command line and the Python
@@ -13,7 +13,5 @@
 
 pub mod figure8;
 pub mod io;
-pub mod limits;
-pub mod overrides;
 pub mod plot;
 pub mod sweep;

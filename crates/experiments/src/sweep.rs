@@ -24,11 +24,13 @@ use action_transfer::experiment::{CurveId, Shard};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
-use crate::figure8::config::{CheckedConfig, Config, ConfigSource};
+use crate::figure8::domain::DomainOf as _;
+use crate::figure8::shipped::ConfigSource;
 use crate::figure8::{self, Experiment, Monitor};
 use crate::io::{Created, json_text, read_input_text, write_atomic};
-use crate::limits::MAX_SWEEP_CELLS;
 use crate::plot::{CountMap, ImageFormat, write_count_map};
+use action_transfer::experiment::config::{CheckedConfig, Config};
+use action_transfer::experiment::limits::MAX_SWEEP_CELLS;
 use action_transfer::files;
 
 /// What defines a sweep, from a front door's arguments.
@@ -156,7 +158,7 @@ fn read_sweep(args: &Request) -> Result<(Stored, ConfigSource)> {
     let (file, base_path) = match &args.config {
         Some(path) => {
             let text = read_input_text(path, &files::CONFIG)?;
-            let file: SweepFile = crate::overrides::deserialize(
+            let file: SweepFile = action_transfer::experiment::overrides::deserialize(
                 text.parse::<toml::Table>()
                     .map_err(|e| anyhow!("{}: {e}", path.display()))?,
                 &path.display().to_string(),
@@ -545,7 +547,7 @@ fn reuse_auxiliary(
         .into_iter()
         .filter(|c| match c {
             CurveId::Regular(_) | CurveId::Rtp(_) => true,
-            CurveId::Own => exp.domain().learns_own_set(),
+            CurveId::Own => exp.config.domain_section().learns_own_set(),
             // Drawn, or copies of T's and R's, in the cell itself.
             CurveId::Full
             | CurveId::RandomSubset(_)

@@ -8,7 +8,8 @@
 use std::path::{Path, PathBuf};
 
 use action_transfer::action_set::ActionSet;
-use action_transfer_experiments::figure8::config::{Config, ConfigSource};
+use action_transfer::experiment::config::Config;
+use action_transfer_experiments::figure8::shipped::ConfigSource;
 use action_transfer_experiments::figure8::{Experiment, map_texts, open_new};
 
 fn repo() -> PathBuf {

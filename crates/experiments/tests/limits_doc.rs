@@ -2,10 +2,10 @@
 //! with its value.
 
 use action_transfer::continuous_actions::MAX_PIECES;
+use action_transfer::experiment::limits;
 use action_transfer::mdp::MAX_VALUE_BOUND;
 use action_transfer::solve::SolveOptions;
 use action_transfer::transfer::Rtp;
-use action_transfer_experiments::limits;
 
 /// `1,000,000`.
 fn grouped(n: usize) -> String {

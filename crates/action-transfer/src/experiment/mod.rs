@@ -1,10 +1,14 @@
-//! The experiment: its plan (curves as [`CurveId`]s, runs as numbered jobs,
+//! The experiment: its configuration ([`config`], with its [`limits`] and
+//! `--set` [`overrides`]), its plan (curves as [`CurveId`]s, runs as numbered jobs,
 //! [`Shard`]s), the runner that computes what a [`Store`] lacks with a
 //! [`Protocol`], many independent learning runs reproducibly and in
 //! parallel ([`Runs`]), and the comparisons ([`compare`]).
 
 pub mod claims;
 pub mod compare;
+pub mod config;
+pub mod limits;
+pub mod overrides;
 mod plan;
 mod protocol;
 mod results;

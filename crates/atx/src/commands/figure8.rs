@@ -7,9 +7,9 @@ use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 use action_transfer::experiment::Watch;
+use action_transfer::experiment::overrides::parse_sets;
 use action_transfer::transfer::Solver;
 use action_transfer_experiments::figure8::{self, Experiment, Monitor, QUICK_NOTE, Start, parse_shard};
-use action_transfer_experiments::overrides::parse_sets;
 use anyhow::Result;
 use indicatif::MultiProgress;
 

@@ -89,18 +89,18 @@ pub fn run(args: Args) -> Result<()> {
     if args.runs == 0 {
         return Err(anyhow!("--runs must be at least 1"));
     }
-    action_transfer_experiments::limits::check_count(
+    action_transfer::experiment::limits::check_count(
         "--runs",
         args.runs,
-        action_transfer_experiments::limits::MAX_RUNS,
+        action_transfer::experiment::limits::MAX_RUNS,
     )?;
-    action_transfer_experiments::limits::check_count(
+    action_transfer::experiment::limits::check_count(
         "--episodes",
         args.episodes,
-        action_transfer_experiments::limits::MAX_EPISODES,
+        action_transfer::experiment::limits::MAX_EPISODES,
     )?;
     if args.checkpoint_every > 0 {
-        action_transfer_experiments::limits::check_curve_size(
+        action_transfer::experiment::limits::check_curve_size(
             args.runs,
             args.episodes,
             args.checkpoint_every,
@@ -115,7 +115,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let problem = load_problem(&args.primary, &args.task)?;
     let set = resolve_actions(&args.actions, &problem)?;
-    let (params, readmit) = action_transfer_experiments::overrides::learner_readmitting(
+    let (params, readmit) = action_transfer::experiment::overrides::learner_readmitting(
         &QLearning::paper(args.episodes),
         &args.set,
         args.readmit,

@@ -8,7 +8,7 @@ use action_transfer::experiment::Watch;
 use action_transfer_experiments::figure8::{Experiment, Monitor, QUICK_NOTE, parse_shard};
 
 use super::figure8::Bars;
-use action_transfer_experiments::overrides::parse_sets;
+use action_transfer::experiment::overrides::parse_sets;
 use action_transfer_experiments::sweep::{self, AuxiliarySource, Outcome, Request};
 use anyhow::Result;
 

@@ -90,15 +90,15 @@ fn run_within(args: Args) -> Result<()> {
     rtp.check()?;
     args.solver.check_rtp(&rtp)?;
     let learner =
-        action_transfer_experiments::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
+        action_transfer::experiment::overrides::learner(&QLearning::annealed(args.episodes), &args.set)?;
     check_output(&args.output)?;
     if args.json && is_stdout(&args.output) {
         bail!("--json and -o - would both write to standard output; give -o a file");
     }
-    action_transfer_experiments::limits::check_count(
+    action_transfer::experiment::limits::check_count(
         "--episodes",
         args.episodes,
-        action_transfer_experiments::limits::MAX_EPISODES,
+        action_transfer::experiment::limits::MAX_EPISODES,
     )?;
     if args.compare_exact && args.solver != Solver::QLearning {
         bail!("--compare-exact measures a learned solution: it needs --solver q-learning");

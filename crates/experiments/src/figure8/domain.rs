@@ -1,11 +1,13 @@
 //! The experiment's domains as plug-ins: the paper's grid world,
-//! continuous states and continuous actions. Everything that differs
-//! between them is here, behind two traits — [`Domain`] (what the
-//! configuration's domain section means: its checks, its tasks, how the
-//! report and the sweep describe it) and [`DomainTasks`] (the loaded tasks
-//! with their protocol) — and the rest of the experiment never asks which
-//! domain it runs. A configuration's domain is [`Config::domain`], the one
-//! place that tells them apart.
+//! continuous states, continuous actions, mountain car and Python
+//! (Gymnasium) environments. Everything that differs between them beyond
+//! the configuration's own rules (which are the library's, in
+//! [`action_transfer::experiment::config`]) is here, behind two traits —
+//! [`Domain`] (what the configuration's domain section means: its tasks,
+//! how the report and the sweep describe it) and [`DomainTasks`] (the
+//! loaded tasks with their protocol) — and the rest of the experiment never
+//! asks which domain it runs. A configuration's plug-in is
+//! [`DomainOf::domain`], the one place that maps a section to its plug-in.
 
 use std::fmt::Write as _;
 
@@ -22,17 +24,20 @@ use action_transfer::learn::{ActionCoding, Evaluation, MonteCarlo, QLearning};
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::mountain_car::{MountainCar, MountainCarOptions, MountainCarTask};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
-use action_transfer::transfer::{AuxiliaryRtp, Solver, ValueRange};
+use action_transfer::transfer::AuxiliaryRtp;
 use anyhow::{Result, anyhow, bail};
 
+use action_transfer::experiment::config::{
+    Config, ContinuousActionsConfig, ContinuousStatesConfig, DomainSection, GymnasiumConfig,
+    MountainCarConfig, stem,
+};
+
 use super::Experiment;
-use super::config::{
-    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, Config, ContinuousActionsConfig, ContinuousStatesConfig,
-    DEFAULT_CONFIG, GYMNASIUM_CONFIG, GymnasiumConfig, MOUNTAIN_CAR_CONFIG, MountainCarConfig,
-    QUICK_CONTINUOUS, QUICK_GYMNASIUM, QUICK_MOUNTAIN_CAR, stem,
+use super::shipped::{
+    CONTINUOUS_ACTIONS_CONFIG, CONTINUOUS_CONFIG, DEFAULT_CONFIG, GYMNASIUM_CONFIG, MOUNTAIN_CAR_CONFIG,
+    QUICK_CONTINUOUS, QUICK_GYMNASIUM, QUICK_MOUNTAIN_CAR,
 };
 use crate::io::{TaskOptions, parse_problem};
-use crate::limits::{MAX_EPISODES, MAX_EVALUATION_EPISODES, MAX_STEPS, check_count};
 
 /// What a configuration's domain section means.
 pub trait Domain: Sync {
@@ -55,21 +60,6 @@ pub trait Domain: Sync {
 
     /// The default results directory.
     fn default_output(&self) -> &'static str;
-
-    /// The domain's cross-field rules (beyond the sections' own limits).
-    fn check(&self, config: &Config) -> Result<()>;
-
-    /// Whether O is learned (no model), so that the auxiliary key
-    /// determines it too.
-    fn learns_own_set(&self) -> bool {
-        false
-    }
-
-    /// Whether the auxiliary tasks' sets depend on the primary learner
-    /// (the continuous-action sets are built from its coding over p).
-    fn sets_read_primary_learner(&self) -> bool {
-        false
-    }
 
     /// REPORT.md's title.
     fn title(&self) -> &'static str;
@@ -186,39 +176,23 @@ pub trait DomainTasks: Send + Sync {
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>>;
 }
 
-impl Config {
-    /// The configuration's domain: the one place that tells them apart.
-    pub fn domain(&self) -> &'static dyn Domain {
-        if self.continuous_states.is_some() {
-            &ContinuousStates
-        } else if self.continuous_actions.is_some() {
-            &ContinuousActions
-        } else if self.gymnasium.is_some() {
-            &Gymnasium
-        } else if self.mountain_car.is_some() {
-            &MountainCars
-        } else {
-            &Grid
-        }
-    }
+/// The plug-in of a configuration's domain.
+pub trait DomainOf {
+    /// The plug-in of the domain its section selects
+    /// ([`Config::domain_section`]).
+    fn domain(&self) -> &'static dyn Domain;
 }
 
-/// Checks the configuration's domain section: at most one, and the rules
-/// of the domain it selects.
-pub fn check(config: &Config) -> Result<()> {
-    let sections = [
-        config.continuous_states.is_some(),
-        config.continuous_actions.is_some(),
-        config.gymnasium.is_some(),
-        config.mountain_car.is_some(),
-    ];
-    if sections.iter().filter(|&&s| s).count() > 1 {
-        bail!(
-            "a config has at most one of [continuous] (continuous states), [continuous_actions], [gymnasium] \
-             and [mountain_car]"
-        );
+impl DomainOf for Config {
+    fn domain(&self) -> &'static dyn Domain {
+        match self.domain_section() {
+            DomainSection::Grid => &Grid,
+            DomainSection::ContinuousStates(_) => &ContinuousStates,
+            DomainSection::ContinuousActions(_) => &ContinuousActions,
+            DomainSection::Gymnasium(_) => &Gymnasium,
+            DomainSection::MountainCar(_) => &MountainCars,
+        }
     }
-    config.domain().check(config)
 }
 
 /// The domain the front doors' flags ask for.
@@ -368,10 +342,6 @@ impl Domain for Grid {
         "results/figure8"
     }
 
-    fn check(&self, _: &Config) -> Result<()> {
-        Ok(())
-    }
-
     fn title(&self) -> &'static str {
         "# Figure 8 reproduction\n"
     }
@@ -466,33 +436,6 @@ impl Domain for ContinuousStates {
 
     fn default_output(&self) -> &'static str {
         "results/figure8-continuous"
-    }
-
-    fn check(&self, config: &Config) -> Result<()> {
-        let c = continuous_states(config);
-        check_count("continuous.own_episodes", c.own_episodes, MAX_EPISODES)?;
-        check_count("continuous.horizon", c.horizon, MAX_STEPS)?;
-        check_count("continuous.rollouts", c.rollouts, 10_000)?;
-        check_count("continuous.points_per_cell", c.points_per_cell, 100)?;
-        check_count("continuous.regions_per_cell", c.regions_per_cell, 100)?;
-        if config.auxiliary_solver.solver == Solver::Exact {
-            bail!("the continuous experiment has no model: auxiliary_solver.solver must be \"q-learning\"");
-        }
-        config
-            .continuous_world(c)
-            .check()
-            .map_err(|e| anyhow!("continuous: {e}"))?;
-        if c.own_episodes == 0 || c.points_per_cell == 0 || c.rollouts == 0 || c.horizon == 0 {
-            bail!("continuous: own_episodes, points_per_cell, rollouts and horizon must be at least 1");
-        }
-        if c.regions_per_cell == 0 {
-            bail!("continuous: regions_per_cell must be at least 1");
-        }
-        Ok(())
-    }
-
-    fn learns_own_set(&self) -> bool {
-        true
     }
 
     fn title(&self) -> &'static str {
@@ -661,24 +604,6 @@ impl Domain for ContinuousActions {
         "results/figure8-continuous-actions"
     }
 
-    fn check(&self, config: &Config) -> Result<()> {
-        let a = continuous_actions(config);
-        if !(a.width.is_finite() && a.width >= 0.0) {
-            bail!(
-                "continuous_actions.width must be a non-negative number, found {}",
-                a.width
-            );
-        }
-        if !matches!(config.learner.coding, ActionCoding::TileCoded { .. }) {
-            bail!("continuous actions need tile coding over p: learner.tile_width must be positive");
-        }
-        Ok(())
-    }
-
-    fn sets_read_primary_learner(&self) -> bool {
-        true
-    }
-
     fn title(&self) -> &'static str {
         "# Figure 8 with continuous actions\n"
     }
@@ -839,68 +764,6 @@ impl Domain for Gymnasium {
         "results/figure8-gymnasium"
     }
 
-    fn check(&self, config: &Config) -> Result<()> {
-        let g = gymnasium(config);
-        if !(0.0..1.0).contains(&g.gamma) {
-            bail!("gymnasium.gamma must be in [0, 1), found {}", g.gamma);
-        }
-        check_counts(&[
-            ("gymnasium.own_episodes", g.own_episodes, MAX_EPISODES),
-            (
-                "gymnasium.eval_episodes",
-                g.eval_episodes,
-                MAX_EVALUATION_EPISODES,
-            ),
-            ("gymnasium.eval_horizon", g.eval_horizon, MAX_STEPS),
-            ("gymnasium.region_cells", g.region_cells, 10_000),
-            ("gymnasium.relevance_samples", g.relevance_samples, 10_000_000),
-        ])?;
-        if g.eval_seed.checked_add(g.eval_episodes as u64).is_none() {
-            bail!(
-                "gymnasium.eval_seed leaves no room for {} scoring episodes' seeds below 2**64",
-                g.eval_episodes
-            );
-        }
-        if g.tiles_per_dim.is_empty() || g.tiles_per_dim.contains(&0) {
-            bail!("gymnasium.tiles_per_dim must list one or more counts, each at least 1");
-        }
-        if let Some(bounds) = &g.bounds {
-            if bounds.is_empty() {
-                bail!("gymnasium.bounds must give [low, high] for at least one dimension");
-            }
-            for (i, [low, high]) in bounds.iter().enumerate() {
-                if !(low.is_finite() && high.is_finite() && low < high) {
-                    bail!(
-                        "gymnasium.bounds: dimension {i} has [{low}, {high}]; give finite bounds with low < high"
-                    );
-                }
-            }
-        }
-        if config.auxiliary_solver.solver == Solver::Exact {
-            bail!("Python environments have no model: auxiliary_solver.solver must be \"q-learning\"");
-        }
-        if config.rtp.value_range != ValueRange::Observed {
-            bail!("Python environments have no reward table: rtp.value_range must be \"observed\"");
-        }
-        if let Some(r) = &config.readmit
-            && r.initial_q.is_none()
-        {
-            bail!(
-                "readmit.initial_q: a Python environment has no reward model to start excluded actions from; give \
-                 readmit.initial_q, below learner.initial_q"
-            );
-        }
-        // As given (`weak`) or as stored (`maps/weak.txt`).
-        for name in std::iter::once(&config.primary).chain(&config.auxiliary) {
-            task_name(&stem(name))?;
-        }
-        Ok(())
-    }
-
-    fn learns_own_set(&self) -> bool {
-        true
-    }
-
     fn given_tasks(&self) -> bool {
         true
     }
@@ -959,42 +822,12 @@ impl Domain for Gymnasium {
     }
 }
 
-/// Checks counts `(key, value, limit)`: each at least 1 and within its
-/// limit.
-fn check_counts(counts: &[(&str, usize, usize)]) -> Result<()> {
-    for &(key, value, limit) in counts {
-        check_count(key, value, limit)?;
-        if value == 0 {
-            bail!("{key} must be at least 1");
-        }
-    }
-    Ok(())
-}
-
 /// The `[gymnasium]` section of a configuration on Python environments.
 pub fn gymnasium(config: &Config) -> &GymnasiumConfig {
     config
         .gymnasium
         .as_ref()
         .expect("the Gymnasium domain has its section")
-}
-
-/// Checks a task's name (a curve's and a file's name): letters, digits,
-/// `_` and `-`, at most 64 of them, not starting with `-`.
-pub fn task_name(name: &str) -> Result<()> {
-    let ok = !name.is_empty()
-        && name.len() <= 64
-        && !name.starts_with('-')
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-    if !ok {
-        bail!(
-            "task name {name:?}: a Python environment's name must be 1 to 64 letters, digits, `_` or `-` \
-             (it names curves and files)"
-        );
-    }
-    Ok(())
 }
 
 /// The paper's protocol on Python environments `primary` and `auxiliary`
@@ -1072,45 +905,6 @@ impl Domain for MountainCars {
         "results/figure8-mountain-car"
     }
 
-    fn check(&self, config: &Config) -> Result<()> {
-        let m = mountain_car(config);
-        check_counts(&[
-            ("mountain_car.own_episodes", m.own_episodes, MAX_EPISODES),
-            ("mountain_car.starts", m.starts, 10_000),
-            ("mountain_car.rollouts", m.rollouts, 10_000),
-            ("mountain_car.horizon", m.horizon, MAX_STEPS),
-            ("mountain_car.relevance_lattice", m.relevance_lattice, 1_000),
-            ("mountain_car.region_cells", m.region_cells, 1_000),
-        ])?;
-        if config.auxiliary_solver.solver == Solver::Exact {
-            bail!("mountain car has no model: auxiliary_solver.solver must be \"q-learning\"");
-        }
-        for name in std::iter::once(&config.primary).chain(&config.auxiliary) {
-            let name = stem(name);
-            task_name(&name)?;
-            let power = *m
-                .power
-                .get(&name)
-                .ok_or_else(|| anyhow!("mountain_car.power.{name}: the task {name} has no power"))?;
-            car_options(m, power).check().map_err(|e| {
-                anyhow!(
-                    "mountain_car.{}: {}",
-                    if e.name == "power" {
-                        format!("power.{name}")
-                    } else {
-                        e.name.to_string()
-                    },
-                    e.message
-                )
-            })?;
-        }
-        Ok(())
-    }
-
-    fn learns_own_set(&self) -> bool {
-        true
-    }
-
     fn title(&self) -> &'static str {
         "# Figure 8 on mountain car\n"
     }
@@ -1151,7 +945,7 @@ impl Domain for MountainCars {
             names
                 .map(|name| {
                     let power = m.power.get(&stem(name)).copied().unwrap_or(f64::NAN);
-                    toml::to_string(&car_options(m, power)).expect("options serialise")
+                    toml::to_string(&m.car(power)).expect("options serialise")
                 })
                 .collect(),
         )
@@ -1202,17 +996,6 @@ fn mountain_car(config: &Config) -> &MountainCarConfig {
         .mountain_car
         .as_ref()
         .expect("the mountain-car domain has its section")
-}
-
-/// The options of the car with engine `power`.
-fn car_options(m: &MountainCarConfig, power: f64) -> MountainCarOptions {
-    MountainCarOptions {
-        power,
-        goal: m.goal,
-        levels: m.levels,
-        throttle_cost: m.throttle_cost,
-        gamma: m.gamma,
-    }
 }
 
 /// The mountain-car tasks.

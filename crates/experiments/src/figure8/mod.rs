@@ -1,10 +1,10 @@
 //! The paper's Figure 8 experiment in a results directory, resumable and
 //! shardable: what `atx figure8` and the Python package's `figure8` run.
 
-pub mod config;
 pub mod domain;
 pub mod merge;
 pub mod report;
+pub mod shipped;
 pub mod store;
 
 use std::path::{Path, PathBuf};
@@ -14,9 +14,10 @@ use action_transfer::mdp::ActionSpace;
 use anyhow::{Context, Result, anyhow, bail};
 
 use crate::io::{Created, read_input_text};
+use action_transfer::experiment::config::{CheckedConfig, Config, stem};
 use action_transfer::files;
-use config::{CheckedConfig, Config, ConfigSource, QUICK, stem};
-use domain::{Domain, DomainTasks, Loaded};
+use domain::{Domain, DomainOf as _, DomainTasks, Loaded};
+use shipped::{ConfigSource, QUICK};
 use store::rewrite_paths;
 
 /// What `--quick` prints and REPORT.md says.
@@ -139,7 +140,7 @@ pub fn config_text_named(
             read_input_text(path, &files::CONFIG)?,
             ConfigSource::File(path.to_path_buf()),
         ),
-        None => match config::find_shipped(name) {
+        None => match shipped::find_shipped(name) {
             Some(path) => (read_input_text(&path, &files::CONFIG)?, ConfigSource::File(path)),
             None => (builtin.to_string(), ConfigSource::Builtin(name)),
         },
@@ -279,7 +280,7 @@ fn open_with(
 /// maps it names (`../maps/NAME.txt`) are the copies compiled in.
 fn read_map(path: &Path, relative: &str, source: &ConfigSource) -> Result<String> {
     if matches!(source, ConfigSource::Builtin(_))
-        && let Some(&(_, text)) = config::BUILTIN_MAPS
+        && let Some(&(_, text)) = shipped::BUILTIN_MAPS
             .iter()
             .find(|(name, _)| relative == format!("../maps/{name}"))
     {

@@ -85,7 +85,7 @@ pub fn aggregate(exp: &Experiment) -> Result<()> {
             curve_csv(mean)?.as_bytes(),
         )?;
     }
-    let learned_own = exp.domain().learns_own_set();
+    let learned_own = exp.config.domain_section().learns_own_set();
     let panels: Vec<Panel> = exp
         .aux_names
         .iter()
@@ -489,7 +489,7 @@ pub(super) fn auxiliary_tiling(
 }
 
 /// Which policies the best-so-far curves count, in words.
-pub(super) fn counted_policies(c: &super::config::Config) -> String {
+pub(super) fn counted_policies(c: &action_transfer::experiment::config::Config) -> String {
     match c.best_so_far {
         BestSoFar::Learned => format!(
             "that learning has produced so far (checkpoints from episode {} on; the point at episode 0 is the \

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::io::read_input_text;
 
-use super::config::{CheckedConfig, Config, stem};
+use action_transfer::experiment::config::{CheckedConfig, Config, stem};
 
 /// Opens `dir` for `config` (already rewritten to point into
 /// `dir/maps`) and `maps` (stored name, text), creating it if needed. A
@@ -119,13 +119,13 @@ pub fn rewrite_paths(config: &CheckedConfig, names: &(String, Vec<String>)) -> R
     let mut stored = (**config).clone();
     stored.primary = format!("maps/{}.txt", names.0);
     stored.auxiliary = names.1.iter().map(|n| format!("maps/{n}.txt")).collect();
-    stored.checked()
+    Ok(stored.checked()?)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::figure8::config::DEFAULT_CONFIG;
+    use crate::figure8::shipped::DEFAULT_CONFIG;
     use action_transfer::experiment::{parse_manifest, parse_run, sha256_hex};
 
     /// docs/figure8 holds a run of the shipped configuration: if the
@@ -168,7 +168,7 @@ mod tests {
     #[test]
     fn the_committed_continuous_action_results_come_from_the_shipped_config() {
         let config =
-            Config::parse(crate::figure8::config::CONTINUOUS_ACTIONS_CONFIG, &[], "shipped").unwrap();
+            Config::parse(crate::figure8::shipped::CONTINUOUS_ACTIONS_CONFIG, &[], "shipped").unwrap();
         let texts = vec![String::new(); 1 + config.auxiliary.len()];
         let shipped = rewrite_paths(&config, &stored_names(&config, &texts)).unwrap();
         let committed = include_str!("../../../../docs/figure8-continuous-actions/config.toml");

@@ -4,12 +4,21 @@
 //! keys as the config's `[learner]` section (the library's
 //! [`QLearning`], spelt once).
 
-use crate::figure8::config::GymnasiumConfig;
-use action_transfer::error::ParamError;
-use action_transfer::learn::QLearning;
-use action_transfer::transfer::Readmission;
-use anyhow::{Context, Result, anyhow, bail};
 use serde::de::DeserializeOwned;
+
+use super::config::GymnasiumConfig;
+use crate::error::{ConfigError, ParamError};
+use crate::learn::QLearning;
+use crate::transfer::Readmission;
+
+type Result<T> = std::result::Result<T, ConfigError>;
+
+/// Returns the error whose message is the formatted arguments.
+macro_rules! bail {
+    ($($arg:tt)*) => {
+        return Err(ConfigError::new(format!($($arg)*)))
+    };
+}
 
 /// Splits `--set` arguments into `(key, value)` pairs.
 pub fn parse_sets(items: &[String]) -> Result<Vec<(String, String)>> {
@@ -18,7 +27,7 @@ pub fn parse_sets(items: &[String]) -> Result<Vec<(String, String)>> {
         .map(|item| {
             let (k, v) = item
                 .split_once('=')
-                .ok_or_else(|| anyhow!("--set takes KEY=VALUE, found {item:?}"))?;
+                .ok_or_else(|| ConfigError::new(format!("--set takes KEY=VALUE, found {item:?}")))?;
             Ok((k.trim().to_string(), v.trim().to_string()))
         })
         .collect()
@@ -27,7 +36,7 @@ pub fn parse_sets(items: &[String]) -> Result<Vec<(String, String)>> {
 /// Applies `overrides` to `table` in order; every key must already exist.
 pub fn apply(table: &mut toml::Table, overrides: &[(String, String)]) -> Result<()> {
     for (key, value) in overrides {
-        set_key(table, key, value).with_context(|| format!("override {key}={value}"))?;
+        set_key(table, key, value).map_err(|e| e.context(format_args!("override {key}={value}")))?;
     }
     Ok(())
 }
@@ -41,24 +50,24 @@ pub fn deserialize<T: DeserializeOwned>(table: toml::Table, source: &str) -> Res
             let path = e.path().to_string();
             let message = e.into_inner().message().to_string();
             if path == "." || message.contains(&format!("`{path}`")) {
-                anyhow!("{source}: {message}")
+                ConfigError::new(format!("{source}: {message}"))
             } else {
-                anyhow!("{source}: {path}: {message}")
+                ConfigError::new(format!("{source}: {path}: {message}"))
             }
         },
     )
 }
 
 /// A parameter error with its key under `section` (`learner.alpha`).
-pub fn in_section(section: &str, e: ParamError) -> anyhow::Error {
-    anyhow!("invalid parameter `{section}.{}`: {}", e.name, e.message)
+pub fn in_section(section: &str, e: ParamError) -> ConfigError {
+    ConfigError::new(format!("invalid parameter `{section}.{}`: {}", e.name, e.message))
 }
 
 /// Checks a learner's parameters and sizes, naming keys under `section`
 /// (`""`: the keys alone, as the Python package names its arguments).
 pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
-    use crate::limits::{MAX_EPISODES, MAX_STEPS, MAX_TILINGS, check_count};
-    use action_transfer::learn::ActionCoding;
+    use super::limits::{MAX_EPISODES, MAX_STEPS, MAX_TILINGS, check_count};
+    use crate::learn::ActionCoding;
     let key = |name: &str| {
         if section.is_empty() {
             name.to_string()
@@ -74,7 +83,7 @@ pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
     check_count(&key("state_tilings"), learner.state_tiling.tilings, MAX_TILINGS)?;
     learner.check_ref().map_err(|e| {
         if section.is_empty() {
-            anyhow!("{}: {}", e.name, e.message)
+            ConfigError::new(format!("{}: {}", e.name, e.message))
         } else {
             in_section(section, e)
         }
@@ -100,7 +109,7 @@ pub fn learner_readmitting(
     if let Some(r) = &readmit {
         r.check()
             .and_then(|()| r.check_start(learner.initial_q))
-            .map_err(|e| anyhow!("{}: {}", e.name, e.message))?;
+            .map_err(|e| ConfigError::new(format!("{}: {}", e.name, e.message)))?;
     }
     Ok((learner, readmit))
 }
@@ -116,7 +125,7 @@ fn learner_table(
     #[serde(deny_unknown_fields)]
     struct Section {
         learner: QLearning,
-        #[serde(default, with = "action_transfer::transfer::readmit_key")]
+        #[serde(default, with = "crate::transfer::readmit_key")]
         readmit: Option<Readmission>,
     }
     let sets = parse_sets(sets)?;
@@ -176,7 +185,7 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
         current = current
             .get_mut(part)
             .and_then(toml::Value::as_table_mut)
-            .ok_or_else(|| anyhow!("unknown key {key:?}"))?;
+            .ok_or_else(|| ConfigError::new(format!("unknown key {key:?}")))?;
     }
     bail!("empty key")
 }
