@@ -146,3 +146,11 @@ impl From<ParamError> for ConfigError {
         Self(e.to_string())
     }
 }
+
+/// Returns a [`ConfigError`] whose message is the formatted arguments.
+macro_rules! bail_config {
+    ($($arg:tt)*) => {
+        return Err($crate::error::ConfigError::new(format!($($arg)*)))
+    };
+}
+pub(crate) use bail_config;

@@ -56,19 +56,12 @@ use super::limits::{
 use super::overrides;
 use super::sha256_hex;
 use crate::continuous_states::ContinuousOptions;
-use crate::error::ConfigError;
+use crate::error::{ConfigError, bail_config as bail};
 use crate::learn::{ActionCoding, BestSoFar, QLearning};
 use crate::mountain_car::MountainCarOptions;
 use crate::transfer::{Readmission, Rtp, Solver, ValueRange};
 
 type Result<T> = std::result::Result<T, ConfigError>;
-
-/// Returns the error whose message is the formatted arguments.
-macro_rules! bail {
-    ($($arg:tt)*) => {
-        return Err(ConfigError::new(format!($($arg)*)))
-    };
-}
 
 /// Everything that determines the experiment's results.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

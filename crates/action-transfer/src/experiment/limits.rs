@@ -1,7 +1,7 @@
 //! Upper limits on sizes the user chooses, so that a typo (`runs =
 //! 1000000000000`) is a clear error instead of hours of allocation.
 
-use crate::error::ConfigError;
+use crate::error::{ConfigError, bail_config as bail};
 
 /// Most worker threads (`--threads`); more gives no speed on any machine
 /// this runs on and takes long to start.
@@ -34,9 +34,7 @@ pub const MAX_SOLVE_SECONDS: f64 = 1e7;
 /// `value <= limit`, or an error naming the setting and the limit.
 pub fn check_count(name: &str, value: usize, limit: usize) -> Result<(), ConfigError> {
     if value > limit {
-        return Err(ConfigError::new(format!(
-            "{name} is {value}; the limit is {limit}"
-        )));
+        bail!("{name} is {value}; the limit is {limit}");
     }
     Ok(())
 }
@@ -45,16 +43,14 @@ pub fn check_count(name: &str, value: usize, limit: usize) -> Result<(), ConfigE
 pub fn check_curve_size(runs: usize, episodes: usize, checkpoint_every: usize) -> Result<(), ConfigError> {
     let checkpoints = episodes / checkpoint_every.max(1);
     if checkpoints > MAX_CHECKPOINTS {
-        return Err(ConfigError::new(format!(
+        bail!(
             "episodes / checkpoint_every is {checkpoints} checkpoints per run; the limit is {MAX_CHECKPOINTS} \
              (raise checkpoint_every)"
-        )));
+        );
     }
     let points = runs.saturating_mul(checkpoints + 1);
     if points > MAX_POINTS {
-        return Err(ConfigError::new(format!(
-            "runs x checkpoints is {points} curve points; the limit is {MAX_POINTS}"
-        )));
+        bail!("runs x checkpoints is {points} curve points; the limit is {MAX_POINTS}");
     }
     Ok(())
 }

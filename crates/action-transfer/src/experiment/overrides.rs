@@ -7,18 +7,11 @@
 use serde::de::DeserializeOwned;
 
 use super::config::GymnasiumConfig;
-use crate::error::{ConfigError, ParamError};
+use crate::error::{ConfigError, ParamError, bail_config as bail};
 use crate::learn::QLearning;
 use crate::transfer::Readmission;
 
 type Result<T> = std::result::Result<T, ConfigError>;
-
-/// Returns the error whose message is the formatted arguments.
-macro_rules! bail {
-    ($($arg:tt)*) => {
-        return Err(ConfigError::new(format!($($arg)*)))
-    };
-}
 
 /// Splits `--set` arguments into `(key, value)` pairs.
 pub fn parse_sets(items: &[String]) -> Result<Vec<(String, String)>> {
