@@ -9,6 +9,8 @@ by the mean return of greedy episodes on a copy of the primary.
 * ``mountain-car-continuous``: MountainCarContinuous-v0 with the force in
   41 levels (``DiscretizedActions``); tasks differ in the engine's
   ``power`` (primary 0.0015, Gymnasium's; auxiliary 0.001 and 0.0025).
+  Both learners start at ``initial_q = 100``, the goal's reward: from 0
+  no episode reaches the goal.
 * ``pendulum``: Pendulum-v1 with the torque in 41 levels; tasks differ in
   gravity ``g`` (primary 10; auxiliary 4 and 16).
 * ``cartpole``: CartPole-v1 with 20 actions, direction times 10 force
@@ -19,12 +21,14 @@ by the mean return of greedy episodes on a copy of the primary.
     python python/examples/rtp_study.py mountain-car-continuous --out results/rtp-mcc
 
 Every setting is in the results directory's config.toml; the same command
-continues an interrupted directory.
+continues an interrupted directory. ``--set KEY=VALUE`` adds an override
+(``--set auxiliary_solver.learner.polynomial_degree=2``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import gymnasium as gym
@@ -80,8 +84,15 @@ STUDIES = {
     "mountain-car-continuous": dict(
         primary=lambda: mountain_car(0.0015),
         auxiliary={"weak": lambda: mountain_car(0.001), "strong": lambda: mountain_car(0.0025)},
-        # Rewards are -0.1 a^2 per step and +100 at the goal.
-        overrides={"readmit.initial_q": -10.0, "gymnasium.eval_horizon": 999},
+        # Rewards are -0.1 a^2 per step and +100 at the goal. Both learners
+        # start optimistic, at the goal's reward: from 0, no episode reaches
+        # the goal and the zero force is greedy everywhere.
+        overrides={
+            "learner.initial_q": 100.0,
+            "auxiliary_solver.learner.initial_q": 100.0,
+            "readmit.initial_q": -10.0,
+            "gymnasium.eval_horizon": 999,
+        },
     ),
     "pendulum": dict(
         primary=lambda: pendulum(10.0),
@@ -101,6 +112,17 @@ STUDIES = {
 }
 
 
+def parse_set(item: str) -> tuple[str, object]:
+    """``KEY=VALUE`` as an override: the value read as JSON, else as a string."""
+    key, sep, value = item.partition("=")
+    if not sep:
+        raise SystemExit(f"--set takes KEY=VALUE, found {item!r}")
+    try:
+        return key.strip(), json.loads(value)
+    except json.JSONDecodeError:
+        return key.strip(), value.strip()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("study", choices=sorted(STUDIES))
@@ -112,6 +134,9 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=5)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--quick", action="store_true", help="a smoke test")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="one more config override, as atx figure8's --set (a JSON value, else a string); "
+                             "e.g. auxiliary_solver.learner.polynomial_degree=2")
     args = parser.parse_args()
     study = STUDIES[args.study]
     sizes = {
@@ -123,7 +148,7 @@ def main() -> None:
         "gymnasium.own_episodes": args.aux_episodes,
         "gymnasium.eval_episodes": args.eval_episodes,
     }
-    overrides = {**({} if args.quick else sizes), **study["overrides"]}
+    overrides = {**({} if args.quick else sizes), **study["overrides"], **dict(map(parse_set, args.set))}
     start = time.time()
     summary = at.figure8(
         args.out,
