@@ -148,6 +148,13 @@ def _clip_box(space: spaces.Space, bounds: Any) -> spaces.Box:
     """``bounds = (low, high)`` (numbers, or arrays of the observation's
     shape) checked against ``space``, as the ``Box`` observations are
     clipped into."""
+    low, high = _bound_arrays(space, bounds)
+    return spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
+
+
+def _bound_arrays(space: spaces.Space, bounds: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``bounds = (low, high)`` checked against ``space``: ``low`` and
+    ``high`` as ``float64`` arrays of the observation's shape."""
     if not isinstance(space, spaces.Box):
         raise ValueError(f"bounds: only a Box observation space has bounds, found {space}")
 
@@ -168,7 +175,7 @@ def _clip_box(space: spaces.Space, bounds: Any) -> spaces.Box:
         ) from None
     if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
         raise ValueError(f"bounds: need finite low < high in every dimension, found {bounds!r}")
-    return spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
+    return low, high
 
 
 def _observed(env: gym.Env, bounds: Any, features: Optional[_Features] = None) -> gym.Env:

@@ -166,6 +166,17 @@ def _bounds_of(section: dict[str, Any], space: spaces.Space) -> Any:
     return low.reshape(space.shape), high.reshape(space.shape)
 
 
+def _bound_pairs(space: spaces.Space, bounds: Any) -> list[list[float]]:
+    """``bounds = (low, high)`` as ``gymnasium.bounds``: one ``[low, high]``
+    pair per number of the observation, or one pair when both are numbers."""
+    from .api import _bound_arrays
+
+    low, high = _bound_arrays(space, bounds)
+    if np.ndim(bounds[0]) == 0 and np.ndim(bounds[1]) == 0:
+        return [[float(low.flat[0]), float(high.flat[0])]]
+    return [[float(lo), float(hi)] for lo, hi in zip(low.ravel(), high.ravel())]
+
+
 def _on_environments(
     output: PathLike,
     primary: Any,
@@ -243,6 +254,7 @@ def figure8(
     primary: Optional[gym.Env] = None,
     auxiliary: Any = None,
     eval_env: Optional[gym.Env] = None,
+    bounds: Any = None,
 ) -> Optional[dict]:
     """Runs (or continues) the Figure 8 experiment into the directory ``output``.
 
@@ -285,6 +297,12 @@ def figure8(
             them (named ``aux_1``, ``aux_2``, ...).
         eval_env: The environment the primary's greedy policies are scored
             on; default a deep copy of ``primary``.
+        bounds: ``(low, high)`` to clip a ``Box`` observation into, as
+            ``transfer``'s ``bounds`` (numbers, or arrays of the
+            observation's shape). It is stored as the config key
+            ``gymnasium.bounds``, which spells the same bounds as one
+            ``[low, high]`` pair per number (one pair for numbers); give one
+            or the other, not both.
 
     Returns:
         The directory's ``summary.json`` as a dict (the paper's claims with
@@ -307,11 +325,21 @@ def figure8(
                 "continuous: the grid-world variants take no environments; leave continuous and "
                 "continuous_actions False with primary and auxiliary"
             )
-        text = _on_environments(output, primary, auxiliary, eval_env, config, quick, _overrides(overrides),
-                                _shard(shard))
+        settings = _overrides(overrides)
+        if bounds is not None:
+            if any(key == "gymnasium.bounds" for key, _ in settings):
+                raise ValueError(
+                    "bounds: give bounds=(low, high) or overrides['gymnasium.bounds'], not both"
+                )
+            primary = _checks.env("primary", primary)
+            pairs = _bound_pairs(primary.observation_space, bounds)
+            settings.append(("gymnasium.bounds", _toml_value("gymnasium.bounds", pairs)))
+        text = _on_environments(output, primary, auxiliary, eval_env, config, quick, settings, _shard(shard))
         return None if text is None else json.loads(text)
     if eval_env is not None:
         raise ValueError("eval_env: only figure8 on environments (primary=, auxiliary=) scores on one")
+    if bounds is not None:
+        raise ValueError("bounds: only figure8 on environments (primary=, auxiliary=) clips observations")
     text = _core.figure8(
         _path("output", output),
         config=_path("config", config),

@@ -198,6 +198,19 @@ def test_box_observations_are_tile_coded_within_the_given_bounds(tmp_path):
     assert [p["map"] for p in summary["panels"]] == ["long"]
     assert "length: 1.0" in (out / "maps" / "long.txt").read_text()
     assert "bounds = [[-4.8, 4.8]" in (out / "config.toml").read_text()
+    # bounds=(low, high), transfer's convention, is the same configuration:
+    # the same call continues the finished directory instead of refusing it.
+    low, high = [p[0] for p in bounds], [p[1] for p in bounds]
+    again = at.figure8(out, primary=cart(0.5), auxiliary={"long": cart(1.0)}, quick=True, bounds=(low, high))
+    assert again == summary
+    with pytest.raises(ValueError, match=r"^bounds: give bounds=\(low, high\) or overrides\['gymnasium.bounds'\]"):
+        at.figure8(out, primary=cart(0.5), auxiliary={"long": cart(1.0)}, quick=True, bounds=(low, high),
+                   overrides={"gymnasium.bounds": bounds})
+    with pytest.raises(ValueError, match=r"^bounds: expected \(low, high\), each a number or an array of shape"):
+        at.figure8(tmp_path / "y", primary=cart(0.5), auxiliary={"long": cart(1.0)}, bounds=(low[:3], high))
+    with pytest.raises(ValueError, match=r"^bounds: only figure8 on environments"):
+        at.figure8(tmp_path / "y", quick=True, bounds=(low, high))
+    assert not (tmp_path / "y").exists()
 
 
 def test_the_study_script_runs(tmp_path, repo):
