@@ -186,10 +186,16 @@ def _on_environments(
     quick: bool,
     overrides: list[tuple[str, str]],
     shard: Optional[tuple[int, int]],
+    bounds: Any,
 ) -> Optional[str]:
     from .api import _observations_of, _observed, action_space_of
 
+    if bounds is not None and any(key == "gymnasium.bounds" for key, _ in overrides):
+        raise ValueError("bounds: give bounds=(low, high) or overrides['gymnasium.bounds'], not both")
     primary = _checks.env("primary", primary)
+    if bounds is not None:
+        pairs = _bound_pairs(primary.observation_space, bounds)
+        overrides = overrides + [("gymnasium.bounds", _toml_value("gymnasium.bounds", pairs))]
     named = _named_envs(auxiliary)
     names = [name for name, _ in named]
     config_path = _path("config", config)
@@ -325,16 +331,8 @@ def figure8(
                 "continuous: the grid-world variants take no environments; leave continuous and "
                 "continuous_actions False with primary and auxiliary"
             )
-        settings = _overrides(overrides)
-        if bounds is not None:
-            if any(key == "gymnasium.bounds" for key, _ in settings):
-                raise ValueError(
-                    "bounds: give bounds=(low, high) or overrides['gymnasium.bounds'], not both"
-                )
-            primary = _checks.env("primary", primary)
-            pairs = _bound_pairs(primary.observation_space, bounds)
-            settings.append(("gymnasium.bounds", _toml_value("gymnasium.bounds", pairs)))
-        text = _on_environments(output, primary, auxiliary, eval_env, config, quick, settings, _shard(shard))
+        text = _on_environments(output, primary, auxiliary, eval_env, config, quick, _overrides(overrides),
+                                _shard(shard), bounds)
         return None if text is None else json.loads(text)
     if eval_env is not None:
         raise ValueError("eval_env: only figure8 on environments (primary=, auxiliary=) scores on one")
