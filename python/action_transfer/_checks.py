@@ -43,21 +43,28 @@ def number(name: str, value: Any) -> float:
     return value
 
 
-def readmit(name: str, value: Any) -> Optional[dict[str, float]]:
+def readmit(name: str, value: Any) -> Optional[dict[str, Any]]:
     """Re-admission: False or None for none, True for the library's defaults,
-    or a mapping of its keys to numbers (the library names an unknown key and
-    checks the ranges, with the command line's messages)."""
+    or a mapping of its keys to numbers, and ``whole_groups`` to a bool (the
+    library names an unknown key and checks the ranges, with the command
+    line's messages)."""
     if value is None or value is False:
         return None
     if value is True:
         return {}
     if not hasattr(value, "items"):
-        raise ValueError(f"{name}: expected True, False or a dict of share, margin and initial_q, found {value!r}")
-    out = {}
+        raise ValueError(
+            f"{name}: expected True, False or a dict of share, margin, initial_q and whole_groups, found {value!r}")
+    out: dict[str, Any] = {}
     for key, v in value.items():
         if not isinstance(key, str):
             raise ValueError(f"{name}: keys must be strings, found {key!r}")
-        out[key] = number(f"{name}.{key}", v)
+        if key == "whole_groups":
+            if not isinstance(v, (bool, np.bool_)):
+                raise ValueError(f"{name}.{key}: expected True or False, found {v!r}")
+            out[key] = bool(v)
+        else:
+            out[key] = number(f"{name}.{key}", v)
     return out
 
 

@@ -857,16 +857,20 @@ def learn(
             exception it raises propagates. A callback that never returns
             False changes no result.
         readmit: False (default) to keep to ``action_set``; True, or a dict
-            with any of ``share``, ``margin`` and ``initial_q``, to let the
-            actions it excludes back in (``atx learn --readmit``; the Python
-            guide, "Re-admitting excluded actions"): a share ``share``
-            (default 0.1) of the exploratory steps tries an excluded action,
-            excluded actions start at the pessimistic ``initial_q`` and one
-            is taken where its learned value beats every kept action's.
-            ``initial_q`` defaults to the smallest value of a built-in
-            world's rewards (-16.2); a Python environment has no reward model,
-            so give it there, below the learner's ``initial_q``. Needs an
-            ``action_set`` that excludes actions.
+            with any of ``share``, ``margin``, ``initial_q`` and
+            ``whole_groups``, to let the actions it excludes back in
+            (``atx learn --readmit``; the Python guide, "Re-admitting
+            excluded actions"). With ``whole_groups`` (default True) a group
+            of several actions that the set excludes entirely (see
+            ``ActionSpace``'s groups) joins it from the start, started
+            optimistically. Of the other excluded actions a share ``share``
+            (default 0.1) of the exploratory steps tries one; they start at
+            the pessimistic ``initial_q`` and one is taken where its learned
+            value beats every kept action's. ``initial_q`` defaults to the
+            smallest value of a built-in world's rewards (-16.2); a Python
+            environment has no reward model, so give it there, below the
+            learner's ``initial_q``. Needs an ``action_set`` that excludes
+            actions.
 
     Returns:
         Curves: the runs' scores and their summary, as numpy arrays.

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 use rayon::prelude::*;
 
 use action_transfer::action_set::ActionSet as RustSet;
@@ -346,7 +346,7 @@ macro_rules! with_learner {
 }
 
 /// Re-admission as the Python keyword `readmit` gives it: `None`, or a
-/// dict of [`Readmission`]'s keys (numbers) to change from its defaults,
+/// dict of [`Readmission`]'s keys (numbers, `whole_groups` a bool) to change from its defaults,
 /// read by its own deserialiser and checked (`readmit.share: must be in
 /// (0, 1], found 0`).
 fn readmission(readmit: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Readmission>> {
@@ -354,10 +354,20 @@ fn readmission(readmit: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Readmissi
     let mut keys = serde_json::Map::new();
     for (k, v) in d.iter() {
         let key: String = k.extract()?;
-        let value: f64 = v
-            .extract()
-            .map_err(|_| PyValueError::new_err(format!("readmit.{key}: must be a number, found {v}")))?;
-        keys.insert(key, value.into());
+        let value: serde_json::Value = if key == "whole_groups" {
+            v.cast::<PyBool>()
+                .map_err(|_| {
+                    PyValueError::new_err(format!("readmit.{key}: must be True or False, found {v}"))
+                })?
+                .is_true()
+                .into()
+        } else {
+            let x: f64 = v
+                .extract()
+                .map_err(|_| PyValueError::new_err(format!("readmit.{key}: must be a number, found {v}")))?;
+            x.into()
+        };
+        keys.insert(key, value);
     }
     // The library's own reading of the keys: its names, defaults and the
     // message for an unknown one (the command line's words).

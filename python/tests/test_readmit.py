@@ -39,6 +39,14 @@ def test_learn_with_readmission_is_atx_learns(atx, tmp_path):
     shared = at.learn(env, s, episodes=1500, runs=3, seed=2, checkpoint_every=500, label="learn/corner",
                       readmit={"share": 0.3})
     np.testing.assert_array_equal(shared.mean, read_curve(out)["mean"])
+    # The corner set keeps no N and no W action: by default both come back
+    # whole; whole_groups=False re-admits them on evidence only.
+    run_atx(atx, "learn", "maps/primary.txt", "--actions", str(path), "--set", "readmit.whole_groups=false",
+            "--episodes", "1500", "--runs", "3", "--seed", "2", "--checkpoint-every", "500", "-o", str(out))
+    evidence = at.learn(env, s, episodes=1500, runs=3, seed=2, checkpoint_every=500, label="learn/corner",
+                        readmit={"whole_groups": False})
+    np.testing.assert_array_equal(evidence.mean, read_curve(out)["mean"])
+    assert not np.array_equal(evidence.best, curves.best)
 
 
 def test_a_python_env_learns_the_action_its_set_lacks():
@@ -53,10 +61,50 @@ def test_a_python_env_learns_the_action_its_set_lacks():
     assert readmitting.best[:, -1] == pytest.approx([0.6, 0.6])
 
 
+class Strides(gym.Env):
+    """A corridor of 8 cells with two kinds of move, left and right, each
+    of stride 1 or 2; reaching the right end gives +1, a step -0.1."""
+
+    # The groups, declared to the library as its action space.
+    action_transfer_space = at.ActionSpace(
+        ["left", "right"], [("L1", 0, 1.0), ("L2", 0, 2.0), ("R1", 1, 1.0), ("R2", 1, 2.0)])
+
+    def __init__(self):
+        self.observation_space = gym.spaces.Discrete(8)
+        self.action_space = gym.spaces.Discrete(4)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = 0
+        return self.s, {}
+
+    def step(self, action):
+        move = [-1, -2, 1, 2][int(action)]
+        self.s = max(0, min(7, self.s + move))
+        done = self.s == 7
+        return self.s, (1.0 if done else -0.1), done, False, {}
+
+
+def test_a_kind_of_move_the_set_lacks_entirely_comes_back_whole():
+    env = gym.wrappers.TimeLimit(Strides(), 50)
+    left = at.ActionSet(Strides.action_transfer_space, [0, 1])
+    kwargs = dict(episodes=200, runs=2, checkpoint_every=50, initial_q=1.0, eval_episodes=2)
+    assert at.learn(env, left, **kwargs).best[:, -1] == pytest.approx([-5.0, -5.0])
+    # Every excluded action is a right move: the group comes back whole, and
+    # no pessimistic start is needed since nothing is left to re-admit on
+    # evidence. The greedy policy strides right: 3 steps of -0.1 and +1.
+    whole = at.learn(env, left, readmit=True, **kwargs)
+    assert whole.best[:, -1] == pytest.approx([0.7, 0.7])
+    with pytest.raises(ValueError, match="^readmit.initial_q: the task has no reward model"):
+        at.learn(env, left, readmit={"whole_groups": False}, **kwargs)
+
+
 @pytest.mark.parametrize("readmit, message", [
     ({"share": 0}, r"^readmit.share: must be in \(0, 1\], found 0"),
     ({"margin": 2}, r"^readmit.margin: must be in \[0, 1\], found 2"),
-    ({"shar": 0.1}, r'^readmit: unknown field `shar`, expected one of `share`, `margin`, `initial_q`$'),
+    ({"shar": 0.1},
+     r'^readmit: unknown field `shar`, expected one of `share`, `margin`, `initial_q`, `whole_groups`$'),
+    ({"whole_groups": 1}, r"^readmit.whole_groups: expected True or False, found 1$"),
     ({"share": "x"}, r"^readmit.share: expected a number"),
     ("yes", r"^readmit: expected True, False or a dict"),
     ({"initial_q": 20.0}, r"^readmit.initial_q: must be below the learner's initial_q 10"),

@@ -12,7 +12,8 @@ use action_transfer::learn::{
 use action_transfer::mdp::{ActionSpace, FiniteMdp};
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer::transfer::{
-    AuxiliaryRtp, Readmission, Rtp, Solver, readmitting_curve, readmitting_exploration, readmitting_learner,
+    AuxiliaryRtp, Readmission, Rtp, Solver, admit_whole_groups, excluded_whole_groups, readmitting_curve,
+    readmitting_exploration, readmitting_learner,
 };
 
 fn grid(text: &str) -> FiniteMdp {
@@ -98,16 +99,23 @@ fn east_task() -> (FiniteMdp, ActionSet, f64, f64) {
     (mdp, west, optimum, restricted)
 }
 
+/// Re-admission on evidence alone: no group is let in whole.
+fn by_evidence() -> Readmission {
+    Readmission {
+        whole_groups: false,
+        ..Readmission::default()
+    }
+}
+
 #[test]
-fn a_set_that_misses_the_needed_direction_is_repaired_while_learning() {
+fn a_set_that_misses_the_needed_direction_is_repaired_on_evidence_while_learning() {
     let (mdp, west, optimum, restricted) = east_task();
     assert!(restricted < 0.0 && optimum > 5.0, "{restricted} {optimum}");
     let params = QLearning::paper(3_000);
     let mut rng = action_transfer::rng::stream(2, "test/T", 0);
     let plain = learning_curve(&mdp, &west, &params, 500, &mut rng).unwrap();
     let mut rng = action_transfer::rng::stream(2, "test/T+", 0);
-    let readmitting =
-        readmitting_curve(&mdp, &west, &params, &Readmission::default(), 500, &mut rng).unwrap();
+    let readmitting = readmitting_curve(&mdp, &west, &params, &by_evidence(), 500, &mut rng).unwrap();
     let last = |c: &action_transfer::learn::LearningCurve| *c.best(BestSoFar::Learned).last().unwrap();
     // Without re-admission the set's optimum bounds every policy.
     assert!(last(&plain) <= restricted + 1e-9);
@@ -120,7 +128,8 @@ fn a_set_that_misses_the_needed_direction_is_repaired_while_learning() {
     );
     // The learned policy really takes excluded actions.
     let params = params.check().unwrap();
-    let mut learner = readmitting_learner(&mdp, &west, &params, &Readmission::default()).unwrap();
+    let mut learner = readmitting_learner(&mdp, &west, &params, &by_evidence()).unwrap();
+    assert_eq!(learner.table.kept().n_actions(), 41);
     let mut env = action_transfer::env::FiniteEnv::new(&mdp);
     learner.train(
         &mut env,
@@ -129,6 +138,95 @@ fn a_set_that_misses_the_needed_direction_is_repaired_while_learning() {
     );
     let readmitted = learner.table.readmitted(&(0..mdp.n_states()).collect::<Vec<_>>());
     assert!(readmitted.iter().all(|&a| !west.contains(a)) && !readmitted.is_empty());
+}
+
+#[test]
+fn groups_the_set_excludes_entirely_come_back_whole_sharing_the_relevance() {
+    let space = GridWorld::default().action_space();
+    // Three W actions, W0.50 twice as relevant as the others.
+    let set = ActionSet::new(vec![(123, 2.0), (124, 1.0), (125, 1.0)], 164).unwrap();
+    assert_eq!(excluded_whole_groups(&set, &space), vec![0, 1, 2]);
+    let admitted = admit_whole_groups(&set, &space);
+    assert_eq!(admitted.len(), 3 + 3 * 41);
+    let p = admitted.relevance();
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    // Four groups, a quarter each: the set's own relevance scaled by 1/4,
+    // each added group's spread evenly over its 41 actions.
+    let group = |g: usize| -> f64 {
+        admitted
+            .actions()
+            .iter()
+            .zip(p)
+            .filter(|&(&a, _)| space.get(a).group == g)
+            .map(|(_, &r)| r)
+            .sum()
+    };
+    for g in 0..4 {
+        assert!((group(g) - 0.25).abs() < 1e-12, "group {g}: {}", group(g));
+    }
+    assert!((p[admitted.actions().iter().position(|&a| a == 123).unwrap()] - 0.125).abs() < 1e-12);
+    assert!((p[0] - 0.25 / 41.0).abs() < 1e-12);
+    // A plain action space has no group of several actions to add.
+    let plain = ActionSpace::plain((0..4).map(|i| i.to_string()).collect());
+    let one = ActionSet::new(vec![(2, 1.0)], 4).unwrap();
+    assert!(excluded_whole_groups(&one, &plain).is_empty());
+    assert_eq!(admit_whole_groups(&one, &plain), one);
+}
+
+#[test]
+fn the_learner_lets_whole_groups_in_and_readmits_the_rest_on_evidence() {
+    let (mdp, _, optimum, _) = east_task();
+    let params = QLearning::paper(3_000);
+    // Three W actions: N, S and E come back whole, the other 38 W actions
+    // are re-admitted on evidence.
+    let few_west = ActionSet::new(vec![(123, 1.0), (124, 1.0), (125, 1.0)], 164).unwrap();
+    let checked = params.clone().check().unwrap();
+    let learner = readmitting_learner(&mdp, &few_west, &checked, &Readmission::default()).unwrap();
+    assert_eq!(
+        (
+            learner.table.kept().n_actions(),
+            learner.table.excluded().n_actions()
+        ),
+        (3 + 3 * 41, 38)
+    );
+    let learner = readmitting_learner(&mdp, &few_west, &checked, &by_evidence()).unwrap();
+    assert_eq!(
+        (
+            learner.table.kept().n_actions(),
+            learner.table.excluded().n_actions()
+        ),
+        (3, 161)
+    );
+    // The set's directions are repaired: the greedy policy goes east.
+    let mut rng = action_transfer::rng::stream(5, "test/T+", 0);
+    let curve = readmitting_curve(&mdp, &few_west, &params, &Readmission::default(), 500, &mut rng).unwrap();
+    let whole = *curve.best(BestSoFar::Learned).last().unwrap();
+    assert!(optimum - whole < 1.0, "{whole} vs {optimum}");
+}
+
+#[test]
+fn a_set_of_whole_groups_leaves_nothing_to_readmit_on_evidence() {
+    // W alone: N, S and E come back whole, so nothing is left excluded; the
+    // second table is N, S and E, started and learned as the set's own.
+    let (mdp, west, _, _) = east_task();
+    let params = QLearning::paper(10).check().unwrap();
+    let learner = readmitting_learner(&mdp, &west, &params, &Readmission::default()).unwrap();
+    let (kept, excluded) = (learner.table.kept(), learner.table.excluded());
+    assert_eq!((kept.n_actions(), excluded.n_actions()), (41, 123));
+    let mut at = learner.table.cursor();
+    assert!(learner.table.q_values(&0, &mut at).iter().all(|&q| q == 10.0));
+    // By hand, on plain actions: the second table's update is the
+    // learner's own, 10 + 0.1 (30 - 10) = 12, with no margin and no
+    // first-sample replacement.
+    let space = ActionSpace::plain((0..4).map(|i| i.to_string()).collect());
+    let kept = QTable::new(&space, 1, &[0, 2], &ActionCoding::Tabular, 10.0);
+    let excluded = QTable::new(&space, 1, &[1, 3], &ActionCoding::Tabular, 10.0);
+    let mut q = Readmit::open(kept, excluded);
+    let mut at = q.cursor();
+    q.locate(&0, &mut at);
+    q.learn(&at, 3, 30.0, 0.1, None);
+    assert_eq!(q.q_values(&0, &mut at), vec![10.0, 10.0, 10.0, 12.0]);
+    assert_eq!(q.greedy(&at), 3);
 }
 
 #[test]
@@ -274,4 +372,26 @@ fn an_experiments_readmitting_curve_over_the_full_set_learns_plainly() {
     let readmitting = readmitting_curve(&mdp, &west, &params, &r, 200, &mut rng()).unwrap();
     let curve = experiment_readmitting_curve(&mdp, &west, &params, &r, 200, &mut rng()).unwrap();
     assert_eq!(curve.values, readmitting.values);
+}
+
+#[test]
+fn whole_groups_is_on_by_default_and_written_only_when_off() {
+    use action_transfer::experiment::overrides::learner_readmitting;
+    let on: Readmission = toml::from_str("share = 0.2").unwrap();
+    assert!(on.whole_groups);
+    // A configuration stored before the key existed reads back unchanged.
+    assert_eq!(toml::to_string(&on).unwrap(), "share = 0.2\nmargin = 0.15\n");
+    let off: Readmission = toml::from_str("whole_groups = false").unwrap();
+    let text = toml::to_string(&off).unwrap();
+    assert!(text.contains("whole_groups = false"), "{text}");
+    assert_eq!(toml::from_str::<Readmission>(&text).unwrap(), off);
+    // The command line's --set spells it as the config does.
+    let sets = ["readmit.whole_groups=false".to_string()];
+    let (_, r) = learner_readmitting(&QLearning::paper(10), &sets, false).unwrap();
+    assert_eq!(r, Some(off));
+    let bad = ["readmit.whole_groups=1".to_string()];
+    let e = learner_readmitting(&QLearning::paper(10), &bad, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("whole_groups"), "{e}");
 }

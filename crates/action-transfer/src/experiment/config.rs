@@ -79,7 +79,7 @@ pub struct Config {
     pub random_subset: bool,
     /// Also learn T and R with re-admission of the excluded actions (the
     /// curves `T+-aux` and `R+-aux`): `readmit = true` for the defaults, or
-    /// `readmit = { share = S, margin = M, initial_q = Q }`.
+    /// `readmit = { share = S, margin = M, initial_q = Q, whole_groups = B }`.
     #[serde(
         default,
         skip_serializing_if = "Option::is_none",

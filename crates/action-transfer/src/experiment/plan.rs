@@ -53,7 +53,7 @@ impl CurveId {
     }
 
     /// Whether the curve learns with re-admission of excluded actions.
-    pub(crate) fn readmits(&self) -> bool {
+    pub fn readmits(&self) -> bool {
         matches!(self, CurveId::RegularReadmitting(_) | CurveId::RtpReadmitting(_))
     }
 }

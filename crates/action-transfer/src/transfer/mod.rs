@@ -12,8 +12,8 @@ mod theorem1;
 
 pub use box_regions::BoxRegions;
 pub use readmit::{
-    Readmission, experiment_readmitting_curve, readmit_key, readmitting_curve, readmitting_exploration,
-    readmitting_learner,
+    Readmission, admit_whole_groups, excluded_whole_groups, experiment_readmitting_curve, readmit_key,
+    readmitting_curve, readmitting_exploration, readmitting_learner,
 };
 pub(crate) use rtp::learned_own_set;
 pub use rtp::{

@@ -8,13 +8,19 @@ use super::rtp::Perturbable;
 use crate::action_set::ActionSet;
 use crate::error::{ParamError, RunError, Valid};
 use crate::learn::{LearningCurve, QLearner, QLearning, Readmit, task_curve};
+use crate::mdp::ActionSpace;
 use crate::rng::Stream;
 
 /// How a learner with a transferred set re-admits the actions the set
 /// excludes.
 ///
-/// The excluded actions get a table of their own, started at the
-/// pessimistic `initial_q`. A share `share` of the exploratory steps draws
+/// With `whole_groups` (the default), a group of several actions that the
+/// set excludes entirely (a direction of the grid world none of whose `p`
+/// values it keeps) is let in whole from the start: its actions join the
+/// set, start at the learner's optimistic value as in the full set, and
+/// together get the exploration of one of the set's groups (see
+/// [`admit_whole_groups`]). The other excluded actions get a table of their
+/// own, started at the pessimistic `initial_q`. A share `share` of the exploratory steps draws
 /// an excluded action uniformly; the rest draw from the set by relevance,
 /// as without re-admission. The greedy step and the bootstrap maximise over
 /// both tables, so an excluded action is taken exactly where its learned
@@ -23,7 +29,8 @@ use crate::rng::Stream;
 /// its target, `q0` the learner's optimistic start: few samples re-admit
 /// an action only where it is clearly better (see
 /// [`Readmit`](crate::learn::Readmit)). Configs spell it `readmit = true`
-/// (the defaults) or `readmit = { share = S, margin = M, initial_q = Q }`.
+/// (the defaults) or `readmit = { share = S, margin = M, initial_q = Q,
+/// whole_groups = B }`.
 ///
 /// ```
 /// use action_transfer::transfer::Readmission;
@@ -52,6 +59,15 @@ pub struct Readmission {
     /// without a model needs it given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_q: Option<f64>,
+    /// Whether a group of several actions that the set excludes entirely is
+    /// let in whole from the start ([`admit_whole_groups`]) rather than
+    /// action by action on evidence. Written only when `false`, so that a
+    /// configuration stored before this key existed reads back unchanged.
+    #[serde(
+        default = "Readmission::default_whole_groups",
+        skip_serializing_if = "is_true"
+    )]
+    pub whole_groups: bool,
 }
 
 impl Default for Readmission {
@@ -60,6 +76,7 @@ impl Default for Readmission {
             share: Self::default_share(),
             margin: Self::default_margin(),
             initial_q: None,
+            whole_groups: true,
         }
     }
 }
@@ -78,6 +95,10 @@ impl Readmission {
 
     fn default_margin() -> f64 {
         Self::DEFAULT_MARGIN
+    }
+
+    fn default_whole_groups() -> bool {
+        true
     }
 
     /// Checks `share` in `(0, 1]`, `margin` in `[0, 1]` and, if given, a
@@ -145,6 +166,86 @@ impl Readmission {
     }
 }
 
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+/// `set` with every group of several actions of `space` that it excludes
+/// entirely added whole: a direction of the grid world none of whose `p`
+/// values the set keeps comes back with all of them. The set's groups (those
+/// with an action in `set`) and the added ones share the relevance equally,
+/// group for group: with `k` groups in `set` and `d` added, `set`'s
+/// relevance is scaled by `k / (k + d)` and each added group gets `1 / (k +
+/// d)`, uniform over its actions. A group of one action (a plain action
+/// space's) is never added, and `set` is returned as it is when no group is
+/// added.
+///
+/// Why (docs/method.md, "Re-admitting excluded actions"): within a group the
+/// auxiliary task ranks the parameter values the primary is likely to need;
+/// a group it never used at all is one it says nothing about, and a set
+/// that misses it fails wherever the primary needs that kind of move. A
+/// whole group learned optimistically costs about what one kept group does,
+/// since the coding over the parameter shares its samples.
+///
+/// ```
+/// use action_transfer::action_set::ActionSet;
+/// use action_transfer::gridworld::GridWorld;
+/// use action_transfer::transfer::admit_whole_groups;
+///
+/// let space = GridWorld::default().action_space(); // N, S, E, W x 41 values of p
+/// // Two S actions: N, E and W come back whole, a quarter of the relevance each.
+/// let set = ActionSet::new(vec![(41, 3.0), (42, 1.0)], 164).unwrap();
+/// let admitted = admit_whole_groups(&set, &space);
+/// assert_eq!(admitted.len(), 2 + 3 * 41);
+/// // Relevance in action order: N0.50 first, then the rest of N, then S0.50.
+/// assert!((admitted.relevance()[0] - 0.25 / 41.0).abs() < 1e-12);
+/// assert!((admitted.relevance()[41] - 0.25 * 0.75).abs() < 1e-12);
+/// // A set with an action of every direction is left as it is.
+/// let every = ActionSet::new(vec![(0, 1.0), (41, 1.0), (82, 1.0), (123, 1.0)], 164).unwrap();
+/// assert_eq!(admit_whole_groups(&every, &space), every);
+/// ```
+pub fn admit_whole_groups(set: &ActionSet, space: &ActionSpace) -> ActionSet {
+    let added = excluded_whole_groups(set, space);
+    if added.is_empty() {
+        return set.clone();
+    }
+    let (size, kept) = group_census(set, space);
+    let k = kept.iter().filter(|&&kept| kept).count() as f64;
+    let share = 1.0 / (k + added.len() as f64);
+    let mut weighted: Vec<(usize, f64)> = set
+        .actions()
+        .iter()
+        .zip(set.relevance())
+        .map(|(&a, &r)| (a, r * k * share))
+        .collect();
+    for (a, action) in space.iter().enumerate() {
+        if added.contains(&action.group) {
+            weighted.push((a, share / size[action.group] as f64));
+        }
+    }
+    ActionSet::from_relevance(weighted, space.len()).expect("a set with the added groups' actions")
+}
+
+/// The groups of `space` (indices into [`ActionSpace::groups`], ascending)
+/// that have several actions and none of them in `set`: the ones
+/// [`admit_whole_groups`] adds.
+pub fn excluded_whole_groups(set: &ActionSet, space: &ActionSpace) -> Vec<usize> {
+    let (size, kept) = group_census(set, space);
+    (0..size.len()).filter(|&g| !kept[g] && size[g] >= 2).collect()
+}
+
+/// Per group of `space`: how many actions it has, and whether `set` keeps
+/// one of them.
+fn group_census(set: &ActionSet, space: &ActionSpace) -> (Vec<usize>, Vec<bool>) {
+    let mut size = vec![0usize; space.groups().len()];
+    let mut kept = vec![false; space.groups().len()];
+    for (a, action) in space.iter().enumerate() {
+        size[action.group] += 1;
+        kept[action.group] |= set.contains(a);
+    }
+    (size, kept)
+}
+
 /// The set a re-admitting learner explores with: every action of
 /// `0..n_actions`, the kept ones weighted `(1 - share)` times their
 /// relevance in `set`, the excluded ones `share` uniformly.
@@ -179,7 +280,9 @@ pub fn readmitting_exploration(
 /// `readmit` says: a [`Readmit`] table over every action, `task`'s own
 /// learner's table over `set` (with every check `task` makes of a learner)
 /// and one over the excluded actions started at the readmission's initial
-/// value.
+/// value. With `whole_groups`, the groups [`admit_whole_groups`] adds join
+/// the set first; if that leaves nothing excluded, the added groups make up
+/// the second table instead, started and learned as the set's own.
 ///
 /// # Errors
 /// A bad `readmit`; `set` the full set; whatever [`Task::learner`](crate::learn::Task::learner)
@@ -191,18 +294,38 @@ pub fn readmitting_learner<T: Perturbable + ?Sized>(
     readmit: &Readmission,
 ) -> Result<QLearner<Readmit<T::Q>>, ParamError> {
     readmit.check()?;
-    let n = task.action_space().len();
-    let explore = readmitting_exploration(set, n, readmit)?;
-    let kept = task.learner(set, params)?.table;
-    let complement: Vec<(usize, f64)> = (0..n).filter(|&a| !set.contains(a)).map(|a| (a, 1.0)).collect();
-    let complement = ActionSet::new(complement, n).map_err(|e| ParamError::new("readmit", e.to_string()))?;
-    let initial_q = readmit.initial_value(task, params.initial_q)?;
-    let pessimistic = QLearning {
-        initial_q,
-        ..(**params).clone()
+    readmit.check_start(params.initial_q)?;
+    let space = task.action_space();
+    let n = space.len();
+    let mut explore = readmitting_exploration(set, n, readmit)?;
+    let admitted = if readmit.whole_groups {
+        admit_whole_groups(set, space)
+    } else {
+        set.clone()
     };
-    let penalty = readmit.margin * (params.initial_q - initial_q);
-    let table = Readmit::new(kept, task.table(&complement, &pessimistic), penalty);
+    let complement = |kept: &ActionSet| {
+        let rest: Vec<(usize, f64)> = (0..n).filter(|&a| !kept.contains(a)).map(|a| (a, 1.0)).collect();
+        ActionSet::new(rest, n).map_err(|e| ParamError::new("readmit", e.to_string()))
+    };
+    let table = if admitted.len() == n {
+        // Every excluded action is in a group let in whole: nothing is left
+        // to re-admit on evidence.
+        explore = admitted;
+        let kept = task.learner(set, params)?.table;
+        Readmit::open(kept, task.table(&complement(set)?, params))
+    } else {
+        if admitted.len() > set.len() {
+            explore = readmitting_exploration(&admitted, n, readmit)?;
+        }
+        let kept = task.learner(&admitted, params)?.table;
+        let initial_q = readmit.initial_value(task, params.initial_q)?;
+        let pessimistic = QLearning {
+            initial_q,
+            ..(**params).clone()
+        };
+        let penalty = readmit.margin * (params.initial_q - initial_q);
+        Readmit::new(kept, task.table(&complement(&admitted)?, &pessimistic), penalty)
+    };
     QLearner::new(table, &explore, task.discount(), params)
 }
 
@@ -277,7 +400,7 @@ pub mod readmit_key {
         type Value = Option<Readmission>;
 
         fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-            f.write_str("true, false or a table { share = S, margin = M, initial_q = Q }")
+            f.write_str("true, false or a table { share = S, margin = M, initial_q = Q, whole_groups = B }")
         }
 
         fn visit_bool<E: de::Error>(self, on: bool) -> Result<Self::Value, E> {

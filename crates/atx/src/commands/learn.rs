@@ -39,14 +39,16 @@ pub struct Args {
     /// learner.tile_width=0` (tabular over p). Repeatable. Defaults: the
     /// paper's learner (epsilon 0.1, alpha 0.1, Q0 10, 100-step episodes, 8
     /// tilings of width 0.08 over p).
-    /// `--set readmit.share=0.2` (or `readmit.margin`, `readmit.initial_q`)
-    /// sets a key of re-admission and turns it on.
+    /// `--set readmit.share=0.2` (or `readmit.margin`, `readmit.initial_q`,
+    /// `readmit.whole_groups`) sets a key of re-admission and turns it on.
     #[arg(long = "set", value_name = "learner.KEY=VALUE")]
     pub set: Vec<String>,
     /// Let the actions the set excludes back in while learning (docs/method.md,
-    /// "Re-admitting excluded actions"): a share of the exploratory steps
-    /// tries them, and one is taken where its learned value beats the kept
-    /// actions'. Needs a set that excludes actions (not `full`).
+    /// "Re-admitting excluded actions"): a direction none of whose actions
+    /// the set keeps joins it whole from the start; of the other excluded
+    /// actions a share of the exploratory steps tries one, and one is taken
+    /// where its learned value beats the kept actions'. Needs a set that
+    /// excludes actions (not `full`).
     #[arg(long)]
     pub readmit: bool,
     /// Options for reading map files (gamma, unreachable cells).

@@ -12,7 +12,7 @@ use action_transfer::experiment::claims::{
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::learn::{ActionCoding, BestSoFar, Schedule};
 use action_transfer::stats::Summary;
-use action_transfer::transfer::Solver;
+use action_transfer::transfer::{Solver, admit_whole_groups, excluded_whole_groups};
 use anyhow::{Context, Result, anyhow};
 
 use super::Experiment;
@@ -51,6 +51,9 @@ fn panel_curves(exp: &Experiment, aux: &str) -> Vec<(&'static str, String)> {
 struct Loaded {
     means: BTreeMap<String, MeanCurve>,
     sizes: BTreeMap<String, usize>,
+    /// Per re-admitting curve whose set excludes whole groups of several
+    /// actions: their names and action count, let in whole from the start.
+    whole_groups: BTreeMap<String, (Vec<String>, usize)>,
 }
 
 fn load(exp: &Experiment) -> Result<Loaded> {
@@ -58,6 +61,9 @@ fn load(exp: &Experiment) -> Result<Loaded> {
     let space = &exp.space;
     let mut means = BTreeMap::new();
     let mut sizes = BTreeMap::new();
+    let mut whole_groups = BTreeMap::new();
+    let admits_whole = exp.config.readmit.as_ref().is_some_and(|r| r.whole_groups);
+    let plan = exp.plan();
     for id in exp.curve_ids() {
         let runs = (0..exp.config.runs)
             .map(|r| {
@@ -71,9 +77,19 @@ fn load(exp: &Experiment) -> Result<Loaded> {
             .store
             .load_set(&id, space)?
             .ok_or_else(|| anyhow!("set {id} is missing"))?;
+        let groups = excluded_whole_groups(&set, space);
+        if admits_whole && plan.curve(&id).is_some_and(|c| c.readmits()) && !groups.is_empty() {
+            let added = admit_whole_groups(&set, space).len() - set.len();
+            let names = groups.iter().map(|&g| space.groups()[g].clone()).collect();
+            whole_groups.insert(id.clone(), (names, added));
+        }
         sizes.insert(id, set.len());
     }
-    Ok(Loaded { means, sizes })
+    Ok(Loaded {
+        means,
+        sizes,
+        whole_groups,
+    })
 }
 
 /// Writes curves/*.csv, figure8.png/.svg, REPORT.md and summary.json.
@@ -266,7 +282,13 @@ fn report(exp: &Experiment, loaded: &Loaded) -> (String, ExperimentSummary) {
             .into_iter()
             .chain(random("random subset"))
             .chain(readmit(["T+ (T's set)", "R+ (R's set)"])),
-        |id| loaded.sizes.get(id).copied().unwrap_or(0).to_string(),
+        |id| {
+            let size = loaded.sizes.get(id).copied().unwrap_or(0);
+            match loaded.whole_groups.get(id) {
+                Some((names, added)) => format!("{size} + {added} ({} whole)", names.join(", ")),
+                None => size.to_string(),
+            }
+        },
     );
     let _ = writeln!(out, "\n## Values at episode {}\n", episodes[last]);
     let columns = [first.as_str(), "F", "O", "T", "R"];
@@ -417,6 +439,19 @@ fn readmission_section(
                 .to_string()),
         r.margin,
     );
+    if !loaded.whole_groups.is_empty() {
+        let which: Vec<String> = loaded
+            .whole_groups
+            .iter()
+            .map(|(id, (names, _))| format!("{id} ({})", names.join(", ")))
+            .collect();
+        let _ = writeln!(
+            out,
+            "A group of several actions that a set excludes entirely is let in whole from the start, started \
+             optimistically as in F and explored as one of the set's groups: {}.\n",
+            which.join("; ")
+        );
+    }
     let early: Vec<usize> = [1_000, 5_000]
         .into_iter()
         .filter_map(|e| episodes.iter().position(|&x| x == e))

@@ -74,6 +74,20 @@ impl<Q: ActionValues<Cursor: Clone>> Readmit<Q> {
         }
     }
 
+    /// The two tables as one, the second learned exactly as the first: no
+    /// margin and the learner's own step size. For actions let in whole
+    /// from the start (started, as `kept`, at the learner's optimistic
+    /// value) when no action is left to re-admit on evidence.
+    ///
+    /// # Panics
+    /// As [`new`](Self::new).
+    pub fn open(kept: Q, excluded: Q) -> Self {
+        Self {
+            visits: Vec::new(),
+            ..Self::new(kept, excluded, 0.0)
+        }
+    }
+
     /// The transferred set's table.
     pub fn kept(&self) -> &Q {
         &self.kept
