@@ -407,7 +407,7 @@ pub(crate) fn obs_space(
         }
         (None, None, None, Some((n, active))) => ActiveFeatures::new(n, active)
             .map(ObservationSpace::Features)
-            .map_err(|e| PyValueError::new_err(format!("features: {}: {}", e.name, e.message))),
+            .map_err(|e| PyValueError::new_err(format!("features: {}", e.keyed()))),
         _ => Err(PyValueError::new_err(
             "observation_space: expected Discrete(n), a 1-D Box, or features",
         )),

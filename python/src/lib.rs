@@ -40,7 +40,7 @@ pub(crate) fn run_error(e: RunError) -> PyErr {
 /// `ValueError` whose message starts with the argument's name
 /// (`epsilon: must be in [0, 1], found 2`).
 pub(crate) fn param_error(e: ParamError) -> PyErr {
-    PyValueError::new_err(format!("{}: {}", e.name, e.message))
+    PyValueError::new_err(e.keyed())
 }
 
 /// `RuntimeError` with the library's message (`ValueError` for a bad start).

@@ -264,7 +264,7 @@ impl Values {
             Layout::Table { .. } => None,
             Layout::Features { n_features, active } => {
                 ActiveFeatures::new(*n_features, *active)
-                    .map_err(|e| bad(format!("layout: {}: {}", e.name, e.message)))?;
+                    .map_err(|e| bad(format!("layout: {}", e.keyed())))?;
                 None
             }
             Layout::Tiles {
@@ -280,7 +280,7 @@ impl Values {
                 };
                 tiling
                     .check()
-                    .map_err(|e| bad(format!("layout: {}: {}", e.name, e.message)))?;
+                    .map_err(|e| bad(format!("layout: {}", e.keyed())))?;
                 let space = checked_box(low, high, units).map_err(|e| bad(format!("layout: {e}")))?;
                 // Tiles along dimension i, as `StateTiles` counts them.
                 let n = *tilings as f64;

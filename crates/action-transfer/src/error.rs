@@ -51,6 +51,18 @@ impl ParamError {
             message: message.into(),
         }
     }
+
+    /// `name: message`, the one-line form the configuration readers and the
+    /// Python package give (`readmit.share: must be in (0, 1], found 0`).
+    ///
+    /// ```
+    /// use action_transfer::error::ParamError;
+    ///
+    /// assert_eq!(ParamError::new("alpha", "must be positive").keyed(), "alpha: must be positive");
+    /// ```
+    pub fn keyed(&self) -> String {
+        format!("{}: {}", self.name, self.message)
+    }
 }
 
 /// Checks `lo <= x <= hi` (and that `x` is a number).

@@ -272,7 +272,7 @@ fn what_cannot_be_readmitted_is_one_error_naming_the_key() {
     let params = QLearning::paper(10).check().unwrap();
     let error = |set: &ActionSet, r: Readmission| {
         let e = readmitting_learner(&mdp, set, &params, &r).unwrap_err();
-        format!("{}: {}", e.name, e.message)
+        e.keyed()
     };
     let full = ActionSet::full(164);
     assert!(

@@ -76,7 +76,7 @@ pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
     check_count(&key("state_tilings"), learner.state_tiling.tilings, MAX_TILINGS)?;
     learner.check_ref().map_err(|e| {
         if section.is_empty() {
-            ConfigError::new(format!("{}: {}", e.name, e.message))
+            ConfigError::new(e.keyed())
         } else {
             in_section(section, e)
         }
@@ -102,7 +102,7 @@ pub fn learner_readmitting(
     if let Some(r) = &readmit {
         r.check()
             .and_then(|()| r.check_start(learner.initial_q))
-            .map_err(|e| ConfigError::new(format!("{}: {}", e.name, e.message)))?;
+            .map_err(|e| ConfigError::new(e.keyed()))?;
     }
     Ok((learner, readmit))
 }

@@ -955,7 +955,7 @@ impl Domain for MountainCars {
         let m = mountain_car(config);
         let car = |label: &String, text: &String| -> Result<MountainCarTask> {
             let options: MountainCarOptions = toml::from_str(text).map_err(|e| anyhow!("{label}: {e}"))?;
-            let car = MountainCar::new(options).map_err(|e| anyhow!("{label}: {}: {}", e.name, e.message))?;
+            let car = MountainCar::new(options).map_err(|e| anyhow!("{label}: {}", e.keyed()))?;
             let mut task = MountainCarTask::new(car);
             task.evaluation.starts = (0..m.starts)
                 .map(|i| [-0.6 + 0.2 * i as f64 / (m.starts.max(2) - 1) as f64, 0.0])
