@@ -402,6 +402,21 @@ fn readmission_adds_its_curves_and_changes_no_other_result() {
     assert!(report.contains("## Re-admission"), "{report}");
     assert!(report.contains("| aux_a | T+ | T+ "), "{report}");
     assert!(report.contains("T+ (T's set)"), "{report}");
+    // The directions T's set lacks entirely come back whole, and the report
+    // says which.
+    let set: serde_json::Value = serde_json::from_slice(&b["sets/T-aux_a.json"]).unwrap();
+    let kept: Vec<&str> = set["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["direction"].as_str().unwrap())
+        .collect();
+    let missing: Vec<&str> = ["N", "S", "E", "W"]
+        .into_iter()
+        .filter(|d| !kept.contains(d))
+        .collect();
+    let line = format!("({} whole)", missing.join(", "));
+    assert_eq!(report.contains(&line), !missing.is_empty(), "{line}: {report}");
     // The stored configuration records the readmission's values.
     let config = String::from_utf8(b["config.toml"].clone()).unwrap();
     assert!(
