@@ -1,6 +1,6 @@
 """Type stubs of the compiled core (``action_transfer._core``)."""
 
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, Union
 
 __version__: str
 SHIPPED_MAPS: list[str]
@@ -132,7 +132,7 @@ def solve_builtin(
     value_range: str = "model",
     total_timesteps: Optional[int] = None,
     polynomial_degree: Optional[int] = None,
-    readmit: Optional[dict[str, float]] = None,
+    readmit: Optional[dict[str, Union[float, bool]]] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
 def solve_callback(
@@ -158,7 +158,7 @@ def solve_callback(
     total_timesteps: Optional[int] = None,
     polynomial_degree: Optional[int] = None,
     copies: Optional[int] = None,
-    readmit: Optional[dict[str, float]] = None,
+    readmit: Optional[dict[str, Union[float, bool]]] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
 ) -> Solution: ...
 def learn_builtin(
