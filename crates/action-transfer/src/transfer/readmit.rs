@@ -205,11 +205,11 @@ fn is_true(b: &bool) -> bool {
 /// assert_eq!(admit_whole_groups(&every, &space), every);
 /// ```
 pub fn admit_whole_groups(set: &ActionSet, space: &ActionSpace) -> ActionSet {
-    let added = excluded_whole_groups(set, space);
+    let (size, kept) = group_census(set, space);
+    let added = whole_excluded(&size, &kept);
     if added.is_empty() {
         return set.clone();
     }
-    let (size, kept) = group_census(set, space);
     let k = kept.iter().filter(|&&kept| kept).count() as f64;
     let share = 1.0 / (k + added.len() as f64);
     let mut weighted: Vec<(usize, f64)> = set
@@ -231,6 +231,12 @@ pub fn admit_whole_groups(set: &ActionSet, space: &ActionSpace) -> ActionSet {
 /// [`admit_whole_groups`] adds.
 pub fn excluded_whole_groups(set: &ActionSet, space: &ActionSpace) -> Vec<usize> {
     let (size, kept) = group_census(set, space);
+    whole_excluded(&size, &kept)
+}
+
+/// From a [`group_census`]: the groups of several actions none of which is
+/// kept.
+fn whole_excluded(size: &[usize], kept: &[bool]) -> Vec<usize> {
     (0..size.len()).filter(|&g| !kept[g] && size[g] >= 2).collect()
 }
 
@@ -258,22 +264,31 @@ pub fn readmitting_exploration(
     n_actions: usize,
     readmit: &Readmission,
 ) -> Result<ActionSet, ParamError> {
-    if set.actions().last().is_some_and(|&a| a >= n_actions) {
-        return Err(ParamError::new("set", "names an action the environment lacks"));
-    }
-    let excluded = n_actions - set.len();
-    if excluded == 0 {
-        return Err(ParamError::new(
-            "readmit",
-            "the full action set excludes no action to re-admit: re-admission needs a transferred set",
-        ));
-    }
+    let excluded = excluded_count(set, n_actions)?;
     let mut weights = vec![readmit.share / excluded as f64; n_actions];
     for (&a, &r) in set.actions().iter().zip(set.relevance()) {
         weights[a] = (1.0 - readmit.share) * r;
     }
     ActionSet::new(weights.into_iter().enumerate().collect(), n_actions)
         .map_err(|e| ParamError::new("readmit", e.to_string()))
+}
+
+/// How many actions of `0..n_actions` `set` excludes.
+///
+/// # Errors
+/// None (the full set: nothing to re-admit), or `set` names an action
+/// outside `0..n_actions`.
+fn excluded_count(set: &ActionSet, n_actions: usize) -> Result<usize, ParamError> {
+    if set.actions().last().is_some_and(|&a| a >= n_actions) {
+        return Err(ParamError::new("set", "names an action the environment lacks"));
+    }
+    match n_actions - set.len() {
+        0 => Err(ParamError::new(
+            "readmit",
+            "the full action set excludes no action to re-admit: re-admission needs a transferred set",
+        )),
+        excluded => Ok(excluded),
+    }
 }
 
 /// A learner of `task` with `set` that re-admits the other actions as
@@ -297,7 +312,7 @@ pub fn readmitting_learner<T: Perturbable + ?Sized>(
     readmit.check_start(params.initial_q)?;
     let space = task.action_space();
     let n = space.len();
-    let mut explore = readmitting_exploration(set, n, readmit)?;
+    excluded_count(set, n)?;
     let admitted = if readmit.whole_groups {
         admit_whole_groups(set, space)
     } else {
@@ -307,16 +322,14 @@ pub fn readmitting_learner<T: Perturbable + ?Sized>(
         let rest: Vec<(usize, f64)> = (0..n).filter(|&a| !kept.contains(a)).map(|a| (a, 1.0)).collect();
         ActionSet::new(rest, n).map_err(|e| ParamError::new("readmit", e.to_string()))
     };
-    let table = if admitted.len() == n {
+    let (explore, table) = if admitted.len() == n {
         // Every excluded action is in a group let in whole: nothing is left
         // to re-admit on evidence.
-        explore = admitted;
         let kept = task.learner(set, params)?.table;
-        Readmit::open(kept, task.table(&complement(set)?, params))
+        let table = Readmit::open(kept, task.table(&complement(set)?, params));
+        (admitted, table)
     } else {
-        if admitted.len() > set.len() {
-            explore = readmitting_exploration(&admitted, n, readmit)?;
-        }
+        let explore = readmitting_exploration(&admitted, n, readmit)?;
         let kept = task.learner(&admitted, params)?.table;
         let initial_q = readmit.initial_value(task, params.initial_q)?;
         let pessimistic = QLearning {
@@ -324,7 +337,8 @@ pub fn readmitting_learner<T: Perturbable + ?Sized>(
             ..(**params).clone()
         };
         let penalty = readmit.margin * (params.initial_q - initial_q);
-        Readmit::new(kept, task.table(&complement(&admitted)?, &pessimistic), penalty)
+        let table = Readmit::new(kept, task.table(&complement(&admitted)?, &pessimistic), penalty);
+        (explore, table)
     };
     QLearner::new(table, &explore, task.discount(), params)
 }

@@ -12,7 +12,7 @@ use action_transfer::experiment::claims::{
 use action_transfer::experiment::compare::{Relation, holds_from, relation};
 use action_transfer::learn::{ActionCoding, BestSoFar, Schedule};
 use action_transfer::stats::Summary;
-use action_transfer::transfer::{Solver, admit_whole_groups, excluded_whole_groups};
+use action_transfer::transfer::{Solver, excluded_whole_groups};
 use anyhow::{Context, Result, anyhow};
 
 use super::Experiment;
@@ -64,7 +64,8 @@ fn load(exp: &Experiment) -> Result<Loaded> {
     let mut whole_groups = BTreeMap::new();
     let admits_whole = exp.config.readmit.as_ref().is_some_and(|r| r.whole_groups);
     let plan = exp.plan();
-    for id in exp.curve_ids() {
+    for curve in plan.curves() {
+        let id = curve.name(&plan.aux_names);
         let runs = (0..exp.config.runs)
             .map(|r| {
                 exp.store
@@ -77,11 +78,13 @@ fn load(exp: &Experiment) -> Result<Loaded> {
             .store
             .load_set(&id, space)?
             .ok_or_else(|| anyhow!("set {id} is missing"))?;
-        let groups = excluded_whole_groups(&set, space);
-        if admits_whole && plan.curve(&id).is_some_and(|c| c.readmits()) && !groups.is_empty() {
-            let added = admit_whole_groups(&set, space).len() - set.len();
-            let names = groups.iter().map(|&g| space.groups()[g].clone()).collect();
-            whole_groups.insert(id.clone(), (names, added));
+        if admits_whole && curve.readmits() {
+            let groups = excluded_whole_groups(&set, space);
+            if !groups.is_empty() {
+                let added = space.iter().filter(|a| groups.contains(&a.group)).count();
+                let names = groups.iter().map(|&g| space.groups()[g].clone()).collect();
+                whole_groups.insert(id.clone(), (names, added));
+            }
         }
         sizes.insert(id, set.len());
     }
