@@ -126,18 +126,137 @@ pub trait ActionValues: Clone {
     }
 }
 
-/// The first index of the maximum and the maximum. Vectorised with sixteen
-/// running maxima; max is exact, so every target computes the same result.
+/// The maximum and the first index holding it (`(-inf, 0)` for an empty
+/// row). Max is exact, so every target computes the same result (up to the
+/// sign of a zero maximum, which no comparison can see).
+///
+/// With AVX2 (and not AVX-512): one pass, sixteen lanes each keeping its
+/// maximum and the first index holding it. Elsewhere: [`max_f32`], then
+/// the first entry equal to it.
 #[inline]
 pub fn argmax(row: &[f32]) -> (f32, usize) {
+    #[cfg(target_arch = "x86_64")]
+    if !std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { argmax_avx2(row) };
+    }
     let m = max_f32(row);
     (m, first_equal(row, m))
 }
 
-/// Index of the first entry equal to `x` (0 if none): sixteen compares at a
-/// time folded into a bit mask.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx512bw", "x86_64+avx2", "x86_64+avx"))]
+/// [`argmax`] in one pass with AVX2: two 8-lane maxima with, per lane, the
+/// index where it was first reached (an entry replaces a lane's maximum only
+/// when strictly greater, so the earliest of equal entries stays); the
+/// first index of the row's maximum is the least such index among the lanes
+/// holding it, or the first equal entry of the tail.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn argmax_avx2(row: &[f32]) -> (f32, usize) {
+    use std::arch::x86_64::{
+        _CMP_EQ_OQ, _CMP_GT_OQ, _mm_cvtsi128_si32, _mm_cvtss_f32, _mm_max_ps, _mm_max_ss, _mm_min_epi32,
+        _mm_movehl_ps, _mm_shuffle_epi32, _mm_shuffle_ps, _mm256_add_epi32, _mm256_blendv_epi8,
+        _mm256_blendv_ps, _mm256_castps_si256, _mm256_castps256_ps128, _mm256_castsi256_si128, _mm256_cmp_ps,
+        _mm256_extractf128_ps, _mm256_extracti128_si256, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_epi32,
+        _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32,
+    };
+    let (chunks, tail) = row.as_chunks::<16>();
+    let mut best = [_mm256_set1_ps(f32::NEG_INFINITY); 2];
+    let mut first = [_mm256_set1_epi32(0); 2];
+    let mut at = [
+        _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        _mm256_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15),
+    ];
+    let step = _mm256_set1_epi32(16);
+    for chunk in chunks {
+        for h in 0..2 {
+            // SAFETY: reads 8 floats inside the 16 of `chunk`.
+            let x = unsafe { _mm256_loadu_ps(chunk.as_ptr().add(8 * h)) };
+            let greater = _mm256_cmp_ps::<_CMP_GT_OQ>(x, best[h]);
+            best[h] = _mm256_blendv_ps(best[h], x, greater);
+            first[h] = _mm256_blendv_epi8(first[h], at[h], _mm256_castps_si256(greater));
+            at[h] = _mm256_add_epi32(at[h], step);
+        }
+    }
+    // The lanes' maximum, then the tail's entries folded in.
+    let both = _mm256_max_ps(best[0], best[1]);
+    let four = _mm_max_ps(_mm256_castps256_ps128(both), _mm256_extractf128_ps::<1>(both));
+    let two = _mm_max_ps(four, _mm_movehl_ps(four, four));
+    let mut m = _mm_cvtss_f32(_mm_max_ss(two, _mm_shuffle_ps::<1>(two, two)));
+    for &x in tail {
+        m = if x > m { x } else { m };
+    }
+    // The least first index among the lanes holding it.
+    let (target, none) = (_mm256_set1_ps(m), _mm256_set1_epi32(i32::MAX));
+    let holding = |h: usize| {
+        let equal = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_EQ_OQ>(best[h], target));
+        _mm256_blendv_epi8(none, first[h], equal)
+    };
+    let least = _mm256_min_epi32(holding(0), holding(1));
+    let four = _mm_min_epi32(
+        _mm256_castsi256_si128(least),
+        _mm256_extracti128_si256::<1>(least),
+    );
+    let two = _mm_min_epi32(four, _mm_shuffle_epi32::<0b01_00_11_10>(four));
+    let one = _mm_cvtsi128_si32(_mm_min_epi32(two, _mm_shuffle_epi32::<0b00_00_00_01>(two)));
+    if one != i32::MAX {
+        return (m, one as usize);
+    }
+    let i = tail
+        .iter()
+        .position(|&y| y == m)
+        .map_or(0, |i| 16 * chunks.len() + i);
+    (m, i)
+}
+
+/// Index of the first entry equal to `x` (0 if none).
+///
+/// With AVX2: sixteen compares at a time, two 8-lane compares whose sign
+/// masks (`movemask`) make one 16-bit mask. Elsewhere the same bit mask
+/// built lane by lane (which compilers do not lower to `movemask`, so the
+/// AVX2 path is written out).
+#[inline]
 fn first_equal(row: &[f32], x: f32) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { first_equal_avx2(row, x) };
+    }
+    first_equal_portable(row, x)
+}
+
+/// [`first_equal`] with AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn first_equal_avx2(row: &[f32], x: f32) -> usize {
+    use std::arch::x86_64::{_CMP_EQ_OQ, _mm256_cmp_ps, _mm256_loadu_ps, _mm256_movemask_ps, _mm256_set1_ps};
+    let target = _mm256_set1_ps(x);
+    let (chunks, tail) = row.as_chunks::<16>();
+    for (i, chunk) in chunks.iter().enumerate() {
+        let p = chunk.as_ptr();
+        // SAFETY: each load reads 8 floats inside the 16 of `chunk`.
+        let (low, high) = unsafe { (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8))) };
+        let low = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(low, target)) as u32;
+        let high = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(high, target)) as u32;
+        let mask = low | (high << 8);
+        if mask != 0 {
+            return 16 * i + mask.trailing_zeros() as usize;
+        }
+    }
+    tail.iter()
+        .position(|&y| y == x)
+        .map_or(0, |i| 16 * chunks.len() + i)
+}
+
+/// [`first_equal`] without intrinsics: sixteen compares at a time folded
+/// into a bit mask.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512bw", "x86_64+avx"))]
+fn first_equal_portable(row: &[f32], x: f32) -> usize {
     const LANES: usize = 16;
     let mut chunks = row.chunks_exact(LANES);
     let mut base = 0;
@@ -242,6 +361,51 @@ mod tests {
         row[36] = 3.0;
         assert_eq!(argmax(&row), (3.0, 36));
         assert_eq!(argmax(&[1.0, 1.0]), (1.0, 0));
+    }
+
+    /// Every path finds the first equal entry, or 0 when there is none, at
+    /// every length and position (the tail and each of a chunk's halves).
+    #[test]
+    fn first_equal_finds_the_first_match_at_every_length_and_position() {
+        for n in 0..70 {
+            for at in 0..=n {
+                let mut row = vec![0.0f32; n];
+                let expected = if at < n {
+                    row[at] = 1.0;
+                    if at + 3 < n {
+                        row[at + 3] = 1.0;
+                    }
+                    at
+                } else {
+                    0
+                };
+                assert_eq!(first_equal(&row, 1.0), expected, "length {n}, at {at}");
+                assert_eq!(first_equal_portable(&row, 1.0), expected, "length {n}, at {at}");
+            }
+        }
+        assert_eq!(first_equal(&[f32::NAN, 2.0], f32::NAN), 0);
+    }
+
+    /// The one-pass argmax agrees with the maximum and the first entry equal
+    /// to it, on rows with many ties, at every length.
+    #[test]
+    fn argmax_agrees_with_the_maximum_and_its_first_entry() {
+        let mut x = 0x9e37_79b9_u32;
+        for n in 0..200 {
+            for _ in 0..20 {
+                let row: Vec<f32> = (0..n)
+                    .map(|_| {
+                        x ^= x << 13;
+                        x ^= x >> 17;
+                        x ^= x << 5;
+                        (x % 7) as f32 - 3.0
+                    })
+                    .collect();
+                let m = max_f32_portable(&row);
+                assert_eq!(argmax(&row), (m, first_equal_portable(&row, m)), "{row:?}");
+            }
+        }
+        assert_eq!(argmax(&[]), (f32::NEG_INFINITY, 0));
     }
 
     #[test]
