@@ -26,7 +26,7 @@ use crate::error::EnvError;
 use crate::error::{ParamError, RunError};
 use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
-use crate::solve::{SolveOptions, evaluate_policy, mean};
+use crate::solve::{PolicyEvaluation, SolveOptions, mean};
 
 /// Values recorded at each checkpoint of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -105,6 +105,7 @@ impl std::str::FromStr for BestSoFar {
 #[derive(Debug, Clone)]
 pub struct PolicyEvaluator<'a> {
     mdp: &'a FiniteMdp,
+    evaluation: PolicyEvaluation<'a>,
     options: SolveOptions,
     last_policy: Vec<usize>,
     last_values: Vec<f64>,
@@ -116,6 +117,7 @@ impl<'a> PolicyEvaluator<'a> {
     pub fn new(mdp: &'a FiniteMdp) -> Self {
         Self {
             mdp,
+            evaluation: PolicyEvaluation::new(mdp),
             options: SolveOptions::with_tolerance(1e-9),
             last_policy: Vec::new(),
             last_values: Vec::new(),
@@ -127,7 +129,7 @@ impl<'a> PolicyEvaluator<'a> {
     pub fn average_value(&mut self, policy: &[usize]) -> f64 {
         if policy != self.last_policy.as_slice() {
             let initial = (!self.last_values.is_empty()).then_some(self.last_values.as_slice());
-            let solution = evaluate_policy(self.mdp, policy, initial, self.options);
+            let solution = self.evaluation.evaluate(policy, None, initial, self.options);
             self.last_average = mean(&solution.values);
             self.last_values = solution.values;
             self.last_policy = policy.to_vec();

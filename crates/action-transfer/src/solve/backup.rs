@@ -91,6 +91,7 @@ fn searched_max5(
 
 /// Precomputed `1 / (1 - gamma P(s|s,a))` factors, and the parameter
 /// structure of the backup where the MDP has one (see `shape`).
+#[derive(Debug, Clone)]
 pub(crate) struct Backup<'a> {
     mdp: &'a FiniteMdp,
     /// Factored: one scale row per distinct (class, self-outcome mask),
@@ -107,6 +108,7 @@ pub(crate) struct Backup<'a> {
 
 /// What the parameter search needs: the shape and the groups of the allowed
 /// actions.
+#[derive(Debug, Clone)]
 struct Fast {
     shape: Shape,
     /// `None`: all actions (the full groups); else the allowed actions'
@@ -271,6 +273,46 @@ impl<'a> Backup<'a> {
         best
     }
 
+    /// The backup of the deterministic `policy`, laid out for sweeping.
+    pub(crate) fn of_policy(&self, policy: &[usize]) -> PolicyBackup {
+        let mut rows = Vec::with_capacity(policy.len());
+        let mut terms = Vec::new();
+        for (s, &a) in policy.iter().enumerate() {
+            let (scale, reward) = match self.mdp.dynamics() {
+                Dynamics::Factored(f) => {
+                    let outcomes = f
+                        .outcome_probabilities(f.class_of(s), a)
+                        .iter()
+                        .zip(f.successors(s));
+                    terms.extend(
+                        outcomes
+                            .filter(|&(_, next)| next != s)
+                            .map(|(&p, next)| (p, next)),
+                    );
+                    (self.factored_scales(s)[a], f.reward(f.class_of(s), a))
+                }
+                Dynamics::Sparse(sp) => {
+                    terms.extend(
+                        sp.transition_row(s, a)
+                            .filter(|&(x, _)| x != s)
+                            .map(|(x, p)| (p, x)),
+                    );
+                    (self.scales[s * self.mdp.n_actions() + a], sp.reward(s, a))
+                }
+            };
+            rows.push(PolicyRow {
+                scale,
+                reward,
+                end: terms.len(),
+            });
+        }
+        PolicyBackup {
+            gamma: self.mdp.gamma(),
+            rows,
+            terms,
+        }
+    }
+
     /// The backed-up value of `s` under action `a`.
     pub(crate) fn action(&self, s: usize, a: usize, v: &[f64]) -> f64 {
         let gamma = self.mdp.gamma();
@@ -278,5 +320,40 @@ impl<'a> Backup<'a> {
             Dynamics::Factored(f) => f.backup(s, a, v, gamma, self.factored_scales(s)[a]),
             Dynamics::Sparse(sp) => sp.backup(s, a, v, gamma, self.scales[s * self.mdp.n_actions() + a]),
         }
+    }
+}
+
+/// The backup of one deterministic policy: each state's action's scale and
+/// reward, and its outcomes other than the self-loop as (probability,
+/// successor) in the dynamics' order, so that [`value`](Self::value) is
+/// [`Backup::action`] of the policy's action, bit for bit, without looking
+/// up the class, the outcome table and the scale row in every sweep.
+#[derive(Debug, Clone)]
+pub(crate) struct PolicyBackup {
+    gamma: f64,
+    rows: Vec<PolicyRow>,
+    terms: Vec<(f64, usize)>,
+}
+
+/// A state's entry in a [`PolicyBackup`]: its terms end at `end` and start
+/// where the previous state's end.
+#[derive(Debug, Clone, Copy)]
+struct PolicyRow {
+    scale: f64,
+    reward: f64,
+    end: usize,
+}
+
+impl PolicyBackup {
+    /// The backed-up value of `s` under the policy's action.
+    #[inline]
+    pub(crate) fn value(&self, s: usize, v: &[f64]) -> f64 {
+        let start = if s == 0 { 0 } else { self.rows[s - 1].end };
+        let row = self.rows[s];
+        let expected: f64 = self.terms[start..row.end]
+            .iter()
+            .map(|&(p, next)| p * v[next])
+            .sum();
+        row.scale * (row.reward + self.gamma * expected)
     }
 }

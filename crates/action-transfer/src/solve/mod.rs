@@ -193,17 +193,45 @@ pub(crate) fn evaluate_policy_with(
     initial: Option<&[f64]>,
     options: SolveOptions,
 ) -> Solution {
-    let mut values = initial.map_or_else(|| vec![0.0; mdp.n_states()], <[f64]>::to_vec);
-    let held = |s: usize| fixed.and_then(|f| f[s]);
-    for (s, v) in values.iter_mut().enumerate() {
-        if let Some(x) = held(s) {
-            *v = x;
+    PolicyEvaluation::new(mdp).evaluate(policy, fixed, initial, options)
+}
+
+/// [`evaluate_policy`] for many policies of one MDP: the backup's scales
+/// are computed once, not once per policy.
+#[derive(Debug, Clone)]
+pub(crate) struct PolicyEvaluation<'a> {
+    backup: Backup<'a>,
+}
+
+impl<'a> PolicyEvaluation<'a> {
+    /// The evaluation of policies of `mdp`.
+    pub(crate) fn new(mdp: &'a FiniteMdp) -> Self {
+        Self {
+            backup: Backup::new(mdp, None, false),
         }
     }
-    let backup = Backup::new(mdp, None, false);
-    sweep(values, options, |s, values| {
-        held(s).is_none().then(|| backup.action(s, policy[s], values))
-    })
+
+    /// `V^pi` of `policy`, with `fixed` values held and from `initial` (see
+    /// [`evaluate_policy_with`]).
+    pub(crate) fn evaluate(
+        &self,
+        policy: &[usize],
+        fixed: Option<&[Option<f64>]>,
+        initial: Option<&[f64]>,
+        options: SolveOptions,
+    ) -> Solution {
+        let mut values = initial.map_or_else(|| vec![0.0; policy.len()], <[f64]>::to_vec);
+        let held = |s: usize| fixed.and_then(|f| f[s]);
+        for (s, v) in values.iter_mut().enumerate() {
+            if let Some(x) = held(s) {
+                *v = x;
+            }
+        }
+        let backup = self.backup.of_policy(policy);
+        sweep(values, options, |s, values| {
+            held(s).is_none().then(|| backup.value(s, values))
+        })
+    }
 }
 
 /// Default tolerance of the tie rule: actions whose `Q` is within this of
