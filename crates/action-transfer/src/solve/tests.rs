@@ -226,3 +226,65 @@ proptest! {
         prop_assert!(l <= u && u < n);
     }
 }
+
+/// `mdp` with the same transitions and rewards as explicit sparse rows.
+fn as_sparse(mdp: &FiniteMdp) -> FiniteMdp {
+    let (n, m) = (mdp.n_states(), mdp.n_actions());
+    let pairs = (0..n).flat_map(|s| (0..m).map(move |a| (s, a)));
+    let rows: Vec<Vec<(usize, f64)>> = pairs.clone().map(|(s, a)| mdp.transition_row(s, a)).collect();
+    let rewards = pairs.map(|(s, a)| mdp.reward(s, a)).collect();
+    let sparse = crate::mdp::SparseDynamics::from_rows(n, m, &rows, rewards).expect("valid rows");
+    FiniteMdp::new(mdp.actions().clone(), mdp.gamma(), Dynamics::Sparse(sparse)).expect("a valid MDP")
+}
+
+/// The evaluation of a policy through its laid-out backup gives, bit for
+/// bit, the values, sweeps and residual of sweeps that back up each state
+/// by [`Backup::action`], on every shipped map, factored and sparse, with
+/// held values and warm starts.
+#[test]
+fn a_policy_evaluates_bit_for_bit_as_by_its_actions_backups() {
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+    for (name, text) in shipped_maps() {
+        let factored = compile(&text, GridWorld::default());
+        for mdp in [as_sparse(&factored), factored] {
+            let (n, m) = (mdp.n_states(), mdp.n_actions());
+            let backup = Backup::new(&mdp, None, false);
+            let evaluation = PolicyEvaluation::new(&mdp);
+            let options = SolveOptions::with_tolerance(1e-9);
+            for trial in 0..4 {
+                let policy: Vec<usize> = (0..n).map(|_| rng.random_range(0..m)).collect();
+                let fixed: Vec<Option<f64>> = (0..n)
+                    .map(|_| (rng.random::<f64>() < 0.1).then(|| -rng.random::<f64>()))
+                    .collect();
+                let start: Vec<f64> = (0..n).map(|_| -5.0 * rng.random::<f64>()).collect();
+                let fixed = (trial % 2 == 1).then_some(&fixed[..]);
+                let initial = (trial >= 2).then_some(&start[..]);
+                let by_actions = {
+                    let held = |s: usize| fixed.and_then(|f| f[s]);
+                    let mut values = initial.map_or_else(|| vec![0.0; n], <[f64]>::to_vec);
+                    for (s, v) in values.iter_mut().enumerate() {
+                        if let Some(x) = held(s) {
+                            *v = x;
+                        }
+                    }
+                    sweep(values, options, |s, v| {
+                        held(s).is_none().then(|| backup.action(s, policy[s], v))
+                    })
+                };
+                let laid_out = evaluation.evaluate(&policy, fixed, initial, options);
+                let what = format!(
+                    "{name}, {:?}, trial {trial}",
+                    std::mem::discriminant(mdp.dynamics())
+                );
+                assert!(laid_out.converged, "{what}");
+                assert_eq!(bits(&laid_out.values), bits(&by_actions.values), "{what}");
+                assert_eq!(laid_out.sweeps, by_actions.sweeps, "{what}");
+                assert_eq!(
+                    laid_out.residual.to_bits(),
+                    by_actions.residual.to_bits(),
+                    "{what}"
+                );
+            }
+        }
+    }
+}
