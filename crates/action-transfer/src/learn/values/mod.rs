@@ -213,14 +213,14 @@ unsafe fn argmax_avx2(row: &[f32]) -> (f32, usize) {
 
 /// Index of the first entry equal to `x` (0 if none).
 ///
-/// With AVX2: sixteen compares at a time, two 8-lane compares whose sign
-/// masks (`movemask`) make one 16-bit mask. Elsewhere the same bit mask
-/// built lane by lane (which compilers do not lower to `movemask`, so the
-/// AVX2 path is written out).
+/// Sixteen compares at a time folded into a bit mask. With AVX2 but not
+/// AVX-512 (whose mask registers the compiler uses for the plain loop) the
+/// mask is two 8-lane compares' sign masks (`movemask`), written out:
+/// compilers build it for AVX2 one scalar compare per lane.
 #[inline]
 fn first_equal(row: &[f32], x: f32) -> usize {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if !std::arch::is_x86_feature_detected!("avx512bw") && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
         return unsafe { first_equal_avx2(row, x) };
     }
@@ -253,8 +253,7 @@ unsafe fn first_equal_avx2(row: &[f32], x: f32) -> usize {
         .map_or(0, |i| 16 * chunks.len() + i)
 }
 
-/// [`first_equal`] without intrinsics: sixteen compares at a time folded
-/// into a bit mask.
+/// [`first_equal`] without intrinsics.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx512bw", "x86_64+avx"))]
 fn first_equal_portable(row: &[f32], x: f32) -> usize {
     const LANES: usize = 16;
@@ -386,6 +385,18 @@ mod tests {
         assert_eq!(first_equal(&[f32::NAN, 2.0], f32::NAN), 0);
     }
 
+    /// `n` pseudo-random whole numbers in `-half..=half` (xorshift from `x`).
+    fn whole_numbers(x: &mut u32, n: usize, half: u32) -> Vec<f32> {
+        (0..n)
+            .map(|_| {
+                *x ^= *x << 13;
+                *x ^= *x >> 17;
+                *x ^= *x << 5;
+                (*x % (2 * half + 1)) as f32 - half as f32
+            })
+            .collect()
+    }
+
     /// The one-pass argmax agrees with the maximum and the first entry equal
     /// to it, on rows with many ties, at every length.
     #[test]
@@ -393,14 +404,7 @@ mod tests {
         let mut x = 0x9e37_79b9_u32;
         for n in 0..200 {
             for _ in 0..20 {
-                let row: Vec<f32> = (0..n)
-                    .map(|_| {
-                        x ^= x << 13;
-                        x ^= x >> 17;
-                        x ^= x << 5;
-                        (x % 7) as f32 - 3.0
-                    })
-                    .collect();
+                let row = whole_numbers(&mut x, n, 3);
                 let m = max_f32_portable(&row);
                 assert_eq!(argmax(&row), (m, first_equal_portable(&row, m)), "{row:?}");
             }
@@ -412,14 +416,7 @@ mod tests {
     fn max_matches_a_plain_fold_at_every_length() {
         let mut x = 0x2545_f491_u32;
         for n in 0..300 {
-            let row: Vec<f32> = (0..n)
-                .map(|_| {
-                    x ^= x << 13;
-                    x ^= x >> 17;
-                    x ^= x << 5;
-                    (x % 2001) as f32 - 1000.0
-                })
-                .collect();
+            let row = whole_numbers(&mut x, n, 1000);
             let plain = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             assert_eq!(max_f32(&row), plain, "length {n}");
             assert_eq!(max_f32_portable(&row), plain, "length {n}");
