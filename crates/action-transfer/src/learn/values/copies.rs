@@ -250,8 +250,8 @@ pub struct QStack {
     block_ties: Aligned,
     best: Aligned,
     best_ties: Aligned,
-    /// Whether the CPU has AVX-512F and AVX-512VL.
-    avx512: bool,
+    /// Which compiled form of the update this CPU runs.
+    path: Path,
     /// Scratch: the copies' maxima at a transition's next state.
     best_next: Vec<f32>,
 }
@@ -295,7 +295,7 @@ impl QStack {
             block_ties,
             best,
             best_ties,
-            avx512: has_avx512(),
+            path: Path::detect(),
             best_next: vec![0.0; lanes],
         }
     }
@@ -377,24 +377,49 @@ impl QStack {
             n_blocks,
             offset: 0,
         };
-        #[cfg(target_arch = "x86_64")]
-        if self.avx512 {
-            // SAFETY: the CPU has AVX-512F and AVX-512VL (checked in `new`).
-            unsafe { update_avx512(&mut state, local, neighbours, weights, source, alpha) };
-            return;
+        match self.path {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX-512F and AVX-512VL (`Path::detect`).
+            Path::Avx512 => unsafe { update_avx512(&mut state, local, neighbours, weights, source, alpha) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU has AVX2 (`Path::detect`).
+            Path::Avx2 if lanes.is_multiple_of(WIDE) => unsafe {
+                avx2::update(&mut state, local, neighbours, weights, source, alpha)
+            },
+            _ => update_portable(&mut state, local, neighbours, weights, source, alpha),
         }
-        update_portable(&mut state, local, neighbours, weights, source, alpha);
     }
 }
 
-fn has_avx512() -> bool {
+/// The compiled forms of [`QStack::update`]; each computes the same bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Path {
+    /// Sixteen lanes in one AVX-512 register.
     #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+    Avx512,
+    /// Sixteen lanes in two AVX2 registers, written out (where the lanes
+    /// come in sixteens; the portable form otherwise).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// Lane arrays the compiler vectorises.
+    Portable,
+}
+
+impl Path {
+    /// The fastest form this CPU runs.
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                return Path::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Path::Avx2;
+            }
+        }
+        Path::Portable
     }
 }
 
@@ -639,6 +664,239 @@ fn update_lanes<const W: usize>(
     store(at.best_ties, at.offset, &best_ties);
 }
 
+/// [`QStack::update`] written out for AVX2, for lanes in sixteens: each lane
+/// vector is two 8-lane registers, and every operation is the portable
+/// form's, in the same order (a maximum as `if b > a { b } else { a }`, the
+/// counts as adds of 0 and 1), so the bits are the same.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::{
+        __m256, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _CMP_ORD_Q, _CMP_UNORD_Q, _mm256_add_ps, _mm256_and_ps,
+        _mm256_blendv_ps, _mm256_cmp_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_movemask_ps, _mm256_mul_ps,
+        _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps, _mm256_sub_ps,
+    };
+
+    use super::{BLOCK, Source, StateLanes, WIDE};
+
+    /// Sixteen lanes as two registers.
+    pub(super) type V = [__m256; 2];
+
+    /// The sixteen lanes at `xs[i..]`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load(xs: &[f32], i: usize) -> V {
+        let x: &[f32; WIDE] = xs[i..i + WIDE].try_into().expect("sixteen lanes");
+        // SAFETY: each load reads 8 floats inside the 16 of `x`.
+        unsafe { [_mm256_loadu_ps(x.as_ptr()), _mm256_loadu_ps(x.as_ptr().add(8))] }
+    }
+
+    /// Writes `v` to `xs[i..i + 16]`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(xs: &mut [f32], i: usize, v: V) {
+        let x: &mut [f32; WIDE] = (&mut xs[i..i + WIDE]).try_into().expect("sixteen lanes");
+        // SAFETY: each store writes 8 floats inside the 16 of `x`.
+        unsafe {
+            _mm256_storeu_ps(x.as_mut_ptr(), v[0]);
+            _mm256_storeu_ps(x.as_mut_ptr().add(8), v[1]);
+        }
+    }
+
+    /// `if b > a { b } else { a }` lane by lane: MAXPS returns its second
+    /// operand unless the first is greater.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lane_max(a: V, b: V) -> V {
+        [0, 1].map(|h| _mm256_max_ps(b[h], a[h]))
+    }
+
+    /// 1 where `x == m`, else 0.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn equal_ones(x: V, m: V) -> V {
+        [0, 1].map(|h| _mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(x[h], m[h]), _mm256_set1_ps(1.0)))
+    }
+
+    /// `x` taken out of the ties of `max` if it is one of them.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn remove_tie(max: V, ties: V, x: V) -> V {
+        let ones = equal_ones(x, max);
+        [0, 1].map(|h| _mm256_sub_ps(ties[h], ones[h]))
+    }
+
+    /// `x` folded into `max` and its ties: above it replaces it (one tie),
+    /// equal to it adds a tie.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn add_tie(max: V, ties: V, x: V) -> (V, V) {
+        let ones = equal_ones(x, max);
+        let above = [0, 1].map(|h| _mm256_cmp_ps::<_CMP_GT_OQ>(x[h], max[h]));
+        (
+            [0, 1].map(|h| _mm256_blendv_ps(max[h], x[h], above[h])),
+            [0, 1].map(|h| _mm256_blendv_ps(_mm256_add_ps(ties[h], ones[h]), _mm256_set1_ps(1.0), above[h])),
+        )
+    }
+
+    /// Whether a lane has no ties left.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn any_zero(ties: V) -> bool {
+        let zero = _mm256_setzero_ps();
+        (_mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(ties[0], zero))
+            | _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(ties[1], zero)))
+            != 0
+    }
+
+    /// The maximum and tie count of the lane vectors of entries `first..first
+    /// + n` (stride `lanes`, from lane `offset`): the maximum over four
+    /// accumulators, then the count in two, as the portable `rescan`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn rescan(n: usize, first: usize, lanes: usize, offset: usize, xs: &[f32]) -> (V, V) {
+        let at = |i: usize| (first + i) * lanes + offset;
+        let neg = [_mm256_set1_ps(f32::NEG_INFINITY); 2];
+        let mut m = [neg; 4];
+        let mut i = 0;
+        while i + 4 <= n {
+            for (r, acc) in m.iter_mut().enumerate() {
+                *acc = lane_max(*acc, load(xs, at(i + r)));
+            }
+            i += 4;
+        }
+        while i < n {
+            m[0] = lane_max(m[0], load(xs, at(i)));
+            i += 1;
+        }
+        let max = lane_max(lane_max(m[0], m[1]), lane_max(m[2], m[3]));
+        let (mut c0, mut c1) = ([_mm256_setzero_ps(); 2], [_mm256_setzero_ps(); 2]);
+        let mut i = 0;
+        while i + 2 <= n {
+            let (x0, x1) = (
+                equal_ones(load(xs, at(i)), max),
+                equal_ones(load(xs, at(i + 1)), max),
+            );
+            c0 = [0, 1].map(|h| _mm256_add_ps(c0[h], x0[h]));
+            c1 = [0, 1].map(|h| _mm256_add_ps(c1[h], x1[h]));
+            i += 2;
+        }
+        if i < n {
+            let x0 = equal_ones(load(xs, at(i)), max);
+            c0 = [0, 1].map(|h| _mm256_add_ps(c0[h], x0[h]));
+        }
+        (max, [0, 1].map(|h| _mm256_add_ps(c0[h], c1[h])))
+    }
+
+    /// [`QStack::update`](super::QStack::update) chunk by chunk of sixteen
+    /// lanes (the portable `update_chunks` and `update_lanes`).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn update(
+        at: &mut StateLanes<'_>,
+        local: usize,
+        neighbours: &[u32],
+        weights: &[f32],
+        source: Source<'_>,
+        alpha: f32,
+    ) {
+        for chunk in 0..at.lanes / WIDE {
+            let target = targets(source, chunk * WIDE);
+            let learns =
+                [0, 1].map(|h| _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_ORD_Q>(target[h], target[h])));
+            if learns != [0, 0] {
+                at.offset = chunk * WIDE;
+                update_lanes(at, local, neighbours, weights, target, alpha);
+            }
+        }
+    }
+
+    /// The targets of lanes `start..start + 16`, as the portable
+    /// `Source::chunk` computes them (`HeldTargets::chunk`'s selects, in
+    /// its order).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn targets(source: Source<'_>, start: usize) -> V {
+        let (rule, best_next) = match source {
+            Source::Given(targets) => return load(targets, start),
+            Source::Held(rule, best_next) => (rule, best_next),
+        };
+        let (from, next, best) = (
+            load(rule.held_from, start),
+            load(rule.held_next, start),
+            load(best_next, start),
+        );
+        let (lo, hi) = rule.clip.unwrap_or((f32::NEG_INFINITY, f32::INFINITY));
+        let (lo, hi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
+        let (reward, gamma) = (_mm256_set1_ps(rule.reward), _mm256_set1_ps(rule.gamma));
+        [0, 1].map(|h| {
+            let unheld = |x: __m256| _mm256_cmp_ps::<_CMP_UNORD_Q>(x, x);
+            let next_value = _mm256_blendv_ps(next[h], best[h], unheld(next[h]));
+            let target = if rule.terminated {
+                reward
+            } else {
+                _mm256_add_ps(reward, _mm256_mul_ps(gamma, next_value))
+            };
+            let target = _mm256_blendv_ps(target, lo, _mm256_cmp_ps::<_CMP_LT_OQ>(target, lo));
+            let target = _mm256_blendv_ps(target, hi, _mm256_cmp_ps::<_CMP_GT_OQ>(target, hi));
+            _mm256_blendv_ps(_mm256_set1_ps(f32::NAN), target, unheld(from[h]))
+        })
+    }
+
+    /// The portable `update_lanes` for one chunk of sixteen lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn update_lanes(
+        at: &mut StateLanes<'_>,
+        local: usize,
+        neighbours: &[u32],
+        weights: &[f32],
+        target: V,
+        alpha: f32,
+    ) {
+        let skip = [0, 1].map(|h| _mm256_cmp_ps::<_CMP_UNORD_Q>(target[h], target[h]));
+        let here = load(at.q, at.at(local));
+        let alpha = _mm256_set1_ps(alpha);
+        let step = [0, 1].map(|h| _mm256_mul_ps(alpha, _mm256_sub_ps(target[h], here[h])));
+        let mut best = load(at.best, at.offset);
+        let mut best_ties = load(at.best_ties, at.offset);
+        let mut i = 0;
+        while i < neighbours.len() {
+            // The touched entries of one block (the kernel lists them ascending).
+            let block = neighbours[i] as usize / BLOCK;
+            let block_at = at.at(block);
+            let old_max = load(at.block_max, block_at);
+            let (mut max, mut ties) = (old_max, load(at.block_ties, block_at));
+            while i < neighbours.len() && neighbours[i] as usize / BLOCK == block {
+                let (b, w) = (neighbours[i] as usize, _mm256_set1_ps(weights[i]));
+                let entry = at.at(b);
+                let old = load(at.q, entry);
+                // A lane that skips this transition (NaN target) keeps its value.
+                let moved = [0, 1].map(|h| _mm256_add_ps(old[h], _mm256_mul_ps(step[h], w)));
+                let new = [0, 1].map(|h| _mm256_blendv_ps(moved[h], old[h], skip[h]));
+                store(at.q, entry, new);
+                ties = remove_tie(max, ties, old);
+                (max, ties) = add_tie(max, ties, new);
+                i += 1;
+            }
+            if any_zero(ties) {
+                // A block whose maximum lost its last holder: rescan it.
+                let start = block * BLOCK;
+                let end = (start + BLOCK).min(at.n_actions);
+                (max, ties) = rescan(end - start, start, at.lanes, at.offset, at.q);
+            }
+            store(at.block_max, block_at, max);
+            store(at.block_ties, block_at, ties);
+            // The same for the row maximum, over the blocks.
+            best_ties = remove_tie(best, best_ties, old_max);
+            (best, best_ties) = add_tie(best, best_ties, max);
+        }
+        if any_zero(best_ties) {
+            (best, best_ties) = rescan(at.n_blocks, 0, at.lanes, at.offset, at.block_max);
+        }
+        store(at.best, at.offset, best);
+        store(at.best_ties, at.offset, best_ties);
+    }
+}
+
 impl Copies<QTable> for QStack {
     fn new(table: &QTable, k: usize) -> Self {
         QStack::new(table, k)
@@ -704,11 +962,81 @@ mod tests {
     use crate::gridworld::GridWorld;
     use crate::learn::ActionCoding;
 
+    /// The AVX2 targets of held values are the portable ones, bit for bit:
+    /// held and unheld states at both ends, clipped or not, terminated or
+    /// not.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_targets_are_the_portable_ones() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
+        let held = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| -> Vec<f32> {
+            (0..2 * WIDE)
+                .map(|_| {
+                    if rng.random::<f64>() < 0.5 {
+                        f32::NAN
+                    } else {
+                        rng.random_range(-12.0f32..11.0)
+                    }
+                })
+                .collect()
+        };
+        for trial in 0..200 {
+            let (from, next) = (held(&mut rng), held(&mut rng));
+            let best: Vec<f32> = (0..2 * WIDE).map(|_| rng.random_range(-12.0f32..11.0)).collect();
+            let rule = HeldTargets {
+                reward: rng.random_range(-1.0f32..0.0),
+                gamma: 0.95,
+                terminated: trial % 3 == 0,
+                clip: (trial % 2 == 0).then_some((-5.0, 3.0)),
+                held_from: &from,
+                held_next: &next,
+            };
+            for start in [0, WIDE] {
+                // SAFETY: the CPU has AVX2 (checked above).
+                let v = unsafe { avx2::targets(Source::Held(&rule, &best), start) };
+                let mut got = [0.0f32; WIDE];
+                // SAFETY: each store writes 8 floats inside the 16 of `got`.
+                unsafe {
+                    std::arch::x86_64::_mm256_storeu_ps(got.as_mut_ptr(), v[0]);
+                    std::arch::x86_64::_mm256_storeu_ps(got.as_mut_ptr().add(8), v[1]);
+                }
+                let want = rule.chunk::<WIDE>(start, &best);
+                let bits = |x: &[f32]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "trial {trial}, lanes from {start}");
+            }
+        }
+    }
+
+    /// The compiled forms of the update this CPU can run.
+    fn paths() -> Vec<Path> {
+        let mut paths = vec![Path::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                paths.push(Path::Avx2);
+            }
+            if Path::detect() == Path::Avx512 {
+                paths.push(Path::Avx512);
+            }
+        }
+        paths
+    }
+
     /// A stack and separate tables driven by the same random updates hold
     /// the same bits at every step, whatever the kernel, the number of
-    /// copies and the pattern of skipped copies.
+    /// copies, the pattern of skipped copies and the compiled form of the
+    /// update (every one this CPU runs).
     #[test]
     fn a_stack_learns_exactly_what_separate_tables_learn() {
+        for path in paths() {
+            a_stack_learns_exactly_what_separate_tables_learn_by(path);
+        }
+    }
+
+    fn a_stack_learns_exactly_what_separate_tables_learn_by(path: Path) {
         let space = GridWorld::default().action_space();
         let codings = [
             ActionCoding::Tabular,
@@ -734,6 +1062,7 @@ mod tests {
                 let n_states = 7;
                 let table = QTable::new(&space, n_states, &actions, &coding, 10.0);
                 let mut stack = QStack::new(&table, k);
+                stack.path = path;
                 let mut separate = Separate::new(&table, k);
                 let mut scratch = vec![0.0; actions.len()];
                 for step in 0..20_000 {
@@ -764,7 +1093,7 @@ mod tests {
                         assert_eq!(
                             stack.max_value(j, &s, &mut scratch).to_bits(),
                             t.best(s).to_bits(),
-                            "{coding:?}, k {k}, step {step}, copy {j}"
+                            "{path:?}, {coding:?}, k {k}, step {step}, copy {j}"
                         );
                     }
                 }
@@ -775,7 +1104,7 @@ mod tests {
                         assert_eq!(
                             bits(a.row(s)),
                             bits(b.row(s)),
-                            "{coding:?}, k {k}, copy {j}, state {s}"
+                            "{path:?}, {coding:?}, k {k}, copy {j}, state {s}"
                         );
                         assert_eq!(a.best(s).to_bits(), b.best(s).to_bits());
                         assert_eq!(a.greedy_local(s), b.greedy_local(s));

@@ -131,7 +131,7 @@ pub trait ActionValues: Clone {
 /// sign of a zero maximum, which no comparison can see).
 ///
 /// With AVX2 (and not AVX-512): one pass, sixteen lanes each keeping its
-/// maximum and the first index holding it. Elsewhere: [`max_f32`], then
+/// maximum and the first index holding it. Elsewhere: the vectorised maximum, then
 /// the first entry equal to it.
 #[inline]
 pub fn argmax(row: &[f32]) -> (f32, usize) {
