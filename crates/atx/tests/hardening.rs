@@ -380,6 +380,22 @@ fn damaged_run_files_are_recomputed_and_edited_inputs_refused() {
     assert_eq!(tree(&dir), tree(&reference));
 }
 
+/// `command.output()` for a binary this test has just written: while another
+/// test thread forks a child, the child holds the copy's write descriptor
+/// open until it execs, and running the copy in that window fails with
+/// ETXTBSY ("text file busy"), so that error is waited out.
+fn output_of_fresh_binary(command: &mut Command) -> Output {
+    for _ in 0..100 {
+        match command.output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            result => return result.unwrap(),
+        }
+    }
+    command.output().unwrap()
+}
+
 #[test]
 fn the_shipped_config_file_is_the_config_and_the_builtin_copy_a_fallback() {
     let tmp = TempDir::new().unwrap();
@@ -416,11 +432,7 @@ fn the_shipped_config_file_is_the_config_and_the_builtin_copy_a_fallback() {
     fs::copy(binary(), bin.join("atx")).unwrap();
     let empty = tmp.path().join("empty");
     fs::create_dir(&empty).unwrap();
-    let out = Command::new(bin.join("atx"))
-        .args(&args)
-        .current_dir(&empty)
-        .output()
-        .unwrap();
+    let out = output_of_fresh_binary(Command::new(bin.join("atx")).args(&args).current_dir(&empty));
     ok(&out);
     assert!(
         text(&out.stderr).contains("built-in copy"),
