@@ -280,16 +280,14 @@ impl<'a> Backup<'a> {
         for (s, &a) in policy.iter().enumerate() {
             let (scale, reward) = match self.mdp.dynamics() {
                 Dynamics::Factored(f) => {
-                    let outcomes = f
-                        .outcome_probabilities(f.class_of(s), a)
-                        .iter()
-                        .zip(f.successors(s));
+                    let c = f.class_of(s);
+                    let outcomes = f.outcome_probabilities(c, a).iter().zip(f.successors(s));
                     terms.extend(
                         outcomes
                             .filter(|&(_, next)| next != s)
                             .map(|(&p, next)| (p, next)),
                     );
-                    (self.factored_scales(s)[a], f.reward(f.class_of(s), a))
+                    (self.factored_scales(s)[a], f.reward(c, a))
                 }
                 Dynamics::Sparse(sp) => {
                     terms.extend(

@@ -446,7 +446,8 @@ unsafe fn update_avx512(
     }
 }
 
-/// [`QStack::update`] elsewhere (AVX2 where the CPU has it).
+/// [`QStack::update`] elsewhere: without AVX-512, and with AVX2 only where
+/// the lanes do not come in sixteens (compiled for AVX2 where the CPU has it).
 #[multiversion(targets("x86_64+avx2", "x86_64+avx"))]
 fn update_portable(
     state: &mut StateLanes<'_>,
