@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use action_transfer::experiment::claims::{ExperimentSummary, Verdict};
-use action_transfer::experiment::{CurveId, Shard};
+use action_transfer::experiment::{CurveId, Shard, check_results_dir};
 use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
@@ -118,6 +118,7 @@ const FIXED_KEYS: &[&str] = &["primary", "auxiliary", "quick"];
 /// `None`) and are not complete yet, then writes the summary if every cell
 /// is complete.
 pub fn run(request: &Request, dir: &Path, shard: Option<Shard>, monitor: &dyn Monitor) -> Result<Outcome> {
+    check_results_dir(dir).context("the sweep directory")?;
     let (stored, source) = read_sweep(request)?;
     let cells = plan_cells(&stored, &source)?;
     let mut created = Created::new();

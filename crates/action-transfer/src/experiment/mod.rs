@@ -17,8 +17,8 @@ mod runner;
 pub use plan::{CurveId, Plan, Shard};
 pub use protocol::PaperProtocol;
 pub use results::{
-    DirStore, ResultsDir, StoreError, check_output, checkpoint_episodes, parse_manifest, parse_run,
-    resolve_target, sha256_hex, write_atomic,
+    DirStore, ResultsDir, StoreError, check_output, check_results_dir, checkpoint_episodes, parse_manifest,
+    parse_run, resolve_target, sha256_hex, write_atomic,
 };
 pub use runner::{MemoryStore, Protocol, Store, Watch, execute};
 

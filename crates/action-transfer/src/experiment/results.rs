@@ -70,6 +70,17 @@ fn json_text(value: &serde_json::Value) -> String {
     serde_json::to_string_pretty(value).expect("a JSON value serialises") + "\n"
 }
 
+/// Checks that `dir` names a directory to keep results in. An empty path
+/// names none: joined with a file name it is a file of the current
+/// directory, so a run given one would write, and replace, files among
+/// whatever the current directory holds.
+pub fn check_results_dir(dir: &Path) -> Result<()> {
+    if dir.as_os_str().is_empty() {
+        return Err(StoreError("an empty path names no directory".into()));
+    }
+    Ok(())
+}
+
 /// The file that writing to `path` replaces: `path` itself, or the end of
 /// its chain of symbolic links (which need not exist yet).
 pub fn resolve_target(path: &Path) -> Result<PathBuf> {
@@ -207,6 +218,7 @@ impl ResultsDir {
     /// would silently become the experiment), so a directory without one
     /// is refused rather than recomputed.
     pub fn at(dir: &Path) -> Result<Self> {
+        check_results_dir(dir)?;
         let path = dir.join(MANIFEST);
         let hashes = match files::read(&path, &files::MANIFEST) {
             Ok(bytes) => parse_manifest(&String::from_utf8_lossy(&bytes)),
@@ -239,6 +251,7 @@ impl ResultsDir {
         shard: Option<Shard>,
         config_text: &str,
     ) -> Result<Self> {
+        check_results_dir(dir)?;
         if dir.exists() && fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
             return Err(StoreError(format!(
                 "{} exists and is not an experiment's results directory",
@@ -718,5 +731,19 @@ mod tests {
         fs::remove_file(dir.path().join(MANIFEST)).unwrap();
         let e = ResultsDir::at(dir.path()).unwrap_err();
         assert!(e.0.contains("has no manifest.sha256"), "{e}");
+    }
+
+    #[test]
+    fn an_empty_path_is_no_results_directory() {
+        // Joined with a file name, "" is a file of the current directory:
+        // neither creating nor reading may start there.
+        let empty = Path::new("");
+        let e = ResultsDir::create(empty, &[("a.txt".into(), "G\n".into())], None, "x = 1\n").unwrap_err();
+        assert_eq!(e.0, "an empty path names no directory");
+        assert_eq!(
+            ResultsDir::at(empty).unwrap_err().0,
+            "an empty path names no directory"
+        );
+        assert!(check_results_dir(Path::new(".")).is_ok());
     }
 }

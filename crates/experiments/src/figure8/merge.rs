@@ -9,7 +9,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Context as _, Result, anyhow, bail};
 
 use crate::figure8::{Experiment, report, resume_experiment};
 use crate::io::Created;
@@ -19,6 +19,7 @@ use action_transfer::files;
 /// Combines the shard directories `shards` into a complete results
 /// directory `output` (its curves, plot and report written) and returns it.
 pub fn merge(shards: &[PathBuf], output: &Path) -> Result<Experiment> {
+    action_transfer::experiment::check_results_dir(output).context("the merged results directory")?;
     let args = Args { shards, output };
     let shards: Vec<Experiment> = args
         .shards

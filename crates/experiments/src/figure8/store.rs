@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use action_transfer::experiment::{ResultsDir, Shard};
+use action_transfer::experiment::{ResultsDir, Shard, check_results_dir};
 use action_transfer::files;
 use anyhow::{Context, Result, bail};
 
@@ -22,6 +22,7 @@ pub fn open(
     maps: &[(String, String)],
     shard: Option<Shard>,
 ) -> Result<ResultsDir> {
+    check_results_dir(dir).context("the results directory")?;
     let config_path = dir.join("config.toml");
     let text = config.to_toml();
     if config_path.exists() {
@@ -55,6 +56,7 @@ pub fn open(
 /// An existing results directory (for `--resume` and `merge`): its
 /// config, with the config and maps checked against the manifest.
 pub fn existing(dir: &Path) -> Result<(ResultsDir, CheckedConfig)> {
+    check_results_dir(dir).context("the results directory")?;
     let path = dir.join("config.toml");
     let text = match files::read_text(&path, &files::CONFIG) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
