@@ -68,6 +68,7 @@ type Result<T> = std::result::Result<T, ConfigError>;
 #[serde(deny_unknown_fields)]
 pub struct Config {
     /// Master seed: every run's random stream derives from it.
+    #[serde(with = "seed")]
     pub seed: u64,
     /// Runs per curve.
     pub runs: usize,
@@ -170,6 +171,7 @@ pub struct GymnasiumConfig {
     pub eval_horizon: usize,
     /// Seed of the first scoring episode (episode `k` is reset with
     /// `eval_seed + k`, the same for every curve).
+    #[serde(with = "seed")]
     pub eval_seed: u64,
     /// Tiles per tiling in each dimension of a `Box` observation: one count
     /// for every dimension, or one per dimension.
@@ -718,6 +720,50 @@ mod tests {
     }
 
     #[test]
+    fn seeds_take_the_whole_u64_range_and_read_back() {
+        for (text, key) in [(DEFAULT, "seed"), (GYMNASIUM, "gymnasium.eval_seed")] {
+            // eval_seed + k must stay below 2^64 for its scoring episodes.
+            let top = if key == "seed" { u64::MAX } else { u64::MAX - 100 };
+            for (given, wanted) in [
+                ("0".to_string(), 0),
+                ("9223372036854775807".to_string(), i64::MAX as u64),
+                ("9223372036854775808".to_string(), 1 << 63),
+                (top.to_string(), top),
+                (format!("\"{top}\""), top),
+            ] {
+                let c = Config::parse(text, &set(key, &given), "test.toml").unwrap();
+                let seed = if key == "seed" {
+                    c.seed
+                } else {
+                    c.gymnasium.as_ref().unwrap().eval_seed
+                };
+                assert_eq!(seed, wanted, "{key}={given}");
+                assert_eq!(
+                    Config::parse(&c.to_toml(), &[], "stored").unwrap(),
+                    c,
+                    "{key}={given}"
+                );
+            }
+            for bad in [
+                "-1",
+                "1.5",
+                "\"12a\"",
+                "\"\"",
+                "\"+1\"",
+                "18446744073709551616",
+                "true",
+            ] {
+                let e = refused(text, key, bad);
+                assert!(e.contains(&format!("{key}: invalid")), "{key}={bad}: {e}");
+                assert!(e.contains("expected a seed"), "{key}={bad}: {e}");
+            }
+        }
+        // A seed that fits an integer is stored as one, as before.
+        let c = Config::parse(DEFAULT, &set("seed", "7"), "test.toml").unwrap();
+        assert!(c.to_toml().starts_with("seed = 7\n"), "{}", c.to_toml());
+    }
+
+    #[test]
     fn the_domain_section_says_what_the_auxiliary_sets_read() {
         let section_of = |text: &str| {
             let c = Config::parse(text, &[], "shipped").unwrap();
@@ -891,5 +937,51 @@ mod tests {
         let extra = format!("{DEFAULT}\nbogus = 1\n");
         let message = Config::parse(&extra, &[], "default").unwrap_err().to_string();
         assert!(message.contains("bogus"), "{message}");
+    }
+}
+
+/// A seed in TOML, whose integers are signed 64-bit: a seed up to
+/// `2^63 - 1` is an integer, as it always was, and a larger one (up to
+/// `2^64 - 1`, the range every front door takes) is written as a string
+/// of its digits, `seed = "18446744073709551615"`, which is also read.
+mod seed {
+    use serde::de::{self, Visitor};
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(seed: &u64, s: S) -> Result<S::Ok, S::Error> {
+        match i64::try_from(*seed) {
+            Ok(small) => s.serialize_i64(small),
+            Err(_) => s.serialize_str(&seed.to_string()),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        d.deserialize_any(SeedVisitor)
+    }
+
+    struct SeedVisitor;
+
+    impl Visitor<'_> for SeedVisitor {
+        type Value = u64;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a seed: an integer from 0 to 2^64 - 1 (above 2^63 - 1 as a string of digits)")
+        }
+
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::invalid_value(de::Unexpected::Signed(v), &self))
+        }
+
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<u64, E> {
+            let digits = !v.is_empty() && v.bytes().all(|b| b.is_ascii_digit());
+            match v.parse::<u64>() {
+                Ok(seed) if digits => Ok(seed),
+                _ => Err(E::invalid_value(de::Unexpected::Str(v), &self)),
+            }
+        }
     }
 }
