@@ -35,8 +35,10 @@ pub struct SolveLimits {
     /// 1000000); one that needs more is an error.
     #[arg(long, value_name = "N")]
     pub max_sweeps: Option<usize>,
-    /// Most seconds of exact solving in the whole command; when they run
-    /// out the command stops with an error (nothing is written).
+    /// Most seconds of solving and learning the tasks in the whole command
+    /// (value iteration, and with `--solver q-learning` the auxiliary
+    /// learning); when they run out the command stops with an error
+    /// (nothing is written).
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub time_limit: Option<f64>,
 }

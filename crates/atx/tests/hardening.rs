@@ -1013,7 +1013,7 @@ fn a_json_mdp_with_many_actions_is_read_in_linear_time() {
     let out = output_within(&["solve", p.as_str()], 120).expect("solved within two minutes");
     let stdout = ok(&out);
     assert!(
-        stdout.contains(&format!("1 states (0 decision states), {M} actions")),
+        stdout.contains(&format!("1 state (0 decision states), {M} actions")),
         "{stdout}"
     );
     // A duplicate label at the very end is found as quickly, and named.
@@ -1444,6 +1444,42 @@ fn value_iteration_is_bounded_in_sweeps_and_time() {
     let last = stderr.trim_end().lines().last().unwrap_or_default();
     assert!(last.starts_with("error: value iteration stopped"), "{stderr}");
     assert!(output.stdout.is_empty());
+}
+
+/// `--time-limit` bounds the auxiliary learning of `--solver q-learning`
+/// as it bounds value iteration: one error line naming the limit and the
+/// episodes done, and no output file, long before the run would end.
+#[test]
+fn the_time_limit_bounds_auxiliary_learning() {
+    let tmp = TempDir::new().unwrap();
+    let aux = display(&common::map_path("aux_a.txt"));
+    let out = display(&tmp.path().join("set.json"));
+    for method in ["regular", "rtp"] {
+        let args = [
+            "transfer",
+            aux.as_str(),
+            "--solver",
+            "q-learning",
+            "--method",
+            method,
+            "--episodes",
+            "1000000000",
+            "--time-limit",
+            "1",
+            "-o",
+            out.as_str(),
+        ];
+        let started = std::time::Instant::now();
+        let output = atx_in(tmp.path(), &args, &[("ATX_PROGRESS_INTERVAL", "1000")]);
+        // A hang guard, not a speed claim: unbounded, this run takes hours.
+        assert!(
+            started.elapsed().as_secs() < 60,
+            "{method}: --time-limit was ignored"
+        );
+        let line = assert_clean_failure(&output, &["learning stopped at the time limit of 1 s after "]);
+        assert!(line.contains(" episodes; raise the time limit"), "{line}");
+        assert!(!Path::new(&out).exists());
+    }
 }
 
 /// A learned auxiliary solution reports how its run went (--json:

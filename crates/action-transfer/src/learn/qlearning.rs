@@ -405,7 +405,9 @@ impl<Q: ActionValues, O: Observer<Q> + ?Sized> Observer<Q> for &mut O {
     }
 }
 
-/// Calls a function with the episodes done every `every` episodes (progress).
+/// Calls a function with the episodes done every `every` episodes
+/// (progress), and holds the learning to the [solve budget](crate::solve::budget)
+/// in force: its time limit and stop flag end the work.
 #[derive(Debug)]
 pub(crate) struct EveryEpisodes<F> {
     /// Episodes between calls.
@@ -416,6 +418,7 @@ pub(crate) struct EveryEpisodes<F> {
 
 impl<Q: ActionValues, F: FnMut(usize)> Observer<Q> for EveryEpisodes<F> {
     fn episode_done(&mut self, episodes: usize, _: &Q) {
+        crate::solve::budget::episodes_done(episodes);
         if episodes.is_multiple_of(self.every) {
             (self.call)(episodes);
         }

@@ -1,5 +1,8 @@
-//! A bound on the value-iteration work done inside a scope: sweeps, wall
-//! time, a stop flag (Ctrl-C), and a report of each sweep.
+//! A bound on the solving and learning done inside a scope: sweeps, wall
+//! time, a stop flag (Ctrl-C), and a report of each sweep. The wall time
+//! and the stop flag also bound the learning of an auxiliary task
+//! ([`learn_auxiliary`](crate::transfer::learn_auxiliary) and what calls
+//! it), checked every [`EPISODES_PER_CHECK`] episodes.
 //!
 //! Exact solutions are computed deep inside the library (the optimal set of
 //! a task, RTP's perturbed tasks, the evaluation of a policy), under options
@@ -68,21 +71,35 @@ pub enum Cut {
     Stopped,
 }
 
-/// A scope whose value iteration did not converge within its [`Budget`].
+/// A scope whose work did not finish within its [`Budget`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutOfBudget {
     /// What ended it.
     pub cut: Cut,
-    /// Sweeps of the solve that was cut.
+    /// Sweeps of the solve that was cut (0 when learning was).
     pub sweeps: usize,
-    /// Its residual then.
+    /// Its residual then (NaN when learning was cut).
     pub residual: f64,
+    /// When learning was cut: the episodes it had done.
+    pub episodes: Option<usize>,
 }
 
 impl fmt::Display for OutOfBudget {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (sweeps, residual) = (self.sweeps, self.residual);
         let plural = if sweeps == 1 { "" } else { "s" };
+        if let Some(episodes) = self.episodes {
+            let plural = if episodes == 1 { "" } else { "s" };
+            return match self.cut {
+                Cut::Time(t) => write!(
+                    f,
+                    "learning stopped at the time limit of {} s after {episodes} episode{plural}; \
+                     raise the time limit or lower the episodes",
+                    t.as_secs_f64()
+                ),
+                _ => write!(f, "learning was stopped after {episodes} episode{plural}"),
+            };
+        }
         match self.cut {
             Cut::Sweeps(n) => write!(
                 f,
@@ -187,6 +204,46 @@ pub(crate) fn sweep_done(sweeps: usize, residual: f64) {
             cut,
             sweeps,
             residual,
+            episodes: None,
+        });
+    }
+}
+
+/// Episodes of learning between two checks of the scope's time and stop
+/// flag: rare enough to cost nothing, often enough to stop within a
+/// fraction of a second on the grid world.
+pub const EPISODES_PER_CHECK: usize = 100;
+
+/// After `episodes` episodes of learning: abandons the scope's work if its
+/// time ran out or its stop flag is set (checked every
+/// [`EPISODES_PER_CHECK`] episodes; nothing is reported, and outside a
+/// scope nothing happens).
+pub(crate) fn episodes_done(episodes: usize) {
+    if !episodes.is_multiple_of(EPISODES_PER_CHECK) {
+        return;
+    }
+    let cut = SCOPE.with(|s| {
+        let guard = s.borrow();
+        let scope = guard.as_ref()?;
+        if scope
+            .budget
+            .stop
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            Some(Cut::Stopped)
+        } else if scope.deadline.is_some_and(|d| Instant::now() >= d) {
+            scope.budget.time.map(Cut::Time)
+        } else {
+            None
+        }
+    });
+    if let Some(cut) = cut {
+        abandon(OutOfBudget {
+            cut,
+            sweeps: 0,
+            residual: f64::NAN,
+            episodes: Some(episodes),
         });
     }
 }
@@ -199,6 +256,7 @@ pub(crate) fn sweeps_exhausted(limit: usize, residual: f64) {
             cut: Cut::Sweeps(limit),
             sweeps: limit,
             residual,
+            episodes: None,
         });
     }
 }
