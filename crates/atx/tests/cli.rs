@@ -151,7 +151,7 @@ fn solve_text_summarises_the_task() {
     let dir = TempDir::new().unwrap();
     let map = write(&dir, "corridor.txt", "~.G\n");
     let out = run_ok(["solve", display(&map).as_str()]);
-    assert!(out.contains("3 states (1 decision states), 164 actions"), "{out}");
+    assert!(out.contains("3 states (1 decision state), 164 actions"), "{out}");
     // One empty cell taking (EAST, 0.66): relevance 100%.
     assert!(out.contains("1 of 164 actions"), "{out}");
     assert!(out.contains("0.66 (100.0%)"), "{out}");
@@ -205,7 +205,8 @@ fn export_then_solve_gives_the_same_answer() {
         "-o",
         display(&exported).as_str(),
     ]);
-    assert!(out.is_empty(), "export -o prints nothing: {out}");
+    // A file written says so, and prints nothing else.
+    assert_eq!(out, format!("wrote {}\n", display(&exported)));
     let text = std::fs::read_to_string(&exported).unwrap();
     let doc: Value = serde_json::from_str(&text).unwrap();
     assert_eq!(doc["format"], "action-transfer-mdp/1");
@@ -395,7 +396,7 @@ fn solve_draws_the_policy_as_png_and_svg() {
     let dir = TempDir::new().unwrap();
     let (png, svg) = (dir.path().join("policy.png"), dir.path().join("policy.svg"));
     let map = display(&primary());
-    run_ok([
+    let out = run_ok([
         "solve",
         map.as_str(),
         "--png",
@@ -403,6 +404,11 @@ fn solve_draws_the_policy_as_png_and_svg() {
         "--svg",
         &display(&svg),
     ]);
+    // Each picture written says so, after the solution (SVG first, then PNG).
+    assert!(
+        out.ends_with(&format!("\nwrote {}\nwrote {}\n", display(&svg), display(&png))),
+        "{out}"
+    );
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
     let (width, height) = (

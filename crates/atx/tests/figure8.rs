@@ -76,7 +76,46 @@ fn results(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 fn a_tiny_experiment_writes_every_output() {
     let tmp = TempDir::new().unwrap();
     let dir = tmp.path().join("f8");
-    ok(&figure8(&dir, &[]));
+    let first = figure8(&dir, &[]);
+    ok(&first);
+    // The closing line names everything the directory holds...
+    let d = dir.display();
+    let stdout = String::from_utf8_lossy(&first.stdout);
+    assert!(
+        stdout.contains(&format!(
+            "\nwrote {d}/: REPORT.md, summary.json, figure8.png, figure8.svg, curves/, sets/, runs/, maps/, \
+             config.toml, manifest.sha256\n"
+        )),
+        "{stdout}"
+    );
+    let mut listed: Vec<String> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    listed.sort();
+    assert_eq!(
+        listed,
+        [
+            "REPORT.md",
+            "config.toml",
+            "curves",
+            "figure8.png",
+            "figure8.svg",
+            "manifest.sha256",
+            "maps",
+            "runs",
+            "sets",
+            "summary.json"
+        ]
+    );
+    // ...and running it again says it was complete.
+    let again = figure8(&dir, &[]);
+    ok(&again);
+    let stdout = String::from_utf8_lossy(&again.stdout);
+    assert!(
+        stdout.contains(&format!("\n{d} was already complete: nothing recomputed; ")),
+        "{stdout}"
+    );
     for file in [
         "config.toml",
         "REPORT.md",

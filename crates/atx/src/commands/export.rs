@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use crate::io::{TaskOptions, check_output, load_problem, write_output, write_stdout};
+use crate::io::{TaskOptions, check_output, is_stdout, load_problem, status, write_output, write_stdout};
 
 /// `atx export FILE`
 #[derive(Debug, clap::Args)]
@@ -27,7 +27,10 @@ pub fn run(args: Args) -> Result<()> {
     let problem = load_problem(&args.file, &args.task)?;
     let text = serde_json::to_string(&problem.to_document())? + "\n";
     match &args.output {
-        Some(path) => write_output(path, text.as_bytes()),
-        None => write_stdout(text.as_bytes()),
+        Some(path) if !is_stdout(path) => {
+            write_output(path, text.as_bytes())?;
+            status(&format!("wrote {}", path.display()))
+        }
+        _ => write_stdout(text.as_bytes()),
     }
 }

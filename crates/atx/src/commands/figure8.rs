@@ -88,10 +88,11 @@ pub fn run(args: Args) -> Result<()> {
     {
         crate::io::stderr_line(&format!("atx: using {}", source.describe()));
     }
+    let bars = Bars::default();
     let (threads, complete) = with_threads(args.threads, || {
         (
             rayon::current_num_threads(),
-            figure8::run_to_end(&experiment, shard, &Bars::default()),
+            figure8::run_to_end(&experiment, shard, &bars),
         )
     })?;
     let complete = complete?;
@@ -121,9 +122,7 @@ pub fn run(args: Args) -> Result<()> {
         if experiment.config.quick {
             crate::outln!("note: {QUICK_NOTE}")?;
         }
-        status(&format!(
-            "wrote {dir}/REPORT.md, {dir}/figure8.png, {dir}/figure8.svg, {dir}/curves/"
-        ))?;
+        status(&written_line(&dir.to_string(), bars.pending()))?;
     } else if let Some(s) = shard {
         status(&format!(
             "shard {}/{} complete in {dir}; combine all shards with `atx merge DIR... -o OUT`",
@@ -132,6 +131,21 @@ pub fn run(args: Args) -> Result<()> {
     }
     let plural = if threads == 1 { "thread" } else { "threads" };
     status(&format!("wall time {elapsed:.1} s on {threads} {plural}"))
+}
+
+/// The closing line of a complete results directory `dir`: everything in
+/// it, and whether anything was left to compute (`pending`: the auxiliary
+/// tasks and runs found missing, if the runner looked).
+pub(crate) fn written_line(dir: &str, pending: Option<(usize, usize)>) -> String {
+    let files = "REPORT.md, summary.json, figure8.png, figure8.svg, curves/, sets/, runs/, maps/, \
+                 config.toml, manifest.sha256";
+    match pending {
+        Some((0, 0)) => format!(
+            "{dir} was already complete: nothing recomputed; its report, plot and curves were written \
+             again from the stored runs"
+        ),
+        _ => format!("wrote {dir}/: {files}"),
+    }
 }
 
 /// Progress bars of the runner (also used by `atx sweep`, per cell).
@@ -143,6 +157,8 @@ pub(crate) struct Bars {
     episodes: AtomicU64,
     /// The time left, from the throughput measured so far.
     estimate: Mutex<Option<Estimate>>,
+    /// The auxiliary tasks and runs the runner found to do.
+    pending: Mutex<Option<(usize, usize)>>,
 }
 
 impl Default for Bars {
@@ -154,11 +170,18 @@ impl Default for Bars {
             learned: AtomicBool::new(false),
             episodes: AtomicU64::new(0),
             estimate: Mutex::new(None),
+            pending: Mutex::new(None),
         }
     }
 }
 
 impl Bars {
+    /// The auxiliary tasks and runs the runner found to do, once it has
+    /// looked.
+    pub(crate) fn pending(&self) -> Option<(usize, usize)> {
+        *self.pending.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
     /// Updates the estimate with `change` and shows the time left on the
     /// primary runs' report.
     fn measure(&self, change: impl FnOnce(&mut Estimate)) {
@@ -203,6 +226,7 @@ impl Monitor for Bars {
 
 impl Watch for Bars {
     fn start(&self, auxiliary: usize, runs: usize) {
+        *self.pending.lock().unwrap_or_else(PoisonError::into_inner) = Some((auxiliary, runs));
         let learned = self.learned.load(Ordering::Relaxed);
         let episodes = self.episodes.load(Ordering::Relaxed);
         if learned && auxiliary > 0 {

@@ -109,6 +109,11 @@ fn run_within(args: Args) -> Result<()> {
         }
     }
     write_stdout(text.as_bytes())?;
+    if !args.json {
+        for path in pictures.iter().filter_map(|(path, _)| path.as_ref()) {
+            crate::io::status(&format!("wrote {}", path.display()))?;
+        }
+    }
     Ok(())
 }
 
@@ -181,8 +186,10 @@ fn solution_text(name: &str, problem: &Problem, optimal: &OptimalSolution, set: 
     let decision = mdp.decision_states().len();
     let _ = writeln!(
         out,
-        "{name}: {} states ({decision} decision states), {} actions, gamma {}",
+        "{name}: {} state{} ({decision} decision state{}), {} actions, gamma {}",
         mdp.n_states(),
+        if mdp.n_states() == 1 { "" } else { "s" },
+        if decision == 1 { "" } else { "s" },
         mdp.n_actions(),
         mdp.gamma()
     );
