@@ -220,6 +220,7 @@ def figure8(
     continuous_actions: bool = False,
     shard: Optional[tuple[int, int]] = None,
     mountain_car: bool = False,
+    progress: bool = True,
 ) -> Optional[str]: ...
 def sweep(
     output: str,
@@ -228,6 +229,7 @@ def sweep(
     overrides: Sequence[tuple[str, str]] = ...,
     quick: bool = False,
     shard: Optional[tuple[int, int]] = None,
+    progress: bool = True,
 ) -> Optional[str]: ...
 def environments_config(
     primary: str,
@@ -250,4 +252,5 @@ def figure8_environments(
     n_states: Optional[int] = None,
     low: Optional[Sequence[float]] = None,
     high: Optional[Sequence[float]] = None,
+    progress: bool = True,
 ) -> Optional[str]: ...

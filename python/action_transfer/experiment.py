@@ -76,6 +76,12 @@ def _path(name: str, value: Optional[PathLike]) -> Optional[str]:
         raise ValueError(f"{name}: expected a path, found {value!r}") from None
 
 
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected True or False, found {value!r}")
+    return bool(value)
+
+
 def _shard(shard: Optional[Sequence[int]]) -> Optional[tuple[int, int]]:
     if shard is None:
         return None
@@ -187,6 +193,7 @@ def _on_environments(
     overrides: list[tuple[str, str]],
     shard: Optional[tuple[int, int]],
     bounds: Any,
+    progress: bool,
 ) -> Optional[str]:
     from .api import _observations_of, _observed, action_space_of
 
@@ -243,6 +250,7 @@ def _on_environments(
         quick=bool(quick),
         overrides=overrides,
         shard=shard,
+        progress=progress,
         **form,
     )
 
@@ -261,6 +269,7 @@ def figure8(
     auxiliary: Any = None,
     eval_env: Optional[gym.Env] = None,
     bounds: Any = None,
+    progress: bool = True,
 ) -> Optional[dict]:
     """Runs (or continues) the Figure 8 experiment into the directory ``output``.
 
@@ -309,6 +318,10 @@ def figure8(
             ``gymnasium.bounds``, which spells the same bounds as one
             ``[low, high]`` pair per number (one pair for numbers); give one
             or the other, not both.
+        progress: A line on ``sys.stderr`` every 5 seconds
+            (``ATX_PROGRESS_INTERVAL`` sets the seconds) with the auxiliary
+            tasks and primary runs done, as ``atx figure8`` prints in a log,
+            and a line for each damaged file it recomputes; ``False``: none.
 
     Returns:
         The directory's ``summary.json`` as a dict (the paper's claims with
@@ -332,7 +345,7 @@ def figure8(
                 "continuous_actions False with primary and auxiliary"
             )
         text = _on_environments(output, primary, auxiliary, eval_env, config, quick, _overrides(overrides),
-                                _shard(shard), bounds)
+                                _shard(shard), bounds, _flag("progress", progress))
         return None if text is None else json.loads(text)
     if eval_env is not None:
         raise ValueError("eval_env: only figure8 on environments (primary=, auxiliary=) scores on one")
@@ -347,6 +360,7 @@ def figure8(
         continuous_actions=bool(continuous_actions),
         shard=_shard(shard),
         mountain_car=bool(mountain_car),
+        progress=_flag("progress", progress),
     )
     return None if text is None else json.loads(text)
 
@@ -358,6 +372,8 @@ def sweep(
     overrides: Optional[Mapping[str, Any]] = None,
     quick: bool = False,
     shard: Optional[Sequence[int]] = None,
+    *,
+    progress: bool = True,
 ) -> Optional[dict]:
     """Runs (or continues) Figure 8 over a grid of config values into ``output``.
 
@@ -373,6 +389,8 @@ def sweep(
         overrides: Keys set in every cell (added to the file's ``[set]``).
         quick: Every cell with figure8's quick settings (a smoke test).
         shard: ``(i, n)``: run only cells ``j`` with ``j % n == i``.
+        progress: Progress lines on ``sys.stderr`` as :func:`figure8`
+            prints them, with a line as each cell starts; ``False``: none.
 
     Returns:
         The sweep's ``summary.json`` as a dict once every cell is complete,
@@ -399,5 +417,6 @@ def sweep(
         overrides=_overrides(overrides),
         quick=bool(quick),
         shard=_shard(shard),
+        progress=_flag("progress", progress),
     )
     return None if text is None else json.loads(text)

@@ -31,10 +31,9 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 use crate::api::{TaskSpec, check_sizes, foreign_task, obs_space};
-use crate::experiment::{Stop, shard_of};
+use crate::experiment::{Watched, shard_of, watched_run};
 use crate::foreign::{EvalSpec, PyTask, Representation};
 use crate::sets::ActionSpace;
-use crate::stop::interruptible;
 
 /// The checked configuration of an experiment on environments named
 /// `primary` and `auxiliary`: `config` (default: the shipped
@@ -97,7 +96,7 @@ pub fn environments_config(
 /// observations are `Discrete(n_states)` or `Box(low, high)`.
 #[pyfunction]
 #[pyo3(signature = (output, envs, names, eval_env, space, descriptions, config=None, quick=false,
-    overrides=Vec::new(), shard=None, n_states=None, low=None, high=None))]
+    overrides=Vec::new(), shard=None, n_states=None, low=None, high=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
 pub fn figure8_environments(
     py: Python<'_>,
@@ -114,6 +113,7 @@ pub fn figure8_environments(
     n_states: Option<usize>,
     low: Option<Vec<f64>>,
     high: Option<Vec<f64>>,
+    progress: bool,
 ) -> PyResult<Option<String>> {
     if envs.len() < 2 || envs.len() != names.len() || envs.len() != descriptions.len() {
         return Err(PyValueError::new_err(
@@ -167,7 +167,8 @@ pub fn figure8_environments(
     // The runner works on a thread of its own while this one, holding the
     // interpreter between waits, checks for Ctrl-C: then no further job
     // starts, and the jobs in flight finish.
-    let outcome = interruptible(py, &stop, || run_to_end(&experiment, shard, &Stop(&stop)));
+    let watched = Watched::new(&stop, progress);
+    let outcome = watched_run(py, "figure8", &watched, || run_to_end(&experiment, shard, &watched));
     if let Some(e) = raised.get().and_then(|raised| raised()) {
         return Err(e);
     }

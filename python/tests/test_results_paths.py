@@ -3,6 +3,8 @@ directory through an empty path."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 import action_transfer as at
@@ -44,3 +46,29 @@ def test_sweep_refuses_an_empty_sweep_path(project):
     with pytest.raises(ValueError, match=r"^the sweep directory: an empty path names no directory$"):
         at.sweep("", grid={"runs": [1, 2]}, quick=True)
     _untouched(project)
+
+
+def test_figure8_shows_progress_on_stderr(tmp_path, monkeypatch, capsys):
+    """Progress lines as atx prints them in a log, to sys.stderr (which a
+    notebook shows), and none with progress=False."""
+    monkeypatch.setenv("ATX_PROGRESS_INTERVAL", "0")
+    small = {"runs": 2, "learner.episodes": 200, "auxiliary_solver.learner.episodes": 2000}
+    at.figure8(tmp_path / "a", quick=True, overrides=small)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("action_transfer: figure8: ")]
+    assert lines, err
+    assert "primary runs " in lines[0]
+    # The closing line has every run done.
+    assert re.search(r"primary runs (\d+)/\1 \(100%\), \d+ s elapsed, done$", lines[-1]), lines[-1]
+    at.figure8(tmp_path / "b", quick=True, overrides=small, progress=False)
+    assert "action_transfer:" not in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"^progress: expected True or False, found 'no'$"):
+        at.figure8(tmp_path / "c", quick=True, progress="no")
+
+
+def test_sweep_shows_progress_on_stderr(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("ATX_PROGRESS_INTERVAL", "0")
+    small = {"learner.episodes": 200, "auxiliary_solver.learner.episodes": 2000}
+    at.sweep(tmp_path / "s", grid={"runs": [1, 2]}, overrides=small, quick=True)
+    err = capsys.readouterr().err
+    assert "action_transfer: sweep: " in err, err
