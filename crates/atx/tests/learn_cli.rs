@@ -483,14 +483,26 @@ fn readmit_learns_past_a_set_and_refuses_the_full_one() {
             out_s.as_str(),
         ];
         args.extend(extra);
-        run_ok(args);
-        std::fs::read_to_string(&out).unwrap()
+        let said = run_ok(args);
+        (std::fs::read_to_string(&out).unwrap(), said)
     };
-    let plain = run(&[], "plain.csv");
-    let readmitting = run(&["--readmit"], "plus.csv");
+    let (plain, said) = run(&[], "plain.csv");
+    assert!(
+        said.starts_with("2 runs of 300 episodes with 41 actions ("),
+        "{said}"
+    );
+    assert!(!said.contains("re-admitting"), "{said}");
+    let (readmitting, said) = run(&["--readmit"], "plus.csv");
     assert_ne!(plain, readmitting);
+    // The summary says that re-admission was on, and with what.
+    assert!(
+        said.contains(
+            "), re-admitting the 123 excluded (share 0.1, margin 0.15, whole groups on): final best average value"
+        ),
+        "{said}"
+    );
     // The defaults spelt out, and a key alone (which turns it on), agree.
-    let spelt = run(
+    let (spelt, _) = run(
         &["--set", "readmit.share=0.1", "--set", "readmit.margin=0.15"],
         "spelt.csv",
     );

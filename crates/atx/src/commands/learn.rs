@@ -165,11 +165,18 @@ pub fn run(args: Args) -> Result<()> {
         crate::out!("{}", json_text(&summary)?)?;
     } else if !is_stdout(&args.output) && !crate::io::quiet() {
         crate::outln!(
-            "{} runs of {} episodes with {} actions ({}): final best average value {:.4} +- {:.4} (s.e.); optimum {:.4}",
+            "{} runs of {} episodes with {} actions ({}){}: final best average value {:.4} +- {:.4} (s.e.); optimum {:.4}",
             args.runs,
             args.episodes,
             set.len(),
             args.actions,
+            readmit.as_ref().map_or(String::new(), |r| format!(
+                ", re-admitting the {} excluded (share {}, margin {}, whole groups {})",
+                mdp.n_actions() - set.len(),
+                r.share,
+                r.margin,
+                if r.whole_groups { "on" } else { "off" }
+            )),
             last.mean,
             last.std_error,
             optimum
