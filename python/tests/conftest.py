@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pathlib
+import re
 import subprocess
+import warnings
 
 import pytest
 
@@ -28,3 +31,24 @@ def atx() -> pathlib.Path:
 def run_atx(atx: pathlib.Path, *args: str) -> str:
     out = subprocess.run([str(atx), "-q", *args], cwd=REPO, check=True, capture_output=True, text=True)
     return out.stdout
+
+
+@contextlib.contextmanager
+def expected_warnings(*patterns: str):
+    """Runs a block that is expected to raise TransferWarnings: each of
+    ``patterns`` (a regular expression) must match one of them, and every
+    warning raised must match one of the patterns, so that an expected
+    warning is asserted rather than printed, and an unexpected one fails.
+    Yields the list of caught warnings."""
+    import action_transfer as at
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield caught
+    messages = [str(w.message) for w in caught]
+    for w in caught:
+        assert issubclass(w.category, at.TransferWarning), f"{w.category.__name__}: {w.message}"
+    for pattern in patterns:
+        assert any(re.search(pattern, m) for m in messages), f"no warning matched {pattern!r}: {messages}"
+    for m in messages:
+        assert any(re.search(p, m) for p in patterns), f"unexpected warning: {m}"

@@ -9,7 +9,10 @@ import pytest
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
+
+NEARLY_ALL = "so it transfers little"
 
 HORIZON = 50
 
@@ -174,9 +177,13 @@ def test_feedback_changes_no_result_and_the_bar_writes_to_stderr(capfd):
 
     # transfer, on both.
     for env, episodes in ((corridor(), 2000), (grid(), 20_000)):
-        plain = at.transfer(env, episodes=episodes, seed=4)
+        # 20,000 episodes leave most of the grid's 164 actions greedy somewhere.
+        expected = [NEARLY_ALL] if env.action_space.n == 164 else []
+        with expected_warnings(*expected):
+            plain = at.transfer(env, episodes=episodes, seed=4)
         quiet()
-        fed = at.transfer(env, episodes=episodes, seed=4, progress_bar=True, callback=go_on)
+        with expected_warnings(*expected):
+            fed = at.transfer(env, episodes=episodes, seed=4, progress_bar=True, callback=go_on)
         assert fed == plain and fed.to_json() == plain.to_json()
         err = capfd.readouterr().err.replace(",", "")
         # The plain line says "2000/2000 episodes"; tqdm's, when installed,

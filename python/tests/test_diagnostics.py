@@ -8,6 +8,7 @@ import pytest
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
 
 
@@ -30,7 +31,7 @@ def test_a_short_builtin_run_reports_its_curve_and_warns_of_a_bloated_set():
 def test_a_run_that_never_reaches_the_goal_is_named():
     # A corridor of 30 cells walked for 5 steps: no episode can terminate.
     env = gym.wrappers.TimeLimit(Corridor(30), 5)
-    with pytest.warns(at.TransferWarning, match="no auxiliary episode reached a terminal state"):
+    with expected_warnings("no auxiliary episode reached a terminal state", "greedy only in states where they were never tried", "visited fewer times than there are actions"):
         rtp = at.transfer(env, episodes=50, seed=1)
     assert rtp.diagnostics["terminates"] is True
     assert rtp.diagnostics["terminated"] == 0

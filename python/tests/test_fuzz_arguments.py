@@ -10,6 +10,7 @@ import inspect
 import math
 import os
 import random
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -56,10 +57,16 @@ def fuzz(call, names, rng, trials):
     for _ in range(trials):
         chosen = rng.sample(names, rng.choice([1, 2]))
         mutation = {n: rng.choice(VALUES) for n in chosen}
-        try:
-            call(**mutation)
-        except Exception as error:  # noqa: BLE001 - the point is to see which
-            assert allowed(error), f"{mutation!r} raised {type(error).__name__}: {error}"
+        # Runs this short learn little, and may say so: a warning is allowed
+        # only as a TransferWarning with a message, and is not printed.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                call(**mutation)
+            except Exception as error:  # noqa: BLE001 - the point is to see which
+                assert allowed(error), f"{mutation!r} raised {type(error).__name__}: {error}"
+        for w in caught:
+            assert issubclass(w.category, at.TransferWarning) and str(w.message), (mutation, w)
 
 
 @pytest.mark.parametrize("builtin", [True, False])

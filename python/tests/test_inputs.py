@@ -12,6 +12,7 @@ import pytest
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
 
 
@@ -208,7 +209,9 @@ def test_seeds_are_integers_from_0_to_2_to_the_64_minus_1(bad):
 
 def test_the_largest_seeds_are_accepted():
     top = 2**64 - 1
-    s = at.transfer(gym.wrappers.TimeLimit(Corridor(), 20), episodes=5, seed=top)
+    # Five episodes learn nothing: the diagnostics say so.
+    with expected_warnings("no auxiliary episode reached a terminal state", "greedy only in states where they were never tried", "visited fewer times than there are actions"):
+        s = at.transfer(gym.wrappers.TimeLimit(Corridor(), 20), episodes=5, seed=top)
     assert s.seed == top
     curves = at.learn(gym.wrappers.TimeLimit(Corridor(), 20), episodes=5, checkpoint_every=5, seed=top,
                       eval_episodes=2, eval_seed=top - 2)

@@ -14,6 +14,7 @@ import pytest
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
 
 
@@ -31,8 +32,10 @@ def test_seed_none_draws_a_seed_and_records_it():
     assert at.transfer(corridor(), episodes=30, seed=a.seed) == a
     # On a built-in world too.
     grid = gym.make("action_transfer/GridWorld-v0", map="aux_a")
-    s = at.transfer(grid, episodes=200, seed=None)
-    assert at.transfer(grid, episodes=200, seed=s.seed) == s
+    # 200 episodes are far too few for 164 actions: the diagnostics say so.
+    with expected_warnings("greedy only in states where they were never tried", "visited fewer times than there are actions"):
+        s = at.transfer(grid, episodes=200, seed=None)
+        assert at.transfer(grid, episodes=200, seed=s.seed) == s
 
 
 def test_learn_records_the_seeds_it_used():
@@ -71,7 +74,8 @@ def awkward_sets():
 def test_pickle_and_json_round_trips_are_exact():
     sets = list(awkward_sets())
     grid = gym.make("action_transfer/GridWorld-v0", map="aux_a")
-    sets.append(at.transfer(grid, episodes=20_000, seed=1))
+    with expected_warnings("so it transfers little"):
+        sets.append(at.transfer(grid, episodes=20_000, seed=1))
     sets.append(at.transfer(corridor(), episodes=100, seed=1))
     for s in sets:
         for again in (pickle.loads(pickle.dumps(s)), at.ActionSet.from_json(s.to_json(), s.space), copy.deepcopy(s)):

@@ -10,6 +10,7 @@ import pytest
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
 
 
@@ -181,7 +182,7 @@ def test_actions_kept_only_through_their_initial_values_are_named():
     # Optimistic initial values and a handful of episodes: most actions were
     # never tried where they are greedy.
     wide = gym.wrappers.TimeLimit(Corridor(n=6, actions=40), 50)
-    with pytest.warns(at.TransferWarning, match="greedy only in states where they were never tried"):
+    with expected_warnings("greedy only in states where they were never tried", "no auxiliary episode reached a terminal state", "visited fewer times than there are actions"):
         sol = at.solve_auxiliary(wide, episodes=3, seed=1, initial_q=5.0, rtp=False)
     c = sol.diagnostics["coverage"]
     assert 1 <= c["points"] <= 5 and c["untried_greedy"] > 0 and c["untried_only"]
