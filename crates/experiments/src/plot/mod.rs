@@ -1,6 +1,8 @@
 //! Pictures: policy heat maps (`atx solve --svg/--png`) and learning-curve
 //! panels (`atx figure8`), drawn with plotters and a bundled font so PNG
-//! text needs no system font libraries.
+//! text needs no system font libraries. PNG text is laid out glyph by
+//! glyph by a wrapper around the bitmap backend (plotters' own bitmap text
+//! misplaces glyphs); SVG text is left to the viewer.
 //!
 //! Every picture is drawn completely before anything appears at the
 //! destination: SVG is rendered into memory, PNG into a private temporary
@@ -29,6 +31,7 @@ mod panels;
 mod policy_map;
 #[cfg(test)]
 mod tests;
+mod text;
 
 pub use heatmap::{CountMap, write_count_map};
 pub use panels::{Curve, Panel, write_panels};
@@ -99,7 +102,7 @@ fn save<F: Figure>(figure: &F, path: &Path, format: ImageFormat) -> Result<()> {
                 .tempfile()
                 .context("cannot create a temporary file")?;
             {
-                let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
+                let root = text::TextBackend::new(BitMapBackend::new(tmp.path(), size))?.into_drawing_area();
                 figure.draw(&root)?;
                 root.present().map_err(de)?;
             }

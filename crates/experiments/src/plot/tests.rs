@@ -7,6 +7,8 @@ use super::policy_map::PolicyFigure;
 use super::*;
 use action_transfer::gridworld::Map;
 use action_transfer::gridworld::{CellKind, GridLayout};
+use plotters::style::FontTransform;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
 
@@ -510,4 +512,243 @@ fn clipping_to_a_strip() {
         / 2.0;
     assert!((area - 3.0).abs() < 1e-12, "{area}");
     assert!(clip_polygon(&[(0.0, 5.0), (1.0, 5.0), (1.0, 6.0)], (0.0, 1.0)).is_empty());
+}
+
+/// The bundled font at `size` px in `color`, turned by `transform`
+/// (registered first: a style made before that has no font).
+fn text_style<C: Color>(size: f64, color: &C, transform: FontTransform) -> TextStyle<'_> {
+    register_fonts().unwrap();
+    TextStyle::from((FONT, size).into_font().transform(transform)).color(color)
+}
+
+/// `text` in `style` drawn at `pos` on a white `w` x `h` RGB canvas, by
+/// [`text::TextBackend`] (`wrapped`) or by plotters' own bitmap text.
+fn text_pixels(text: &str, style: &TextStyle, pos: (i32, i32), (w, h): (u32, u32), wrapped: bool) -> Vec<u8> {
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let bitmap = BitMapBackend::with_buffer(&mut buf, (w, h));
+        if wrapped {
+            let mut backend = text::TextBackend::new(bitmap).unwrap();
+            backend.draw_text(text, style, pos).unwrap();
+            backend.present().unwrap();
+        } else {
+            let mut backend = bitmap;
+            backend.draw_text(text, style, pos).unwrap();
+            backend.present().unwrap();
+        }
+    }
+    buf
+}
+
+/// The pixels of an RGB canvas `w` wide that are not white: `(x, y)`.
+fn ink(buf: &[u8], w: u32) -> Vec<(i32, i32)> {
+    buf.chunks(3)
+        .enumerate()
+        .filter(|(_, p)| p.iter().any(|&v| v != 255))
+        .map(|(i, _)| ((i % w as usize) as i32, (i / w as usize) as i32))
+        .collect()
+}
+
+/// Maximal runs `[start, end]` of columns holding ink.
+fn ink_column_runs(ink: &[(i32, i32)]) -> Vec<(i32, i32)> {
+    let mut cols: Vec<i32> = ink.iter().map(|p| p.0).collect();
+    cols.sort_unstable();
+    cols.dedup();
+    let mut runs: Vec<(i32, i32)> = Vec::new();
+    for c in cols {
+        match runs.last_mut() {
+            Some(run) if run.1 + 1 == c => run.1 = c,
+            _ => runs.push((c, c)),
+        }
+    }
+    runs
+}
+
+fn bundled_font() -> ab_glyph::FontRef<'static> {
+    ab_glyph::FontRef::try_from_slice(FONT_BYTES).unwrap()
+}
+
+#[test]
+fn png_letters_sit_where_the_font_puts_them() {
+    use ab_glyph::{Font, ScaleFont};
+    // At 40 px every letter of "optimal" is its own run of inked columns,
+    // and each run must span the letter's outline as the font places it:
+    // the pen advancing by each advance and kerning, the outline offset by
+    // its left side bearing. plotters' own bitmap text drops the bearings
+    // (1-3 px here) and truncates the pen, so its letters are off by up to
+    // 4 px and unevenly spaced.
+    let (text, size, x) = ("optimal", 40.0, 10);
+    let style = text_style(size, &BLACK, FontTransform::None);
+    let w = 260;
+    let buf = text_pixels(text, &style, (x, 10), (w, 70), true);
+    let runs = ink_column_runs(&ink(&buf, w));
+    let font = bundled_font();
+    let scaled = font.as_scaled(size as f32);
+    let mut pen = 0f32;
+    let mut prev = None;
+    let mut expected = Vec::new();
+    for c in text.chars() {
+        let id = scaled.glyph_id(c);
+        if let Some(p) = prev {
+            pen += scaled.kern(p, id);
+        }
+        prev = Some(id);
+        let bounds = font.outline(id).unwrap().bounds;
+        let hs = scaled.h_scale_factor();
+        expected.push((
+            x as f32 + pen + bounds.min.x * hs,
+            x as f32 + pen + bounds.max.x * hs,
+        ));
+        pen += scaled.h_advance(id);
+    }
+    assert_eq!(
+        runs.len(),
+        expected.len(),
+        "ink runs {runs:?}, letters at {expected:?}"
+    );
+    for (i, ((start, end), (left, right))) in runs.iter().zip(&expected).enumerate() {
+        let c = text.chars().nth(i).unwrap();
+        assert!(
+            (*start as f32 - left).abs() <= 1.0 && ((end + 1) as f32 - right).abs() <= 1.0,
+            "{c:?}: ink in columns {start}..={end}, its outline spans {left:.2}..{right:.2}"
+        );
+    }
+    // So the blank gaps between letters are the font's, to a pixel.
+    for i in 1..runs.len() {
+        let gap = (runs[i].0 - runs[i - 1].1 - 1) as f32;
+        let font_gap = expected[i].0 - expected[i - 1].1;
+        assert!(
+            (gap - font_gap).abs() <= 2.0,
+            "gap {i}: {gap} px, the font's {font_gap:.2}"
+        );
+    }
+}
+
+#[test]
+fn png_text_is_anchored_and_rotated_as_plotters_places_it() {
+    use ab_glyph::{Font, ScaleFont};
+    // One glyph at an even size: the pen starts at a whole pixel and the
+    // baseline is plotters' own, so the glyph is rasterised exactly as
+    // plotters rasterises it, and lands where plotters puts it moved by
+    // its left side bearing (rounded down) along the line of text, whatever
+    // the anchor and rotation.
+    let size = 20.0;
+    let font = bundled_font();
+    let scaled = font.as_scaled(size as f32);
+    let lsb =
+        (font.outline(scaled.glyph_id('H')).unwrap().bounds.min.x * scaled.h_scale_factor()).floor() as i32;
+    assert!(
+        lsb >= 1,
+        "the test needs a bearing of a pixel or more, found {lsb}"
+    );
+    let (w, h) = (120u32, 120u32);
+    let transforms = [
+        ("none", FontTransform::None, (1, 0)),
+        ("90", FontTransform::Rotate90, (0, 1)),
+        ("180", FontTransform::Rotate180, (-1, 0)),
+        ("270", FontTransform::Rotate270, (0, -1)),
+    ];
+    for (turn, transform, (ux, uy)) in transforms {
+        for (hname, hpos) in [
+            ("left", HPos::Left),
+            ("centre", HPos::Center),
+            ("right", HPos::Right),
+        ] {
+            for (vname, vpos) in [
+                ("top", VPos::Top),
+                ("centre", VPos::Center),
+                ("bottom", VPos::Bottom),
+            ] {
+                let style = text_style(size, &BLACK, transform.clone()).pos(Pos::new(hpos, vpos));
+                let ours = text_pixels("H", &style, (60, 60), (w, h), true);
+                let theirs = text_pixels("H", &style, (60, 60), (w, h), false);
+                let mut moved = vec![255u8; ours.len()];
+                for y in 0..h as i32 {
+                    for x in 0..w as i32 {
+                        let (tx, ty) = (x + lsb * ux, y + lsb * uy);
+                        if (0..w as i32).contains(&tx) && (0..h as i32).contains(&ty) {
+                            let (from, to) =
+                                (3 * (y * w as i32 + x) as usize, 3 * (ty * w as i32 + tx) as usize);
+                            moved[to..to + 3].copy_from_slice(&theirs[from..from + 3]);
+                        }
+                    }
+                }
+                assert!(!ink(&ours, w).is_empty());
+                assert!(
+                    ours == moved,
+                    "rotation {turn}, anchor {hname} {vname}: not plotters' glyph moved by {lsb} px"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn png_text_rows_match_plotters_baseline() {
+    // Several glyphs at even sizes: every glyph stands on the baseline
+    // plotters uses, so the rows holding ink are plotters' rows.
+    for size in [14.0, 16.0, 20.0] {
+        let style = text_style(size, &BLACK, FontTransform::None);
+        let rows = |wrapped| {
+            let mut r: Vec<i32> = ink(
+                &text_pixels("optimal (gly)", &style, (5, 5), (200, 50), wrapped),
+                200,
+            )
+            .iter()
+            .map(|p| p.1)
+            .collect();
+            r.sort_unstable();
+            r.dedup();
+            r
+        };
+        assert_eq!(rows(true), rows(false), "size {size}");
+    }
+    // At odd sizes too, one baseline for the whole string: the bottom of
+    // the flat-bottomed letters and of the full stop are on one row.
+    for size in [13.0, 15.0, 8.4] {
+        let style = text_style(size, &BLACK, FontTransform::None);
+        let bottom = |text: &str| {
+            ink(&text_pixels(text, &style, (5, 5), (200, 50), true), 200)
+                .iter()
+                .map(|p| p.1)
+                .max()
+                .unwrap()
+        };
+        assert_eq!(bottom("H"), bottom("."), "size {size}");
+        assert_eq!(bottom("H"), bottom("x.H"), "size {size}");
+    }
+}
+
+#[test]
+fn png_text_coverage_is_blended_with_the_text_colour() {
+    // Red text on white: every inked pixel is a mix of the two (red stays
+    // full, green and blue equal), the stem of the "l" is pure red.
+    let red = RGBColor(255, 0, 0);
+    let style = text_style(40.0, &red, FontTransform::None);
+    let buf = text_pixels("lll", &style, (10, 5), (100, 60), true);
+    let pixels: Vec<&[u8]> = buf.chunks(3).filter(|p| p.iter().any(|&v| v != 255)).collect();
+    assert!(
+        pixels.iter().all(|p| p[0] == 255 && p[1] == p[2]),
+        "not a mix of red and white"
+    );
+    assert!(pixels.iter().any(|p| p[1] == 0), "no fully covered pixel");
+    assert!(
+        pixels.iter().any(|p| p[1] > 0 && p[1] < 255),
+        "no partly covered (smoothed) pixel"
+    );
+    // Half-transparent text covers at most half.
+    let half = red.mix(0.5);
+    let style = text_style(40.0, &half, FontTransform::None);
+    let buf = text_pixels("lll", &style, (10, 5), (100, 60), true);
+    let least = buf.chunks(3).map(|p| p[1]).min().unwrap();
+    assert!((126..=128).contains(&least), "darkest green {least}");
+    // Fully transparent text draws nothing.
+    let clear = red.mix(0.0);
+    let style = text_style(40.0, &clear, FontTransform::None);
+    assert!(ink(&text_pixels("lll", &style, (10, 5), (100, 60), true), 100).is_empty());
+    // Nothing to draw draws nothing.
+    let style = text_style(40.0, &red, FontTransform::None);
+    for blank in ["", "   "] {
+        assert!(ink(&text_pixels(blank, &style, (10, 5), (100, 60), true), 100).is_empty());
+    }
 }
