@@ -17,7 +17,12 @@
 //!   and planned into cells as `atx sweep` does before it writes anything;
 //! - `grid`: mutated `--grid KEY=V1,V2,...` items (one per line; a line
 //!   `--set KEY=VALUE` is a `--set`), planned the same way on the shipped
-//!   configuration.
+//!   configuration;
+//! - `actions`: a mutated action-set file (`atx learn --actions`, `sets/*.json`),
+//!   read over the grid world's 164 actions and over a plain space of
+//!   [`BIG_SPACE`] actions, from the committed sets and a set of every one of
+//!   those actions (several megabytes: sets at size); an accepted set must
+//!   read back equal from the JSON it writes.
 //!
 //! Panics are caught with `catch_unwind` and the input is saved under the
 //! findings folder; an input running longer than `--hang-seconds` is saved
@@ -38,6 +43,7 @@ use action_transfer::experiment::config::Config;
 use action_transfer::experiment::overrides::parse_sets;
 use action_transfer::experiment::{parse_manifest, parse_run, sha256_hex};
 use action_transfer::gridworld::{GridWorld, Map};
+use action_transfer::mdp::ActionSpace;
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
 use action_transfer_experiments::figure8::resume_experiment;
@@ -63,10 +69,11 @@ struct Args {
     #[arg(long)]
     inputs: Option<u64>,
     /// Targets to fuzz, comma-separated: map, json, config, set, results,
-    /// sweep, grid.
-    #[arg(long, default_value = "map,json,config,set,results,sweep,grid")]
+    /// sweep, grid, actions.
+    #[arg(long, default_value = "map,json,config,set,results,sweep,grid,actions")]
     targets: String,
-    /// Largest mutated input, in bytes.
+    /// Largest mutated input, in bytes (`actions` inputs may reach 16 MiB,
+    /// to read sets at size).
     #[arg(long, default_value_t = 65_536)]
     max_len: usize,
     /// An input running longer than this is a hang.
@@ -77,7 +84,15 @@ struct Args {
     findings: PathBuf,
 }
 
-const TARGETS: [&str; 7] = ["map", "json", "config", "set", "results", "sweep", "grid"];
+const TARGETS: [&str; 8] = [
+    "map", "json", "config", "set", "results", "sweep", "grid", "actions",
+];
+
+/// Actions of the plain space the large action-set seed is over.
+const BIG_SPACE: usize = 200_000;
+
+/// Largest mutated action-set input (the large seed is about 7 MB).
+const BIG_INPUT: usize = 16 << 20;
 
 /// Per-target counts.
 #[derive(Default, Clone)]
@@ -264,6 +279,10 @@ fn feed(target: &str, input: &Input, results: &ResultsDir, sweeps: &SweepDir) ->
             }
         }
         "results" => results.read_with(input).unwrap_or(false),
+        "actions" => {
+            let [grid, plain] = corpus_spaces();
+            read_set(&input.bytes, grid) | read_set(&input.bytes, plain)
+        }
         "sweep" => sweeps.plan_file(&input.bytes).is_ok(),
         "grid" => {
             let (mut grid, mut set) = (Vec::new(), Vec::new());
@@ -278,6 +297,34 @@ fn feed(target: &str, input: &Input, results: &ResultsDir, sweeps: &SweepDir) ->
                 .is_ok()
         }
         _ => unreachable!("a known target"),
+    }
+}
+
+/// The two spaces action sets are read over: the grid world's and a plain
+/// one of [`BIG_SPACE`] actions.
+fn corpus_spaces() -> &'static [ActionSpace; 2] {
+    static SPACES: std::sync::OnceLock<[ActionSpace; 2]> = std::sync::OnceLock::new();
+    SPACES.get_or_init(|| {
+        let labels = (0..BIG_SPACE).map(|a| format!("a{a}")).collect();
+        [GridWorld::default().action_space(), ActionSpace::plain(labels)]
+    })
+}
+
+/// Reads an action set as `atx learn --actions` does; an accepted set must
+/// read back equal from the JSON it writes (a panic otherwise: a finding).
+fn read_set(bytes: &[u8], space: &ActionSpace) -> bool {
+    match ActionSet::from_json_slice(bytes, space) {
+        Ok(set) => {
+            let text = serde_json::to_vec(&set.to_json(space)).expect("a set serialises");
+            let again = ActionSet::from_json_slice(&text, space)
+                .unwrap_or_else(|e| panic!("a set it accepted does not read back: {e}"));
+            assert!(again == set, "a set it accepted reads back different");
+            true
+        }
+        Err(e) => {
+            let _ = e.to_string();
+            false
+        }
     }
 }
 
@@ -307,6 +354,8 @@ struct Corpus {
     sets: Vec<Vec<u8>>,
     sweeps: Vec<Vec<u8>>,
     grids: Vec<Vec<u8>>,
+    /// Action sets: the committed ones (grid world) and one at size.
+    action_sets: Vec<Vec<u8>>,
     /// Everything, for splicing across kinds.
     all: Vec<Vec<u8>>,
 }
@@ -344,6 +393,11 @@ impl Corpus {
         let grid_files = read_dir(&root.join("fuzz/corpus/grid"))?;
         let mut grids = lines_of(&grid_files);
         grids.extend(grid_files);
+        let mut action_sets = read_dir(&root.join("docs/figure8/sets"))?;
+        // A set of every action of the plain space, relevances uneven.
+        let weighted = (0..BIG_SPACE).map(|a| (a, 1.0 + (a % 7) as f64)).collect();
+        let big = ActionSet::new(weighted, BIG_SPACE)?;
+        action_sets.push(serde_json::to_vec(&big.to_json(&corpus_spaces()[1]))?);
         let all = maps
             .iter()
             .chain(&json)
@@ -360,6 +414,7 @@ impl Corpus {
             sets,
             sweeps,
             grids,
+            action_sets,
             all,
         })
     }
@@ -382,6 +437,12 @@ impl Corpus {
             "set" => (pick(rng, &self.sets), None),
             "sweep" => (pick(rng, &self.sweeps), None),
             "grid" => (pick(rng, &self.grids), None),
+            // The large seed a tenth of the time: each input copies it.
+            "actions" if rng.random_bool(0.9) => {
+                let small = &self.action_sets[..self.action_sets.len() - 1];
+                (pick(rng, small), None)
+            }
+            "actions" => (self.action_sets.last().expect("the large set").clone(), None),
             _ => {
                 let (name, bytes) = &results.files[rng.random_range(0..results.files.len())];
                 (bytes.clone(), Some((name.clone(), rng.random_bool(0.5))))
@@ -392,6 +453,11 @@ impl Corpus {
             1 + rng.random_range(0..2)
         } else {
             1 + rng.random_range(0..8)
+        };
+        let max_len = if target == "actions" {
+            max_len.max(BIG_INPUT)
+        } else {
+            max_len
         };
         let mut bytes = seed;
         for _ in 0..rounds {
