@@ -12,6 +12,7 @@ from typing import Any, Optional
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 from . import _core
 
@@ -142,3 +143,88 @@ def action_index(name: str, value: Any, n: int) -> int:
         raise ValueError(f"{name}: {value} is not in Discrete({n})")
     return int(value)
 
+
+
+class EnvOutputError(ValueError):
+    """Something an environment returned that the learner cannot take,
+    found by the package in Python (an observation of another shape than its
+    ``Box``, a vector environment's batch of the wrong length or type).
+
+    It is raised inside the package's own wrappers and feed, and the
+    compiled core, which knows the call, the step and the episode, raises it
+    as a ``ValueError`` that says where and names the environment argument:
+    ``env: the observation from env.step() at step 3 of episode 1 has shape
+    (3, 2), not the Box's (2, 3)``.
+
+    Attributes:
+        what: The output (``"observation"``, ``"rewards"``), or None for what
+            the call returned as a whole.
+        problem: What is wrong with it, completing "the {what} ..." (or
+            "env.step() ..." when ``what`` is None).
+        copy: The vector environment's copy it came from, if one.
+    """
+
+    def __init__(self, what: Optional[str], problem: str, copy: Optional[int] = None) -> None:
+        super().__init__(f"the {what} {problem}" if what else problem)
+        self.what, self.problem, self.copy = what, problem, copy
+
+
+def _numbers(value: Any) -> np.ndarray:
+    """``value`` as an array of numbers (bools, integers or floats: what
+    casts to a ``Box``'s floats, as before), or ``EnvOutputError``'s problem
+    as a ``ValueError``."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"is {_shown(value)}, not an array of numbers") from None
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"is an array of {a.dtype}, not of numbers")
+    return a
+
+
+def _shown(value: Any, limit: int = 200) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def box_observation(space: spaces.Box, value: Any, what: str = "observation", copy: Optional[int] = None) -> None:
+    """Checks an observation of the ``Box`` ``space`` as ``Box.contains``
+    checks its shape: numbers (any that cast to floats) of exactly the
+    space's shape (a ``(3, 2)`` array is not a point of a ``Box`` of ``(2,
+    3)``, though it holds as many numbers); raises ``EnvOutputError``
+    otherwise. (The bounds and NaN are checked by the core, on the numbers
+    it reads.)"""
+    try:
+        shape = _numbers(value).shape
+    except ValueError as e:
+        raise EnvOutputError(what, str(e), copy) from None
+    if shape != space.shape:
+        raise EnvOutputError(what, f"has shape {shape}, not the Box's {space.shape}", copy)
+
+
+def batch(what: str, value: Any, n: int, shape: tuple[int, ...] = (), kinds: str = "biuf",
+          noun: str = "numbers") -> np.ndarray:
+    """A vector environment's batch ``value`` of ``n`` copies' outputs
+    (observations, rewards, flags), as Gymnasium's ``VectorEnv`` gives it: a
+    numpy array of shape ``(n, *shape)`` whose dtype is of one of ``kinds``
+    (numpy's kind letters; ``noun`` names them in the message); raises
+    ``EnvOutputError`` otherwise (a list, a batch one copy short, flags of
+    integers)."""
+    if not isinstance(value, np.ndarray):
+        found = _shown(value, 60) if value is None or np.isscalar(value) else f"a {type(value).__name__}"
+        raise EnvOutputError(what, f"are {found}, not a numpy array of {n} {noun}")
+    if value.dtype.kind not in kinds:
+        raise EnvOutputError(what, f"are an array of {value.dtype}, not a numpy array of {n} {noun}")
+    if value.shape != (n, *shape):
+        raise EnvOutputError(what, f"have shape {value.shape}, not {(n, *shape)} (one per copy)")
+    return value
+
+
+def result(value: Any, items: int, form: str) -> tuple:
+    """What a vector environment's ``step`` or ``reset`` returned: a tuple
+    of ``items`` items (``form`` spells them), else ``EnvOutputError``."""
+    if not (isinstance(value, tuple) and len(value) == items):
+        found = (f"a {type(value).__name__} of {len(value)} items" if isinstance(value, (tuple, list))
+                 else _shown(value, 60))
+        raise EnvOutputError(None, f"returned {found}, not {form}")
+    return value

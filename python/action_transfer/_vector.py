@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _core
+from . import _checks, _core
 from .wrappers import _space_of
 
 
@@ -62,12 +62,19 @@ class Feed:
         self.env = env
         self.n = int(env.num_envs)
         self.features = features
-        self.shape = env.single_observation_space.shape
-        self.discrete = isinstance(env.single_observation_space, spaces.Discrete)
-        self.start = int(env.single_observation_space.start) if self.discrete else 0
+        self.single = env.single_observation_space
+        self.shape = self.single.shape
+        self.discrete = isinstance(self.single, spaces.Discrete)
+        self.box = isinstance(self.single, spaces.Box)
+        self.start = int(self.single.start) if self.discrete else 0
         self.clip = clip
         mode = env.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
         self.same_step = str(getattr(mode, "value", mode)) == gym.vector.AutoresetMode.SAME_STEP.value
+
+    # What the vector environment returns is checked here, as Gymnasium's
+    # VectorEnv API has it (numpy arrays of one row per copy; flags of
+    # bools; a Box's observations in its shape); a wrong one raises
+    # _checks.EnvOutputError, which the core reports with the call.
 
     def _hooked(self, observation: Any) -> Any:
         """One copy's observation through the feature hook, clipped first
@@ -79,42 +86,67 @@ class Feed:
 
     def _batch(self, observations: Any) -> list:
         if self.features is not None:
-            return [self._hooked(o) for o in gym.vector.utils.iterate(self.env.observation_space, observations)]
-        a = np.asarray(observations)
+            if self.box:
+                _checks.batch("observations", observations, self.n, self.shape)
+            elif self.discrete:
+                _checks.batch("observations", observations, self.n, kinds="iu", noun="integers")
+            items = list(gym.vector.utils.iterate(self.env.observation_space, observations))
+            if len(items) != self.n:
+                raise _checks.EnvOutputError("observations", f"are {len(items)}, not {self.n} (one per copy)")
+            return [self._hooked(o) for o in items]
         if self.discrete:
-            return (a.reshape(self.n) - self.start).tolist()
+            a = _checks.batch("observations", observations, self.n, kinds="iu", noun="integers")
+            return (a - self.start).tolist()
+        a = _checks.batch("observations", observations, self.n, self.shape)
         a = a.reshape(self.n, -1).astype(np.float64)
         if self.clip is not None:
             a = np.clip(a, self.clip[0], self.clip[1])
         return a.tolist()
 
-    def _one(self, observation: Any) -> Any:
+    def _one(self, observation: Any, copy: int, what: str) -> Any:
+        """One copy's observation (``what``: its final one, in same-step
+        autoreset), checked as the batch's are."""
+        if self.box:
+            _checks.box_observation(self.single, observation, what, copy)
         if self.features is not None:
             return self._hooked(observation)
-        a = np.asarray(observation)
         if self.discrete:
+            a = np.asarray(observation)
+            if a.shape != () or a.dtype.kind not in "iu":
+                raise _checks.EnvOutputError(what, f"is {_checks._shown(observation, 60)}, not an integer", copy)
             return int(a) - self.start
-        a = a.reshape(-1).astype(np.float64)
+        a = np.asarray(observation).reshape(-1).astype(np.float64)
         if self.clip is not None:
             a = np.clip(a, self.clip[0], self.clip[1])
         return a.tolist()
 
     def reset(self, seed: Optional[int]) -> list:
-        observations, _ = self.env.reset(seed=seed)
+        observations, _ = _checks.result(self.env.reset(seed=seed), 2, "(observations, infos)")
         return self._batch(observations)
 
     def step(self, actions: list[int]) -> tuple[list, list, list, list, list]:
-        observations, rewards, terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.int64))
-        terminated, truncated = np.asarray(terminated, dtype=bool), np.asarray(truncated, dtype=bool)
+        out = _checks.result(self.env.step(np.asarray(actions, dtype=np.int64)), 5,
+                             "(observations, rewards, terminated, truncated, infos)")
+        observations, rewards, terminated, truncated, info = out
+        rewards = _checks.batch("rewards", rewards, self.n, kinds="iuf")
+        terminated = _checks.batch("terminated", terminated, self.n, kinds="b", noun="bools")
+        truncated = _checks.batch("truncated", truncated, self.n, kinds="b", noun="bools")
         nexts = self._batch(observations)
         restarts: list = [None] * self.n
         if self.same_step:
-            for i in np.flatnonzero(terminated | truncated):
+            ended = np.flatnonzero(terminated | truncated)
+            final = info.get("final_obs") if isinstance(info, dict) else None
+            if len(ended) and final is None:
+                raise _checks.EnvOutputError(
+                    "infos", 'have no "final_obs" for the copies that ended (in same-step autoreset it holds '
+                    "their last observations)")
+            for i in ended:
                 restarts[i] = nexts[i]
-                nexts[i] = self._one(info["final_obs"][i])
+                nexts[i] = self._one(final[i], int(i), "final observation")
         return nexts, np.asarray(rewards, dtype=np.float64).tolist(), terminated.tolist(), truncated.tolist(), restarts
 
     def restart(self, mask: list[bool]) -> list:
-        observations, _ = self.env.reset(options={"reset_mask": np.asarray(mask, dtype=bool)})
+        observations, _ = _checks.result(self.env.reset(options={"reset_mask": np.asarray(mask, dtype=bool)}), 2,
+                                         "(observations, infos)")
         batch = self._batch(observations)
         return [o if m else None for o, m in zip(batch, mask)]

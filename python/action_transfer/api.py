@@ -98,6 +98,12 @@ def _features(value: Any, tiles_per_dim: Any, state_tilings: Any, defaults: tupl
     if not callable(hook):
         raise ValueError(f"features: the first item must be a function of an observation, found {hook!r}")
     n, active = _checks.count("features: n", n), _checks.count("features: k", active)
+    # The library's limits on a feature table (indices are 32-bit; at most
+    # 64 active, as tilings), with its message, checked before anything is
+    # built from them.
+    for name, value, top in (("n_features", n, 2**32 - 1), ("active_features", active, 64)):
+        if value > top:
+            raise ValueError(f"features: {name}: must be 1 to {top}, found {value}")
     for name, given, default in (("tiles_per_dim", tiles_per_dim, defaults[0]), ("state_tilings", state_tilings, defaults[1])):
         if not (isinstance(given, (int, np.integer)) and not isinstance(given, bool) and given == default):
             raise ValueError(
@@ -179,20 +185,67 @@ def _bound_arrays(space: spaces.Space, bounds: Any) -> tuple[np.ndarray, np.ndar
 
 
 def _observed(env: gym.Env, bounds: Any, features: Optional[_Features] = None) -> gym.Env:
-    """``env`` as the learner observes it: with ``bounds = (low, high)``,
-    observations clipped into ``Box(low, high)`` (:func:`_clip_box`); then
-    either turned into feature indices by the hook of ``features``, or, for
-    a ``Box`` of more than one dimension, flattened (Gymnasium's
-    ``TransformObservation`` and ``FlattenObservation``)."""
-    if bounds is not None:
-        box = _clip_box(env.observation_space, bounds)
-        env = gym.wrappers.TransformObservation(env, lambda o: np.clip(o, box.low, box.high), box)
+    """``env`` as the learner observes it (:class:`_Observed`): with ``bounds
+    = (low, high)``, observations clipped into ``Box(low, high)``
+    (:func:`_clip_box`); then either turned into feature indices by the hook
+    of ``features``, or, for a ``Box`` of more than one dimension, flattened
+    (as Gymnasium's ``FlattenObservation`` flattens). ``env`` itself when
+    there is nothing to do: the core reads a ``Discrete`` index or a
+    one-dimensional ``Box``'s numbers as they are, and checks them."""
+    space = env.observation_space
+    clip = None if bounds is None else _clip_box(space, bounds)
+    clipped = space if clip is None else clip
+    flat = None
     if features is not None:
-        indices = spaces.MultiDiscrete(np.full(features.active, features.n))
-        return gym.wrappers.TransformObservation(env, features.hook, indices)
-    if isinstance(env.observation_space, spaces.Box) and len(env.observation_space.shape) != 1:
-        env = gym.wrappers.FlattenObservation(env)
-    return env
+        observed: spaces.Space = spaces.MultiDiscrete(np.full(features.active, features.n))
+    elif isinstance(space, spaces.Box) and len(space.shape) != 1:
+        flat, observed = clipped, spaces.flatten_space(clipped)
+    elif clip is None:
+        return env
+    else:
+        observed = clip
+    box = space if isinstance(space, spaces.Box) else None
+    return _Observed(env, box, clip, None if features is None else features.hook, flat, observed)
+
+
+class _Observed(gym.Wrapper):
+    """An environment's observations as the learner takes them (see
+    :func:`_observed`): an observation of a ``Box`` ``box`` is checked to
+    be of its shape, as ``Box.contains`` checks it
+    (:func:`_checks.box_observation`: a ``(3, 2)`` array for a ``Box`` of
+    ``(2, 3)`` is refused, not flattened), then clipped into ``clip``, then
+    given to ``hook`` or flattened as a point of ``flat``. What ``reset`` or
+    ``step`` returned is passed on as it is when it is not the tuple it
+    should be, for the core to refuse with the call."""
+
+    def __init__(self, env: gym.Env, box: Optional[spaces.Box], clip: Optional[spaces.Box],
+                 hook: Optional[Callable[[Any], Any]], flat: Optional[spaces.Box], observed: spaces.Space) -> None:
+        super().__init__(env)
+        self._box, self._clip, self._hook, self._flat = box, clip, hook, flat
+        self.observation_space = observed
+
+    def _observation(self, observation: Any) -> Any:
+        if self._box is not None:
+            _checks.box_observation(self._box, observation)
+        if self._clip is not None:
+            observation = np.clip(observation, self._clip.low, self._clip.high)
+        if self._hook is not None:
+            return self._hook(observation)
+        if self._flat is not None:
+            return spaces.flatten(self._flat, observation)
+        return observation
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None) -> Any:
+        out = self.env.reset(seed=seed, options=options)
+        if isinstance(out, tuple) and len(out) == 2:
+            return self._observation(out[0]), out[1]
+        return out
+
+    def step(self, action: Any) -> Any:
+        out = self.env.step(action)
+        if isinstance(out, tuple) and len(out) == 5:
+            return (self._observation(out[0]), *out[1:])
+        return out
 
 
 def transfer(
@@ -797,7 +850,10 @@ def learn(
         threads: Worker threads on a built-in world (at least 1), or None
             (default) for all cores; results do not depend on it.
         eval_env: The environment greedy policies are scored on, for a
-            Python environment; default a deep copy of ``env``.
+            Python environment; default a deep copy of ``env``, or, when
+            ``env`` cannot be copied (NetHack's environments cannot), a
+            fresh one from ``gymnasium.make(env.spec)`` with ``env``'s
+            spaces; without a spec a ``ValueError`` asks for one.
         eval_episodes: Greedy episodes per score, at least 1. Default 10.
         eval_seed: Seed of the first scoring episode, an integer from 0 to
             ``2**64 - 1 - eval_episodes`` (room for the seeds counted up from
@@ -919,6 +975,39 @@ def learn(
     return curves
 
 
+def _evaluation_env(env: gym.Env, name: str) -> gym.Env:
+    """The environment to score greedy policies on when none is given: a
+    deep copy of ``env`` (``name`` in messages), or, when it cannot be
+    copied (it holds a file, a process or a C simulator, as NetHack's
+    environments do), a fresh one made from its registration,
+    ``gymnasium.make(env.spec)``: the same id, keyword arguments, time limit
+    and the wrappers recorded in the spec, in the state of a new
+    environment (attributes changed after ``make`` are not carried). It must
+    have ``env``'s action and observation spaces; else, or when ``env`` has
+    no spec, or ``make`` fails (a wrapper that does not record its
+    arguments), a ``ValueError`` naming ``eval_env`` says to give one."""
+    try:
+        return copy.deepcopy(env)
+    except Exception as e:  # noqa: BLE001 - whatever stops the copy, a fresh environment is the way out
+        cannot = f"eval_env: {name} cannot be copied (copy.deepcopy raised {type(e).__name__}: {e})"
+    give = ("give eval_env=, an environment to score greedy policies on (another gymnasium.make of the same task, "
+            "wrapped the same way)")
+    spec = env.spec
+    if spec is None:
+        raise ValueError(f"{cannot} and has no registration (env.spec) to make a fresh one from; {give}")
+    try:
+        fresh = gym.make(spec)
+    except Exception as e:  # noqa: BLE001 - make's errors are the user's registration's
+        raise ValueError(f"{cannot}, and gymnasium.make(env.spec) failed ({type(e).__name__}: {e}); {give}") from None
+    if fresh.action_space != env.action_space or fresh.observation_space != env.observation_space:
+        fresh.close()
+        raise ValueError(
+            f"{cannot}, and gymnasium.make(env.spec) makes one with other spaces (actions {fresh.action_space}, "
+            f"observations {fresh.observation_space}; {name} has {env.action_space} and {env.observation_space}): "
+            f"a wrapper is not in the spec; {give}")
+    return fresh
+
+
 def _learn(
     env: gym.Env,
     core: Optional[_core.World],
@@ -982,12 +1071,12 @@ def _learn(
         if eval_env is None:
             if not hasattr(env, "envs"):
                 raise ValueError("eval_env: give one (a single environment) to score an AsyncVectorEnv's policies on")
-            eval_env = copy.deepcopy(env.envs[0])
+            eval_env = _evaluation_env(env.envs[0], "env's first copy")
         feed, flat, _ = _vector_feed(env, bounds, features)
         copies = feed.n
     if eval_env is not None:
         _checks.env("eval_env", eval_env)
-    eval_env = _observed(eval_env if eval_env is not None else copy.deepcopy(env), bounds, features)
+    eval_env = _observed(eval_env if eval_env is not None else _evaluation_env(env, "env"), bounds, features)
     if copies is None:
         env = _observed(env, bounds, features)
         target, flat = env, env.observation_space

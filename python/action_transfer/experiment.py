@@ -16,7 +16,6 @@ results directory and report, with greedy policies scored by their return.
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -83,13 +82,15 @@ def _flag(name: str, value: Any) -> bool:
 
 
 def _shard(shard: Optional[Sequence[int]]) -> Optional[tuple[int, int]]:
+    """``shard = (i, n)``: two integers (Python or numpy, not bools or
+    floats) with ``0 <= i < n < 2**64``."""
     if shard is None:
         return None
-    try:
-        index, count = shard
-        return int(index), int(count)
-    except (TypeError, ValueError):
-        raise ValueError(f"shard: expected (i, n) with 0 <= i < n, found {shard!r}") from None
+    pair = list(shard) if isinstance(shard, Sequence) and not isinstance(shard, (str, bytes)) else []
+    whole = [isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in pair]
+    if len(pair) != 2 or not all(whole) or not 0 <= pair[0] < pair[1] <= _checks.SEED_MAX:
+        raise ValueError(f"shard: expected (i, n), integers with 0 <= i < n, found {shard!r}")
+    return int(pair[0]), int(pair[1])
 
 
 def _named_envs(auxiliary: Any) -> list[tuple[str, gym.Env]]:
@@ -195,7 +196,7 @@ def _on_environments(
     bounds: Any,
     progress: bool,
 ) -> Optional[str]:
-    from .api import _observations_of, _observed, action_space_of
+    from .api import _evaluation_env, _observations_of, _observed, action_space_of
 
     if bounds is not None and any(key == "gymnasium.bounds" for key, _ in overrides):
         raise ValueError("bounds: give bounds=(low, high) or overrides['gymnasium.bounds'], not both")
@@ -223,7 +224,7 @@ def _on_environments(
                 f"{primary.observation_space}"
             )
     if eval_env is None:
-        eval_env = copy.deepcopy(primary)
+        eval_env = _evaluation_env(primary, "primary")
     else:
         _checks.env("eval_env", eval_env)
     bounds = _bounds_of(section, primary.observation_space)
@@ -311,7 +312,9 @@ def figure8(
             with the primary's actions and observation space, or a list of
             them (named ``aux_1``, ``aux_2``, ...).
         eval_env: The environment the primary's greedy policies are scored
-            on; default a deep copy of ``primary``.
+            on; default a deep copy of ``primary`` (or, when it cannot be
+            copied, a fresh one from ``gymnasium.make(primary.spec)``, as
+            ``learn`` makes it).
         bounds: ``(low, high)`` to clip a ``Box`` observation into, as
             ``transfer``'s ``bounds`` (numbers, or arrays of the
             observation's shape). It is stored as the config key

@@ -94,6 +94,7 @@ fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, 
     }
 }
 
+crate::stop::entry! { "transfer",
 /// Transfer from a built-in world, exactly as `atx transfer MAP --method M
 /// --solver S --phi --trials --episodes --seed` computes it (the stream
 /// `aux/NAME`, the annealed auxiliary solver), with no Python call inside:
@@ -161,6 +162,7 @@ pub fn solve_builtin(
     let mut solved = halted_transfer(&feedback, result)?.map_err(run_error)?;
     solved.describe(&world.name, solver, &learner, seed);
     Ok(solved.into_solution(world.action_space_arc()))
+}
 }
 
 /// The annealed auxiliary learner for `episodes` episodes or, given,
@@ -468,6 +470,7 @@ pub(crate) fn check_sizes(
     Ok(())
 }
 
+crate::stop::entry! { "transfer",
 /// An auxiliary Python environment stepped through the callback, learned
 /// by annealed Q-learning over the full action set, with RTP's perturbed
 /// tables learned from the same transitions: its sets, values and
@@ -573,6 +576,7 @@ pub fn solve_callback(
         set.provenance.insert("value_range".into(), "observed".into());
     }
     Ok(solved.into_solution(&space.space))
+}
 }
 
 fn check_gamma(gamma: f64) -> PyResult<()> {
@@ -963,6 +967,7 @@ fn budget_name(total_timesteps: Option<usize>) -> &'static str {
     }
 }
 
+crate::stop::entry! { "learn",
 /// Learning curves on a built-in world, exactly as `atx learn MAP --actions
 /// ... --episodes --runs --seed --checkpoint-every` computes them (run `i`
 /// draws from `stream(seed, label, i)`; `atx learn` uses the label
@@ -1039,7 +1044,9 @@ pub fn learn_builtin<'py>(
     };
     curves_dict(py, &curves, steps, set.len())
 }
+}
 
+crate::stop::entry! { "learn",
 /// Learning curves on a Python environment through the callback: runs one
 /// after another on `env` (run `i` draws from `stream(seed,
 /// "learn/python", i)`), greedy policies scored on `eval_env`.
@@ -1142,6 +1149,7 @@ pub fn learn_callback<'py>(
         copies.map(|n| (env, n)),
     )?);
     curves_dict(py, &curves, steps, set.len())
+}
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -70,6 +70,7 @@ fn configuration(
     Ok(config)
 }
 
+crate::stop::entry! { "figure8",
 /// The checked configuration of an experiment on environments, as JSON:
 /// what the Python wrapper reads (`gymnasium.bounds`, the scoring episodes)
 /// before it wraps the environments.
@@ -86,7 +87,9 @@ pub fn environments_config(
         .map_err(|e| PyValueError::new_err(one_line(&e)))?;
     Ok(serde_json::to_string(&*config).expect("a config serialises"))
 }
+}
 
+crate::stop::entry! { "figure8",
 /// Runs (or continues) Figure 8 on Python environments into `output`;
 /// returns summary.json's text when the experiment is complete, else
 /// `None`. `envs` are the primary and the auxiliary environments, in
@@ -179,6 +182,7 @@ pub fn figure8_environments(
     let text = std::fs::read_to_string(experiment.store.path("summary.json"))
         .map_err(|e| PyRuntimeError::new_err(format!("cannot read summary.json: {e}")))?;
     Ok(Some(text))
+}
 }
 
 /// Takes the exception an environment raised, if any.

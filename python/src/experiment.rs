@@ -184,6 +184,7 @@ pub(crate) fn shard_of(shard: Option<(usize, usize)>) -> PyResult<Option<Shard>>
         .transpose()
 }
 
+crate::stop::entry! { "figure8",
 /// Runs (or continues) Figure 8 into `output`; returns the directory's
 /// summary.json text when the experiment is complete, else `None`.
 #[pyfunction]
@@ -232,7 +233,9 @@ pub fn figure8(
         .map_err(|e| PyRuntimeError::new_err(format!("cannot read summary.json: {e}")))?;
     Ok(Some(text))
 }
+}
 
+crate::stop::entry! { "sweep",
 /// Runs (or continues) a sweep into `output`; returns its summary.json text
 /// when every cell is complete, else `None`.
 #[pyfunction]
@@ -264,4 +267,5 @@ pub fn sweep(
     Ok(outcome
         .summary
         .map(|s| serde_json::to_string_pretty(&s).expect("JSON") + "\n"))
+}
 }

@@ -33,7 +33,8 @@
 use std::sync::{Arc, Mutex};
 
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
 use rand::{RngExt, SeedableRng};
 
 use action_transfer::action_set::ActionSet;
@@ -74,12 +75,118 @@ fn number(x: f64) -> String {
     }
 }
 
+/// numpy's `ndarray` and `bool_` types, looked up once.
+static NDARRAY: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static NUMPY_BOOL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+/// `numbers.Real`: Python's real numbers (numpy's registered among them).
+static REAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+/// The package's `EnvOutputError` (see [`PyEnv::relabelled`]).
+static OUTPUT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// Whether `obj` is an instance of the type `module.name` (false if that
+/// cannot be imported).
+fn instance_of(obj: &Bound<'_, PyAny>, cell: &PyOnceLock<Py<PyType>>, module: &str, name: &str) -> bool {
+    cell.import(obj.py(), module, name)
+        .is_ok_and(|t| obj.is_instance(t).unwrap_or(false))
+}
+
+fn is_array(obj: &Bound<'_, PyAny>) -> bool {
+    instance_of(obj, &NDARRAY, "numpy", "ndarray")
+}
+
+/// `obj` for a message: a string or an array by its `repr` (`'False'`,
+/// `array([1.])`), anything else as it prints, cut to 200 characters.
+fn shown(obj: &Bound<'_, PyAny>) -> String {
+    let text = if obj.is_instance_of::<PyString>() || is_array(obj) {
+        obj.repr().map(|r| r.to_string())
+    } else {
+        obj.str().map(|r| r.to_string())
+    };
+    let text = text.unwrap_or_else(|_| format!("a {}", type_name(obj)));
+    match text.char_indices().nth(200) {
+        Some((cut, _)) => format!("{}...", &text[..cut]),
+        None => text,
+    }
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map_or_else(|_| "object".into(), |n| n.to_string())
+}
+
+/// What `step` or `reset` returned, for a message when it is not the
+/// tuple it should be: `a tuple of 4 items`, `a list of 5 items`, `None`.
+fn result_shown(obj: &Bound<'_, PyAny>) -> String {
+    if let Ok(t) = obj.cast::<PyTuple>() {
+        format!("a tuple of {} items", t.len())
+    } else if let Ok(l) = obj.cast::<PyList>() {
+        format!("a list of {} items", l.len())
+    } else {
+        shown(obj)
+    }
+}
+
+/// A flag (`terminated`, `truncated`): a Python bool or a numpy `bool_`,
+/// as Gymnasium's API has it; anything else (the string `"False"`, which is
+/// true; a 0-d or longer array) says what it is, completing "the
+/// terminated flag ...".
+fn flag_of(obj: &Bound<'_, PyAny>) -> Result<bool, String> {
+    if let Ok(b) = obj.cast::<PyBool>() {
+        return Ok(b.is_true());
+    }
+    if instance_of(obj, &NUMPY_BOOL, "numpy", "bool_") {
+        return obj
+            .is_truthy()
+            .map_err(|_| format!("is {}, not a bool", shown(obj)));
+    }
+    Err(format!("is {}, not a bool", shown(obj)))
+}
+
+/// A reward: a real number (a Python `int` or `float`, a numpy integer or
+/// floating scalar or 0-d array, any `numbers.Real`), not a bool, an array
+/// of numbers or a string, completing "the reward ..." otherwise. (Its
+/// size is checked by [`reward_problem`].)
+fn reward_of(obj: &Bound<'_, PyAny>) -> Result<f64, String> {
+    // `float` (numpy's float64 among them), then `int`, read at once.
+    if obj.is_instance_of::<PyFloat>() {
+        return obj
+            .extract()
+            .map_err(|_| format!("is {}, not a number", shown(obj)));
+    }
+    let is_bool = obj.is_instance_of::<PyBool>() || instance_of(obj, &NUMPY_BOOL, "numpy", "bool_");
+    if is_bool {
+        return Err(format!("is {}, a bool, not a number", shown(obj)));
+    }
+    let number = if obj.is_instance_of::<PyInt>() {
+        true
+    } else if is_array(obj) {
+        let zero_d = obj
+            .getattr("ndim")
+            .and_then(|d| d.extract::<usize>())
+            .is_ok_and(|d| d == 0);
+        let kind: String = obj
+            .getattr("dtype")
+            .and_then(|d| d.getattr("kind"))
+            .and_then(|k| k.extract())
+            .unwrap_or_default();
+        zero_d && matches!(kind.as_str(), "i" | "u" | "f")
+    } else {
+        instance_of(obj, &REAL, "numbers", "Real")
+    };
+    if !number {
+        return Err(format!("is {}, not a number", shown(obj)));
+    }
+    obj.extract()
+        .map_err(|_| format!("is {}, too large for a float", shown(obj)))
+}
+
 impl Obs for usize {
     fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String> {
         let n = space.n().expect("discrete");
         match obj.extract::<usize>() {
             Ok(s) if s < n => Ok(s),
-            _ => Err(format!("is {obj}, not in Discrete({n})")),
+            _ => Err(format!("is {}, not in Discrete({n})", shown(obj))),
         }
     }
 
@@ -104,13 +211,25 @@ impl Obs for Vec<f64> {
     /// tile coding and RTP's regions cover `[low, high]`, and a point
     /// outside would be clipped into the edge tiles silently).
     fn extract(obj: &Bound<'_, PyAny>, space: &ObservationSpace) -> Result<Self, String> {
-        let unreadable = || format!("is {obj}, not a list of numbers");
+        let b = space.as_box().expect("a box");
+        let unreadable = || {
+            // An array of another shape says so, as the package's check of
+            // a Box of several dimensions does (`_checks.box_observation`).
+            match obj.getattr("shape").and_then(|s| s.extract::<Vec<usize>>()) {
+                Ok(shape) if is_array(obj) && shape != [b.dim()] => {
+                    format!("has shape {}, not the Box's ({},)", shape_text(&shape), b.dim())
+                }
+                _ => format!("is {}, not a list of numbers", shown(obj)),
+            }
+        };
+        if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() {
+            return Err(unreadable());
+        }
         let list = match obj.hasattr("tolist") {
             Ok(true) => obj.call_method0("tolist").map_err(|_| unreadable())?,
             _ => obj.clone(),
         };
         let x: Vec<f64> = list.extract().map_err(|_| unreadable())?;
-        let b = space.as_box().expect("a box");
         if x.len() != b.dim() {
             return Err(format!(
                 "has {} numbers, for a Box of {} dimensions",
@@ -164,12 +283,33 @@ impl Obs for Vec<u32> {
             unreachable!("features are read over a feature space")
         };
         let (n, k) = (f.n(), f.active());
-        let list = match obj.hasattr("tolist") {
-            Ok(true) => obj.call_method0("tolist").ok(),
-            _ => Some(obj.clone()),
+        let unreadable = || {
+            format!(
+                "gives features {}, not a list of {k} indices in 0..{n}",
+                shown(obj)
+            )
         };
-        let unreadable = || format!("gives features {obj}, not a list of {k} indices in 0..{n}");
-        let indices: Vec<i64> = list.and_then(|l| l.extract().ok()).ok_or_else(unreadable)?;
+        // Bytes and strings are sequences of numbers (or of characters), and
+        // bools are integers to Python: none is a list of indices.
+        let text = obj.is_instance_of::<PyString>()
+            || obj.is_instance_of::<PyBytes>()
+            || obj.is_instance_of::<PyByteArray>();
+        if text {
+            return Err(unreadable());
+        }
+        let list = match obj.hasattr("tolist") {
+            Ok(true) => obj.call_method0("tolist").map_err(|_| unreadable())?,
+            _ => obj.clone(),
+        };
+        let items: Vec<Bound<'_, PyAny>> = list.extract().map_err(|_| unreadable())?;
+        let indices: Vec<i64> = items
+            .iter()
+            .map(|i| match i.is_instance_of::<PyBool>() {
+                true => None,
+                false => i.extract().ok(),
+            })
+            .collect::<Option<_>>()
+            .ok_or_else(unreadable)?;
         if indices.len() != k {
             return Err(format!(
                 "gives {} feature indices, not the {k} the features were declared with",
@@ -200,6 +340,17 @@ impl Obs for Vec<u32> {
 
     fn points(visited: &Visited<Self>) -> Vec<Self> {
         visited.samples.clone()
+    }
+}
+
+/// A shape as Python writes it: `(2, 3)`, `(6,)`, `()`.
+fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+        ),
     }
 }
 
@@ -383,20 +534,59 @@ impl<O: Obs> PyEnv<O> {
     }
 
     fn call_reset(&mut self, seed: Option<u64>) -> PyResult<O> {
-        Python::attach(|py| {
+        self.episode += 1;
+        self.step = 0;
+        self.attached(|env, py| {
             py.check_signals()?;
             let kwargs = PyDict::new(py);
             if let Some(seed) = seed {
                 kwargs.set_item("seed", seed)?;
             }
-            let out = self.reset_fn.bind(py).call((), Some(&kwargs))?;
-            self.episode += 1;
-            self.step = 0;
-            let out = out.cast::<PyTuple>().map_err(|_| {
-                pyo3::exceptions::PyTypeError::new_err("env.reset() must return (observation, info)")
-            })?;
-            O::extract(&out.get_item(0)?, &self.space).map_err(|e| self.bad("observation", &e))
+            let out = env.reset_fn.bind(py).call((), Some(&kwargs))?;
+            let out = env.result(&out, 2, "(observation, info)")?;
+            O::extract(&out.get_item(0)?, &env.space).map_err(|e| env.bad("observation", &e))
         })
+    }
+
+    /// Runs `call` (a call of the environment, with what it returned read)
+    /// with the interpreter; its error comes back relabelled
+    /// ([`PyEnv::relabelled`]), and a panic in it (PyO3 resumes one when
+    /// the environment raised `PanicException`) as a `RuntimeError` naming
+    /// the environment and the call.
+    fn attached<R>(&mut self, call: impl FnOnce(&Self, Python<'_>) -> PyResult<R>) -> PyResult<R> {
+        let env = &*self;
+        crate::stop::calling(
+            || format!("{}: {}", env.name, env.at()),
+            || Python::attach(|py| call(env, py).map_err(|e| env.relabelled(py, e))),
+        )
+    }
+
+    /// `e`, or for the package's `EnvOutputError` (an output the package's
+    /// wrappers found wrong in Python, such as an observation of another
+    /// shape than its `Box`) a `ValueError` that says where, as [`PyEnv::bad`]
+    /// does, naming the environment.
+    fn relabelled(&self, py: Python<'_>, e: PyErr) -> PyErr {
+        match output_error(py, &e) {
+            Some((Some(what), problem, _)) => self.bad_of(&self.name, &what, &problem),
+            Some((None, problem, _)) => {
+                pyo3::exceptions::PyValueError::new_err(format!("{}: {} {problem}", self.name, self.at()))
+            }
+            None => e,
+        }
+    }
+
+    /// The tuple of `len` items that a call returned (`form` spells it),
+    /// or a `ValueError` saying what came instead.
+    fn result<'py>(&self, out: &Bound<'py, PyAny>, len: usize, form: &str) -> PyResult<Bound<'py, PyTuple>> {
+        match out.cast::<PyTuple>() {
+            Ok(t) if t.len() == len => Ok(t.clone()),
+            _ => Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "{}: {} returned {}, not {form}",
+                self.name,
+                self.at(),
+                result_shown(out)
+            ))),
+        }
     }
 
     /// Where the environment is: `env.step() at step 7 of episode 3`
@@ -416,11 +606,17 @@ impl<O: Obs> PyEnv<O> {
     }
 
     /// `ValueError`: `env: the observation from env.step() at step 7 of
-    /// episode 3 has NaN in dimension 0`.
+    /// episode 3 has NaN in dimension 0` (`features: ...` for what a
+    /// feature hook computed).
     fn bad(&self, what: &str, problem: &str) -> PyErr {
         let name = O::ARGUMENT
             .filter(|_| what == "observation")
             .unwrap_or(&self.name);
+        self.bad_of(name, what, problem)
+    }
+
+    /// [`PyEnv::bad`], blamed on the argument `name`.
+    fn bad_of(&self, name: &str, what: &str, problem: &str) -> PyErr {
         pyo3::exceptions::PyValueError::new_err(format!("{name}: the {what} from {} {problem}", self.at()))
     }
 
@@ -433,35 +629,41 @@ impl<O: Obs> PyEnv<O> {
         }
     }
 
+    /// One step: what `env.step(action)` returned, each part checked (the
+    /// five-tuple; the observation in its space; the reward a real number
+    /// the learner can take; the flags bools).
     fn call_step(&mut self, action: usize) -> PyResult<(O, f64, bool, bool)> {
-        Python::attach(|py| {
-            let out = self.step_fn.bind(py).call1((action,))?;
-            let out = out.cast::<PyTuple>().map_err(|_| {
-                pyo3::exceptions::PyTypeError::new_err(
-                    "env.step() must return (observation, reward, terminated, truncated, info)",
-                )
-            })?;
-            if out.len() != 5 {
-                return Err(pyo3::exceptions::PyTypeError::new_err(
-                    "env.step() must return (observation, reward, terminated, truncated, info)",
-                ));
-            }
-            self.step += 1;
+        self.step += 1;
+        self.attached(|env, py| {
+            let out = env.step_fn.bind(py).call1((action,))?;
+            let out = env.result(&out, 5, "(observation, reward, terminated, truncated, info)")?;
             let observation =
-                O::extract(&out.get_item(0)?, &self.space).map_err(|e| self.bad("observation", &e))?;
-            let reward = out.get_item(1)?;
-            let reward = reward
-                .extract::<f64>()
-                .map_err(|_| self.bad("reward", &format!("is {reward}, not a number")))?;
-            let reward = self.reward_checked(reward)?;
-            Ok((
-                observation,
-                reward,
-                out.get_item(2)?.is_truthy()?,
-                out.get_item(3)?.is_truthy()?,
-            ))
+                O::extract(&out.get_item(0)?, &env.space).map_err(|e| env.bad("observation", &e))?;
+            let reward = reward_of(&out.get_item(1)?).map_err(|e| env.bad("reward", &e))?;
+            let reward = env.reward_checked(reward)?;
+            let terminated = flag_of(&out.get_item(2)?).map_err(|e| env.bad("terminated flag", &e))?;
+            let truncated = flag_of(&out.get_item(3)?).map_err(|e| env.bad("truncated flag", &e))?;
+            Ok((observation, reward, terminated, truncated))
         })
     }
+}
+
+/// What the package's `EnvOutputError` `e` holds: the output it is about
+/// (None for the whole result of the call), what is wrong with it
+/// (completing "the {output} ..."), and the vector environment's copy, if
+/// one; None for any other exception.
+fn output_error(py: Python<'_>, e: &PyErr) -> Option<(Option<String>, String, Option<usize>)> {
+    let class = OUTPUT_ERROR
+        .import(py, "action_transfer._checks", "EnvOutputError")
+        .ok()?;
+    let value = e.value(py);
+    if !value.is_instance(class).unwrap_or(false) {
+        return None;
+    }
+    let what = value.getattr("what").ok()?.extract().ok()?;
+    let problem = value.getattr("problem").ok()?.extract().ok()?;
+    let copy = value.getattr("copy").ok()?.extract().ok()?;
+    Some((what, problem, copy))
 }
 
 impl<O: Obs> Environment for PyEnv<O> {
@@ -821,10 +1023,12 @@ pub fn seeded(seed: u64) -> Stream {
 }
 
 /// A Python vector environment as a [`VectorEnvironment`]: the package's
-/// `Feed` over a Gymnasium `VectorEnv`, one Python call per batch. Every
-/// observation and reward is checked as a single environment's are, and
-/// shares its error slot and its record of visits with the task's
-/// environment.
+/// `Feed` over a Gymnasium `VectorEnv`, one Python call per batch. The feed
+/// checks what the vector environment returned as a whole (the types and
+/// shapes of the batch; an `EnvOutputError` is relabelled as a single
+/// environment's is, with the call), and every observation and reward is
+/// checked here as a single environment's are; the environment shares its
+/// error slot and its record of visits with the task's environment.
 #[derive(Debug)]
 pub struct PyVecEnv<O> {
     feed: Py<PyAny>,
@@ -836,6 +1040,9 @@ pub struct PyVecEnv<O> {
     current: Vec<O>,
     /// Batches stepped so far, for messages.
     batch: u64,
+    /// Whether the call in progress restarts ended copies (after batch
+    /// `batch`), for messages.
+    restarting: bool,
     shared: Arc<Mutex<Shared<O>>>,
 }
 
@@ -851,32 +1058,63 @@ impl<O: Obs> PyVecEnv<O> {
             seeded: false,
             current: Vec::new(),
             batch: 0,
+            restarting: false,
             shared: Arc::clone(&task.shared),
         }
     }
 
-    fn bad(&self, what: &str, copy: usize, problem: &str) -> PyErr {
-        let call = if self.batch == 0 {
-            "env.reset()".to_string()
-        } else {
-            format!("env.step() of batch {}", self.batch)
-        };
-        let name = O::ARGUMENT.filter(|_| what == "observation").unwrap_or("env");
+    /// The call in progress: `env.reset()`, `env.step() of batch 3`, or
+    /// `env.reset() after batch 3` (restarting the copies that ended).
+    fn call(&self) -> String {
+        match (self.batch, self.restarting) {
+            (0, _) => "env.reset()".to_string(),
+            (b, false) => format!("env.step() of batch {b}"),
+            (b, true) => format!("env.reset() after batch {b}"),
+        }
+    }
+
+    /// `ValueError`: `env: the observation of copy 2 from env.step() of
+    /// batch 7 is 17, not in Discrete(6)`, or without a copy `env: the
+    /// rewards from env.step() of batch 7 ...` (`features: ...` for what a
+    /// feature hook computed, when `hooked`).
+    fn bad(&self, what: &str, copy: Option<usize>, problem: &str, hooked: bool) -> PyErr {
+        let name = O::ARGUMENT
+            .filter(|_| hooked && what == "observation")
+            .unwrap_or("env");
+        let of = copy.map(|c| format!(" of copy {c}")).unwrap_or_default();
         pyo3::exceptions::PyValueError::new_err(format!(
-            "{name}: the {what} of copy {copy} from {call} {problem}"
+            "{name}: the {what}{of} from {} {problem}",
+            self.call()
         ))
     }
 
-    fn observations(&self, list: &Bound<'_, PyAny>, optional: bool) -> PyResult<Vec<Option<O>>> {
-        let items: Vec<Bound<'_, PyAny>> = list.extract()?;
-        if items.len() != self.copies {
-            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
-                "env: {} observations for {} copies",
-                items.len(),
-                self.copies
-            )));
+    /// `e`, or for the package's `EnvOutputError` a `ValueError` that says
+    /// where (as [`PyVecEnv::bad`]), naming the environment.
+    fn relabelled(&self, py: Python<'_>, e: PyErr) -> PyErr {
+        match output_error(py, &e) {
+            Some((Some(what), problem, copy)) => self.bad(&what, copy, &problem, false),
+            Some((None, problem, _)) => {
+                pyo3::exceptions::PyValueError::new_err(format!("env: {} {problem}", self.call()))
+            }
+            None => e,
         }
-        items
+    }
+
+    /// The feed's list of `copies` items (`what` names them in a message).
+    fn batch_of<'py>(&self, list: &Bound<'py, PyAny>, what: &str) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        match list.extract::<Vec<Bound<'py, PyAny>>>() {
+            Ok(items) if items.len() == self.copies => Ok(items),
+            _ => Err(self.bad(
+                what,
+                None,
+                &format!("are {}, not {} (one per copy)", result_shown(list), self.copies),
+                false,
+            )),
+        }
+    }
+
+    fn observations(&self, list: &Bound<'_, PyAny>, optional: bool) -> PyResult<Vec<Option<O>>> {
+        self.batch_of(list, "observations")?
             .iter()
             .enumerate()
             .map(|(i, o)| {
@@ -885,25 +1123,38 @@ impl<O: Obs> PyVecEnv<O> {
                 }
                 O::extract(o, &self.space)
                     .map(Some)
-                    .map_err(|e| self.bad("observation", i, &e))
+                    .map_err(|e| self.bad("observation", Some(i), &e, true))
             })
             .collect()
     }
 
     fn checked_reward(&self, copy: usize, reward: f64) -> PyResult<f64> {
         match reward_problem(reward, self.gamma) {
-            Some(problem) => Err(self.bad("reward", copy, &problem)),
+            Some(problem) => Err(self.bad("reward", Some(copy), &problem, false)),
             None => Ok(reward),
         }
     }
 
-    /// Runs `call` with the GIL, checking for Ctrl-C first; an error
-    /// poisons the environment and cancels the run.
+    /// Runs `call` with the GIL, checking for Ctrl-C first; an error (an
+    /// `EnvOutputError` relabelled, a panic as a `RuntimeError` naming the
+    /// call) poisons the environment and cancels the run.
     fn attached<R>(&mut self, call: impl FnOnce(&mut Self, Python<'_>) -> PyResult<R>) -> R {
         if self.shared.lock().expect("not poisoned").error.is_some() {
             crate::stop::bail();
         }
-        match Python::attach(|py| py.check_signals().and_then(|()| call(self, py))) {
+        let what = format!("env: {}", self.call());
+        let result = crate::stop::calling(
+            || what,
+            || {
+                Python::attach(|py| {
+                    py.check_signals()
+                        .and_then(|()| call(self, py))
+                        .map_err(|e| self.relabelled(py, e))
+                })
+            },
+        );
+        self.restarting = false;
+        match result {
             Ok(r) => r,
             Err(e) => {
                 self.shared.lock().expect("not poisoned").poison(e);
@@ -912,6 +1163,16 @@ impl<O: Obs> PyVecEnv<O> {
         }
     }
 }
+
+/// What the feed's `step` returns: the next observations, the rewards, the
+/// flags, and the observations of the copies that restarted themselves.
+type FeedStep<'py> = (
+    Bound<'py, PyAny>,
+    Vec<f64>,
+    Vec<bool>,
+    Vec<bool>,
+    Bound<'py, PyAny>,
+);
 
 impl<O: Obs> VectorEnvironment for PyVecEnv<O> {
     type Observation = O;
@@ -955,14 +1216,20 @@ impl<O: Obs> VectorEnvironment for PyVecEnv<O> {
         self.batch += 1;
         self.attached(|env, py| {
             let out = env.feed.bind(py).call_method1("step", (actions.to_vec(),))?;
-            let out = out.cast::<PyTuple>().map_err(|_| {
-                pyo3::exceptions::PyTypeError::new_err("the vector feed's step must return a tuple")
-            })?;
-            let nexts = env.observations(&out.get_item(0)?, false)?;
-            let rewards: Vec<f64> = out.get_item(1)?.extract()?;
-            let terminated: Vec<bool> = out.get_item(2)?.extract()?;
-            let truncated: Vec<bool> = out.get_item(3)?.extract()?;
-            let restarts = env.observations(&out.get_item(4)?, true)?;
+            let out: FeedStep<'_> = out.extract()?;
+            let (nexts, rewards, terminated, truncated, restarts) = out;
+            let nexts = env.observations(&nexts, false)?;
+            let restarts = env.observations(&restarts, true)?;
+            for (what, len) in [
+                ("rewards", rewards.len()),
+                ("terminated", terminated.len()),
+                ("truncated", truncated.len()),
+            ] {
+                if len != env.copies {
+                    let problem = format!("are {len}, not {} (one per copy)", env.copies);
+                    return Err(env.bad(what, None, &problem, false));
+                }
+            }
             let mut steps = Vec::with_capacity(env.copies);
             for (i, (next, restart)) in nexts.into_iter().zip(restarts).enumerate() {
                 let observation = next.expect("every copy has a next observation");
@@ -976,19 +1243,22 @@ impl<O: Obs> VectorEnvironment for PyVecEnv<O> {
                     },
                     restart: restart.clone(),
                 });
-                env.current[i] = restart.unwrap_or(observation);
+                if let Some(current) = env.current.get_mut(i) {
+                    *current = restart.unwrap_or(observation);
+                }
             }
             Ok(steps)
         })
     }
 
     fn restart(&mut self, which: &[bool], _rng: &mut Stream) -> Vec<Option<O>> {
+        self.restarting = true;
         self.attached(|env, py| {
             let out = env.feed.bind(py).call_method1("restart", (which.to_vec(),))?;
             let first = env.observations(&out, true)?;
             for (i, o) in first.iter().enumerate() {
-                if let Some(o) = o {
-                    env.current[i] = o.clone();
+                if let (Some(o), Some(current)) = (o, env.current.get_mut(i)) {
+                    *current = o.clone();
                 }
             }
             Ok(first)

@@ -16,7 +16,17 @@
 //! the step itself when the environment is Python's (stepped on the calling
 //! thread). A hook that asks to stop raises [`Feedback::halted`]; a hook
 //! that raises stops the run and its exception propagates.
+//!
+//! No panic reaches Python as PyO3's `PanicException` (a `BaseException`,
+//! which `except Exception` misses): every entry point runs its body under
+//! [`guarded`] (through [`entry!`]), which turns a panic into `RuntimeError:
+//! learn: internal error: ...`; a worker's panic is resumed on the calling
+//! thread for it; and a call into Python that raised `PanicException` (which
+//! PyO3 resumes as a panic) comes back from [`calling`] as an error of the
+//! call, naming it.
 
+use std::any::Any;
+use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -44,7 +54,7 @@ pub fn bail() -> ! {
 }
 
 /// Runs `f`; `None` if it was cancelled by [`bail`]. Any other panic goes on
-/// unwinding (PyO3 turns it into `PanicException` at the boundary).
+/// unwinding, to the entry point's [`guarded`].
 pub fn catch<R>(f: impl FnOnce() -> R) -> Option<R> {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
         Ok(r) => Some(r),
@@ -52,6 +62,66 @@ pub fn catch<R>(f: impl FnOnce() -> R) -> Option<R> {
         Err(payload) => std::panic::resume_unwind(payload),
     }
 }
+
+/// What a panic's payload says: its message (PyO3 resumes a
+/// `PanicException` that a call into Python raised with its text).
+pub fn panic_message(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else if payload.is::<Interrupted>() {
+        "a run was cancelled outside the code that ends it".into()
+    } else {
+        "a panic without a message".into()
+    }
+}
+
+/// Runs `body`, an entry point's; a panic in it (a bug, or one PyO3
+/// resumed from a `PanicException` that a call into Python raised) becomes
+/// `RuntimeError: {call}: internal error: {message}`, never PyO3's
+/// `PanicException` (a `BaseException`, which `except Exception` misses).
+/// Every entry point is defined through [`entry!`], which puts its body
+/// here.
+pub fn guarded<R>(call: &str, body: impl FnOnce() -> PyResult<R>) -> PyResult<R> {
+    std::panic::catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
+        Err(PyRuntimeError::new_err(format!(
+            "{call}: internal error: {}",
+            panic_message(&*payload)
+        )))
+    })
+}
+
+/// Runs `call`, which calls into Python (an environment, a hook); a panic
+/// in it (PyO3 resumes one when the Python code raised `PanicException`)
+/// comes back as `RuntimeError: {what()}: internal error: {message}`, an
+/// error of the call like any other, rather than unwinding through the run.
+pub fn calling<R>(what: impl FnOnce() -> String, call: impl FnOnce() -> PyResult<R>) -> PyResult<R> {
+    std::panic::catch_unwind(AssertUnwindSafe(call)).unwrap_or_else(|payload| {
+        if payload.is::<Interrupted>() {
+            std::panic::resume_unwind(payload);
+        }
+        Err(PyRuntimeError::new_err(format!(
+            "{}: internal error: {}",
+            what(),
+            panic_message(&*payload)
+        )))
+    })
+}
+
+/// Defines an entry point (a `#[pyfunction]`, written inside as usual:
+/// doc, attributes, signature and body) whose body runs under
+/// [`guarded`], named `$call` in the message: `entry! { "learn", /// Doc.
+/// #[pyfunction] pub fn learn_builtin(...) -> PyResult<T> { ... } }`.
+macro_rules! entry {
+    ($call:literal, $(#[$attr:meta])* $vis:vis fn $name:ident $(<$($lt:lifetime),+>)? ($($args:tt)*) -> $ret:ty $body:block) => {
+        $(#[$attr])*
+        $vis fn $name $(<$($lt),+>)? ($($args)*) -> $ret {
+            $crate::stop::guarded($call, || $body)
+        }
+    };
+}
+pub(crate) use entry;
 
 /// Runs `work` on a worker thread while this thread checks for signals
 /// every 50 ms; on `KeyboardInterrupt` (or any exception a signal handler
@@ -76,9 +146,11 @@ pub fn interruptible_with<R: Send>(
     work: impl FnOnce() -> R + Send,
 ) -> PyResult<R> {
     let done = (Mutex::new(false), Condvar::new());
-    std::thread::scope(|scope| {
+    let outcome = std::thread::scope(|scope| {
+        // The worker catches its own panic, which this thread resumes (for
+        // the entry point's `guarded`) once the worker has ended.
         let worker = scope.spawn(|| {
-            let result = catch(work);
+            let result = std::panic::catch_unwind(AssertUnwindSafe(work));
             *done.0.lock().expect("not poisoned") = true;
             done.1.notify_all();
             result
@@ -103,15 +175,15 @@ pub fn interruptible_with<R: Send>(
                 interrupted = Some(e);
             }
         }
-        let result = worker
-            .join()
-            .map_err(|_| PyRuntimeError::new_err("the run failed (a worker thread panicked)"))?;
-        match (interrupted, result) {
-            (Some(e), _) => Err(e),
-            (None, Some(result)) => Ok(result),
-            (None, None) => Err(PyRuntimeError::new_err("the run was cancelled")),
-        }
-    })
+        let result = worker.join().unwrap_or_else(|payload| Err(payload));
+        (interrupted, result)
+    });
+    match outcome {
+        (_, Err(payload)) if !payload.is::<Interrupted>() => std::panic::resume_unwind(payload),
+        (Some(e), _) => Err(e),
+        (None, Ok(result)) => Ok(result),
+        (None, Err(_)) => Err(PyRuntimeError::new_err("the run was cancelled")),
+    }
 }
 
 /// Steps a [`StopEnv`] counts before adding them to its [`Feedback`] (one
@@ -206,7 +278,7 @@ impl Feedback {
         stats.set_item("episodes", self.episodes.load(Ordering::Relaxed))?;
         stats.set_item("elapsed", (now - self.start).as_secs_f64())?;
         stats.set_item("run", run)?;
-        let go_on: bool = hook.bind(py).call1((stats,))?.extract()?;
+        let go_on: bool = calling(|| "callback".into(), || hook.bind(py).call1((stats,))?.extract())?;
         if !go_on {
             self.halted.store(true, Ordering::Relaxed);
             if self.cancel_on_halt {
