@@ -19,7 +19,7 @@
 //!
 //! No panic reaches Python as PyO3's `PanicException` (a `BaseException`,
 //! which `except Exception` misses): every entry point runs its body under
-//! [`guarded`] (through [`entry!`]), which turns a panic into `RuntimeError:
+//! [`guarded`] (through the `entry!` macro), which turns a panic into `RuntimeError:
 //! learn: internal error: ...`; a worker's panic is resumed on the calling
 //! thread for it; and a call into Python that raised `PanicException` (which
 //! PyO3 resumes as a panic) comes back from [`calling`] as an error of the
@@ -81,7 +81,7 @@ pub fn panic_message(payload: &(dyn Any + Send)) -> String {
 /// resumed from a `PanicException` that a call into Python raised) becomes
 /// `RuntimeError: {call}: internal error: {message}`, never PyO3's
 /// `PanicException` (a `BaseException`, which `except Exception` misses).
-/// Every entry point is defined through [`entry!`], which puts its body
+/// Every entry point is defined through the `entry!` macro, which puts its body
 /// here.
 pub fn guarded<R>(call: &str, body: impl FnOnce() -> PyResult<R>) -> PyResult<R> {
     std::panic::catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
@@ -138,7 +138,9 @@ pub fn interruptible<R: Send>(
 /// [`interruptible`], calling `tick` on this thread (with the interpreter)
 /// after every wait of at most 50 ms; an error from `tick` is handled as a
 /// signal's exception (`stop` is set and the error returned once `work` has
-/// wound down).
+/// wound down). A panic of `work` (other than [`bail`]'s) is resumed on
+/// this thread once the worker has ended, for the entry point's
+/// [`guarded`].
 pub fn interruptible_with<R: Send>(
     py: Python<'_>,
     stop: &AtomicBool,
