@@ -12,6 +12,19 @@ def read_task_file(path: str) -> str:
     """The text of a map or JSON MDP file, read as ``atx`` reads one (only a
     regular file, within the size limit for tasks); ``ValueError`` otherwise."""
 
+SOLUTION_LIMIT: int
+
+def read_solution_file(path: str) -> bytes:
+    """The bytes of a saved solution file, read as ``atx`` reads an input
+    (only a regular file, at most ``SOLUTION_LIMIT`` bytes): ``ValueError``
+    starting with the path otherwise, ``OSError`` if it cannot be opened."""
+
+def write_solution_file(path: str, contents: bytes) -> None:
+    """Writes a saved solution atomically with ``atx``'s writer (links
+    followed; a device, FIFO or directory refused with ``ValueError``, as is
+    more than ``SOLUTION_LIMIT`` bytes; the mode of a replaced file kept,
+    ``0666`` less the umask for a new one); ``OSError`` if it fails."""
+
 class ActionSpace:
     """A domain's action set: per action a label, a group and an optional
     real parameter."""
@@ -40,8 +53,9 @@ class ActionSet:
         """``size`` actions drawn uniformly (``seed=None``: a seed drawn from
         the operating system's entropy, recorded as the set's ``seed``)."""
     @staticmethod
-    def from_json(text: str, space: ActionSpace) -> "ActionSet":
-        """Reads an action-set document as ``atx transfer`` writes it."""
+    def from_json(text: Union[str, bytes, bytearray], space: ActionSpace) -> "ActionSet":
+        """Reads an action-set document as ``atx transfer`` writes it
+        (``ValueError`` starting ``text: `` otherwise)."""
     def to_json(self) -> str:
         """The document exactly as ``atx transfer -o SET.json`` writes it."""
     @property
@@ -108,8 +122,15 @@ class Values:
     def greedy(self, obs: Any) -> int:
         """The greedy action at ``obs`` (ties to the lowest)."""
     @staticmethod
-    def from_parts(layout: str, actions: Sequence[int], q: bytes) -> "Values":
-        """Values from ``layout()``, ``actions`` and ``q_bytes()``, checked."""
+    def from_parts(layout: str, actions: Sequence[int], q: bytes, offset: int = 0) -> "Values":
+        """Values from ``layout()``, ``actions`` and ``q_bytes()`` (from byte
+        ``offset`` of ``q`` on), checked."""
+    @staticmethod
+    def size_of(layout: str, k: int) -> int:
+        """How many values ``layout`` holds for ``k`` actions, checked as
+        ``from_parts`` checks it."""
+    def non_finite(self) -> int:
+        """How many of the values are NaN or infinite."""
 
 class Solution:
     """An auxiliary task's regular set, RTP's set and learned values."""

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import os
-import tempfile
+import struct
 import zipfile
-from pathlib import Path
-from typing import Any, Callable, Optional, Union
+import zlib
+from typing import Any, Callable, NoReturn, Optional, Union
 
 import numpy as np
 
@@ -19,6 +21,17 @@ __all__ = ["AuxiliarySolution"]
 FORMAT = "action-transfer auxiliary solution"
 #: The version of that format this package writes and reads.
 VERSION = 1
+#: The members of a saved solution's ``.npz``.
+_MEMBERS = ("meta.npy", "q.npy")
+#: Most bytes of an ``.npy`` header (numpy's own default limit).
+_NPY_HEADER = 10_000
+#: Most bytes of the zip's central directory: two entries take about 200.
+_DIRECTORY = 4096
+#: The keys of the metadata, and of the parts of the diagnostics.
+_META_KEYS = ("format", "version", "package", "layout", "actions", "observation", "regular", "rtp",
+              "space_groups", "space_actions", "diagnostics")
+_BLOCK_KEYS = ("episode", "mean_return", "mean_steps", "terminated")
+_COVERAGE_KEYS = ("points", "untried_greedy", "rarely_visited", "untried_only")
 
 
 class AuxiliarySolution:
@@ -72,6 +85,15 @@ class AuxiliarySolution:
         observation: dict[str, Any],
         features: Optional[Callable[[Any], Any]] = None,
     ) -> None:
+        bad = values.non_finite()
+        if bad:
+            # The library refuses a run whose values are not finite where
+            # its sets are taken; these are elsewhere, but as meaningless.
+            raise ValueError(
+                f"learner: the auxiliary run diverged: {bad} of its learned values are not finite (NaN or "
+                "infinite); lower the step size (alpha) or the initial value, or give the "
+                "features distinct indices (an index given k times at an observation takes k steps at once)"
+            )
         self._values = values
         self._features = features
         self.regular = regular
@@ -214,11 +236,24 @@ class AuxiliarySolution:
 
     def save(self, path: Union[str, os.PathLike]) -> None:
         """Writes the solution to ``path`` (a numpy ``.npz`` file: the values
-        as ``q``, everything else as JSON in ``meta``), atomically: a
-        complete file or none.
+        as ``q``, everything else as JSON in ``meta``) with the library's
+        atomic writer, the one ``atx`` writes its outputs with: a complete
+        file or none. A symbolic link is followed (the file it points to is
+        replaced); a path that exists and is not a regular file (a device, a
+        FIFO, a directory) is refused and left as it is. A new file gets
+        ``0666`` less the umask, a replaced one keeps its mode. What
+        :meth:`load` would refuse is not written: metadata changed into
+        another shape (``diagnostics``, ``observation``) or a file over the
+        limit of 1 GiB for a saved solution.
 
         Args:
             path: The file to write (replaced if it exists).
+
+        Raises:
+            ValueError: ``path`` is not a regular file, the solution's
+                metadata is not of the shape :meth:`load` reads (the message
+                names the field), or the file would be over the limit.
+            OSError: the file cannot be written.
         """
         meta = {
             "format": FORMAT,
@@ -233,16 +268,17 @@ class AuxiliarySolution:
             "space_actions": [list(a) for a in self.regular.space.actions],
             "diagnostics": self.diagnostics,
         }
-        q = np.frombuffer(self._values.q_bytes(), dtype="<f4")
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
         try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, q=q, meta=np.asarray(json.dumps(meta)))
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+            _Meta(meta).check()
+            text = json.dumps(meta, allow_nan=False)
+        except _Bad as e:
+            raise ValueError(f"{e.field or 'solution'}: {e.message}") from None
+        except (ValueError, TypeError, RecursionError) as e:
+            raise ValueError(f"diagnostics, observation: not JSON data ({e})") from None
+        q = np.frombuffer(self._values.q_bytes(), dtype="<f4")
+        buffer = io.BytesIO()
+        np.savez(buffer, q=q, meta=np.asarray(text))
+        _core.write_solution_file(os.fspath(path), buffer.getvalue())
 
     @classmethod
     def load(
@@ -250,6 +286,16 @@ class AuxiliarySolution:
     ) -> "AuxiliarySolution":
         """Reads a solution written by :meth:`save`. Its greedy policy,
         values, sets and diagnostics equal the saved ones exactly.
+
+        The file is read as the library reads every input (only a regular
+        file, a symbolic link followed to one, at most 1 GiB), and checked
+        before anything is allocated from it: the zip holds exactly the two
+        members :meth:`save` writes, each member's size is checked before it
+        is decompressed and read no further than that size, and the values'
+        header must give the number of values the layout holds. Every field
+        of the metadata is checked (its type, range, and agreement with the
+        others: the actions in the action space, the layout with the values
+        and the observation form).
 
         Args:
             path: A file written by :meth:`save`.
@@ -260,32 +306,26 @@ class AuxiliarySolution:
 
         Raises:
             ValueError: the file is not a saved solution, or is damaged (the
-                message names the file and what is wrong).
-            OSError: the file cannot be read.
+                message names the file and the field: ``sol.npz:
+                meta.actions: action 999 is not in the space of 164
+                actions``), or is not a regular file, or is over the limit.
+            OSError: the file cannot be read (``FileNotFoundError`` for a
+                missing one).
         """
+        if features is not None and not callable(features):
+            raise ValueError(f"features: expected the feature hook (a function), found {features!r}")
+        name = os.fsdecode(os.fspath(path))
+        data = _core.read_solution_file(name)
+        meta, parts, q, offset = _read_npz(data, name)
+        del data
         try:
-            with np.load(path, allow_pickle=False) as doc:
-                meta = json.loads(str(doc["meta"]))
-                q = np.asarray(doc["q"])
-        except (ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
-            raise ValueError(f"{path}: not a saved auxiliary solution ({e})") from None
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise ValueError(f"{path}: not a saved auxiliary solution (no {FORMAT!r} format)")
-        if meta.get("version") != VERSION:
-            raise ValueError(f"{path}: format version {meta.get('version')!r}; this package reads {VERSION}")
-        try:
-            if q.dtype != np.dtype("<f4") or q.ndim != 1:
-                raise ValueError(f"q: expected a flat float32 array, found {q.dtype} of shape {q.shape}")
-            groups = meta["space_groups"]
-            space = _core.ActionSpace(groups, [(a[0], groups.index(a[1]), a[2]) for a in meta["space_actions"]])
-            values = _core.Values.from_parts(meta["layout"], meta["actions"], q.tobytes())
-            regular = _core.ActionSet.from_json(meta["regular"], space)
-            rtp = None if meta["rtp"] is None else _core.ActionSet.from_json(meta["rtp"], space)
-            observation = meta["observation"]
-            hook = features if observation.get("kind") == "features" else None
-            return cls(values, regular, rtp, meta["diagnostics"], observation, features=hook)
-        except (KeyError, TypeError, IndexError, ValueError) as e:
-            raise ValueError(f"{path}: damaged auxiliary solution ({e})") from None
+            values = _core.Values.from_parts(meta["layout"], parts.actions, q, offset)
+        except ValueError as e:
+            raise ValueError(f"{name}: damaged auxiliary solution ({e})") from None
+        del q
+        observation = meta["observation"]
+        hook = features if observation["kind"] == "features" else None
+        return cls(values, parts.regular, parts.rtp, meta["diagnostics"], observation, features=hook)
 
     def __repr__(self) -> str:
         rtp = "none" if self.rtp is None else f"{len(self.rtp)} actions"
@@ -293,3 +333,422 @@ class AuxiliarySolution:
             f"AuxiliarySolution({self.layout['kind']}, {len(self.actions)} actions, "
             f"regular {len(self.regular)} actions, rtp {rtp}, {self.diagnostics.get('episodes')} episodes)"
         )
+
+
+class _Bad(Exception):
+    """A field of a solution's metadata that is not of the shape
+    :meth:`AuxiliarySolution.load` reads: its path in the metadata
+    (``diagnostics.curve[3].mean_return``) and what is wrong."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+def _shown(value: Any) -> str:
+    """``value`` for a message, briefly: a container by its type and size,
+    a scalar by its (shortened) repr."""
+    if isinstance(value, dict):
+        return f"an object of {len(value)} keys"
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    if isinstance(value, str) and len(value) > 40:
+        return repr(value[:40]) + "..."
+    return repr(value)
+
+
+def _fail(field: str, message: str) -> NoReturn:
+    raise _Bad(field, message)
+
+
+def _integer(value: Any, field: str, low: int = 0) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        _fail(field, f"expected an integer, found {_shown(value)}")
+    if value < low:
+        _fail(field, f"expected an integer of at least {low}, found {value}")
+    return value
+
+
+def _number(value: Any, field: str, low: float = -math.inf, high: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        _fail(field, f"expected a number, found {_shown(value)}")
+    if not math.isfinite(value) or not low <= value <= high:
+        where = "a finite number" if math.isinf(low) and math.isinf(high) else f"a number in [{low}, {high}]"
+        _fail(field, f"expected {where}, found {value}")
+    return float(value)
+
+
+def _string(value: Any, field: str) -> str:
+    if not isinstance(value, str):
+        _fail(field, f"expected a string, found {_shown(value)}")
+    return value
+
+
+def _list(value: Any, field: str) -> list[Any]:
+    if not isinstance(value, list):
+        _fail(field, f"expected a list, found {_shown(value)}")
+    return value
+
+
+def _object(value: Any, field: str, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``value``, a dict with string keys: the ``required`` ones, and no
+    others than ``optional``."""
+    if not isinstance(value, dict):
+        _fail(field, f"expected an object, found {_shown(value)}")
+    for key in required:
+        if key not in value:
+            _fail(field, f"no {key!r} key")
+    for key in value:
+        if key not in required and key not in optional:
+            _fail(field, f"unknown key {_shown(key)}")
+    return value
+
+
+def _key(field: str, key: str) -> str:
+    return f"{field}.{key}" if field else key
+
+
+class _Parts:
+    """What the metadata builds: the action space, the sets, the actions."""
+
+    def __init__(self, space: _core.ActionSpace, actions: list[int], regular: _core.ActionSet,
+                 rtp: Optional[_core.ActionSet]) -> None:
+        self.space = space
+        self.actions = actions
+        self.regular = regular
+        self.rtp = rtp
+
+
+class _Meta:
+    """The checks of a solution's metadata, every field: the one reader of
+    :meth:`AuxiliarySolution.load`, and what :meth:`AuxiliarySolution.save`
+    holds a solution to before writing it, so that it never writes what
+    ``load`` refuses. A failed check raises :class:`_Bad`."""
+
+    def __init__(self, meta: Any) -> None:
+        self.meta = meta
+
+    def check(self) -> _Parts:
+        """Every field checked (but ``format`` and ``version``, which the
+        reader checks first)."""
+        meta = _object(self.meta, "", _META_KEYS)
+        _string(meta["package"], "package")
+        space = self._space(meta["space_groups"], meta["space_actions"])
+        n = len(space)
+        actions = self._actions(meta["actions"], n)
+        text = _string(meta["layout"], "layout")
+        try:
+            _core.Values.size_of(text, len(actions))
+        except ValueError as e:
+            _fail("layout", str(e).removeprefix("layout: "))
+        self._observation(meta["observation"], json.loads(text))
+        regular = self._set(meta["regular"], "regular", space)
+        rtp = None if meta["rtp"] is None else self._set(meta["rtp"], "rtp", space)
+        self._diagnostics(meta["diagnostics"], n)
+        return _Parts(space, actions, regular, rtp)
+
+    @staticmethod
+    def _space(groups: Any, actions: Any) -> _core.ActionSpace:
+        groups = _list(groups, "space_groups")
+        if not groups:
+            _fail("space_groups", "no groups")
+        index: dict[str, int] = {}
+        for i, g in enumerate(groups):
+            index.setdefault(_string(g, f"space_groups[{i}]"), i)
+        parts = []
+        for i, a in enumerate(_list(actions, "space_actions")):
+            field = f"space_actions[{i}]"
+            if not isinstance(a, list) or len(a) != 3:
+                _fail(field, f"expected [label, group, parameter], found {_shown(a)}")
+            label, group, param = a
+            _string(label, f"{field}[0]")
+            if _string(group, f"{field}[1]") not in index:
+                _fail(f"{field}[1]", f"group {_shown(group)} is not one of space_groups")
+            if param is not None:
+                _number(param, f"{field}[2]")
+            parts.append((label, index[group], param))
+        try:
+            return _core.ActionSpace(groups, parts)
+        except ValueError as e:
+            _fail("space_actions", str(e).removeprefix("actions: "))
+
+    @staticmethod
+    def _actions(value: Any, n: int) -> list[int]:
+        actions = _list(value, "actions")
+        if not actions:
+            _fail("actions", "a solution has at least one action")
+        seen = set()
+        for a in actions:
+            if isinstance(a, bool) or not isinstance(a, int):
+                _fail("actions", f"expected action indices (integers), found {_shown(a)}")
+            if not 0 <= a < n:
+                _fail("actions", f"action {a} is not in the space of {n} actions")
+            if a in seen:
+                _fail("actions", f"action {a} appears twice")
+            seen.add(a)
+        return actions
+
+    @staticmethod
+    def _observation(value: Any, layout: dict[str, Any]) -> None:
+        field = "observation"
+        kind = value.get("kind") if isinstance(value, dict) else None
+        if kind == "discrete":
+            _Meta._discrete(value, field)
+            if layout["kind"] != "table" or layout["n_states"] != value["n"]:
+                _fail(f"{field}.n", f"{value['n']} states, but the values are laid out as {_layout(layout)}")
+        elif kind == "box":
+            dims = _Meta._box(value, field)
+            if layout["kind"] != "tiles" or len(layout["low"]) != dims:
+                _fail(f"{field}.shape", f"{dims} numbers, but the values are laid out as {_layout(layout)}")
+        elif kind == "features":
+            _object(value, field, ("kind", "n_features", "active", "input"))
+            for key in ("n_features", "active"):
+                _integer(value[key], f"{field}.{key}", 1)
+                if layout["kind"] != "features" or layout[key] != value[key]:
+                    _fail(f"{field}.{key}", f"{value[key]}, but the values are laid out as {_layout(layout)}")
+            inner = value["input"]
+            inner_kind = inner.get("kind") if isinstance(inner, dict) else None
+            if inner_kind == "discrete":
+                _Meta._discrete(inner, f"{field}.input")
+            elif inner_kind == "box":
+                _Meta._box(inner, f"{field}.input")
+            elif inner_kind == "other":
+                _object(inner, f"{field}.input", ("kind",))
+            else:
+                _fail(f"{field}.input", f"expected a discrete, box or other form, found {_shown(inner)}")
+        else:
+            _fail(field, f"expected a discrete, box or features form, found {_shown(value)}")
+
+    @staticmethod
+    def _discrete(value: dict[str, Any], field: str) -> None:
+        _object(value, field, ("kind", "start", "n"))
+        _integer(value["start"], f"{field}.start", -(2**63))
+        _integer(value["n"], f"{field}.n", 1)
+
+    @staticmethod
+    def _box(value: dict[str, Any], field: str) -> int:
+        """The number of numbers of a ``box`` form."""
+        _object(value, field, ("kind", "shape"), ("clip",))
+        dims = 1
+        for i, d in enumerate(_list(value["shape"], f"{field}.shape")):
+            dims *= _integer(d, f"{field}.shape[{i}]", 1)
+        if "clip" in value:
+            clip = _list(value["clip"], f"{field}.clip")
+            if len(clip) != 2:
+                _fail(f"{field}.clip", f"expected [low, high], found {_shown(clip)}")
+            low, high = (_list(b, f"{field}.clip[{j}]") for j, b in enumerate(clip))
+            for j, bound in enumerate((low, high)):
+                if len(bound) != dims:
+                    _fail(f"{field}.clip[{j}]", f"expected {dims} numbers, found {len(bound)}")
+                for i, x in enumerate(bound):
+                    _number(x, f"{field}.clip[{j}][{i}]")
+            for i, (lo, hi) in enumerate(zip(low, high)):
+                if lo > hi:
+                    _fail(f"{field}.clip", f"dimension {i} has low {lo} above high {hi}")
+        return dims
+
+    @staticmethod
+    def _set(value: Any, field: str, space: _core.ActionSpace) -> _core.ActionSet:
+        try:
+            return _core.ActionSet.from_json(_string(value, field), space)
+        except ValueError as e:
+            _fail(field, str(e).removeprefix("text: "))
+
+    @staticmethod
+    def _diagnostics(value: Any, n: int) -> None:
+        """The diagnostics: an object whose keys that this package reads are
+        of their shapes (others, which a later library may add, are kept as
+        they are)."""
+        field = "diagnostics"
+        if not isinstance(value, dict):
+            _fail(field, f"expected an object, found {_shown(value)}")
+        d = value
+        for key in ("episodes", "steps", "terminated"):
+            if key in d:
+                _integer(d[key], f"{field}.{key}")
+        if "terminated" in d and "episodes" in d and d["terminated"] > d["episodes"]:
+            _fail(f"{field}.terminated", f"{d['terminated']} of {d['episodes']} episodes")
+        if "terminates" in d and not isinstance(d["terminates"], bool):
+            _fail(f"{field}.terminates", f"expected true or false, found {_shown(d['terminates'])}")
+        last = 0
+        for i, block in enumerate(_list(d.get("curve", []), f"{field}.curve")):
+            at = f"{field}.curve[{i}]"
+            _object(block, at, _BLOCK_KEYS)
+            episode = _integer(block["episode"], f"{at}.episode", last + 1)
+            last = episode
+            _number(block["mean_return"], f"{at}.mean_return")
+            _number(block["mean_steps"], f"{at}.mean_steps", 0.0)
+            _number(block["terminated"], f"{at}.terminated", 0.0, 1.0)
+        if "coverage" in d:
+            at = f"{field}.coverage"
+            c = _object(d["coverage"], at, _COVERAGE_KEYS)
+            points = _integer(c["points"], f"{at}.points")
+            for key in ("untried_greedy", "rarely_visited"):
+                if _integer(c[key], f"{at}.{key}") > points:
+                    _fail(f"{at}.{key}", f"{c[key]} of {points} points")
+            seen = set()
+            for a in _list(c["untried_only"], f"{at}.untried_only"):
+                if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a < n or a in seen:
+                    _fail(f"{at}.untried_only", f"expected distinct actions of the space of {n}, found {_shown(a)}")
+                seen.add(a)
+        for i, w in enumerate(_list(d.get("warnings", []), f"{field}.warnings")):
+            _string(w, f"{field}.warnings[{i}]")
+
+
+def _layout(layout: dict[str, Any]) -> str:
+    """A layout, for a message: ``a table of 6 states``."""
+    if layout["kind"] == "table":
+        return f"a table of {layout['n_states']} states"
+    if layout["kind"] == "features":
+        return f"{layout['n_features']} features, {layout['active']} active"
+    return f"tiles over {len(layout['low'])} numbers"
+
+
+def _finite(text: str) -> float:
+    """A JSON number, refused if it is out of the range of a float."""
+    x = float(text)
+    if not math.isfinite(x):
+        raise ValueError(f"the number {text[:40]} is out of range")
+    return x
+
+
+def _constant(text: str) -> NoReturn:
+    raise ValueError(f"{text} is not a JSON number")
+
+
+def _directory(data: bytes) -> tuple[int, int]:
+    """The number of entries and the size of the zip's central directory,
+    found where :mod:`zipfile` finds them (the end record, at the end or
+    before a comment of at most 64 KiB, and the zip64 end record before
+    it), so that they are checked before :mod:`zipfile` reads the
+    directory."""
+    end = len(data) - 22
+    if not (end >= 0 and data[end:end + 4] == b"PK\x05\x06" and data[-2:] == b"\x00\x00"):
+        end = data.rfind(b"PK\x05\x06", max(len(data) - (1 << 16) - 22, 0))
+        if end < 0 or len(data) - end < 22:
+            raise ValueError("not a zip file")
+    entries, size = struct.unpack("<10xHL6x", data[end:end + 22])
+    locator = end - 20
+    if locator >= 0 and data[locator:locator + 4] == b"PK\x06\x07":
+        record = locator - 56
+        if record >= 0 and data[record:record + 4] == b"PK\x06\x06":
+            entries, size = struct.unpack("<32xQQ8x", data[record:record + 56])
+    return entries, size
+
+
+def _npy_header(member: Any, size: int, what: str) -> tuple[tuple[int, ...], bool, np.dtype, int]:
+    """The shape, order and dtype of an ``.npy`` member of ``size`` bytes
+    (read from its stream, at most :data:`_NPY_HEADER` bytes of header), and
+    the bytes of data the member holds after them."""
+    magic = member.read(8)
+    if len(magic) != 8 or magic[:6] != b"\x93NUMPY" or magic[6] not in (1, 2):
+        raise ValueError(f"{what}: not a numpy array of format 1 or 2")
+    width = 2 if magic[6] == 1 else 4
+    length = int.from_bytes(member.read(width), "little")
+    if length > _NPY_HEADER:
+        raise ValueError(f"{what}: a header of {length} bytes, over numpy's limit of {_NPY_HEADER}")
+    header = member.read(length)
+    if len(header) != length:
+        raise ValueError(f"{what}: the header is cut short")
+    fp = io.BytesIO(magic + length.to_bytes(width, "little") + header)
+    version = np.lib.format.read_magic(fp)
+    read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+    shape, fortran, dtype = read(fp)
+    return shape, fortran, dtype, size - (8 + width + length)
+
+
+def _read_exactly(member: Any, n: int, what: str) -> bytes:
+    """``n`` bytes of a member's stream, read no further than ``n + 1``."""
+    data = member.read(n + 1)
+    if len(data) != n:
+        raise ValueError(f"{what}: {len(data)} bytes of data where the header gives {n}")
+    return data
+
+
+def _read_npz(data: bytes, name: str) -> tuple[dict[str, Any], _Parts, bytes, int]:
+    """The metadata (parsed JSON, every field checked), what it builds, the
+    values' member and where in it the values begin, of the saved solution
+    ``name`` held in ``data``, every
+    size checked before it is read: the zip's directory, each member's
+    declared size against the limit for a saved solution (a member is read
+    no further than that size), the metadata's header against its member's
+    size, and the values' header against the number of values the layout
+    holds. Any failure is one ``ValueError`` naming the file."""
+    ours = False
+    try:
+        entries, size = _directory(data)
+        if entries != len(_MEMBERS) or size > _DIRECTORY:
+            raise ValueError(f"a zip of {entries} entries ({size} bytes of directory); a saved solution has "
+                             f"{len(_MEMBERS)}, {' and '.join(_MEMBERS)}")
+        with zipfile.ZipFile(io.BytesIO(data)) as npz:
+            infos = npz.infolist()
+            if sorted(i.filename for i in infos) != list(_MEMBERS):
+                raise ValueError(f"members {sorted(i.filename for i in infos)}, not {' and '.join(_MEMBERS)}")
+            for info in infos:
+                if info.flag_bits & 1:
+                    raise ValueError(f"{info.filename}: encrypted")
+                if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                    raise ValueError(f"{info.filename}: compressed with method {info.compress_type}")
+            if sum(i.file_size for i in infos) > _core.SOLUTION_LIMIT:
+                raise ValueError(f"{sum(i.file_size for i in infos)} bytes when decompressed, over the limit of "
+                                 f"{_core.SOLUTION_LIMIT} bytes for a saved solution")
+            info = npz.getinfo("meta.npy")
+            with npz.open(info) as member:
+                shape, _, dtype, left = _npy_header(member, info.file_size, "meta")
+                if shape != () or dtype.kind != "U" or dtype.byteorder not in ("<", "=") or left != dtype.itemsize:
+                    raise ValueError(f"meta: expected one string, found {dtype} of shape {shape} in {left} bytes")
+                text = _read_exactly(member, left, "meta").decode("utf-32-le").rstrip("\x00")
+            try:
+                meta = json.loads(text, parse_float=_finite, parse_constant=_constant)
+            except RecursionError:
+                raise ValueError("meta: nested too deeply to be a solution's metadata") from None
+            except ValueError as e:
+                raise ValueError(f"meta: not JSON ({e})") from None
+            del text
+            if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+                raise ValueError(f"no {FORMAT!r} format")
+            version = meta.get("version")
+            if isinstance(version, bool) or version != VERSION:
+                raise _Version(version)
+            ours = True
+            parts = _Meta(meta).check()
+            k = len(parts.actions)
+            wanted = _core.Values.size_of(meta["layout"], k)
+            info = npz.getinfo("q.npy")
+            with npz.open(info) as member:
+                q_shape, fortran, dtype, left = _npy_header(member, info.file_size, "q")
+            if dtype != np.dtype("<f4") or len(q_shape) != 1 or fortran:
+                raise _Damaged(f"q: expected a flat float32 array, found {dtype} of shape {q_shape}")
+            if q_shape != (wanted,) or left != 4 * wanted:
+                raise _Damaged(f"q: expected {wanted // k} x {k} float32 values ({4 * wanted} bytes) for the "
+                               f"layout, found shape {q_shape} in {left} bytes")
+            # The member whole, header and values, in one read (one copy).
+            with npz.open(info) as member:
+                q = _read_exactly(member, info.file_size, "q")
+            offset = info.file_size - left
+    except _Version as e:
+        raise ValueError(f"{name}: format version {e.version!r}; this package reads {VERSION}") from None
+    except _Bad as e:
+        raise ValueError(f"{name}: meta{'.' + e.field if e.field else ''}: {e.message}") from None
+    except _Damaged as e:
+        raise ValueError(f"{name}: damaged auxiliary solution ({e})") from None
+    except RecursionError:
+        raise ValueError(f"{name}: not a saved auxiliary solution (nested too deeply)") from None
+    except (ValueError, zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, struct.error,
+            NotImplementedError, RuntimeError, OverflowError, KeyError, IndexError, TypeError, SyntaxError) as e:
+        what = "damaged auxiliary solution" if ours else "not a saved auxiliary solution"
+        raise ValueError(f"{name}: {what} ({e})") from None
+    return meta, parts, q, offset
+
+
+class _Damaged(Exception):
+    """A saved solution whose values do not fit its metadata."""
+
+
+class _Version(Exception):
+    """A saved solution of another format version."""
+
+    def __init__(self, version: Any) -> None:
+        super().__init__(version)
+        self.version = version

@@ -74,6 +74,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
     m.add_function(wrap_pyfunction!(world::read_task_file, m)?)?;
+    m.add_function(wrap_pyfunction!(solution::read_solution_file, m)?)?;
+    m.add_function(wrap_pyfunction!(solution::write_solution_file, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::figure8, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(environments::figure8_environments, m)?)?;
@@ -82,6 +84,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "SHIPPED_MAPS",
         world::SHIPPED.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
     )?;
+    m.add("SOLUTION_LIMIT", action_transfer::files::SOLUTION.bytes)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyByteArray, PyBytes, PyString};
 use rand::SeedableRng;
 
 use action_transfer::action_set::ActionSet as RustSet;
@@ -231,16 +232,30 @@ impl ActionSet {
         Ok(Self::wrap(set, &space.space))
     }
 
-    /// Reads an action-set JSON document (as `atx transfer` writes it)
-    /// against `space`: each entry is matched by label, else by direction and
-    /// p, else by index.
+    /// Reads an action-set JSON document (as `atx transfer` writes it;
+    /// `text` a str, or UTF-8 bytes) against `space`: each entry is matched
+    /// by label, else by direction and p, else by index. Anything else is
+    /// one `ValueError` starting `text: ` (`text: not an action set: no
+    /// "actions" key`).
     #[staticmethod]
-    fn from_json(text: &str, space: ActionSpace) -> PyResult<Self> {
-        let doc: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
-        let set = RustSet::from_json(&doc, &space.space)
-            .map_err(|e| PyValueError::new_err(format!("text: {e}")))?;
-        Ok(Self::wrap(set, &space.space))
+    fn from_json(text: &Bound<'_, PyAny>, space: ActionSpace) -> PyResult<Self> {
+        let bad = |m: String| PyValueError::new_err(format!("text: {m}"));
+        let set = if let Ok(s) = text.cast::<PyString>() {
+            let s = s
+                .to_cow()
+                .map_err(|_| bad("the text is not valid Unicode (it holds a lone surrogate)".into()))?;
+            RustSet::from_json_slice(s.as_bytes(), &space.space)
+        } else if let Ok(b) = text.cast::<PyBytes>() {
+            RustSet::from_json_slice(b.as_bytes(), &space.space)
+        } else if let Ok(b) = text.cast::<PyByteArray>() {
+            RustSet::from_json_slice(&b.to_vec(), &space.space)
+        } else {
+            return Err(bad(format!(
+                "expected JSON text (a str or bytes), found {}",
+                text.get_type().name()?
+            )));
+        };
+        Ok(Self::wrap(set.map_err(|e| bad(e.to_string()))?, &space.space))
     }
 
     /// The JSON document, exactly as `atx transfer -o SET.json` writes it.

@@ -7,10 +7,14 @@
 //! same order, ties to the lowest action), and they survive a round trip
 //! through `layout()` and `q_bytes()` bit for bit.
 
-use pyo3::exceptions::PyValueError;
+use std::path::PathBuf;
+
+use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use serde::{Deserialize, Serialize};
+
+use action_transfer::files;
 
 use action_transfer::env::{BoxSpace, ObservationSpace};
 use action_transfer::learn::{
@@ -246,63 +250,18 @@ impl Values {
     }
 
     /// Values from their parts, as `layout()`, `actions` and `q_bytes()`
-    /// give them; every size and number is checked.
+    /// give them (the values from byte `offset` of `q` on, so that they can
+    /// be read from a larger buffer without a copy); every size and number
+    /// is checked (a layout's `counts`, when given, must be the counts of
+    /// its tiles).
     #[staticmethod]
-    fn from_parts(layout: &str, actions: Vec<usize>, q: &[u8]) -> PyResult<Values> {
+    #[pyo3(signature = (layout, actions, q, offset=0))]
+    fn from_parts(layout: &str, actions: Vec<usize>, q: &[u8], offset: usize) -> PyResult<Values> {
         let bad = |m: String| PyValueError::new_err(m);
-        let mut doc: serde_json::Value =
-            serde_json::from_str(layout).map_err(|e| bad(format!("layout: {e}")))?;
-        if let Some(o) = doc.as_object_mut() {
-            o.remove("counts");
-        }
-        let layout: Layout = serde_json::from_value(doc).map_err(|e| bad(format!("layout: {e}")))?;
+        let (layout, tiles, rows) = parsed_layout(layout, actions.len()).map_err(bad)?;
+        let q = q.get(offset..).unwrap_or_default();
         let k = actions.len();
-        if k == 0 {
-            return Err(bad("actions: a solution has at least one action".into()));
-        }
-        let tiles = match &layout {
-            Layout::Table { .. } => None,
-            Layout::Features { n_features, active } => {
-                ActiveFeatures::new(*n_features, *active)
-                    .map_err(|e| bad(format!("layout: {}", e.keyed())))?;
-                None
-            }
-            Layout::Tiles {
-                tilings,
-                tile_width,
-                low,
-                high,
-                units,
-            } => {
-                let tiling = StateTiling {
-                    tilings: *tilings,
-                    tile_width: *tile_width,
-                };
-                tiling
-                    .check()
-                    .map_err(|e| bad(format!("layout: {}", e.keyed())))?;
-                let space = checked_box(low, high, units).map_err(|e| bad(format!("layout: {e}")))?;
-                // Tiles along dimension i, as `StateTiles` counts them.
-                let n = *tilings as f64;
-                let per_tiling: f64 = (0..low.len())
-                    .map(|i| {
-                        let quanta = ((high[i] - low[i]) * n / (tile_width * units[i])).ceil();
-                        ((quanta + (2 * i + 1) as f64 * (n - 1.0)) / n).floor() + 1.0
-                    })
-                    .product();
-                if per_tiling * *tilings as f64 * k as f64 > MAX_VALUES as f64 {
-                    return Err(bad(format!("layout: more than {MAX_VALUES} values")));
-                }
-                Some(StateTiles::with_units(&tiling, &space, units))
-            }
-        };
-        let rows = match (&layout, &tiles) {
-            (Layout::Table { n_states }, _) => *n_states,
-            (Layout::Features { n_features, .. }, _) => *n_features,
-            (_, Some(t)) => t.n_tiles(),
-            (_, None) => unreachable!("compiled above"),
-        };
-        if rows as f64 * k as f64 > MAX_VALUES as f64 || q.len() != rows * k * 4 {
+        if q.len() != rows * k * 4 {
             return Err(bad(format!(
                 "q: expected {rows} x {k} float32 values ({} bytes), found {} bytes",
                 rows * k * 4,
@@ -323,6 +282,144 @@ impl Values {
             q,
         })
     }
+
+    /// How many values a layout (JSON, as `layout()` gives it) holds for
+    /// `k` actions, checked as `from_parts` checks it, before any value is
+    /// read.
+    #[staticmethod]
+    fn size_of(layout: &str, k: usize) -> PyResult<usize> {
+        let (_, _, rows) = parsed_layout(layout, k).map_err(PyValueError::new_err)?;
+        Ok(rows * k)
+    }
+
+    /// How many of the values are not finite (NaN or infinite): 0 for
+    /// values a learner kept in range.
+    fn non_finite(&self) -> usize {
+        self.q.iter().filter(|v| !v.is_finite()).count()
+    }
+}
+
+/// A layout (JSON) for `k` actions, checked: the layout, its compiled
+/// tiles, and its number of rows. At most [`MAX_VALUES`] values; a tile
+/// layout's `counts`, when given, must be those of its tiles.
+fn parsed_layout(layout: &str, k: usize) -> Result<(Layout, Option<StateTiles>, usize), String> {
+    let mut doc: serde_json::Value = serde_json::from_str(layout).map_err(|e| format!("layout: {e}"))?;
+    let counts = doc.as_object_mut().and_then(|o| o.remove("counts"));
+    let layout: Layout = serde_json::from_value(doc).map_err(|e| format!("layout: {e}"))?;
+    if k == 0 {
+        return Err("actions: a solution has at least one action".into());
+    }
+    let tiles = match &layout {
+        Layout::Table { n_states } => {
+            if *n_states == 0 {
+                return Err("layout: a table has at least one state, found n_states 0".into());
+            }
+            None
+        }
+        Layout::Features { n_features, active } => {
+            ActiveFeatures::new(*n_features, *active).map_err(|e| format!("layout: {}", e.keyed()))?;
+            None
+        }
+        Layout::Tiles {
+            tilings,
+            tile_width,
+            low,
+            high,
+            units,
+        } => {
+            let tiling = StateTiling {
+                tilings: *tilings,
+                tile_width: *tile_width,
+            };
+            tiling.check().map_err(|e| format!("layout: {}", e.keyed()))?;
+            let space = checked_box(low, high, units).map_err(|e| format!("layout: {e}"))?;
+            // Tiles along dimension i, as `StateTiles` counts them.
+            let n = *tilings as f64;
+            let per_tiling: f64 = (0..low.len())
+                .map(|i| {
+                    let quanta = ((high[i] - low[i]) * n / (tile_width * units[i])).ceil();
+                    ((quanta + (2 * i + 1) as f64 * (n - 1.0)) / n).floor() + 1.0
+                })
+                .product();
+            if per_tiling * *tilings as f64 * k as f64 > MAX_VALUES as f64 {
+                return Err(format!("layout: more than {MAX_VALUES} values"));
+            }
+            Some(StateTiles::with_units(&tiling, &space, units))
+        }
+    };
+    match (&tiles, counts) {
+        (_, None) => {}
+        (Some(t), Some(c)) if c == serde_json::Value::from(t.counts()) => {}
+        (Some(t), Some(c)) => {
+            return Err(format!(
+                "layout: counts {c} are not the tiles of this layout, {:?}",
+                t.counts()
+            ));
+        }
+        (None, Some(_)) => return Err("layout: only a tile layout has counts".into()),
+    }
+    let rows = match (&layout, &tiles) {
+        (Layout::Table { n_states }, _) => *n_states,
+        (Layout::Features { n_features, .. }, _) => *n_features,
+        (_, Some(t)) => t.n_tiles(),
+        (_, None) => unreachable!("compiled above"),
+    };
+    if rows as f64 * k as f64 > MAX_VALUES as f64 {
+        return Err(format!(
+            "layout: {rows} rows of {k} actions are more than {MAX_VALUES} values"
+        ));
+    }
+    Ok((layout, tiles, rows))
+}
+
+/// The bytes of the saved solution at `path`, read as the library reads
+/// every input file ([`files::read`]): only a regular file (a symbolic link
+/// is followed to one), within [`files::SOLUTION`]'s limit, checked before
+/// reading. A FIFO, a device, a directory or a file over the limit is a
+/// `ValueError` starting with the path (`sol.npz: a FIFO, not a regular
+/// file`); a file that cannot be opened is the system's `OSError`
+/// (`FileNotFoundError` for a missing one), naming the file.
+#[pyfunction]
+pub fn read_solution_file(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyBytes>> {
+    let bytes = py
+        .detach(|| files::read(&path, &files::SOLUTION))
+        .map_err(|e| read_error(&path, &e))?;
+    Ok(PyBytes::new(py, &bytes))
+}
+
+/// A reading error as Python raises it: an error of the system (its errno
+/// kept, so that a missing file is `FileNotFoundError`) as `OSError` with
+/// the file name, anything else as a `ValueError` starting with the path.
+fn read_error(path: &std::path::Path, e: &std::io::Error) -> PyErr {
+    match e.raw_os_error() {
+        Some(errno) => {
+            let text = e.to_string();
+            let text = text.split(" (os error").next().unwrap_or(&text).to_string();
+            PyOSError::new_err((errno, text, path.display().to_string()))
+        }
+        None => PyValueError::new_err(format!("{}: {e}", path.display())),
+    }
+}
+
+/// Writes the saved solution `contents` to `path` with the library's one
+/// atomic writer, the one `atx` writes every output with
+/// (`action_transfer::experiment::write_atomic`): a temporary file beside
+/// the target, then a rename, so a reader sees the old file or the
+/// complete new one. A symbolic link is followed (its target is replaced,
+/// the link stays); a path that exists and is not a regular file (a
+/// device, a FIFO, a directory) is refused with `atx`'s message as a
+/// `ValueError`, and left as it is; so are contents over
+/// [`files::SOLUTION`]'s limit, which [`read_solution_file`] would refuse.
+/// A new file gets `0666` less the umask, a replaced one keeps its mode. A
+/// write that fails (a full disk, a directory without write permission) is
+/// an `OSError` naming the file, and leaves no temporary file.
+#[pyfunction]
+pub fn write_solution_file(py: Python<'_>, path: PathBuf, contents: &[u8]) -> PyResult<()> {
+    files::within(contents.len() as u64, &files::SOLUTION)
+        .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
+    action_transfer::experiment::check_output(&path).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    py.detach(|| action_transfer::experiment::write_atomic(&path, contents))
+        .map_err(|e| PyOSError::new_err(e.to_string()))
 }
 
 /// An auxiliary task solved by Q-learning: its regular set, RTP's set when

@@ -1,8 +1,13 @@
 //! Action sets with relevance weights (Sherstov & Stone, "Relevance-weighted
 //! action selection").
 
+use std::borrow::Cow;
+use std::collections::HashMap;
+use std::fmt;
+
 use rand::Rng;
 use rand::seq::index;
+use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -28,6 +33,15 @@ pub struct ActionSet {
 /// Far above the rounding of a sum of normalised weights (about `n * 1e-16`
 /// for `n` actions), far below any meaningful difference in relevance.
 pub(crate) const RELEVANCE_TOLERANCE: f64 = 1e-9;
+
+/// Most JSON values (each number, string, boolean, null, array and object
+/// counts one) that the provenance of a set read from JSON may hold: a
+/// stored continuous set of the most pieces
+/// ([`crate::continuous_actions::MAX_PIECES`]) takes about 500,000, the
+/// sets the commands write a few dozen. It bounds the memory a set file's
+/// provenance takes (about 100 bytes a value at most), which a file of
+/// small values would otherwise make some 50 times the file's size.
+pub const MAX_PROVENANCE_VALUES: usize = 1_000_000;
 
 /// An action set that cannot be built or loaded.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -87,6 +101,13 @@ impl ActionSet {
         let total: f64 = weighted.iter().map(|&(_, w)| w).sum();
         if total <= 0.0 {
             return Err(ActionSetError::Relevance("all weights are zero".into()));
+        }
+        if !total.is_finite() {
+            // Dividing by an infinite sum would make every weight zero.
+            return Err(ActionSetError::Relevance(format!(
+                "the weights sum to more than the largest number ({:e}); give them on a smaller scale",
+                f64::MAX
+            )));
         }
         let keep = keep_normalised && (total - 1.0).abs() <= RELEVANCE_TOLERANCE;
         Ok(Self {
@@ -212,8 +233,8 @@ impl ActionSet {
             .zip(&self.relevance)
             .map(|(&a, &relevance)| ActionEntry {
                 index: Some(a),
-                label: Some(space.get(a).label.clone()),
-                direction: Some(space.group_name(a).to_string()),
+                label: Some(Cow::Borrowed(space.get(a).label.as_str())),
+                direction: Some(Cow::Borrowed(space.group_name(a))),
                 p: space.get(a).param,
                 relevance,
             })
@@ -232,74 +253,329 @@ impl ActionSet {
     /// that names an action the space lacks is an error. Relevance that sums
     /// to one (within `RELEVANCE_TOLERANCE`) is kept as written, so a set
     /// read back from the document [`to_json`](Self::to_json) wrote is equal
-    /// to the set written; other weights are normalised.
+    /// to the set written; other weights are normalised. The provenance (every
+    /// key but `actions` and `size`) holds at most [`MAX_PROVENANCE_VALUES`]
+    /// JSON values.
     pub fn from_json(doc: &serde_json::Value, space: &ActionSpace) -> Result<Self, ActionSetError> {
-        let object = doc
-            .as_object()
-            .ok_or_else(|| ActionSetError::Format("expected a JSON object".into()))?;
-        if object.contains_key("intervals") && !object.contains_key("actions") {
-            return Err(ActionSetError::Format(
-                "this is a continuous action set (p-intervals per direction); this task's actions are discrete"
-                    .into(),
-            ));
+        if !doc.is_object() {
+            return Err(ActionSetError::Format("expected a JSON object".into()));
         }
-        let entries = object
-            .get("actions")
-            .ok_or_else(|| ActionSetError::Format("no \"actions\" key".into()))?;
-        let entries: Vec<ActionEntry> =
-            serde_json::from_value(entries.clone()).map_err(|e| ActionSetError::Format(e.to_string()))?;
-        let mut pairs = Vec::with_capacity(entries.len());
-        for entry in &entries {
-            let action = entry.resolve(space).map_err(|e| match e {
-                // The pieces of a continuous set (as the continuous-action
-                // experiment stores them) on a task without those pieces.
-                ActionSetError::UnknownAction(_) if object.contains_key("continuous") => ActionSetError::Format(
-                    "this is a continuous action set (the pieces of p-intervals); this task's actions are discrete"
-                        .into(),
-                ),
-                e => e,
-            })?;
-            pairs.push((action, entry.relevance));
-        }
-        let mut set = Self::from_relevance(pairs, space.len())?;
-        set.provenance = object
-            .iter()
-            .filter(|(k, _)| k.as_str() != "actions" && k.as_str() != "size")
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
-        Ok(set)
+        Document { space }
+            .deserialize(doc)
+            .map_err(|e| ActionSetError::Format(e.to_string()))?
+    }
+
+    /// [`from_json`](Self::from_json) of JSON text (as UTF-8 bytes), read
+    /// straight into the set: no tree of the document is built, so reading
+    /// takes little more memory than the text (the entries, 16 bytes each,
+    /// and the provenance). A syntax error is a [`ActionSetError::Format`]
+    /// naming its line and column.
+    pub fn from_json_slice(text: &[u8], space: &ActionSpace) -> Result<Self, ActionSetError> {
+        let mut reader = serde_json::Deserializer::from_slice(text);
+        Document { space }
+            .deserialize(&mut reader)
+            .and_then(|set| reader.end().map(|()| set))
+            .map_err(|e| ActionSetError::Format(e.to_string()))?
     }
 }
 
+/// An action-set document read against `space` (the seed of
+/// [`ActionSet::from_json`] and [`ActionSet::from_json_slice`]): `actions`
+/// resolved entry by entry as they are read, the rest kept as provenance.
+/// Errors in the JSON itself are the deserializer's; errors of the set
+/// (an unknown action, a duplicate, bad relevance) are the inner result.
+struct Document<'s> {
+    space: &'s ActionSpace,
+}
+
+impl<'de> DeserializeSeed<'de> for Document<'_> {
+    type Value = Result<ActionSet, ActionSetError>;
+
+    fn deserialize<D: Deserializer<'de>>(self, deserializer: D) -> Result<Self::Value, D::Error> {
+        deserializer.deserialize_map(self)
+    }
+}
+
+impl<'de> Visitor<'de> for Document<'_> {
+    type Value = Result<ActionSet, ActionSetError>;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("an action set (a JSON object)")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        let mut entries = None;
+        let mut provenance = serde_json::Map::new();
+        let mut left = MAX_PROVENANCE_VALUES;
+        while let Some(key) = map.next_key::<String>()? {
+            match key.as_str() {
+                "actions" if entries.is_some() => return Err(de::Error::duplicate_field("actions")),
+                "actions" => entries = Some(map.next_value_seed(Entries { space: self.space })?),
+                "size" => {
+                    map.next_value::<IgnoredAny>()?;
+                }
+                _ => {
+                    let value = map.next_value_seed(Bounded { left: &mut left })?;
+                    provenance.insert(key, value);
+                }
+            }
+        }
+        let Some(entries) = entries else {
+            return Ok(Err(ActionSetError::Format(
+                if provenance.contains_key("intervals") {
+                    "this is a continuous action set (p-intervals per direction); this task's actions are discrete"
+                    .into()
+                } else {
+                    "no \"actions\" key".into()
+                },
+            )));
+        };
+        let pairs = match entries {
+            Ok(pairs) => pairs,
+            // The pieces of a continuous set (as the continuous-action
+            // experiment stores them) on a task without those pieces.
+            Err(ActionSetError::UnknownAction(_)) if provenance.contains_key("continuous") => {
+                return Ok(Err(ActionSetError::Format(
+                    "this is a continuous action set (the pieces of p-intervals); this task's actions are discrete"
+                        .into(),
+                )));
+            }
+            Err(e) => return Ok(Err(e)),
+        };
+        Ok(ActionSet::from_relevance(pairs, self.space.len()).map(|mut set| {
+            set.provenance = provenance;
+            set
+        }))
+    }
+}
+
+/// The `actions` array: each entry resolved against the space as it is
+/// read, so that only `(action, relevance)` pairs are kept. After the first
+/// entry that names no action of the space, the rest are read and dropped.
+struct Entries<'s> {
+    space: &'s ActionSpace,
+}
+
+impl<'de> DeserializeSeed<'de> for Entries<'_> {
+    type Value = Result<Vec<(usize, f64)>, ActionSetError>;
+
+    fn deserialize<D: Deserializer<'de>>(self, deserializer: D) -> Result<Self::Value, D::Error> {
+        deserializer.deserialize_seq(self)
+    }
+}
+
+impl<'de> Visitor<'de> for Entries<'_> {
+    type Value = Result<Vec<(usize, f64)>, ActionSetError>;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a list of actions")
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut lookup = Lookup::new(self.space);
+        let mut pairs = Vec::new();
+        while let Some(entry) = seq.next_element::<ActionEntry<'de>>()? {
+            match entry.resolve(&mut lookup) {
+                Ok(action) => pairs.push((action, entry.relevance)),
+                Err(e) => {
+                    while seq.next_element::<IgnoredAny>()?.is_some() {}
+                    return Ok(Err(e));
+                }
+            }
+        }
+        Ok(Ok(pairs))
+    }
+}
+
+/// A provenance value, as `serde_json::Value` reads it, counting each value
+/// read against the provenance's budget ([`MAX_PROVENANCE_VALUES`]).
+struct Bounded<'b> {
+    left: &'b mut usize,
+}
+
+impl Bounded<'_> {
+    fn take<E: de::Error>(&mut self) -> Result<(), E> {
+        if *self.left == 0 {
+            return Err(E::custom(format!(
+                "the provenance (every key but \"actions\" and \"size\") holds more than \
+                 {MAX_PROVENANCE_VALUES} JSON values"
+            )));
+        }
+        *self.left -= 1;
+        Ok(())
+    }
+}
+
+impl<'de> DeserializeSeed<'de> for Bounded<'_> {
+    type Value = serde_json::Value;
+
+    fn deserialize<D: Deserializer<'de>>(self, deserializer: D) -> Result<Self::Value, D::Error> {
+        deserializer.deserialize_any(self)
+    }
+}
+
+impl<'de> Visitor<'de> for Bounded<'_> {
+    type Value = serde_json::Value;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a JSON value")
+    }
+
+    fn visit_bool<E: de::Error>(mut self, v: bool) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(v.into())
+    }
+
+    fn visit_i64<E: de::Error>(mut self, v: i64) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(v.into())
+    }
+
+    fn visit_u64<E: de::Error>(mut self, v: u64) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(v.into())
+    }
+
+    fn visit_f64<E: de::Error>(mut self, v: f64) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number))
+    }
+
+    fn visit_str<E: de::Error>(mut self, v: &str) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(v.into())
+    }
+
+    fn visit_string<E: de::Error>(mut self, v: String) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(v.into())
+    }
+
+    fn visit_unit<E: de::Error>(mut self) -> Result<Self::Value, E> {
+        self.take()?;
+        Ok(serde_json::Value::Null)
+    }
+
+    fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+        self.visit_unit()
+    }
+
+    fn visit_some<D: Deserializer<'de>>(self, deserializer: D) -> Result<Self::Value, D::Error> {
+        deserializer.deserialize_any(self)
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(mut self, mut seq: A) -> Result<Self::Value, A::Error> {
+        self.take()?;
+        let mut items = Vec::new();
+        while let Some(item) = seq.next_element_seed(Bounded { left: self.left })? {
+            items.push(item);
+        }
+        Ok(serde_json::Value::Array(items))
+    }
+
+    fn visit_map<A: MapAccess<'de>>(mut self, mut map: A) -> Result<Self::Value, A::Error> {
+        self.take()?;
+        let mut object = serde_json::Map::new();
+        while let Some(key) = map.next_key::<String>()? {
+            let value = map.next_value_seed(Bounded { left: self.left })?;
+            object.insert(key, value);
+        }
+        Ok(serde_json::Value::Object(object))
+    }
+}
+
+/// The actions of a space by label, and by group name and parameter, for
+/// resolving the entries of a document in time linear in its length (each
+/// index is built on first use).
+struct Lookup<'s> {
+    space: &'s ActionSpace,
+    /// Label -> the first action with it.
+    labels: Option<HashMap<&'s str, usize>>,
+    /// Group name -> `(parameter, first action with it)`, by parameter.
+    params: Option<HashMap<&'s str, Vec<(f64, usize)>>>,
+}
+
+impl<'s> Lookup<'s> {
+    fn new(space: &'s ActionSpace) -> Self {
+        Self {
+            space,
+            labels: None,
+            params: None,
+        }
+    }
+
+    /// The first action labelled `label` (as [`ActionSpace::find`]).
+    fn label(&mut self, label: &str) -> Option<usize> {
+        let space = self.space;
+        let labels = self.labels.get_or_insert_with(|| {
+            let mut labels = HashMap::with_capacity(space.len());
+            for a in (0..space.len()).rev() {
+                labels.insert(space.get(a).label.as_str(), a);
+            }
+            labels
+        });
+        labels.get(label).copied()
+    }
+
+    /// The first action of a group named `group` whose parameter is within
+    /// `1e-9` of `p`.
+    fn param(&mut self, group: &str, p: f64) -> Option<usize> {
+        let space = self.space;
+        let params = self.params.get_or_insert_with(|| {
+            let mut params: HashMap<&str, Vec<(f64, usize)>> = HashMap::new();
+            for a in 0..space.len() {
+                if let Some(q) = space.get(a).param {
+                    params.entry(space.group_name(a)).or_default().push((q, a));
+                }
+            }
+            for row in params.values_mut() {
+                row.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+                // Of equal parameters only the first action can be found.
+                row.dedup_by(|later, first| later.0 == first.0);
+            }
+            params
+        });
+        let row = params.get(group)?;
+        // `q - p` grows with `q`, so the parameters within 1e-9 of `p` are
+        // one run of the sorted row.
+        let from = row.partition_point(|&(q, _)| q - p <= -1e-9);
+        row[from..]
+            .iter()
+            .take_while(|&&(q, _)| q - p < 1e-9)
+            .filter(|&&(q, _)| (q - p).abs() < 1e-9)
+            .map(|&(_, a)| a)
+            .min()
+    }
+}
+
+/// One entry of a document's `actions`.
 #[derive(Debug, Serialize, Deserialize)]
-struct ActionEntry {
+struct ActionEntry<'a> {
     #[serde(default)]
     index: Option<usize>,
-    #[serde(default)]
-    label: Option<String>,
-    #[serde(default)]
-    direction: Option<String>,
+    #[serde(default, borrow)]
+    label: Option<Cow<'a, str>>,
+    #[serde(default, borrow)]
+    direction: Option<Cow<'a, str>>,
     #[serde(default)]
     p: Option<f64>,
     relevance: f64,
 }
 
-impl ActionEntry {
-    fn resolve(&self, space: &ActionSpace) -> Result<usize, ActionSetError> {
+impl ActionEntry<'_> {
+    fn resolve(&self, lookup: &mut Lookup<'_>) -> Result<usize, ActionSetError> {
         if let Some(label) = &self.label {
-            return space
-                .find(label)
+            return lookup
+                .label(label)
                 .ok_or_else(|| ActionSetError::UnknownAction(format!("{label:?}")));
         }
         if let (Some(d), Some(p)) = (&self.direction, self.p) {
-            return (0..space.len())
-                .find(|&a| {
-                    space.group_name(a) == d && space.get(a).param.is_some_and(|q| (q - p).abs() < 1e-9)
-                })
+            return lookup
+                .param(d, p)
                 .ok_or_else(|| ActionSetError::UnknownAction(format!("{d} p={p}")));
         }
         match self.index {
-            Some(i) if i < space.len() => Ok(i),
+            Some(i) if i < lookup.space.len() => Ok(i),
             Some(i) => Err(ActionSetError::UnknownAction(format!("index {i}"))),
             None => Err(ActionSetError::Format(
                 "each action needs a label, a direction and p, or an index".into(),

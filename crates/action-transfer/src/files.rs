@@ -55,6 +55,15 @@ pub const ACTION_SET: Limit = Limit {
     what: "an action set",
     bytes: 1 << 30,
 };
+/// A saved auxiliary solution (the Python package's
+/// `AuxiliarySolution.save` and `load`, a numpy `.npz`): 1 GiB. Its values
+/// take 4 bytes each, 400 MB at the limit of 10^8 values a solution holds;
+/// the rest (the action space, the sets and how the run went) about 1 KB
+/// per action of the space.
+pub const SOLUTION: Limit = Limit {
+    what: "a saved solution",
+    bytes: 1 << 30,
+};
 /// A run file (`runs/<curve>/<i>.csv`): 16 MiB. A run has at most 100,001
 /// checkpoints of at most about 40 bytes each.
 pub(crate) const RUN: Limit = Limit {
@@ -141,6 +150,13 @@ fn too_large(bytes: u64, limit: &Limit) -> io::Result<()> {
     Ok(())
 }
 
+/// Whether `bytes` bytes are within `limit`, with [`read`]'s error
+/// otherwise (`... bytes, over the limit of 1 GiB for a saved solution`):
+/// for a writer that must not write what its reader would refuse.
+pub fn within(bytes: u64, limit: &Limit) -> io::Result<()> {
+    too_large(bytes, limit)
+}
+
 /// The contents of the regular file at `path` (symbolic links followed),
 /// at most `limit.bytes` long. Anything else is an error whose text says
 /// what the file is (`a FIFO, not a regular file`) or how large (`... bytes,
@@ -225,7 +241,7 @@ mod tests {
     }
 
     /// Every limit above, for the table in `docs/limits.md`.
-    const LIMITS: [Limit; 7] = [MAP, TASK, CONFIG, ACTION_SET, RUN, MANIFEST, RECORD];
+    const LIMITS: [Limit; 8] = [MAP, TASK, CONFIG, ACTION_SET, SOLUTION, RUN, MANIFEST, RECORD];
 
     /// docs/limits.md has a row for every file limit, with its value.
     #[test]

@@ -532,9 +532,7 @@ impl ResultsDir {
             }
             Err(e) => return Err(StoreError(format!("cannot read {}: {e}", path.display()))),
         };
-        let parsed = serde_json::from_slice::<serde_json::Value>(&bytes)
-            .map_err(|e| StoreError(e.to_string()))
-            .and_then(|doc| ActionSet::from_json(&doc, space).map_err(|e| StoreError(e.to_string())));
+        let parsed = ActionSet::from_json_slice(&bytes, space).map_err(|e| StoreError(e.to_string()));
         match (parsed, self.listed(&relative, &bytes)) {
             (Ok(set), Listed::Matches) => Ok(Some(set)),
             (Ok(_), Listed::Differs) => Err(self.untrusted(&relative, Listed::Differs)),

@@ -7,7 +7,9 @@ use std::collections::BTreeSet;
 
 use serde::Serialize;
 
+use super::rtp::{FixedSet, Perturbed};
 use crate::action_set::ActionSet;
+use crate::error::ParamError;
 use crate::learn::{ActionValues, Experience, Observer, QLearning, argmax};
 use crate::mdp::ActionSpace;
 
@@ -176,6 +178,66 @@ impl Diagnostics {
             ));
         }
         out
+    }
+}
+
+/// Refuses an auxiliary run whose sets would be taken from values that are
+/// not finite: the learned `table` at the `points` the regular set is taken
+/// over, and each of RTP's `perturbed` tables at the points outside its
+/// `F` (those its trial's set is taken over). Values diverge to infinity
+/// and then NaN when the learner's steps are too large for its
+/// representation (most often a feature hook that gives an index several
+/// times, each time a step of its own); a greedy action over them means
+/// nothing, so the error names the cause and what to change.
+pub(crate) fn check_finite<Q: ActionValues, F: FixedSet<Q::Observation>>(
+    table: &Q,
+    perturbed: &[Perturbed<Q, F>],
+    points: &[Q::Observation],
+) -> Result<(), ParamError> {
+    let diverged = |table: &Q, counted: &mut dyn Iterator<Item = &Q::Observation>| {
+        let mut at = table.cursor();
+        let (mut bad, mut all) = (0, 0);
+        for point in counted {
+            all += 1;
+            if !table.q_values(point, &mut at).iter().all(|v| v.is_finite()) {
+                bad += 1;
+            }
+        }
+        (bad, all)
+    };
+    let mut found = None;
+    let (bad, all) = diverged(table, &mut points.iter());
+    if bad > 0 {
+        found = Some((bad, all, "the learned values".to_string()));
+    }
+    for (j, p) in perturbed.iter().enumerate() {
+        if found.is_some() {
+            break;
+        }
+        let (bad, all) = diverged(&p.table, &mut points.iter().filter(|x| !p.fixed.contains(x)));
+        if bad > 0 {
+            found = Some((
+                bad,
+                all,
+                format!(
+                    "the values of RTP's perturbed task {} of {}",
+                    j + 1,
+                    perturbed.len()
+                ),
+            ));
+        }
+    }
+    match found {
+        None => Ok(()),
+        Some((bad, all, which)) => Err(ParamError::new(
+            "learner",
+            format!(
+                "the auxiliary run diverged: {which} are not finite (NaN or infinite) at {bad} of the {all} \
+                 observations its set is taken over, so a set taken from them would mean nothing; lower \
+                 the step size (alpha) or the initial value, or give the features distinct indices (an \
+                 index given k times at an observation takes k steps at once)"
+            ),
+        )),
     }
 }
 
@@ -368,6 +430,86 @@ mod tests {
         );
         assert!(
             w[1].starts_with("1 of the 2 states the set is taken over (50%)"),
+            "{w:?}"
+        );
+    }
+
+    #[test]
+    fn values_that_are_not_finite_where_a_set_is_taken_are_an_error() {
+        use crate::learn::{ActionCoding, QTable};
+        use crate::rng::Stream;
+        use crate::transfer::FixedStates;
+        use rand::SeedableRng;
+        let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
+        let sound = QTable::new(&space, 2, &[0, 1, 2], &ActionCoding::Tabular, 0.0);
+        let mut diverged = sound.clone();
+        diverged.update(1, 2, f32::INFINITY, 0.5);
+        // No F: every point counts for the perturbed task's set.
+        let none = FixedStates::draw(2, 0.0, (0.0, 1.0), &mut Stream::seed_from_u64(1));
+        let perturbed = |table: &QTable| {
+            vec![Perturbed {
+                fixed: none.clone(),
+                table: table.clone(),
+            }]
+        };
+        assert_eq!(check_finite(&sound, &perturbed(&sound), &[0, 1]), Ok(()));
+        // The diverged state is not a point the set is taken over.
+        assert_eq!(check_finite(&diverged, &perturbed(&diverged), &[0]), Ok(()));
+        let e = check_finite(&diverged, &perturbed(&sound), &[0, 1]).unwrap_err();
+        assert_eq!(e.name, "learner");
+        assert!(
+            e.message.starts_with(
+                "the auxiliary run diverged: the learned values are not finite (NaN or infinite) at 1 of the 2 \
+                 observations"
+            ),
+            "{e}"
+        );
+        assert!(e.message.contains("lower the step size (alpha)"), "{e}");
+        let e = check_finite(&sound, &perturbed(&diverged), &[0, 1]).unwrap_err();
+        assert!(
+            e.message
+                .contains("the values of RTP's perturbed task 1 of 1 are not finite"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn ties_are_spreads_within_the_learners_resolution() {
+        use crate::learn::{ActionCoding, QTable};
+        let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
+        let mut table = QTable::new(&space, 3, &[0, 1, 2], &ActionCoding::Tabular, 1.0);
+        // State 0: every value 1 (an exact tie). State 1: one value 2e-5
+        // above, within f32::EPSILON * 1 / 0.005 = 2.38e-5; state 2: 3e-5
+        // above, beyond it.
+        table.update(1, 2, 1.00002, 1.0);
+        table.update(2, 2, 1.00003, 1.0);
+        let t = Ties::of(&table, &[0, 1, 2], 0.005);
+        assert_eq!((t.points, t.tied, t.step_size), (3, 2, 0.005));
+        assert!((t.spread - 2e-5).abs() < 1e-6, "{t:?}");
+        // A larger step size resolves finer: only the exact tie is left, as
+        // with no step at all.
+        assert_eq!(Ties::of(&table, &[0, 1, 2], 0.5).tied, 1);
+        assert_eq!(Ties::of(&table, &[0, 1, 2], 0.0).tied, 1);
+        // The resolution scales with the values' magnitude.
+        let mut large = QTable::new(&space, 1, &[0, 1, 2], &ActionCoding::Tabular, 1000.0);
+        large.update(0, 1, 1000.02, 1.0);
+        assert_eq!(Ties::of(&large, &[0], 0.005).tied, 1);
+        assert_eq!(Ties::of(&large, &[0], 0.05).tied, 0);
+        // A single action ties with nothing.
+        let one = ActionSpace::plain(vec!["a".into()]);
+        let single = QTable::new(&one, 2, &[0], &ActionCoding::Tabular, 0.0);
+        assert_eq!(Ties::of(&single, &[0, 1], 0.005).tied, 0);
+        // Tied at 2 of the 3 states: named, with the spread and step size.
+        let d = Diagnostics {
+            ties: Ties::of(&table, &[0, 1, 2], 0.005),
+            ..log(100, 100, 1.0)
+        };
+        let w = d.warnings(&ActionSet::new(vec![(0, 1.0)], 3).unwrap(), &space);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].starts_with("at 2 of the 3 states the set is taken over (67%) every action's value")
+                && w[0].contains("spread at most 2.00e-5")
+                && w[0].contains("step size 5.00e-3"),
             "{w:?}"
         );
     }

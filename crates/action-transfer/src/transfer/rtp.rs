@@ -781,6 +781,7 @@ fn auxiliary<T: Perturbable>(
         .unwrap_or_else(|| ActionSet::full(n_actions))
         .with_method("regular");
     let perturbed = tables.into_perturbed();
+    super::diagnostics::check_finite(&learner.table, &perturbed, &points)?;
     let rtp_set = rtp.map(|r| {
         let trials = perturbed
             .iter()

@@ -79,8 +79,7 @@ pub(crate) fn resolve_actions(spec: &str, problem: &Problem) -> Result<ActionSet
         path => {
             let text =
                 crate::io::read_input_text(std::path::Path::new(path), &action_transfer::files::ACTION_SET)?;
-            let doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| anyhow!("{path}: {e}"))?;
-            ActionSet::from_json(&doc, mdp.actions()).map_err(|e| anyhow!("{path}: {e}"))
+            ActionSet::from_json_slice(text.as_bytes(), mdp.actions()).map_err(|e| anyhow!("{path}: {e}"))
         }
     }
 }
