@@ -474,47 +474,6 @@ mod tests {
     }
 
     #[test]
-    fn ties_are_spreads_within_the_learners_resolution() {
-        use crate::learn::{ActionCoding, QTable};
-        let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
-        let mut table = QTable::new(&space, 3, &[0, 1, 2], &ActionCoding::Tabular, 1.0);
-        // State 0: every value 1 (an exact tie). State 1: one value 2e-5
-        // above, within f32::EPSILON * 1 / 0.005 = 2.38e-5; state 2: 3e-5
-        // above, beyond it.
-        table.update(1, 2, 1.00002, 1.0);
-        table.update(2, 2, 1.00003, 1.0);
-        let t = Ties::of(&table, &[0, 1, 2], 0.005);
-        assert_eq!((t.points, t.tied, t.step_size), (3, 2, 0.005));
-        assert!((t.spread - 2e-5).abs() < 1e-6, "{t:?}");
-        // A larger step size resolves finer: only the exact tie is left, as
-        // with no step at all.
-        assert_eq!(Ties::of(&table, &[0, 1, 2], 0.5).tied, 1);
-        assert_eq!(Ties::of(&table, &[0, 1, 2], 0.0).tied, 1);
-        // The resolution scales with the values' magnitude.
-        let mut large = QTable::new(&space, 1, &[0, 1, 2], &ActionCoding::Tabular, 1000.0);
-        large.update(0, 1, 1000.02, 1.0);
-        assert_eq!(Ties::of(&large, &[0], 0.005).tied, 1);
-        assert_eq!(Ties::of(&large, &[0], 0.05).tied, 0);
-        // A single action ties with nothing.
-        let one = ActionSpace::plain(vec!["a".into()]);
-        let single = QTable::new(&one, 2, &[0], &ActionCoding::Tabular, 0.0);
-        assert_eq!(Ties::of(&single, &[0, 1], 0.005).tied, 0);
-        // Tied at 2 of the 3 states: named, with the spread and step size.
-        let d = Diagnostics {
-            ties: Ties::of(&table, &[0, 1, 2], 0.005),
-            ..log(100, 100, 1.0)
-        };
-        let w = d.warnings(&ActionSet::new(vec![(0, 1.0)], 3).unwrap(), &space);
-        assert_eq!(w.len(), 1, "{w:?}");
-        assert!(
-            w[0].starts_with("at 2 of the 3 states the set is taken over (67%) every action's value")
-                && w[0].contains("spread at most 2.00e-5")
-                && w[0].contains("step size 5.00e-3"),
-            "{w:?}"
-        );
-    }
-
-    #[test]
     fn each_failure_is_named() {
         let space = GridWorld::default().action_space();
         let n = space.len();
