@@ -155,6 +155,7 @@ def solve_builtin(
     polynomial_degree: Optional[int] = None,
     readmit: Optional[dict[str, Union[float, bool]]] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
+    memory_limit: Union[int, str, None] = None,
 ) -> Solution: ...
 def solve_callback(
     env: Any,
@@ -181,6 +182,7 @@ def solve_callback(
     copies: Optional[int] = None,
     readmit: Optional[dict[str, Union[float, bool]]] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
+    memory_limit: Union[int, str, None] = None,
 ) -> Solution: ...
 def learn_builtin(
     world: World,
@@ -199,6 +201,7 @@ def learn_builtin(
     total_timesteps: Optional[int] = None,
     polynomial_degree: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
+    memory_limit: Union[int, str, None] = None,
 ) -> dict[str, Any]: ...
 def learn_callback(
     env: Any,
@@ -230,6 +233,7 @@ def learn_callback(
     polynomial_degree: Optional[int] = None,
     copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
+    memory_limit: Union[int, str, None] = None,
 ) -> dict[str, Any]: ...
 
 def figure8(

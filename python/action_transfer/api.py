@@ -272,6 +272,7 @@ def transfer(
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
+    memory_limit: Any = None,
 ) -> _core.ActionSet:
     """Learns ``env`` as the auxiliary task and returns its transferred action set.
 
@@ -386,6 +387,13 @@ def transfer(
             and ``transfer`` raises ``RuntimeError`` (an auxiliary run cut
             short has no set to give); an exception it raises propagates.
             A callback that never returns False changes no result.
+        memory_limit: The most memory the run may take (its tables, RTP's
+            perturbed copies and fixed sets), estimated from the sizes
+            before anything is allocated: a number of bytes or a size with
+            a binary unit such as ``"8GiB"``. Default None: 4 GiB. A run
+            estimated to need more raises ``ValueError`` (``memory_limit:
+            the auxiliary run needs about ...; the limit is 4 GiB``); it
+            changes no result.
 
     Returns:
         ActionSet: the transferred actions (indices into ``env``'s action
@@ -412,7 +420,8 @@ def transfer(
     hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
     solution, _ = _solve(env, method, phi, trials, episodes, seed, solver, gamma, value_range, max_episode_steps,
                          initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, hook,
-                         polynomial_degree, builtin, total_timesteps, progress_bar, callback, "transfer")
+                         polynomial_degree, builtin, total_timesteps, progress_bar, callback, "transfer",
+                         memory_limit)
     result = solution.rtp if method == "rtp" else solution.regular
     return _warned(result, stacklevel=3)
 
@@ -441,6 +450,7 @@ def _solve(
     progress_bar: bool,
     callback: Any,
     caller: str,
+    memory_limit: Any = None,
 ) -> tuple[_core.Solution, dict[str, Any]]:
     """The auxiliary run behind ``transfer`` and ``solve_auxiliary``: the
     core's solution, and how observations reach the learner (``kind``,
@@ -463,7 +473,7 @@ def _solve(
         try:
             result = _core.solve_builtin(core, method, phi, trials, episodes, seed, solver=solver,
                                          total_timesteps=total_timesteps, polynomial_degree=polynomial_degree,
-                                         hook=feedback.hook)
+                                         hook=feedback.hook, memory_limit=memory_limit)
         except BaseException:
             feedback.close()
             raise
@@ -503,6 +513,7 @@ def _solve(
             polynomial_degree=polynomial_degree,
             copies=copies,
             hook=feedback.hook,
+            memory_limit=memory_limit,
             **_observations_of(flat, tiles_per_dim, features),
         )
     except BaseException:
@@ -607,6 +618,7 @@ def solve_auxiliary(
     total_timesteps: Optional[int] = None,
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
+    memory_limit: Any = None,
 ) -> AuxiliarySolution:
     """Learns ``env`` as the auxiliary task and returns everything it learned.
 
@@ -658,6 +670,8 @@ def solve_auxiliary(
             ``transfer``.
         progress_bar: As in ``transfer``.
         callback: As in ``transfer``.
+        memory_limit: The most memory the run may take, as in
+            ``transfer`` (default 4 GiB).
 
     Returns:
         AuxiliarySolution: the values, greedy policy, sets, curve and
@@ -674,7 +688,7 @@ def solve_auxiliary(
     solution, observed = _solve(env, method, phi, trials, episodes, seed, "q-learning", gamma, value_range,
                                 max_episode_steps, initial_q, tiles_per_dim, state_tilings, region_cells,
                                 relevance_samples, bounds, hook, polynomial_degree, builtin, total_timesteps,
-                                progress_bar, callback, "solve_auxiliary")
+                                progress_bar, callback, "solve_auxiliary", memory_limit)
     chosen = _warned(solution.rtp if rtp else solution.regular, stacklevel=3)
     return AuxiliarySolution(solution.values, solution.regular, solution.rtp, chosen.diagnostics or {}, observed,
                              features=None if hook is None else hook.hook)
@@ -801,6 +815,7 @@ def learn(
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
     readmit: Any = False,
+    memory_limit: Any = None,
 ) -> Curves:
     """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
@@ -928,6 +943,14 @@ def learn(
             learner's ``initial_q``. Needs an ``action_set`` that excludes
             actions.
 
+        memory_limit: The most memory one run may take (its tables and the
+            scoring of its policies, with every run's curve), estimated
+            before anything is allocated: a number of bytes or a size with
+            a binary unit such as ``"8GiB"``. Default None: 4 GiB. Runs
+            estimated to need more raise ``ValueError`` (``memory_limit: a
+            learning run needs about ...; the limit is 4 GiB``). Runs on
+            several threads each hold their own tables. It changes no
+            result.
     Returns:
         Curves: the runs' scores and their summary, as numpy arrays.
 
@@ -967,7 +990,7 @@ def learn(
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
                         max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook,
-                        polynomial_degree, readmit, feedback)
+                        polynomial_degree, readmit, feedback, memory_limit)
     except BaseException:
         feedback.close()
         raise
@@ -1038,6 +1061,7 @@ def _learn(
     polynomial_degree: Optional[int],
     readmit: Optional[dict[str, Any]],
     feedback: _feedback.Feedback,
+    memory_limit: Any = None,
 ) -> Curves:
     if core is not None:
         if label is None:
@@ -1062,6 +1086,7 @@ def _learn(
             polynomial_degree=polynomial_degree,
             readmit=readmit,
             hook=feedback.hook,
+            memory_limit=memory_limit,
         )
         return Curves._of(d, seed)
     # The name the evaluation environment goes by in messages.
@@ -1110,6 +1135,7 @@ def _learn(
         copies=copies,
         readmit=readmit,
         hook=feedback.hook,
+        memory_limit=memory_limit,
         **_observations_of(flat, tiles_per_dim, features),
     )
     return Curves._of(d, seed, eval_seed)

@@ -66,6 +66,16 @@ def _overrides(overrides: Optional[Mapping[str, Any]]) -> list[tuple[str, str]]:
     return out
 
 
+def _memory_limit(overrides: list[tuple[str, str]], memory_limit: Any) -> list[tuple[str, str]]:
+    """``overrides`` with the config key ``memory_limit`` set from the
+    keyword of that name, if given (the library reads and checks it)."""
+    if memory_limit is None:
+        return overrides
+    if any(key == "memory_limit" for key, _ in overrides):
+        raise ValueError("memory_limit: give memory_limit= or overrides['memory_limit'], not both")
+    return overrides + [("memory_limit", _toml_value("memory_limit", memory_limit))]
+
+
 def _path(name: str, value: Optional[PathLike]) -> Optional[str]:
     if value is None:
         return None
@@ -271,6 +281,7 @@ def figure8(
     eval_env: Optional[gym.Env] = None,
     bounds: Any = None,
     progress: bool = True,
+    memory_limit: Any = None,
 ) -> Optional[dict]:
     """Runs (or continues) the Figure 8 experiment into the directory ``output``.
 
@@ -325,6 +336,12 @@ def figure8(
             (``ATX_PROGRESS_INTERVAL`` sets the seconds) with the auxiliary
             tasks and primary runs done, as ``atx figure8`` prints in a log,
             and a line for each damaged file it recomputes; ``False``: none.
+        memory_limit: The most memory one job of the experiment (an
+            auxiliary run, a primary run) may take: a number of bytes or a
+            size such as ``"8GiB"``; the config key ``memory_limit`` (default
+            4 GiB, stored only when it differs). An experiment whose largest
+            job is estimated to need more is refused before anything is
+            written. It changes no result.
 
     Returns:
         The directory's ``summary.json`` as a dict (the paper's claims with
@@ -347,7 +364,8 @@ def figure8(
                 "continuous: the grid-world variants take no environments; leave continuous and "
                 "continuous_actions False with primary and auxiliary"
             )
-        text = _on_environments(output, primary, auxiliary, eval_env, config, quick, _overrides(overrides),
+        text = _on_environments(output, primary, auxiliary, eval_env, config, quick,
+                                _memory_limit(_overrides(overrides), memory_limit),
                                 _shard(shard), bounds, _flag("progress", progress))
         return None if text is None else json.loads(text)
     if eval_env is not None:
@@ -358,7 +376,7 @@ def figure8(
         _path("output", output),
         config=_path("config", config),
         quick=bool(quick),
-        overrides=_overrides(overrides),
+        overrides=_memory_limit(_overrides(overrides), memory_limit),
         continuous=bool(continuous),
         continuous_actions=bool(continuous_actions),
         shard=_shard(shard),
@@ -377,6 +395,7 @@ def sweep(
     shard: Optional[Sequence[int]] = None,
     *,
     progress: bool = True,
+    memory_limit: Any = None,
 ) -> Optional[dict]:
     """Runs (or continues) Figure 8 over a grid of config values into ``output``.
 
@@ -394,6 +413,9 @@ def sweep(
         shard: ``(i, n)``: run only cells ``j`` with ``j % n == i``.
         progress: Progress lines on ``sys.stderr`` as :func:`figure8`
             prints them, with a line as each cell starts; ``False``: none.
+        memory_limit: The most memory one job of a cell may take, as in
+            :func:`figure8` (set in every cell); every cell is checked
+            before any runs.
 
     Returns:
         The sweep's ``summary.json`` as a dict once every cell is complete,
@@ -417,7 +439,7 @@ def sweep(
         _path("output", output),
         config=_path("config", config),
         grid=axes,
-        overrides=_overrides(overrides),
+        overrides=_memory_limit(_overrides(overrides), memory_limit),
         quick=bool(quick),
         shard=_shard(shard),
         progress=_flag("progress", progress),

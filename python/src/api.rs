@@ -31,6 +31,7 @@ use action_transfer::transfer::{
     learn_auxiliary, learn_auxiliary_vector, transferred_sets,
 };
 
+use action_transfer::experiment::memory::{self, Footprint, MemoryLimit, Rows, TaskMemory};
 use action_transfer::experiment::{limits, overrides};
 
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv, Representation};
@@ -80,6 +81,78 @@ fn learner_checked(learner: &QLearning) -> PyResult<()> {
     overrides::check_learner("", learner).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
+/// The `memory_limit` keyword: a number of bytes or a size such as
+/// `"8GiB"`; the default limit (4 GiB) when `None`.
+fn memory_limit_of(given: Option<&Bound<'_, PyAny>>) -> PyResult<MemoryLimit> {
+    let bad = |detail: String| PyValueError::new_err(format!("memory_limit: {detail}"));
+    let Some(value) = given else {
+        return Ok(MemoryLimit::default());
+    };
+    if value.is_instance_of::<PyBool>() {
+        return Err(bad(format!(
+            "expected a number of bytes or a size such as \"8GiB\", found {value}"
+        )));
+    }
+    if let Ok(text) = value.extract::<String>() {
+        return text.parse().map_err(bad);
+    }
+    match value.extract::<u64>() {
+        Ok(bytes) => MemoryLimit::new(bytes).map_err(bad),
+        Err(_) => Err(bad(format!(
+            "expected a number of bytes or a size such as \"8GiB\", found {}",
+            value.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+        ))),
+    }
+}
+
+/// Refuses a run estimated over `limit` (`memory_limit: the auxiliary run
+/// needs about ...`).
+fn within_memory(footprint: Result<Footprint, ParamError>, limit: MemoryLimit) -> PyResult<()> {
+    match footprint.map_err(param_error)?.over(limit) {
+        Some(refusal) => Err(PyValueError::new_err(format!("memory_limit: {refusal}"))),
+        None => Ok(()),
+    }
+}
+
+/// A Python environment's tables, for the memory budget: a table over
+/// `Discrete` states; tiles over a `Box` (`tiles_per_dim` per tiling in
+/// each dimension) or the user's features. Errors name the keywords.
+impl<O: Representation> TaskMemory for PyTask<O> {
+    fn table_rows(&self, params: &QLearning) -> Result<Rows, ParamError> {
+        Ok(match self.env.observation_space() {
+            ObservationSpace::Discrete(n) => Rows::States(*n as u128),
+            ObservationSpace::Box(b) => {
+                let units: Vec<f64> = (0..b.dim())
+                    .map(|i| {
+                        (b.high[i] - b.low[i]) / self.tiles_per_dim.get(i).copied().unwrap_or(1).max(1) as f64
+                    })
+                    .collect();
+                let (first, tiles) =
+                    action_transfer::learn::StateTiles::tile_counts(&params.state_tiling, b, &units)?;
+                Rows::Tiles {
+                    tiles: tiles as u128,
+                    first: first as u128,
+                }
+            }
+            ObservationSpace::Features(f) => Rows::Tiles {
+                tiles: f.n() as u128,
+                first: f.n() as u128,
+            },
+        })
+    }
+
+    fn fixed_entries(&self) -> (u128, &'static str) {
+        match self.env.observation_space() {
+            ObservationSpace::Discrete(n) => (*n as u128, "states"),
+            ObservationSpace::Box(b) => (
+                (self.region_cells as u128).saturating_pow(b.dim() as u32),
+                "regions",
+            ),
+            ObservationSpace::Features(f) => (f.n() as u128, "features"),
+        }
+    }
+}
+
 /// The CLI's provenance for a learned set.
 fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, seed: u64) {
     set.provenance
@@ -102,7 +175,7 @@ crate::stop::entry! { "transfer",
 /// only) the values and the run's diagnostics.
 #[pyfunction]
 #[pyo3(signature = (world, method, phi, trials, episodes, seed, solver="q-learning", value_range="model", total_timesteps=None,
-    polynomial_degree=None, hook=None))]
+    polynomial_degree=None, hook=None, memory_limit=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_builtin(
     py: Python<'_>,
@@ -117,7 +190,9 @@ pub fn solve_builtin(
     total_timesteps: Option<usize>,
     polynomial_degree: Option<usize>,
     hook: Option<Py<PyAny>>,
+    memory_limit: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Solution> {
+    let memory_limit = memory_limit_of(memory_limit)?;
     let want_rtp = method_rtp(method)?;
     let solver: Solver = solver
         .parse()
@@ -140,9 +215,14 @@ pub fn solve_builtin(
     let fb = feedback.active().then_some(&feedback);
     let mut tick = |py: Python<'_>| feedback.report(py, 0, &stop, false);
     let label = format!("aux/{}", world.name);
+    let trials = want_rtp.then_some(trials);
     let result = match &world.kind {
         Kind::Discrete { mdp, .. } => {
             let mdp = &**mdp;
+            within_memory(
+                memory::transfer(mdp, solver, &learner, trials, "the auxiliary run"),
+                memory_limit,
+            )?;
             interruptible_with(py, &stop, &mut tick, || {
                 let mut rng = stream(seed, &label, 0);
                 sets_of(mdp, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
@@ -153,6 +233,10 @@ pub fn solve_builtin(
             let mut task = (**task).clone();
             task.regions.rtp = rtp;
             let wanted = want_rtp.then(|| task.regions.auxiliary());
+            within_memory(
+                memory::transfer(&task, solver, &learner, trials, "the auxiliary run"),
+                memory_limit,
+            )?;
             interruptible_with(py, &stop, &mut tick, || {
                 let mut rng = stream(seed, &label, 0);
                 sets_of(&task, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
@@ -478,7 +562,7 @@ crate::stop::entry! { "transfer",
 #[pyfunction]
 #[pyo3(signature = (env, space, method, phi, trials, episodes, seed, gamma, n_states=None, low=None, high=None,
     features=None, value_range=None, max_episode_steps=1000, initial_q=0.0, tiles_per_dim=Vec::new(), state_tilings=1, region_cells=10,
-    relevance_samples=1000, total_timesteps=None, polynomial_degree=None, copies=None, hook=None))]
+    relevance_samples=1000, total_timesteps=None, polynomial_degree=None, copies=None, hook=None, memory_limit=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_callback(
     env: &Bound<'_, PyAny>,
@@ -504,7 +588,9 @@ pub fn solve_callback(
     polynomial_degree: Option<usize>,
     copies: Option<usize>,
     hook: Option<Py<PyAny>>,
+    memory_limit: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Solution> {
+    let memory_limit = memory_limit_of(memory_limit)?;
     let want_rtp = method_rtp(method)?;
     let range_kind = if value_range.is_some() {
         ValueRange::Model
@@ -570,6 +656,7 @@ pub fn solve_callback(
         seed,
         &feedback,
         copies.map(|n| (env, n)),
+        memory_limit,
     )?);
     solved.describe("python", Solver::QLearning, &learner, seed);
     if let (None, Some(set)) = (value_range, solved.rtp.as_mut()) {
@@ -627,10 +714,16 @@ fn transfer_foreign<O: Representation>(
     seed: u64,
     feedback: &Feedback,
     vector: Option<(&Bound<'_, PyAny>, usize)>,
+    memory_limit: MemoryLimit,
 ) -> PyResult<Solved>
 where
     O::Q: IntoValues,
 {
+    let trials = rtp.map(|r| r.rtp.trials);
+    within_memory(
+        memory::learned_auxiliary(task, learner, trials, "the auxiliary run"),
+        memory_limit,
+    )?;
     task.record(true);
     let mut rng = stream(seed, "aux/python", 0);
     // The flag only a callback raises: Ctrl-C reaches the environment
@@ -878,7 +971,7 @@ fn builtin_run<T: Perturbable>(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn builtin_runs<T: Perturbable>(
+fn builtin_runs<T: Perturbable + TaskMemory>(
     py: Python<'_>,
     task: &T,
     set: &RustSet,
@@ -891,7 +984,12 @@ fn builtin_runs<T: Perturbable>(
     threads: Option<usize>,
     total_steps: Option<u64>,
     hook: Option<Py<PyAny>>,
+    memory_limit: MemoryLimit,
 ) -> PyResult<(Vec<LearningCurve>, u64)> {
+    within_memory(
+        runs_footprint(task, set, params, readmit, runs, checkpoint_every),
+        memory_limit,
+    )?;
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         if n == 0 || n > 256 {
@@ -941,6 +1039,24 @@ fn builtin_runs<T: Perturbable>(
     Ok((results.into_iter().map(|(c, _)| c).collect(), steps))
 }
 
+/// One learning run's tables and scoring, with every run's curve.
+fn runs_footprint<T: TaskMemory>(
+    task: &T,
+    set: &RustSet,
+    params: &QLearning,
+    readmit: Option<&Readmission>,
+    runs: usize,
+    checkpoint_every: usize,
+) -> Result<Footprint, ParamError> {
+    let mut footprint =
+        memory::learning_run(task, Some(set.len()), params, readmit.is_some(), "a learning run")?;
+    footprint.add_bytes(memory::curves_bytes(
+        runs,
+        params.episodes / checkpoint_every.max(1),
+    ));
+    Ok(footprint)
+}
+
 /// The episodes to learn and the step budget: with `total_timesteps`, a
 /// run ends at the first episode boundary at or after that many steps, and
 /// as every episode takes a step it has at most `total_timesteps` episodes
@@ -975,7 +1091,7 @@ crate::stop::entry! { "learn",
 #[pyfunction]
 #[pyo3(signature = (world, action_set, episodes, runs, seed, checkpoint_every, label,
     epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None, total_timesteps=None,
-    polynomial_degree=None, readmit=None, hook=None))]
+    polynomial_degree=None, readmit=None, hook=None, memory_limit=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_builtin<'py>(
     py: Python<'py>,
@@ -996,7 +1112,9 @@ pub fn learn_builtin<'py>(
     polynomial_degree: Option<usize>,
     readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
+    memory_limit: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let memory_limit = memory_limit_of(memory_limit)?;
     let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
     check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
     let readmit = readmission(readmit)?;
@@ -1026,6 +1144,7 @@ pub fn learn_builtin<'py>(
             threads,
             total_steps,
             hook,
+            memory_limit,
         )?,
         Kind::Continuous { task, .. } => builtin_runs(
             py,
@@ -1040,6 +1159,7 @@ pub fn learn_builtin<'py>(
             threads,
             total_steps,
             hook,
+            memory_limit,
         )?,
     };
     curves_dict(py, &curves, steps, set.len())
@@ -1054,7 +1174,8 @@ crate::stop::entry! { "learn",
 #[pyo3(signature = (env, eval_env, space, action_set, episodes, runs, seed, checkpoint_every, gamma,
     n_states=None, low=None, high=None, features=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
-    eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, readmit=None, hook=None))]
+    eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, readmit=None, hook=None,
+    memory_limit=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -1088,7 +1209,9 @@ pub fn learn_callback<'py>(
     copies: Option<usize>,
     readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
+    memory_limit: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let memory_limit = memory_limit_of(memory_limit)?;
     let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
     check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
     check_gamma(gamma)?;
@@ -1147,6 +1270,7 @@ pub fn learn_callback<'py>(
         total_steps,
         &feedback,
         copies.map(|n| (env, n)),
+        memory_limit,
     )?);
     curves_dict(py, &curves, steps, set.len())
 }
@@ -1164,12 +1288,17 @@ fn foreign_runs<O: Representation>(
     total_steps: Option<u64>,
     feedback: &Feedback,
     vector: Option<(&Bound<'_, PyAny>, usize)>,
+    memory_limit: MemoryLimit,
 ) -> PyResult<(Vec<LearningCurve>, u64)> {
     if vector.is_some_and(|(_, n)| n == 0) {
         return Err(PyValueError::new_err(
             "env: a vector environment needs at least one copy",
         ));
     }
+    within_memory(
+        runs_footprint(task, set, params, readmit, runs, checkpoint_every),
+        memory_limit,
+    )?;
     let params = params.clone().check().map_err(param_error)?;
     let mut curves = Vec::with_capacity(runs);
     let mut steps = 0;

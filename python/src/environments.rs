@@ -378,4 +378,11 @@ impl<O: Representation> DomainTasks for EnvTasks<O> {
     fn auxiliary_sets(&self, aux: usize) -> anyhow::Result<Vec<ActionSet>> {
         stored_auxiliary_sets(&self.0, aux, true)
     }
+
+    fn footprint(
+        &self,
+        config: &action_transfer::experiment::config::Config,
+    ) -> Result<action_transfer::experiment::memory::Footprint, action_transfer::error::ConfigError> {
+        action_transfer::experiment::memory::paper_protocol(&self.0.0, config.readmit.is_some())
+    }
 }

@@ -263,7 +263,7 @@ impl MountainCarTask {
     }
 
     /// Tiles `tile_width` eighths of each dimension's range wide.
-    fn units(&self) -> Vec<f64> {
+    pub(crate) fn units(&self) -> Vec<f64> {
         let b = self.car.bounds();
         (0..2).map(|i| (b.high[i] - b.low[i]) / 8.0).collect()
     }

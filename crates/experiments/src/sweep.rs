@@ -121,6 +121,13 @@ pub fn run(request: &Request, dir: &Path, shard: Option<Shard>, monitor: &dyn Mo
     check_results_dir(dir).context("the sweep directory")?;
     let (stored, source) = read_sweep(request)?;
     let cells = plan_cells(&stored, &source)?;
+    // Every cell left to run is read and checked (its maps, its tasks,
+    // their memory) before the sweep directory is made or any cell runs.
+    for cell in &cells {
+        if shard.is_none_or(|s| cell.index % s.count == s.index) && !is_complete(&cell_dir(dir, cell)) {
+            figure8::check_new(&cell.config, &source).with_context(|| format!("cell {}", cell.dir))?;
+        }
+    }
     let mut created = Created::new();
     created.note_if_new(dir);
     open_dir(dir, &stored)?;

@@ -2,7 +2,7 @@
 //! with its value.
 
 use action_transfer::continuous_actions::MAX_PIECES;
-use action_transfer::experiment::limits;
+use action_transfer::experiment::{limits, memory};
 use action_transfer::mdp::MAX_VALUE_BOUND;
 use action_transfer::solve::SolveOptions;
 use action_transfer::transfer::Rtp;
@@ -55,6 +55,20 @@ fn every_setting_limit_has_its_row() {
         ),
         ("pieces of a continuous-action coding", grouped(MAX_PIECES)),
         ("a value bound of a task", format!("{MAX_VALUE_BOUND:e}")),
+        (
+            "tiles of a tile coding over the state",
+            grouped(limits::MAX_STATE_TILES),
+        ),
+        (
+            "memory of one job, by default",
+            memory::MemoryLimit::default().to_string(),
+        ),
+        (
+            "memory of one job, at most",
+            memory::MemoryLimit::new(memory::MAX_MEMORY_LIMIT)
+                .unwrap()
+                .to_string(),
+        ),
     ];
     for (what, value) in rows {
         let row = doc

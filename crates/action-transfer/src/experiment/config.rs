@@ -53,6 +53,7 @@ use serde::{Deserialize, Serialize};
 use super::limits::{
     MAX_EPISODES, MAX_EVALUATION_EPISODES, MAX_RUNS, MAX_STEPS, check_count, check_curve_size,
 };
+use super::memory::MemoryLimit;
 use super::overrides;
 use super::sha256_hex;
 use crate::continuous_states::ContinuousOptions;
@@ -123,6 +124,12 @@ pub struct Config {
     /// pipeline, not a reproduction.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub quick: bool,
+    /// The most memory one job of the experiment may take (its tables, RTP's
+    /// copies and fixed sets; see [`memory`](super::memory)): a number of
+    /// bytes or a size such as `"8GiB"`; 4 GiB if absent, and written only
+    /// when it differs. It changes no result.
+    #[serde(default, skip_serializing_if = "MemoryLimit::is_default")]
+    pub memory_limit: MemoryLimit,
 }
 
 /// The continuous-state grid world, its evaluation and its RTP regions
@@ -377,6 +384,8 @@ impl Config {
     pub fn auxiliary_key(&self, maps: &[String]) -> String {
         let mut doc = serde_json::to_value(self).expect("a config serialises");
         let table = doc.as_object_mut().expect("a config is a table");
+        // How much memory a job may take changes no set.
+        table.remove("memory_limit");
         for key in Self::PRIMARY_ONLY {
             let (section, field) = key.split_once('.').unwrap_or((key, ""));
             if field.is_empty() {
@@ -397,6 +406,11 @@ impl Config {
         table.insert("map_sha256".into(), hashes.into());
         sha256_hex(doc.to_string().as_bytes())
     }
+
+    /// The top-level keys that may be absent (they take their defaults),
+    /// and are written only when they differ from them; `--set` may give
+    /// them.
+    pub const OPTIONAL_KEYS: &'static [&'static str] = &["memory_limit"];
 
     /// The keys that only the primary runs and the report read: never part
     /// of [`Config::auxiliary_key`]. (`learner` is left out too, except

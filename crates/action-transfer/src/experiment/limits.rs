@@ -18,8 +18,14 @@ pub const MAX_CHECKPOINTS: usize = 100_000;
 pub const MAX_POINTS: usize = 50_000_000;
 /// Most steps of one episode (`steps_per_episode`, `horizon`).
 pub const MAX_STEPS: usize = 1_000_000;
-/// Most tilings of a tile coding (`tilings`, `state_tilings`).
+/// Most tilings of a tile coding over the action parameter (`tilings`);
+/// the tilings over the state are at most
+/// [`learn::MAX_TILINGS`](crate::learn::MAX_TILINGS).
 pub const MAX_TILINGS: usize = 1_000;
+/// Most tiles of a tile coding over the state, over all its tilings
+/// (`state_tilings`, `state_tile_width`): tile indices are 32-bit. The
+/// memory budget ([`super::memory`]) bounds the table they make besides.
+pub const MAX_STATE_TILES: usize = u32::MAX as usize;
 /// Most episodes that score one greedy policy of a Python environment
 /// (`eval_episodes`).
 pub const MAX_EVALUATION_EPISODES: usize = 100_000;

@@ -1,5 +1,5 @@
-//! The experiment: its configuration ([`config`], with its [`limits`] and
-//! `--set` [`overrides`]), its plan (curves as [`CurveId`]s, runs as numbered jobs,
+//! The experiment: its configuration ([`config`], with its [`limits`], its
+//! [`memory`] budget and `--set` [`overrides`]), its plan (curves as [`CurveId`]s, runs as numbered jobs,
 //! [`Shard`]s), the runner that computes what a [`Store`] lacks with a
 //! [`Protocol`], many independent learning runs reproducibly and in
 //! parallel ([`Runs`]), and the comparisons ([`compare`]).
@@ -8,6 +8,7 @@ pub mod claims;
 pub mod compare;
 pub mod config;
 pub mod limits;
+pub mod memory;
 pub mod overrides;
 mod plan;
 mod protocol;

@@ -6,7 +6,7 @@
 
 use serde::de::DeserializeOwned;
 
-use super::config::GymnasiumConfig;
+use super::config::{Config, GymnasiumConfig};
 use crate::error::{ConfigError, ParamError, bail_config as bail};
 use crate::learn::QLearning;
 use crate::transfer::Readmission;
@@ -73,7 +73,9 @@ pub fn check_learner(section: &str, learner: &QLearning) -> Result<()> {
     if let ActionCoding::TileCoded { tilings, .. } = learner.coding {
         check_count(&key("tilings"), tilings, MAX_TILINGS)?;
     }
-    check_count(&key("state_tilings"), learner.state_tiling.tilings, MAX_TILINGS)?;
+    // The state tiling's own check names its keys (`state_tilings`, 1 to
+    // 64; `state_tile_width`); how many tiles it makes depends on the
+    // task's box, and is checked with the run's memory budget.
     learner.check_ref().map_err(|e| {
         if section.is_empty() {
             ConfigError::new(e.keyed())
@@ -125,6 +127,9 @@ fn learner_table(
     if sets.iter().any(|(k, _)| k == "learner.episodes") {
         bail!("--set learner.episodes: give the number of episodes with --episodes");
     }
+    if sets.iter().any(|(k, _)| k == "memory_limit") {
+        bail!("--set memory_limit: give the limit with --memory-limit");
+    }
     let mut table = toml::Table::new();
     table.insert(
         "learner".into(),
@@ -157,10 +162,12 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     // Below a table of options whose keys are all optional, any key goes
     // (the type's `deny_unknown_fields` still refuses a misspelt one).
     let mut open = false;
+    let mut top = true;
     while let Some(part) = parts.next() {
         if parts.peek().is_none() {
-            let optional =
-                QLearning::OPTIONAL_KEYS.contains(&part) || GymnasiumConfig::OPTIONAL_KEYS.contains(&part);
+            let optional = QLearning::OPTIONAL_KEYS.contains(&part)
+                || GymnasiumConfig::OPTIONAL_KEYS.contains(&part)
+                || (top && Config::OPTIONAL_KEYS.contains(&part));
             if !open && !current.contains_key(part) && !optional {
                 bail!("unknown key {key:?}");
             }
@@ -179,6 +186,7 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
             .get_mut(part)
             .and_then(toml::Value::as_table_mut)
             .ok_or_else(|| ConfigError::new(format!("unknown key {key:?}")))?;
+        top = false;
     }
     bail!("empty key")
 }

@@ -258,6 +258,50 @@ impl Kernel {
         })
     }
 
+    /// At least as many entries as [`new`](Self::new) stores for `coding`
+    /// over `actions` (global indices into `space`), counted without
+    /// building it, for the memory budget: one per action under tabular
+    /// coding; under tile coding, the pairs of a group whose parameters are
+    /// within a tile width (only they can share a tile); under polynomial
+    /// coding, every pair of a group.
+    pub fn entries_bound(coding: &ActionCoding, space: &ActionSpace, actions: &[usize]) -> u128 {
+        let width = match *coding {
+            ActionCoding::Tabular => return actions.len() as u128,
+            ActionCoding::TileCoded { tile_width, .. } => Some(tile_width),
+            ActionCoding::Polynomial { .. } => None,
+        };
+        let mut by_group: Vec<Vec<f64>> = vec![Vec::new(); space.groups().len()];
+        let mut entries = 0u128;
+        for &a in actions {
+            let action = space.get(a);
+            match action.param {
+                Some(p) => by_group[action.group].push(p),
+                None => entries += 1,
+            }
+        }
+        for mut params in by_group {
+            let g = params.len() as u128;
+            match width {
+                None => entries += g * g,
+                Some(w) => {
+                    params.sort_by(f64::total_cmp);
+                    // Pairs (i, j) with |p_i - p_j| within the width (a hair
+                    // wider, for rounding), each in both orders, and the
+                    // diagonal.
+                    let reach = w * (1.0 + 1e-6) + 1e-12;
+                    let mut start = 0;
+                    for (j, &p) in params.iter().enumerate() {
+                        while p - params[start] > reach {
+                            start += 1;
+                        }
+                        entries += 2 * (j - start) as u128 + 1;
+                    }
+                }
+            }
+        }
+        entries
+    }
+
     /// The kernel whose row `i` holds `weight(i, j)` for every local `j`
     /// where it is not 0.
     fn build(n: usize, weight: impl Fn(usize, usize) -> f32) -> Self {

@@ -403,23 +403,25 @@ pub fn rtp_exact<T: ExactRtp>(
     rtp.check()?;
     Solver::Exact.check_rtp(rtp)?;
     let range = task.value_range();
-    let fixed: Vec<FixedStates> = (0..rtp.trials)
-        .map(|_| FixedStates::draw(task.n_states(), rtp.phi, range, rng))
-        .collect();
-    rtp_exact_with(task, rtp, &fixed, options)
+    // Each trial's F is drawn as its turn comes and dropped after its
+    // solve, so one trial's state is held at a time. No solve draws from
+    // `rng`, so the draws are those of drawing every F first.
+    let fixed = (0..rtp.trials).map(|_| FixedStates::draw(task.n_states(), rtp.phi, range, rng));
+    rtp_exact_with(task, rtp, fixed, options)
 }
 
 /// RTP by exact solution with given perturbations: one perturbed task per
-/// `F` in `fixed` (its held values as drawn), as [`rtp_exact`].
-pub(crate) fn rtp_exact_with<T: ExactRtp>(
+/// `F` of `fixed` (its held values as drawn), taken one at a time, as
+/// [`rtp_exact`].
+pub(crate) fn rtp_exact_with<T: ExactRtp, F: std::borrow::Borrow<FixedStates>>(
     task: &T,
     rtp: &Rtp,
-    fixed: &[FixedStates],
+    fixed: impl IntoIterator<Item = F>,
     options: T::Options,
 ) -> Result<T::Set, T::Error> {
     let mut sets = vec![task.optimal_set(options)?];
     for f in fixed {
-        sets.extend(task.perturbed_set(f, options)?);
+        sets.extend(task.perturbed_set(f.borrow(), options)?);
     }
     let mut provenance = serde_json::Map::new();
     provenance.insert("method".into(), "rtp".into());
@@ -760,27 +762,30 @@ fn auxiliary<T: Perturbable>(
     let clip = rtp
         .is_some_and(|r| r.clip_targets || !learner.table.is_averager())
         .then_some(range);
-    let mut tables = PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards);
+    // Without RTP there are no perturbed tables (not even a stack's
+    // padding lanes) to keep beside the learner.
+    let mut tables = rtp
+        .is_some()
+        .then(|| PerturbedTables::new(&learner.table, fixed, task.discount(), clip, observe_rewards));
     let mut recorder = Recorder::new(&params, task.terminates(), &learner.table);
-    let mut observer = (
-        &mut tables,
-        (
-            EveryEpisodes {
-                every: 1000,
-                call: progress,
-            },
-            &mut recorder,
-        ),
+    let mut watch = (
+        EveryEpisodes {
+            every: 1000,
+            call: progress,
+        },
+        &mut recorder,
     );
-    match vector {
-        None => learner.train(&mut task.env(), &mut observer, rng),
-        Some(env) => learner.train_vector(env, &mut observer, rng),
+    match (vector, tables.as_mut()) {
+        (None, Some(tables)) => learner.train(&mut task.env(), &mut (tables, &mut watch), rng),
+        (None, None) => learner.train(&mut task.env(), &mut watch, rng),
+        (Some(env), Some(tables)) => learner.train_vector(env, &mut (tables, &mut watch), rng),
+        (Some(env), None) => learner.train_vector(env, &mut watch, rng),
     }
     let points = task.relevance_points();
     let regular = trial_set(&learner.table, &NoneFixed, &points, n_actions)
         .unwrap_or_else(|| ActionSet::full(n_actions))
         .with_method("regular");
-    let perturbed = tables.into_perturbed();
+    let perturbed = tables.map(PerturbedTables::into_perturbed).unwrap_or_default();
     super::diagnostics::check_finite(&learner.table, &perturbed, &points)?;
     let rtp_set = rtp.map(|r| {
         let trials = perturbed

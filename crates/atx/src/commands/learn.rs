@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::experiment::{MeanCurve, Runs};
+use action_transfer::experiment::{MeanCurve, Runs, memory};
 use action_transfer::learn::{BestSoFar, QLearning};
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
@@ -68,6 +68,12 @@ pub struct Args {
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
+    /// The most memory one learning run may take (its tables and the
+    /// scoring of its policies, with every run's curve), in bytes or with a
+    /// binary unit: `8GiB`. Runs estimated to need more are refused before
+    /// any work. Default 4GiB.
+    #[arg(long, value_name = "SIZE", allow_negative_numbers = true)]
+    pub memory_limit: Option<String>,
 }
 
 /// Resolves `full`, `optimal` or a set file against a task.
@@ -122,6 +128,13 @@ pub fn run(args: Args) -> Result<()> {
         args.readmit,
     )?;
     let mdp = &problem.mdp;
+    let limit = super::transfer::memory_limit(args.memory_limit.as_deref())?;
+    let what = format!("learning {}", args.primary.display());
+    let mut footprint = memory::learning_run(mdp, Some(set.len()), &params, readmit.is_some(), &what)
+        .map_err(|e| anyhow!("--set learner.{}: {}", e.name, e.message))?;
+    let checkpoints = args.episodes / args.checkpoint_every.max(1);
+    footprint.add_bytes(memory::curves_bytes(args.runs, checkpoints));
+    footprint.check(limit, "--memory-limit")?;
     let optimum = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default())
         .solution
         .average_value();

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use action_transfer::action_set::ActionSet;
+use action_transfer::experiment::memory::{self, Footprint, MemoryLimit};
 use action_transfer::learn::QLearning;
 use action_transfer::mdp::FiniteMdp;
 use action_transfer::rng::stream;
@@ -71,6 +72,20 @@ pub struct Args {
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
+    /// The most memory solving one auxiliary task may take (its tables,
+    /// RTP's perturbed copies and fixed sets), in bytes or with a binary
+    /// unit: `8GiB`. A task estimated to need more is refused before any
+    /// work. Default 4GiB.
+    #[arg(long, value_name = "SIZE", allow_negative_numbers = true)]
+    pub memory_limit: Option<String>,
+}
+
+/// `--memory-limit`, or the default limit.
+pub(crate) fn memory_limit(given: Option<&str>) -> Result<MemoryLimit> {
+    match given {
+        None => Ok(MemoryLimit::default()),
+        Some(text) => text.parse().map_err(|e| anyhow::anyhow!("--memory-limit: {e}")),
+    }
 }
 
 /// Runs `atx transfer`: solves or learns the auxiliary tasks and writes the
@@ -103,24 +118,30 @@ fn run_within(args: Args) -> Result<()> {
     if args.compare_exact && args.solver != Solver::QLearning {
         bail!("--compare-exact measures a learned solution: it needs --solver q-learning");
     }
-    let mut sets = Vec::new();
-    let mut qualities = Vec::new();
-    let mut runs = Vec::new();
-    let mut reference: Option<FiniteMdp> = None;
+    let limit = memory_limit(args.memory_limit.as_deref())?;
+    // Every task is read and its solve checked against the memory limit
+    // before any is solved.
+    let mut tasks: Vec<FiniteMdp> = Vec::new();
     for path in &args.aux {
         let problem = load_problem(path, &args.task)?;
-        if let Some(first) = &reference
+        if let Some(first) = tasks.first()
             && first.actions() != problem.mdp.actions()
         {
             bail!("{} does not share the first task's action set", path.display());
         }
-        let (set, quality, diagnostics) = transfer_one(&problem.mdp, path, &args, &rtp, &learner)?;
-        reference.get_or_insert(problem.mdp);
+        footprint(&problem.mdp, path, &args, &rtp, &learner)?.check(limit, "--memory-limit")?;
+        tasks.push(problem.mdp);
+    }
+    let mut sets = Vec::new();
+    let mut qualities = Vec::new();
+    let mut runs = Vec::new();
+    for (path, mdp) in args.aux.iter().zip(&tasks) {
+        let (set, quality, diagnostics) = transfer_one(mdp, path, &args, &rtp, &learner)?;
         sets.push(set);
         qualities.extend(quality.map(|q| (crate::io::task_label(path), q)));
         runs.extend(diagnostics.map(|(d, w)| (crate::io::task_label(path), d, w)));
     }
-    let mdp = reference.expect("at least one auxiliary task");
+    let mdp = tasks.swap_remove(0);
     let mut set = if sets.len() == 1 {
         sets.pop().expect("one set")
     } else {
@@ -166,6 +187,22 @@ fn run_within(args: Args) -> Result<()> {
         status(&format!("wrote {}", args.output.display()))?;
     }
     Ok(())
+}
+
+/// What solving `mdp` (read from `path`) as `args` ask takes, with the
+/// exact solutions `--compare-exact` adds.
+fn footprint(mdp: &FiniteMdp, path: &Path, args: &Args, rtp: &Rtp, learner: &QLearning) -> Result<Footprint> {
+    let trials = (args.method == Method::Rtp).then_some(rtp.trials);
+    let what = match args.solver {
+        Solver::Exact => format!("solving {} exactly", path.display()),
+        Solver::QLearning => format!("the auxiliary run on {}", path.display()),
+    };
+    let mut footprint = memory::transfer(mdp, args.solver, learner, trials, &what)
+        .map_err(|e| anyhow::anyhow!("--set learner.{}: {}", e.name, e.message))?;
+    if args.compare_exact {
+        footprint = footprint.with_exact_comparison(mdp, trials);
+    }
+    Ok(footprint)
 }
 
 /// One auxiliary task's learned solution against the exact one, in words.

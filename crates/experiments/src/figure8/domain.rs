@@ -17,6 +17,8 @@ use action_transfer::continuous_actions::{
     Pieces, distance_to_grid,
 };
 use action_transfer::continuous_states::{ContinuousGridWorld, ContinuousTask, Discretization, RegionRtp};
+use action_transfer::error::ConfigError;
+use action_transfer::experiment::memory::{self, Footprint};
 use action_transfer::experiment::{self, DirStore, PaperProtocol, Plan, Protocol, Shard, StoreError, Watch};
 use action_transfer::gridworld::Map;
 use action_transfer::learn::Task as _;
@@ -174,6 +176,11 @@ pub trait DomainTasks: Send + Sync {
     /// The sets an auxiliary key must determine, as stored: T and R of
     /// auxiliary task `aux`, and O where it is learned.
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>>;
+
+    /// The memory of the experiment's largest job under `config` (the
+    /// configuration the tasks were loaded with), checked against its
+    /// `memory_limit` before anything runs ([`memory::paper_protocol`]).
+    fn footprint(&self, config: &Config) -> Result<Footprint, ConfigError>;
 }
 
 /// The plug-in of a configuration's domain.
@@ -415,6 +422,10 @@ impl DomainTasks for GridTasks {
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
         stored_auxiliary_sets(&self.0, aux, false)
     }
+
+    fn footprint(&self, config: &Config) -> Result<Footprint, ConfigError> {
+        memory::paper_protocol(&self.0, config.readmit.is_some())
+    }
 }
 
 impl Domain for ContinuousStates {
@@ -582,6 +593,10 @@ impl DomainTasks for ContinuousStateTasks {
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
         stored_auxiliary_sets(&self.0, aux, true)
     }
+
+    fn footprint(&self, config: &Config) -> Result<Footprint, ConfigError> {
+        memory::paper_protocol(&self.0, config.readmit.is_some())
+    }
 }
 
 impl Domain for ContinuousActions {
@@ -740,6 +755,10 @@ impl DomainTasks for ContinuousActionTasks {
 
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
         stored_auxiliary_sets(self.0.as_ref(), aux, false)
+    }
+
+    fn footprint(&self, config: &Config) -> Result<Footprint, ConfigError> {
+        memory::continuous_action_protocol(&self.0, config.readmit.is_some())
     }
 }
 
@@ -1057,5 +1076,9 @@ impl DomainTasks for MountainCarTasks {
 
     fn auxiliary_sets(&self, aux: usize) -> Result<Vec<ActionSet>> {
         stored_auxiliary_sets(&self.0, aux, true)
+    }
+
+    fn footprint(&self, config: &Config) -> Result<Footprint, ConfigError> {
+        memory::paper_protocol(&self.0, config.readmit.is_some())
     }
 }

@@ -192,6 +192,23 @@ pub fn open_new(
     output: &Path,
     shard: Option<Shard>,
 ) -> Result<Experiment> {
+    Ok(new_or_checked(config, source, Some(output), shard)?.expect("opened"))
+}
+
+/// Reads and checks what [`open_new`] reads and checks for `config` (its
+/// maps, its tasks, their memory against `memory_limit`), writing nothing:
+/// a sweep checks every cell so before it runs any.
+pub fn check_new(config: &CheckedConfig, source: &ConfigSource) -> Result<()> {
+    new_or_checked(config.clone(), source, None, None).map(|_| ())
+}
+
+/// [`open_new`], or with no `output` [`check_new`].
+fn new_or_checked(
+    config: CheckedConfig,
+    source: &ConfigSource,
+    output: Option<&Path>,
+    shard: Option<Shard>,
+) -> Result<Option<Experiment>> {
     let base = match source {
         ConfigSource::File(path) => path
             .parent()
@@ -248,22 +265,35 @@ pub fn open_given(
             1 + config.auxiliary.len()
         );
     }
-    open_with(config, output, shard, descriptions, &|stored, _| load(stored))
+    Ok(
+        open_with(config, Some(output), shard, descriptions, &|stored, _| {
+            load(stored)
+        })?
+        .expect("opened"),
+    )
 }
 
 /// What [`open_new`] and [`open_given`] share: the stored configuration,
-/// the tasks loaded (and so validated) before anything is written, then
-/// the directory.
+/// the tasks loaded (and so validated) and their largest job's memory
+/// checked against `memory_limit` before anything is written, then the
+/// directory (none without `output`: the checks alone).
 fn open_with(
     config: CheckedConfig,
-    output: &Path,
+    output: Option<&Path>,
     shard: Option<Shard>,
     texts: Vec<String>,
     load: &dyn Fn(&CheckedConfig, &[String]) -> Result<Loaded>,
-) -> Result<Experiment> {
+) -> Result<Option<Experiment>> {
     let names = store::stored_names(&config, &texts);
     let stored = rewrite_paths(&config, &names)?;
     let loaded = load(&stored, &texts)?;
+    loaded
+        .tasks
+        .footprint(&stored)?
+        .check(stored.memory_limit, "memory_limit")?;
+    let Some(output) = output else {
+        return Ok(None);
+    };
     let maps: Vec<(String, String)> = std::iter::once(&names.0)
         .chain(&names.1)
         .map(|n| format!("{n}.txt"))
@@ -273,7 +303,7 @@ fn open_with(
     created.note_if_new(output);
     let store = store::open(output, &stored, &maps, shard)?;
     created.keep();
-    Ok(Experiment::new(stored, store, loaded))
+    Ok(Some(Experiment::new(stored, store, loaded)))
 }
 
 /// A map's text: from its file; for the built-in configuration, the shipped

@@ -30,6 +30,7 @@ use multiversion::multiversion;
 use super::{ActionValues, Separate, argmax, max_f32};
 use crate::env::BoxSpace;
 use crate::error::{ParamError, check_positive};
+use crate::experiment::limits::MAX_STATE_TILES;
 use crate::learn::coding::{ActionCoding, Kernel};
 use crate::mdp::ActionSpace;
 
@@ -60,15 +61,16 @@ impl Default for StateTiling {
 }
 
 impl StateTiling {
-    /// Validates the parameters.
+    /// Validates the parameters, named as the configuration keys spell
+    /// them (`state_tilings`, `state_tile_width`).
     pub fn check(&self) -> Result<(), ParamError> {
         if self.tilings == 0 || self.tilings > MAX_TILINGS {
             return Err(ParamError::new(
-                "tilings",
+                "state_tilings",
                 format!("must be 1 to {MAX_TILINGS}, found {}", self.tilings),
             ));
         }
-        check_positive("tile_width", self.tile_width)
+        check_positive("state_tile_width", self.tile_width)
     }
 }
 
@@ -105,19 +107,29 @@ impl StateTiles {
 
     /// The same with tiles `tile_width * units[i]` wide along dimension `i`
     /// (for observations whose dimensions have different scales).
+    ///
+    /// # Panics
+    /// If [`try_with_units`](Self::try_with_units) refuses the tiling (too
+    /// many tiles, a unit per dimension missing): check it first with
+    /// [`tile_counts`](Self::tile_counts), as every front door does.
     pub fn with_units(tiling: &StateTiling, space: &BoxSpace, units: &[f64]) -> Self {
-        assert_eq!(units.len(), space.dim(), "one unit per dimension");
+        Self::try_with_units(tiling, space, units).unwrap_or_else(|e| panic!("state tiles: {}", e.keyed()))
+    }
+
+    /// [`with_units`](Self::with_units), or the error of
+    /// [`tile_counts`](Self::tile_counts) (nothing is allocated then).
+    pub fn try_with_units(tiling: &StateTiling, space: &BoxSpace, units: &[f64]) -> Result<Self, ParamError> {
+        let counts = Self::dimension_counts(tiling, space, units)?;
         let n = tiling.tilings;
         let mut stride = 1u32;
-        let dims = (0..space.dim())
-            .map(|i| {
-                let scale = n as f64 / (tiling.tile_width * units[i]);
+        let dims = counts
+            .into_iter()
+            .enumerate()
+            .map(|(i, (scale, q_max, count))| {
                 let d = 2 * i + 1;
-                let q_max = ((space.high[i] - space.low[i]) * scale).ceil() as u32;
                 let carry = (0..n)
                     .flat_map(|t| (0..n).map(move |r| ((r + t * d) / n) as u32))
                     .collect();
-                let count = (q_max + d as u32 * (n as u32 - 1)) / n as u32 + 1;
                 let dim = Dimension {
                     scale,
                     low: space.low[i],
@@ -126,15 +138,120 @@ impl StateTiles {
                     count,
                     carry,
                 };
+                // At most MAX_STATE_TILES over all tilings (checked above).
                 stride *= count;
                 dim
             })
             .collect();
-        Self {
+        Ok(Self {
             tilings: n,
             dims,
             per_tiling: stride,
             recipe: (*tiling, space.clone(), units.to_vec()),
+        })
+    }
+
+    /// The tiles `tiling` makes over `space` with `units` (see
+    /// [`with_units`](Self::with_units)), computed with checked arithmetic
+    /// before anything is allocated: `(per tiling, over all tilings)`. An
+    /// error names `state_tile_width` when they would be more than
+    /// [`MAX_STATE_TILES`] (tile indices are 32-bit), and `state_tilings` or
+    /// `state_tile_width` when the tiling itself is invalid.
+    ///
+    /// ```
+    /// use action_transfer::env::BoxSpace;
+    /// use action_transfer::learn::{StateTiles, StateTiling};
+    /// let square = BoxSpace { low: vec![0.0, 0.0], high: vec![10.0, 10.0] };
+    /// let one = StateTiling { tilings: 1, tile_width: 1.0 };
+    /// assert_eq!(StateTiles::tile_counts(&one, &square, &[1.0, 1.0]).unwrap(), (121, 121));
+    /// let fine = StateTiling { tilings: 64, tile_width: 1e-4 };
+    /// let e = StateTiles::tile_counts(&fine, &square, &[1.0, 1.0]).unwrap_err();
+    /// assert_eq!(e.name, "state_tile_width");
+    /// ```
+    pub fn tile_counts(
+        tiling: &StateTiling,
+        space: &BoxSpace,
+        units: &[f64],
+    ) -> Result<(usize, usize), ParamError> {
+        let counts = Self::dimension_counts(tiling, space, units)?;
+        let per_tiling: u64 = counts.iter().map(|&(_, _, count)| u64::from(count)).product();
+        Ok((per_tiling as usize, per_tiling as usize * tiling.tilings))
+    }
+
+    /// Per dimension `(n / w, the largest quantum, tiles along it)`, or an
+    /// error if the tiling is invalid or its tiles over all tilings exceed
+    /// [`MAX_STATE_TILES`].
+    fn dimension_counts(
+        tiling: &StateTiling,
+        space: &BoxSpace,
+        units: &[f64],
+    ) -> Result<Vec<(f64, u32, u32)>, ParamError> {
+        tiling.check()?;
+        if units.len() != space.dim() || space.low.len() != space.high.len() {
+            return Err(ParamError::new(
+                "state_tile_width",
+                format!(
+                    "{} units for a box of {} dimensions (one per dimension)",
+                    units.len(),
+                    space.dim()
+                ),
+            ));
+        }
+        let n = tiling.tilings;
+        let too_many = |tiles: String| {
+            ParamError::new(
+                "state_tile_width",
+                format!(
+                    "{n} tiling{} of width {} over a box of {} dimension{} make{} {tiles} tiles; the limit is \
+                     {MAX_STATE_TILES} (use wider tiles or fewer tilings)",
+                    if n == 1 { "" } else { "s" },
+                    crate::error::number(tiling.tile_width),
+                    space.dim(),
+                    if space.dim() == 1 { "" } else { "s" },
+                    if n == 1 { "s" } else { "" },
+                ),
+            )
+        };
+        let mut total = n as f64;
+        let mut dims = Vec::with_capacity(space.dim());
+        for (i, &unit) in units.iter().enumerate() {
+            let width = tiling.tile_width * unit;
+            let extent = space.high[i] - space.low[i];
+            if !(width.is_finite() && width > 0.0 && extent.is_finite() && extent >= 0.0) {
+                return Err(ParamError::new(
+                    "state_tile_width",
+                    format!(
+                        "dimension {i}: tiles {} wide over [{}, {}] (give a positive width over finite bounds)",
+                        crate::error::number(width),
+                        space.low[i],
+                        space.high[i]
+                    ),
+                ));
+            }
+            let scale = n as f64 / width;
+            let q_max = (extent * scale).ceil();
+            // Tiles along this dimension in one tiling, as a real number
+            // (so that no count can wrap before it is compared).
+            let d = (2 * i + 1) as f64;
+            let count = ((q_max + d * (n as f64 - 1.0)) / n as f64).floor() + 1.0;
+            total *= count;
+            if total.is_nan() || total > MAX_STATE_TILES as f64 {
+                return Err(too_many(if total.is_finite() {
+                    format!("about {}", crate::error::number(total.round()))
+                } else {
+                    "more than 1e308".into()
+                }));
+            }
+            dims.push((scale, q_max as u32, count as u32));
+        }
+        // The exact product, now that every factor is known to be small.
+        let exact = dims
+            .iter()
+            .try_fold(n as u64, |acc, &(_, _, count)| acc.checked_mul(u64::from(count)))
+            .filter(|&t| t <= MAX_STATE_TILES as u64);
+        match exact {
+            Some(_) => Ok(dims),
+            None => Err(too_many(format!("about {}", crate::error::number(total.round())))),
         }
     }
 
