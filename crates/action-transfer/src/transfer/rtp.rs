@@ -775,7 +775,8 @@ fn auxiliary<T: Perturbable>(
         },
         &mut recorder,
     );
-    match (vector, tables.as_mut()) {
+    let mut vector = vector;
+    match (vector.as_deref_mut(), tables.as_mut()) {
         (None, Some(tables)) => learner.train(&mut task.env(), &mut (tables, &mut watch), rng),
         (None, None) => learner.train(&mut task.env(), &mut watch, rng),
         (Some(env), Some(tables)) => learner.train_vector(env, &mut (tables, &mut watch), rng),
@@ -799,6 +800,9 @@ fn auxiliary<T: Perturbable>(
     let mut diagnostics = recorder.finish(&learner.table, &points);
     // Every step, with those of a vector environment's unfinished episodes.
     diagnostics.steps = learner.steps_done();
+    // After the steps are counted: the rollouts are no part of the run.
+    diagnostics.rollouts =
+        super::diagnostics::greedy_rollouts(task, vector, &learner.table, params.steps_per_episode, rng);
     Ok(AuxiliaryResult {
         regular,
         rtp: rtp_set,
