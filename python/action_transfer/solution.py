@@ -278,7 +278,7 @@ class AuxiliarySolution:
         q = np.frombuffer(self._values.q_bytes(), dtype="<f4")
         buffer = io.BytesIO()
         np.savez(buffer, q=q, meta=np.asarray(text))
-        _core.write_solution_file(os.fspath(path), buffer.getvalue())
+        _core.write_solution_file(os.fsdecode(os.fspath(path)), buffer.getvalue())
 
     @classmethod
     def load(
