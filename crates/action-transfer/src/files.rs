@@ -58,8 +58,8 @@ pub const ACTION_SET: Limit = Limit {
 /// A saved auxiliary solution (the Python package's
 /// `AuxiliarySolution.save` and `load`, a numpy `.npz`): 1 GiB. Its values
 /// take 4 bytes each, 400 MB at the limit of 10^8 values a solution holds;
-/// the rest (the action space, the sets and how the run went) about 1 KB
-/// per action of the space.
+/// the rest (the action space, the sets and how the run went) about 200
+/// bytes per action of the space.
 pub const SOLUTION: Limit = Limit {
     what: "a saved solution",
     bytes: 1 << 30,
