@@ -22,7 +22,12 @@
 //!   read over the grid world's 164 actions and over a plain space of
 //!   [`BIG_SPACE`] actions, from the committed sets and a set of every one of
 //!   those actions (several megabytes: sets at size); an accepted set must
-//!   read back equal from the JSON it writes.
+//!   read back equal from the JSON it writes;
+//! - `tiles`: mutated `--set KEY=VALUE` lines (one per line) over the
+//!   continuous-state tile coding's keys and the memory limit, on the
+//!   shipped continuous-state configuration, read and checked as `atx
+//!   figure8 --continuous` does before it writes anything: the tasks
+//!   loaded and the largest job's memory counted against `memory_limit`.
 //!
 //! Panics are caught with `catch_unwind` and the input is saved under the
 //! findings folder; an input running longer than `--hang-seconds` is saved
@@ -46,8 +51,9 @@ use action_transfer::gridworld::{GridWorld, Map};
 use action_transfer::mdp::ActionSpace;
 use action_transfer::problem::Problem;
 use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+use action_transfer_experiments::figure8;
 use action_transfer_experiments::figure8::resume_experiment;
-use action_transfer_experiments::figure8::shipped::DEFAULT_CONFIG;
+use action_transfer_experiments::figure8::shipped::{CONTINUOUS_CONFIG, ConfigSource, DEFAULT_CONFIG};
 use action_transfer_experiments::sweep;
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -69,8 +75,8 @@ struct Args {
     #[arg(long)]
     inputs: Option<u64>,
     /// Targets to fuzz, comma-separated: map, json, config, set, results,
-    /// sweep, grid, actions.
-    #[arg(long, default_value = "map,json,config,set,results,sweep,grid,actions")]
+    /// sweep, grid, actions, tiles.
+    #[arg(long, default_value = "map,json,config,set,results,sweep,grid,actions,tiles")]
     targets: String,
     /// Largest mutated input, in bytes (`actions` inputs may reach 16 MiB,
     /// to read sets at size).
@@ -84,8 +90,24 @@ struct Args {
     findings: PathBuf,
 }
 
-const TARGETS: [&str; 8] = [
-    "map", "json", "config", "set", "results", "sweep", "grid", "actions",
+const TARGETS: [&str; 9] = [
+    "map", "json", "config", "set", "results", "sweep", "grid", "actions", "tiles",
+];
+
+/// Seeds of the `tiles` target: the continuous-state tile coding's keys
+/// (and what sizes its tables), one `KEY=VALUE` a line.
+const TILE_KEYS: &[&str] = &[
+    "learner.state_tilings=8",
+    "learner.state_tile_width=1.0",
+    "auxiliary_solver.learner.state_tilings=1",
+    "auxiliary_solver.learner.state_tile_width=1.0",
+    "learner.state_tilings=64\nlearner.state_tile_width=0.0001",
+    "learner.state_tilings=1\nlearner.state_tile_width=0.0001983642578125",
+    "continuous.regions_per_cell=1",
+    "continuous.points_per_cell=1",
+    "rtp.trials=10",
+    "memory_limit=\"8GiB\"",
+    "memory_limit=1000000",
 ];
 
 /// Actions of the plain space the large action-set seed is over.
@@ -279,6 +301,7 @@ fn feed(target: &str, input: &Input, results: &ResultsDir, sweeps: &SweepDir) ->
             }
         }
         "results" => results.read_with(input).unwrap_or(false),
+        "tiles" => check_tiles(&text),
         "actions" => {
             let [grid, plain] = corpus_spaces();
             read_set(&input.bytes, grid) | read_set(&input.bytes, plain)
@@ -297,6 +320,28 @@ fn feed(target: &str, input: &Input, results: &ResultsDir, sweeps: &SweepDir) ->
                 .is_ok()
         }
         _ => unreachable!("a known target"),
+    }
+}
+
+/// Reads `text`'s `KEY=VALUE` lines as `--set`s of `atx figure8
+/// --continuous` on the shipped configuration and checks the experiment
+/// as it does before writing anything; `true` if it would run.
+fn check_tiles(text: &str) -> bool {
+    let path = repo().join("experiments/figure8-continuous.toml");
+    let overrides: Vec<(String, String)> = text
+        .lines()
+        .filter_map(|line| line.split_once('='))
+        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+        .collect();
+    let source = ConfigSource::File(path.clone());
+    match Config::parse(CONTINUOUS_CONFIG, &overrides, &path.display().to_string()) {
+        Ok(config) => figure8::check_new(&config, &source)
+            .map_err(|e| e.to_string())
+            .is_ok(),
+        Err(e) => {
+            let _ = e.to_string();
+            false
+        }
     }
 }
 
@@ -356,6 +401,8 @@ struct Corpus {
     grids: Vec<Vec<u8>>,
     /// Action sets: the committed ones (grid world) and one at size.
     action_sets: Vec<Vec<u8>>,
+    /// `--set` lines of the continuous-state tile coding.
+    tiles: Vec<Vec<u8>>,
     /// Everything, for splicing across kinds.
     all: Vec<Vec<u8>>,
 }
@@ -415,6 +462,7 @@ impl Corpus {
             sweeps,
             grids,
             action_sets,
+            tiles: TILE_KEYS.iter().map(|k| k.as_bytes().to_vec()).collect(),
             all,
         })
     }
@@ -437,6 +485,7 @@ impl Corpus {
             "set" => (pick(rng, &self.sets), None),
             "sweep" => (pick(rng, &self.sweeps), None),
             "grid" => (pick(rng, &self.grids), None),
+            "tiles" => (pick(rng, &self.tiles), None),
             // The large seed a tenth of the time: each input copies it.
             "actions" if rng.random_bool(0.9) => {
                 let small = &self.action_sets[..self.action_sets.len() - 1];
