@@ -344,7 +344,10 @@ fn parsed_layout(layout: &str, k: usize) -> Result<(Layout, Option<StateTiles>, 
             if per_tiling * *tilings as f64 * k as f64 > MAX_VALUES as f64 {
                 return Err(format!("layout: more than {MAX_VALUES} values"));
             }
-            Some(StateTiles::with_units(&tiling, &space, units))
+            Some(
+                StateTiles::try_with_units(&tiling, &space, units)
+                    .map_err(|e| format!("layout: {}", e.keyed()))?,
+            )
         }
     };
     match (&tiles, counts) {
