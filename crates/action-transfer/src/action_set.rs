@@ -485,10 +485,14 @@ impl<'de> Visitor<'de> for Bounded<'_> {
 }
 
 /// The actions of a space by label, and by group name and parameter, for
-/// resolving the entries of a document in time linear in its length (each
-/// index is built on first use).
+/// resolving the entries of a document in time linear in its length. The
+/// first [`Lookup::SCANS`] entries of each kind are found by a scan of the
+/// space; an index is built for the rest, so a set of a few actions over a
+/// large space takes no index, and a large set no quadratic time.
 struct Lookup<'s> {
     space: &'s ActionSpace,
+    /// Entries found by label, and by direction and `p`, so far.
+    found: (usize, usize),
     /// Label -> the first action with it.
     labels: Option<HashMap<&'s str, usize>>,
     /// Group name -> `(parameter, first action with it)`, by parameter.
@@ -496,9 +500,13 @@ struct Lookup<'s> {
 }
 
 impl<'s> Lookup<'s> {
+    /// Entries of each kind found by a scan before an index is built.
+    const SCANS: usize = 8;
+
     fn new(space: &'s ActionSpace) -> Self {
         Self {
             space,
+            found: (0, 0),
             labels: None,
             params: None,
         }
@@ -507,6 +515,10 @@ impl<'s> Lookup<'s> {
     /// The first action labelled `label` (as [`ActionSpace::find`]).
     fn label(&mut self, label: &str) -> Option<usize> {
         let space = self.space;
+        self.found.0 += 1;
+        if self.labels.is_none() && self.found.0 <= Self::SCANS {
+            return space.find(label);
+        }
         let labels = self.labels.get_or_insert_with(|| {
             let mut labels = HashMap::with_capacity(space.len());
             for a in (0..space.len()).rev() {
@@ -521,6 +533,12 @@ impl<'s> Lookup<'s> {
     /// `1e-9` of `p`.
     fn param(&mut self, group: &str, p: f64) -> Option<usize> {
         let space = self.space;
+        self.found.1 += 1;
+        if self.params.is_none() && self.found.1 <= Self::SCANS {
+            return (0..space.len()).find(|&a| {
+                space.group_name(a) == group && space.get(a).param.is_some_and(|q| (q - p).abs() < 1e-9)
+            });
+        }
         let params = self.params.get_or_insert_with(|| {
             let mut params: HashMap<&str, Vec<(f64, usize)>> = HashMap::new();
             for a in 0..space.len() {

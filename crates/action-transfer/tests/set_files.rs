@@ -170,20 +170,29 @@ fn an_entry_by_parameter_finds_the_first_action_within_tolerance() {
     };
     // Groups of the same name count as one; a parameter is matched within
     // 1e-9, to the first action in the space's order.
-    let space = ActionSpace::new(
-        vec!["N".into(), "S".into(), "N".into()],
-        vec![
-            action("a", 1, Some(0.5)),
-            action("b", 2, Some(0.5 + 5e-10)),
-            action("c", 0, Some(0.5)),
-            action("d", 0, Some(0.5 - 5e-10)),
-            action("e", 0, None),
-            action("f", 0, Some(0.7)),
-        ],
-    );
+    let mut actions = vec![
+        action("a", 1, Some(0.5)),
+        action("b", 2, Some(0.5 + 5e-10)),
+        action("c", 0, Some(0.5)),
+        action("d", 0, Some(0.5 - 5e-10)),
+        action("e", 0, None),
+        action("f", 0, Some(0.7)),
+    ];
+    // Fillers, W at p = 1, 2, ...: found first, they make the entry after
+    // them go through the index instead of a scan.
+    actions.extend((0..8).map(|i| action(&format!("w{i}"), 3, Some(1.0 + i as f64))));
+    let space = ActionSpace::new(vec!["N".into(), "S".into(), "N".into(), "W".into()], actions);
     let find = |d: &str, p: f64| {
-        let doc = json!({"actions": [{"direction": d, "p": p, "relevance": 1.0}]});
-        ActionSet::from_json(&doc, &space).map(|s| s.actions()[0])
+        let entry = json!({"direction": d, "p": p, "relevance": 1.0});
+        let scanned = ActionSet::from_json(&json!({ "actions": [entry] }), &space).map(|s| s.actions()[0]);
+        let mut entries: Vec<_> = (0..8)
+            .map(|i| json!({"direction": "W", "p": 1.0 + i as f64, "relevance": 1.0}))
+            .collect();
+        entries.push(entry);
+        let indexed = ActionSet::from_json(&json!({ "actions": entries }), &space)
+            .map(|s| s.actions().iter().copied().find(|&a| a < 6).unwrap());
+        assert_eq!(scanned, indexed, "{d} {p}");
+        scanned
     };
     assert_eq!(find("N", 0.5 + 4e-10), Ok(1));
     assert_eq!(find("N", 0.5 - 9e-10), Ok(2));
@@ -192,4 +201,5 @@ fn an_entry_by_parameter_finds_the_first_action_within_tolerance() {
     assert_eq!(find("N", 0.7), Ok(5));
     assert!(matches!(find("N", 0.6), Err(ActionSetError::UnknownAction(_))));
     assert!(matches!(find("W", 0.5), Err(ActionSetError::UnknownAction(_))));
+    assert!(matches!(find("X", 0.5), Err(ActionSetError::UnknownAction(_))));
 }
