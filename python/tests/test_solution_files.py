@@ -89,6 +89,8 @@ def test_load_reads_only_a_regular_file_within_the_limit(tmp_path):
     assert load_error(sparse) == f"{sparse}: {_core.SOLUTION_LIMIT + 1} bytes, over the limit of 1 GiB for a saved solution"
     with pytest.raises(FileNotFoundError, match="absent.npz"):
         at.AuxiliarySolution.load(tmp_path / "absent.npz")
+    with pytest.raises(ValueError, match="^features: expected the feature hook .a function., found 3$"):
+        at.AuxiliarySolution.load(tmp_path / "absent.npz", features=3)
 
 
 def test_sizes_are_checked_before_anything_is_decompressed_or_allocated(saved, tmp_path):
