@@ -317,6 +317,10 @@ pub struct StopEnv<'s, E> {
     pub pending: u64,
     /// The run's index, for the hook's statistics.
     pub run: u64,
+    /// `feedback`, set aside while a learned policy is rolled out after
+    /// learning ([`Environment::evaluating`]): those steps are not the
+    /// run's, and the hook is not called for them.
+    held: Option<&'s Feedback>,
 }
 
 impl<'s, E> StopEnv<'s, E> {
@@ -328,6 +332,19 @@ impl<'s, E> StopEnv<'s, E> {
             feedback,
             pending: 0,
             run,
+            held: None,
+        }
+    }
+
+    /// Sets `feedback` aside while evaluating (`on`), and back after.
+    fn set_evaluating(&mut self, on: bool) {
+        if on {
+            if let Some(f) = self.feedback.take() {
+                self.flush(f);
+                self.held = Some(f);
+            }
+        } else if let Some(f) = self.held.take() {
+            self.feedback = Some(f);
         }
     }
 
@@ -391,6 +408,11 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
         }
         self.env.step(action, rng)
     }
+
+    fn evaluating(&mut self, on: bool) {
+        self.set_evaluating(on);
+        self.env.evaluating(on);
+    }
 }
 
 impl<E: VectorEnvironment> VectorEnvironment for StopEnv<'_, E> {
@@ -439,6 +461,11 @@ impl<E: VectorEnvironment> VectorEnvironment for StopEnv<'_, E> {
     fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<Self::Observation>> {
         self.count_episodes(which.iter().filter(|&&w| w).count());
         self.env.restart(which, rng)
+    }
+
+    fn evaluating(&mut self, on: bool) {
+        self.set_evaluating(on);
+        self.env.evaluating(on);
     }
 }
 

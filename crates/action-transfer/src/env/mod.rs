@@ -158,6 +158,14 @@ pub trait Environment {
 
     /// Takes action `action` (an index into the action space).
     fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info>;
+
+    /// Told that the steps that follow roll a learned policy out after
+    /// learning (`true`), or learn again (`false`): an environment that
+    /// reports a run's progress (its steps and episodes) stops counting
+    /// them. Nothing by default.
+    fn evaluating(&mut self, on: bool) {
+        let _ = on;
+    }
 }
 
 /// Several copies of a task stepped together, as Gymnasium's `VectorEnv`
@@ -196,6 +204,12 @@ pub trait VectorEnvironment {
     /// Starts a new episode in each copy `i` with `which[i]`; their first
     /// observations (`None` for the copies left alone).
     fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<Self::Observation>>;
+
+    /// As [`Environment::evaluating`]: the steps that follow are no part of
+    /// learning (`true`), or are again (`false`). Nothing by default.
+    fn evaluating(&mut self, on: bool) {
+        let _ = on;
+    }
 }
 
 /// One copy's step in a [`VectorEnvironment`].
@@ -235,6 +249,10 @@ impl<E: Environment + ?Sized> Environment for Box<E> {
     #[inline]
     fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
         (**self).step(action, rng)
+    }
+
+    fn evaluating(&mut self, on: bool) {
+        (**self).evaluating(on);
     }
 }
 
@@ -296,5 +314,9 @@ impl<E: Environment> Environment for TimeLimit<E> {
         self.elapsed += 1;
         step.truncated |= self.elapsed >= self.max_steps && !step.terminated;
         step
+    }
+
+    fn evaluating(&mut self, on: bool) {
+        self.env.evaluating(on);
     }
 }

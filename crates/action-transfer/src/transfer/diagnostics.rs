@@ -225,8 +225,10 @@ impl Ties {
 }
 
 /// Rolls the greedy policy of `table` out on `task` ([`Rollouts`]): on
-/// `vector` when the run learned on one, else on a fresh `task.env()`;
-/// none when the task cannot terminate. `learner_rng` is only copied.
+/// `vector` when the run learned on one, else on a fresh `task.env()`,
+/// either told that it is evaluating ([`Environment::evaluating`]), so that
+/// nothing counts these steps as the run's; none when the task cannot
+/// terminate. `learner_rng` is only copied.
 pub(crate) fn greedy_rollouts<T: Task>(
     task: &T,
     vector: Option<&mut dyn VectorEnvironment<Observation = T::Observation>>,
@@ -249,6 +251,7 @@ pub(crate) fn greedy_rollouts<T: Task>(
     let episodes = match vector {
         None => {
             let mut env = task.env();
+            env.evaluating(true);
             for _ in 0..ROLLOUTS {
                 let (mut x, _) = env.reset(&mut rng);
                 for _ in 0..max_steps {
@@ -265,6 +268,7 @@ pub(crate) fn greedy_rollouts<T: Task>(
             ROLLOUTS
         }
         Some(env) => {
+            env.evaluating(true);
             let n = env.copies();
             let mut x = env.reset(&mut rng);
             let (mut done, mut waiting) = (vec![false; n], vec![false; n]);
@@ -297,6 +301,7 @@ pub(crate) fn greedy_rollouts<T: Task>(
                     }
                 }
             }
+            env.evaluating(false);
             n
         }
     };
