@@ -32,6 +32,9 @@ _META_KEYS = ("format", "version", "package", "layout", "actions", "observation"
               "space_groups", "space_actions", "diagnostics")
 _BLOCK_KEYS = ("episode", "mean_return", "mean_steps", "terminated")
 _COVERAGE_KEYS = ("points", "untried_greedy", "rarely_visited", "untried_only")
+_COLLAPSE_KEYS = ("window", "first_return", "best_return", "best_episodes", "last_return", "last_episodes")
+_ROLLOUTS_KEYS = ("episodes", "terminated", "max_steps", "mean_return", "mean_steps")
+_TIES_KEYS = ("points", "tied", "spread", "step_size")
 
 
 class AuxiliarySolution:
@@ -47,8 +50,15 @@ class AuxiliarySolution:
             ``terminates`` (whether the task can terminate at all),
             ``curve`` (blocks of episodes), ``coverage`` (at the states the
             set is taken over: ``points``, ``untried_greedy``,
-            ``rarely_visited``, ``untried_only``) and ``warnings`` (about
-            :attr:`set`).
+            ``rarely_visited``, ``untried_only``), ``terminated_return``
+            (the mean return of the episodes that terminated, or None),
+            ``collapse`` (None, or where the run collapsed: ``window``,
+            ``first_return``, ``best_return``, ``best_episodes``,
+            ``last_return``, ``last_episodes``), ``rollouts`` (the greedy
+            policy rolled out after learning: ``episodes``, ``terminated``,
+            ``max_steps``, ``mean_return``, ``mean_steps``), ``ties`` (at
+            the same states: ``points``, ``tied``, ``spread``,
+            ``step_size``) and ``warnings`` (about :attr:`set`).
         actions: The action each column of :attr:`q` belongs to (indices
             into the environment's action space; all of them, in order).
         layout: How :attr:`q` is laid out: ``{"kind": "table", "n_states"}``,
@@ -592,6 +602,36 @@ class _Meta:
                 if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a < n or a in seen:
                     _fail(f"{at}.untried_only", f"expected distinct actions of the space of {n}, found {_shown(a)}")
                 seen.add(a)
+        if d.get("terminated_return") is not None:
+            _number(d["terminated_return"], f"{field}.terminated_return")
+        # The parts below are checked key by key, each key optional.
+        if d.get("collapse") is not None:
+            at = f"{field}.collapse"
+            c = _object(d["collapse"], at, (), _COLLAPSE_KEYS)
+            if "window" in c:
+                _integer(c["window"], f"{at}.window", 2)
+            for key in ("first_return", "best_return", "last_return"):
+                if key in c:
+                    _number(c[key], f"{at}.{key}")
+            for key in ("best_episodes", "last_episodes"):
+                if key not in c:
+                    continue
+                span = _list(c[key], f"{at}.{key}")
+                if len(span) != 2:
+                    _fail(f"{at}.{key}", f"expected [first, last] episodes, found {_shown(span)}")
+                _integer(span[1], f"{at}.{key}[1]", _integer(span[0], f"{at}.{key}[0]", 1))
+        for key, keys in (("rollouts", _ROLLOUTS_KEYS), ("ties", _TIES_KEYS)):
+            if key in d:
+                at = f"{field}.{key}"
+                part = _object(d[key], at, (), keys)
+                for name in (k for k in keys if k in part):
+                    if name in ("episodes", "terminated", "max_steps", "points", "tied"):
+                        _integer(part[name], f"{at}.{name}")
+                    else:
+                        _number(part[name], f"{at}.{name}", -math.inf if name == "mean_return" else 0.0)
+                total, counted = keys[:2]
+                if total in part and counted in part and part[counted] > part[total]:
+                    _fail(f"{at}.{counted}", f"{part[counted]} of {part[total]} {total}")
         for i, w in enumerate(_list(d.get("warnings", []), f"{field}.warnings")):
             _string(w, f"{field}.warnings[{i}]")
 

@@ -5,9 +5,11 @@ of every action), and a corridor learned well that raises none of it."""
 
 from __future__ import annotations
 
+import json
 import time
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
 import action_transfer as at
@@ -176,6 +178,34 @@ def test_the_diagnostics_are_saved_and_loaded_with_a_solution(tmp_path):
     assert back.diagnostics == sol.diagnostics
     assert back.diagnostics["rollouts"]["terminated"] == 0
     assert back.warnings == sol.warnings
+    # A damaged part is one ValueError naming the file and the field.
+    with np.load(tmp_path / "s.npz") as doc:
+        meta, q = json.loads(str(doc["meta"])), np.asarray(doc["q"])
+    d = meta["diagnostics"]
+    collapse = {"window": 10, "first_return": 0.0, "best_return": 1.0, "best_episodes": [1, 30],
+                "last_return": 0.0, "last_episodes": [271, 300]}
+    cases = [
+        ({"rollouts": {**d["rollouts"], "terminated": 6}}, "meta.diagnostics.rollouts.terminated: 6 of 5 episodes"),
+        ({"rollouts": {**d["rollouts"], "mean_steps": -1}}, "meta.diagnostics.rollouts.mean_steps: expected a number in"),
+        ({"rollouts": {**d["rollouts"], "x": 1}}, "meta.diagnostics.rollouts: unknown key 'x'"),
+        ({"ties": {**d["ties"], "tied": 99}}, "meta.diagnostics.ties.tied: 99 of 5 points"),
+        ({"ties": {**d["ties"], "spread": "x"}}, "meta.diagnostics.ties.spread: expected a number, found 'x'"),
+        ({"terminated_return": "x"}, "meta.diagnostics.terminated_return: expected a number, found 'x'"),
+        ({"collapse": {**collapse, "window": 1}}, "meta.diagnostics.collapse.window: expected an integer of at least 2"),
+        ({"collapse": {**collapse, "last_episodes": [300]}}, "meta.diagnostics.collapse.last_episodes: expected [first,"),
+        ({"collapse": {**collapse, "best_episodes": [30, 1]}}, "meta.diagnostics.collapse.best_episodes[1]: expected an"),
+    ]
+    for i, (change, message) in enumerate(cases):
+        bad = tmp_path / f"bad{i}.npz"
+        np.savez(bad, q=q, meta=np.asarray(json.dumps({**meta, "diagnostics": {**d, **change}})))
+        with pytest.raises(ValueError) as e:
+            at.AuxiliarySolution.load(bad)
+        assert str(e.value).startswith(f"{bad}: ") and message in str(e.value), (change, str(e.value))
+    # A solution saved before these parts existed still loads.
+    old = tmp_path / "old.npz"
+    older = {k: v for k, v in d.items() if k not in ("terminated_return", "collapse", "rollouts", "ties")}
+    np.savez(old, q=q, meta=np.asarray(json.dumps({**meta, "diagnostics": older})))
+    assert at.AuxiliarySolution.load(old).diagnostics == older
 
 
 def test_a_vector_environment_rolls_out_one_episode_per_copy():
