@@ -12,6 +12,7 @@ from gymnasium.vector import SyncVectorEnv
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_solution import Line
 
 
@@ -107,7 +108,8 @@ class Rooms(gym.Env):
 
 def test_a_dict_observation_is_learned_through_a_hook():
     hook = (lambda o: [o["cell"], 5 + o["lit"]], 7, 2)
-    sol = at.solve_auxiliary(gym.wrappers.TimeLimit(Rooms(), 30), episodes=400, seed=1, features=hook)
+    with expected_warnings("the set keeps 3 of 3 actions"):
+        sol = at.solve_auxiliary(gym.wrappers.TimeLimit(Rooms(), 30), episodes=400, seed=1, features=hook)
     assert sol.q.shape == (7, 3)
     assert sol.greedy({"cell": 2, "lit": 0}) == 2  # right, towards the goal
     assert sol.diagnostics["terminated"] > 0
@@ -118,7 +120,8 @@ def test_a_dict_observation_is_learned_through_a_hook():
 
 def test_a_saved_solution_over_features_needs_its_hook_again(tmp_path):
     hook = tiles3([0.0], [1.0], 10, 2)
-    sol = at.solve_auxiliary(gym.wrappers.TimeLimit(Line(), 100), episodes=200, seed=2, features=hook)
+    with expected_warnings("the set keeps 4 of 4 actions"):
+        sol = at.solve_auxiliary(gym.wrappers.TimeLimit(Line(), 100), episodes=200, seed=2, features=hook)
     sol.save(tmp_path / "s.npz")
     bare = at.AuxiliarySolution.load(tmp_path / "s.npz")
     assert np.array_equal(bare.q, sol.q) and bare.regular == sol.regular
@@ -138,8 +141,9 @@ def test_a_saved_solution_over_features_needs_its_hook_again(tmp_path):
 def test_a_vector_environment_feeds_each_copy_through_the_hook():
     hook = tiles3([0.0, 0.0], [1.0, 1.0], 4, 1)
     make = lambda: SyncVectorEnv([lambda: gym.wrappers.TimeLimit(Line(dim=2), 100)] * 3)  # noqa: E731
-    tiled = at.solve_auxiliary(make(), episodes=150, seed=6, tiles_per_dim=4)
-    featured = at.solve_auxiliary(make(), episodes=150, seed=6, features=hook)
+    with expected_warnings("the set keeps 4 of 4 actions"):
+        tiled = at.solve_auxiliary(make(), episodes=150, seed=6, tiles_per_dim=4)
+        featured = at.solve_auxiliary(make(), episodes=150, seed=6, features=hook)
     assert featured.regular == tiled.regular
     assert featured.diagnostics["steps"] == tiled.diagnostics["steps"]
 

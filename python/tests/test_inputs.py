@@ -81,11 +81,12 @@ def test_an_observation_outside_the_box_is_refused_not_clipped(call, value, side
 def test_observations_on_the_bounds_are_accepted_exactly():
     # 0 and 1 themselves, in float32 as declared: no tolerance is needed for
     # an environment that keeps to its Box.
-    run("transfer", Line(bad_observation=1.0, dtype=np.float32))
-    run("transfer", Line(bad_observation=0.0, dtype=np.float32))
-    # A float32 bound that is not a round number in binary: the observation
-    # clipped to it in float32 is inside.
-    run("transfer", Line(bad_observation=np.float32(0.7), dtype=np.float32, high=0.7))
+    with expected_warnings("the set keeps 3 of 3 actions"):  # 20 episodes
+        run("transfer", Line(bad_observation=1.0, dtype=np.float32))
+        run("transfer", Line(bad_observation=0.0, dtype=np.float32))
+        # A float32 bound that is not a round number in binary: the
+        # observation clipped to it in float32 is inside.
+        run("transfer", Line(bad_observation=np.float32(0.7), dtype=np.float32, high=0.7))
     # But 0.7 in float64 is above that bound (float32(0.7) = 0.69999999):
     # outside, as Box.contains has it.
     with pytest.raises(ValueError, match="outside the observation space: dimension 0 is 0.7, above the upper bound 0.699"):

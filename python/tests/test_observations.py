@@ -10,6 +10,8 @@ import pytest
 
 import action_transfer as at
 
+from conftest import expected_warnings
+
 
 class Plane(gym.Env):
     """A point in [0, 1]^2 (observed in ``shape``) moved by one of five
@@ -38,6 +40,11 @@ class Plane(gym.Env):
         return self._obs(), (0.0 if done else -1.0), done, False, {}
 
 
+#: What a run of 60 episodes on the plane warns of: too short to leave any
+#: action out, or to reach the corner greedily.
+SHORT = ("the set keeps 5 of 5 actions", "the learned greedy policy reached no terminal state")
+
+
 def _set(env, **kwargs):
     kwargs.setdefault("episodes", 60)
     kwargs.setdefault("max_episode_steps", 40)
@@ -45,16 +52,18 @@ def _set(env, **kwargs):
 
 
 def test_a_box_of_any_shape_is_learned_as_its_flattened_points():
-    flat = _set(Plane((2,)))
-    for shape in [(2, 1), (1, 2), (1, 1, 2)]:
-        assert _set(Plane(shape)) == flat, shape
+    with expected_warnings(*SHORT):
+        flat = _set(Plane((2,)))
+        for shape in [(2, 1), (1, 2), (1, 1, 2)]:
+            assert _set(Plane(shape)) == flat, shape
 
 
 def test_tiles_per_dim_is_one_count_or_one_per_dimension():
-    assert _set(Plane(), tiles_per_dim=[5, 5]) == _set(Plane(), tiles_per_dim=5)
-    assert _set(Plane(), tiles_per_dim=(5, 5)) == _set(Plane(), tiles_per_dim=5)
-    # The counts are used: one tile over x makes every x alike.
-    assert _set(Plane(), tiles_per_dim=[1, 5]).diagnostics != _set(Plane(), tiles_per_dim=5).diagnostics
+    with expected_warnings(*SHORT):
+        assert _set(Plane(), tiles_per_dim=[5, 5]) == _set(Plane(), tiles_per_dim=5)
+        assert _set(Plane(), tiles_per_dim=(5, 5)) == _set(Plane(), tiles_per_dim=5)
+        # The counts are used: one tile over x makes every x alike.
+        assert _set(Plane(), tiles_per_dim=[1, 5]).diagnostics != _set(Plane(), tiles_per_dim=5).diagnostics
     with pytest.raises(ValueError, match=r"^tiles_per_dim: 3 numbers for a Box of 2 dimensions"):
         _set(Plane(), tiles_per_dim=[4, 4, 4])
     with pytest.raises(ValueError, match=r"^tiles_per_dim\[1\]"):
@@ -70,10 +79,11 @@ def test_bounds_clip_an_unbounded_box_into_the_tiles():
     # Clipped into [0, 1]^2 after scaling by 2: the same points as the
     # unscaled plane where x <= 0.5, so a valid run; every observation
     # it learned from is inside the bounds.
-    s = _set(unbounded, bounds=(0.0, 1.0))
-    assert s.diagnostics["episodes"] == 60
-    # Arrays of the observation's shape, or numbers, mean the same bounds.
-    assert _set(unbounded, bounds=([0.0, 0.0], [1.0, 1.0])) == s
+    with expected_warnings(*SHORT):
+        s = _set(unbounded, bounds=(0.0, 1.0))
+        assert s.diagnostics["episodes"] == 60
+        # Arrays of the observation's shape, or numbers, mean the same bounds.
+        assert _set(unbounded, bounds=([0.0, 0.0], [1.0, 1.0])) == s
     # learn clips env and eval_env alike.
     curves = at.learn(unbounded, episodes=10, runs=1, bounds=(0.0, 1.0), eval_episodes=2, checkpoint_every=5)
     assert curves.values.shape == (1, 3)
@@ -103,6 +113,7 @@ def test_a_dict_observation_is_refused_with_what_to_do():
     with pytest.raises(ValueError, match=r"^env: .*FlattenObservation"):
         _set(Pair())
     # Flattened, it is learned as the plane.
-    assert _set(gym.wrappers.FlattenObservation(gym.wrappers.TransformObservation(
-        Plane(), lambda o: {"x": o}, gym.spaces.Dict({"x": gym.spaces.Box(0.0, 1.0, (2,), dtype=np.float64)})
-    ))) == _set(Plane())
+    with expected_warnings(*SHORT):
+        assert _set(gym.wrappers.FlattenObservation(gym.wrappers.TransformObservation(
+            Plane(), lambda o: {"x": o}, gym.spaces.Dict({"x": gym.spaces.Box(0.0, 1.0, (2,), dtype=np.float64)})
+        ))) == _set(Plane())

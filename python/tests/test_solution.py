@@ -83,7 +83,8 @@ def test_a_builtin_solution_is_transfers_run():
 
 
 def test_tile_coded_values_are_laid_out_by_dimension():
-    sol = at.solve_auxiliary(Line(dim=2), episodes=300, seed=2, tiles_per_dim=[4, 5], initial_q=0.5)
+    with expected_warnings("the set keeps 4 of 4 actions"):
+        sol = at.solve_auxiliary(Line(dim=2), episodes=300, seed=2, tiles_per_dim=[4, 5], initial_q=0.5)
     assert sol.layout["kind"] == "tiles" and sol.layout["counts"] == [5, 6]
     q = sol.q
     assert q.shape == (1, 5, 6, 4)
@@ -115,7 +116,8 @@ def test_several_state_tilings_sum_their_tiles():
 
 def test_save_and_load_give_back_the_same_solution(tmp_path):
     for env, obs in ((corridor(), range(6)), (Line(dim=2), np.random.default_rng(1).uniform(0, 1, (20, 2)))):
-        sol = at.solve_auxiliary(env, episodes=200, seed=5)
+        with expected_warnings(*(["the set keeps 4 of 4 actions"] if isinstance(env, Line) else [])):
+            sol = at.solve_auxiliary(env, episodes=200, seed=5)
         path = tmp_path / "solution.npz"
         sol.save(path)
         back = at.AuxiliarySolution.load(path)
@@ -129,7 +131,8 @@ def test_save_and_load_give_back_the_same_solution(tmp_path):
 def test_bounds_clip_observations_as_the_learner_saw_them():
     env = gym.make("CartPole-v1")
     bounds = ([-2.4, -3.0, -0.21, -3.5], [2.4, 3.0, 0.21, 3.5])
-    sol = at.solve_auxiliary(env, episodes=30, seed=1, bounds=bounds, tiles_per_dim=4, rtp=False)
+    with expected_warnings("the set keeps 2 of 2 actions"):
+        sol = at.solve_auxiliary(env, episodes=30, seed=1, bounds=bounds, tiles_per_dim=4, rtp=False)
     inside = np.array([0.1, 2.9, 0.0, 3.4])
     outside = np.array([0.1, 50.0, 0.0, 3.4])
     assert sol.q_values(outside).tolist() == sol.q_values(inside).tolist()

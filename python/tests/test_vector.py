@@ -8,6 +8,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
 from test_solution import Line
 
@@ -38,7 +39,8 @@ def test_a_step_budget_counts_every_copys_steps():
 
 def test_a_vector_of_boxes_with_bounds():
     vec = SyncVectorEnv([lambda: gym.wrappers.TimeLimit(Line(dim=2), 100)] * 3)
-    sol = at.solve_auxiliary(vec, episodes=300, seed=1, tiles_per_dim=5, bounds=(0.0, 1.0))
+    with expected_warnings("the set keeps 4 of 4 actions"):
+        sol = at.solve_auxiliary(vec, episodes=300, seed=1, tiles_per_dim=5, bounds=(0.0, 1.0))
     assert sol.q.shape == (1, 6, 6, 4)
     assert sol.greedy(np.array([0.2, 0.3])) in range(4)
 
@@ -103,7 +105,8 @@ def test_copies_with_a_box_of_several_dimensions_are_flattened():
     def line(shape):
         return lambda: gym.wrappers.ReshapeObservation(gym.wrappers.TimeLimit(Line(dim=2), 100), shape)
 
-    flat = at.solve_auxiliary(SyncVectorEnv([line((2,))] * 2), episodes=200, seed=1, tiles_per_dim=4)
-    shaped = at.solve_auxiliary(SyncVectorEnv([line((1, 2))] * 2), episodes=200, seed=1, tiles_per_dim=4)
+    with expected_warnings("the set keeps 4 of 4 actions"):
+        flat = at.solve_auxiliary(SyncVectorEnv([line((2,))] * 2), episodes=200, seed=1, tiles_per_dim=4)
+        shaped = at.solve_auxiliary(SyncVectorEnv([line((1, 2))] * 2), episodes=200, seed=1, tiles_per_dim=4)
     assert shaped.rtp == flat.rtp and np.array_equal(shaped.q, flat.q)
     assert shaped.greedy(np.array([[0.2, 0.7]])) == flat.greedy(np.array([0.2, 0.7]))
