@@ -167,7 +167,6 @@ fn provenance(set: &mut RustSet, source: &str, solver: Solver, episodes: usize, 
     }
 }
 
-crate::stop::entry! { "transfer",
 /// Transfer from a built-in world, exactly as `atx transfer MAP --method M
 /// --solver S --phi --trials --episodes --seed` computes it (the stream
 /// `aux/NAME`, the annealed auxiliary solver), with no Python call inside:
@@ -192,61 +191,62 @@ pub fn solve_builtin(
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Solution> {
-    let memory_limit = memory_limit_of(memory_limit)?;
-    let want_rtp = method_rtp(method)?;
-    let solver: Solver = solver
-        .parse()
-        .map_err(|e: String| PyValueError::new_err(format!("solver: {e}")))?;
-    let range: ValueRange = value_range
-        .parse()
-        .map_err(|e: String| PyValueError::new_err(format!("value_range: {e}")))?;
-    let rtp = rtp_params(phi, trials, range)?;
-    solver.check_rtp(&rtp).map_err(param_error)?;
-    let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
-        coding: auxiliary_coding(polynomial_degree, l.coding),
-        ..l
-    })?;
-    let wanted = want_rtp.then_some(AuxiliaryRtp {
-        rtp,
-        clip_targets: false,
-    });
-    let stop = Arc::new(AtomicBool::new(false));
-    let feedback = Feedback::new(hook, false, true);
-    let fb = feedback.active().then_some(&feedback);
-    let mut tick = |py: Python<'_>| feedback.report(py, 0, &stop, false);
-    let label = format!("aux/{}", world.name);
-    let trials = want_rtp.then_some(trials);
-    let result = match &world.kind {
-        Kind::Discrete { mdp, .. } => {
-            let mdp = &**mdp;
-            within_memory(
-                memory::transfer(mdp, solver, &learner, trials, "the auxiliary run"),
-                memory_limit,
-            )?;
-            interruptible_with(py, &stop, &mut tick, || {
-                let mut rng = stream(seed, &label, 0);
-                sets_of(mdp, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
-            })
-        }
-        Kind::Continuous { task, .. } => {
-            // (The library refuses the exact solver here: this world has no model.)
-            let mut task = (**task).clone();
-            task.regions.rtp = rtp;
-            let wanted = want_rtp.then(|| task.regions.auxiliary());
-            within_memory(
-                memory::transfer(&task, solver, &learner, trials, "the auxiliary run"),
-                memory_limit,
-            )?;
-            interruptible_with(py, &stop, &mut tick, || {
-                let mut rng = stream(seed, &label, 0);
-                sets_of(&task, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
-            })
-        }
-    };
-    let mut solved = halted_transfer(&feedback, result)?.map_err(run_error)?;
-    solved.describe(&world.name, solver, &learner, seed);
-    Ok(solved.into_solution(world.action_space_arc()))
-}
+    crate::stop::guarded("transfer", || {
+        let memory_limit = memory_limit_of(memory_limit)?;
+        let want_rtp = method_rtp(method)?;
+        let solver: Solver = solver
+            .parse()
+            .map_err(|e: String| PyValueError::new_err(format!("solver: {e}")))?;
+        let range: ValueRange = value_range
+            .parse()
+            .map_err(|e: String| PyValueError::new_err(format!("value_range: {e}")))?;
+        let rtp = rtp_params(phi, trials, range)?;
+        solver.check_rtp(&rtp).map_err(param_error)?;
+        let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
+            coding: auxiliary_coding(polynomial_degree, l.coding),
+            ..l
+        })?;
+        let wanted = want_rtp.then_some(AuxiliaryRtp {
+            rtp,
+            clip_targets: false,
+        });
+        let stop = Arc::new(AtomicBool::new(false));
+        let feedback = Feedback::new(hook, false, true);
+        let fb = feedback.active().then_some(&feedback);
+        let mut tick = |py: Python<'_>| feedback.report(py, 0, &stop, false);
+        let label = format!("aux/{}", world.name);
+        let trials = want_rtp.then_some(trials);
+        let result = match &world.kind {
+            Kind::Discrete { mdp, .. } => {
+                let mdp = &**mdp;
+                within_memory(
+                    memory::transfer(mdp, solver, &learner, trials, "the auxiliary run"),
+                    memory_limit,
+                )?;
+                interruptible_with(py, &stop, &mut tick, || {
+                    let mut rng = stream(seed, &label, 0);
+                    sets_of(mdp, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
+                })
+            }
+            Kind::Continuous { task, .. } => {
+                // (The library refuses the exact solver here: this world has no model.)
+                let mut task = (**task).clone();
+                task.regions.rtp = rtp;
+                let wanted = want_rtp.then(|| task.regions.auxiliary());
+                within_memory(
+                    memory::transfer(&task, solver, &learner, trials, "the auxiliary run"),
+                    memory_limit,
+                )?;
+                interruptible_with(py, &stop, &mut tick, || {
+                    let mut rng = stream(seed, &label, 0);
+                    sets_of(&task, &stop, fb, solver, &learner, wanted.as_ref(), &mut rng)
+                })
+            }
+        };
+        let mut solved = halted_transfer(&feedback, result)?.map_err(run_error)?;
+        solved.describe(&world.name, solver, &learner, seed);
+        Ok(solved.into_solution(world.action_space_arc()))
+    })
 }
 
 /// The annealed auxiliary learner for `episodes` episodes or, given,
@@ -554,7 +554,6 @@ pub(crate) fn check_sizes(
     Ok(())
 }
 
-crate::stop::entry! { "transfer",
 /// An auxiliary Python environment stepped through the callback, learned
 /// by annealed Q-learning over the full action set, with RTP's perturbed
 /// tables learned from the same transitions: its sets, values and
@@ -590,80 +589,81 @@ pub fn solve_callback(
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Solution> {
-    let memory_limit = memory_limit_of(memory_limit)?;
-    let want_rtp = method_rtp(method)?;
-    let range_kind = if value_range.is_some() {
-        ValueRange::Model
-    } else {
-        ValueRange::Observed
-    };
-    let rtp = rtp_params(phi, trials, range_kind)?;
-    check_gamma(gamma)?;
-    if let Some((lo, hi)) = value_range
-        && !(lo.is_finite() && hi.is_finite() && lo <= hi)
-    {
-        return Err(PyValueError::new_err(format!(
-            "value_range: expected (v_min, v_max) with v_min <= v_max, found ({lo}, {hi})"
-        )));
-    }
-    if relevance_samples == 0 {
-        return Err(PyValueError::new_err("relevance_samples: must be at least 1"));
-    }
-    let obs = obs_space(n_states, low, high, features)?;
-    let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
-        steps_per_episode: max_episode_steps,
-        initial_q,
-        coding: auxiliary_coding(polynomial_degree, l.coding),
-        state_tiling: StateTiling {
-            tilings: state_tilings,
-            ..l.state_tiling
-        },
-        ..l
-    })?;
-    check_sizes(
-        &obs,
-        space.space.len(),
-        state_tilings,
-        &tiles_per_dim,
-        region_cells,
-    )?;
-    let wanted = want_rtp.then_some(AuxiliaryRtp {
-        rtp,
-        clip_targets: false,
-    });
-    let spec = TaskSpec {
-        env,
-        obs,
-        space: &space,
-        gamma,
-        relevance_samples,
-        seed,
-        eval: None,
-        tiles_per_dim,
-        region_cells,
-        value_range,
-    };
-    let feedback = Feedback::new(hook, true, true);
-    if copies == Some(0) {
-        return Err(PyValueError::new_err(
-            "env: a vector environment needs at least one copy",
-        ));
-    }
-    let mut solved = with_foreign_task!(spec, |task| transfer_foreign(
-        task,
-        &learner,
-        wanted.as_ref(),
-        seed,
-        &feedback,
-        copies.map(|n| (env, n)),
-        memory_limit,
-    )?);
-    solved.describe("python", Solver::QLearning, &learner, seed);
-    if let (None, Some(set)) = (value_range, solved.rtp.as_mut()) {
-        set.provenance.insert("value_range".into(), "observed".into());
-    }
-    Ok(solved.into_solution(&space.space))
-}
+    crate::stop::guarded("transfer", || {
+        let memory_limit = memory_limit_of(memory_limit)?;
+        let want_rtp = method_rtp(method)?;
+        let range_kind = if value_range.is_some() {
+            ValueRange::Model
+        } else {
+            ValueRange::Observed
+        };
+        let rtp = rtp_params(phi, trials, range_kind)?;
+        check_gamma(gamma)?;
+        if let Some((lo, hi)) = value_range
+            && !(lo.is_finite() && hi.is_finite() && lo <= hi)
+        {
+            return Err(PyValueError::new_err(format!(
+                "value_range: expected (v_min, v_max) with v_min <= v_max, found ({lo}, {hi})"
+            )));
+        }
+        if relevance_samples == 0 {
+            return Err(PyValueError::new_err("relevance_samples: must be at least 1"));
+        }
+        let obs = obs_space(n_states, low, high, features)?;
+        let learner = auxiliary_learner(episodes, total_timesteps, |l| QLearning {
+            steps_per_episode: max_episode_steps,
+            initial_q,
+            coding: auxiliary_coding(polynomial_degree, l.coding),
+            state_tiling: StateTiling {
+                tilings: state_tilings,
+                ..l.state_tiling
+            },
+            ..l
+        })?;
+        check_sizes(
+            &obs,
+            space.space.len(),
+            state_tilings,
+            &tiles_per_dim,
+            region_cells,
+        )?;
+        let wanted = want_rtp.then_some(AuxiliaryRtp {
+            rtp,
+            clip_targets: false,
+        });
+        let spec = TaskSpec {
+            env,
+            obs,
+            space: &space,
+            gamma,
+            relevance_samples,
+            seed,
+            eval: None,
+            tiles_per_dim,
+            region_cells,
+            value_range,
+        };
+        let feedback = Feedback::new(hook, true, true);
+        if copies == Some(0) {
+            return Err(PyValueError::new_err(
+                "env: a vector environment needs at least one copy",
+            ));
+        }
+        let mut solved = with_foreign_task!(spec, |task| transfer_foreign(
+            task,
+            &learner,
+            wanted.as_ref(),
+            seed,
+            &feedback,
+            copies.map(|n| (env, n)),
+            memory_limit,
+        )?);
+        solved.describe("python", Solver::QLearning, &learner, seed);
+        if let (None, Some(set)) = (value_range, solved.rtp.as_mut()) {
+            set.provenance.insert("value_range".into(), "observed".into());
+        }
+        Ok(solved.into_solution(&space.space))
+    })
 }
 
 fn check_gamma(gamma: f64) -> PyResult<()> {
@@ -1083,7 +1083,6 @@ fn budget_name(total_timesteps: Option<usize>) -> &'static str {
     }
 }
 
-crate::stop::entry! { "learn",
 /// Learning curves on a built-in world, exactly as `atx learn MAP --actions
 /// ... --episodes --runs --seed --checkpoint-every` computes them (run `i`
 /// draws from `stream(seed, label, i)`; `atx learn` uses the label
@@ -1114,59 +1113,59 @@ pub fn learn_builtin<'py>(
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let memory_limit = memory_limit_of(memory_limit)?;
-    let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
-    check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
-    let readmit = readmission(readmit)?;
-    let params = primary_learner(
-        episodes,
-        epsilon,
-        alpha,
-        tilings,
-        tile_width,
-        polynomial_degree,
-        initial_q,
-        100,
-        8,
-    )?;
-    let set = set_for(action_set, world.action_space_arc())?;
-    let (curves, steps) = match &world.kind {
-        Kind::Discrete { mdp, .. } => builtin_runs(
-            py,
-            &**mdp,
-            &set,
-            &params,
-            readmit.as_ref(),
-            runs,
-            checkpoint_every,
-            seed,
-            label,
-            threads,
-            total_steps,
-            hook,
-            memory_limit,
-        )?,
-        Kind::Continuous { task, .. } => builtin_runs(
-            py,
-            &**task,
-            &set,
-            &params,
-            readmit.as_ref(),
-            runs,
-            checkpoint_every,
-            seed,
-            label,
-            threads,
-            total_steps,
-            hook,
-            memory_limit,
-        )?,
-    };
-    curves_dict(py, &curves, steps, set.len())
-}
+    crate::stop::guarded("learn", || {
+        let memory_limit = memory_limit_of(memory_limit)?;
+        let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
+        check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
+        let readmit = readmission(readmit)?;
+        let params = primary_learner(
+            episodes,
+            epsilon,
+            alpha,
+            tilings,
+            tile_width,
+            polynomial_degree,
+            initial_q,
+            100,
+            8,
+        )?;
+        let set = set_for(action_set, world.action_space_arc())?;
+        let (curves, steps) = match &world.kind {
+            Kind::Discrete { mdp, .. } => builtin_runs(
+                py,
+                &**mdp,
+                &set,
+                &params,
+                readmit.as_ref(),
+                runs,
+                checkpoint_every,
+                seed,
+                label,
+                threads,
+                total_steps,
+                hook,
+                memory_limit,
+            )?,
+            Kind::Continuous { task, .. } => builtin_runs(
+                py,
+                &**task,
+                &set,
+                &params,
+                readmit.as_ref(),
+                runs,
+                checkpoint_every,
+                seed,
+                label,
+                threads,
+                total_steps,
+                hook,
+                memory_limit,
+            )?,
+        };
+        curves_dict(py, &curves, steps, set.len())
+    })
 }
 
-crate::stop::entry! { "learn",
 /// Learning curves on a Python environment through the callback: runs one
 /// after another on `env` (run `i` draws from `stream(seed,
 /// "learn/python", i)`), greedy policies scored on `eval_env`.
@@ -1211,69 +1210,70 @@ pub fn learn_callback<'py>(
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let memory_limit = memory_limit_of(memory_limit)?;
-    let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
-    check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
-    check_gamma(gamma)?;
-    let readmit = readmission(readmit)?;
-    if eval_episodes == 0 {
-        return Err(PyValueError::new_err(
-            "eval_episodes: must be at least 1, found 0",
-        ));
-    }
-    limit("eval_episodes", eval_episodes, limits::MAX_EVALUATION_EPISODES)?;
-    limit("eval_horizon", eval_horizon, limits::MAX_STEPS)?;
-    if eval_horizon == 0 {
-        return Err(PyValueError::new_err("eval_horizon: must be at least 1, found 0"));
-    }
-    let params = primary_learner(
-        episodes,
-        epsilon,
-        alpha,
-        tilings,
-        tile_width,
-        polynomial_degree,
-        initial_q,
-        max_episode_steps,
-        state_tilings,
-    )?;
-    let set = set_for(action_set, &space.space)?;
-    let obs = obs_space(n_states, low, high, features)?;
-    check_sizes(&obs, set.len(), state_tilings, &tiles_per_dim, 1)?;
-    let spec = TaskSpec {
-        env,
-        obs,
-        space: &space,
-        gamma,
-        relevance_samples: 1,
-        seed,
-        eval: Some(EvalSpec {
-            env: eval_env.clone().unbind(),
-            episodes: eval_episodes,
-            seed: eval_seed,
-            horizon: eval_horizon,
-            name: eval_name.to_string(),
-        }),
-        tiles_per_dim,
-        region_cells: 1,
-        value_range: None,
-    };
-    let feedback = Feedback::new(hook, true, false);
-    let (curves, steps) = with_foreign_task!(spec, |task| foreign_runs(
-        task,
-        &set,
-        &params,
-        readmit.as_ref(),
-        runs,
-        checkpoint_every,
-        seed,
-        total_steps,
-        &feedback,
-        copies.map(|n| (env, n)),
-        memory_limit,
-    )?);
-    curves_dict(py, &curves, steps, set.len())
-}
+    crate::stop::guarded("learn", || {
+        let memory_limit = memory_limit_of(memory_limit)?;
+        let (episodes, total_steps) = budget_of(episodes, total_timesteps)?;
+        check_runs(runs, episodes, checkpoint_every, budget_name(total_timesteps))?;
+        check_gamma(gamma)?;
+        let readmit = readmission(readmit)?;
+        if eval_episodes == 0 {
+            return Err(PyValueError::new_err(
+                "eval_episodes: must be at least 1, found 0",
+            ));
+        }
+        limit("eval_episodes", eval_episodes, limits::MAX_EVALUATION_EPISODES)?;
+        limit("eval_horizon", eval_horizon, limits::MAX_STEPS)?;
+        if eval_horizon == 0 {
+            return Err(PyValueError::new_err("eval_horizon: must be at least 1, found 0"));
+        }
+        let params = primary_learner(
+            episodes,
+            epsilon,
+            alpha,
+            tilings,
+            tile_width,
+            polynomial_degree,
+            initial_q,
+            max_episode_steps,
+            state_tilings,
+        )?;
+        let set = set_for(action_set, &space.space)?;
+        let obs = obs_space(n_states, low, high, features)?;
+        check_sizes(&obs, set.len(), state_tilings, &tiles_per_dim, 1)?;
+        let spec = TaskSpec {
+            env,
+            obs,
+            space: &space,
+            gamma,
+            relevance_samples: 1,
+            seed,
+            eval: Some(EvalSpec {
+                env: eval_env.clone().unbind(),
+                episodes: eval_episodes,
+                seed: eval_seed,
+                horizon: eval_horizon,
+                name: eval_name.to_string(),
+            }),
+            tiles_per_dim,
+            region_cells: 1,
+            value_range: None,
+        };
+        let feedback = Feedback::new(hook, true, false);
+        let (curves, steps) = with_foreign_task!(spec, |task| foreign_runs(
+            task,
+            &set,
+            &params,
+            readmit.as_ref(),
+            runs,
+            checkpoint_every,
+            seed,
+            total_steps,
+            &feedback,
+            copies.map(|n| (env, n)),
+            memory_limit,
+        )?);
+        curves_dict(py, &curves, steps, set.len())
+    })
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -70,7 +70,6 @@ fn configuration(
     Ok(config)
 }
 
-crate::stop::entry! { "figure8",
 /// The checked configuration of an experiment on environments, as JSON:
 /// what the Python wrapper reads (`gymnasium.bounds`, the scoring episodes)
 /// before it wraps the environments.
@@ -83,13 +82,13 @@ pub fn environments_config(
     quick: bool,
     overrides: Vec<(String, String)>,
 ) -> PyResult<String> {
-    let config = configuration(config, quick, overrides, primary, &auxiliary)
-        .map_err(|e| PyValueError::new_err(one_line(&e)))?;
-    Ok(serde_json::to_string(&*config).expect("a config serialises"))
-}
+    crate::stop::guarded("figure8", || {
+        let config = configuration(config, quick, overrides, primary, &auxiliary)
+            .map_err(|e| PyValueError::new_err(one_line(&e)))?;
+        Ok(serde_json::to_string(&*config).expect("a config serialises"))
+    })
 }
 
-crate::stop::entry! { "figure8",
 /// Runs (or continues) Figure 8 on Python environments into `output`;
 /// returns summary.json's text when the experiment is complete, else
 /// `None`. `envs` are the primary and the auxiliary environments, in
@@ -118,71 +117,74 @@ pub fn figure8_environments(
     high: Option<Vec<f64>>,
     progress: bool,
 ) -> PyResult<Option<String>> {
-    if envs.len() < 2 || envs.len() != names.len() || envs.len() != descriptions.len() {
-        return Err(PyValueError::new_err(
-            "auxiliary: give a primary and at least one auxiliary environment, each named and described",
-        ));
-    }
-    let shard = shard_of(shard)?;
-    let config = configuration(config, quick, overrides, &names[0], &names[1..])
-        .map_err(|e| PyValueError::new_err(one_line(&e)))?;
-    let obs = obs_space(n_states, low, high, None)?;
-    let g = gymnasium(&config);
-    let tiles_per_dim = match (&obs, g.tiles_per_dim.as_slice()) {
-        (ObservationSpace::Box(b), &[one]) => vec![one; b.dim()],
-        (ObservationSpace::Box(b), many) if many.len() != b.dim() => {
-            return Err(PyValueError::new_err(format!(
-                "gymnasium.tiles_per_dim: {} counts for a Box of {} dimensions (give one for all, or one per dimension)",
-                many.len(),
-                b.dim()
-            )));
+    crate::stop::guarded("figure8", || {
+        if envs.len() < 2 || envs.len() != names.len() || envs.len() != descriptions.len() {
+            return Err(PyValueError::new_err(
+                "auxiliary: give a primary and at least one auxiliary environment, each named and described",
+            ));
         }
-        (_, many) => many.to_vec(),
-    };
-    check_sizes(
-        &obs,
-        space.space.len(),
-        config.learner.state_tiling.tilings,
-        &tiles_per_dim,
-        g.region_cells,
-    )?;
-    let setup = Setup {
-        envs: &envs,
-        names: &names,
-        eval_env: &eval_env,
-        space: &space,
-        obs: obs.clone(),
-        tiles_per_dim,
-    };
-    // The environments' error slots, kept beside the boxed tasks.
-    let raised: OnceCell<Raised> = OnceCell::new();
-    let load = |stored: &CheckedConfig| -> anyhow::Result<Loaded> {
-        let loaded = match obs {
-            ObservationSpace::Discrete(_) => setup.load::<usize>(stored, &raised),
-            ObservationSpace::Box(_) => setup.load::<Vec<f64>>(stored, &raised),
-            ObservationSpace::Features(_) => unreachable!("figure8 takes no feature hook"),
+        let shard = shard_of(shard)?;
+        let config = configuration(config, quick, overrides, &names[0], &names[1..])
+            .map_err(|e| PyValueError::new_err(one_line(&e)))?;
+        let obs = obs_space(n_states, low, high, None)?;
+        let g = gymnasium(&config);
+        let tiles_per_dim = match (&obs, g.tiles_per_dim.as_slice()) {
+            (ObservationSpace::Box(b), &[one]) => vec![one; b.dim()],
+            (ObservationSpace::Box(b), many) if many.len() != b.dim() => {
+                return Err(PyValueError::new_err(format!(
+                    "gymnasium.tiles_per_dim: {} counts for a Box of {} dimensions (give one for all, or one per dimension)",
+                    many.len(),
+                    b.dim()
+                )));
+            }
+            (_, many) => many.to_vec(),
         };
-        loaded.map_err(|e| anyhow!("{e}"))
-    };
-    let experiment = figure8::open_given(config, &output, shard, descriptions, &load)
-        .map_err(|e| PyValueError::new_err(one_line(&e)))?;
-    let stop = std::sync::atomic::AtomicBool::new(false);
-    // The runner works on a thread of its own while this one, holding the
-    // interpreter between waits, checks for Ctrl-C: then no further job
-    // starts, and the jobs in flight finish.
-    let watched = Watched::new(&stop, progress);
-    let outcome = watched_run(py, "figure8", &watched, || run_to_end(&experiment, shard, &watched));
-    if let Some(e) = raised.get().and_then(|raised| raised()) {
-        return Err(e);
-    }
-    let complete = outcome?.map_err(|e| PyRuntimeError::new_err(one_line(&e)))?;
-    if !complete {
-        return Ok(None);
-    }
-    let text = std::fs::read_to_string(experiment.store.path("summary.json"))
-        .map_err(|e| PyRuntimeError::new_err(format!("cannot read summary.json: {e}")))?;
-    Ok(Some(text))
-}
+        check_sizes(
+            &obs,
+            space.space.len(),
+            config.learner.state_tiling.tilings,
+            &tiles_per_dim,
+            g.region_cells,
+        )?;
+        let setup = Setup {
+            envs: &envs,
+            names: &names,
+            eval_env: &eval_env,
+            space: &space,
+            obs: obs.clone(),
+            tiles_per_dim,
+        };
+        // The environments' error slots, kept beside the boxed tasks.
+        let raised: OnceCell<Raised> = OnceCell::new();
+        let load = |stored: &CheckedConfig| -> anyhow::Result<Loaded> {
+            let loaded = match obs {
+                ObservationSpace::Discrete(_) => setup.load::<usize>(stored, &raised),
+                ObservationSpace::Box(_) => setup.load::<Vec<f64>>(stored, &raised),
+                ObservationSpace::Features(_) => unreachable!("figure8 takes no feature hook"),
+            };
+            loaded.map_err(|e| anyhow!("{e}"))
+        };
+        let experiment = figure8::open_given(config, &output, shard, descriptions, &load)
+            .map_err(|e| PyValueError::new_err(one_line(&e)))?;
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        // The runner works on a thread of its own while this one, holding the
+        // interpreter between waits, checks for Ctrl-C: then no further job
+        // starts, and the jobs in flight finish.
+        let watched = Watched::new(&stop, progress);
+        let outcome = watched_run(py, "figure8", &watched, || {
+            run_to_end(&experiment, shard, &watched)
+        });
+        if let Some(e) = raised.get().and_then(|raised| raised()) {
+            return Err(e);
+        }
+        let complete = outcome?.map_err(|e| PyRuntimeError::new_err(one_line(&e)))?;
+        if !complete {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(experiment.store.path("summary.json"))
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot read summary.json: {e}")))?;
+        Ok(Some(text))
+    })
 }
 
 /// Takes the exception an environment raised, if any.

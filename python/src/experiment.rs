@@ -76,7 +76,11 @@ impl<'a> Watched<'a> {
             parts.push(format!("auxiliary tasks {done}/{auxiliary}"));
         }
         let done = self.runs_done.load(Ordering::Relaxed);
-        let share = if runs == 0 { 100.0 } else { 100.0 * done as f64 / runs as f64 };
+        let share = if runs == 0 {
+            100.0
+        } else {
+            100.0 * done as f64 / runs as f64
+        };
         parts.push(format!("primary runs {done}/{runs} ({share:.0}%)"));
         parts.push(format!("{:.0} s elapsed", elapsed.as_secs_f64()));
         Some(parts.join(", "))
@@ -184,7 +188,6 @@ pub(crate) fn shard_of(shard: Option<(usize, usize)>) -> PyResult<Option<Shard>>
         .transpose()
 }
 
-crate::stop::entry! { "figure8",
 /// Runs (or continues) Figure 8 into `output`; returns the directory's
 /// summary.json text when the experiment is complete, else `None`.
 #[pyfunction]
@@ -202,40 +205,42 @@ pub fn figure8(
     mountain_car: bool,
     progress: bool,
 ) -> PyResult<Option<String>> {
-    if [continuous, continuous_actions, mountain_car]
-        .iter()
-        .filter(|&&f| f)
-        .count()
-        > 1
-    {
-        return Err(PyValueError::new_err(
-            "continuous_actions: give at most one of continuous (states), continuous_actions and mountain_car",
-        ));
-    }
-    let shard = shard_of(shard)?;
-    let request = Start {
-        config,
-        output: Some(output),
-        continuous_states: continuous,
-        continuous_actions,
-        mountain_car,
-        quick,
-        set: overrides,
-    };
-    let (experiment, _) = start(&request, shard).map_err(value_error)?;
-    let stop = AtomicBool::new(false);
-    let watched = Watched::new(&stop, progress);
-    let complete = watched_run(py, "figure8", &watched, || run_to_end(&experiment, shard, &watched))?;
-    if !complete.map_err(runtime_error)? {
-        return Ok(None);
-    }
-    let text = std::fs::read_to_string(experiment.store.path("summary.json"))
-        .map_err(|e| PyRuntimeError::new_err(format!("cannot read summary.json: {e}")))?;
-    Ok(Some(text))
-}
+    crate::stop::guarded("figure8", || {
+        if [continuous, continuous_actions, mountain_car]
+            .iter()
+            .filter(|&&f| f)
+            .count()
+            > 1
+        {
+            return Err(PyValueError::new_err(
+                "continuous_actions: give at most one of continuous (states), continuous_actions and mountain_car",
+            ));
+        }
+        let shard = shard_of(shard)?;
+        let request = Start {
+            config,
+            output: Some(output),
+            continuous_states: continuous,
+            continuous_actions,
+            mountain_car,
+            quick,
+            set: overrides,
+        };
+        let (experiment, _) = start(&request, shard).map_err(value_error)?;
+        let stop = AtomicBool::new(false);
+        let watched = Watched::new(&stop, progress);
+        let complete = watched_run(py, "figure8", &watched, || {
+            run_to_end(&experiment, shard, &watched)
+        })?;
+        if !complete.map_err(runtime_error)? {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(experiment.store.path("summary.json"))
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot read summary.json: {e}")))?;
+        Ok(Some(text))
+    })
 }
 
-crate::stop::entry! { "sweep",
 /// Runs (or continues) a sweep into `output`; returns its summary.json text
 /// when every cell is complete, else `None`.
 #[pyfunction]
@@ -251,21 +256,22 @@ pub fn sweep(
     shard: Option<(usize, usize)>,
     progress: bool,
 ) -> PyResult<Option<String>> {
-    let shard = shard_of(shard)?;
-    let request = Request {
-        config,
-        grid,
-        set: overrides,
-        quick,
-    };
-    let stop = AtomicBool::new(false);
-    let watched = Watched::new(&stop, progress);
-    let outcome = watched_run(py, "sweep", &watched, || {
-        action_transfer_experiments::sweep::run(&request, &output, shard, &watched)
-    })?;
-    let outcome = outcome.map_err(value_error)?;
-    Ok(outcome
-        .summary
-        .map(|s| serde_json::to_string_pretty(&s).expect("JSON") + "\n"))
-}
+    crate::stop::guarded("sweep", || {
+        let shard = shard_of(shard)?;
+        let request = Request {
+            config,
+            grid,
+            set: overrides,
+            quick,
+        };
+        let stop = AtomicBool::new(false);
+        let watched = Watched::new(&stop, progress);
+        let outcome = watched_run(py, "sweep", &watched, || {
+            action_transfer_experiments::sweep::run(&request, &output, shard, &watched)
+        })?;
+        let outcome = outcome.map_err(value_error)?;
+        Ok(outcome
+            .summary
+            .map(|s| serde_json::to_string_pretty(&s).expect("JSON") + "\n"))
+    })
 }

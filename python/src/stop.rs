@@ -19,7 +19,7 @@
 //!
 //! No panic reaches Python as PyO3's `PanicException` (a `BaseException`,
 //! which `except Exception` misses): every entry point runs its body under
-//! [`guarded`] (through the `entry!` macro), which turns a panic into `RuntimeError:
+//! [`guarded`] (its whole body is a closure given to it), which turns a panic into `RuntimeError:
 //! learn: internal error: ...`; a worker's panic is resumed on the calling
 //! thread for it; and a call into Python that raised `PanicException` (which
 //! PyO3 resumes as a panic) comes back from [`calling`] as an error of the
@@ -81,8 +81,8 @@ pub fn panic_message(payload: &(dyn Any + Send)) -> String {
 /// resumed from a `PanicException` that a call into Python raised) becomes
 /// `RuntimeError: {call}: internal error: {message}`, never PyO3's
 /// `PanicException` (a `BaseException`, which `except Exception` misses).
-/// Every entry point is defined through the `entry!` macro, which puts its body
-/// here.
+/// Every `#[pyfunction]` entry point's body is a closure given to it:
+/// `crate::stop::guarded("learn", || { ... })`.
 pub fn guarded<R>(call: &str, body: impl FnOnce() -> PyResult<R>) -> PyResult<R> {
     std::panic::catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
         Err(PyRuntimeError::new_err(format!(
@@ -108,20 +108,6 @@ pub fn calling<R>(what: impl FnOnce() -> String, call: impl FnOnce() -> PyResult
         )))
     })
 }
-
-/// Defines an entry point (a `#[pyfunction]`, written inside as usual:
-/// doc, attributes, signature and body) whose body runs under
-/// [`guarded`], named `$call` in the message: `entry! { "learn", /// Doc.
-/// #[pyfunction] pub fn learn_builtin(...) -> PyResult<T> { ... } }`.
-macro_rules! entry {
-    ($call:literal, $(#[$attr:meta])* $vis:vis fn $name:ident $(<$($lt:lifetime),+>)? ($($args:tt)*) -> $ret:ty $body:block) => {
-        $(#[$attr])*
-        $vis fn $name $(<$($lt),+>)? ($($args)*) -> $ret {
-            $crate::stop::guarded($call, || $body)
-        }
-    };
-}
-pub(crate) use entry;
 
 /// Runs `work` on a worker thread while this thread checks for signals
 /// every 50 ms; on `KeyboardInterrupt` (or any exception a signal handler
