@@ -13,8 +13,12 @@ from gymnasium.vector import SyncVectorEnv
 
 import action_transfer as at
 
+from conftest import expected_warnings
 from test_callback import Corridor
 from test_figure8_envs import SMALL
+
+# The warning of a run whose values are all tied (a constant reward).
+TIED = "within the learner's resolution of the greedy one"
 
 
 def _is_panic(e: BaseException) -> bool:
@@ -196,7 +200,9 @@ def test_an_observation_that_is_not_numbers_is_refused():
 def test_right_shapes_learn_as_before():
     # A list of lists of the right shape is still taken (Box.contains takes it).
     lists = gym.wrappers.TransformObservation(Sheet(), lambda o: o.tolist(), Sheet().observation_space)
-    assert at.transfer(lists, episodes=30, seed=2) == at.transfer(Sheet(), episodes=30, seed=2)
+    # Sheet's reward is constant: the diagnostics say the values are tied.
+    with expected_warnings(TIED):
+        assert at.transfer(lists, episodes=30, seed=2) == at.transfer(Sheet(), episodes=30, seed=2)
 
 
 # --- vector environments ---------------------------------------------------------------------------------------------
@@ -272,7 +278,8 @@ def test_a_vector_copy_of_another_shape_is_refused():
     with pytest.raises(ValueError, match=r"^env: the observations from env\.step\(\) of batch 1 have shape "
                                          r"\(2, 3, 2\), not \(2, 2, 3\)"):
         at.transfer(bad, episodes=5, seed=1)
-    assert at.transfer(vec((2, 3)), episodes=20, seed=1) is not None
+    with expected_warnings(TIED):
+        assert at.transfer(vec((2, 3)), episodes=20, seed=1) is not None
 
 
 def test_a_vector_of_correct_outputs_learns_as_before():
