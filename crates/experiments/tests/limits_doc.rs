@@ -81,3 +81,20 @@ fn every_setting_limit_has_its_row() {
         );
     }
 }
+
+#[test]
+fn every_input_file_limit_has_its_row() {
+    use action_transfer::files;
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/limits.md")).unwrap();
+    for limit in [
+        files::MAP,
+        files::TASK,
+        files::CONFIG,
+        files::ACTION_SET,
+        files::SOLUTION,
+        files::RECORD,
+    ] {
+        let row = format!("\n| {} | {} |", limit.what, limit.human());
+        assert!(doc.contains(&row), "docs/limits.md lacks the row {row:?}");
+    }
+}
