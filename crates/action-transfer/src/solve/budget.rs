@@ -130,6 +130,24 @@ thread_local! {
     static SCOPE: RefCell<Option<Scope>> = const { RefCell::new(None) };
 }
 
+impl Scope {
+    /// The cut due now, if any: the stop flag set, or the time run out.
+    fn cut_now(&self) -> Option<Cut> {
+        if self
+            .budget
+            .stop
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            Some(Cut::Stopped)
+        } else if self.deadline.is_some_and(|d| Instant::now() >= d) {
+            self.budget.time.map(Cut::Time)
+        } else {
+            None
+        }
+    }
+}
+
 /// Runs `work` with `budget` bounding every sweep of value iteration and
 /// policy evaluation it does on this thread; an error if any was cut short.
 /// At the cut `work` is abandoned (unwound, printing nothing), so nothing
@@ -186,18 +204,7 @@ pub(crate) fn sweep_done(sweeps: usize, residual: f64) {
         if let Some(report) = &scope.budget.report {
             report(sweeps, residual);
         }
-        if scope
-            .budget
-            .stop
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
-        {
-            Some(Cut::Stopped)
-        } else if scope.deadline.is_some_and(|d| Instant::now() >= d) {
-            scope.budget.time.map(Cut::Time)
-        } else {
-            None
-        }
+        scope.cut_now()
     });
     if let Some(cut) = cut {
         abandon(OutOfBudget {
@@ -225,18 +232,7 @@ pub(crate) fn episodes_done(episodes: usize) {
     let cut = SCOPE.with(|s| {
         let guard = s.borrow();
         let scope = guard.as_ref()?;
-        if scope
-            .budget
-            .stop
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
-        {
-            Some(Cut::Stopped)
-        } else if scope.deadline.is_some_and(|d| Instant::now() >= d) {
-            scope.budget.time.map(Cut::Time)
-        } else {
-            None
-        }
+        scope.cut_now()
     });
     if let Some(cut) = cut {
         abandon(OutOfBudget {
