@@ -19,6 +19,18 @@ def read_solution_file(path: str) -> bytes:
     (only a regular file, at most ``SOLUTION_LIMIT`` bytes): ``ValueError``
     starting with the path otherwise, ``OSError`` if it cannot be opened."""
 
+def write_curve_csv(
+    path: str,
+    episodes: Sequence[int],
+    mean: Sequence[float],
+    std_error: Sequence[float],
+    ci95_lower: Sequence[float],
+    ci95_upper: Sequence[float],
+    raw_mean: Sequence[float],
+) -> None:
+    """Writes a mean learning curve as ``atx learn -o CURVE.csv`` does,
+    atomically with ``atx``'s writer."""
+
 def write_solution_file(path: str, contents: bytes) -> None:
     """Writes a saved solution atomically with ``atx``'s writer (links
     followed; a device, FIFO or directory refused with ``ValueError``, as is

@@ -4,9 +4,10 @@
 from __future__ import annotations
 
 import copy
+import os
 import warnings
 from dataclasses import dataclass
-from typing import Any, Callable, NamedTuple, Optional
+from typing import Any, Callable, NamedTuple, Optional, Union
 
 import gymnasium as gym
 import numpy as np
@@ -773,6 +774,53 @@ class Curves:
     def raw_mean(self) -> np.ndarray:
         """``value_mean`` under its former name."""
         return self.value_mean
+
+    def to_csv(self, path: Union[str, os.PathLike]) -> None:
+        """Writes the mean curve to ``path`` as ``atx learn -o CURVE.csv``
+        does: columns ``episode``, ``mean`` (``best_mean``), ``std_error``,
+        ``ci95_lower``, ``ci95_upper`` and ``raw_mean`` (``value_mean``),
+        the numbers spelt as ``atx`` spells them, so that the same runs give
+        the same bytes; written atomically, with ``atx``'s refusal of a
+        device, FIFO or directory as the target.
+
+        Args:
+            path: The file to write (replaced if it exists).
+
+        Raises:
+            ValueError: ``path`` is not a path, or names something that is
+                not a regular file.
+            OSError: The file cannot be written.
+        """
+        try:
+            target = os.fsdecode(os.fspath(path))
+        except TypeError:
+            raise ValueError(f"path: expected a file path, found {path!r}") from None
+        _core.write_curve_csv(
+            target,
+            [int(e) for e in self.episodes],
+            *([float(v) for v in column] for column in (
+                self.best_mean, self.std_error, self.ci95_lower, self.ci95_upper, self.value_mean)),
+        )
+
+    def to_frame(self) -> Any:
+        """The mean curve as a pandas DataFrame, one row per checkpoint:
+        ``episode``, ``best_mean``, ``std_error``, ``ci95_lower``,
+        ``ci95_upper`` and ``value_mean``.
+
+        Raises:
+            ImportError: pandas is not installed (it is not a dependency of
+                the package).
+        """
+        import pandas as pd
+
+        return pd.DataFrame({
+            "episode": self.episodes,
+            "best_mean": self.best_mean,
+            "std_error": self.std_error,
+            "ci95_lower": self.ci95_lower,
+            "ci95_upper": self.ci95_upper,
+            "value_mean": self.value_mean,
+        })
 
     @classmethod
     def _of(cls, d: dict[str, Any], seed: int, eval_seed: Optional[int] = None) -> "Curves":

@@ -76,6 +76,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(world::read_task_file, m)?)?;
     m.add_function(wrap_pyfunction!(solution::read_solution_file, m)?)?;
     m.add_function(wrap_pyfunction!(solution::write_solution_file, m)?)?;
+    m.add_function(wrap_pyfunction!(solution::write_curve_csv, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::figure8, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(environments::figure8_environments, m)?)?;

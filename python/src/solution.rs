@@ -425,6 +425,38 @@ pub fn write_solution_file(py: Python<'_>, path: PathBuf, contents: &[u8]) -> Py
         .map_err(|e| PyOSError::new_err(e.to_string()))
 }
 
+/// Writes a mean learning curve to `path` as `atx learn -o CURVE.csv`
+/// writes one (the same header and number formatting, so the same curves
+/// give the same bytes), with the writer of [`write_solution_file`]: atomic,
+/// a device, FIFO or directory refused with a `ValueError`, a failed write
+/// an `OSError` naming the file.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+pub fn write_curve_csv(
+    py: Python<'_>,
+    path: PathBuf,
+    episodes: Vec<usize>,
+    mean: Vec<f64>,
+    std_error: Vec<f64>,
+    ci95_lower: Vec<f64>,
+    ci95_upper: Vec<f64>,
+    raw_mean: Vec<f64>,
+) -> PyResult<()> {
+    let columns = action_transfer_experiments::io::CurveColumns {
+        episodes: &episodes,
+        mean: &mean,
+        std_error: &std_error,
+        ci95_lower: &ci95_lower,
+        ci95_upper: &ci95_upper,
+        raw_mean: &raw_mean,
+    };
+    let text = action_transfer_experiments::io::curve_csv_of(&columns)
+        .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
+    action_transfer::experiment::check_output(&path).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    py.detach(|| action_transfer::experiment::write_atomic(&path, text.as_bytes()))
+        .map_err(|e| PyOSError::new_err(e.to_string()))
+}
+
 /// An auxiliary task solved by Q-learning: its regular set, RTP's set when
 /// RTP ran in the same run, the learned values, and how the run went.
 #[pyclass(module = "action_transfer._core", frozen)]

@@ -197,6 +197,49 @@ pub fn json_text(value: &impl serde::Serialize) -> Result<String> {
 /// `episode,mean,std_error,ci95_lower,ci95_upper,raw_mean`. Numbers are
 /// written with Rust's shortest round-trip formatting (`Display`).
 pub fn curve_csv(mean: &action_transfer::experiment::MeanCurve) -> Result<String> {
+    let column = |f: fn(&action_transfer::stats::Summary) -> f64| mean.best.iter().map(f).collect::<Vec<_>>();
+    curve_csv_of(&CurveColumns {
+        episodes: &mean.episodes,
+        mean: &column(|s| s.mean),
+        std_error: &column(|s| s.std_error),
+        ci95_lower: &column(|s| s.lower),
+        ci95_upper: &column(|s| s.upper),
+        raw_mean: &mean.raw_mean,
+    })
+}
+
+/// The columns of a mean curve's CSV, one entry per checkpoint.
+#[derive(Debug, Clone, Copy)]
+pub struct CurveColumns<'a> {
+    /// The checkpoints' episodes.
+    pub episodes: &'a [usize],
+    /// The mean of the runs' best-so-far values.
+    pub mean: &'a [f64],
+    /// Its standard error.
+    pub std_error: &'a [f64],
+    /// The lower end of its 95% t interval.
+    pub ci95_lower: &'a [f64],
+    /// The upper end of its 95% t interval.
+    pub ci95_upper: &'a [f64],
+    /// The mean of the runs' current (not best-so-far) values.
+    pub raw_mean: &'a [f64],
+}
+
+/// The CSV of a mean curve from its columns, as [`curve_csv`] writes it
+/// (the Python package's `Curves.to_csv` writes the same bytes); an error
+/// if the columns differ in length.
+pub fn curve_csv_of(c: &CurveColumns<'_>) -> Result<String> {
+    let n = c.episodes.len();
+    let lengths = [
+        c.mean.len(),
+        c.std_error.len(),
+        c.ci95_lower.len(),
+        c.ci95_upper.len(),
+        c.raw_mean.len(),
+    ];
+    if lengths.iter().any(|&l| l != n) {
+        anyhow::bail!("a curve's columns differ in length: {n} episodes, {lengths:?} values");
+    }
     let mut out = csv::Writer::from_writer(Vec::new());
     out.write_record([
         "episode",
@@ -206,14 +249,14 @@ pub fn curve_csv(mean: &action_transfer::experiment::MeanCurve) -> Result<String
         "ci95_upper",
         "raw_mean",
     ])?;
-    for ((e, s), raw) in mean.episodes.iter().zip(&mean.best).zip(&mean.raw_mean) {
+    for i in 0..n {
         out.write_record([
-            e.to_string(),
-            s.mean.to_string(),
-            s.std_error.to_string(),
-            s.lower.to_string(),
-            s.upper.to_string(),
-            raw.to_string(),
+            c.episodes[i].to_string(),
+            c.mean[i].to_string(),
+            c.std_error[i].to_string(),
+            c.ci95_lower[i].to_string(),
+            c.ci95_upper[i].to_string(),
+            c.raw_mean[i].to_string(),
         ])?;
     }
     Ok(String::from_utf8(out.into_inner()?)?)
