@@ -34,6 +34,14 @@ def count(name: str, value: Any, minimum: int = 1) -> int:
     return int(value)
 
 
+def flag(name: str, value: Any) -> bool:
+    """``value`` as a bool: ``True`` or ``False`` (numpy's too), nothing
+    that is merely truthy."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected True or False, found {value!r}")
+    return bool(value)
+
+
 def number(name: str, value: Any) -> float:
     """A finite real number (Python or numpy, not bool)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -61,9 +69,7 @@ def readmit(name: str, value: Any) -> Optional[dict[str, Any]]:
         if not isinstance(key, str):
             raise ValueError(f"{name}: keys must be strings, found {key!r}")
         if key == "whole_groups":
-            if not isinstance(v, (bool, np.bool_)):
-                raise ValueError(f"{name}.{key}: expected True or False, found {v!r}")
-            out[key] = bool(v)
+            out[key] = flag(f"{name}.{key}", v)
         else:
             out[key] = number(f"{name}.{key}", v)
     return out

@@ -93,8 +93,7 @@ class Feedback:
         runs: int,
         desc: str,
     ) -> None:
-        if not isinstance(progress_bar, (bool, np.bool_)):
-            raise ValueError(f"progress_bar: expected True or False, found {progress_bar!r}")
+        _checks.flag("progress_bar", progress_bar)
         if callback is not None and not callable(callback):
             raise ValueError(f"callback: expected a callable or None, found {callback!r}")
         self.callback = callback

@@ -682,9 +682,7 @@ def solve_auxiliary(
         ValueError, RuntimeError, KeyboardInterrupt, Exception: as
         ``transfer``.
     """
-    if not isinstance(rtp, (bool, np.bool_)):
-        raise ValueError(f"rtp: expected True or False, found {rtp!r}")
-    method = "rtp" if rtp else "regular"
+    method = "rtp" if _checks.flag("rtp", rtp) else "regular"
     hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
     solution, observed = _solve(env, method, phi, trials, episodes, seed, "q-learning", gamma, value_range,
                                 max_episode_steps, initial_q, tiles_per_dim, state_tilings, region_cells,

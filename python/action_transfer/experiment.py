@@ -85,12 +85,6 @@ def _path(name: str, value: Optional[PathLike]) -> Optional[str]:
         raise ValueError(f"{name}: expected a path, found {value!r}") from None
 
 
-def _flag(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name}: expected True or False, found {value!r}")
-    return bool(value)
-
-
 def _shard(shard: Optional[Sequence[int]]) -> Optional[tuple[int, int]]:
     """``shard = (i, n)``: two integers (Python or numpy, not bools or
     floats) with ``0 <= i < n < 2**64``."""
@@ -366,7 +360,7 @@ def figure8(
             )
         text = _on_environments(output, primary, auxiliary, eval_env, config, quick,
                                 _memory_limit(_overrides(overrides), memory_limit),
-                                _shard(shard), bounds, _flag("progress", progress))
+                                _shard(shard), bounds, _checks.flag("progress", progress))
         return None if text is None else json.loads(text)
     if eval_env is not None:
         raise ValueError("eval_env: only figure8 on environments (primary=, auxiliary=) scores on one")
@@ -381,7 +375,7 @@ def figure8(
         continuous_actions=bool(continuous_actions),
         shard=_shard(shard),
         mountain_car=bool(mountain_car),
-        progress=_flag("progress", progress),
+        progress=_checks.flag("progress", progress),
     )
     return None if text is None else json.loads(text)
 
@@ -442,6 +436,6 @@ def sweep(
         overrides=_memory_limit(_overrides(overrides), memory_limit),
         quick=bool(quick),
         shard=_shard(shard),
-        progress=_flag("progress", progress),
+        progress=_checks.flag("progress", progress),
     )
     return None if text is None else json.loads(text)

@@ -115,8 +115,7 @@ class ActionMask(gym.Wrapper, RecordConstructorArgs):
         RecordConstructorArgs.__init__(self, action_set=action_set, dict_observation=dict_observation)
         n, start = _discrete(env)
         action_set = _checks.action_set("action_set", action_set, _declared_space(env, n))
-        if not isinstance(dict_observation, (bool, np.bool_)):
-            raise ValueError(f"dict_observation: expected True or False, found {dict_observation!r}")
+        _checks.flag("dict_observation", dict_observation)
         gym.Wrapper.__init__(self, env)
         self.kept = np.asarray(action_set.actions, dtype=np.int64)
         self.relevance = np.asarray(action_set.relevance, dtype=np.float64)

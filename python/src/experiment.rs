@@ -27,18 +27,6 @@ fn runtime_error(e: anyhow::Error) -> PyErr {
     PyRuntimeError::new_err(one_line(&e))
 }
 
-/// Seconds between progress lines (`ATX_PROGRESS_INTERVAL`, as for `atx`;
-/// default 5).
-fn progress_interval() -> Duration {
-    let seconds = std::env::var("ATX_PROGRESS_INTERVAL")
-        .ok()
-        .and_then(|v| v.trim().parse::<f64>().ok())
-        .filter(|s| s.is_finite() && *s >= 0.0)
-        .unwrap_or(5.0)
-        .min(1e6);
-    Duration::from_secs_f64(seconds)
-}
-
 /// What the runner has done, as the calling thread reports it: stops the
 /// runner between jobs once Ctrl-C has been pressed (what is stored stays
 /// stored, so the same call continues the experiment), and with `progress`
@@ -140,7 +128,9 @@ fn stderr_line(py: Python<'_>, what: &str, line: &str) {
 
 /// Runs the experiment `work` on a worker thread, as [`interruptible`]
 /// does, with `watched` as its monitor; with progress, a line on
-/// `sys.stderr` every [`progress_interval`] (the runner's notes as they
+/// `sys.stderr` every
+/// [`progress_interval`](action_transfer_experiments::io::progress_interval)
+/// seconds (the runner's notes as they
 /// come) and a closing line if any was printed. `what` names the run
 /// (`figure8`, `sweep`).
 pub(crate) fn watched_run<R: Send>(
@@ -150,7 +140,7 @@ pub(crate) fn watched_run<R: Send>(
     work: impl FnOnce() -> R + Send,
 ) -> PyResult<R> {
     let started = Instant::now();
-    let interval = progress_interval();
+    let interval = Duration::from_secs_f64(action_transfer_experiments::io::progress_interval());
     let mut last = started;
     let mut printed = false;
     let mut tick = |py: Python<'_>| -> PyResult<()> {

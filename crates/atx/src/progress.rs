@@ -15,9 +15,6 @@ use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-/// Seconds between plain progress lines.
-const DEFAULT_INTERVAL: f64 = 5.0;
-
 /// A progress report for one phase of work.
 pub(crate) struct Progress {
     inner: Inner,
@@ -113,14 +110,10 @@ impl Plain {
     }
 }
 
-/// Seconds between plain progress lines: `ATX_PROGRESS_INTERVAL`, or 5.
+/// Seconds between plain progress lines: `ATX_PROGRESS_INTERVAL`, or 5
+/// (the experiments crate's, which the Python package reads too).
 pub(crate) fn interval() -> f64 {
-    std::env::var("ATX_PROGRESS_INTERVAL")
-        .ok()
-        .and_then(|v| v.trim().parse::<f64>().ok())
-        .filter(|s| s.is_finite() && *s >= 0.0)
-        .unwrap_or(DEFAULT_INTERVAL)
-        .min(1e6)
+    action_transfer_experiments::io::progress_interval()
 }
 
 /// `42 s`, `3 min 05 s`, `1 h 02 min`.

@@ -262,6 +262,19 @@ pub fn curve_csv_of(c: &CurveColumns<'_>) -> Result<String> {
     Ok(String::from_utf8(out.into_inner()?)?)
 }
 
+/// Seconds between plain progress lines, wherever a run reports them in
+/// lines (`atx` writing to a log, the Python package): the environment
+/// variable `ATX_PROGRESS_INTERVAL`, a number of seconds from 0 to 10^6,
+/// else 5.
+pub fn progress_interval() -> f64 {
+    std::env::var("ATX_PROGRESS_INTERVAL")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .unwrap_or(5.0)
+        .min(1e6)
+}
+
 /// An error and its causes on one line.
 pub fn one_line(err: &anyhow::Error) -> String {
     let mut parts: Vec<String> = Vec::new();
