@@ -61,6 +61,10 @@ pub enum ActionSetError {
     /// The JSON is not an action-set document.
     #[error("not an action set: {0}")]
     Format(String),
+    /// Sets that cannot be combined ([`ActionSet::union_of`]): no sets, or
+    /// not one source name per set, or a set outside the action space.
+    #[error("cannot combine the sets: {0}")]
+    Union(String),
 }
 
 impl ActionSet {
@@ -178,6 +182,59 @@ impl ActionSet {
             }
         }
         Self::from_weights(&weights)
+    }
+
+    /// The set transferred from several auxiliary tasks: the union of their
+    /// sets `sets` (one per task, over `n_actions` actions) with relevances
+    /// averaged ([`average`](Self::average)), named by `sources` (one name
+    /// per set, in the same order). One set is returned as it is. The
+    /// provenance is what the sets' provenances agree on; a key on which
+    /// they differ holds the list of their values in source order (so a
+    /// value is never claimed for a task that had another). `"sources"` is
+    /// then set to the names. `atx transfer A B` and Python's `transfer` on
+    /// a list of environments both make their sets with it.
+    ///
+    /// # Errors
+    ///
+    /// No sets, a name count other than the set count, or an action outside
+    /// `n_actions` ([`ActionSetError::Union`]).
+    pub fn union_of(
+        sets: Vec<ActionSet>,
+        sources: &[String],
+        n_actions: usize,
+    ) -> Result<Self, ActionSetError> {
+        if sets.is_empty() {
+            return Err(ActionSetError::Union("no sets".into()));
+        }
+        if sources.len() != sets.len() {
+            return Err(ActionSetError::Union(format!(
+                "{} source names for {} sets",
+                sources.len(),
+                sets.len()
+            )));
+        }
+        for (set, source) in sets.iter().zip(sources) {
+            if let Some(&a) = set.actions.iter().find(|&&a| a >= n_actions) {
+                return Err(ActionSetError::Union(format!(
+                    "the set of {source} has action {a}, outside the {n_actions} actions"
+                )));
+            }
+        }
+        let mut union = if sets.len() == 1 {
+            sets.into_iter().next().expect("one set")
+        } else {
+            let mut union = Self::average(&sets, n_actions);
+            union.provenance = common_provenance(&sets);
+            union
+        };
+        union.provenance.insert(
+            "sources".into(),
+            sources
+                .iter()
+                .map(|s| serde_json::Value::from(s.as_str()))
+                .collect(),
+        );
+        Ok(union)
     }
 
     /// A uniformly random subset of `size` actions of the full set, equal
@@ -385,6 +442,29 @@ impl<'de> Visitor<'de> for Entries<'_> {
         }
         Ok(Ok(pairs))
     }
+}
+
+/// The provenance of several sets combined: a key every set has with the
+/// same value keeps it; any other key (values that differ, or a key some
+/// sets lack, `null` there) holds the list of the sets' values in order.
+fn common_provenance(sets: &[ActionSet]) -> serde_json::Map<String, serde_json::Value> {
+    let keys: std::collections::BTreeSet<&String> = sets.iter().flat_map(|s| s.provenance.keys()).collect();
+    keys.into_iter()
+        .map(|key| {
+            let values: Vec<serde_json::Value> = sets
+                .iter()
+                .map(|s| s.provenance.get(key).cloned().unwrap_or(serde_json::Value::Null))
+                .collect();
+            let value = if values.iter().all(|v| *v == values[0])
+                && sets.iter().all(|s| s.provenance.contains_key(key))
+            {
+                values[0].clone()
+            } else {
+                values.into()
+            };
+            (key.clone(), value)
+        })
+        .collect()
 }
 
 /// A provenance value, as `serde_json::Value` reads it, counting each value
@@ -599,5 +679,81 @@ impl ActionEntry<'_> {
                 "each action needs a label, a direction and p, or an index".into(),
             )),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(pairs: Vec<(usize, f64)>, provenance: serde_json::Value) -> ActionSet {
+        let mut set = ActionSet::new(pairs, 4).expect("a valid set");
+        set.provenance = provenance.as_object().expect("an object").clone();
+        set
+    }
+
+    fn names(names: &[&str]) -> Vec<String> {
+        names.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn union_of_averages_relevance_and_names_the_sources() {
+        let a = set(
+            vec![(0, 0.5), (1, 0.5)],
+            serde_json::json!({"method": "rtp", "episodes": 10, "seed": 1, "sources": ["x"]}),
+        );
+        let b = set(
+            vec![(1, 0.25), (3, 0.75)],
+            serde_json::json!({"method": "rtp", "episodes": 12, "seed": 1, "sources": ["y"]}),
+        );
+        let union = ActionSet::union_of(vec![a.clone(), b.clone()], &names(&["A", "B"]), 4).expect("a union");
+        assert_eq!(union.actions(), &[0, 1, 3]);
+        assert_eq!(union.relevance(), &[0.25, 0.375, 0.375]);
+        assert_eq!(union.actions(), ActionSet::average(&[a, b], 4).actions());
+        // Agreed keys kept, differing ones listed per source, sources named.
+        assert_eq!(
+            serde_json::Value::Object(union.provenance),
+            serde_json::json!({"method": "rtp", "episodes": [10, 12], "seed": 1, "sources": ["A", "B"]})
+        );
+    }
+
+    #[test]
+    fn union_of_lists_a_key_some_sets_lack() {
+        let a = set(
+            vec![(0, 1.0)],
+            serde_json::json!({"method": "rtp", "form": "exact"}),
+        );
+        let b = set(vec![(0, 1.0)], serde_json::json!({"method": "rtp"}));
+        let union = ActionSet::union_of(vec![a, b], &names(&["A", "B"]), 4).expect("a union");
+        assert_eq!(union.provenance["form"], serde_json::json!(["exact", null]));
+        assert_eq!(union.provenance["method"], serde_json::json!("rtp"));
+    }
+
+    #[test]
+    fn union_of_one_set_is_that_set_with_its_source() {
+        let a = set(vec![(0, 0.3), (2, 0.7)], serde_json::json!({"method": "regular"}));
+        let union = ActionSet::union_of(vec![a.clone()], &names(&["A"]), 4).expect("a union");
+        assert_eq!(union.actions(), a.actions());
+        assert_eq!(union.relevance(), a.relevance());
+        assert_eq!(union.provenance["sources"], serde_json::json!(["A"]));
+        assert_eq!(union.provenance["method"], serde_json::json!("regular"));
+    }
+
+    #[test]
+    fn union_of_refuses_no_sets_a_wrong_name_count_and_foreign_actions() {
+        let e = ActionSet::union_of(Vec::new(), &[], 4).unwrap_err();
+        assert_eq!(e.to_string(), "cannot combine the sets: no sets");
+        let a = set(vec![(0, 1.0)], serde_json::json!({}));
+        let e = ActionSet::union_of(vec![a.clone()], &names(&["A", "B"]), 4).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "cannot combine the sets: 2 source names for 1 sets"
+        );
+        let b = set(vec![(3, 1.0)], serde_json::json!({}));
+        let e = ActionSet::union_of(vec![a, b], &names(&["A", "B"]), 3).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "cannot combine the sets: the set of B has action 3, outside the 3 actions"
+        );
     }
 }

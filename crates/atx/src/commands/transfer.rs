@@ -142,15 +142,8 @@ fn run_within(args: Args) -> Result<()> {
         runs.extend(diagnostics.map(|(d, w)| (crate::io::task_label(path), d, w)));
     }
     let mdp = tasks.swap_remove(0);
-    let mut set = if sets.len() == 1 {
-        sets.pop().expect("one set")
-    } else {
-        let mut union = ActionSet::average(&sets, mdp.n_actions());
-        union.provenance = sets[0].provenance.clone();
-        union
-    };
     let sources: Vec<String> = args.aux.iter().map(|p| p.display().to_string()).collect();
-    set.provenance.insert("sources".into(), sources.into());
+    let mut set = ActionSet::union_of(sets, &sources, mdp.n_actions())?;
     set.provenance
         .insert("solver".into(), serde_json::to_value(args.solver)?);
     if args.solver == Solver::QLearning {
