@@ -9,7 +9,7 @@ import os
 import struct
 import zipfile
 import zlib
-from typing import Any, Callable, NoReturn, Optional, Union
+from typing import Any, Callable, NamedTuple, NoReturn, Optional, Union
 
 import numpy as np
 
@@ -37,7 +37,118 @@ _ROLLOUTS_KEYS = ("episodes", "terminated", "max_steps", "mean_return", "mean_st
 _TIES_KEYS = ("points", "tied", "spread", "step_size")
 
 
-class AuxiliarySolution:
+class _ValuesPolicy:
+    """The greedy policy of learned values (the compiled core's ``Values``)
+    and how an observation reaches them, shared by :class:`AuxiliarySolution`
+    and ``LearnedAgent``: a subclass sets ``_values``, ``_features`` (the
+    feature hook, or None), ``observation`` (the observation form),
+    ``actions`` (the column of each action) and ``layout``."""
+
+    _values: _core.Values
+    _features: Optional[Callable[[Any], Any]]
+    observation: dict[str, Any]
+    actions: np.ndarray
+    layout: dict[str, Any]
+
+    @property
+    def q(self) -> np.ndarray:
+        """The learned values (``float32``, a read-only copy), shaped by the
+        representation: ``(n_states, n_actions)`` for a table, ``(tilings,
+        counts[0], ..., counts[d-1], n_actions)`` for tile coding over a
+        ``Box`` of ``d`` dimensions, where ``Q(x, a)`` is the sum over the
+        tilings ``t`` of ``q[t, tile_t(x)..., a]``, and ``(n_features,
+        n_actions)`` for a feature hook, where ``Q(x, a)`` is the sum of
+        ``q[i, a]`` over the indices ``i`` the hook gives for ``x``. Column
+        ``j`` is action ``actions[j]``."""
+        flat = np.frombuffer(self._values.q_bytes(), dtype="<f4")
+        k = len(self.actions)
+        if self.layout["kind"] == "table":
+            q = flat.reshape(self.layout["n_states"], k)
+        elif self.layout["kind"] == "features":
+            q = flat.reshape(self.layout["n_features"], k)
+        else:
+            counts = self.layout["counts"]
+            d = len(counts)
+            # Stored tiling-major, then the last dimension down to the first.
+            q = flat.reshape((self.layout["tilings"], *reversed(counts), k))
+            q = q.transpose((0, *range(d, 0, -1), d + 1))
+        q = np.array(q, dtype=np.float32)
+        q.flags.writeable = False
+        return q
+
+    def _point(self, obs: Any) -> Any:
+        """``obs`` as the values read it."""
+        form = self.observation
+        if form["kind"] == "features":
+            if self._features is None:
+                raise ValueError(
+                    "features: these values are over the features of a hook, which a saved file cannot hold; "
+                    f"give it again: {type(self).__name__}.load(path, features=f)"
+                )
+            inner = form["input"]
+            if "clip" in inner:
+                a = np.asarray(obs)
+                low, high = (np.asarray(b).reshape(inner["shape"]) for b in inner["clip"])
+                obs = np.clip(a, low, high).astype(a.dtype)
+            indices = self._features(obs)
+            return indices.tolist() if hasattr(indices, "tolist") else indices
+        if form["kind"] == "discrete":
+            try:
+                return int(obs) - form.get("start", 0)
+            except (TypeError, ValueError):
+                raise ValueError(f"obs: expected a state (an integer), found {obs!r}") from None
+        x = np.asarray(obs, dtype=np.float64)
+        if "shape" in form and list(x.shape) != form["shape"]:
+            raise ValueError(f"obs: expected an observation of shape {tuple(form['shape'])}, found shape {x.shape}")
+        x = x.reshape(-1)
+        if "clip" in form:
+            x = np.clip(x, form["clip"][0], form["clip"][1])
+        return x.tolist()
+
+    def greedy(self, obs: Any) -> int:
+        """The greedy action at one observation (an index into the
+        environment's action space; ties go to the lowest), as the learner
+        acted on it (and, for an auxiliary solution, as the regular set was
+        taken).
+
+        Args:
+            obs: One observation of the environment.
+        """
+        return int(self._values.greedy(self._point(obs)))
+
+    def _batched(self, obs: Any) -> bool:
+        form = self.observation.get("input", self.observation)
+        if form["kind"] not in ("discrete", "box"):
+            return False
+        a = np.asarray(obs)
+        if form["kind"] == "discrete":
+            return a.ndim == 1
+        return a.ndim == len(form.get("shape", [0])) + 1
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """The greedy action, in Stable-Baselines3's convention: returns
+        ``(action, None)``, ``action`` an integer array of shape ``()`` for
+        one observation or ``(n,)`` for a batch of ``n`` (as a vector
+        environment gives them).
+
+        Args:
+            observation: One observation, or a batch of them.
+            state: Ignored (the policy has no state).
+            episode_start: Ignored.
+            deterministic: Ignored (the policy is greedy).
+        """
+        if self._batched(observation):
+            return np.asarray([self.greedy(o) for o in np.asarray(observation)], dtype=np.int64), None
+        return np.asarray(self.greedy(observation), dtype=np.int64), None
+
+
+class AuxiliarySolution(_ValuesPolicy):
     """An auxiliary task solved by Q-learning, as :func:`solve_auxiliary`
     returns it: the learned values and their greedy policy, the regular set
     and RTP's (learned in the same run), and how the run went.
@@ -126,32 +237,6 @@ class AuxiliarySolution:
         return list(self.diagnostics.get("warnings", []))
 
     @property
-    def q(self) -> np.ndarray:
-        """The learned values (``float32``, a read-only copy), shaped by the
-        representation: ``(n_states, n_actions)`` for a table, ``(tilings,
-        counts[0], ..., counts[d-1], n_actions)`` for tile coding over a
-        ``Box`` of ``d`` dimensions, where ``Q(x, a)`` is the sum over the
-        tilings ``t`` of ``q[t, tile_t(x)..., a]``, and ``(n_features,
-        n_actions)`` for a feature hook, where ``Q(x, a)`` is the sum of
-        ``q[i, a]`` over the indices ``i`` the hook gives for ``x``. Column
-        ``j`` is action ``actions[j]``."""
-        flat = np.frombuffer(self._values.q_bytes(), dtype="<f4")
-        k = len(self.actions)
-        if self.layout["kind"] == "table":
-            q = flat.reshape(self.layout["n_states"], k)
-        elif self.layout["kind"] == "features":
-            q = flat.reshape(self.layout["n_features"], k)
-        else:
-            counts = self.layout["counts"]
-            d = len(counts)
-            # Stored tiling-major, then the last dimension down to the first.
-            q = flat.reshape((self.layout["tilings"], *reversed(counts), k))
-            q = q.transpose((0, *range(d, 0, -1), d + 1))
-        q = np.array(q, dtype=np.float32)
-        q.flags.writeable = False
-        return q
-
-    @property
     def curve(self) -> dict[str, np.ndarray]:
         """The auxiliary learning curve, in about 100 blocks of episodes:
         ``episode`` (the last episode of each block, counted from 1),
@@ -164,35 +249,6 @@ class AuxiliarySolution:
             k: np.asarray([b[k] for b in blocks], dtype=np.int64 if k == "episode" else np.float64) for k in keys
         }
 
-    def _point(self, obs: Any) -> Any:
-        """``obs`` as the values read it."""
-        form = self.observation
-        if form["kind"] == "features":
-            if self._features is None:
-                raise ValueError(
-                    "features: these values are over the features of a hook, which a saved file cannot hold; "
-                    "give it again: AuxiliarySolution.load(path, features=f)"
-                )
-            inner = form["input"]
-            if "clip" in inner:
-                a = np.asarray(obs)
-                low, high = (np.asarray(b).reshape(inner["shape"]) for b in inner["clip"])
-                obs = np.clip(a, low, high).astype(a.dtype)
-            indices = self._features(obs)
-            return indices.tolist() if hasattr(indices, "tolist") else indices
-        if form["kind"] == "discrete":
-            try:
-                return int(obs) - form.get("start", 0)
-            except (TypeError, ValueError):
-                raise ValueError(f"obs: expected a state (an integer), found {obs!r}") from None
-        x = np.asarray(obs, dtype=np.float64)
-        if "shape" in form and list(x.shape) != form["shape"]:
-            raise ValueError(f"obs: expected an observation of shape {tuple(form['shape'])}, found shape {x.shape}")
-        x = x.reshape(-1)
-        if "clip" in form:
-            x = np.clip(x, form["clip"][0], form["clip"][1])
-        return x.tolist()
-
     def q_values(self, obs: Any) -> np.ndarray:
         """``Q(obs, a)`` for every action (``float32``, in the order of
         :attr:`actions`), computed as the learner computes it.
@@ -202,47 +258,6 @@ class AuxiliarySolution:
                 the ``Box``'s shape).
         """
         return np.asarray(self._values.row(self._point(obs)), dtype=np.float32)
-
-    def greedy(self, obs: Any) -> int:
-        """The greedy action at one observation (an index into the
-        environment's action space; ties go to the lowest), as the learner
-        acted on it and as the regular set was taken.
-
-        Args:
-            obs: One observation of the environment.
-        """
-        return int(self._values.greedy(self._point(obs)))
-
-    def _batched(self, obs: Any) -> bool:
-        form = self.observation.get("input", self.observation)
-        if form["kind"] not in ("discrete", "box"):
-            return False
-        a = np.asarray(obs)
-        if form["kind"] == "discrete":
-            return a.ndim == 1
-        return a.ndim == len(form.get("shape", [0])) + 1
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, None]:
-        """The greedy action, in Stable-Baselines3's convention: returns
-        ``(action, None)``, ``action`` an integer array of shape ``()`` for
-        one observation or ``(n,)`` for a batch of ``n`` (as a vector
-        environment gives them).
-
-        Args:
-            observation: One observation, or a batch of them.
-            state: Ignored (the policy has no state).
-            episode_start: Ignored.
-            deterministic: Ignored (the policy is greedy).
-        """
-        if self._batched(observation):
-            return np.asarray([self.greedy(o) for o in np.asarray(observation)], dtype=np.int64), None
-        return np.asarray(self.greedy(observation), dtype=np.int64), None
 
     def save(self, path: Union[str, os.PathLike]) -> None:
         """Writes the solution to ``path`` (a numpy ``.npz`` file: the values
@@ -285,10 +300,7 @@ class AuxiliarySolution:
             raise ValueError(f"{e.field or 'solution'}: {e.message}") from None
         except (ValueError, TypeError, RecursionError) as e:
             raise ValueError(f"diagnostics, observation: not JSON data ({e})") from None
-        q = np.frombuffer(self._values.q_bytes(), dtype="<f4")
-        buffer = io.BytesIO()
-        np.savez(buffer, q=q, meta=np.asarray(text))
-        _core.write_solution_file(os.fsdecode(os.fspath(path)), buffer.getvalue())
+        _core.write_solution_file(os.fsdecode(os.fspath(path)), _npz(self._values, text))
 
     @classmethod
     def load(
@@ -447,16 +459,22 @@ class _Meta:
         space = self._space(meta["space_groups"], meta["space_actions"])
         n = len(space)
         actions = self._actions(meta["actions"], n)
-        text = _string(meta["layout"], "layout")
-        try:
-            _core.Values.size_of(text, len(actions))
-        except ValueError as e:
-            _fail("layout", str(e).removeprefix("layout: "))
-        self._observation(meta["observation"], json.loads(text))
+        self._values_form(meta["layout"], meta["observation"], len(actions))
         regular = self._set(meta["regular"], "regular", space)
         rtp = None if meta["rtp"] is None else self._set(meta["rtp"], "rtp", space)
         self._diagnostics(meta["diagnostics"], n)
         return _Parts(space, actions, regular, rtp)
+
+    @staticmethod
+    def _values_form(layout: Any, observation: Any, k: int) -> None:
+        """The ``layout`` of values over ``k`` actions (checked as the core
+        checks it) and the ``observation`` form, which must fit it."""
+        text = _string(layout, "layout")
+        try:
+            _core.Values.size_of(text, k)
+        except ValueError as e:
+            _fail("layout", str(e).removeprefix("layout: "))
+        _Meta._observation(observation, json.loads(text))
 
     @staticmethod
     def _space(groups: Any, actions: Any) -> _core.ActionSpace:
@@ -636,6 +654,31 @@ class _Meta:
             _string(w, f"{field}.warnings[{i}]")
 
 
+def _npz(values: _core.Values, text: str) -> bytes:
+    """The ``.npz`` of saved values: ``values`` as ``q`` (flat
+    little-endian ``float32``) and the metadata ``text`` (JSON) as
+    ``meta``, as :func:`_read_npz` reads them."""
+    q = np.frombuffer(values.q_bytes(), dtype="<f4")
+    buffer = io.BytesIO()
+    np.savez(buffer, q=q, meta=np.asarray(text))
+    return buffer.getvalue()
+
+
+class _Kind(NamedTuple):
+    """A kind of saved values that :func:`_read_npz` reads: its ``format``
+    and ``version``, its names in messages (``auxiliary solution``, and
+    ``solution`` for short), and the
+    check of its metadata (every field but ``format`` and ``version``),
+    which raises :class:`_Bad` and gives what the metadata builds (with
+    the ``actions`` of the values' columns)."""
+
+    format: str
+    version: int
+    noun: str
+    short: str
+    check: Callable[[dict[str, Any]], Any]
+
+
 def _layout(layout: dict[str, Any]) -> str:
     """A layout, for a message: ``a table of 6 states``."""
     if layout["kind"] == "table":
@@ -706,7 +749,7 @@ def _read_exactly(member: Any, n: int, what: str) -> bytes:
     return data
 
 
-def _read_npz(data: bytes, name: str) -> tuple[dict[str, Any], _Parts, bytes, int]:
+def _read_npz(data: bytes, name: str, kind: Optional[_Kind] = None) -> tuple[dict[str, Any], Any, bytes, int]:
     """The metadata (parsed JSON, every field checked), what it builds, the
     values' member and where in it the values begin, of the saved solution
     ``name`` held in ``data``, every
@@ -714,12 +757,14 @@ def _read_npz(data: bytes, name: str) -> tuple[dict[str, Any], _Parts, bytes, in
     declared size against the limit for a saved solution (a member is read
     no further than that size), the metadata's header against its member's
     size, and the values' header against the number of values the layout
-    holds. Any failure is one ``ValueError`` naming the file."""
+    holds. Any failure is one ``ValueError`` naming the file. ``kind`` is
+    what is read: a saved auxiliary solution by default."""
+    kind = _SOLUTION if kind is None else kind
     ours = False
     try:
         entries, size = _directory(data)
         if entries != len(_MEMBERS) or size > _DIRECTORY:
-            raise ValueError(f"a zip of {entries} entries ({size} bytes of directory); a saved solution has "
+            raise ValueError(f"a zip of {entries} entries ({size} bytes of directory); a saved {kind.short} has "
                              f"{len(_MEMBERS)}, {' and '.join(_MEMBERS)}")
         with zipfile.ZipFile(io.BytesIO(data)) as npz:
             infos = npz.infolist()
@@ -732,7 +777,7 @@ def _read_npz(data: bytes, name: str) -> tuple[dict[str, Any], _Parts, bytes, in
                     raise ValueError(f"{info.filename}: compressed with method {info.compress_type}")
             if sum(i.file_size for i in infos) > _core.SOLUTION_LIMIT:
                 raise ValueError(f"{sum(i.file_size for i in infos)} bytes when decompressed, over the limit of "
-                                 f"{_core.SOLUTION_LIMIT} bytes for a saved solution")
+                                 f"{_core.SOLUTION_LIMIT} bytes for a saved {kind.short}")
             info = npz.getinfo("meta.npy")
             with npz.open(info) as member:
                 shape, _, dtype, left = _npy_header(member, info.file_size, "meta")
@@ -742,17 +787,17 @@ def _read_npz(data: bytes, name: str) -> tuple[dict[str, Any], _Parts, bytes, in
             try:
                 meta = json.loads(text, parse_float=_finite, parse_constant=_constant)
             except RecursionError:
-                raise ValueError("meta: nested too deeply to be a solution's metadata") from None
+                raise ValueError(f"meta: nested too deeply to be a {kind.short}'s metadata") from None
             except ValueError as e:
                 raise ValueError(f"meta: not JSON ({e})") from None
             del text
-            if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-                raise ValueError(f"no {FORMAT!r} format")
+            if not isinstance(meta, dict) or meta.get("format") != kind.format:
+                raise ValueError(f"no {kind.format!r} format")
             version = meta.get("version")
-            if isinstance(version, bool) or version != VERSION:
+            if isinstance(version, bool) or version != kind.version:
                 raise _Version(version)
             ours = True
-            parts = _Meta(meta).check()
+            parts = kind.check(meta)
             k = len(parts.actions)
             wanted = _core.Values.size_of(meta["layout"], k)
             info = npz.getinfo("q.npy")
@@ -768,18 +813,22 @@ def _read_npz(data: bytes, name: str) -> tuple[dict[str, Any], _Parts, bytes, in
                 q = _read_exactly(member, info.file_size, "q")
             offset = info.file_size - left
     except _Version as e:
-        raise ValueError(f"{name}: format version {e.version!r}; this package reads {VERSION}") from None
+        raise ValueError(f"{name}: format version {e.version!r}; this package reads {kind.version}") from None
     except _Bad as e:
         raise ValueError(f"{name}: meta{'.' + e.field if e.field else ''}: {e.message}") from None
     except _Damaged as e:
-        raise ValueError(f"{name}: damaged auxiliary solution ({e})") from None
+        raise ValueError(f"{name}: damaged {kind.noun} ({e})") from None
     except RecursionError:
-        raise ValueError(f"{name}: not a saved auxiliary solution (nested too deeply)") from None
+        raise ValueError(f"{name}: not a saved {kind.noun} (nested too deeply)") from None
     except (ValueError, zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, struct.error,
             NotImplementedError, RuntimeError, OverflowError, KeyError, IndexError, TypeError, SyntaxError) as e:
-        what = "damaged auxiliary solution" if ours else "not a saved auxiliary solution"
+        what = f"damaged {kind.noun}" if ours else f"not a saved {kind.noun}"
         raise ValueError(f"{name}: {what} ({e})") from None
     return meta, parts, q, offset
+
+
+#: What :meth:`AuxiliarySolution.load` reads.
+_SOLUTION = _Kind(FORMAT, VERSION, "auxiliary solution", "solution", lambda meta: _Meta(meta).check())
 
 
 class _Damaged(Exception):
