@@ -122,12 +122,62 @@ def action_set(name: str, value: Any, space: _core.ActionSpace) -> _core.ActionS
     learner makes)."""
     if not isinstance(value, _core.ActionSet):
         raise ValueError(f"{name}: expected an ActionSet, found {type(value).__name__}")
-    if value.space != space:
+    where = difference(value.space, space)
+    if where is not None:
         raise ValueError(
             f"{name}: the set is over another action space than the environment's "
-            f"({_describe(value.space)}, the environment has {_describe(space)})"
+            f"({_describe(value.space)}, the environment has {_describe(space)}): its actions differ from the "
+            f"environment's{where}"
         )
     return value
+
+
+def labels(name: str, value: Any, n: int) -> list[str]:
+    """Action labels: a sequence of ``n`` distinct non-empty strings."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple, np.ndarray)):
+        raise ValueError(f"{name}: expected a list of {n} distinct non-empty strings, found {_shown(value, 60)}")
+    out = list(value)
+    for i, label in enumerate(out):
+        if not isinstance(label, str) or not label:
+            raise ValueError(f"{name}[{i}]: expected a non-empty string, found {label!r}")
+    if len(out) != n:
+        raise ValueError(f"{name}: {len(out)} names for Discrete({n})")
+    found = repeat(out)
+    if found is not None:
+        label, first, second = found
+        raise ValueError(f"{name}: the names repeat: {label!r} is action {first} and action {second}")
+    return out
+
+
+def repeat(names: list[str]) -> Optional[tuple[str, int, int]]:
+    """The first name of ``names`` that repeats, with the actions it is
+    (the first and the second), or None."""
+    seen: dict[str, int] = {}
+    for i, label in enumerate(names):
+        if label in seen:
+            return label, seen[label], i
+        seen[label] = i
+    return None
+
+
+def difference(space: _core.ActionSpace, other: _core.ActionSpace) -> Optional[str]:
+    """Where ``space`` first differs from ``other``, completing "its
+    actions differ from ...'s": ``": 8 actions against 121"``, ``" at action
+    3: 'pickup' against 'toggle'"`` (the label, then the group, then the
+    parameter), ``": groups ['a'] against ['b']"``; None when they are the
+    same space."""
+    if space == other:
+        return None
+    if len(space) != len(other):
+        return f": {len(space)} actions against {len(other)}"
+    groups, actions = space.__getnewargs__()
+    their_groups, their_actions = other.__getnewargs__()
+    for i, ((label, g, p), (their_label, their_g, their_p)) in enumerate(zip(actions, their_actions)):
+        for what, a, b in (("", label, their_label), ("group ", groups[g], their_groups[their_g]),
+                           ("group ", g, their_g), ("parameter ", p, their_p)):
+            if a != b:
+                return f" at action {i}: {what}{a!r} against {b!r}"
+    return f": groups {groups!r} against {their_groups!r}"
 
 
 def _describe(space: _core.ActionSpace) -> str:

@@ -68,6 +68,12 @@ class ActionSet:
     def from_json(text: Union[str, bytes, bytearray], space: ActionSpace) -> "ActionSet":
         """Reads an action-set document as ``atx transfer`` writes it
         (``ValueError`` starting ``text: `` otherwise)."""
+    @staticmethod
+    def union(sets: Sequence["ActionSet"], sources: Sequence[str]) -> "ActionSet":
+        """The set of several auxiliary tasks, as ``atx transfer A B`` makes
+        it: ``sets`` united, relevances averaged, ``sources`` (one distinct
+        name per set) in the provenance; diagnostics ``{"sources": {name:
+        ...}, "warnings": [...]}``."""
     def to_json(self) -> str:
         """The document exactly as ``atx transfer -o SET.json`` writes it."""
     @property

@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _checks, _core
-from .wrappers import _space_of
+from .wrappers import _declared_space
 
 
 def is_vector(env: Any) -> bool:
@@ -20,12 +20,13 @@ def is_vector(env: Any) -> bool:
     return isinstance(env, gym.vector.VectorEnv)
 
 
-def action_space_of(env: gym.vector.VectorEnv) -> _core.ActionSpace:
-    """The structured space of one copy's actions: the one the first copy
-    of a ``SyncVectorEnv`` declares (``action_transfer_space``) if it has
-    the right length, else plain actions. (An ``AsyncVectorEnv``'s copies
-    live in other processes, and asking them for an attribute they lack
-    closes it, so its actions are plain.)"""
+def action_space_of(env: gym.vector.VectorEnv, labels: Any = None, name: str = "env") -> _core.ActionSpace:
+    """The structured space of one copy's actions: the first copy of a
+    ``SyncVectorEnv``'s, found as for a single environment (its
+    ``action_transfer_space``, ``labels``, the names it gives its actions),
+    else plain actions labelled ``labels`` if given. (An
+    ``AsyncVectorEnv``'s copies live in other processes, and asking them for
+    an attribute they lack closes it, so its actions are plain.)"""
     space = env.single_action_space
     if not isinstance(space, spaces.Discrete) or int(space.start) != 0:
         raise ValueError(
@@ -35,9 +36,10 @@ def action_space_of(env: gym.vector.VectorEnv) -> _core.ActionSpace:
     n = int(space.n)
     first = getattr(env, "envs", [None])[0]
     if first is not None:
-        found = _space_of(first)
-        if found is not None and len(found) == n:
-            return found
+        return _declared_space(first, n, labels, name)
+    if labels is not None:
+        names = _checks.labels("labels", labels, n)
+        return _core.ActionSpace(names, [(label, i, None) for i, label in enumerate(names)])
     return _core.ActionSpace.plain(n)
 
 

@@ -7,7 +7,7 @@ import copy
 import os
 import warnings
 from dataclasses import dataclass
-from typing import Any, Callable, NamedTuple, Optional, Union
+from typing import Any, Callable, NamedTuple, Optional, Sequence, Union
 
 import gymnasium as gym
 import numpy as np
@@ -35,42 +35,64 @@ def _builtin(env: gym.Env, builtin: Optional[bool]) -> Optional[_core.World]:
 
 
 def _action_count(env: gym.Env) -> int:
-    _checks.env("env", env)
+    return _action_count_of("env", env)
+
+
+def _action_count_of(name: str, env: gym.Env) -> int:
+    """The ``n`` of the ``Discrete(n)`` action space (starting at 0) of the
+    environment ``env``, ``name`` in messages."""
+    _checks.env(name, env)
     space = env.action_space
     if not isinstance(space, spaces.Discrete):
         raise ValueError(
-            f"env: the action space must be Discrete(n), found {space} "
+            f"{name}: the action space must be Discrete(n), found {space} "
             "(wrap a one-dimensional Box with action_transfer.DiscretizedActions)"
         )
     if int(space.start) != 0:
-        raise ValueError(f"env: the action space must start at 0, found {space}")
+        raise ValueError(f"{name}: the action space must start at 0, found {space}")
     return int(space.n)
 
 
-def action_space_of(env: gym.Env) -> _core.ActionSpace:
+def action_space_of(env: gym.Env, labels: Any = None) -> _core.ActionSpace:
     """The structured action space of ``env``.
 
     An environment (or any wrapper of it) declares the structure of its
     ``Discrete(n)`` actions in an attribute ``action_transfer_space``: an
     ``ActionSpace`` of ``n`` actions, each with a label, a group and an
     optional real parameter. The grid worlds, ``DiscretizedActions`` and
-    ``ActionSubset`` declare theirs; any environment can.
+    ``ActionSubset`` declare theirs; any environment can. Otherwise the
+    labels are the names the environment gives its actions (see "Action
+    names" in the Python guide), each action its own group.
 
     Args:
         env: A Gymnasium environment with a ``Discrete(n)`` action space
             starting at 0 (wrappers included).
+        labels: None (default), or ``n`` distinct non-empty strings to label
+            the actions with: they replace a declared space's labels (its
+            groups and parameters kept) or the environment's own names.
 
     Returns:
         ActionSpace: the ``action_transfer_space`` that ``env`` or one of its
         wrappers declares (found with ``env.get_wrapper_attr``), if it has
-        ``n`` actions; else ``n`` plain actions labelled ``"0"``, ``"1"``,
-        ...
+        ``n`` actions, relabelled with ``labels`` if given; else ``n``
+        actions labelled, in this order, by ``labels``, by
+        ``env.unwrapped.actions`` (an ``Enum`` class such as MiniGrid's
+        ``Actions``, or a sequence of ``Enum`` members or strings such as
+        NLE's and MiniHack's; member names, or ``Class.name`` for every
+        action when the names repeat), by
+        ``env.unwrapped.get_action_meanings()`` (ALE), else ``"0"``,
+        ``"1"``, ... The environment's own names are read only when no
+        wrapper changed its action space.
 
     Raises:
         ValueError: ``env`` is not a Gymnasium environment, or its action
-            space is not ``Discrete(n)`` starting at 0.
+            space is not ``Discrete(n)`` starting at 0; ``labels`` are not
+            ``n`` distinct non-empty strings (``labels: 120 names for
+            Discrete(121)``); the names the environment gives repeat or are
+            not ``n`` (``env: its action names repeat: 'N' is action 0 and
+            action 8 (from env.unwrapped.actions)``).
     """
-    return _declared_space(env, _action_count(env))
+    return _declared_space(env, _action_count(env), labels)
 
 
 class _Features(NamedTuple):
@@ -250,7 +272,7 @@ class _Observed(gym.Wrapper):
 
 
 def transfer(
-    env: gym.Env,
+    env: Union[gym.Env, Sequence[gym.Env]],
     method: str = "rtp",
     phi: float = 0.1,
     trials: int = 10,
@@ -274,6 +296,7 @@ def transfer(
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
     memory_limit: Any = None,
+    labels: Any = None,
 ) -> _core.ActionSet:
     """Learns ``env`` as the auxiliary task and returns its transferred action set.
 
@@ -299,11 +322,26 @@ def transfer(
     observations and tile coding over a ``Box``, where RTP holds cells of a
     grid fixed. Relevance is counted over the observations the run acted in.
 
+    Given a list (or tuple) of environments, each is learned as its own
+    auxiliary task, one run after another with the same arguments and seed
+    (each run exactly the set ``transfer(env_i, ...)`` gives, as ``atx
+    transfer A B`` learns each task from the same master seed), and the set
+    is the union of their sets with relevances averaged
+    (``ActionSet.union``). Its provenance names the ``sources`` (each
+    environment's ``env.spec.id``, else its class name; ``NAME[i]``, with
+    its position in the list, when names repeat); each run's warnings are
+    issued as :class:`TransferWarning` starting with its source's name, and
+    the set's ``diagnostics`` are ``{"sources": {name: that run's
+    diagnostics}, "warnings": [...]}`` (see "Several auxiliary tasks" in
+    the Python guide). The environments must have the same actions (count,
+    labels, groups and parameters).
+
     Args:
         env: The auxiliary task: a Gymnasium environment with a
             ``Discrete(n)`` action space, or a Gymnasium vector environment
             of such copies (stepped in batches; see "Vector environments"
-            in the Python guide).
+            in the Python guide); or a non-empty list or tuple of them,
+            several auxiliary tasks over the same actions.
         method: ``"rtp"`` (default) or ``"regular"``.
         phi: RTP's probability that a state (or region) is held fixed, in
             [0, 1]. Default 0.1.
@@ -395,6 +433,10 @@ def transfer(
             estimated to need more raises ``ValueError`` (``memory_limit:
             the auxiliary run needs about ...; the limit is 4 GiB``); it
             changes no result.
+        labels: None (default), or ``n`` distinct non-empty strings, the
+            actions' labels in the set (see :func:`action_space_of`). On a
+            built-in grid world it makes the run take the callback path, as
+            ``features`` does (``builtin=True`` with it is an error).
 
     Returns:
         ActionSet: the transferred actions (indices into ``env``'s action
@@ -415,16 +457,70 @@ def transfer(
         Exception: whatever ``env.reset`` or ``env.step`` (or ``callback``)
             raised, unchanged, with its traceback.
     """
+    several = isinstance(env, (list, tuple))
     if method not in ("rtp", "regular"):
-        _checks.env("env", env)
+        if not several:
+            _checks.env("env", env)
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
     hook = _features(features, tiles_per_dim, state_tilings, (8, 1))
-    solution, _ = _solve(env, method, phi, trials, episodes, seed, solver, gamma, value_range, max_episode_steps,
-                         initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, hook,
-                         polynomial_degree, builtin, total_timesteps, progress_bar, callback, "transfer",
-                         memory_limit)
-    result = solution.rtp if method == "rtp" else solution.regular
-    return _warned(result, stacklevel=3)
+
+    def one(env: Any, seed: Any) -> _core.ActionSet:
+        solution, _ = _solve(env, method, phi, trials, episodes, seed, solver, gamma, value_range, max_episode_steps,
+                             initial_q, tiles_per_dim, state_tilings, region_cells, relevance_samples, bounds, hook,
+                             polynomial_degree, builtin, total_timesteps, progress_bar, callback, "transfer",
+                             memory_limit, labels)
+        return solution.rtp if method == "rtp" else solution.regular
+
+    if not several:
+        return _warned(one(env, seed), stacklevel=3)
+    envs = list(env)
+    names = _sources(envs, labels)
+    seed = _checks.seed("seed", seed)
+    sets = []
+    for i, (source, each) in enumerate(zip(names, envs)):
+        try:
+            result = one(each, seed)
+        except ValueError as e:
+            # The run's message names "env"; here it is one of several.
+            text = str(e)
+            if not text.startswith("env:"):
+                raise
+            raise ValueError(f"env[{i}]:{text[len('env:'):]}") from None
+        _warned(result, stacklevel=3, source=source)
+        sets.append(result)
+    return _core.ActionSet.union(sets, names)
+
+
+def _source_name(env: Any) -> str:
+    """The name of an auxiliary environment in a union's provenance: its
+    ``spec.id``, else its (unwrapped) class name."""
+    spec = getattr(env, "spec", None)
+    if spec is not None and getattr(spec, "id", None):
+        return str(spec.id)
+    return type(getattr(env, "unwrapped", env)).__name__
+
+
+def _sources(envs: list[Any], labels: Any) -> list[str]:
+    """The names of several auxiliary environments (``NAME[i]`` for a name
+    that repeats), each checked to be an environment with the first one's
+    actions, before any is learned."""
+    if not envs:
+        raise ValueError("env: an empty list; give one environment or a list of several")
+    spaces_ = []
+    for i, env in enumerate(envs):
+        name = f"env[{i}]"
+        if _vector.is_vector(env):
+            space = _vector.action_space_of(env, labels, name)
+        else:
+            _checks.env(name, env)
+            space = _declared_space(env, _action_count_of(name, env), labels, name)
+        if spaces_:
+            where = _checks.difference(space, spaces_[0])
+            if where is not None:
+                raise ValueError(f"{name}: its actions differ from env[0]'s{where}")
+        spaces_.append(space)
+    names = [_source_name(env) for env in envs]
+    return [f"{n}[{i}]" if names.count(n) > 1 else n for i, n in enumerate(names)]
 
 
 def _solve(
@@ -452,6 +548,7 @@ def _solve(
     callback: Any,
     caller: str,
     memory_limit: Any = None,
+    labels: Any = None,
 ) -> tuple[_core.Solution, dict[str, Any]]:
     """The auxiliary run behind ``transfer`` and ``solve_auxiliary``: the
     core's solution, and how observations reach the learner (``kind``,
@@ -466,7 +563,7 @@ def _solve(
     seed = _checks.seed("seed", seed)
     if polynomial_degree is not None:
         polynomial_degree = _checks.count("polynomial_degree", polynomial_degree)
-    core = _core_of(env, vector, features, builtin)
+    core = _core_of(env, vector, features, builtin, labels)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 1_000_000 if core is not None else None)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, 1, caller)
     if core is not None:
@@ -483,11 +580,11 @@ def _solve(
     if solver != "q-learning":
         raise ValueError(f'solver: a Python environment has no model; only "q-learning" works, found {solver!r}')
     if vector:
-        space = _vector.action_space_of(env)
+        space = _vector.action_space_of(env, labels)
         target, flat, observed = _vector_feed(env, bounds, features)
         copies: Optional[int] = target.n
     else:
-        space = action_space_of(env)
+        space = action_space_of(env, labels)
         form_space = env.observation_space
         env = _observed(env, bounds, features)
         observed = _observation_form(form_space, bounds, features)
@@ -524,15 +621,19 @@ def _solve(
     return result, observed
 
 
-def _core_of(env: Any, vector: bool, features: Optional[_Features], builtin: Optional[bool]) -> Optional[_core.World]:
+def _core_of(env: Any, vector: bool, features: Optional[_Features], builtin: Optional[bool],
+             labels: Any = None) -> Optional[_core.World]:
     """The built-in world that runs ``env`` in Rust, or None for the
-    callback path (a vector environment, or a feature hook, always takes
+    callback path (a vector environment, a feature hook, or labels of the
+    caller's, which the world's own actions do not have, always take
     it)."""
     if vector and builtin:
         raise ValueError("builtin: a vector environment is stepped through the callback")
     if features is not None and builtin:
         raise ValueError("builtin: a feature hook is called on the callback path; a built-in world has its own coding")
-    return None if vector or features is not None else _builtin(env, builtin)
+    if labels is not None and builtin:
+        raise ValueError("builtin: labels= relabels the actions on the callback path; a built-in world has its own labels")
+    return None if vector or features is not None or labels is not None else _builtin(env, builtin)
 
 
 def _bounds(space: spaces.Space, bounds: Any) -> Any:
@@ -620,6 +721,7 @@ def solve_auxiliary(
     progress_bar: bool = False,
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
     memory_limit: Any = None,
+    labels: Any = None,
 ) -> AuxiliarySolution:
     """Learns ``env`` as the auxiliary task and returns everything it learned.
 
@@ -673,6 +775,8 @@ def solve_auxiliary(
         callback: As in ``transfer``.
         memory_limit: The most memory the run may take, as in
             ``transfer`` (default 4 GiB).
+        labels: The actions' labels, as in ``transfer`` (default None: the
+            environment's own, see :func:`action_space_of`).
 
     Returns:
         AuxiliarySolution: the values, greedy policy, sets, curve and
@@ -687,7 +791,7 @@ def solve_auxiliary(
     solution, observed = _solve(env, method, phi, trials, episodes, seed, "q-learning", gamma, value_range,
                                 max_episode_steps, initial_q, tiles_per_dim, state_tilings, region_cells,
                                 relevance_samples, bounds, hook, polynomial_degree, builtin, total_timesteps,
-                                progress_bar, callback, "solve_auxiliary", memory_limit)
+                                progress_bar, callback, "solve_auxiliary", memory_limit, labels)
     chosen = _warned(solution.rtp if rtp else solution.regular, stacklevel=3)
     return AuxiliarySolution(solution.values, solution.regular, solution.rtp, chosen.diagnostics or {}, observed,
                              features=None if hook is None else hook.hook)
@@ -703,12 +807,14 @@ class TransferWarning(UserWarning):
     ``set.diagnostics["warnings"]`` holds the same messages."""
 
 
-def _warned(result: _core.ActionSet, stacklevel: int) -> _core.ActionSet:
+def _warned(result: _core.ActionSet, stacklevel: int, source: Optional[str] = None) -> _core.ActionSet:
     """Issues the run's warnings as :class:`TransferWarning` (attributed to
-    the caller ``stacklevel - 1`` frames up)."""
+    the caller ``stacklevel - 1`` frames up), each starting ``"SOURCE: "``
+    when ``source`` names the run among several."""
     diagnostics = result.diagnostics
     for message in (diagnostics or {}).get("warnings", []):
-        warnings.warn(message, TransferWarning, stacklevel=stacklevel)
+        text = message if source is None else f"{source}: {message}"
+        warnings.warn(text, TransferWarning, stacklevel=stacklevel)
     return result
 
 
@@ -862,6 +968,7 @@ def learn(
     callback: Optional[Callable[[dict[str, Any]], Any]] = None,
     readmit: Any = False,
     memory_limit: Any = None,
+    labels: Any = None,
 ) -> Curves:
     """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
@@ -997,6 +1104,9 @@ def learn(
             learning run needs about ...; the limit is 4 GiB``). Runs on
             several threads each hold their own tables. It changes no
             result.
+        labels: The actions' labels, as in ``transfer`` (default None: the
+            environment's own, see :func:`action_space_of`); a set given
+            as ``action_set`` must have them.
     Returns:
         Curves: the runs' scores and their summary, as numpy arrays.
 
@@ -1016,8 +1126,8 @@ def learn(
     """
     vector = _vector.is_vector(env)
     hook = _features(features, tiles_per_dim, state_tilings, (8, 8))
-    space = _vector.action_space_of(env) if vector else action_space_of(env)
-    core = _core_of(env, vector, hook, builtin)
+    space = _vector.action_space_of(env, labels) if vector else action_space_of(env, labels)
+    core = _core_of(env, vector, hook, builtin, labels)
     episodes, total_timesteps = _feedback.budget(episodes, total_timesteps, 30_000 if core is not None else None)
     runs = _checks.count("runs", runs)
     seed = _checks.seed("seed", seed)

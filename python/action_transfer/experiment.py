@@ -188,6 +188,14 @@ def _bound_pairs(space: spaces.Space, bounds: Any) -> list[list[float]]:
     return [[float(lo), float(hi)] for lo, hi in zip(low.ravel(), high.ravel())]
 
 
+def _space_named(name: str, env: gym.Env) -> _core.ActionSpace:
+    """``action_space_of(env)``, with ``name`` naming ``env`` in messages."""
+    from .api import _action_count_of
+    from .wrappers import _declared_space
+
+    return _declared_space(env, _action_count_of(name, env), None, name)
+
+
 def _on_environments(
     output: PathLike,
     primary: Any,
@@ -200,7 +208,7 @@ def _on_environments(
     bounds: Any,
     progress: bool,
 ) -> Optional[str]:
-    from .api import _evaluation_env, _observations_of, _observed, action_space_of
+    from .api import _evaluation_env, _observations_of, _observed
 
     if bounds is not None and any(key == "gymnasium.bounds" for key, _ in overrides):
         raise ValueError("bounds: give bounds=(low, high) or overrides['gymnasium.bounds'], not both")
@@ -214,13 +222,13 @@ def _on_environments(
     section = json.loads(
         _core.environments_config("primary", names, config=config_path, quick=bool(quick), overrides=overrides)
     )["gymnasium"]
-    space = action_space_of(primary)
+    space = _space_named("primary", primary)
     for name, env in named:
-        theirs = action_space_of(env)
-        if theirs != space:
+        where = _checks.difference(_space_named(f"auxiliary[{name!r}]", env), space)
+        if where is not None:
             raise ValueError(
-                f"auxiliary[{name!r}]: its actions ({len(theirs)}: {theirs!r}) are not the primary's "
-                f"({len(space)}: {space!r}); every task shares one action space"
+                f"auxiliary[{name!r}]: its actions differ from the primary's{where}; every task shares one "
+                "action space"
             )
         if env.observation_space != primary.observation_space:
             raise ValueError(

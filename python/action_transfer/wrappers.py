@@ -3,6 +3,7 @@ mask over the full one, and a continuous action discretised into levels."""
 
 from __future__ import annotations
 
+import enum
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -261,13 +262,95 @@ def _space_of(env: gym.Env) -> Optional[_core.ActionSpace]:
     return space if isinstance(space, _core.ActionSpace) else None
 
 
-def _declared_space(env: gym.Env, n: int) -> _core.ActionSpace:
-    """The structured space of ``env``'s ``n`` actions: the one it declares
-    if it has ``n`` actions, else ``n`` plain actions ``"0"``, ``"1"``, ..."""
+def _declared_space(env: gym.Env, n: int, labels: Any = None, name: str = "env") -> _core.ActionSpace:
+    """The structured space of ``env``'s ``n`` actions (``name`` names
+    ``env`` in messages), its labels taken in this order: the space ``env``
+    declares (``action_transfer_space``) if it has ``n`` actions, with its
+    labels replaced by ``labels`` if given (its groups and parameters
+    kept); ``labels``; the names ``env.unwrapped`` gives its actions
+    (:func:`_env_names`); ``"0"``, ``"1"``, ... Without a declared space
+    each action is its own group, as in a plain space."""
     space = _space_of(env)
+    if labels is not None:
+        labels = _checks.labels("labels", labels, n)
     if space is not None and len(space) == n:
-        return space
-    return _core.ActionSpace.plain(n)
+        if labels is None:
+            return space
+        groups, actions = space.__getnewargs__()
+        return _core.ActionSpace(groups, [(label, g, p) for label, (_, g, p) in zip(labels, actions)])
+    names = labels if labels is not None else _env_names(env, n, name)
+    if names is None:
+        return _core.ActionSpace.plain(n)
+    return _core.ActionSpace(names, [(label, i, None) for i, label in enumerate(names)])
+
+
+def _env_names(env: gym.Env, n: int, name: str) -> Optional[list[str]]:
+    """The names ``env.unwrapped`` gives its ``n`` actions, or None.
+
+    Only when no wrapper changed the action space (``env.action_space ==
+    env.unwrapped.action_space``: names of the unwrapped actions say nothing
+    about a wrapper's). From ``env.unwrapped.actions`` when it is an
+    ``Enum`` class (MiniGrid's ``Actions``; member ``i`` must have the value
+    ``i``) or a sequence of ``Enum`` members or strings (NLE's and
+    MiniHack's tuple of members): the members' names, or, when those repeat
+    (NLE's ``CompassDirection.N`` and ``CompassDirectionLonger.N``), every
+    member's ``Class.name``; an ``actions`` of anything else is not names
+    and is passed over. Else from ``env.unwrapped.get_action_meanings()``
+    (ALE) when it returns strings. Names that repeat, are empty, or are not
+    ``n`` raise one ``ValueError`` naming ``name`` and where they came
+    from."""
+    core = getattr(env, "unwrapped", env)
+    try:
+        if env.action_space != core.action_space:
+            return None
+    except Exception:  # noqa: BLE001 - an environment without comparable spaces has no names to trust
+        return None
+    found = getattr(core, "actions", None)
+    source = "env.unwrapped.actions"
+    if isinstance(found, type) and issubclass(found, enum.Enum):
+        members = list(found)
+        for i, member in enumerate(members):
+            if not (isinstance(member.value, (int, np.integer)) and int(member.value) == i):
+                raise ValueError(
+                    f"{name}: its action names do not follow the actions: {type(member).__name__}.{member.name} "
+                    f"is member {i} but has the value {member.value!r}, not {i} (from {source})")
+        names = _names_of(name, members, n, source)
+    elif isinstance(found, (list, tuple)) and found and all(isinstance(m, (enum.Enum, str)) for m in found):
+        names = _names_of(name, list(found), n, source)
+    else:
+        names = None
+    if names is not None:
+        return names
+    meanings = getattr(core, "get_action_meanings", None)
+    if not callable(meanings):
+        return None
+    try:
+        found = meanings()
+    except Exception:  # noqa: BLE001 - an environment whose meanings cannot be had has none to give
+        return None
+    if isinstance(found, (list, tuple)) and found and all(isinstance(m, str) for m in found):
+        return _names_of(name, list(found), n, "env.unwrapped.get_action_meanings()")
+    return None
+
+
+def _names_of(name: str, items: list[Any], n: int, source: str) -> list[str]:
+    """The names of ``items`` (``Enum`` members or strings; ``source`` says
+    where they came from): member names, qualified by their class when they
+    repeat; checked to be ``n`` distinct non-empty strings."""
+    if len(items) != n:
+        raise ValueError(f"{name}: {len(items)} action names for Discrete({n}) (from {source})")
+    plain = [m.name if isinstance(m, enum.Enum) else m for m in items]
+    if len(set(plain)) < n:
+        plain = [f"{type(m).__name__}.{m.name}" if isinstance(m, enum.Enum) else m for m in items]
+    for i, label in enumerate(plain):
+        if not label:
+            raise ValueError(f"{name}: action {i} has an empty name (from {source})")
+    repeat = _checks.repeat(plain)
+    if repeat is not None:
+        label, first, second = repeat
+        raise ValueError(f"{name}: its action names repeat: {label!r} is action {first} and action {second} "
+                         f"(from {source})")
+    return plain
 
 
 def _subspace(action_set: _core.ActionSet) -> _core.ActionSpace:

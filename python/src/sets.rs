@@ -232,6 +232,69 @@ impl ActionSet {
         Ok(Self::wrap(set, &space.space))
     }
 
+    /// The set transferred from several auxiliary tasks, as `atx transfer
+    /// A B` makes it: the union of `sets` (over one action space) with
+    /// relevances averaged, one set as it is; the provenance is what the
+    /// sets' provenances agree on (a key on which they differ holds the list
+    /// of their values), with `"sources"` the names `sources` (one per set,
+    /// distinct). When any set carries diagnostics, the union's are
+    /// `{"sources": {name: that set's diagnostics or None}, "warnings":
+    /// ["name: warning", ...]}`.
+    #[staticmethod]
+    fn union(sets: Vec<PyRef<'_, ActionSet>>, sources: Vec<String>) -> PyResult<Self> {
+        let Some(first) = sets.first() else {
+            return Err(PyValueError::new_err("sets: no sets to combine"));
+        };
+        if sources.len() != sets.len() {
+            return Err(PyValueError::new_err(format!(
+                "sources: {} names for {} sets",
+                sources.len(),
+                sets.len()
+            )));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for source in &sources {
+            if !seen.insert(source.as_str()) {
+                return Err(PyValueError::new_err(format!(
+                    "sources: {source:?} names two sets"
+                )));
+            }
+        }
+        let space = Arc::clone(&first.space);
+        if let Some(i) = sets.iter().position(|s| s.space != space) {
+            return Err(PyValueError::new_err(format!(
+                "sets[{i}]: over another action space than sets[0]'s"
+            )));
+        }
+        let diagnostics = sets.iter().any(|s| s.diagnostics.is_some()).then(|| {
+            let mut by_source = serde_json::Map::new();
+            let mut warnings = Vec::new();
+            for (set, source) in sets.iter().zip(&sources) {
+                let doc: serde_json::Value = set
+                    .diagnostics
+                    .as_deref()
+                    .map(|d| serde_json::from_str(d).expect("diagnostics are JSON"))
+                    .unwrap_or_default();
+                if let Some(list) = doc.get("warnings").and_then(|w| w.as_array()) {
+                    warnings.extend(
+                        list.iter()
+                            .filter_map(|w| w.as_str())
+                            .map(|w| serde_json::Value::from(format!("{source}: {w}"))),
+                    );
+                }
+                by_source.insert(source.clone(), doc);
+            }
+            serde_json::json!({"sources": by_source, "warnings": warnings}).to_string()
+        });
+        let union = RustSet::union_of(
+            sets.iter().map(|s| s.set.clone()).collect(),
+            &sources,
+            space.len(),
+        )
+        .map_err(|e| PyValueError::new_err(format!("sets: {e}")))?;
+        Ok(Self::wrap(union, &space).with_diagnostics(diagnostics))
+    }
+
     /// Reads an action-set JSON document (as `atx transfer` writes it;
     /// `text` a str, or UTF-8 bytes) against `space`: each entry is matched
     /// by label, else by direction and p, else by index. Anything else is

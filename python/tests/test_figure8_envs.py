@@ -171,7 +171,7 @@ def test_names_and_spaces_are_checked(tmp_path):
     with pytest.raises(ValueError, match=r'task name "a b": a Python environment\'s name must be'):
         at.figure8(out, primary=corridor(), auxiliary={"a b": corridor()})
     wide = gym.wrappers.TimeLimit(Corridor(actions=9), 50)
-    with pytest.raises(ValueError, match=r"^auxiliary\['wide'\]: its actions \(9"):
+    with pytest.raises(ValueError, match=r"^auxiliary\['wide'\]: its actions differ from the primary's: 9 actions against \d+; every"):
         at.figure8(out, primary=corridor(), auxiliary={"wide": wide})
     longer = gym.wrappers.TimeLimit(Corridor(n=7), 50)
     with pytest.raises(ValueError, match=r"^auxiliary\['long'\]: its observation space Discrete\(7\)"):
