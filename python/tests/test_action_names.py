@@ -325,3 +325,13 @@ def test_action_set_union_refuses_bad_input():
         at.ActionSet.union([s, s], ["a", "a"])
     with pytest.raises(ValueError, match=r"^sets\[1\]: over another action space than sets\[0\]'s$"):
         at.ActionSet.union([s, at.ActionSet(at.ActionSpace.plain(4), [0])], ["a", "b"])
+
+
+def test_a_set_file_with_plain_labels_reads_against_labels_zero_to_n():
+    env = walk(actions=Move)
+    plain = [str(i) for i in range(3)]
+    assert at.action_space_of(env, labels=plain) == at.ActionSpace.plain(3)
+    old = at.ActionSet(at.ActionSpace.plain(3), [0, 2], [0.25, 0.75])
+    back = at.ActionSet.from_json(old.to_json(), at.action_space_of(env, labels=plain))
+    assert back == old
+    at.learn(env, back, episodes=5, checkpoint_every=5, eval_episodes=1, labels=plain)
