@@ -335,3 +335,17 @@ def test_a_set_file_with_plain_labels_reads_against_labels_zero_to_n():
     back = at.ActionSet.from_json(old.to_json(), at.action_space_of(env, labels=plain))
     assert back == old
     at.learn(env, back, episodes=5, checkpoint_every=5, eval_episodes=1, labels=plain)
+
+
+def test_figure8_on_environments_writes_the_names_into_its_sets(tmp_path):
+    from test_figure8_envs import SMALL
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        at.figure8(tmp_path / "x", primary=walk(actions=Move), auxiliary={"a": walk(actions=Move)}, overrides=SMALL,
+                   progress=False)
+    for name in ("F", "T-a", "R-a"):
+        doc = json.loads((tmp_path / "x" / "sets" / f"{name}.json").read_text())
+        assert {e["label"] for e in doc["actions"]} <= {"left", "stay", "right"}
+    full = json.loads((tmp_path / "x" / "sets" / "F.json").read_text())
+    assert [e["label"] for e in full["actions"]] == ["left", "stay", "right"]
