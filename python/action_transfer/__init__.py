@@ -15,7 +15,9 @@ made robust to a misleading first task by randomized task perturbation.
   ones as a mask (``action_masks()``, ``info["action_mask"]``, optionally a
   ``Dict`` observation);
 * ``learn(env, action_set, ...)`` runs the paper's Q-learner with
-  relevance-weighted exploration and returns its learning curves;
+  relevance-weighted exploration and returns its learning curves (with
+  ``keep_agents=True``, each run's ``LearnedAgent`` too: ``q_values``,
+  ``greedy``, ``predict``, ``save``/``load``);
 * ``gymnasium.make("action_transfer/GridWorld-v0", map="primary")`` and
   ``"action_transfer/ContinuousGridWorld-v0"`` are the paper's grid worlds
   (registered on import);
@@ -35,6 +37,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 from ._core import ActionSet, ActionSpace, __version__
+from .agent import LearnedAgent
 from .api import Curves, TransferWarning, action_space_of, learn, solve_auxiliary, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
 from .experiment import figure8, sweep
@@ -52,6 +55,7 @@ __all__ = [
     "Curves",
     "DiscretizedActions",
     "GridWorldEnv",
+    "LearnedAgent",
     "TransferWarning",
     "__version__",
     "action_space_of",

@@ -127,7 +127,7 @@ class World:
     def render_rgb(self, px: int) -> tuple[bytes, int, int]: ...
 
 class Values:
-    """A learned ``Q`` over the full action set, in the learner's layout."""
+    """A learned ``Q`` over the actions in use (every action, or a set), in the learner's layout."""
 
     @property
     def actions(self) -> list[int]: ...
@@ -220,6 +220,7 @@ def learn_builtin(
     polynomial_degree: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
     memory_limit: Union[int, str, None] = None,
+    keep_agents: bool = False,
 ) -> dict[str, Any]: ...
 def learn_callback(
     env: Any,
@@ -252,6 +253,7 @@ def learn_callback(
     copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
     memory_limit: Union[int, str, None] = None,
+    keep_agents: bool = False,
 ) -> dict[str, Any]: ...
 
 def figure8(

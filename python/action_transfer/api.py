@@ -15,6 +15,7 @@ from gymnasium import spaces
 
 from . import _checks, _core, _feedback, _vector
 from .envs import _GridEnvBase
+from .agent import LearnedAgent, _agents_of
 from .solution import AuxiliarySolution
 from .wrappers import _declared_space
 
@@ -854,6 +855,10 @@ class Curves:
         eval_seed: The seed of the first scoring episode on a Python
             environment (the one drawn for ``eval_seed=None``); None on a
             built-in world, whose scores are exact or seeded by ``seed``.
+        agents: With ``learn(..., keep_agents=True)``, the agent each run
+            trained, in run order (:class:`LearnedAgent`: its values after
+            its last episode, ``q_values``, ``greedy``, ``predict``,
+            ``save``); None otherwise.
     """
 
     episodes: np.ndarray
@@ -868,6 +873,7 @@ class Curves:
     set_size: int
     seed: int
     eval_seed: Optional[int] = None
+    agents: Optional[list[LearnedAgent]] = None
 
     @property
     def mean(self) -> np.ndarray:
@@ -969,6 +975,7 @@ def learn(
     readmit: Any = False,
     memory_limit: Any = None,
     labels: Any = None,
+    keep_agents: bool = False,
 ) -> Curves:
     """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
 
@@ -1107,8 +1114,19 @@ def learn(
         labels: The actions' labels, as in ``transfer`` (default None: the
             environment's own, see :func:`action_space_of`); a set given
             as ``action_set`` must have them.
+        keep_agents: True to keep what each run learned: ``Curves.agents``
+            is then a list of :class:`LearnedAgent`, one per run, the
+            learner's values after its last episode, whose greedy policy
+            (``greedy``, ``predict``) is the learner's own (its score is
+            the run's last value in ``Curves.values``), with ``q_values``
+            and ``save``/``LearnedAgent.load``; a feature hook is not
+            saved (``LearnedAgent.load(path, features=f)`` takes it
+            again). ``memory_limit`` counts the values kept of every run.
+            Default False: ``Curves.agents`` is None and no table is held
+            past its run. It changes no curve value.
     Returns:
-        Curves: the runs' scores and their summary, as numpy arrays.
+        Curves: the runs' scores and their summary, as numpy arrays (with
+        ``keep_agents=True``, the runs' agents in ``Curves.agents``).
 
     Raises:
         ValueError: a bad argument; the message starts with its name
@@ -1141,12 +1159,13 @@ def learn(
     if action_set is not None:
         action_set = _checks.action_set("action_set", action_set, space)
     readmit = _checks.readmit("readmit", readmit)
+    keep_agents = _checks.flag("keep_agents", keep_agents)
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, runs, "learn")
     try:
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
                         max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook,
-                        polynomial_degree, readmit, feedback, memory_limit)
+                        polynomial_degree, readmit, feedback, memory_limit, keep_agents)
     except BaseException:
         feedback.close()
         raise
@@ -1218,6 +1237,7 @@ def _learn(
     readmit: Optional[dict[str, Any]],
     feedback: _feedback.Feedback,
     memory_limit: Any = None,
+    keep_agents: bool = False,
 ) -> Curves:
     if core is not None:
         if label is None:
@@ -1243,8 +1263,11 @@ def _learn(
             readmit=readmit,
             hook=feedback.hook,
             memory_limit=memory_limit,
+            keep_agents=keep_agents,
         )
-        return Curves._of(d, seed)
+        curves = Curves._of(d, seed)
+        curves.agents = _agents_of(d, space, action_set, _observation_form(env.observation_space, None, None))
+        return curves
     # The name the evaluation environment goes by in messages.
     eval_name = "env" if eval_env is None else "eval_env"
     copies: Optional[int] = None
@@ -1253,12 +1276,13 @@ def _learn(
             if not hasattr(env, "envs"):
                 raise ValueError("eval_env: give one (a single environment) to score an AsyncVectorEnv's policies on")
             eval_env = _evaluation_env(env.envs[0], "env's first copy")
-        feed, flat, _ = _vector_feed(env, bounds, features)
+        feed, flat, observed = _vector_feed(env, bounds, features)
         copies = feed.n
     if eval_env is not None:
         _checks.env("eval_env", eval_env)
     eval_env = _observed(eval_env if eval_env is not None else _evaluation_env(env, "env"), bounds, features)
     if copies is None:
+        observed = _observation_form(env.observation_space, _bounds(env.observation_space, bounds), features)
         env = _observed(env, bounds, features)
         target, flat = env, env.observation_space
     else:
@@ -1292,6 +1316,9 @@ def _learn(
         readmit=readmit,
         hook=feedback.hook,
         memory_limit=memory_limit,
+        keep_agents=keep_agents,
         **_observations_of(flat, tiles_per_dim, features),
     )
-    return Curves._of(d, seed, eval_seed)
+    curves = Curves._of(d, seed, eval_seed)
+    curves.agents = _agents_of(d, space, action_set, observed, None if features is None else features.hook)
+    return curves

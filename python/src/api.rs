@@ -34,6 +34,7 @@ use action_transfer::transfer::{
 use action_transfer::experiment::memory::{self, Footprint, MemoryLimit, Rows, TaskMemory};
 use action_transfer::experiment::{limits, overrides};
 
+use crate::agent::Kept;
 use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv, Representation};
 use crate::sets::{ActionSet, ActionSpace};
 use crate::solution::{IntoValues, Solution, Values};
@@ -944,7 +945,11 @@ fn builtin_run<T: Perturbable>(
     stop: &AtomicBool,
     total_steps: Option<u64>,
     feedback: Option<&Feedback>,
-) -> Result<(LearningCurve, u64), RunError> {
+    kept: &Kept,
+) -> Result<(LearningCurve, u64), RunError>
+where
+    T::Q: IntoValues,
+{
     let mut rng = stream(seed, label, i as u64);
     let params = params.clone().check()?;
     let mut env = StopEnv::new(task.env(), stop, feedback, i as u64);
@@ -962,6 +967,7 @@ fn builtin_run<T: Perturbable>(
             feedback,
             &mut rng,
         )?;
+        kept.put(i, &learner.table);
         (curve, learner.steps_done())
     });
     if let Some(f) = feedback {
@@ -985,9 +991,13 @@ fn builtin_runs<T: Perturbable + TaskMemory>(
     total_steps: Option<u64>,
     hook: Option<Py<PyAny>>,
     memory_limit: MemoryLimit,
-) -> PyResult<(Vec<LearningCurve>, u64)> {
+    kept: &Kept,
+) -> PyResult<(Vec<LearningCurve>, u64)>
+where
+    T::Q: IntoValues,
+{
     within_memory(
-        runs_footprint(task, set, params, readmit, runs, checkpoint_every),
+        runs_footprint(task, set, params, readmit, runs, checkpoint_every, kept),
         memory_limit,
     )?;
     let mut pool = rayon::ThreadPoolBuilder::new();
@@ -1026,6 +1036,7 @@ fn builtin_runs<T: Perturbable + TaskMemory>(
                         &stop,
                         total_steps,
                         fb,
+                        kept,
                     )
                 })
                 .collect::<Result<Vec<_>, _>>()
@@ -1039,7 +1050,8 @@ fn builtin_runs<T: Perturbable + TaskMemory>(
     Ok((results.into_iter().map(|(c, _)| c).collect(), steps))
 }
 
-/// One learning run's tables and scoring, with every run's curve.
+/// One learning run's tables and scoring, with every run's curve and the
+/// learned values `kept` keeps of every run.
 fn runs_footprint<T: TaskMemory>(
     task: &T,
     set: &RustSet,
@@ -1047,6 +1059,7 @@ fn runs_footprint<T: TaskMemory>(
     readmit: Option<&Readmission>,
     runs: usize,
     checkpoint_every: usize,
+    kept: &Kept,
 ) -> Result<Footprint, ParamError> {
     let mut footprint =
         memory::learning_run(task, Some(set.len()), params, readmit.is_some(), "a learning run")?;
@@ -1054,6 +1067,12 @@ fn runs_footprint<T: TaskMemory>(
         runs,
         params.episodes / checkpoint_every.max(1),
     ));
+    let k = if readmit.is_some() {
+        task.action_space().len()
+    } else {
+        set.len()
+    };
+    footprint.add_bytes(kept.bytes(task.table_rows(params)?, k, runs));
     Ok(footprint)
 }
 
@@ -1090,7 +1109,7 @@ fn budget_name(total_timesteps: Option<usize>) -> &'static str {
 #[pyfunction]
 #[pyo3(signature = (world, action_set, episodes, runs, seed, checkpoint_every, label,
     epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=10.0, threads=None, total_timesteps=None,
-    polynomial_degree=None, readmit=None, hook=None, memory_limit=None))]
+    polynomial_degree=None, readmit=None, hook=None, memory_limit=None, keep_agents=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_builtin<'py>(
     py: Python<'py>,
@@ -1112,6 +1131,7 @@ pub fn learn_builtin<'py>(
     readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
+    keep_agents: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     crate::stop::guarded("learn", || {
         let memory_limit = memory_limit_of(memory_limit)?;
@@ -1130,6 +1150,7 @@ pub fn learn_builtin<'py>(
             8,
         )?;
         let set = set_for(action_set, world.action_space_arc())?;
+        let kept = Kept::new(keep_agents);
         let (curves, steps) = match &world.kind {
             Kind::Discrete { mdp, .. } => builtin_runs(
                 py,
@@ -1145,6 +1166,7 @@ pub fn learn_builtin<'py>(
                 total_steps,
                 hook,
                 memory_limit,
+                &kept,
             )?,
             Kind::Continuous { task, .. } => builtin_runs(
                 py,
@@ -1160,9 +1182,12 @@ pub fn learn_builtin<'py>(
                 total_steps,
                 hook,
                 memory_limit,
+                &kept,
             )?,
         };
-        curves_dict(py, &curves, steps, set.len())
+        let d = curves_dict(py, &curves, steps, set.len())?;
+        d.set_item("agents", kept.into_values())?;
+        Ok(d)
     })
 }
 
@@ -1174,7 +1199,7 @@ pub fn learn_builtin<'py>(
     n_states=None, low=None, high=None, features=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
     eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, readmit=None, hook=None,
-    memory_limit=None))]
+    memory_limit=None, keep_agents=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -1209,6 +1234,7 @@ pub fn learn_callback<'py>(
     readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
+    keep_agents: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     crate::stop::guarded("learn", || {
         let memory_limit = memory_limit_of(memory_limit)?;
@@ -1259,6 +1285,7 @@ pub fn learn_callback<'py>(
             value_range: None,
         };
         let feedback = Feedback::new(hook, true, false);
+        let kept = Kept::new(keep_agents);
         let (curves, steps) = with_foreign_task!(spec, |task| foreign_runs(
             task,
             &set,
@@ -1271,8 +1298,11 @@ pub fn learn_callback<'py>(
             &feedback,
             copies.map(|n| (env, n)),
             memory_limit,
+            &kept,
         )?);
-        curves_dict(py, &curves, steps, set.len())
+        let d = curves_dict(py, &curves, steps, set.len())?;
+        d.set_item("agents", kept.into_values())?;
+        Ok(d)
     })
 }
 
@@ -1289,14 +1319,18 @@ fn foreign_runs<O: Representation>(
     feedback: &Feedback,
     vector: Option<(&Bound<'_, PyAny>, usize)>,
     memory_limit: MemoryLimit,
-) -> PyResult<(Vec<LearningCurve>, u64)> {
+    kept: &Kept,
+) -> PyResult<(Vec<LearningCurve>, u64)>
+where
+    O::Q: IntoValues,
+{
     if vector.is_some_and(|(_, n)| n == 0) {
         return Err(PyValueError::new_err(
             "env: a vector environment needs at least one copy",
         ));
     }
     within_memory(
-        runs_footprint(task, set, params, readmit, runs, checkpoint_every),
+        runs_footprint(task, set, params, readmit, runs, checkpoint_every, kept),
         memory_limit,
     )?;
     let params = params.clone().check().map_err(param_error)?;
@@ -1340,6 +1374,7 @@ fn foreign_runs<O: Representation>(
                         },
                     )?,
                 };
+                kept.put(i, &learner.table);
                 (curve, learner.steps_done())
             });
             Ok::<_, RunError>(run)

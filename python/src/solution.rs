@@ -62,7 +62,8 @@ enum Layout {
     },
 }
 
-/// A learned `Q` over the full action set, in the learner's layout.
+/// A learned `Q` over the actions in use (every action, or a set), in the
+/// learner's layout.
 #[pyclass(module = "action_transfer._core", frozen)]
 #[derive(Debug, Clone)]
 pub struct Values {
@@ -145,6 +146,43 @@ fn summed_rows(q: &[f32], k: usize, tiles: &[u32]) -> Vec<f32> {
 impl Values {
     fn k(&self) -> usize {
         self.actions.len()
+    }
+
+    /// These values and `other`'s (the same layout, other actions) as one,
+    /// the columns in ascending action order: re-admission's two tables,
+    /// whose union the learner acts on. Each column keeps its values bit for
+    /// bit, so a row sums as it summed in its own table.
+    pub(crate) fn joined(self, other: Values) -> Values {
+        debug_assert_eq!(self.layout, other.layout, "joined values share their layout");
+        if other.actions.is_empty() {
+            return self;
+        }
+        let (k1, k2) = (self.k(), other.k());
+        let rows = self.q.len() / k1;
+        // Each column: (action, table, column there).
+        let mut columns: Vec<(usize, bool, usize)> = self
+            .actions
+            .iter()
+            .enumerate()
+            .map(|(j, &a)| (a, false, j))
+            .chain(other.actions.iter().enumerate().map(|(j, &a)| (a, true, j)))
+            .collect();
+        columns.sort_unstable();
+        let mut q = Vec::with_capacity(rows * (k1 + k2));
+        for r in 0..rows {
+            q.extend(columns.iter().map(|&(_, second, j)| {
+                if second {
+                    other.q[r * k2 + j]
+                } else {
+                    self.q[r * k1 + j]
+                }
+            }));
+        }
+        Values {
+            actions: columns.iter().map(|c| c.0).collect(),
+            q,
+            ..self
+        }
     }
 
     /// `Q(obs, ·)` over the actions in use.
