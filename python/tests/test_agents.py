@@ -376,3 +376,14 @@ def test_the_memory_limit_counts_the_agents_kept():
     assert at.learn(Big(), **kw).values.shape == (100, 2)
     with pytest.raises(ValueError, match=r"^memory_limit: a learning run needs about 6\d\d\.\d MiB .*the limit is 200 MiB"):
         at.learn(Big(), keep_agents=True, **kw)
+
+
+@pytest.mark.parametrize("coding", ["tiles", "features"])
+def test_readmission_over_tiles_and_features_acts_as_the_learner_did(coding):
+    hook = (lambda obs: [int(min(obs[0] * 5, 4)) * 5 + int(min(obs[1] * 5, 4))], 25, 1)
+    extra = dict(tiles_per_dim=4) if coding == "tiles" else dict(features=hook)
+    lacking = at.ActionSet(at.ActionSpace.plain(6), [0, 1, 2])
+    kw = dict(episodes=150, runs=2, checkpoint_every=50, initial_q=0.5, eval_episodes=3, readmit={"initial_q": -1.0})
+    curves = learned(plane(), lacking, eval_env=plane(), **kw, **extra)
+    assert_scores_are_the_curves(curves, plane(), episodes=3)
+    assert curves.agents[0].actions.tolist() == list(range(6))
