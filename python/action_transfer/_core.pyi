@@ -253,6 +253,7 @@ def learn_callback(
     copies: Optional[int] = None,
     hook: Optional[Callable[[dict[str, Any]], bool]] = None,
     memory_limit: Union[int, str, None] = None,
+    success: Optional[Callable[[Any, bool, bool, Any], Any]] = None,
     keep_agents: bool = False,
 ) -> dict[str, Any]: ...
 

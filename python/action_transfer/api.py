@@ -855,6 +855,15 @@ class Curves:
         eval_seed: The seed of the first scoring episode on a Python
             environment (the one drawn for ``eval_seed=None``); None on a
             built-in world, whose scores are exact or seeded by ``seed``.
+        checkpoint_steps: ``checkpoint_steps[i, j]``, the environment steps
+            run ``i`` had learned from at checkpoint ``j`` (``int64``, shape
+            ``(runs, k)``; scoring episodes are not counted), for curves
+            against steps.
+        success: ``success[i, j]``, the share of the scoring episodes of
+            run ``i``'s greedy policy at checkpoint ``j`` that succeeded
+            (shape ``(runs, k)``), on a Python environment whose ``info``
+            says so or with ``learn(success=...)``; None otherwise (see
+            ``learn``'s ``success``).
         agents: With ``learn(..., keep_agents=True)``, the agent each run
             trained, in run order (:class:`LearnedAgent`: its values after
             its last episode, ``q_values``, ``greedy``, ``predict``,
@@ -873,7 +882,72 @@ class Curves:
     set_size: int
     seed: int
     eval_seed: Optional[int] = None
+    checkpoint_steps: Optional[np.ndarray] = None
+    success: Optional[np.ndarray] = None
     agents: Optional[list[LearnedAgent]] = None
+
+    @property
+    def mean_steps(self) -> np.ndarray:
+        """The mean over the runs of ``checkpoint_steps`` (shape ``(k,)``):
+        the x-axis of a curve against environment steps."""
+        return np.asarray(self.checkpoint_steps, dtype=np.float64).mean(axis=0)
+
+    @property
+    def success_mean(self) -> Optional[np.ndarray]:
+        """The mean over the runs of ``success`` (shape ``(k,)``), or None
+        without a success curve."""
+        return None if self.success is None else self.success.mean(axis=0)
+
+    @property
+    def success_std_error(self) -> Optional[np.ndarray]:
+        """The standard error of ``success_mean`` over the runs (0 with one
+        run), or None without a success curve."""
+        if self.success is None:
+            return None
+        runs = self.success.shape[0]
+        if runs < 2:
+            return np.zeros(self.success.shape[1])
+        return self.success.std(axis=0, ddof=1) / np.sqrt(runs)
+
+    def episodes_to(self, level: float) -> Optional[int]:
+        """The first checkpoint (in episodes) at which ``success_mean``
+        reaches ``level``, or None if it never does.
+
+        Args:
+            level: A share of successful scoring episodes in [0, 1], e.g.
+                0.9.
+
+        Raises:
+            ValueError: there is no success curve, or ``level`` is not in
+                [0, 1].
+        """
+        j = self._first_at(level)
+        return None if j is None else int(self.episodes[j])
+
+    def steps_to(self, level: float) -> Optional[float]:
+        """The mean environment steps (``mean_steps``) at the checkpoint
+        ``episodes_to(level)`` names, or None if ``success_mean`` never
+        reaches ``level``.
+
+        Args:
+            level: A share of successful scoring episodes in [0, 1].
+
+        Raises:
+            ValueError: there is no success curve, or ``level`` is not in
+                [0, 1].
+        """
+        j = self._first_at(level)
+        return None if j is None else float(self.mean_steps[j])
+
+    def _first_at(self, level: float) -> Optional[int]:
+        level = _checks.number("level", level)
+        if not 0.0 <= level <= 1.0:
+            raise ValueError(f"level: must be a share in [0, 1], found {level}")
+        mean = self.success_mean
+        if mean is None:
+            raise ValueError("level: these curves have no success curve (see learn's success=)")
+        reached = np.flatnonzero(mean >= level)
+        return int(reached[0]) if reached.size else None
 
     @property
     def mean(self) -> np.ndarray:
@@ -939,7 +1013,10 @@ class Curves:
             names.get(k, k): np.asarray(d[k], dtype=np.int64 if k == "episodes" else np.float64)
             for k in ("episodes", "values", "best", "mean", "std_error", "ci95_lower", "ci95_upper", "raw_mean")
         }
-        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]), seed=seed, eval_seed=eval_seed)
+        success = d.get("success")
+        return cls(**arrays, steps=int(d["steps"]), set_size=int(d["set_size"]), seed=seed, eval_seed=eval_seed,
+                   checkpoint_steps=np.asarray(d["checkpoint_steps"], dtype=np.int64),
+                   success=None if success is None else np.asarray(success, dtype=np.float64))
 
 
 def learn(
@@ -975,6 +1052,7 @@ def learn(
     readmit: Any = False,
     memory_limit: Any = None,
     labels: Any = None,
+    success: Optional[Callable[[Any, bool, bool, dict[str, Any]], Any]] = None,
     keep_agents: bool = False,
 ) -> Curves:
     """Learns ``env`` ``runs`` times with the paper's Q-learner over ``action_set``.
@@ -1111,9 +1189,6 @@ def learn(
             learning run needs about ...; the limit is 4 GiB``). Runs on
             several threads each hold their own tables. It changes no
             result.
-        labels: The actions' labels, as in ``transfer`` (default None: the
-            environment's own, see :func:`action_space_of`); a set given
-            as ``action_set`` must have them.
         keep_agents: True to keep what each run learned: ``Curves.agents``
             is then a list of :class:`LearnedAgent`, one per run, the
             learner's values after its last episode, whose greedy policy
@@ -1124,6 +1199,21 @@ def learn(
             again). ``memory_limit`` counts the values kept of every run.
             Default False: ``Curves.agents`` is None and no table is held
             past its run. It changes no curve value.
+        labels: The actions' labels, as in ``transfer`` (default None: the
+            environment's own, see :func:`action_space_of`); a set given
+            as ``action_set`` must have them.
+        success: How a scoring episode on a Python environment counts as
+            a success, for ``Curves.success``: None (default) reads the
+            ``info`` of the episode's last step (the step that terminates
+            or truncates it, or the last one ``eval_horizon`` allows),
+            ``info["is_success"]`` (Stable-Baselines3's key) or else
+            ``info["success"]``, each a bool or a number 0 or 1; an episode
+            whose last ``info`` has neither counts as a failure, and when no
+            scoring episode's has either, there is no success curve. Or a
+            function ``success(reward, terminated, truncated, info)`` of the
+            last step returning True or False: MiniGrid, whose ``info`` is
+            empty, succeeds with ``lambda r, term, trunc, info: term and r >
+            0``. It changes no score. Not used on a built-in world.
     Returns:
         Curves: the runs' scores and their summary, as numpy arrays (with
         ``keep_agents=True``, the runs' agents in ``Curves.agents``).
@@ -1160,12 +1250,18 @@ def learn(
         action_set = _checks.action_set("action_set", action_set, space)
     readmit = _checks.readmit("readmit", readmit)
     keep_agents = _checks.flag("keep_agents", keep_agents)
+    if success is not None and not callable(success):
+        raise ValueError(f"success: expected None or a function (reward, terminated, truncated, info) -> bool, "
+                         f"found {success!r}")
+    if success is not None and core is not None:
+        raise ValueError("success: a built-in world's policies are scored exactly, with no episodes to judge; "
+                         "leave success=None")
     feedback = _feedback.Feedback(progress_bar, callback, episodes, total_timesteps, runs, "learn")
     try:
         curves = _learn(env, core, space, action_set, episodes, runs, seed, checkpoint_every, epsilon, alpha, tilings,
                         tile_width, initial_q, label, threads, eval_env, eval_episodes, eval_seed, eval_horizon, gamma,
                         max_episode_steps, state_tilings, tiles_per_dim, total_timesteps, bounds, hook,
-                        polynomial_degree, readmit, feedback, memory_limit, keep_agents)
+                        polynomial_degree, readmit, feedback, memory_limit, success, keep_agents)
     except BaseException:
         feedback.close()
         raise
@@ -1237,6 +1333,7 @@ def _learn(
     readmit: Optional[dict[str, Any]],
     feedback: _feedback.Feedback,
     memory_limit: Any = None,
+    success: Optional[Callable[..., Any]] = None,
     keep_agents: bool = False,
 ) -> Curves:
     if core is not None:
@@ -1316,6 +1413,7 @@ def _learn(
         readmit=readmit,
         hook=feedback.hook,
         memory_limit=memory_limit,
+        success=success,
         keep_agents=keep_agents,
         **_observations_of(flat, tiles_per_dim, features),
     )

@@ -35,7 +35,7 @@ use action_transfer::experiment::memory::{self, Footprint, MemoryLimit, Rows, Ta
 use action_transfer::experiment::{limits, overrides};
 
 use crate::agent::Kept;
-use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv, Representation};
+use crate::foreign::{EvalSpec, Obs, PyEnv, PyTask, PyVecEnv, Representation, Success};
 use crate::sets::{ActionSet, ActionSpace};
 use crate::solution::{IntoValues, Solution, Values};
 use crate::stop::{Feedback, StopEnv, StopEval, Stoppable, interruptible_with};
@@ -819,12 +819,13 @@ fn set_for(set: Option<ActionSet>, space: &Arc<RustSpace>) -> PyResult<RustSet> 
 /// Curves as a dict of lists (the Python side makes numpy arrays).
 fn curves_dict<'py>(
     py: Python<'py>,
-    curves: &[LearningCurve],
+    runs: &[Checkpoints],
     steps: u64,
     set_size: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let common = common_checkpoints(curves);
-    let curves = &common[..];
+    let common = common_checkpoints(runs);
+    let curves: Vec<LearningCurve> = common.iter().map(|c| c.curve.clone()).collect();
+    let curves = &curves[..];
     // Best-so-far over learned policies only, as `atx learn` by default.
     let mean = MeanCurve::of(curves, BestSoFar::Learned);
     let d = PyDict::new(py);
@@ -854,6 +855,18 @@ fn curves_dict<'py>(
         mean.best.iter().map(|s| s.upper).collect::<Vec<_>>(),
     )?;
     d.set_item("raw_mean", &mean.raw_mean)?;
+    d.set_item(
+        "checkpoint_steps",
+        common.iter().map(|c| c.steps.clone()).collect::<Vec<_>>(),
+    )?;
+    // Success only where every checkpoint of every run could be judged.
+    let success: Option<Vec<Vec<f64>>> = common
+        .iter()
+        .map(|c| c.success.iter().copied().collect::<Option<Vec<f64>>>())
+        .collect();
+    if let Some(success) = success.filter(|s| !s.is_empty()) {
+        d.set_item("success", success)?;
+    }
     d.set_item("steps", steps)?;
     d.set_item("set_size", set_size)?;
     Ok(d)
@@ -863,26 +876,110 @@ fn curves_dict<'py>(
 /// budget, or stopped by a callback, end at different episodes); the curves
 /// themselves when they share their checkpoints, as runs of a fixed number
 /// of episodes do.
-fn common_checkpoints(curves: &[LearningCurve]) -> Vec<LearningCurve> {
-    let shared = |e: &usize| curves.iter().all(|c| c.episodes.binary_search(e).is_ok());
-    curves
-        .iter()
-        .map(|c| {
-            let (episodes, values) = c
-                .episodes
-                .iter()
-                .zip(&c.values)
-                .filter(|(e, _)| shared(e))
-                .unzip();
-            LearningCurve { episodes, values }
+fn common_checkpoints(runs: &[Checkpoints]) -> Vec<Checkpoints> {
+    let shared = |e: &usize| runs.iter().all(|c| c.curve.episodes.binary_search(e).is_ok());
+    runs.iter()
+        .map(|run| {
+            let kept: Vec<usize> = (0..run.curve.episodes.len())
+                .filter(|&j| shared(&run.curve.episodes[j]))
+                .collect();
+            Checkpoints {
+                curve: LearningCurve {
+                    episodes: kept.iter().map(|&j| run.curve.episodes[j]).collect(),
+                    values: kept.iter().map(|&j| run.curve.values[j]).collect(),
+                },
+                steps: kept.iter().map(|&j| run.steps[j]).collect(),
+                success: kept.iter().map(|&j| run.success[j]).collect(),
+            }
         })
         .collect()
+}
+
+/// A run's learning curve with what was recorded beside each of its
+/// scores: the learner's steps so far, and the share of scoring episodes
+/// that succeeded where the evaluator can tell ([`Evaluator::last_success`]).
+#[derive(Debug, Clone)]
+struct Checkpoints {
+    curve: LearningCurve,
+    steps: Vec<u64>,
+    success: Vec<Option<f64>>,
+}
+
+/// An evaluator that logs, at each evaluation, the learner's steps so far
+/// (`steps`, kept up to date by the run's end check, which sees the learner
+/// after every episode or batch), the score and the success share.
+struct Logged<'a, V> {
+    inner: &'a mut V,
+    steps: &'a std::cell::Cell<u64>,
+    log: Vec<(u64, f64, Option<f64>)>,
+}
+
+impl<Q, V: Evaluator<Q>> Evaluator<Q> for Logged<'_, V> {
+    fn evaluate(&mut self, table: &Q) -> Result<f64, action_transfer::error::EnvError> {
+        let value = self.inner.evaluate(table)?;
+        self.log
+            .push((self.steps.get(), value, self.inner.last_success()));
+        Ok(value)
+    }
+
+    fn last_success(&self) -> Option<f64> {
+        self.inner.last_success()
+    }
+}
+
+/// Runs `run` with `evaluator` logged, and ends it also at the first
+/// episode boundary at or after `total_steps` steps of the learner or once
+/// the callback asked to stop; the curve with its logged steps and success.
+/// A run's last score may replace the one before it at the same checkpoint
+/// (a vector batch that ended no episode): the log keeps both, and the
+/// replaced entry is dropped.
+fn logged_run<Q, V>(
+    evaluator: &mut V,
+    total_steps: Option<u64>,
+    feedback: Option<&Feedback>,
+    run: impl FnOnce(&mut Logged<'_, V>, &mut dyn FnMut(&QLearner<Q>) -> bool) -> Result<LearningCurve, RunError>,
+) -> Result<Checkpoints, RunError>
+where
+    Q: ActionValues,
+    Q::Cursor: Clone,
+    V: Evaluator<Q>,
+{
+    let steps = std::cell::Cell::new(0);
+    let mut logged = Logged {
+        inner: evaluator,
+        steps: &steps,
+        log: Vec::new(),
+    };
+    let curve = run(&mut logged, &mut |learner: &QLearner<Q>| {
+        steps.set(learner.steps_done());
+        total_steps.is_some_and(|t| learner.steps_done() >= t) || feedback.is_some_and(Feedback::is_halted)
+    })?;
+    let mut log = logged.log;
+    if log.len() == curve.values.len() + 1 && log.len() >= 2 {
+        log.remove(log.len() - 2);
+    }
+    let matches = log.len() == curve.values.len()
+        && log
+            .iter()
+            .zip(&curve.values)
+            .all(|(l, v)| l.1.to_bits() == v.to_bits());
+    if !matches {
+        return Err(RunError::Env(action_transfer::error::EnvError::Failed(
+            "internal error: the checkpoints' log does not match the curve".into(),
+        )));
+    }
+    Ok(Checkpoints {
+        steps: log.iter().map(|l| l.0).collect(),
+        success: log.iter().map(|l| l.2).collect(),
+        curve,
+    })
 }
 
 /// [`record_curve`], ending also at the first episode boundary at or after
 /// `total_steps` steps of the learner, or at the first one after the
 /// callback asked to stop (`feedback.halted`); the policy of the last
-/// episode is always scored (the library's [`record_curve_until`]).
+/// episode is always scored (the library's [`record_curve_until`]). With
+/// each checkpoint's steps and success ([`logged_run`]).
 fn budgeted_curve<E, Q, V>(
     env: &mut E,
     learner: &mut QLearner<Q>,
@@ -891,25 +988,16 @@ fn budgeted_curve<E, Q, V>(
     total_steps: Option<u64>,
     feedback: Option<&Feedback>,
     rng: &mut action_transfer::rng::Stream,
-) -> Result<LearningCurve, RunError>
+) -> Result<Checkpoints, RunError>
 where
     E: Environment<Observation = Q::Observation>,
     Q: ActionValues,
     Q::Cursor: Clone,
     V: Evaluator<Q>,
 {
-    record_curve_until(
-        env,
-        learner,
-        checkpoint_every,
-        evaluator,
-        &mut (),
-        rng,
-        &mut |learner| {
-            total_steps.is_some_and(|t| learner.steps_done() >= t)
-                || feedback.is_some_and(Feedback::is_halted)
-        },
-    )
+    logged_run(evaluator, total_steps, feedback, |evaluator, ended| {
+        record_curve_until(env, learner, checkpoint_every, evaluator, &mut (), rng, ended)
+    })
 }
 
 /// Checks the runs and their curves' size; `budget` names what bounds the
@@ -946,7 +1034,7 @@ fn builtin_run<T: Perturbable>(
     total_steps: Option<u64>,
     feedback: Option<&Feedback>,
     kept: &Kept,
-) -> Result<(LearningCurve, u64), RunError>
+) -> Result<(Checkpoints, u64), RunError>
 where
     T::Q: IntoValues,
 {
@@ -992,7 +1080,7 @@ fn builtin_runs<T: Perturbable + TaskMemory>(
     hook: Option<Py<PyAny>>,
     memory_limit: MemoryLimit,
     kept: &Kept,
-) -> PyResult<(Vec<LearningCurve>, u64)>
+) -> PyResult<(Vec<Checkpoints>, u64)>
 where
     T::Q: IntoValues,
 {
@@ -1199,7 +1287,7 @@ pub fn learn_builtin<'py>(
     n_states=None, low=None, high=None, features=None, epsilon=0.1, alpha=0.1, tilings=8, tile_width=0.08, initial_q=0.0,
     max_episode_steps=1000, state_tilings=8, tiles_per_dim=Vec::new(), eval_episodes=10, eval_seed=1_000_000, eval_horizon=1000,
     eval_name="eval_env", total_timesteps=None, polynomial_degree=None, copies=None, readmit=None, hook=None,
-    memory_limit=None, keep_agents=false))]
+    memory_limit=None, success=None, keep_agents=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn_callback<'py>(
     py: Python<'py>,
@@ -1234,6 +1322,7 @@ pub fn learn_callback<'py>(
     readmit: Option<&Bound<'py, PyDict>>,
     hook: Option<Py<PyAny>>,
     memory_limit: Option<&Bound<'py, PyAny>>,
+    success: Option<Py<PyAny>>,
     keep_agents: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     crate::stop::guarded("learn", || {
@@ -1279,6 +1368,7 @@ pub fn learn_callback<'py>(
                 seed: eval_seed,
                 horizon: eval_horizon,
                 name: eval_name.to_string(),
+                success: Arc::new(success.map_or(Success::Info, Success::Rule)),
             }),
             tiles_per_dim,
             region_cells: 1,
@@ -1320,7 +1410,7 @@ fn foreign_runs<O: Representation>(
     vector: Option<(&Bound<'_, PyAny>, usize)>,
     memory_limit: MemoryLimit,
     kept: &Kept,
-) -> PyResult<(Vec<LearningCurve>, u64)>
+) -> PyResult<(Vec<Checkpoints>, u64)>
 where
     O::Q: IntoValues,
 {
@@ -1357,22 +1447,24 @@ where
                         Some(feedback),
                         &mut rng,
                     )?,
-                    Some((feed, copies)) => record_curve_vector_until(
-                        &mut StopEnv::new(
-                            PyVecEnv::new(feed, copies, &task.env),
-                            &stop,
-                            Some(feedback),
-                            i as u64,
-                        ),
-                        &mut learner,
-                        checkpoint_every,
-                        &mut evaluator,
-                        &mut (),
-                        &mut rng,
-                        &mut |learner| {
-                            total_steps.is_some_and(|t| learner.steps_done() >= t) || feedback.is_halted()
-                        },
-                    )?,
+                    Some((feed, copies)) => {
+                        logged_run(&mut evaluator, total_steps, Some(feedback), |evaluator, ended| {
+                            record_curve_vector_until(
+                                &mut StopEnv::new(
+                                    PyVecEnv::new(feed, copies, &task.env),
+                                    &stop,
+                                    Some(feedback),
+                                    i as u64,
+                                ),
+                                &mut learner,
+                                checkpoint_every,
+                                evaluator,
+                                &mut (),
+                                &mut rng,
+                                ended,
+                            )
+                        })?
+                    }
                 };
                 kept.put(i, &learner.table);
                 (curve, learner.steps_done())

@@ -235,6 +235,7 @@ impl Setup<'_, '_> {
                 seed: g.eval_seed,
                 horizon: g.eval_horizon,
                 name: "eval_env".into(),
+                success: std::sync::Arc::new(crate::foreign::Success::Info),
             }),
         )?;
         let auxiliary = (1..self.envs.len())

@@ -633,18 +633,114 @@ impl<O: Obs> PyEnv<O> {
     /// five-tuple; the observation in its space; the reward a real number
     /// the learner can take; the flags bools).
     fn call_step(&mut self, action: usize) -> PyResult<(O, f64, bool, bool)> {
+        self.call_step_judged(action, None)
+            .map(|(observation, reward, terminated, truncated, _)| {
+                (observation, reward, terminated, truncated)
+            })
+    }
+
+    /// [`PyEnv::call_step`] that also judges, by `success`, whether the
+    /// episode reached its goal if it ends at this step (`last`: the step
+    /// cap ends it even when the environment does not): `Some(verdict)`
+    /// there, where `verdict` is None when the rule cannot tell.
+    #[allow(clippy::type_complexity)]
+    fn call_step_judged(
+        &mut self,
+        action: usize,
+        success: Option<(&Success, bool)>,
+    ) -> PyResult<(O, f64, bool, bool, Option<Option<bool>>)> {
         self.step += 1;
         self.attached(|env, py| {
             let out = env.step_fn.bind(py).call1((action,))?;
             let out = env.result(&out, 5, "(observation, reward, terminated, truncated, info)")?;
             let observation =
                 O::extract(&out.get_item(0)?, &env.space).map_err(|e| env.bad("observation", &e))?;
-            let reward = reward_of(&out.get_item(1)?).map_err(|e| env.bad("reward", &e))?;
+            let reward_obj = out.get_item(1)?;
+            let reward = reward_of(&reward_obj).map_err(|e| env.bad("reward", &e))?;
             let reward = env.reward_checked(reward)?;
             let terminated = flag_of(&out.get_item(2)?).map_err(|e| env.bad("terminated flag", &e))?;
             let truncated = flag_of(&out.get_item(3)?).map_err(|e| env.bad("truncated flag", &e))?;
-            Ok((observation, reward, terminated, truncated))
+            let verdict = match success {
+                Some((rule, last)) if last || terminated || truncated => {
+                    let info = out.get_item(4)?;
+                    Some(env.judged(rule, &reward_obj, terminated, truncated, &info)?)
+                }
+                _ => None,
+            };
+            Ok((observation, reward, terminated, truncated, verdict))
         })
+    }
+
+    /// Whether the episode that ended with this step's `reward`, flags and
+    /// `info` reached its goal, by `rule` (see [`Success`]); None when the
+    /// info has no success entry.
+    fn judged(
+        &self,
+        rule: &Success,
+        reward: &Bound<'_, PyAny>,
+        terminated: bool,
+        truncated: bool,
+        info: &Bound<'_, PyAny>,
+    ) -> PyResult<Option<bool>> {
+        let py = info.py();
+        match rule {
+            Success::Rule(f) => {
+                let verdict = f.bind(py).call1((reward, terminated, truncated, info))?;
+                flag_of(&verdict).map(Some).map_err(|e| {
+                    pyo3::exceptions::PyValueError::new_err(format!(
+                        "success: must return True or False, found a result that {e}, for the last step of {}",
+                        self.at()
+                    ))
+                })
+            }
+            Success::Info => {
+                let Ok(info) = info.cast::<PyDict>() else {
+                    return Ok(None);
+                };
+                for key in SUCCESS_KEYS {
+                    if let Some(value) = info.get_item(key)? {
+                        return success_flag_of(&value).map(Some).map_err(|e| {
+                            pyo3::exceptions::PyValueError::new_err(format!(
+                                "{}: info[\"{key}\"] from {} {e}",
+                                self.name,
+                                self.at()
+                            ))
+                        });
+                    }
+                }
+                Ok(None)
+            }
+        }
+    }
+}
+
+/// The entries of a step's `info` that say whether an episode reached its
+/// goal, in the order they are read: Stable-Baselines3's, then the
+/// common short form.
+const SUCCESS_KEYS: [&str; 2] = ["is_success", "success"];
+
+/// How the scoring episodes' success is judged, at each one's last step.
+#[derive(Debug)]
+pub enum Success {
+    /// By the environment's `info["is_success"]` or `info["success"]`, a
+    /// bool or a number 0 or 1; an episode whose last info has neither
+    /// entry cannot be judged.
+    Info,
+    /// By a Python predicate `rule(reward, terminated, truncated, info)`
+    /// returning a bool.
+    Rule(Py<PyAny>),
+}
+
+/// A success entry of a step's info: a bool (Python's or numpy's), or a
+/// real number that is 0 or 1 (as Gymnasium-Robotics reports `is_success`
+/// as a float); completing "info[...] ..." otherwise.
+fn success_flag_of(obj: &Bound<'_, PyAny>) -> Result<bool, String> {
+    if let Ok(b) = flag_of(obj) {
+        return Ok(b);
+    }
+    match reward_of(obj) {
+        Ok(x) if x == 0.0 || x == 1.0 => Ok(x == 1.0),
+        _ => Err(format!("is {}, not a bool or a number 0 or 1", shown(obj))),
     }
 }
 
@@ -737,6 +833,11 @@ pub struct PyEvaluator<O> {
     episodes: usize,
     seed: u64,
     horizon: usize,
+    /// How success is judged; shared with the spec.
+    success: Arc<Success>,
+    /// The share of the last evaluation's scoring episodes that succeeded,
+    /// over those that could be judged (None if none could).
+    last_success: Option<f64>,
 }
 
 impl<O: Obs, Q: ActionValues<Observation = O>> Evaluator<Q> for PyEvaluator<O> {
@@ -747,6 +848,8 @@ impl<O: Obs, Q: ActionValues<Observation = O>> Evaluator<Q> for PyEvaluator<O> {
         }
         let mut at = table.cursor();
         let mut total = 0.0;
+        let (mut judged, mut succeeded) = (0usize, 0usize);
+        let success = Arc::clone(&self.success);
         for i in 0..self.episodes {
             let mut observation = match self.env.call_reset(Some(self.seed + i as u64)) {
                 Ok(o) => o,
@@ -755,11 +858,18 @@ impl<O: Obs, Q: ActionValues<Observation = O>> Evaluator<Q> for PyEvaluator<O> {
                     return Err(failed());
                 }
             };
-            for _ in 0..self.horizon {
+            for t in 0..self.horizon {
                 let action = table.greedy_action(&observation, &mut at);
-                match self.env.call_step(action) {
-                    Ok((next, reward, terminated, truncated)) => {
+                match self
+                    .env
+                    .call_step_judged(action, Some((&success, t + 1 == self.horizon)))
+                {
+                    Ok((next, reward, terminated, truncated, verdict)) => {
                         total += reward;
+                        if let Some(Some(ok)) = verdict {
+                            judged += 1;
+                            succeeded += usize::from(ok);
+                        }
                         if terminated || truncated {
                             break;
                         }
@@ -772,7 +882,12 @@ impl<O: Obs, Q: ActionValues<Observation = O>> Evaluator<Q> for PyEvaluator<O> {
                 }
             }
         }
+        self.last_success = (judged > 0).then(|| succeeded as f64 / self.episodes as f64);
         Ok(total / self.episodes as f64)
+    }
+
+    fn last_success(&self) -> Option<f64> {
+        self.last_success
     }
 }
 
@@ -790,6 +905,8 @@ pub struct EvalSpec {
     /// The argument it was given as, for messages: `eval_env`, or `env`
     /// when it is a copy of the training environment.
     pub name: String,
+    /// How each scoring episode's success is judged.
+    pub success: Arc<Success>,
 }
 
 /// A Python environment as a [`Task`] (see the module docs).
@@ -841,6 +958,8 @@ impl<O: Obs> PyTask<O> {
             episodes: spec.episodes,
             seed: spec.seed,
             horizon: spec.horizon,
+            success: Arc::clone(&spec.success),
+            last_success: None,
         })
     }
 

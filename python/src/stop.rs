@@ -479,6 +479,10 @@ impl<Q, V: Evaluator<Q>> Evaluator<Q> for StopEval<'_, V> {
         }
         self.inner.evaluate(table)
     }
+
+    fn last_success(&self) -> Option<f64> {
+        self.inner.last_success()
+    }
 }
 
 /// A task whose environments are [`StopEnv`]s (for the library's auxiliary

@@ -152,6 +152,16 @@ impl<O> Evaluation<O> {
 pub trait Evaluator<Q> {
     /// The score of `table`'s greedy policy (an average state value).
     fn evaluate(&mut self, table: &Q) -> Result<f64, EnvError>;
+
+    /// The share of the scoring episodes of the last [`evaluate`] that
+    /// reached the task's goal, for an evaluator whose environment says so
+    /// (a success flag it reports, or a rule given with it); None when it
+    /// cannot tell, as for an average state value. It changes no score.
+    ///
+    /// [`evaluate`]: Evaluator::evaluate
+    fn last_success(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Monte Carlo evaluation of a table's greedy policy on a copy of `env`.
