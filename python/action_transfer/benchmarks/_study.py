@@ -192,15 +192,19 @@ def _transfer(study: Study) -> dict[str, Any]:
     return out
 
 
+def space_size(space: Any) -> int:
+    """The number of actions of an ``ActionSpace``."""
+    return len(space.actions)
+
+
 def labels_of(space: Any) -> list[str]:
     """The labels of an ``ActionSpace``'s actions, in order."""
     return [label for label, _, _ in space.actions]
 
 
 def _aux_steps(s: Any) -> Optional[int]:
-    """The environment steps of the auxiliary runs behind set ``s`` (its
-    JSON document's provenance or diagnostics), or None."""
-    doc = json.loads(s.to_json())
+    """The environment steps of the auxiliary runs behind set ``s`` (the
+    sum of the ``steps`` its diagnostics report), or None."""
     found = []
 
     def walk(x: Any) -> None:
@@ -214,7 +218,7 @@ def _aux_steps(s: Any) -> Optional[int]:
             for v in x:
                 walk(v)
 
-    walk(doc.get("diagnostics", doc))
+    walk(s.diagnostics or {})
     return sum(found) if found else None
 
 
@@ -259,7 +263,9 @@ def _job(args: tuple[int, str, Optional[list[int]], int]) -> dict[str, Any]:
     space = at.action_space_of(env)
     action_set = None if actions is None else at.ActionSet(space, actions)
     kw = dict(study.learner)
-    if set_name == "T+":
+    # T+ is T with re-admission; a T that keeps every action has nothing to
+    # re-admit, and T+ is then T.
+    if set_name == "T+" and actions is not None and len(actions) < space_size(space):
         kw["readmit"] = study.readmit
     start_cpu, start = time.process_time(), time.perf_counter()
     curves = at.learn(env, action_set, episodes=primary.episodes, runs=1, seed=run,

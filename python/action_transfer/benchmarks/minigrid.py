@@ -116,19 +116,19 @@ def study(quick: bool = False) -> Study:
         return max(20, int(n * scale))
 
     auxiliaries = tuple(
-        Task(name, _maker(f"MiniGrid-{name}-v0"), episodes(1000), state=STATE)
+        Task(name, _maker(f"MiniGrid-{name}-v0"), 300 if quick else 1000, state=STATE)
         for name in ("Empty-5x5", "Empty-6x6", "Empty-Random-5x5")
     )
     nav = "MiniGrid's navigation actions (the task needs no others)"
     doorkey = "navigation plus pickup and toggle (the task's documented mission: pick up the key, open the door)"
     primaries = [
-        Task("Empty-16x16", _maker("MiniGrid-Empty-16x16-v0"), episodes(300), designers=NAVIGATION,
+        Task("Empty-16x16", _maker("MiniGrid-Empty-16x16-v0"), episodes(400), designers=NAVIGATION,
              designers_source=nav, state=STATE),
         Task("FourRooms", _maker("MiniGrid-FourRooms-v0"), episodes(600), designers=NAVIGATION,
              designers_source=nav, state=STATE),
-        Task("DoorKey-5x5", _maker("MiniGrid-DoorKey-5x5-v0"), episodes(400), designers=DOOR_AND_KEY,
+        Task("DoorKey-5x5", _maker("MiniGrid-DoorKey-5x5-v0"), episodes(300), designers=DOOR_AND_KEY,
              designers_source=doorkey, state=STATE),
-        Task("DoorKey-8x8", _maker("MiniGrid-DoorKey-8x8-v0"), episodes(600), designers=DOOR_AND_KEY,
+        Task("DoorKey-8x8", _maker("MiniGrid-DoorKey-8x8-v0"), episodes(400), designers=DOOR_AND_KEY,
              designers_source=doorkey, state=STATE),
     ]
     if quick:
@@ -138,20 +138,29 @@ def study(quick: bool = False) -> Study:
         auxiliaries=auxiliaries,
         primaries=tuple(primaries),
         runs=2 if quick else 10,
+        auxiliary_layouts=(0,) if quick else (0, 1),
         checkpoint_every=10,
         eval_episodes=1,
         success=success,
-        learner=dict(gamma=0.99, initial_q=1.0, alpha=0.5, epsilon=0.1, max_episode_steps=10_000,
+        learner=dict(gamma=0.99, initial_q=0.01, alpha=0.5, epsilon=0.1, max_episode_steps=10_000,
                      eval_horizon=10_000),
-        auxiliary=dict(gamma=0.99, initial_q=1.0, max_episode_steps=10_000),
+        auxiliary=dict(gamma=0.9, initial_q=0.0, max_episode_steps=10_000),
         readmit=dict(initial_q=0.0),
         notes=(
             "One layout per run (CompactState resets with the layout's seed), so one greedy scoring episode "
             "is exact: the dynamics are deterministic given the layout.",
-            "The learner starts optimistic (Q = 1, the largest reward) so that a sparse reward is found; "
-            "re-admitted actions start at 0, below it.",
-            f"Reward as MiniGrid gives it: 1 - 0.9 x steps / max_steps at the goal, 0 otherwise; "
-            f"success is reaching the goal.",
+            "The learner starts slightly optimistic (Q = 0.01, above the zero reward of every step but the last "
+            "and far below what reaching the goal is worth), so that it explores systematically until it finds "
+            "the goal and then follows it; re-admitted actions start at 0, below it. (Q = 1 explores the whole "
+            "state space first and had not solved Empty-16x16 in 300 episodes; Q = 0 leaves the greedy policy "
+            "turning left, the first of tied actions.)",
+            "The auxiliary runs discount by 0.9 and start at Q = 0. At 0.99 their annealed step size (down to "
+            "0.005) lets a no-op action (pickup, drop, toggle, done in an empty room) that became greedy decay "
+            "only by 0.005 x 1% a step while the agent repeats it, so the runs collapsed (return 0.92, then "
+            "0.04; every action tied at the start state) and kept all seven actions; the collapse warning said "
+            "so. Optimistic starts kept actions never tried.",
+            "Reward as MiniGrid gives it: 1 - 0.9 x steps / max_steps at the goal, 0 otherwise; success is "
+            "reaching the goal.",
         ),
     )
 
