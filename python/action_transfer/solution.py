@@ -34,7 +34,7 @@ _BLOCK_KEYS = ("episode", "mean_return", "mean_steps", "terminated")
 _COVERAGE_KEYS = ("points", "untried_greedy", "rarely_visited", "untried_only")
 _COLLAPSE_KEYS = ("window", "first_return", "best_return", "best_episodes", "last_return", "last_episodes")
 _ROLLOUTS_KEYS = ("episodes", "terminated", "max_steps", "mean_return", "mean_steps")
-_TIES_KEYS = ("points", "tied", "spread", "step_size")
+_TIES_KEYS = ("points", "tied", "spread", "step_size", "tie_only")
 
 
 class _ValuesPolicy:
@@ -169,7 +169,8 @@ class AuxiliarySolution(_ValuesPolicy):
             policy rolled out after learning: ``episodes``, ``terminated``,
             ``max_steps``, ``mean_return``, ``mean_steps``), ``ties`` (at
             the same states: ``points``, ``tied``, ``spread``,
-            ``step_size``) and ``warnings`` (about :attr:`set`).
+            ``step_size``, ``tie_only``: the actions the ties alone put in
+            the set) and ``warnings`` (about :attr:`set`).
         actions: The action each column of :attr:`q` belongs to (indices
             into the environment's action space; all of them, in order).
         layout: How :attr:`q` is laid out: ``{"kind": "table", "n_states"}``,
@@ -643,7 +644,11 @@ class _Meta:
                 at = f"{field}.{key}"
                 part = _object(d[key], at, (), keys)
                 for name in (k for k in keys if k in part):
-                    if name in ("episodes", "terminated", "max_steps", "points", "tied"):
+                    if name == "tie_only":
+                        for i, a in enumerate(_list(part[name], f"{at}.{name}")):
+                            if _integer(a, f"{at}.{name}[{i}]") >= n:
+                                _fail(f"{at}.{name}[{i}]", f"action {a} of {n}")
+                    elif name in ("episodes", "terminated", "max_steps", "points", "tied"):
                         _integer(part[name], f"{at}.{name}")
                     else:
                         _number(part[name], f"{at}.{name}", -math.inf if name == "mean_return" else 0.0)

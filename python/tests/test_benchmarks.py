@@ -185,3 +185,21 @@ def test_the_results_do_not_depend_on_the_number_of_processes(tmp_path):
                 for p, e in results["primaries"].items()}
 
     assert scores(one) == scores(two)
+
+
+def test_minigrid_auxiliary_failures_warn_and_successes_do_not():
+    pytest.importorskip("minigrid")
+    from action_transfer.benchmarks import minigrid
+
+    kw = dict(method="regular", episodes=1000, seed=1, max_episode_steps=10_000)
+    # At gamma 0.99 from Q = 0.01 the run on Empty-6x6 collapses (return
+    # 0.92, then 0.04) and keeps all seven actions: each is named.
+    env = minigrid.CompactState(gym.make("MiniGrid-Empty-6x6-v0"), 2)
+    with expected_warnings("keeps 7 of 7 actions", "collapsed", "reached no terminal state"):
+        failed = at.transfer(env, gamma=0.99, initial_q=0.01, **kw)
+    assert len(failed) == 7
+    # The study's auxiliary settings learn the navigation set, without a
+    # warning (pytest turns any TransferWarning into an error).
+    for name in ("Empty-5x5", "Empty-6x6"):
+        s = at.transfer(minigrid.CompactState(gym.make(f"MiniGrid-{name}-v0"), 2), gamma=0.9, initial_q=0.0, **kw)
+        assert s.labels == ["left", "right", "forward"]

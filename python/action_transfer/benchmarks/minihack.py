@@ -53,6 +53,14 @@ class FixedLayout(gym.Wrapper):
     layout, reseed=False)``), so the level and the game's randomness repeat
     from episode to episode. The seed given to ``reset`` is ignored.
 
+    It also ends an episode (truncated, with reward 0, the last
+    observation and ``info["undecodable_message"] = True``) at a step that
+    MiniHack's reward manager cannot finish: MiniHack 1.0.2 decodes the
+    game's message as strict UTF-8, and a meta key of the full keyboard
+    typed at a text prompt echoes a byte that is not (``0xf4``), which
+    raises ``UnicodeDecodeError`` inside ``step``. ``undecodable`` counts
+    them.
+
     Args:
         env: An NLE or MiniHack environment.
         layout: The seed, an integer from 0.
@@ -61,10 +69,23 @@ class FixedLayout(gym.Wrapper):
     def __init__(self, env: gym.Env, layout: int) -> None:
         super().__init__(env)
         self.layout = int(layout)
+        self.undecodable = 0
+        self._last: Any = None
 
     def reset(self, *, seed: Any = None, options: Any = None) -> Any:
         self.env.unwrapped.seed(self.layout, self.layout, False)
-        return self.env.reset(options=options)
+        observation, info = self.env.reset(options=options)
+        self._last = observation
+        return observation, info
+
+    def step(self, action: Any) -> Any:
+        try:
+            out = self.env.step(action)
+        except UnicodeDecodeError:
+            self.undecodable += 1
+            return self._last, 0.0, False, True, {"undecodable_message": True}
+        self._last = out[0]
+        return out
 
 
 def position(observation: Any) -> list[int]:
@@ -158,7 +179,7 @@ def navigation(quick: bool = False) -> Study:
     )
     source = "the 8 compass directions MiniHack's navigation tasks use"
     names = ("Room-15x15", "Room-Trap-15x15", "Corridor-R2", "MazeWalk-9x9")
-    budgets = (200, 200, 300, 300)
+    budgets = (100, 100, 150, 150)
     primaries = tuple(
         Task(name, _maker(f"MiniHack-{name}-v0", NAV_KEYS), episodes(budget), features=NAVIGATION_FEATURES,
              designers=COMPASS, designers_source=source, state=NAV_STATE)
@@ -167,7 +188,7 @@ def navigation(quick: bool = False) -> Study:
     if quick:
         primaries = primaries[:1]
     return Study(name="minihack-navigation", auxiliaries=auxiliaries, primaries=primaries,
-                 runs=2 if quick else 10, checkpoint_every=10, eval_episodes=1, success=success,
+                 runs=2 if quick else 10, checkpoint_every=2, eval_episodes=1, success=success,
                  learner=LEARNER, auxiliary=AUXILIARY, readmit=dict(initial_q=0.0), notes=NOTES)
 
 

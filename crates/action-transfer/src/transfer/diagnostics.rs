@@ -189,6 +189,10 @@ pub struct Ties {
     /// The step size the resolution was taken at: the smallest of the run
     /// (0 when it took no step: only exact ties count then).
     pub step_size: f64,
+    /// The actions greedy at some tied observation and at no untied one:
+    /// those the ties alone put in the regular set, by action order. Ties
+    /// that only repeat an action greedy elsewhere change no set.
+    pub tie_only: Vec<usize>,
 }
 
 impl Ties {
@@ -203,7 +207,10 @@ impl Ties {
             return ties;
         }
         let mut at = table.cursor();
+        let n = table.n_actions();
+        let (mut at_tied, mut at_untied) = (vec![false; n], vec![false; n]);
         for point in points {
+            let greedy = table.greedy_action(point, &mut at);
             let q = table.q_values(point, &mut at);
             let (lo, hi) = q.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
                 (lo.min(v), hi.max(v))
@@ -218,8 +225,12 @@ impl Ties {
             if spread <= resolution {
                 ties.tied += 1;
                 ties.spread = ties.spread.max(spread);
+                at_tied[greedy] = true;
+            } else {
+                at_untied[greedy] = true;
             }
         }
+        ties.tie_only = (0..n).filter(|&a| at_tied[a] && !at_untied[a]).collect();
         ties
     }
 }
@@ -490,18 +501,20 @@ impl Diagnostics {
             ));
         }
         let t = &self.ties;
-        if t.points > 0 && t.tied > 0 && t.tied as f64 >= TIED * t.points as f64 {
+        if t.points > 0 && t.tied > 0 && t.tied as f64 >= TIED * t.points as f64 && !t.tie_only.is_empty() {
             out.push(format!(
                 "at {} of the {} states the set is taken over ({:.0}%) every action's value is within the \
                  learner's resolution of the greedy one (spread at most {}; resolution f32 epsilon times the \
-                 values' magnitude over the step size {}): there the set takes the lowest-numbered of equal \
-                 actions, so either every action is as good there or the run never told them apart (no reward \
-                 reached those states, or the values collapsed); give more episodes, or check the rewards there",
+                 values' magnitude over the step size {}): there the set takes the greedy one of nearly equal \
+                 actions, and that alone puts {} in the set, so either every action is as good there or the run \
+                 never told them apart (no reward reached those states, or the values collapsed); give more \
+                 episodes, or check the rewards there",
                 t.tied,
                 t.points,
                 100.0 * t.tied as f64 / t.points as f64,
                 number(t.spread),
-                number(t.step_size)
+                number(t.step_size),
+                listed(&t.tie_only, space)
             ));
         }
         out
@@ -844,6 +857,9 @@ mod tests {
         table.update(2, 2, 1.00003, 1.0);
         let t = Ties::of(&table, &[0, 1, 2], 0.005);
         assert_eq!((t.points, t.tied, t.step_size), (3, 2, 0.005));
+        // Greedy: 'a' at the exact tie, 'c' at the near tie and at the
+        // untied state; only 'a' is in the set by the ties alone.
+        assert_eq!(t.tie_only, vec![0]);
         assert!((t.spread - 2e-5).abs() < 1e-6, "{t:?}");
         // A larger step size resolves finer: only the exact tie is left, as
         // with no step at all.
@@ -868,9 +884,28 @@ mod tests {
         assert!(
             w[0].starts_with("at 2 of the 3 states the set is taken over (67%) every action's value")
                 && w[0].contains("spread at most 2.00e-5")
-                && w[0].contains("step size 5.00e-3"),
+                && w[0].contains("step size 5.00e-3")
+                && w[0].contains("that alone puts a in the set"),
             "{w:?}"
         );
+        // Ties that only repeat an action greedy elsewhere change no set:
+        // no warning.
+        let repeated = Diagnostics {
+            ties: Ties {
+                tie_only: Vec::new(),
+                ..Ties::of(&table, &[0, 1, 2], 0.005)
+            },
+            ..log(100, 100, 1.0)
+        };
+        assert!(
+            repeated
+                .warnings(&ActionSet::new(vec![(0, 1.0)], 3).unwrap(), &space)
+                .is_empty()
+        );
+        let mut untied = QTable::new(&space, 3, &[0, 1, 2], &ActionCoding::Tabular, 1.0);
+        untied.update(2, 0, 1.5, 1.0);
+        let t = Ties::of(&untied, &[0, 1, 2], 0.005);
+        assert_eq!((t.tied, t.tie_only.clone()), (2, Vec::<usize>::new()), "{t:?}");
     }
 
     #[test]
