@@ -989,7 +989,9 @@ class Curves:
     def to_frame(self) -> Any:
         """The mean curve as a pandas DataFrame, one row per checkpoint:
         ``episode``, ``best_mean``, ``std_error``, ``ci95_lower``,
-        ``ci95_upper`` and ``value_mean``.
+        ``ci95_upper`` and ``value_mean``; then ``mean_steps`` where the
+        checkpoints' steps are known, and ``success_mean`` and
+        ``success_std_error`` where there is a success curve.
 
         Raises:
             ImportError: pandas is not installed (it is not a dependency of
@@ -997,14 +999,20 @@ class Curves:
         """
         import pandas as pd
 
-        return pd.DataFrame({
+        columns = {
             "episode": self.episodes,
             "best_mean": self.best_mean,
             "std_error": self.std_error,
             "ci95_lower": self.ci95_lower,
             "ci95_upper": self.ci95_upper,
             "value_mean": self.value_mean,
-        })
+        }
+        if self.checkpoint_steps is not None:
+            columns["mean_steps"] = self.mean_steps
+        if self.success is not None:
+            columns["success_mean"] = self.success_mean
+            columns["success_std_error"] = self.success_std_error
+        return pd.DataFrame(columns)
 
     @classmethod
     def _of(cls, d: dict[str, Any], seed: int, eval_seed: Optional[int] = None) -> "Curves":

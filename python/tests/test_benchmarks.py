@@ -203,3 +203,16 @@ def test_minigrid_auxiliary_failures_warn_and_successes_do_not():
     for name in ("Empty-5x5", "Empty-6x6"):
         s = at.transfer(minigrid.CompactState(gym.make(f"MiniGrid-{name}-v0"), 2), gamma=0.9, initial_q=0.0, **kw)
         assert s.labels == ["left", "right", "forward"]
+
+
+def test_learn_runs_on_a_nethack_env_without_an_eval_env():
+    pytest.importorskip("minihack")
+    from action_transfer.benchmarks import minihack
+
+    # NLE environments cannot be copied: learn scores on a fresh one made
+    # from the spec.
+    env = gym.make("MiniHack-Room-5x5-v0", observation_keys=("blstats",))
+    curves = at.learn(env, episodes=4, runs=1, checkpoint_every=2, eval_episodes=1,
+                      features=minihack.NAVIGATION_FEATURES, initial_q=0.01, success=minihack.success)
+    assert curves.values.shape == curves.success.shape == (1, 3)
+    env.close()

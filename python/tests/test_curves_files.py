@@ -46,7 +46,20 @@ def test_to_frame_holds_the_mean_curve():
     curves = at.learn(primary, None, episodes=200, runs=2, seed=2, checkpoint_every=100)
     frame = curves.to_frame()
     assert isinstance(frame, pd.DataFrame)
-    assert list(frame.columns) == ["episode", "best_mean", "std_error", "ci95_lower", "ci95_upper", "value_mean"]
+    assert list(frame.columns) == ["episode", "best_mean", "std_error", "ci95_lower", "ci95_upper", "value_mean",
+                                   "mean_steps"]
+    np.testing.assert_array_equal(frame["mean_steps"].to_numpy(), curves.mean_steps)
     np.testing.assert_array_equal(frame["episode"].to_numpy(), curves.episodes)
     np.testing.assert_array_equal(frame["best_mean"].to_numpy(), curves.best_mean)
     np.testing.assert_array_equal(frame["value_mean"].to_numpy(), curves.value_mean)
+
+
+def test_to_frame_holds_the_success_curve():
+    pd = pytest.importorskip("pandas")
+    from test_success import Goal, learned
+
+    curves = learned(Goal(slip=0.5))
+    frame = curves.to_frame()
+    assert list(frame.columns)[-3:] == ["mean_steps", "success_mean", "success_std_error"]
+    np.testing.assert_array_equal(frame["success_mean"].to_numpy(), curves.success_mean)
+    np.testing.assert_array_equal(frame["success_std_error"].to_numpy(), curves.success_std_error)
