@@ -216,3 +216,19 @@ def test_learn_runs_on_a_nethack_env_without_an_eval_env():
                       features=minihack.NAVIGATION_FEATURES, initial_q=0.01, success=minihack.success)
     assert curves.values.shape == curves.success.shape == (1, 3)
     env.close()
+
+
+def test_a_job_learned_with_another_set_is_learned_again(tmp_path):
+    out = str(tmp_path / "small")
+    _study.run(small_study(), out, jobs=1)
+    jobs = os.path.join(out, "jobs")
+    (stale,) = [p for p in os.listdir(jobs) if p.endswith("-T-0.json")]
+    with open(os.path.join(jobs, stale)) as f:
+        job = json.load(f)
+    job["actions"], job["success"] = ["a0"], [0.5] * len(job["success"])
+    with open(os.path.join(jobs, stale), "w") as f:
+        json.dump(job, f)
+    again = _study.run(small_study(), out, jobs=1)
+    assert again["primaries"]["Alternate-big"]["sets"]["T"]["final_success"] == 1.0
+    with open(os.path.join(jobs, stale)) as f:
+        assert json.load(f)["actions"] == ["a0", "a1"]

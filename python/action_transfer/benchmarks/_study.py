@@ -315,12 +315,17 @@ def run(study: Study, out: str, jobs: int = 2) -> dict[str, Any]:
                 continue
             for r in range(study.runs):
                 path = os.path.join(out, "jobs", f"{digest}-{primary.name}-{set_name}-{r}.json")
+                actions = _set_actions(study, primary, set_name, transferred, labels, r)
+                kept = None if actions is None else [labels[a] for a in actions]
                 if os.path.exists(path):
                     with open(path) as f:
-                        done[path] = json.load(f)
-                else:
-                    actions = _set_actions(study, primary, set_name, transferred, labels, r)
-                    todo.append((path, (p, set_name, actions, r)))
+                        job = json.load(f)
+                    # A job learned with another set (the transferred sets
+                    # were made again, differently) is learned again.
+                    if job.get("actions") == kept:
+                        done[path] = job
+                        continue
+                todo.append((path, (p, set_name, actions, r)))
     total = len(todo) + len(done)
     _log(f"{study.name}: {total} runs, {len(done)} done before, {len(todo)} to go on {jobs} processes")
     start = time.perf_counter()

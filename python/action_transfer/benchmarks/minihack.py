@@ -153,67 +153,63 @@ NAV_STATE = "the agent's cell (position from blstats)"
 SKILL_STATE = ("the agent's cell, levitating or not, items carried beyond the starting five (0-2), "
                "the message hashed into 8 classes")
 
-LEARNER = dict(gamma=0.99, initial_q=1.0, alpha=0.5, epsilon=0.1, max_episode_steps=10_000, eval_horizon=10_000)
-AUXILIARY = dict(gamma=0.99, initial_q=1.0, max_episode_steps=10_000)
+LEARNER = dict(gamma=0.99, initial_q=0.01, alpha=0.5, epsilon=0.1, max_episode_steps=10_000, eval_horizon=10_000)
+AUXILIARY = dict(gamma=0.9, initial_q=0.0, max_episode_steps=10_000)
 NOTES = (
     "Every task uses the full keyboard (nle.nethack.ACTIONS, 121 actions); the designers' sets are named "
     "in it by their enum class and member.",
     "One layout per run (FixedLayout), learned by the paper's tabular Q-learner over the state the "
     "feature hook computes; monsters and the rest of the map are not in the state.",
-    "The learner starts optimistic (Q = 1, the success reward) so that a sparse reward is found; "
-    "re-admitted actions start at 0, below it.",
+    "The primaries' learner starts slightly optimistic (Q = 0.01: above a step's reward, far below the "
+    "goal's 1), so that it explores until it finds the goal and then follows it; re-admitted actions start "
+    "at 0, below it. The auxiliary runs discount by 0.9 from Q = 0, as in the MiniGrid study (optimistic "
+    "starts keep actions never tried; a discount of 0.99 under the annealed step size let greedy no-ops "
+    "collapse runs there).",
 )
 
 
-def navigation(quick: bool = False) -> Study:
-    """The navigation study."""
+def _study(name: str, quick: bool, auxiliaries: tuple[tuple[str, str], ...],
+           primaries: tuple[tuple[str, str, int, tuple[str, ...], str], ...], features: Any, keys: tuple[str, ...],
+           state: str, checkpoint_every: int) -> Study:
+    """A MiniHack study: ``auxiliaries`` as (name, environment id),
+    ``primaries`` as (name, environment id, episodes, designers' actions,
+    where they come from); every task observed through ``keys`` and coded
+    by the hook ``features``."""
     scale = 0.1 if quick else 1.0
 
     def episodes(n: int) -> int:
         return max(20, int(n * scale))
 
-    auxiliaries = tuple(
-        Task(name, _maker(f"MiniHack-{name}-v0", NAV_KEYS), episodes(1000), features=NAVIGATION_FEATURES,
-             state=NAV_STATE)
-        for name in ("Room-5x5", "Room-Random-5x5")
-    )
+    aux = tuple(Task(n, _maker(env_id, keys), 300 if quick else 1000, features=features, state=state)
+                for n, env_id in auxiliaries)
+    tasks = tuple(Task(n, _maker(env_id, keys), episodes(budget), features=features, designers=designers,
+                       designers_source=source, state=state)
+                  for n, env_id, budget, designers, source in primaries)
+    return Study(name=name, auxiliaries=aux, primaries=tasks[:1] if quick else tasks, runs=2 if quick else 10,
+                 checkpoint_every=checkpoint_every, eval_episodes=1, success=success, learner=LEARNER,
+                 auxiliary=AUXILIARY, readmit=dict(initial_q=0.0), auxiliary_layouts=(0,) if quick else (0, 1),
+                 notes=NOTES)
+
+
+def navigation(quick: bool = False) -> Study:
+    """The navigation study: from the 5 x 5 rooms to a 15 x 15 room (plain
+    and with traps), corridors and a maze; the designers' set is the 8
+    compass directions."""
     source = "the 8 compass directions MiniHack's navigation tasks use"
-    names = ("Room-15x15", "Room-Trap-15x15", "Corridor-R2", "MazeWalk-9x9")
-    budgets = (100, 100, 150, 150)
-    primaries = tuple(
-        Task(name, _maker(f"MiniHack-{name}-v0", NAV_KEYS), episodes(budget), features=NAVIGATION_FEATURES,
-             designers=COMPASS, designers_source=source, state=NAV_STATE)
-        for name, budget in zip(names, budgets)
-    )
-    if quick:
-        primaries = primaries[:1]
-    return Study(name="minihack-navigation", auxiliaries=auxiliaries, primaries=primaries,
-                 runs=2 if quick else 10, checkpoint_every=2, eval_episodes=1, success=success,
-                 learner=LEARNER, auxiliary=AUXILIARY, readmit=dict(initial_q=0.0), notes=NOTES)
+    primaries = tuple((n, f"MiniHack-{n}-v0", budget, COMPASS, source) for n, budget in (
+        ("Room-15x15", 100), ("Room-Trap-15x15", 100), ("Corridor-R2", 150), ("MazeWalk-9x9", 150)))
+    return _study("minihack-navigation", quick, (("Room-5x5", "MiniHack-Room-5x5-v0"),
+                                                  ("Room-Random-5x5", "MiniHack-Room-Random-5x5-v0")),
+                  primaries, NAVIGATION_FEATURES, NAV_KEYS, NAV_STATE, checkpoint_every=2)
 
 
 def skills(quick: bool = False) -> Study:
-    """The skill study."""
-    scale = 0.1 if quick else 1.0
-
-    def episodes(n: int) -> int:
-        return max(20, int(n * scale))
-
-    auxiliaries = tuple(
-        Task(name, _maker(f"MiniHack-{name}-Full-v0", SKILL_KEYS), episodes(1000), features=SKILL_FEATURES,
-             state=SKILL_STATE)
-        for name in ("Levitate-Ring", "Freeze-Wand")
-    )
-    names = ("LavaCross-Levitate-Ring-Inv", "WoD-Easy", "Levitate-Boots", "LavaCross-Levitate-Potion-Inv")
+    """The skill study: from putting on a ring and zapping a wand at a
+    monster to tasks that need those skills or others; the designers' set
+    is each task's ``-Restricted`` twin's actions."""
     primaries = tuple(
-        Task(name, _maker(f"MiniHack-{name}-Full-v0", SKILL_KEYS), episodes(500), features=SKILL_FEATURES,
-             designers=restricted_actions(name), designers_source=f"the actions of MiniHack-{name}-Restricted-v0",
-             state=SKILL_STATE)
-        for name in names
-    )
-    if quick:
-        primaries = primaries[:1]
-    return Study(name="minihack-skills", auxiliaries=auxiliaries, primaries=primaries,
-                 runs=2 if quick else 10, checkpoint_every=10, eval_episodes=1, success=success,
-                 learner=LEARNER, auxiliary=AUXILIARY, readmit=dict(initial_q=0.0), notes=NOTES)
-
+        (n, f"MiniHack-{n}-Full-v0", 300, restricted_actions(n), f"the actions of MiniHack-{n}-Restricted-v0")
+        for n in ("LavaCross-Levitate-Ring-Inv", "WoD-Easy", "Levitate-Boots", "LavaCross-Levitate-Potion-Inv"))
+    return _study("minihack-skills", quick, (("Levitate-Ring", "MiniHack-Levitate-Ring-Full-v0"),
+                                              ("Freeze-Wand", "MiniHack-Freeze-Wand-Full-v0")),
+                  primaries, SKILL_FEATURES, SKILL_KEYS, SKILL_STATE, checkpoint_every=5)
