@@ -179,7 +179,7 @@ def _transfer(study: Study) -> dict[str, Any]:
         out[key] = {
             "actions": list(s.labels),
             "relevance": [float(r) for r in s.relevance],
-            "warnings": [str(w.message) for w in caught],
+            "warnings": [str(w.message) for w in caught if issubclass(w.category, at.TransferWarning)],
             "cpu_seconds": time.process_time() - start_cpu,
             "wall_seconds": time.perf_counter() - start,
             "steps": _aux_steps(s),
