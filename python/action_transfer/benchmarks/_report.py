@@ -113,13 +113,16 @@ def plot(results: dict[str, Any], path: str) -> None:
     primaries = list(results["primaries"].items())
     fig, axes = plt.subplots(2, len(primaries), figsize=(4.2 * len(primaries), 7), squeeze=False)
     colours = dict(zip(SETS, ("black", "tab:blue", "tab:red", "tab:purple", "tab:gray", "tab:green")))
+    # Sets that learn alike (T, R and the designers' set are often the same
+    # actions) stay visible: each its own dash.
+    styles = dict(zip(SETS, ("-", "--", ":", "-", "-", "-.")))
     for col, (primary, entry) in enumerate(primaries):
         for row, x_key in enumerate(("episodes", "steps")):
             ax = axes[row][col]
             for set_name, r in entry["sets"].items():
                 x = np.asarray(r[x_key], dtype=float)
                 m, se = np.asarray(r["success"]), np.asarray(r["success_se"])
-                ax.plot(x, m, color=colours[set_name], label=set_name, lw=1.4)
+                ax.plot(x, m, color=colours[set_name], ls=styles[set_name], label=set_name, lw=1.6)
                 ax.fill_between(x, m - se, m + se, color=colours[set_name], alpha=0.15, lw=0)
             ax.set_ylim(-0.02, 1.02)
             ax.set_xlabel("episodes" if x_key == "episodes" else "environment steps")
@@ -127,7 +130,7 @@ def plot(results: dict[str, Any], path: str) -> None:
                 ax.set_ylabel("success rate (greedy policy)")
             if row == 0:
                 ax.set_title(primary)
-    axes[0][0].legend(loc="lower right", fontsize=8)
+    axes[0][0].legend(loc="upper left", fontsize=8)
     fig.suptitle(f"{results['study']}: success of each action set, mean ± s.e. of {results['runs']} runs")
     fig.tight_layout()
     tmp = path + ".tmp.png"
