@@ -75,6 +75,12 @@ def test_a_study_writes_its_results_and_resumes(tmp_path):
     for name in ("F", "T", "R", "T+", "designers"):
         assert sets[name]["final_success"] == 1.0, name
     assert sets["T"]["size"] == 2 and sets["F"]["size"] is None
+    # T, T+ and R explore in proportion to their transferred relevances.
+    jobs = os.path.join(out, "jobs")
+    for name, key in (("T", "T"), ("T+", "T"), ("R", "R")):
+        (path,) = [p for p in os.listdir(jobs) if p.endswith(f"-{name}-0.json")]
+        with open(os.path.join(jobs, path)) as f:
+            assert json.load(f)["relevance"] == results["transferred"][key]["relevance"]
     files = sorted(os.listdir(out))
     assert {"REPORT.md", "results.json", "curves", "jobs"} <= set(files)
     report = open(os.path.join(out, "REPORT.md")).read()

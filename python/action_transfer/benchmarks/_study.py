@@ -13,7 +13,9 @@ same way for every benchmark:
    T is the regular set, R the RTP set.
 2. **Sets.** F (every action), T, R, T+ (T with re-admission of the
    excluded actions), a random subset of T's size (drawn afresh for every
-   run), and the designers' set where the benchmark has one.
+   run), and the designers' set where the benchmark has one. T, T+ and R
+   learn with their transferred relevances (exploration in proportion to
+   them, as ``learn`` explores a transferred set); the others uniformly.
 3. **Runs.** Each set learns each primary task ``runs`` times; run ``i``
    faces layout ``i`` (the same layouts for every set: common random
    numbers) and draws its learner's stream from seed ``i``. Every run is
@@ -251,17 +253,30 @@ def _set_actions(study: Study, primary: Task, name: str, transferred: dict[str, 
 _RUNNING: Optional[Study] = None
 
 
-def _job(args: tuple[int, str, Optional[list[int]], int]) -> dict[str, Any]:
+def _relevance(study: Study, name: str, transferred: dict[str, Any], labels: Sequence[str],
+               actions: Optional[list[int]]) -> Optional[list[float]]:
+    """The relevance set ``name`` learns with (its exploratory actions are
+    drawn in proportion to it, as ``learn`` draws them for a transferred
+    set): the transferred relevances for T, T+ and R, aligned with
+    ``actions``; None (uniform) for the others."""
+    key = {"T": "T", "T+": "T", "R": "R"}.get(name)
+    if key is None or actions is None:
+        return None
+    of = dict(zip(transferred[key]["actions"], transferred[key]["relevance"]))
+    return [float(of[labels[a]]) for a in actions]
+
+
+def _job(args: tuple[int, str, Optional[list[int]], Optional[list[float]], int]) -> dict[str, Any]:
     """One run of one set on one primary task of the running study."""
     import action_transfer as at
 
-    p, set_name, actions, run = args
+    p, set_name, actions, relevance, run = args
     study = _RUNNING
     assert study is not None, "a job runs inside run()"
     primary = study.primaries[p]
     env, eval_env = primary.make(run), primary.make(run)
     space = at.action_space_of(env)
-    action_set = None if actions is None else at.ActionSet(space, actions)
+    action_set = None if actions is None else at.ActionSet(space, actions, relevance)
     kw = dict(study.learner)
     # T+ is T with re-admission; a T that keeps every action has nothing to
     # re-admit, and T+ is then T.
@@ -279,6 +294,7 @@ def _job(args: tuple[int, str, Optional[list[int]], int]) -> dict[str, Any]:
         "set": set_name,
         "run": run,
         "actions": None if action_set is None else list(action_set.labels),
+        "relevance": relevance,
         "episodes": curves.episodes.tolist(),
         "steps": curves.checkpoint_steps[0].tolist(),
         "values": curves.values[0].tolist(),
@@ -316,16 +332,17 @@ def run(study: Study, out: str, jobs: int = 2) -> dict[str, Any]:
             for r in range(study.runs):
                 path = os.path.join(out, "jobs", f"{digest}-{primary.name}-{set_name}-{r}.json")
                 actions = _set_actions(study, primary, set_name, transferred, labels, r)
+                relevance = _relevance(study, set_name, transferred, labels, actions)
                 kept = None if actions is None else [labels[a] for a in actions]
                 if os.path.exists(path):
                     with open(path) as f:
                         job = json.load(f)
                     # A job learned with another set (the transferred sets
                     # were made again, differently) is learned again.
-                    if job.get("actions") == kept:
+                    if job.get("actions") == kept and job.get("relevance") == relevance:
                         done[path] = job
                         continue
-                todo.append((path, (p, set_name, actions, r)))
+                todo.append((path, (p, set_name, actions, relevance, r)))
     total = len(todo) + len(done)
     _log(f"{study.name}: {total} runs, {len(done)} done before, {len(todo)} to go on {jobs} processes")
     start = time.perf_counter()
