@@ -9,7 +9,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 
 from . import _core
-from .solution import _Bad, _fail, _Kind, _list, _Meta, _npz, _object, _read_npz, _string, _ValuesPolicy
+from .solution import _Bad, _fail, _Kind, _list, _Meta, _object, _read_npz, _string, _ValuesPolicy
 
 __all__ = ["LearnedAgent"]
 
@@ -139,14 +139,7 @@ class LearnedAgent(_ValuesPolicy):
             "space_groups": list(self.space.groups),
             "space_actions": [list(a) for a in self.space.actions],
         }
-        try:
-            _check(meta)
-            text = json.dumps(meta, allow_nan=False)
-        except _Bad as e:
-            raise ValueError(f"{e.field or 'agent'}: {e.message}") from None
-        except (ValueError, TypeError, RecursionError) as e:
-            raise ValueError(f"observation: not JSON data ({e})") from None
-        _core.write_solution_file(os.fsdecode(os.fspath(path)), _npz(self._values, text))
+        self._write(path, meta, _check, "agent", "observation")
 
     @classmethod
     def load(cls, path: Union[str, os.PathLike], features: Optional[Callable[[Any], Any]] = None) -> "LearnedAgent":

@@ -50,6 +50,21 @@ class _ValuesPolicy:
     actions: np.ndarray
     layout: dict[str, Any]
 
+    def _write(self, path: Union[str, os.PathLike], meta: dict[str, Any], check: Callable[[dict[str, Any]], Any],
+               name: str, free: str) -> None:
+        """Writes ``meta`` (checked by ``check`` as the loader reads it;
+        ``name`` names the object in messages, ``free`` the fields that may
+        hold what is not JSON data) and the values to ``path``, atomically,
+        with the library's writer of saved values."""
+        try:
+            check(meta)
+            text = json.dumps(meta, allow_nan=False)
+        except _Bad as e:
+            raise ValueError(f"{e.field or name}: {e.message}") from None
+        except (ValueError, TypeError, RecursionError) as e:
+            raise ValueError(f"{free}: not JSON data ({e})") from None
+        _core.write_solution_file(os.fsdecode(os.fspath(path)), _npz(self._values, text))
+
     @property
     def q(self) -> np.ndarray:
         """The learned values (``float32``, a read-only copy), shaped by the
@@ -294,14 +309,7 @@ class AuxiliarySolution(_ValuesPolicy):
             "space_actions": [list(a) for a in self.regular.space.actions],
             "diagnostics": self.diagnostics,
         }
-        try:
-            _Meta(meta).check()
-            text = json.dumps(meta, allow_nan=False)
-        except _Bad as e:
-            raise ValueError(f"{e.field or 'solution'}: {e.message}") from None
-        except (ValueError, TypeError, RecursionError) as e:
-            raise ValueError(f"diagnostics, observation: not JSON data ({e})") from None
-        _core.write_solution_file(os.fsdecode(os.fspath(path)), _npz(self._values, text))
+        self._write(path, meta, lambda m: _Meta(m).check(), "solution", "diagnostics, observation")
 
     @classmethod
     def load(
