@@ -91,6 +91,10 @@ def report(study: Study, results: dict[str, Any]) -> str:
                 f"| {_count(r['steps_to_50'])} | {_count(r['steps_to_90'])} "
                 f"| {r['return'][-1]:.3f} ± {r['return_se'][-1]:.3f} | {r['cpu_seconds']:.1f} |"
             )
+        ended = {k: r["ended_by_wrapper"] for k, r in entry["sets"].items() if r.get("ended_by_wrapper")}
+        if ended:
+            lines += ["", "Episodes the benchmark's wrapper ended (a message MiniHack could not decode), all runs: "
+                      + ", ".join(f"{k} {n:,}" for k, n in ended.items()) + "."]
         designers = entry["sets"].get("designers")
         if designers is not None:
             lines += ["", f"Designers' set: {', '.join(designers['actions'])}."]

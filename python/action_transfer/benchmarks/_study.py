@@ -287,6 +287,9 @@ def _job(args: tuple[int, str, Optional[list[int]], Optional[list[float]], int])
                       checkpoint_every=study.checkpoint_every, eval_env=eval_env,
                       eval_episodes=study.eval_episodes, features=primary.features, success=study.success, **kw)
     cpu, wall = time.process_time() - start_cpu, time.perf_counter() - start
+    # Episodes a wrapper of the benchmark had to end itself (MiniHack's
+    # undecodable messages), learning and scoring together.
+    ended = sum(getattr(e, "undecodable", 0) for e in (env, eval_env))
     env.close()
     eval_env.close()
     return {
@@ -301,6 +304,7 @@ def _job(args: tuple[int, str, Optional[list[int]], Optional[list[float]], int])
         "success": None if curves.success is None else curves.success[0].tolist(),
         "cpu_seconds": cpu,
         "wall_seconds": wall,
+        "ended_by_wrapper": ended,
     }
 
 
@@ -428,6 +432,7 @@ def summarise(study: Study, transferred: dict[str, Any], jobs: list[dict[str, An
                 **figures,
                 "cpu_seconds": sum(j["cpu_seconds"] for j in mine),
                 "steps_total": sum(j["steps"][-1] for j in mine),
+                "ended_by_wrapper": sum(j.get("ended_by_wrapper", 0) for j in mine),
             }
         primaries[primary.name] = {
             "episodes": primary.episodes,
