@@ -29,8 +29,9 @@ from ._study import Study, Task, require
 CARRIED = (None, "key", "ball", "box")
 #: The states of a door, in index order.
 DOOR_STATES = ("open", "closed", "locked")
-#: The most doors whose state the index holds.
-MAX_DOORS = 4
+#: The most states the index may count (a table over more could not be
+#: allocated within the learner's limits).
+MAX_STATES = 2**31
 
 
 class CompactState(gym.Wrapper):
@@ -49,7 +50,8 @@ class CompactState(gym.Wrapper):
         layout: The seed of the layout, an integer.
 
     Raises:
-        ValueError: the layout has more than ``MAX_DOORS`` doors.
+        ValueError: the layout has so many doors that the index would count
+            more than ``MAX_STATES`` states.
     """
 
     def __init__(self, env: gym.Env, layout: int) -> None:
@@ -60,9 +62,10 @@ class CompactState(gym.Wrapper):
         self._width, self._height = core.width, core.height
         self._doors = [(x, y) for x in range(core.width) for y in range(core.height)
                        if getattr(core.grid.get(x, y), "type", None) == "door"]
-        if len(self._doors) > MAX_DOORS:
-            raise ValueError(f"env: {len(self._doors)} doors; CompactState codes at most {MAX_DOORS}")
         n = self._width * self._height * 4 * len(CARRIED) * len(DOOR_STATES) ** len(self._doors)
+        if n > MAX_STATES:
+            raise ValueError(f"env: {len(self._doors)} doors on a {self._width} x {self._height} grid make {n:,} "
+                             f"states, more than CompactState codes ({MAX_STATES:,})")
         self.observation_space = gym.spaces.Discrete(n)
 
     def state(self) -> int:
