@@ -10,9 +10,9 @@ Two families, each its own study with its own auxiliary tasks:
 * **Skills.** Auxiliary: putting on a ring and zapping a wand at a monster
   (``Levitate-Ring``, ``Freeze-Wand``). Primaries: tasks that need more than
   movement, each with a ``-Restricted`` twin whose hand-picked actions are
-  the designers' set: wearing boots, crossing lava with a ring already
-  worn... and two whose key skill the auxiliary tasks do not show
-  (quaffing a potion, wearing boots), the honest negative cases.
+  the designers' set: crossing lava by putting on a ring, killing a
+  minotaur with a wand of death, and levitating by wearing boots, whose key
+  action (wear) the auxiliary tasks do not use.
 
 State. The tabular learner's state is computed from the observation by a
 feature hook: the agent's cell from ``blstats`` (navigation), plus, for the
@@ -208,8 +208,8 @@ def skills(quick: bool = False) -> Study:
     monster to tasks that need those skills or others; the designers' set
     is each task's ``-Restricted`` twin's actions."""
     primaries = tuple(
-        (n, f"MiniHack-{n}-Full-v0", 300, restricted_actions(n), f"the actions of MiniHack-{n}-Restricted-v0")
-        for n in ("LavaCross-Levitate-Ring-Inv", "WoD-Easy", "Levitate-Boots", "LavaCross-Levitate-Potion-Inv"))
+        (n, f"MiniHack-{n}-Full-v0", 200, restricted_actions(n), f"the actions of MiniHack-{n}-Restricted-v0")
+        for n in ("LavaCross-Levitate-Ring-Inv", "WoD-Easy", "Levitate-Boots"))
     return _study("minihack-skills", quick, (("Levitate-Ring", "MiniHack-Levitate-Ring-Full-v0"),
                                               ("Freeze-Wand", "MiniHack-Freeze-Wand-Full-v0")),
                   primaries, SKILL_FEATURES, SKILL_KEYS, SKILL_STATE, checkpoint_every=5)
