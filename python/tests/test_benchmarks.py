@@ -174,10 +174,13 @@ def test_minihack_layouts_and_states():
     assert len(labels) == 121 and len(set(labels)) == 121
     assert set(minihack.COMPASS) <= set(labels)
     hook, n, k = minihack.SKILL_FEATURES
-    for _ in range(30):
-        obs, *_ = env.step(int(env.action_space.sample()))
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        obs, _, terminated, truncated, _ = env.step(int(rng.integers(121)))
         (i,) = hook(obs)
         assert 0 <= i < n
+        if terminated or truncated:
+            env.reset()
     env.close()
     assert set(minihack.restricted_actions("Freeze-Wand")) <= set(labels)
 
