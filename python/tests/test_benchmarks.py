@@ -66,6 +66,9 @@ def test_a_study_writes_its_results_and_resumes(tmp_path):
     results = _study.run(small_study(), out, jobs=1)
     # Regular transfer keeps exactly the two moves, by name.
     assert results["transferred"]["T"]["actions"] == ["a0", "a1"]
+    # The auxiliary steps of both runs (2 layouts x 300 episodes of at
+    # least 3 steps, at most 20).
+    assert 2 * 300 * 3 <= results["transferred"]["T"]["steps"] <= 2 * 300 * 20
     sets = results["primaries"]["Alternate-big"]["sets"]
     assert set(sets) == set(_study.SETS)
     for name, r in sets.items():

@@ -205,23 +205,15 @@ def labels_of(space: Any) -> list[str]:
 
 
 def _aux_steps(s: Any) -> Optional[int]:
-    """The environment steps of the auxiliary runs behind set ``s`` (the
-    sum of the ``steps`` its diagnostics report), or None."""
-    found = []
-
-    def walk(x: Any) -> None:
-        if isinstance(x, dict):
-            for k, v in x.items():
-                if k == "steps" and isinstance(v, int):
-                    found.append(v)
-                else:
-                    walk(v)
-        elif isinstance(x, list):
-            for v in x:
-                walk(v)
-
-    walk(s.diagnostics or {})
-    return sum(found) if found else None
+    """The environment steps of the auxiliary runs behind set ``s``: its
+    diagnostics' ``steps``, summed over the sources of a union (whose
+    diagnostics are ``{"sources": {name: diagnostics}, ...}``); None when
+    the set has no diagnostics."""
+    d = s.diagnostics
+    if not d:
+        return None
+    runs = d["sources"].values() if "sources" in d else [d]
+    return sum(int(run["steps"]) for run in runs)
 
 
 def _set_actions(study: Study, primary: Task, name: str, transferred: dict[str, Any], labels: Sequence[str],
