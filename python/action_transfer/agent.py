@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 from typing import Any, Callable, Optional, Union
 
@@ -81,13 +80,9 @@ class LearnedAgent(_ValuesPolicy):
         observation: dict[str, Any],
         features: Optional[Callable[[Any], Any]] = None,
     ) -> None:
-        self._values = values
-        self._features = features
+        self._bind(values, features, observation)
         self.space = space
         self.action_set = action_set
-        self.observation = observation
-        self.actions = np.asarray(values.actions, dtype=np.int64)
-        self.layout: dict[str, Any] = json.loads(values.layout())
 
     def q_values(self, obs: Any) -> np.ndarray:
         """``Q(obs, a)`` for every action of the environment (``float64``,

@@ -40,15 +40,24 @@ _TIES_KEYS = ("points", "tied", "spread", "step_size", "tie_only")
 class _ValuesPolicy:
     """The greedy policy of learned values (the compiled core's ``Values``)
     and how an observation reaches them, shared by :class:`AuxiliarySolution`
-    and ``LearnedAgent``: a subclass sets ``_values``, ``_features`` (the
-    feature hook, or None), ``observation`` (the observation form),
-    ``actions`` (the column of each action) and ``layout``."""
+    and ``LearnedAgent``: a subclass binds them with :meth:`_bind`."""
 
     _values: _core.Values
     _features: Optional[Callable[[Any], Any]]
     observation: dict[str, Any]
     actions: np.ndarray
     layout: dict[str, Any]
+
+    def _bind(self, values: _core.Values, features: Optional[Callable[[Any], Any]],
+              observation: dict[str, Any]) -> None:
+        """Holds ``values``, the feature hook ``features`` (or None) and
+        the observation form, with what the values give: ``actions`` (the
+        column of each action) and ``layout``."""
+        self._values = values
+        self._features = features
+        self.observation = observation
+        self.actions = np.asarray(values.actions, dtype=np.int64)
+        self.layout = json.loads(values.layout())
 
     def _write(self, path: Union[str, os.PathLike], meta: dict[str, Any], check: Callable[[dict[str, Any]], Any],
                name: str, free: str) -> None:
@@ -231,14 +240,10 @@ class AuxiliarySolution(_ValuesPolicy):
                 "infinite); lower the step size (alpha) or the initial value, or give the "
                 "features distinct indices (an index given k times at an observation takes k steps at once)"
             )
-        self._values = values
-        self._features = features
+        self._bind(values, features, observation)
         self.regular = regular
         self.rtp = rtp
         self.diagnostics = diagnostics
-        self.observation = observation
-        self.actions = np.asarray(values.actions, dtype=np.int64)
-        self.layout: dict[str, Any] = json.loads(values.layout())
 
     @property
     def set(self) -> _core.ActionSet:

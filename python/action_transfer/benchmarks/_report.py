@@ -137,7 +137,7 @@ def plot(results: dict[str, Any], path: str) -> None:
     axes[0][0].legend(loc="upper left", fontsize=8)
     fig.suptitle(f"{results['study']}: success of each action set, mean ± s.e. of {results['runs']} runs")
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=90)
+    picture = io.BytesIO()
+    fig.savefig(picture, format="png", dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)
+    write_atomic(path, picture.getvalue())

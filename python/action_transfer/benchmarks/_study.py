@@ -40,7 +40,7 @@ import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -140,15 +140,16 @@ def _digest(study: Study) -> str:
     return hashlib.sha256(json.dumps(desc, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def write_atomic(path: str, text: str) -> None:
-    """Writes ``text`` to ``path`` through a temporary file in the same
-    directory, renamed over it: a reader sees the old file or the new one."""
+def write_atomic(path: str, contents: Union[str, bytes]) -> None:
+    """Writes ``contents`` (text, or bytes such as a picture) to ``path``
+    through a temporary file in the same directory, renamed over it: a
+    reader sees the old file or the new one."""
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-")
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb" if isinstance(contents, bytes) else "w") as f:
+            f.write(contents)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -192,11 +193,6 @@ def _transfer(study: Study) -> dict[str, Any]:
     for env in envs:
         env.close()
     return out
-
-
-def space_size(space: Any) -> int:
-    """The number of actions of an ``ActionSpace``."""
-    return len(space.actions)
 
 
 def labels_of(space: Any) -> list[str]:
@@ -272,7 +268,7 @@ def _job(args: tuple[int, str, Optional[list[int]], Optional[list[float]], int])
     kw = dict(study.learner)
     # T+ is T with re-admission; a T that keeps every action has nothing to
     # re-admit, and T+ is then T.
-    if set_name == "T+" and actions is not None and len(actions) < space_size(space):
+    if set_name == "T+" and actions is not None and len(actions) < len(space):
         kw["readmit"] = study.readmit
     start_cpu, start = time.process_time(), time.perf_counter()
     curves = at.learn(env, action_set, episodes=primary.episodes, runs=1, seed=run,
