@@ -24,6 +24,10 @@ made robust to a misleading first task by randomized task perturbation.
 * ``figure8(output, quick=True)`` and ``sweep(output, grid=...)`` run the
   paper's experiment into the same results directories as ``atx figure8``
   and ``atx sweep``;
+* ``transfer_from(q, observations)`` takes the set of any value function
+  (your own agent's Q, over states such as ``rollouts(env, policy)``
+  gives); ``Perturbation`` and ``HashRegions`` are RTP's perturbed heads
+  for a deep Q-network (``transfer_from(..., method="rtp")``);
 * ``DiscretizedActions(env, levels=41)`` turns a one-dimensional ``Box``
   action (Pendulum's torque) into ``Discrete(levels)``.
 
@@ -41,6 +45,8 @@ from .agent import LearnedAgent
 from .api import Curves, TransferWarning, action_space_of, learn, solve_auxiliary, transfer
 from .envs import Action, ContinuousGridWorldEnv, GridWorldEnv
 from .experiment import figure8, sweep
+from .external import rollouts, transfer_from
+from .perturbed import HashRegions, Perturbation
 from .solution import AuxiliarySolution
 from .wrappers import ActionMask, ActionSubset, DiscretizedActions
 
@@ -55,15 +61,19 @@ __all__ = [
     "Curves",
     "DiscretizedActions",
     "GridWorldEnv",
+    "HashRegions",
     "LearnedAgent",
+    "Perturbation",
     "TransferWarning",
     "__version__",
     "action_space_of",
     "figure8",
     "learn",
+    "rollouts",
     "solve_auxiliary",
     "sweep",
     "transfer",
+    "transfer_from",
 ]
 
 for _id, _entry in (

@@ -464,3 +464,63 @@ impl ActionSet {
         )
     }
 }
+
+/// The set that action values over states give (the library's
+/// `ActionSet::of_values`): `q` holds `rows` rows of `len(space)`
+/// little-endian `float64` values; `keep` is `"greedy"` (the first maximum
+/// in index order), `"space"` (the first in `space`'s tie order among the
+/// values within the exact solver's tie tolerance of the maximum, its rule) or
+/// `"within"` (every action within `tolerance` of the maximum). None when
+/// there are no rows; ValueError naming the row when one has no finite
+/// maximum.
+#[pyfunction]
+#[pyo3(signature = (space, q, rows, keep, tolerance))]
+pub fn values_set(
+    space: ActionSpace,
+    q: &[u8],
+    rows: usize,
+    keep: &str,
+    tolerance: f64,
+) -> PyResult<Option<ActionSet>> {
+    use action_transfer::action_set::Keep;
+    let n = space.space.len();
+    if n == 0 || q.len() != rows * n * 8 {
+        return Err(PyValueError::new_err(format!(
+            "q: {} bytes for {rows} rows of {n} float64 values",
+            q.len()
+        )));
+    }
+    let keep = match keep {
+        "greedy" => Keep::Greedy,
+        "space" => Keep::GreedyInOrder {
+            space: &space.space,
+            ties: action_transfer::solve::TIE_TOLERANCE,
+        },
+        "within" => Keep::Within(tolerance),
+        other => return Err(PyValueError::new_err(format!("keep: unknown rule {other:?}"))),
+    };
+    let values: Vec<f64> = q
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
+        .collect();
+    let set = RustSet::of_values(values.chunks_exact(n), n, keep)
+        .map_err(|e| PyValueError::new_err(format!("q: {e}")))?;
+    Ok(set.map(|set| ActionSet::wrap(set, &space.space)))
+}
+
+/// RTP's set from the regular set and the perturbed heads' sets (the
+/// library's `ActionSet::rtp_union`): relevances averaged over all of them,
+/// `phi` and the `k` heads drawn in the provenance.
+#[pyfunction]
+pub fn rtp_union(
+    regular: PyRef<'_, ActionSet>,
+    trials: Vec<PyRef<'_, ActionSet>>,
+    phi: f64,
+    k: usize,
+) -> ActionSet {
+    let sets = trials.iter().map(|t| t.set.clone()).collect();
+    ActionSet::wrap(
+        RustSet::rtp_union(&regular.set, sets, phi, k, regular.space.len()),
+        &regular.space,
+    )
+}

@@ -209,6 +209,34 @@ impl World {
         }
     }
 
+    /// `Q*` of the discrete world as little-endian `float64` bytes, one row
+    /// of `n_actions` values per state (`Q*(s, a) = r + gamma E[V*(s')]`
+    /// from value iteration's `V*`), or None for the continuous world.
+    fn optimal_q<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyBytes>> {
+        use action_transfer::solve::{OptimalSolution, Restriction, SolveOptions};
+        let Kind::Discrete { mdp, .. } = &self.kind else {
+            return None;
+        };
+        let optimal = OptimalSolution::solve(mdp, Restriction::default(), SolveOptions::default());
+        let mut row = vec![0.0; mdp.n_actions()];
+        let mut bytes = Vec::with_capacity(mdp.n_states() * mdp.n_actions() * 8);
+        for s in 0..mdp.n_states() {
+            mdp.q_row(s, optimal.values(), &mut row);
+            bytes.extend(row.iter().flat_map(|v| v.to_le_bytes()));
+        }
+        Some(PyBytes::new(py, &bytes))
+    }
+
+    /// The discrete world's decision states (where not every action has the
+    /// same value: the states an exact solver's sets are counted over), or
+    /// None for the continuous world.
+    fn decision_states(&self) -> Option<Vec<usize>> {
+        match &self.kind {
+            Kind::Discrete { mdp, .. } => Some(mdp.decision_states()),
+            Kind::Continuous { .. } => None,
+        }
+    }
+
     /// Seeds the world's random stream.
     fn seed(&mut self, seed: u64) {
         self.rng = stream(seed, "gymnasium", 0);

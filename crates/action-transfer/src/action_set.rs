@@ -14,6 +14,60 @@ use thiserror::Error;
 use crate::mdp::{ActionSpace, FiniteMdp};
 use crate::solve::{OptimalSolution, Restriction, SolveOptions};
 
+/// Which actions a state's values `Q(s, ·)` keep in a transferred set
+/// ([`ActionSet::of_values`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Keep<'a> {
+    /// The greedy action alone: the first action holding the maximum, by
+    /// exact comparison (numpy's `argmax`). The library's learned tables
+    /// transfer their sets by this rule.
+    Greedy,
+    /// The greedy action alone under an action space's tie rule, the exact
+    /// solver's: the actions within `ties` of the maximum are tied, and the
+    /// first of them in the space's tie order (lowest parameter, then
+    /// group, then index) is kept.
+    GreedyInOrder {
+        /// The space whose tie order decides.
+        space: &'a ActionSpace,
+        /// How close to the maximum a tied value is.
+        ties: f64,
+    },
+    /// Every action within this much of the maximum (the maximum's own
+    /// action included, whatever the value).
+    Within(f64),
+}
+
+impl Keep<'_> {
+    /// The actions `row` keeps, ascending; `None` if the row has no finite
+    /// maximum (it is empty, or every value is NaN or infinite).
+    pub fn kept(&self, row: &[impl Copy + Into<f64>]) -> Option<Vec<usize>> {
+        let values = row.iter().map(|&v| v.into());
+        let best = values
+            .clone()
+            .filter(|v| !v.is_nan())
+            .fold(f64::NEG_INFINITY, f64::max);
+        if !best.is_finite() {
+            return None;
+        }
+        Some(match *self {
+            Keep::Greedy => vec![values.clone().position(|v| v == best).expect("the maximum")],
+            Keep::GreedyInOrder { space, ties } => vec![
+                values
+                    .enumerate()
+                    .filter(|&(_, v)| v >= best - ties)
+                    .min_by_key(|&(a, _)| space.tie_rank(a))
+                    .expect("the maximum")
+                    .0,
+            ],
+            Keep::Within(tolerance) => values
+                .enumerate()
+                .filter(|&(_, v)| v >= best - tolerance)
+                .map(|(a, _)| a)
+                .collect(),
+        })
+    }
+}
+
 /// A subset of a domain's actions, each with a relevance weight; weights sum
 /// to one. Learners explore in proportion to relevance and act greedily
 /// over the subset.
@@ -171,6 +225,54 @@ impl ActionSet {
         Self::new(pairs, weights.len()).expect("at least one positive weight")
     }
 
+    /// The set that action values over states give: every state's kept
+    /// actions ([`Keep`]) counted once, each action's relevance the share of
+    /// states that keep it. `rows` holds one row of `Q(s, ·)` per state,
+    /// over all `n_actions` actions. `None` when there are no rows.
+    ///
+    /// The library's learned tables give their sets through the same rule
+    /// ([`Keep::Greedy`]); so does a value function from outside it.
+    ///
+    /// # Errors
+    ///
+    /// A row whose length is not `n_actions`, or one without a finite
+    /// maximum ([`ActionSetError::Format`], naming the row).
+    ///
+    /// ```
+    /// use action_transfer::action_set::{ActionSet, Keep};
+    ///
+    /// let q = [[1.0, 3.0, 2.9], [0.0, 0.0, 5.0], [4.0, 4.0, 1.0]];
+    /// let greedy = ActionSet::of_values(&q, 3, Keep::Greedy).unwrap().unwrap();
+    /// assert_eq!(greedy.actions(), &[0, 1, 2]); // ties go to the first
+    /// let near = ActionSet::of_values(&q, 3, Keep::Within(0.2)).unwrap().unwrap();
+    /// assert_eq!(near.relevance(), &[0.2, 0.4, 0.4]); // 1 of 5 kept: action 0
+    /// ```
+    pub fn of_values<R: AsRef<[V]>, V: Copy + Into<f64>>(
+        rows: impl IntoIterator<Item = R>,
+        n_actions: usize,
+        keep: Keep<'_>,
+    ) -> Result<Option<Self>, ActionSetError> {
+        let mut counts = vec![0.0; n_actions];
+        let mut any = false;
+        for (i, row) in rows.into_iter().enumerate() {
+            let row = row.as_ref();
+            if row.len() != n_actions {
+                return Err(ActionSetError::Format(format!(
+                    "row {i} has {} values for {n_actions} actions",
+                    row.len()
+                )));
+            }
+            let kept = keep
+                .kept(row)
+                .ok_or_else(|| ActionSetError::Format(format!("row {i} has no finite maximum")))?;
+            for a in kept {
+                counts[a] += 1.0;
+            }
+            any = true;
+        }
+        Ok(any.then(|| Self::from_weights(&counts)))
+    }
+
     /// The average of several sets' relevance vectors (union of their
     /// actions): the paper's combination over RTP trials or several
     /// auxiliary tasks.
@@ -182,6 +284,26 @@ impl ActionSet {
             }
         }
         Self::from_weights(&weights)
+    }
+
+    /// RTP's set: the regular set and the perturbed tasks' sets `trials`,
+    /// relevances averaged over all of them (the unperturbed one first), with
+    /// `phi` and the number of perturbed tasks drawn, `k`, in the provenance
+    /// (a trial whose every point was fixed has no set, so `trials` may be
+    /// fewer than `k`).
+    pub fn rtp_union(
+        regular: &ActionSet,
+        trials: Vec<ActionSet>,
+        phi: f64,
+        k: usize,
+        n_actions: usize,
+    ) -> Self {
+        let mut all = vec![regular.clone()];
+        all.extend(trials);
+        let mut set = Self::average(&all, n_actions).with_method("rtp");
+        set.provenance.insert("phi".into(), phi.into());
+        set.provenance.insert("trials".into(), k.into());
+        set
     }
 
     /// The set transferred from several auxiliary tasks: the union of their

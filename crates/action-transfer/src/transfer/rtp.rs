@@ -25,7 +25,7 @@
 use rand::{Rng, RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
-use crate::action_set::ActionSet;
+use crate::action_set::{ActionSet, Keep};
 use crate::env::VectorEnvironment;
 use crate::error::{ParamError, RunError, check_range};
 use crate::learn::{ActionValues, Copies, EveryEpisodes, Experience, HeldTargets, Observer, QLearning, Task};
@@ -263,23 +263,17 @@ fn trial_set<Q: ActionValues, F: FixedSet<Q::Observation>>(
     n_actions: usize,
 ) -> Option<ActionSet> {
     let mut at = table.cursor();
+    // The rule of `ActionSet::of_values`, over the table's own actions. (A
+    // row without a finite maximum fails the finiteness check after this.)
     let choices: Vec<usize> = points
         .iter()
         .filter(|p| !fixed.contains(p))
-        .map(|p| table.greedy_action(p, &mut at))
+        .map(|p| {
+            let row = table.q_values(p, &mut at);
+            table.global(Keep::Greedy.kept(&row).map_or(0, |kept| kept[0]))
+        })
         .collect();
     (!choices.is_empty()).then(|| ActionSet::from_counts(choices, n_actions))
-}
-
-/// RTP's set: the regular set and the trials' sets, relevances averaged
-/// over the `k + 1` trials (the unperturbed one first).
-fn combine(regular: &ActionSet, trials: Vec<ActionSet>, rtp: &Rtp, n_actions: usize) -> ActionSet {
-    let mut all = vec![regular.clone()];
-    all.extend(trials);
-    let mut set = ActionSet::average(&all, n_actions).with_method("rtp");
-    set.provenance.insert("phi".into(), rtp.phi.into());
-    set.provenance.insert("trials".into(), rtp.trials.into());
-    set
 }
 
 /// A task that RTP can solve exactly (its model-based form): the task's
@@ -793,7 +787,7 @@ fn auxiliary<T: Perturbable>(
             .iter()
             .filter_map(|p| trial_set(&p.table, &p.fixed, &points, n_actions))
             .collect();
-        let mut set = combine(&regular, trials, &r.rtp, n_actions);
+        let mut set = ActionSet::rtp_union(&regular, trials, r.rtp.phi, r.rtp.trials, n_actions);
         task.describe_rtp(&mut set);
         set
     });
