@@ -120,6 +120,10 @@ class World:
     @property
     def action_space(self) -> ActionSpace: ...
     def optimum(self) -> Optional[float]: ...
+    def optimal_q(self) -> Optional[bytes]:
+        """``Q*`` (discrete world) as little-endian ``float64`` bytes, one row of ``n_actions`` per state."""
+    def decision_states(self) -> Optional[list[int]]:
+        """The discrete world's decision states (not every action of equal value)."""
     def seed(self, seed: int) -> None: ...
     def reset(self, start: Any = None) -> Any: ...
     def step(self, action: int) -> tuple[Any, float, bool]: ...
@@ -159,6 +163,13 @@ class Solution:
     def rtp(self) -> Optional[ActionSet]: ...
     @property
     def values(self) -> Optional[Values]: ...
+
+def values_set(space: ActionSpace, q: bytes, rows: int, keep: str, tolerance: float) -> Optional[ActionSet]:
+    """The set of ``rows`` rows of little-endian ``float64`` action values by the rule ``keep``
+    (``"greedy"``, ``"space"`` or ``"within"`` ``tolerance``); None for no rows."""
+
+def rtp_union(regular: ActionSet, trials: Sequence[ActionSet], phi: float, k: int) -> ActionSet:
+    """RTP's set: the regular set and the perturbed heads' sets, relevances averaged."""
 
 def solve_builtin(
     world: World,

@@ -159,7 +159,11 @@ class Perturbation:
         return self._range
 
     def region_of(self, observations: Any) -> np.ndarray:
-        """The regions of a batch of observations (``int64``, one each)."""
+        """The regions of a batch of observations (``int64``, one each).
+
+        Args:
+            observations: A batch (first axis the observations).
+        """
         r = np.asarray(self.regions(observations))
         if r.dtype.kind not in "iu":
             raise ValueError(f"regions: expected integers, one region per observation, found dtype {r.dtype}")
@@ -177,12 +181,20 @@ class Perturbation:
 
     def fixed(self, observations: Any) -> np.ndarray:
         """``(n, heads)`` booleans: whether observation ``i``'s region is
-        fixed in head ``j``."""
+        fixed in head ``j``.
+
+        Args:
+            observations: A batch of ``n`` observations.
+        """
         return self._draws(observations)[0]
 
     def held(self, observations: Any) -> np.ndarray:
         """``(n, heads)`` held values, NaN where the region is not fixed
-        (and everywhere while an observed range has seen no target)."""
+        (and everywhere while an observed range has seen no target).
+
+        Args:
+            observations: A batch of ``n`` observations.
+        """
         fixed, fraction = self._draws(observations)
         if self._range is None:
             return np.full(fixed.shape, np.nan)

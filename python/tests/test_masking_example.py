@@ -5,6 +5,7 @@ The example itself needs PyTorch and is not run here."""
 from __future__ import annotations
 
 import importlib.util
+import subprocess
 import sys
 
 import gymnasium as gym
@@ -29,7 +30,14 @@ masking = _load_masking()
 
 
 def test_the_helpers_import_without_torch():
-    assert "torch" not in sys.modules
+    # In a process of its own: other tests (or packages) may load torch here.
+    code = (
+        "import importlib.util, sys; "
+        f"spec = importlib.util.spec_from_file_location('m', {str(REPO / 'python' / 'examples' / 'masking.py')!r}); "
+        "spec.loader.exec_module(importlib.util.module_from_spec(spec)); "
+        "assert 'torch' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def rtp_mask() -> np.ndarray:
