@@ -93,8 +93,11 @@ class LearnedAgent(_ValuesPolicy):
 
         Args:
             obs: One observation of the environment (a state, or an array of
-                the ``Box``'s shape).
+                the ``Box``'s shape), or a batch of them (then shape ``(n,
+                actions)``).
         """
+        if self._batched(obs):
+            return np.stack([self.q_values(o) for o in np.asarray(obs)]).reshape(-1, len(self.space))
         out = np.full(len(self.space), -np.inf)
         out[self.actions] = np.asarray(self._values.row(self._point(obs)), dtype=np.float32)
         return out

@@ -272,12 +272,17 @@ class AuxiliarySolution(_ValuesPolicy):
 
     def q_values(self, obs: Any) -> np.ndarray:
         """``Q(obs, a)`` for every action (``float32``, in the order of
-        :attr:`actions`), computed as the learner computes it.
+        :attr:`actions`), computed as the learner computes it: shape
+        ``(k,)`` for one observation, ``(n, k)`` for a batch of ``n`` (so
+        ``transfer_from(solution.q_values, states)`` reads it as any value
+        function).
 
         Args:
             obs: One observation of the environment (a state, or an array of
-                the ``Box``'s shape).
+                the ``Box``'s shape), or a batch of them.
         """
+        if self._batched(obs):
+            return np.stack([self.q_values(o) for o in np.asarray(obs)]).reshape(-1, len(self.actions))
         return np.asarray(self._values.row(self._point(obs)), dtype=np.float32)
 
     def save(self, path: Union[str, os.PathLike]) -> None:

@@ -119,8 +119,9 @@ def test_rollouts_are_seeded_and_visit_what_the_policy_visits():
     walked = at.rollouts(env, solution, episodes=2, seed=1, max_steps=7)
     assert all(len(a) <= 7 for a in walked)
     # Every visit counts: the batches are the states as often as visited.
-    got = at.transfer_from(lambda b: solution.q[b], walked, space=env)
+    got = at.transfer_from(solution.q_values, walked, space=env)
     assert got == at.transfer_from(solution.q[np.concatenate(walked)], space=env)
+    assert solution.q_values(np.arange(3)).shape == (3, len(solution.actions))
     assert walked[0][0] == env.reset(seed=1)[0]
     with pytest.raises(ValueError, match=r"epsilon: expected a probability"):
         at.rollouts(env, None, epsilon=1.5)
