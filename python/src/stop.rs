@@ -35,7 +35,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use action_transfer::action_set::ActionSet;
-use action_transfer::env::{Environment, ObservationSpace, Step, VectorEnvironment, VectorStep};
+use action_transfer::env::{Environment, Step, VectorEnvironment, VectorStep, VectorWrapper, Wrapper};
 use action_transfer::error::EnvError;
 use action_transfer::error::ParamError;
 use action_transfer::error::Valid;
@@ -348,23 +348,18 @@ impl<E> Drop for StopEnv<'_, E> {
     }
 }
 
-impl<E: Environment> Environment for StopEnv<'_, E> {
-    type Observation = E::Observation;
-    type Info = E::Info;
+impl<E: Environment> Wrapper for StopEnv<'_, E> {
+    type Inner = E;
 
-    fn observation_space(&self) -> &ObservationSpace {
-        self.env.observation_space()
+    fn inner(&self) -> &E {
+        &self.env
     }
 
-    fn action_space(&self) -> &ActionSpace {
-        self.env.action_space()
+    fn inner_mut(&mut self) -> &mut E {
+        &mut self.env
     }
 
-    fn discount(&self) -> f64 {
-        self.env.discount()
-    }
-
-    fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info) {
+    fn wrap_reset(&mut self, rng: &mut Stream) -> (E::Observation, E::Info) {
         if self.stop.load(Ordering::Relaxed) {
             bail();
         }
@@ -375,12 +370,8 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
         self.env.reset(rng)
     }
 
-    fn reset_to(&mut self, start: &Self::Observation) -> Result<Self::Observation, EnvError> {
-        self.env.reset_to(start)
-    }
-
     #[inline]
-    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
+    fn wrap_step(&mut self, action: usize, rng: &mut Stream) -> Step<E::Observation, E::Info> {
         if let Some(f) = self.feedback {
             self.pending += 1;
             if f.inline {
@@ -395,32 +386,24 @@ impl<E: Environment> Environment for StopEnv<'_, E> {
         self.env.step(action, rng)
     }
 
-    fn evaluating(&mut self, on: bool) {
+    fn wrap_evaluating(&mut self, on: bool) {
         self.set_evaluating(on);
         self.env.evaluating(on);
     }
 }
 
-impl<E: VectorEnvironment> VectorEnvironment for StopEnv<'_, E> {
-    type Observation = E::Observation;
+impl<E: VectorEnvironment> VectorWrapper for StopEnv<'_, E> {
+    type Inner = E;
 
-    fn copies(&self) -> usize {
-        self.env.copies()
+    fn inner(&self) -> &E {
+        &self.env
     }
 
-    fn observation_space(&self) -> &ObservationSpace {
-        self.env.observation_space()
+    fn inner_mut(&mut self) -> &mut E {
+        &mut self.env
     }
 
-    fn action_space(&self) -> &ActionSpace {
-        self.env.action_space()
-    }
-
-    fn discount(&self) -> f64 {
-        self.env.discount()
-    }
-
-    fn reset(&mut self, rng: &mut Stream) -> Vec<Self::Observation> {
+    fn wrap_reset(&mut self, rng: &mut Stream) -> Vec<E::Observation> {
         let first = self.env.reset(rng);
         self.count_episodes(first.len());
         first
@@ -428,7 +411,7 @@ impl<E: VectorEnvironment> VectorEnvironment for StopEnv<'_, E> {
 
     /// Counts the batch's steps (and the episodes its copies started by
     /// themselves), reports, and cancels the run once `stop` is set.
-    fn step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<Self::Observation>> {
+    fn wrap_step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<E::Observation>> {
         if self.stop.load(Ordering::Relaxed) {
             bail();
         }
@@ -444,12 +427,12 @@ impl<E: VectorEnvironment> VectorEnvironment for StopEnv<'_, E> {
         steps
     }
 
-    fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<Self::Observation>> {
+    fn wrap_restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<E::Observation>> {
         self.count_episodes(which.iter().filter(|&&w| w).count());
         self.env.restart(which, rng)
     }
 
-    fn evaluating(&mut self, on: bool) {
+    fn wrap_evaluating(&mut self, on: bool) {
         self.set_evaluating(on);
         self.env.evaluating(on);
     }

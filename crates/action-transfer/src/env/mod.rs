@@ -222,37 +222,204 @@ pub struct VectorStep<O> {
     pub restart: Option<O>,
 }
 
-impl<E: Environment + ?Sized> Environment for Box<E> {
-    type Observation = E::Observation;
-    type Info = E::Info;
+/// An environment that wraps another and changes only part of what it
+/// does, as a Gymnasium wrapper does: implementing it (the inner
+/// environment, and the hooks it changes) makes the type an
+/// [`Environment`] whose spaces and discount are the inner one's and whose
+/// every other method forwards to it unless its hook is overridden.
+///
+/// The hooks are named `wrap_*` so that, with both traits in scope, a
+/// wrapper's `step` is still [`Environment::step`].
+///
+/// ```
+/// use action_transfer::env::{Environment, FiniteEnv, Step, Wrapper};
+/// use action_transfer::rng::Stream;
+///
+/// /// Counts the steps of the inner environment.
+/// struct Counted<E> {
+///     env: E,
+///     steps: u64,
+/// }
+///
+/// impl<E: Environment> Wrapper for Counted<E> {
+///     type Inner = E;
+///     fn inner(&self) -> &E {
+///         &self.env
+///     }
+///     fn inner_mut(&mut self) -> &mut E {
+///         &mut self.env
+///     }
+///     fn wrap_step(&mut self, action: usize, rng: &mut Stream) -> Step<E::Observation, E::Info> {
+///         self.steps += 1;
+///         self.env.step(action, rng)
+///     }
+/// }
+/// ```
+pub trait Wrapper {
+    /// The wrapped environment.
+    type Inner: Environment + ?Sized;
 
+    /// The wrapped environment.
+    fn inner(&self) -> &Self::Inner;
+
+    /// The wrapped environment, to step.
+    fn inner_mut(&mut self) -> &mut Self::Inner;
+
+    /// [`Environment::reset`]; the inner one's by default.
+    #[inline]
+    fn wrap_reset(&mut self, rng: &mut Stream) -> (Observation<Self>, Info<Self>) {
+        self.inner_mut().reset(rng)
+    }
+
+    /// [`Environment::reset_to`]; the inner one's by default.
+    #[inline]
+    fn wrap_reset_to(&mut self, start: &Observation<Self>) -> Result<Observation<Self>, EnvError> {
+        self.inner_mut().reset_to(start)
+    }
+
+    /// [`Environment::step`]; the inner one's by default.
+    #[inline]
+    fn wrap_step(&mut self, action: usize, rng: &mut Stream) -> Step<Observation<Self>, Info<Self>> {
+        self.inner_mut().step(action, rng)
+    }
+
+    /// [`Environment::evaluating`]; the inner one's by default.
+    #[inline]
+    fn wrap_evaluating(&mut self, on: bool) {
+        self.inner_mut().evaluating(on);
+    }
+}
+
+/// The observation of a [`Wrapper`]'s inner environment.
+pub type Observation<W> = <<W as Wrapper>::Inner as Environment>::Observation;
+/// The info value of a [`Wrapper`]'s inner environment.
+pub type Info<W> = <<W as Wrapper>::Inner as Environment>::Info;
+
+impl<W: Wrapper> Environment for W {
+    type Observation = Observation<W>;
+    type Info = Info<W>;
+
+    #[inline]
     fn observation_space(&self) -> &ObservationSpace {
-        (**self).observation_space()
+        self.inner().observation_space()
     }
 
+    #[inline]
     fn action_space(&self) -> &ActionSpace {
-        (**self).action_space()
+        self.inner().action_space()
     }
 
+    #[inline]
     fn discount(&self) -> f64 {
-        (**self).discount()
+        self.inner().discount()
     }
 
+    #[inline]
     fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info) {
-        (**self).reset(rng)
+        self.wrap_reset(rng)
     }
 
+    #[inline]
     fn reset_to(&mut self, start: &Self::Observation) -> Result<Self::Observation, EnvError> {
-        (**self).reset_to(start)
+        self.wrap_reset_to(start)
     }
 
     #[inline]
     fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
-        (**self).step(action, rng)
+        self.wrap_step(action, rng)
+    }
+
+    #[inline]
+    fn evaluating(&mut self, on: bool) {
+        self.wrap_evaluating(on);
+    }
+}
+
+/// A boxed environment is its inner one.
+impl<E: Environment + ?Sized> Wrapper for Box<E> {
+    type Inner = E;
+
+    #[inline]
+    fn inner(&self) -> &E {
+        self
+    }
+
+    #[inline]
+    fn inner_mut(&mut self) -> &mut E {
+        self
+    }
+}
+
+/// A [`VectorEnvironment`] that wraps another, as [`Wrapper`] wraps an
+/// [`Environment`]: the copies, spaces and discount are the inner one's,
+/// and every other method forwards to it unless its hook is overridden.
+pub trait VectorWrapper {
+    /// The wrapped vector environment.
+    type Inner: VectorEnvironment + ?Sized;
+
+    /// The wrapped vector environment.
+    fn inner(&self) -> &Self::Inner;
+
+    /// The wrapped vector environment, to step.
+    fn inner_mut(&mut self) -> &mut Self::Inner;
+
+    /// [`VectorEnvironment::reset`]; the inner one's by default.
+    fn wrap_reset(&mut self, rng: &mut Stream) -> Vec<VectorObservation<Self>> {
+        self.inner_mut().reset(rng)
+    }
+
+    /// [`VectorEnvironment::step`]; the inner one's by default.
+    fn wrap_step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<VectorObservation<Self>>> {
+        self.inner_mut().step(actions, rng)
+    }
+
+    /// [`VectorEnvironment::restart`]; the inner one's by default.
+    fn wrap_restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<VectorObservation<Self>>> {
+        self.inner_mut().restart(which, rng)
+    }
+
+    /// [`VectorEnvironment::evaluating`]; the inner one's by default.
+    fn wrap_evaluating(&mut self, on: bool) {
+        self.inner_mut().evaluating(on);
+    }
+}
+
+/// The observation of one copy of a [`VectorWrapper`]'s inner environment.
+pub type VectorObservation<W> = <<W as VectorWrapper>::Inner as VectorEnvironment>::Observation;
+
+impl<W: VectorWrapper> VectorEnvironment for W {
+    type Observation = VectorObservation<W>;
+
+    fn copies(&self) -> usize {
+        self.inner().copies()
+    }
+
+    fn observation_space(&self) -> &ObservationSpace {
+        self.inner().observation_space()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.inner().action_space()
+    }
+
+    fn discount(&self) -> f64 {
+        self.inner().discount()
+    }
+
+    fn reset(&mut self, rng: &mut Stream) -> Vec<Self::Observation> {
+        self.wrap_reset(rng)
+    }
+
+    fn step(&mut self, actions: &[usize], rng: &mut Stream) -> Vec<VectorStep<Self::Observation>> {
+        self.wrap_step(actions, rng)
+    }
+
+    fn restart(&mut self, which: &[bool], rng: &mut Stream) -> Vec<Option<Self::Observation>> {
+        self.wrap_restart(which, rng)
     }
 
     fn evaluating(&mut self, on: bool) {
-        (**self).evaluating(on);
+        self.wrap_evaluating(on);
     }
 }
 
@@ -282,41 +449,32 @@ impl<E> TimeLimit<E> {
     }
 }
 
-impl<E: Environment> Environment for TimeLimit<E> {
-    type Observation = E::Observation;
-    type Info = E::Info;
+impl<E: Environment> Wrapper for TimeLimit<E> {
+    type Inner = E;
 
-    fn observation_space(&self) -> &ObservationSpace {
-        self.env.observation_space()
+    fn inner(&self) -> &E {
+        &self.env
     }
 
-    fn action_space(&self) -> &ActionSpace {
-        self.env.action_space()
+    fn inner_mut(&mut self) -> &mut E {
+        &mut self.env
     }
 
-    fn discount(&self) -> f64 {
-        self.env.discount()
-    }
-
-    fn reset(&mut self, rng: &mut Stream) -> (Self::Observation, Self::Info) {
+    fn wrap_reset(&mut self, rng: &mut Stream) -> (E::Observation, E::Info) {
         self.elapsed = 0;
         self.env.reset(rng)
     }
 
-    fn reset_to(&mut self, start: &Self::Observation) -> Result<Self::Observation, EnvError> {
+    fn wrap_reset_to(&mut self, start: &E::Observation) -> Result<E::Observation, EnvError> {
         self.elapsed = 0;
         self.env.reset_to(start)
     }
 
     #[inline]
-    fn step(&mut self, action: usize, rng: &mut Stream) -> Step<Self::Observation, Self::Info> {
+    fn wrap_step(&mut self, action: usize, rng: &mut Stream) -> Step<E::Observation, E::Info> {
         let mut step = self.env.step(action, rng);
         self.elapsed += 1;
         step.truncated |= self.elapsed >= self.max_steps && !step.terminated;
         step
-    }
-
-    fn evaluating(&mut self, on: bool) {
-        self.env.evaluating(on);
     }
 }
