@@ -29,7 +29,7 @@
 
 mod finite;
 
-use crate::error::EnvError;
+use crate::error::{EnvError, ParamError};
 pub use finite::FiniteEnv;
 
 use crate::mdp::ActionSpace;
@@ -60,6 +60,67 @@ impl BoxSpace {
     }
 }
 
+/// Most features active at one observation. The learners keep an
+/// observation's active features (a tile coder's, one per tiling) in fixed
+/// arrays of this size; [`MAX_TILINGS`](crate::learn::MAX_TILINGS) is this.
+pub const MAX_ACTIVE_FEATURES: usize = 64;
+
+/// Features given as the observation itself: `active` indices in
+/// `0..n`, the rows of a table of `n` features (e.g. a user's own tile
+/// coding, or the indices of a hashed one). An index may repeat: its row
+/// then counts as often as it appears, a feature of value 2, and a step
+/// moves `Q(x, a)` by more than `alpha * delta` (by `alpha * delta *
+/// sum_f c_f^2 / active` for counts `c_f`).
+///
+/// ```
+/// use action_transfer::learn::{ActionCoding, ActionValues, ActiveFeatures, TiledQ};
+/// use action_transfer::mdp::ActionSpace;
+/// let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
+/// let features = ActiveFeatures::new(10, 2).unwrap();
+/// let q: TiledQ<Vec<u32>, ActiveFeatures> =
+///     TiledQ::with_tiles(&space, &[0, 1, 2], &ActionCoding::Tabular, features, 4.0);
+/// // Each of the 2 active rows holds 4 / 2: Q sums them.
+/// assert_eq!(q.q_values(&vec![3, 7], &mut q.cursor()), vec![4.0; 3]);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActiveFeatures {
+    n: usize,
+    active: usize,
+}
+
+impl ActiveFeatures {
+    /// `active` indices out of `n` features: `n` at least 1 and below
+    /// `2^32`, `active` 1 to [`MAX_ACTIVE_FEATURES`].
+    pub fn new(n: usize, active: usize) -> Result<Self, ParamError> {
+        if n == 0 || n > u32::MAX as usize {
+            return Err(ParamError::new(
+                "n_features",
+                format!("must be 1 to {}, found {n}", u32::MAX),
+            ));
+        }
+        if active == 0 || active > MAX_ACTIVE_FEATURES {
+            return Err(ParamError::new(
+                "active_features",
+                format!("must be 1 to {MAX_ACTIVE_FEATURES}, found {active}"),
+            ));
+        }
+        Ok(Self { n, active })
+    }
+
+    /// Number of features (rows of the table).
+    #[inline]
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Features active at every observation.
+    #[inline]
+    pub fn active(&self) -> usize {
+        self.active
+    }
+}
+
 /// Where observations live.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ObservationSpace {
@@ -69,7 +130,7 @@ pub enum ObservationSpace {
     Box(BoxSpace),
     /// Features: the observation is the indices of its active features
     /// (a user's own coding of what the environment observes).
-    Features(crate::learn::ActiveFeatures),
+    Features(ActiveFeatures),
 }
 
 impl ObservationSpace {

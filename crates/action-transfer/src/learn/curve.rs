@@ -3,7 +3,7 @@
 //! docs/method.md, "Performance measure": a curve point at episode `n` is
 //! the highest average state value of any greedy policy discovered up to
 //! `n`, each policy evaluated externally (on the true model where there is
-//! one, [`PolicyEvaluator`]; by Monte Carlo rollouts otherwise,
+//! one, [`PolicyEvaluator`](super::PolicyEvaluator); by Monte Carlo rollouts otherwise,
 //! [`MonteCarloEvaluator`](super::MonteCarloEvaluator)), never by the
 //! learner's own estimates. Policies are observed at checkpoints, so
 //! "discovered" means "greedy at a checkpoint" — and, by default
@@ -19,14 +19,11 @@ use serde::{Deserialize, Serialize};
 use super::evaluate::Evaluator;
 use super::qlearning::{Observer, QLearner, QLearning};
 use super::task::Task;
-use super::values::{ActionValues, QTable, Readmit};
+use super::values::ActionValues;
 use crate::action_set::ActionSet;
 use crate::env::{Environment, VectorEnvironment};
-use crate::error::EnvError;
 use crate::error::{ParamError, RunError};
-use crate::mdp::FiniteMdp;
 use crate::rng::Stream;
-use crate::solve::{PolicyEvaluation, SolveOptions, mean};
 
 /// Values recorded at each checkpoint of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,56 +94,6 @@ impl std::str::FromStr for BestSoFar {
                 format!("must be \"learned\" or \"including-untrained\", found {s:?}"),
             )),
         }
-    }
-}
-
-/// Exact evaluation of successive greedy policies, warm-started from the
-/// previous one's values and skipped when the policy has not changed.
-#[derive(Debug, Clone)]
-pub struct PolicyEvaluator<'a> {
-    mdp: &'a FiniteMdp,
-    evaluation: PolicyEvaluation<'a>,
-    options: SolveOptions,
-    last_policy: Vec<usize>,
-    last_values: Vec<f64>,
-    last_average: f64,
-}
-
-impl<'a> PolicyEvaluator<'a> {
-    /// Evaluates to a residual of 1e-9 (values within 2e-8 of exact).
-    pub fn new(mdp: &'a FiniteMdp) -> Self {
-        Self {
-            mdp,
-            evaluation: PolicyEvaluation::new(mdp),
-            options: SolveOptions::with_tolerance(1e-9),
-            last_policy: Vec::new(),
-            last_values: Vec::new(),
-            last_average: f64::NAN,
-        }
-    }
-
-    /// Average over all states of `V^pi`.
-    pub fn average_value(&mut self, policy: &[usize]) -> f64 {
-        if policy != self.last_policy.as_slice() {
-            let initial = (!self.last_values.is_empty()).then_some(self.last_values.as_slice());
-            let solution = self.evaluation.evaluate(policy, None, initial, self.options);
-            self.last_average = mean(&solution.values);
-            self.last_values = solution.values;
-            self.last_policy = policy.to_vec();
-        }
-        self.last_average
-    }
-}
-
-impl Evaluator<QTable> for PolicyEvaluator<'_> {
-    fn evaluate(&mut self, table: &QTable) -> Result<f64, EnvError> {
-        Ok(self.average_value(&table.greedy_policy()))
-    }
-}
-
-impl Evaluator<Readmit<QTable>> for PolicyEvaluator<'_> {
-    fn evaluate(&mut self, table: &Readmit<QTable>) -> Result<f64, EnvError> {
-        Ok(self.average_value(&table.greedy_policy(self.mdp.n_states())))
     }
 }
 

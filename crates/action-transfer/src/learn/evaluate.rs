@@ -25,11 +25,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::values::ActionValues;
+use super::values::{ActionValues, QTable, Readmit};
 use crate::env::Environment;
 use crate::error::EnvError;
 use crate::error::ParamError;
+use crate::mdp::FiniteMdp;
 use crate::rng::stream;
+use crate::solve::{PolicyEvaluation, SolveOptions, mean};
 
 /// Options of the Monte Carlo evaluator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -187,5 +189,55 @@ where
             &self.evaluation.monte_carlo,
         )?
         .mean)
+    }
+}
+
+/// Exact evaluation of successive greedy policies, warm-started from the
+/// previous one's values and skipped when the policy has not changed.
+#[derive(Debug, Clone)]
+pub struct PolicyEvaluator<'a> {
+    mdp: &'a FiniteMdp,
+    evaluation: PolicyEvaluation<'a>,
+    options: SolveOptions,
+    last_policy: Vec<usize>,
+    last_values: Vec<f64>,
+    last_average: f64,
+}
+
+impl<'a> PolicyEvaluator<'a> {
+    /// Evaluates to a residual of 1e-9 (values within 2e-8 of exact).
+    pub fn new(mdp: &'a FiniteMdp) -> Self {
+        Self {
+            mdp,
+            evaluation: PolicyEvaluation::new(mdp),
+            options: SolveOptions::with_tolerance(1e-9),
+            last_policy: Vec::new(),
+            last_values: Vec::new(),
+            last_average: f64::NAN,
+        }
+    }
+
+    /// Average over all states of `V^pi`.
+    pub fn average_value(&mut self, policy: &[usize]) -> f64 {
+        if policy != self.last_policy.as_slice() {
+            let initial = (!self.last_values.is_empty()).then_some(self.last_values.as_slice());
+            let solution = self.evaluation.evaluate(policy, None, initial, self.options);
+            self.last_average = mean(&solution.values);
+            self.last_values = solution.values;
+            self.last_policy = policy.to_vec();
+        }
+        self.last_average
+    }
+}
+
+impl Evaluator<QTable> for PolicyEvaluator<'_> {
+    fn evaluate(&mut self, table: &QTable) -> Result<f64, EnvError> {
+        Ok(self.average_value(&table.greedy_policy()))
+    }
+}
+
+impl Evaluator<Readmit<QTable>> for PolicyEvaluator<'_> {
+    fn evaluate(&mut self, table: &Readmit<QTable>) -> Result<f64, EnvError> {
+        Ok(self.average_value(&table.greedy_policy(self.mdp.n_states())))
     }
 }

@@ -14,11 +14,10 @@ mod values;
 pub use coding::{ActionCoding, Kernel, MAX_DEGREE, Polynomial, coordinates, legendre};
 pub(crate) use curve::task_curve;
 pub use curve::{
-    BestSoFar, LearningCurve, PolicyEvaluator, learning_curve, record_curve, record_curve_until,
-    record_curve_vector_until,
+    BestSoFar, LearningCurve, learning_curve, record_curve, record_curve_until, record_curve_vector_until,
 };
 pub use evaluate::{
-    Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, ValueEstimate, monte_carlo_value,
+    Evaluation, Evaluator, MonteCarlo, MonteCarloEvaluator, PolicyEvaluator, ValueEstimate, monte_carlo_value,
 };
 pub(crate) use qlearning::EveryEpisodes;
 pub use qlearning::{Experience, Observer, QLearner, QLearning, VisitAlpha};

@@ -6,8 +6,7 @@
 //! regular transfer, RTP and the Figure 8 experiment are written once over
 //! [`Task`], and a new domain costs one implementation of it.
 
-use super::curve::PolicyEvaluator;
-use super::evaluate::Evaluator;
+use super::evaluate::{Evaluator, PolicyEvaluator};
 use super::qlearning::{QLearner, QLearning};
 use super::values::{ActionValues, QTable, Readmit};
 use crate::action_set::ActionSet;

@@ -25,10 +25,11 @@ mod tiled;
 
 use multiversion::multiversion;
 
+pub use crate::env::ActiveFeatures;
 pub use copies::{Copies, HeldTargets, QStack, Separate};
 pub use readmit::Readmit;
 pub use table::QTable;
-pub use tiled::{ActiveFeatures, Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ, Tiler};
+pub use tiled::{Greedy, MAX_TILINGS, StateTiles, StateTiling, TileCursor, TiledQ, Tiler};
 
 /// `Q(s, ·)` over an action set, as the learner and RTP's perturbed tables
 /// read and update it.

@@ -28,14 +28,14 @@ use std::marker::PhantomData;
 use multiversion::multiversion;
 
 use super::{ActionValues, Separate, argmax, max_f32};
-use crate::env::BoxSpace;
+use crate::env::{ActiveFeatures, BoxSpace};
 use crate::error::{ParamError, check_positive};
 use crate::experiment::limits::MAX_STATE_TILES;
 use crate::learn::coding::{ActionCoding, Kernel};
 use crate::mdp::ActionSpace;
 
 /// Largest number of state tilings (indices are kept in fixed arrays).
-pub const MAX_TILINGS: usize = 64;
+pub const MAX_TILINGS: usize = crate::env::MAX_ACTIVE_FEATURES;
 
 /// Tile coding over a `Box` state. The default, 8 tilings of width 1 (one
 /// cell of the grid worlds), resolves the value function to an eighth of a
@@ -345,71 +345,17 @@ impl<O: AsRef<[f64]>> Tiler<O> for StateTiles {
     }
 }
 
-/// Features given as the observation itself: `active` indices in
-/// `0..n`, the rows of a table of `n` features (e.g. a user's own tile
-/// coding, or the indices of a hashed one). An index may repeat: its row
-/// then counts as often as it appears, a feature of value 2, and a step
-/// moves `Q(x, a)` by more than `alpha * delta` (by `alpha * delta *
-/// sum_f c_f^2 / active` for counts `c_f`).
-///
-/// ```
-/// use action_transfer::learn::{ActionCoding, ActionValues, ActiveFeatures, TiledQ};
-/// use action_transfer::mdp::ActionSpace;
-/// let space = ActionSpace::plain(vec!["a".into(), "b".into(), "c".into()]);
-/// let features = ActiveFeatures::new(10, 2).unwrap();
-/// let q: TiledQ<Vec<u32>, ActiveFeatures> =
-///     TiledQ::with_tiles(&space, &[0, 1, 2], &ActionCoding::Tabular, features, 4.0);
-/// // Each of the 2 active rows holds 4 / 2: Q sums them.
-/// assert_eq!(q.q_values(&vec![3, 7], &mut q.cursor()), vec![4.0; 3]);
-/// ```
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ActiveFeatures {
-    n: usize,
-    active: usize,
-}
-
-impl ActiveFeatures {
-    /// `active` indices out of `n` features: `n` at least 1 and below
-    /// `2^32`, `active` 1 to [`MAX_TILINGS`].
-    pub fn new(n: usize, active: usize) -> Result<Self, ParamError> {
-        if n == 0 || n > u32::MAX as usize {
-            return Err(ParamError::new(
-                "n_features",
-                format!("must be 1 to {}, found {n}", u32::MAX),
-            ));
-        }
-        if active == 0 || active > MAX_TILINGS {
-            return Err(ParamError::new(
-                "active_features",
-                format!("must be 1 to {MAX_TILINGS}, found {active}"),
-            ));
-        }
-        Ok(Self { n, active })
-    }
-
-    /// Number of features (rows of the table).
-    pub fn n(&self) -> usize {
-        self.n
-    }
-
-    /// Features active at every observation.
-    pub fn active(&self) -> usize {
-        self.active
-    }
-}
-
 impl<O: AsRef<[u32]>> Tiler<O> for ActiveFeatures {
     fn tilings(&self) -> usize {
-        self.active
+        self.active()
     }
 
     fn n_tiles(&self) -> usize {
-        self.n
+        self.n()
     }
 
     fn first_tiles(&self) -> usize {
-        self.n
+        self.n()
     }
 
     /// Copies the observation's indices (which must be `active` indices
@@ -417,8 +363,8 @@ impl<O: AsRef<[u32]>> Tiler<O> for ActiveFeatures {
     #[inline]
     fn tiles_of(&self, observation: &O, out: &mut [u32]) {
         let indices = observation.as_ref();
-        debug_assert!(indices.len() == self.active && indices.iter().all(|&i| (i as usize) < self.n));
-        out[..self.active].copy_from_slice(&indices[..self.active]);
+        debug_assert!(indices.len() == self.active() && indices.iter().all(|&i| (i as usize) < self.n()));
+        out[..self.active()].copy_from_slice(&indices[..self.active()]);
     }
 
     #[inline]
