@@ -227,12 +227,6 @@ pub struct MountainCarConfig {
     pub power: std::collections::BTreeMap<String, f64>,
 }
 
-impl GymnasiumConfig {
-    /// The keys that may be absent (and so may be set by an override that
-    /// finds no key to replace).
-    pub const OPTIONAL_KEYS: &'static [&'static str] = &["bounds"];
-}
-
 /// How the auxiliary tasks are solved.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -406,11 +400,6 @@ impl Config {
         table.insert("map_sha256".into(), hashes.into());
         sha256_hex(doc.to_string().as_bytes())
     }
-
-    /// The top-level keys that may be absent (they take their defaults),
-    /// and are written only when they differ from them; `--set` may give
-    /// them.
-    pub const OPTIONAL_KEYS: &'static [&'static str] = &["memory_limit"];
 
     /// The keys that only the primary runs and the report read: never part
     /// of [`Config::auxiliary_key`]. (`learner` is left out too, except

@@ -6,7 +6,6 @@
 
 use serde::de::DeserializeOwned;
 
-use super::config::{Config, GymnasiumConfig};
 use crate::error::{ConfigError, ParamError, bail_config as bail};
 use crate::learn::QLearning;
 use crate::transfer::Readmission;
@@ -144,6 +143,15 @@ fn learner_table(
     Ok((section.learner, section.readmit))
 }
 
+/// The keys of a config's `[gymnasium]` section that may be absent (and so
+/// may be set by an override that finds no key to replace): its `bounds`.
+const GYMNASIUM_OPTIONAL_KEYS: &[&str] = &["bounds"];
+
+/// The config's top-level keys that may be absent (they take their
+/// defaults, and are written only when they differ from them): its
+/// `memory_limit`.
+const TOP_OPTIONAL_KEYS: &[&str] = &["memory_limit"];
+
 /// The switches that also take a table of options: `readmit = true`, or
 /// `readmit.share = 0.2` (which turns it on).
 const OPTION_TABLES: &[&str] = &["readmit"];
@@ -166,8 +174,8 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     while let Some(part) = parts.next() {
         if parts.peek().is_none() {
             let optional = QLearning::OPTIONAL_KEYS.contains(&part)
-                || GymnasiumConfig::OPTIONAL_KEYS.contains(&part)
-                || (top && Config::OPTIONAL_KEYS.contains(&part));
+                || GYMNASIUM_OPTIONAL_KEYS.contains(&part)
+                || (top && TOP_OPTIONAL_KEYS.contains(&part));
             if !open && !current.contains_key(part) && !optional {
                 bail!("unknown key {key:?}");
             }
