@@ -60,7 +60,7 @@ def _batch_length(batch: Any, i: int) -> int:
     return shape[0]
 
 
-def _rows(value: Any, i: int, n: int, heads: Optional[int], actions: Optional[int]) -> np.ndarray:
+def _rows(value: Any, i: int, n: int, heads: Optional[int]) -> np.ndarray:
     """``q``'s answer for batch ``i`` as finite ``float64`` rows, checked."""
     try:
         q = np.asarray(value, dtype=np.float64)
@@ -69,8 +69,6 @@ def _rows(value: Any, i: int, n: int, heads: Optional[int], actions: Optional[in
     form = "(n, actions)" if heads is None else f"(n, {heads}, actions)"
     if q.ndim != (2 if heads is None else 3) or q.shape[0] != n or (heads is not None and q.shape[1] != heads):
         raise ValueError(f"q: batch {i} of {n} observations gave shape {q.shape}, expected {form}")
-    if actions is not None and q.shape[-1] != actions:
-        raise ValueError(f"q: batch {i} gave {q.shape[-1]} actions per row, the space has {actions}")
     if q.shape[-1] == 0:
         raise ValueError(f"q: batch {i} gave no actions")
     bad = ~np.isfinite(q)
@@ -105,7 +103,7 @@ def _space_of(space: Any, labels: Any, n: int) -> _core.ActionSpace:
 
 
 def _mismatch(space_n: int, n: int) -> Any:
-    raise ValueError(f"q: gave {n} actions per row, the space has {space_n}")
+    raise ValueError(f"q: batch 0 gave {n} actions per row, the space has {space_n}")
 
 
 def transfer_from(
@@ -198,7 +196,7 @@ def transfer_from(
         batches = []
         for i, b in enumerate(_batches(observations)):
             n = _batch_length(b, i)
-            batches.append((b, _rows(q(b), i, n, heads, None)))
+            batches.append((b, _rows(q(b), i, n, heads)))
         if not batches:
             raise ValueError("observations: no batches")
     else:
@@ -208,7 +206,7 @@ def transfer_from(
             raise ValueError("q: no rows (an empty array of values)")
         if heads is not None and observations is None:
             raise ValueError('observations: method="rtp" needs the states the rows are at, for the fixed regions')
-        batches = [(observations, _rows(value, 0, n, heads, None))]
+        batches = [(observations, _rows(value, 0, n, heads))]
     n_actions = batches[0][1].shape[-1]
     for i, (_, rows) in enumerate(batches):
         if rows.shape[-1] != n_actions:

@@ -89,7 +89,7 @@ def test_labels_and_spaces_name_the_actions():
         (lambda b: np.where(b[:, None] == 2, np.inf, 0.0) + np.zeros(3), [np.arange(2), np.arange(4)], {},
          r"q: batch 1 has NaN or infinite values \(row 2\)"),
         (lambda b: np.zeros((len(b), 3)), np.arange(4), {"space": gym.spaces.Discrete(4)},
-         r"q: gave 3 actions per row, the space has 4"),
+         r"q: batch 0 gave 3 actions per row, the space has 4"),
         (lambda b: np.zeros((len(b), 3)), np.arange(0), {}, r"observations: batch 0 is empty"),
         (lambda b: np.zeros((len(b), 3)), [], {}, r"observations: no batches"),
         (lambda b: np.zeros((len(b), 3)), [1, 2], {}, r"observations: batch 0 is a single value"),
