@@ -115,6 +115,10 @@ pub enum ActionSetError {
     /// The JSON is not an action-set document.
     #[error("not an action set: {0}")]
     Format(String),
+    /// Action values that give no set ([`ActionSet::of_values`]): a row of
+    /// the wrong length, or one without a finite maximum.
+    #[error("{0}")]
+    Values(String),
     /// Sets that cannot be combined ([`ActionSet::union_of`]): no sets, or
     /// not one source name per set, or a set outside the action space.
     #[error("cannot combine the sets: {0}")]
@@ -236,7 +240,7 @@ impl ActionSet {
     /// # Errors
     ///
     /// A row whose length is not `n_actions`, or one without a finite
-    /// maximum ([`ActionSetError::Format`], naming the row).
+    /// maximum ([`ActionSetError::Values`], naming the row).
     ///
     /// ```
     /// use action_transfer::action_set::{ActionSet, Keep};
@@ -257,14 +261,14 @@ impl ActionSet {
         for (i, row) in rows.into_iter().enumerate() {
             let row = row.as_ref();
             if row.len() != n_actions {
-                return Err(ActionSetError::Format(format!(
+                return Err(ActionSetError::Values(format!(
                     "row {i} has {} values for {n_actions} actions",
                     row.len()
                 )));
             }
             let kept = keep
                 .kept(row)
-                .ok_or_else(|| ActionSetError::Format(format!("row {i} has no finite maximum")))?;
+                .ok_or_else(|| ActionSetError::Values(format!("row {i} has no finite maximum")))?;
             for a in kept {
                 counts[a] += 1.0;
             }
@@ -816,6 +820,59 @@ mod tests {
 
     fn names(names: &[&str]) -> Vec<String> {
         names.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn values_keep_the_first_maximum_or_every_near_one() {
+        let rows: [&[f32]; 3] = [&[0.0, 2.0, 2.0], &[5.0, -1.0, 4.5], &[f32::NAN, 1.0, 0.0]];
+        let greedy = ActionSet::of_values(rows, 3, Keep::Greedy).unwrap().unwrap();
+        // Ties go to the first; a NaN is no maximum.
+        assert_eq!(greedy.actions(), &[0, 1]);
+        assert_eq!(greedy.relevance(), &[1.0 / 3.0, 2.0 / 3.0]);
+        let near = ActionSet::of_values(rows, 3, Keep::Within(0.5)).unwrap().unwrap();
+        assert_eq!(near.relevance(), &[0.2, 0.4, 0.4]);
+        assert_eq!(
+            ActionSet::of_values(Vec::<Vec<f64>>::new(), 3, Keep::Greedy).unwrap(),
+            None
+        );
+    }
+
+    #[test]
+    fn values_in_a_spaces_tie_order_prefer_the_lowest_parameter() {
+        use crate::mdp::Action;
+        let space = ActionSpace::new(
+            names(&["N", "S"]),
+            vec![
+                Action {
+                    label: "N0.9".into(),
+                    group: 0,
+                    param: Some(0.9),
+                },
+                Action {
+                    label: "S0.1".into(),
+                    group: 1,
+                    param: Some(0.1),
+                },
+            ],
+        );
+        let keep = Keep::GreedyInOrder {
+            space: &space,
+            ties: 1e-9,
+        };
+        let pick = |row: [f64; 2]| ActionSet::of_values([row], 2, keep).unwrap().unwrap().actions()[0];
+        assert_eq!(pick([1.0, 1.0]), 1);
+        assert_eq!(pick([1.0 + 1e-10, 1.0]), 1);
+        assert_eq!(pick([1.0 + 1e-8, 1.0]), 0);
+    }
+
+    #[test]
+    fn values_of_the_wrong_length_or_without_a_maximum_name_the_row() {
+        let short: [&[f64]; 2] = [&[1.0, 2.0], &[1.0]];
+        let e = ActionSet::of_values(short, 2, Keep::Greedy).unwrap_err();
+        assert_eq!(e.to_string(), "row 1 has 1 values for 2 actions");
+        let empty: [&[f64]; 1] = [&[f64::NAN, f64::INFINITY]];
+        let e = ActionSet::of_values(empty, 2, Keep::Greedy).unwrap_err();
+        assert_eq!(e.to_string(), "row 0 has no finite maximum");
     }
 
     #[test]
