@@ -168,6 +168,9 @@ def values_set(space: ActionSpace, q: bytes, rows: int, keep: str, tolerance: fl
     """The set of ``rows`` rows of little-endian ``float64`` action values by the rule ``keep``
     (``"greedy"``, ``"space"`` or ``"within"`` ``tolerance``); None for no rows."""
 
+def tie_tolerance() -> float:
+    """The exact solver's tie tolerance (1e-9)."""
+
 def rtp_union(regular: ActionSet, trials: Sequence[ActionSet], phi: float, k: int) -> ActionSet:
     """RTP's set: the regular set and the perturbed heads' sets, relevances averaged."""
 

@@ -114,7 +114,7 @@ def transfer_from(
     labels: Any = None,
     space: Any = None,
     *,
-    ties: str = "index",
+    ties: Union[str, float] = "index",
     perturbation: Any = None,
 ) -> _core.ActionSet:
     """The transferred action set of a value function.
@@ -155,8 +155,11 @@ def transfer_from(
             state keeps: ``"index"`` (default) the lowest index, exact
             comparison (numpy's ``argmax``; the library's learned tables);
             ``"space"`` the exact solver's rule, the first in ``space``'s
-            tie order (lowest parameter, then group) among the values
-            within the solver's tie tolerance (1e-9) of the maximum.
+            tie order (lowest parameter, then group, then index) among the
+            values within the solver's tie tolerance (1e-9) of the maximum;
+            a number ``e >= 0``, the same rule with the values within ``e``
+            tied (for values known only to ``e``: equivalent actions then
+            give one action, the first, instead of whichever noise favours).
         perturbation: With ``method="rtp"``: the ``Perturbation`` the heads
             learned under (its ``fixed`` regions are left out of each
             head's set).
@@ -182,8 +185,14 @@ def transfer_from(
     """
     if method not in ("regular", "rtp"):
         raise ValueError(f'method: expected "regular" or "rtp", found {method!r}')
-    if ties not in _TIES:
-        raise ValueError(f'ties: expected "index" or "space", found {ties!r}')
+    if isinstance(ties, str):
+        if ties not in _TIES:
+            raise ValueError(f'ties: expected "index", "space" or a number >= 0, found {ties!r}')
+        within = 0.0 if ties == "index" else _core.tie_tolerance()
+    else:
+        within = _checks.number("ties", ties)
+        if within < 0:
+            raise ValueError(f'ties: expected "index", "space" or a number >= 0, found {ties!r}')
     tolerance = _checks.number("tolerance", tolerance)
     if not math.isfinite(tolerance) or tolerance < 0:
         raise ValueError(f"tolerance: expected a finite number >= 0, found {tolerance!r}")
@@ -216,7 +225,7 @@ def transfer_from(
 
     def set_of(rows: np.ndarray) -> Optional[_core.ActionSet]:
         data = np.ascontiguousarray(rows, dtype="<f8")
-        return _core.values_set(found, data.tobytes(), data.shape[0], keep, tolerance)
+        return _core.values_set(found, data.tobytes(), data.shape[0], keep, tolerance if keep == "within" else within)
 
     regular = set_of(np.concatenate([rows if heads is None else rows[:, 0] for _, rows in batches]))
     if heads is None:

@@ -17,7 +17,9 @@ Re-admission is not offered: it is a property of the library's own
 Q-learner (relevance-weighted exploration), not of SB3's DQN.
 
 Every run is a job file written atomically, so a rerun resumes where it
-stopped. Results go to ``OUT/<game>/``: ``REPORT.md``, ``results.json``,
+stopped. A set equal to one already learned (T equal to the full set, say)
+is not learned again: the runs are deterministic, so its job files are
+that set's, marked ``same_as``, and the report says so. Results go to ``OUT/<game>/``: ``REPORT.md``, ``results.json``,
 ``curves.csv`` (return against frames, mean and standard error over seeds)
 and ``return.png``.
 
@@ -96,7 +98,7 @@ def _run(frames: int, env: gym.Env, model: Any) -> tuple[list[tuple[int, float]]
     return ends, time.time() - wall, time.process_time() - cpu
 
 
-def auxiliary_job(game: str, frames: int, seed: int, states: int) -> dict[str, Any]:
+def auxiliary_job(game: str, frames: int, seed: int, states: int, values_path: Path) -> dict[str, Any]:
     import torch as th
 
     import action_transfer as at
@@ -111,6 +113,10 @@ def auxiliary_job(game: str, frames: int, seed: int, states: int) -> dict[str, A
     space = at.action_space_of(env, labels=NAMES)
     regular = at.transfer_from(model.main_q, walked, space=space)
     rtp = at.transfer_from(model.head_q, walked, method="rtp", perturbation=perturbation, space=space)
+    # The values the sets were taken from, kept so that other rules (a tie
+    # tolerance, say) can be measured on them without learning again.
+    states = np.concatenate(walked)
+    np.savez_compressed(values_path, q=model.head_q(states).astype(np.float32), fixed=perturbation.fixed(states))
     return {
         "frames": frames, "wall_s": wall, "cpu_s": cpu, "ends": ends,
         "states": int(sum(len(w) for w in walked)), "episodes": states,
@@ -210,11 +216,15 @@ def report(game: str, directory: Path, args: argparse.Namespace) -> None:
         if name == "random":
             shown = f"{len(actions[0])} drawn per seed: {shown}"
         cpu = np.mean([r["cpu_s"] for r in runs])
+        same = sorted({r["same_as"].rsplit("-", 1)[0] for r in runs if "same_as" in r})
+        if same:
+            shown += f" (= {', '.join(same)}: the same runs)"
         lines.append(f"| {name} | {shown} | {mean[-1]:.2f} ± {se[-1]:.2f} | "
                      f"{'not reached' if frames_to is None else f'{frames_to:,}'} | {cpu:.0f} |")
         summary[name] = {"actions": [list(a) for a in actions], "final_mean": float(mean[-1]),
                          "final_se": float(se[-1]), "frames_to_80pct_of_full": frames_to,
-                         "mean": mean.tolist(), "se": se.tolist(), "cpu_s": float(cpu)}
+                         "mean": mean.tolist(), "se": se.tolist(), "cpu_s": float(cpu),
+                         "same_runs_as": same}
     t_rel = {e["label"]: e["relevance"] for e in aux["T"]["actions"]}
     r_rel = {e["label"]: e["relevance"] for e in aux["R"]["actions"]}
     lines += ["", "Relevance of the kept actions (share of the rollout states where each is greedy):", "",
@@ -268,24 +278,39 @@ def main() -> None:
     first, second = [], []
     for game in args.games:
         d = args.out / game / "jobs"
-        first.append(("auxiliary", d / "auxiliary.json", (game, args.aux_frames, 0, args.states)))
+        first.append(("auxiliary", d / "auxiliary.json", (game, args.aux_frames, 0, args.states, d / "auxiliary-q.npz")))
         full = list(range(6))
         for seed in args.seeds:
             first.append(("primary", d / f"full-{seed}.json", (game, full, args.frames, seed)))
             first.append(("primary", d / f"minimal-{seed}.json", (game, minimal_of(game), args.frames, seed)))
     _pool_map(first, args.jobs)
+    copies = []
     for game in args.games:
         d = args.out / game / "jobs"
         aux = json.loads((d / "auxiliary.json").read_text())
         t = [NAMES.index(e["label"]) for e in aux["T"]["actions"]]
         r = [NAMES.index(e["label"]) for e in aux["R"]["actions"]]
+        # A set that another one equals learns nothing new (the runs are
+        # deterministic): its runs are that set's, and its job says so.
+        learned = {}
+        for seed in args.seeds:
+            learned[(tuple(range(6)), seed)] = d / f"full-{seed}.json"
+            learned.setdefault((tuple(minimal_of(game)), seed), d / f"minimal-{seed}.json")
         for seed in args.seeds:
             rng = np.random.default_rng(1000 + seed)
             drawn = sorted(int(a) for a in rng.choice(6, size=len(t), replace=False))
-            second.append(("primary", d / f"T-{seed}.json", (game, t, args.frames, seed)))
-            second.append(("primary", d / f"R-{seed}.json", (game, r, args.frames, seed)))
-            second.append(("primary", d / f"random-{seed}.json", (game, drawn, args.frames, seed)))
+            for name, actions in (("T", t), ("R", r), ("random", drawn)):
+                path = d / f"{name}-{seed}.json"
+                same = learned.get((tuple(actions), seed))
+                if same is not None:
+                    copies.append((same, path))
+                else:
+                    learned[(tuple(actions), seed)] = path
+                    second.append(("primary", path, (game, actions, args.frames, seed)))
     _pool_map(second, args.jobs)
+    for source, path in copies:
+        if not path.exists():
+            write_atomic(path, json.dumps({**json.loads(source.read_text()), "same_as": source.stem}))
     for game in args.games:
         report(game, args.out / game, args)
     print(f"done in {time.time() - started:.0f} s wall (this process {time.process_time() - cpu:.0f} s CPU; "

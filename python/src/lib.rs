@@ -75,6 +75,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(api::learn_callback, m)?)?;
     m.add_function(wrap_pyfunction!(sets::values_set, m)?)?;
     m.add_function(wrap_pyfunction!(sets::rtp_union, m)?)?;
+    m.add_function(wrap_pyfunction!(sets::tie_tolerance, m)?)?;
     m.add_function(wrap_pyfunction!(world::shipped_map, m)?)?;
     m.add_function(wrap_pyfunction!(world::read_task_file, m)?)?;
     m.add_function(wrap_pyfunction!(solution::read_solution_file, m)?)?;

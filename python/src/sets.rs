@@ -469,7 +469,8 @@ impl ActionSet {
 /// `ActionSet::of_values`): `q` holds `rows` rows of `len(space)`
 /// little-endian `float64` values; `keep` is `"greedy"` (the first maximum
 /// in index order), `"space"` (the first in `space`'s tie order among the
-/// values within the exact solver's tie tolerance of the maximum, its rule) or
+/// values within `tolerance` of the maximum: the exact solver's rule at its
+/// tie tolerance) or
 /// `"within"` (every action within `tolerance` of the maximum). None when
 /// there are no rows; ValueError naming the row when one has no finite
 /// maximum.
@@ -494,7 +495,7 @@ pub fn values_set(
         "greedy" => Keep::Greedy,
         "space" => Keep::GreedyInOrder {
             space: &space.space,
-            ties: action_transfer::solve::TIE_TOLERANCE,
+            ties: tolerance,
         },
         "within" => Keep::Within(tolerance),
         other => return Err(PyValueError::new_err(format!("keep: unknown rule {other:?}"))),
@@ -523,4 +524,11 @@ pub fn rtp_union(
         RustSet::rtp_union(&regular.set, sets, phi, k, regular.space.len()),
         &regular.space,
     )
+}
+
+/// The exact solver's tie tolerance: actions whose `Q` is within this of the
+/// best are tied (the library's `solve::TIE_TOLERANCE`).
+#[pyfunction]
+pub fn tie_tolerance() -> f64 {
+    action_transfer::solve::TIE_TOLERANCE
 }

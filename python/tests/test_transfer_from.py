@@ -69,6 +69,13 @@ def test_ties_go_to_the_lowest_index_or_to_the_spaces_order():
     # Within the solver's tie tolerance, 1e-9, is a tie; beyond it is not.
     assert at.transfer_from(q + [[1e-10, 0.0]], space=space, ties="space").labels == ["S0.1"]
     assert at.transfer_from(q + [[1e-8, 0.0]], space=space, ties="space").labels == ["N0.9"]
+    # A number: values within it are tied.
+    assert at.transfer_from(q + [[0.05, 0.0]], space=space, ties=0.1).labels == ["S0.1"]
+    assert at.transfer_from(q + [[0.2, 0.0]], space=space, ties=0.1).labels == ["N0.9"]
+    noisy = np.array([[1.0, 1.02, 0.99], [1.01, 0.98, 1.0], [0.0, 3.0, 0.0]])
+    assert at.transfer_from(noisy).actions == [0, 1]
+    assert at.transfer_from(noisy, ties=0.05).actions == [0, 1]
+    assert at.transfer_from(noisy, ties=0.05).relevance == pytest.approx([2 / 3, 1 / 3])
 
 
 def test_labels_and_spaces_name_the_actions():
@@ -98,7 +105,8 @@ def test_labels_and_spaces_name_the_actions():
         (np.zeros((2, 3)), None, {"tolerance": -0.1}, r"tolerance: expected a finite number >= 0"),
         (np.zeros((2, 3)), None, {"tolerance": float("inf")}, r"tolerance: must be a finite number"),
         (np.zeros((2, 3)), None, {"method": "exact"}, r'method: expected "regular" or "rtp"'),
-        (np.zeros((2, 3)), None, {"ties": "last"}, r'ties: expected "index" or "space"'),
+        (np.zeros((2, 3)), None, {"ties": "last"}, r'ties: expected "index", "space" or a number'),
+        (np.zeros((2, 3)), None, {"ties": -1.0}, r'ties: expected "index", "space" or a number'),
         (np.zeros((2, 3)), None, {"method": "rtp"}, r"perturbation: method=\"rtp\" needs"),
         (lambda b: "values", np.arange(2), {}, r"q: batch 0: expected an array of action values"),
     ],
