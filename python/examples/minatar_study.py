@@ -177,6 +177,50 @@ def curve(ends: list[tuple[int, float]], frames: int) -> np.ndarray:
     return out
 
 
+class _StoredFixed:
+    """The heads' fixed regions at the stored states, indexed by state."""
+
+    def __init__(self, fixed: np.ndarray, phi: float) -> None:
+        self.stored, self.heads, self.phi = fixed, fixed.shape[1], phi
+
+    def fixed(self, index: Any) -> np.ndarray:
+        return self.stored[np.asarray(index)]
+
+
+TIES = [0.001, 0.01, 0.03, 0.1]
+
+
+def tie_tolerance_table(path: Path) -> list[str]:
+    """T and R from the stored values with the values within e of a state's
+    maximum tied (the first in index order kept): the sets only, not
+    learned."""
+    import action_transfer as at
+
+    if not path.exists():
+        return []
+    data = np.load(path)
+    q, fixed = data["q"].astype(np.float64), data["fixed"]
+    space = at.ActionSpace(NAMES, [(n, a, None) for a, n in enumerate(NAMES)])
+    states = np.arange(len(q))
+    main = q[:, 0]
+    spread = np.median(main.max(axis=1) - main.min(axis=1))
+    lines = [
+        f"Sets from the same values with a tie tolerance `ties=e` (values within e of a state's maximum tied, "
+        f"the first in index order kept; NOOP is first). The main head's values: median |Q| "
+        f"{np.median(np.abs(main)):.3g}, median spread of a state's values {spread:.3g}. "
+        "These sets were not learned with.",
+        "",
+        "| ties | T | R |",
+        "|---|---|---|",
+    ]
+    for e in [0.0, *TIES]:
+        t = at.transfer_from(main, space=space, ties=e) if e else at.transfer_from(main, space=space)
+        r = at.transfer_from(lambda i: q[i], states, method="rtp", perturbation=_StoredFixed(fixed, 0.1),
+                             space=space, ties=e if e else "index")
+        lines.append(f"| {e:g} | {', '.join(t.labels)} | {', '.join(r.labels)} |")
+    return lines + [""]
+
+
 def report(game: str, directory: Path, args: argparse.Namespace) -> None:
     aux = json.loads((directory / "jobs" / "auxiliary.json").read_text())
     minimal = minimal_of(game)
@@ -233,6 +277,9 @@ def report(game: str, directory: Path, args: argparse.Namespace) -> None:
         if label in t_rel or label in r_rel:
             lines.append(f"| {label} | {t_rel.get(label, 0):.3f} | {r_rel.get(label, 0):.3f} |")
     lines += ["", f"Auxiliary frames, the cost of T and R: {aux['frames']:,} (the primary runs take {args.frames:,} each).", ""]
+    ties = tie_tolerance_table(directory / "jobs" / "auxiliary-q.npz")
+    if ties:
+        lines += ties
     write_atomic(directory / "REPORT.md", "\n".join(lines))
     write_atomic(directory / "results.json", json.dumps({
         "game": game, "frames": args.frames, "seeds": args.seeds, "bin": BIN, "minimal": minimal,

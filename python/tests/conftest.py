@@ -28,6 +28,16 @@ def atx() -> pathlib.Path:
     return path
 
 
+def load_example(file: str, name: str):
+    """A script of python/examples imported as a module named ``name``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "python" / "examples" / file)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def run_atx(atx: pathlib.Path, *args: str) -> str:
     out = subprocess.run([str(atx), "-q", *args], cwd=REPO, check=True, capture_output=True, text=True)
     return out.stdout

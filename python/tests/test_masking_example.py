@@ -4,7 +4,6 @@ The example itself needs PyTorch and is not run here."""
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 
@@ -15,18 +14,10 @@ from gymnasium import spaces
 
 import action_transfer as at
 
-from conftest import REPO
+from conftest import REPO, load_example
 
 
-def _load_masking():
-    path = REPO / "python" / "examples" / "masking.py"
-    spec = importlib.util.spec_from_file_location("masked_dqn_masking", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-masking = _load_masking()
+masking = load_example("masking.py", "masked_dqn_masking")
 
 
 def test_the_helpers_import_without_torch():

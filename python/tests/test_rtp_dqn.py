@@ -5,26 +5,15 @@ heads learn from the package's perturbed targets."""
 
 from __future__ import annotations
 
-import importlib.util
-
 import gymnasium as gym
-import numpy as np
 import pytest
 
 import action_transfer as at
 
-from conftest import REPO
+from conftest import load_example
 
 th = pytest.importorskip("torch")
 sb3 = pytest.importorskip("stable_baselines3")
-
-
-def _example():
-    path = REPO / "python" / "examples" / "rtp_dqn.py"
-    spec = importlib.util.spec_from_file_location("rtp_dqn_example", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _kwargs():
@@ -33,7 +22,7 @@ def _kwargs():
 
 
 def test_the_main_network_is_dqns_and_the_heads_learn():
-    rtp_dqn = _example()
+    rtp_dqn = load_example("rtp_dqn.py", "rtp_dqn_example")
     th.set_num_threads(1)
     env = gym.make("CartPole-v1")
     plain = sb3.DQN("MlpPolicy", env, **_kwargs())
