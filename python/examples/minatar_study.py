@@ -115,8 +115,8 @@ def auxiliary_job(game: str, frames: int, seed: int, states: int, values_path: P
     rtp = at.transfer_from(model.head_q, walked, method="rtp", perturbation=perturbation, space=space)
     # The values the sets were taken from, kept so that other rules (a tie
     # tolerance, say) can be measured on them without learning again.
-    states = np.concatenate(walked)
-    np.savez_compressed(values_path, q=model.head_q(states).astype(np.float32), fixed=perturbation.fixed(states))
+    seen = np.concatenate(walked)
+    np.savez_compressed(values_path, q=model.head_q(seen).astype(np.float32), fixed=perturbation.fixed(seen))
     return {
         "frames": frames, "wall_s": wall, "cpu_s": cpu, "ends": ends,
         "states": int(sum(len(w) for w in walked)), "episodes": states,
