@@ -120,6 +120,9 @@ class LearnedAgent(_ValuesPolicy):
                 or the file would be over the limit.
             OSError: the file cannot be written.
         """
+        self._write(path)
+
+    def _meta(self) -> tuple[dict[str, Any], Callable[[dict[str, Any]], Any], str, str]:
         bad = self._values.non_finite()
         if bad:
             raise ValueError(
@@ -137,7 +140,7 @@ class LearnedAgent(_ValuesPolicy):
             "space_groups": list(self.space.groups),
             "space_actions": [list(a) for a in self.space.actions],
         }
-        self._write(path, meta, _check, "agent", "observation")
+        return meta, _check, "agent", "observation"
 
     @classmethod
     def load(cls, path: Union[str, os.PathLike], features: Optional[Callable[[Any], Any]] = None) -> "LearnedAgent":
@@ -172,7 +175,10 @@ class LearnedAgent(_ValuesPolicy):
         if features is not None and not callable(features):
             raise ValueError(f"features: expected the feature hook (a function), found {features!r}")
         name = os.fsdecode(os.fspath(path))
-        data = _core.read_solution_file(name)
+        return cls._from_bytes(_core.read_solution_file(name), name, features)
+
+    @classmethod
+    def _from_bytes(cls, data: bytes, name: str, features: Optional[Callable[[Any], Any]]) -> "LearnedAgent":
         meta, parts, q, offset = _read_npz(data, name, _AGENT)
         del data
         try:

@@ -59,12 +59,22 @@ class _ValuesPolicy:
         self.actions = np.asarray(values.actions, dtype=np.int64)
         self.layout = json.loads(values.layout())
 
-    def _write(self, path: Union[str, os.PathLike], meta: dict[str, Any], check: Callable[[dict[str, Any]], Any],
-               name: str, free: str) -> None:
-        """Writes ``meta`` (checked by ``check`` as the loader reads it;
-        ``name`` names the object in messages, ``free`` the fields that may
-        hold what is not JSON data) and the values to ``path``, atomically,
-        with the library's writer of saved values."""
+    def _meta(self) -> tuple[dict[str, Any], Callable[[dict[str, Any]], Any], str, str]:
+        """What a saved file holds besides the values: the metadata, the
+        check the loader applies to it, the object's name in messages and
+        the fields that may hold what is not JSON data."""
+        raise NotImplementedError
+
+    @classmethod
+    def _from_bytes(cls, data: bytes, name: str, features: Optional[Callable[[Any], Any]]) -> Any:
+        """The object a saved file's bytes ``data`` hold (``name`` names
+        them in messages)."""
+        raise NotImplementedError
+
+    def _bytes(self) -> bytes:
+        """The saved file's bytes: the values and the metadata, checked as
+        the loader reads them."""
+        meta, check, name, free = self._meta()
         try:
             check(meta)
             text = json.dumps(meta, allow_nan=False)
@@ -72,7 +82,17 @@ class _ValuesPolicy:
             raise ValueError(f"{e.field or name}: {e.message}") from None
         except (ValueError, TypeError, RecursionError) as e:
             raise ValueError(f"{free}: not JSON data ({e})") from None
-        _core.write_solution_file(os.fsdecode(os.fspath(path)), _npz(self._values, text))
+        return _npz(self._values, text)
+
+    def _write(self, path: Union[str, os.PathLike]) -> None:
+        """Writes the saved file to ``path``, atomically, with the library's
+        writer of saved values."""
+        _core.write_solution_file(os.fsdecode(os.fspath(path)), self._bytes())
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickles as the saved file's bytes (and the feature hook, which
+        pickle must be able to take: a module-level function, say)."""
+        return _unpickle, (type(self), self._bytes(), self._features)
 
     @property
     def q(self) -> np.ndarray:
@@ -306,6 +326,9 @@ class AuxiliarySolution(_ValuesPolicy):
                 names the field), or the file would be over the limit.
             OSError: the file cannot be written.
         """
+        self._write(path)
+
+    def _meta(self) -> tuple[dict[str, Any], Callable[[dict[str, Any]], Any], str, str]:
         meta = {
             "format": FORMAT,
             "version": VERSION,
@@ -319,7 +342,7 @@ class AuxiliarySolution(_ValuesPolicy):
             "space_actions": [list(a) for a in self.regular.space.actions],
             "diagnostics": self.diagnostics,
         }
-        self._write(path, meta, lambda m: _Meta(m).check(), "solution", "diagnostics, observation")
+        return meta, lambda m: _Meta(m).check(), "solution", "diagnostics, observation"
 
     @classmethod
     def load(
@@ -356,7 +379,10 @@ class AuxiliarySolution(_ValuesPolicy):
         if features is not None and not callable(features):
             raise ValueError(f"features: expected the feature hook (a function), found {features!r}")
         name = os.fsdecode(os.fspath(path))
-        data = _core.read_solution_file(name)
+        return cls._from_bytes(_core.read_solution_file(name), name, features)
+
+    @classmethod
+    def _from_bytes(cls, data: bytes, name: str, features: Optional[Callable[[Any], Any]]) -> "AuxiliarySolution":
         meta, parts, q, offset = _read_npz(data, name)
         del data
         try:
@@ -675,6 +701,11 @@ class _Meta:
                     _fail(f"{at}.{counted}", f"{part[counted]} of {part[total]} {total}")
         for i, w in enumerate(_list(d.get("warnings", []), f"{field}.warnings")):
             _string(w, f"{field}.warnings[{i}]")
+
+
+def _unpickle(cls: Any, data: bytes, features: Optional[Callable[[Any], Any]]) -> Any:
+    """A pickled solution or agent, from its saved file's bytes."""
+    return cls._from_bytes(data, f"pickled {cls.__name__}", features)
 
 
 def _npz(values: _core.Values, text: str) -> bytes:
