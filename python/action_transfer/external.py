@@ -12,7 +12,6 @@ function approximation, perturbed heads, is in
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Iterator
 from typing import Any, Callable, Optional, Union
 
@@ -22,6 +21,7 @@ from gymnasium import spaces
 
 from . import _checks, _core
 from .api import action_space_of
+from .wrappers import _labelled
 
 __all__ = ["rollouts", "transfer_from"]
 
@@ -81,29 +81,27 @@ def _rows(value: Any, i: int, n: int, heads: Optional[int]) -> np.ndarray:
 def _space_of(space: Any, labels: Any, n: int) -> _core.ActionSpace:
     """The action space the set is over: ``space`` (an ``ActionSpace``, a
     ``Discrete``, an environment) or ``n`` plain actions named by ``labels``."""
-    if space is None:
-        names = _checks.labels("labels", labels, n) if labels is not None else [str(a) for a in range(n)]
-        return _core.ActionSpace(names, [(name, a, None) for a, name in enumerate(names)])
-    if isinstance(space, _core.ActionSpace):
-        found = space if labels is None else _core.ActionSpace(
-            space.groups, [(name, space.groups.index(g), p) for name, (_, g, p) in zip(
-                _checks.labels("labels", labels, len(space)), space.actions())]
-        )
-    elif isinstance(space, spaces.Discrete):
-        if int(space.start) != 0:
-            raise ValueError(f"space: expected a Discrete space starting at 0, found {space}")
-        return _space_of(None, labels, int(space.n)) if int(space.n) == n else _mismatch(int(space.n), n)
-    elif isinstance(space, (gym.Env, gym.vector.VectorEnv)):
+    if isinstance(space, (gym.Env, gym.vector.VectorEnv)):
         found = action_space_of(space, labels)
+    elif space is None or isinstance(space, (_core.ActionSpace, spaces.Discrete)):
+        if isinstance(space, spaces.Discrete) and int(space.start) != 0:
+            raise ValueError(f"space: expected a Discrete space starting at 0, found {space}")
+        size = n if space is None else (len(space) if isinstance(space, _core.ActionSpace) else int(space.n))
+        if size != n:
+            raise _mismatch(size, n)
+        declared = space if isinstance(space, _core.ActionSpace) else None
+        found = _labelled(declared, None if labels is None else _checks.labels("labels", labels, n), n)
     else:
         raise ValueError(
             f"space: expected an ActionSpace, a Discrete space or an environment, found {type(space).__name__}"
         )
-    return found if len(found) == n else _mismatch(len(found), n)
+    if len(found) != n:
+        raise _mismatch(len(found), n)
+    return found
 
 
-def _mismatch(space_n: int, n: int) -> Any:
-    raise ValueError(f"q: batch 0 gave {n} actions per row, the space has {space_n}")
+def _mismatch(space_n: int, n: int) -> ValueError:
+    return ValueError(f"q: batch 0 gave {n} actions per row, the space has {space_n}")
 
 
 def transfer_from(
@@ -193,8 +191,8 @@ def transfer_from(
         within = _checks.number("ties", ties)
         if within < 0:
             raise ValueError(f'ties: expected "index", "space" or a number >= 0, found {ties!r}')
-    tolerance = _checks.number("tolerance", tolerance)
-    if not math.isfinite(tolerance) or tolerance < 0:
+    tolerance = _checks.number("tolerance", tolerance)  # a finite number
+    if tolerance < 0:
         raise ValueError(f"tolerance: expected a finite number >= 0, found {tolerance!r}")
     heads = None
     if method == "rtp":
@@ -230,9 +228,11 @@ def transfer_from(
     regular = set_of(np.concatenate([rows if heads is None else rows[:, 0] for _, rows in batches]))
     if heads is None:
         return regular
+    # Each batch's fixed regions once, for every head.
+    fixed = [perturbation.fixed(b) for b, _ in batches]
     trials = []
     for j in range(1, heads):
-        rows = [r[~perturbation.fixed(b)[:, j - 1], j] for b, r in batches]
+        rows = [r[~f[:, j - 1], j] for f, (_, r) in zip(fixed, batches)]
         trials.append(set_of(np.concatenate(rows)) if sum(len(r) for r in rows) else None)
     return _core.rtp_union(regular, [t for t in trials if t is not None], perturbation.phi, heads - 1)
 

@@ -274,11 +274,20 @@ def _declared_space(env: gym.Env, n: int, labels: Any = None, name: str = "env")
     if labels is not None:
         labels = _checks.labels("labels", labels, n)
     if space is not None and len(space) == n:
-        if labels is None:
+        return _labelled(space, labels, n)
+    return _labelled(None, labels if labels is not None else _env_names(env, n, name), n)
+
+
+def _labelled(space: Optional[_core.ActionSpace], names: Optional[list[str]], n: int) -> _core.ActionSpace:
+    """``space`` with its labels replaced by ``names`` (checked labels, one
+    per action; its groups and parameters kept), or without a space ``n``
+    plain actions, each its own group, named by ``names`` (``"0"``, ``"1"``,
+    ... without names)."""
+    if space is not None:
+        if names is None:
             return space
         groups, actions = space.__getnewargs__()
-        return _core.ActionSpace(groups, [(label, g, p) for label, (_, g, p) in zip(labels, actions)])
-    names = labels if labels is not None else _env_names(env, n, name)
+        return _core.ActionSpace(groups, [(label, g, p) for label, (_, g, p) in zip(names, actions)])
     if names is None:
         return _core.ActionSpace.plain(n)
     return _core.ActionSpace(names, [(label, i, None) for i, label in enumerate(names)])

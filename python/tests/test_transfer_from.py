@@ -85,6 +85,10 @@ def test_labels_and_spaces_name_the_actions():
     env = gym.make("action_transfer/GridWorld-v0", map="aux_a")
     _, _, qstar = _world("aux_a")
     assert at.transfer_from(qstar[:5], space=env).space == at.action_space_of(env)
+    # A declared space keeps its groups and parameters under new labels.
+    space = at.ActionSpace(["N", "S"], [("N0.9", 0, 0.9), ("S0.1", 1, 0.1)])
+    got = at.transfer_from(np.array([[0.0, 1.0]]), space=space, labels=["up", "down"])
+    assert got.labels == ["down"] and got.groups == ["S"] and got.params == [0.1]
 
 
 @pytest.mark.parametrize(
