@@ -30,18 +30,19 @@ and ``return.png``.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
 import multiprocessing as mp
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from action_transfer.benchmarks._study import write_atomic
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -52,7 +53,7 @@ SETS = ["full", "minimal", "T", "R", "random"]
 BIN = 10_000
 
 
-def dqn_settings(frames: int, seed: int) -> dict[str, Any]:
+def dqn_settings(seed: int) -> dict[str, Any]:
     """One set of DQN hyperparameters for every run (none tuned per set)."""
     return dict(
         learning_rate=2.5e-4, buffer_size=100_000, learning_starts=5_000, batch_size=32, gamma=0.99,
@@ -67,13 +68,6 @@ def make(game: str, auxiliary: bool) -> gym.Env:
     if f"MinAtar/{GAMES[game]}-v0" not in gym.registry:
         register_envs()
     return gym.make(f"MinAtar/{GAMES[game]}-v0", **(AUXILIARY if auxiliary else {}))
-
-
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
-        f.write(text)
-    os.replace(f.name, path)
 
 
 def _run(frames: int, env: gym.Env, model: Any) -> tuple[list[tuple[int, float]], float, float]:
@@ -107,7 +101,7 @@ def auxiliary_job(game: str, frames: int, seed: int, states: int, values_path: P
     th.set_num_threads(1)
     env = make(game, auxiliary=True)
     perturbation = at.Perturbation(heads=10, phi=0.1, seed=seed)
-    model = RTPDQN("MlpPolicy", env, perturbation=perturbation, **dqn_settings(frames, seed))
+    model = RTPDQN("MlpPolicy", env, perturbation=perturbation, **dqn_settings(seed))
     ends, wall, cpu = _run(frames, env, model)
     walked = at.rollouts(make(game, auxiliary=True), model, episodes=states, seed=seed, max_steps=2_000)
     space = at.action_space_of(env, labels=NAMES)
@@ -116,7 +110,9 @@ def auxiliary_job(game: str, frames: int, seed: int, states: int, values_path: P
     # The values the sets were taken from, kept so that other rules (a tie
     # tolerance, say) can be measured on them without learning again.
     seen = np.concatenate(walked)
-    np.savez_compressed(values_path, q=model.head_q(seen).astype(np.float32), fixed=perturbation.fixed(seen))
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, q=model.head_q(seen).astype(np.float32), fixed=perturbation.fixed(seen))
+    write_atomic(values_path, buffer.getvalue())
     return {
         "frames": frames, "wall_s": wall, "cpu_s": cpu, "ends": ends,
         "states": int(sum(len(w) for w in walked)), "episodes": states,
@@ -134,7 +130,7 @@ def primary_job(game: str, actions: list[int], frames: int, seed: int) -> dict[s
     env = make(game, auxiliary=False)
     if len(actions) < env.action_space.n:
         env = at.ActionSubset(env, at.ActionSet(at.action_space_of(env), actions))
-    model = DQN("MlpPolicy", env, **dqn_settings(frames, seed))
+    model = DQN("MlpPolicy", env, **dqn_settings(seed))
     ends, wall, cpu = _run(frames, env, model)
     return {"frames": frames, "wall_s": wall, "cpu_s": cpu, "ends": ends, "actions": actions}
 
@@ -307,8 +303,10 @@ def report(game: str, directory: Path, args: argparse.Namespace) -> None:
     ax.set_title(f"MinAtar {GAMES[game]}")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(directory / "return.png", dpi=100)
+    picture = io.BytesIO()
+    fig.savefig(picture, format="png", dpi=100)
     plt.close(fig)
+    write_atomic(directory / "return.png", picture.getvalue())
 
 
 def main() -> None:
@@ -323,13 +321,14 @@ def main() -> None:
     args = parser.parse_args()
     started, cpu = time.time(), time.process_time()
     first, second = [], []
+    minimal = {game: minimal_of(game) for game in args.games}
     for game in args.games:
         d = args.out / game / "jobs"
         first.append(("auxiliary", d / "auxiliary.json", (game, args.aux_frames, 0, args.states, d / "auxiliary-q.npz")))
         full = list(range(6))
         for seed in args.seeds:
             first.append(("primary", d / f"full-{seed}.json", (game, full, args.frames, seed)))
-            first.append(("primary", d / f"minimal-{seed}.json", (game, minimal_of(game), args.frames, seed)))
+            first.append(("primary", d / f"minimal-{seed}.json", (game, minimal[game], args.frames, seed)))
     _pool_map(first, args.jobs)
     copies = []
     for game in args.games:
@@ -342,7 +341,7 @@ def main() -> None:
         learned = {}
         for seed in args.seeds:
             learned[(tuple(range(6)), seed)] = d / f"full-{seed}.json"
-            learned.setdefault((tuple(minimal_of(game)), seed), d / f"minimal-{seed}.json")
+            learned.setdefault((tuple(minimal[game]), seed), d / f"minimal-{seed}.json")
         for seed in args.seeds:
             rng = np.random.default_rng(1000 + seed)
             drawn = sorted(int(a) for a in rng.choice(6, size=len(t), replace=False))

@@ -41,7 +41,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     lines = [
-        f"| map | states | visited | set | of the exact set's | added | L1 to the exact relevances |",
+        "| map | states | visited | set | of the exact set's | added | L1 to the exact relevances |",
         "|---|---|---|---|---|---|---|",
     ]
     for name in ["aux_a", "aux_b", "aux_c", "aux_d"]:
@@ -56,10 +56,13 @@ def main() -> None:
             return at.transfer_from(q[states], space=space, ties="space")
 
         exact = take(decision)
-        greedy = exact_policy = lambda s: int(np.argmax(q[s]))  # noqa: E731
+
+        def greedy(s: int) -> int:
+            return int(np.argmax(q[s]))
+
         walks = {
             "greedy policy": at.rollouts(env, greedy, episodes=args.episodes, seed=args.seed),
-            "epsilon-greedy, 0.3": at.rollouts(env, exact_policy, episodes=args.episodes, seed=args.seed, epsilon=0.3),
+            "epsilon-greedy, 0.3": at.rollouts(env, greedy, episodes=args.episodes, seed=args.seed, epsilon=0.3),
             "uniform random policy": at.rollouts(env, None, episodes=args.episodes, seed=args.seed),
         }
         rng = np.random.default_rng(args.seed)
